@@ -1,0 +1,118 @@
+"""The sampled-data MTN-PPTC controller: the object the controller FMU wraps.
+
+State: time, the weights theta_1..theta_n, the regressors held since the last
+evaluation, and the resolved band. Per communication point t_k (spec section 6):
+
+1. :meth:`SampledController.output` reads x(t_k) and returns v_k (direct
+   feedthrough) together with all diagnostics; it raises
+   :class:`~controller.errors.BoundViolation` if |e1| has reached the
+   detection fraction of the band edge;
+2. :meth:`SampledController.advance` moves theta over [t_k, t_k + h] with the
+   regressors of step 1 held (exact update).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InitialErrorOutsideBand
+from .law import LawOutput, PPTCLaw
+from .parameters import ControllerParameters
+from .performance import Band, PerformanceFunction
+from .trajectory import SineTrajectory
+
+__all__ = ["SampledController", "resolve_band"]
+
+
+def resolve_band(params: ControllerParameters, t0: float, x1_0: float) -> Band:
+    """The band for this run; refuses e1(t0) outside it (spec section 3).
+
+    Raises
+    ------
+    InitialErrorOutsideBand
+        If |e1(t0)| >= violation_fraction of the band edge.
+    """
+    perf = PerformanceFunction(params.w1, params.w2, params.w3)
+    ref = SineTrajectory(params.amplitude, params.frequency, params.phase, params.offset)
+    e1 = x1_0 - ref(t0)
+    band = Band.symmetric() if params.band == "symmetric" else Band.asymmetric(params.delta, e1)
+    omega = perf.omega(t0)
+    if not math.isfinite(e1) or band.ratio(e1, omega) >= params.violation_fraction:
+        lo, hi = band.edges(omega)
+        raise InitialErrorOutsideBand(t0, e1, lo, hi)
+    return band
+
+
+class SampledController:
+    """MTN-PPTC controller with zero-order-hold adaptation.
+
+    Parameters
+    ----------
+    params : ControllerParameters
+    t0 : float
+        Start time.
+    x1_0 : float
+        Initial plant output, to check e1(t0) and resolve the asymmetric band.
+    """
+
+    def __init__(self, params: ControllerParameters, t0: float = 0.0, x1_0: float = 0.0) -> None:
+        self.params = params
+        self.band = resolve_band(params, t0, x1_0)
+        self.law = PPTCLaw(params, self.band)
+        if params.theta0 is None:
+            self.thetas = [np.zeros(s) for s in self.law.sizes]
+        else:
+            self.thetas = [np.array(th, dtype=float) for th in params.theta0]
+            for i, (th, s) in enumerate(zip(self.thetas, self.law.sizes), start=1):
+                if th.shape != (s,):
+                    raise ValueError(f"controller parameter theta0[{i}] must have {s} weights, got {th.size}")
+        self.g = [np.zeros(s) for s in self.law.sizes]
+        self.t = float(t0)
+        self.last: LawOutput | None = None
+
+    @property
+    def order(self) -> int:
+        return self.params.order
+
+    def output(self, t: float, x: Sequence[float]) -> LawOutput:
+        """Evaluate the law at ``(t, x)`` with the current theta; hold its regressors."""
+        out = self.law.evaluate(t, x, self.thetas)
+        self.g = out.g
+        self.t = t
+        self.last = out
+        return out
+
+    def advance(self, h: float) -> None:
+        """Advance theta over one step ``h`` with the held regressors."""
+        self.thetas = self.law.theta_step(self.thetas, self.g, h)
+        self.t = self.t + h
+
+    def theta_norms(self) -> list[float]:
+        """Euclidean norm of each theta_i."""
+        return [float(np.sqrt(th @ th)) for th in self.thetas]
+
+    def get_state(self) -> dict:
+        """A copy of every internal state (JSON-friendly)."""
+        return {
+            "t": self.t,
+            "theta": [th.tolist() for th in self.thetas],
+            "g": [gi.tolist() for gi in self.g],
+            "band": [self.band.lo, self.band.hi],
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state`."""
+        thetas = [np.array(th, dtype=float) for th in state["theta"]]
+        g = [np.array(gi, dtype=float) for gi in state["g"]]
+        sizes = self.law.sizes
+        if [th.size for th in thetas] != sizes or [gi.size for gi in g] != sizes:
+            raise ValueError(f"controller state must hold weight vectors of sizes {sizes}")
+        band = Band(*state["band"])
+        if band != self.band:
+            self.band = band
+            self.law = PPTCLaw(self.params, band)
+        self.thetas, self.g, self.t = thetas, g, float(state["t"])
+        self.last = None

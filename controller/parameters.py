@@ -1,0 +1,160 @@
+"""Validated controller parameters and the paper's presets (Table 1, spec sections 3-5, 8)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+__all__ = ["ControllerParameters", "PRESETS", "preset", "APPROXIMATORS", "BANDS"]
+
+APPROXIMATORS = ("mtn", "rbf")
+"""Approximator choices: 0 = "mtn" (eq. 6), 1 = "rbf" (spec section 8)."""
+
+BANDS = ("symmetric", "asymmetric")
+"""Band choices: 0 = "symmetric" (-1/2, 1/2), 1 = "asymmetric" (eqs. 11-12 with delta)."""
+
+
+def _positive_tuple(name: str, values: Any, n: int) -> tuple[float, ...]:
+    try:
+        vals = tuple(values)
+    except TypeError:
+        raise ValueError(f"controller parameter {name} must be a list of {n} numbers, got {values!r}") from None
+    if len(vals) != n:
+        raise ValueError(f"controller parameter {name} must have {n} entries (one per order), got {len(vals)}")
+    for i, v in enumerate(vals, start=1):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
+            raise ValueError(f"controller parameter {name}{i} must be a finite number > 0, got {v!r}")
+    return tuple(float(v) for v in vals)
+
+
+@dataclass(frozen=True)
+class ControllerParameters:
+    """Everything the MTN-PPTC law needs (spec sections 3-6, 8).
+
+    Parameters
+    ----------
+    k, r, sigma : tuple of float
+        Gains k_i, adaptation rates r_i and leakages sigma_i, one per order (all > 0).
+    m : int
+        MTN order in every step (>= 1); default 3 (spec section 4).
+    w1, w2, w3 : float
+        Performance function omega(t) = w1 exp(-w3 t) + w2 (> 0).
+    iota_c : float
+        The designer's nominal hysteresis slope iota (> 0).
+    amplitude, frequency, phase, offset : float
+        The reference y_r(t) = amplitude sin(frequency t + phase) + offset.
+    approximator : str
+        "mtn" or "rbf".
+    rbf_centres : tuple of int
+        RBF grid: centres per input in network i (n entries, each >= 2).
+    rbf_half_widths : tuple of float
+        RBF grid half-width per input variable zeta1, z2, .., zn (n entries > 0).
+    band : str
+        "symmetric" (default) or "asymmetric".
+    delta : float
+        The short side of the asymmetric band (> 0).
+    violation_fraction : float
+        A bound violation is declared at |e1| >= violation_fraction * edge (0 < f <= 1).
+    """
+
+    k: tuple[float, ...]
+    r: tuple[float, ...]
+    sigma: tuple[float, ...] | None = None
+    m: int = 3
+    w1: float = 0.3
+    w2: float = 0.05
+    w3: float = 0.1
+    iota_c: float = 3.1635
+    amplitude: float = 0.35
+    frequency: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+    approximator: str = "mtn"
+    rbf_centres: tuple[int, ...] | None = None
+    rbf_half_widths: tuple[float, ...] | None = None
+    band: str = "symmetric"
+    delta: float = 0.5
+    violation_fraction: float = 0.999
+    theta0: tuple[tuple[float, ...], ...] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        try:
+            n = len(self.k)
+        except TypeError:
+            raise ValueError(f"controller parameter k must be a list of gains, got {self.k!r}") from None
+        if n < 2:
+            raise ValueError(f"controller parameter k must have at least 2 entries (order n >= 2), got {n}")
+        set_ = object.__setattr__
+        set_(self, "k", _positive_tuple("k", self.k, n))
+        set_(self, "r", _positive_tuple("r", self.r, n))
+        set_(self, "sigma", _positive_tuple("sigma", (0.1,) * n if self.sigma is None else self.sigma, n))
+        if isinstance(self.m, bool) or not isinstance(self.m, int) or self.m < 1:
+            raise ValueError(f"controller parameter m (MTN order) must be an integer >= 1, got {self.m!r}")
+        for name in ("w1", "w2", "w3", "iota_c", "delta"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
+                raise ValueError(f"controller parameter {name} must be a finite number > 0, got {v!r}")
+        for name in ("amplitude", "frequency", "phase", "offset"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"controller parameter {name} must be a finite number, got {v!r}")
+        if self.approximator not in APPROXIMATORS:
+            raise ValueError(f"controller parameter approximator must be one of {APPROXIMATORS}, got {self.approximator!r}")
+        if self.band not in BANDS:
+            raise ValueError(f"controller parameter band must be one of {BANDS}, got {self.band!r}")
+        f = self.violation_fraction
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 < f <= 1.0:
+            raise ValueError(f"controller parameter violation_fraction must be in (0, 1], got {f!r}")
+        centres = (5,) * n if self.rbf_centres is None else tuple(self.rbf_centres)
+        if len(centres) != n or any(isinstance(c, bool) or not isinstance(c, int) or c < 2 for c in centres):
+            raise ValueError(f"controller parameter rbf_centres must be {n} integers >= 2, got {centres!r}")
+        set_(self, "rbf_centres", centres)
+        set_(self, "rbf_half_widths", _positive_tuple(
+            "rbf_half_widths", (1.0,) * n if self.rbf_half_widths is None else self.rbf_half_widths, n))
+        if self.theta0 is not None:
+            if len(self.theta0) != n:
+                raise ValueError(f"controller parameter theta0 must have {n} vectors, got {len(self.theta0)}")
+            set_(self, "theta0", tuple(tuple(float(v) for v in th) for th in self.theta0))
+
+    @property
+    def order(self) -> int:
+        """The plant order n this controller is designed for."""
+        return len(self.k)
+
+    def replace(self, **changes: Any) -> "ControllerParameters":
+        """A validated copy with some parameters changed; unknown names raise TypeError."""
+        known = {f.name for f in fields(self)}
+        for name in changes:
+            if name not in known:
+                raise TypeError(f"unknown controller parameter {name!r}")
+        return replace(self, **changes)
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # Table 1 and spec section 8 (RBF grid that works on Example 1).
+    "example1": dict(k=(50.0, 10.0, 25.0), r=(1.0, 1.2, 2.0), amplitude=0.35,
+                     rbf_centres=(7, 5, 5), rbf_half_widths=(1.0, 0.2, 1.0)),
+    # Table 1. The RBF grid follows Example 1's first two networks (the RBF variant
+    # leaves the band on Example 2 with the paper's gains, spec section 8).
+    "example2": dict(k=(2.0, 2.0), r=(1.0, 1.2), amplitude=0.4,
+                     rbf_centres=(7, 5), rbf_half_widths=(1.0, 0.2)),
+}
+"""Controller settings of the paper's examples; everything else takes the defaults."""
+
+
+def preset(name: str, **overrides: Any) -> ControllerParameters:
+    """Controller parameters of a paper example, with optional overrides.
+
+    >>> preset("example2").k
+    (2.0, 2.0)
+    """
+    try:
+        base = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown controller preset {name!r}; known presets: {', '.join(sorted(PRESETS))}") from None
+    known = {f.name for f in fields(ControllerParameters)}
+    for key in overrides:
+        if key not in known:
+            raise TypeError(f"unknown controller parameter {key!r}")
+    return ControllerParameters(**{**base, **overrides})

@@ -1,0 +1,25 @@
+"""Plant models: strict-feedback dynamics (eq. 1) with backlash-like hysteresis (eq. 2).
+
+Pure Python (numpy-free on the hot path); never imports any FMI code. Imports
+inside this package are relative so that the plant FMU can ship it under a
+unique package name.
+"""
+
+from .hysteresis import BacklashHysteresis, HysteresisParameters, backlash_move
+from .integrate import rk4_advance, substeps_for
+from .models import MODELS, DuffingHolmesModel, Example1Model, StrictFeedbackModel, make_model
+from .plant import HystereticPlant
+
+__all__ = [
+    "BacklashHysteresis",
+    "HysteresisParameters",
+    "backlash_move",
+    "rk4_advance",
+    "substeps_for",
+    "MODELS",
+    "StrictFeedbackModel",
+    "Example1Model",
+    "DuffingHolmesModel",
+    "make_model",
+    "HystereticPlant",
+]

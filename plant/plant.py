@@ -1,0 +1,107 @@
+"""The plant as a sampled-data component: model + hysteresis + explicit state.
+
+This is the object the plant FMU wraps (issue 3). Its state is
+``(t, x, v, aleph)``; nothing else is remembered between calls.
+
+Semantics per communication step (spec section 6):
+
+1. :meth:`HystereticPlant.set_input` - the new held input v_k moves the
+   hysteresis memory: aleph jumps by the exact formula (direct feedthrough
+   v -> aleph);
+2. :meth:`HystereticPlant.step` - x is integrated over [t_k, t_k + h] with
+   aleph constant.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from .hysteresis import BacklashHysteresis
+from .integrate import rk4_advance, substeps_for
+from .models import StrictFeedbackModel
+
+__all__ = ["HystereticPlant", "PlantState"]
+
+PlantState = dict
+"""A plain dict ``{"t", "x", "v", "aleph"}`` of floats (``x`` a list)."""
+
+
+class HystereticPlant:
+    """Strict-feedback plant driven through backlash-like hysteresis.
+
+    Parameters
+    ----------
+    model : StrictFeedbackModel
+        The vector field (eq. 1).
+    hysteresis : BacklashHysteresis
+        Actuator hysteresis (eq. 2) with its initial memory.
+    x0 : sequence of float, optional
+        Initial state (default zeros).
+    t0 : float
+        Initial time.
+    max_substep : float, optional
+        Longest RK4 substep; the model's ``max_substep`` by default.
+    """
+
+    def __init__(
+        self,
+        model: StrictFeedbackModel,
+        hysteresis: BacklashHysteresis | None = None,
+        x0: Sequence[float] | None = None,
+        t0: float = 0.0,
+        max_substep: float | None = None,
+    ) -> None:
+        self.model = model
+        self.hysteresis = hysteresis if hysteresis is not None else BacklashHysteresis()
+        n = model.order
+        x = [0.0] * n if x0 is None else [float(xi) for xi in x0]
+        if len(x) != n:
+            raise ValueError(f"parameter x0 must have {n} entries for {model.name}, got {len(x)}")
+        for i, xi in enumerate(x, start=1):
+            if not math.isfinite(xi):
+                raise ValueError(f"parameter x0[{i}] (x{i}(0)) must be finite, got {xi}")
+        self.max_substep = model.max_substep if max_substep is None else float(max_substep)
+        if not self.max_substep > 0:
+            raise ValueError(f"parameter max_substep must be > 0, got {self.max_substep}")
+        self.x = x
+        self.t = float(t0)
+        self._substeps: dict[float, int] = {}
+
+    @property
+    def order(self) -> int:
+        return self.model.order
+
+    @property
+    def aleph(self) -> float:
+        return self.hysteresis.aleph
+
+    @property
+    def y(self) -> float:
+        return self.x[0]
+
+    def set_input(self, v: float) -> float:
+        """Hold a new input ``v``: aleph jumps by the exact update. Returns aleph."""
+        return self.hysteresis.move(v)
+
+    def step(self, t: float, h: float) -> list[float]:
+        """Integrate x from ``t`` to ``t + h`` with aleph held; returns the new x."""
+        substeps = self._substeps.get(h)
+        if substeps is None:
+            substeps = self._substeps[h] = substeps_for(h, self.max_substep)
+        self.x = rk4_advance(self.model.rhs, t, self.x, self.hysteresis.aleph, h, substeps)
+        self.t = t + h
+        return self.x
+
+    def get_state(self) -> PlantState:
+        """A copy of every internal state: time, x and the hysteresis memory."""
+        return {"t": self.t, "x": list(self.x), "v": self.hysteresis.v, "aleph": self.hysteresis.aleph}
+
+    def set_state(self, state: PlantState) -> None:
+        """Restore a state from :meth:`get_state`."""
+        x = [float(xi) for xi in state["x"]]
+        if len(x) != self.order:
+            raise ValueError(f"state x must have {self.order} entries, got {len(x)}")
+        self.t = float(state["t"])
+        self.x = x
+        self.hysteresis.memory = (state["v"], state["aleph"])
