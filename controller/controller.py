@@ -27,7 +27,7 @@ from .trajectory import SineTrajectory
 __all__ = ["SampledController", "resolve_band"]
 
 
-def resolve_band(params: ControllerParameters, t0: float, x1_0: float) -> Band:
+def resolve_band(params: ControllerParameters, t0: float, x1_0: float, yr0: float | None = None) -> Band:
     """The band for this run; refuses e1(t0) outside it (spec section 3).
 
     Raises
@@ -36,8 +36,8 @@ def resolve_band(params: ControllerParameters, t0: float, x1_0: float) -> Band:
         If |e1(t0)| >= violation_fraction of the band edge.
     """
     perf = PerformanceFunction(params.w1, params.w2, params.w3)
-    ref = SineTrajectory(params.amplitude, params.frequency, params.phase, params.offset)
-    e1 = x1_0 - ref(t0)
+    ref = SineTrajectory(params.yr_amplitude, params.yr_frequency, params.yr_phase, params.yr_offset)
+    e1 = x1_0 - (ref(t0) if yr0 is None else yr0)
     band = Band.symmetric() if params.band == "symmetric" else Band.asymmetric(params.delta, e1)
     omega = perf.omega(t0)
     if not math.isfinite(e1) or band.ratio(e1, omega) >= params.violation_fraction:
@@ -56,11 +56,14 @@ class SampledController:
         Start time.
     x1_0 : float
         Initial plant output, to check e1(t0) and resolve the asymmetric band.
+    yr0 : float, optional
+        Initial reference when y_r comes from outside (the internal sine otherwise).
     """
 
-    def __init__(self, params: ControllerParameters, t0: float = 0.0, x1_0: float = 0.0) -> None:
+    def __init__(self, params: ControllerParameters, t0: float = 0.0, x1_0: float = 0.0,
+                 yr0: float | None = None) -> None:
         self.params = params
-        self.band = resolve_band(params, t0, x1_0)
+        self.band = resolve_band(params, t0, x1_0, yr0)
         self.law = PPTCLaw(params, self.band)
         if params.theta0 is None:
             self.thetas = [np.zeros(s) for s in self.law.sizes]
@@ -77,9 +80,12 @@ class SampledController:
     def order(self) -> int:
         return self.params.order
 
-    def output(self, t: float, x: Sequence[float]) -> LawOutput:
-        """Evaluate the law at ``(t, x)`` with the current theta; hold its regressors."""
-        out = self.law.evaluate(t, x, self.thetas)
+    def output(self, t: float, x: Sequence[float], yr: float | None = None) -> LawOutput:
+        """Evaluate the law at ``(t, x)`` with the current theta; hold its regressors.
+
+        ``yr`` replaces the internal reference when given.
+        """
+        out = self.law.evaluate(t, x, self.thetas, yr=yr)
         self.g = out.g
         self.t = t
         self.last = out

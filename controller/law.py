@@ -81,7 +81,7 @@ class PPTCLaw:
         self.params = params
         self.band = band
         self.perf = PerformanceFunction(params.w1, params.w2, params.w3)
-        self.ref = SineTrajectory(params.amplitude, params.frequency, params.phase, params.offset)
+        self.ref = SineTrajectory(params.yr_amplitude, params.yr_frequency, params.yr_phase, params.yr_offset)
         self.bases = make_bases(params)
         self.sizes = [b.size for b in self.bases]
         self._k = params.k
@@ -89,7 +89,8 @@ class PPTCLaw:
         self._sigma = np.array(params.sigma)
         self._step_cache: dict[float, tuple[list[float], list[float]]] = {}
 
-    def evaluate(self, t, x: Sequence, thetas: Sequence[np.ndarray], fn=math, check: bool = True) -> LawOutput:
+    def evaluate(self, t, x: Sequence, thetas: Sequence[np.ndarray], fn=math, check: bool = True,
+                 yr=None) -> LawOutput:
         """Evaluate the law at ``(t, x, theta)``.
 
         Parameters
@@ -104,6 +105,8 @@ class PPTCLaw:
         check : bool
             Raise :class:`BoundViolation` if |e1| >= violation_fraction * edge
             (checked on the real part, before tan() could wrap).
+        yr : float, optional
+            The reference y_r(t) from outside; the internal sine if omitted.
 
         Raises
         ------
@@ -113,7 +116,8 @@ class PPTCLaw:
         k, r = self._k, self._r
         n = p.order
         omega = self.perf.omega(t, fn)
-        yr = self.ref(t, fn)
+        if yr is None:
+            yr = self.ref(t, fn)
         e1 = x[0] - yr
         e1r, omr = e1.real, omega.real
         ratio = self.band.ratio(e1r, omr)

@@ -42,8 +42,9 @@ class ControllerParameters:
         Performance function omega(t) = w1 exp(-w3 t) + w2 (> 0).
     iota_c : float
         The designer's nominal hysteresis slope iota (> 0).
-    amplitude, frequency, phase, offset : float
-        The reference y_r(t) = amplitude sin(frequency t + phase) + offset.
+    yr_amplitude, yr_frequency, yr_phase, yr_offset : float
+        The reference y_r(t) = yr_amplitude sin(yr_frequency t + yr_phase) + yr_offset
+        (yr_frequency in rad/s).
     approximator : str
         "mtn" or "rbf".
     rbf_centres : tuple of int
@@ -66,10 +67,10 @@ class ControllerParameters:
     w2: float = 0.05
     w3: float = 0.1
     iota_c: float = 3.1635
-    amplitude: float = 0.35
-    frequency: float = 1.0
-    phase: float = 0.0
-    offset: float = 0.0
+    yr_amplitude: float = 0.35
+    yr_frequency: float = 1.0
+    yr_phase: float = 0.0
+    yr_offset: float = 0.0
     approximator: str = "mtn"
     rbf_centres: tuple[int, ...] | None = None
     rbf_half_widths: tuple[float, ...] | None = None
@@ -95,7 +96,7 @@ class ControllerParameters:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
                 raise ValueError(f"controller parameter {name} must be a finite number > 0, got {v!r}")
-        for name in ("amplitude", "frequency", "phase", "offset"):
+        for name in ("yr_amplitude", "yr_frequency", "yr_phase", "yr_offset"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"controller parameter {name} must be a finite number, got {v!r}")
@@ -107,11 +108,14 @@ class ControllerParameters:
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 < f <= 1.0:
             raise ValueError(f"controller parameter violation_fraction must be in (0, 1], got {f!r}")
         centres = (5,) * n if self.rbf_centres is None else tuple(self.rbf_centres)
-        if len(centres) != n or any(isinstance(c, bool) or not isinstance(c, int) or c < 2 for c in centres):
-            raise ValueError(f"controller parameter rbf_centres must be {n} integers >= 2, got {centres!r}")
+        if len(centres) != n:
+            raise ValueError(f"controller parameter rbf_centres must have {n} entries (one per network), got {len(centres)}")
+        for i, c in enumerate(centres, start=1):
+            if isinstance(c, bool) or not isinstance(c, int) or c < 2:
+                raise ValueError(f"controller parameter rbf_centres{i} must be an integer >= 2, got {c!r}")
         set_(self, "rbf_centres", centres)
         set_(self, "rbf_half_widths", _positive_tuple(
-            "rbf_half_widths", (1.0,) * n if self.rbf_half_widths is None else self.rbf_half_widths, n))
+            "rbf_half_width", (1.0,) * n if self.rbf_half_widths is None else self.rbf_half_widths, n))
         if self.theta0 is not None:
             if len(self.theta0) != n:
                 raise ValueError(f"controller parameter theta0 must have {n} vectors, got {len(self.theta0)}")
@@ -133,11 +137,11 @@ class ControllerParameters:
 
 PRESETS: dict[str, dict[str, Any]] = {
     # Table 1 and spec section 8 (RBF grid that works on Example 1).
-    "example1": dict(k=(50.0, 10.0, 25.0), r=(1.0, 1.2, 2.0), amplitude=0.35,
+    "example1": dict(k=(50.0, 10.0, 25.0), r=(1.0, 1.2, 2.0), yr_amplitude=0.35,
                      rbf_centres=(7, 5, 5), rbf_half_widths=(1.0, 0.2, 1.0)),
     # Table 1. The RBF grid follows Example 1's first two networks (the RBF variant
     # leaves the band on Example 2 with the paper's gains, spec section 8).
-    "example2": dict(k=(2.0, 2.0), r=(1.0, 1.2), amplitude=0.4,
+    "example2": dict(k=(2.0, 2.0), r=(1.0, 1.2), yr_amplitude=0.4,
                      rbf_centres=(7, 5), rbf_half_widths=(1.0, 0.2)),
 }
 """Controller settings of the paper's examples; everything else takes the defaults."""

@@ -44,6 +44,7 @@ class StrictFeedbackModel:
     """
 
     name: str = ""
+    title: str = ""
     order: int = 0
     default_disturbance: tuple[float, ...] = ()
     max_substep: float = 1e-3
@@ -82,6 +83,7 @@ class Example1Model(StrictFeedbackModel):
     """
 
     name = "example1"
+    title = "Example 1 of the paper (eq. 81), third order"
     order = 3
     default_disturbance = (0.7, 0.04, 0.1)
     max_substep = 2.5e-4  # the -50 x3 mode: 4 substeps per 1 ms step
@@ -104,6 +106,7 @@ class DuffingHolmesModel(StrictFeedbackModel):
     """
 
     name = "example2"
+    title = "Duffing-Holmes oscillator, Example 2 of the paper (eq. 82), second order"
     order = 2
     default_disturbance = (0.4, 0.01)
 

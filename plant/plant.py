@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from .hysteresis import BacklashHysteresis
+from .hysteresis import BacklashHysteresis, backlash_move
 from .integrate import rk4_advance, substeps_for
 from .models import StrictFeedbackModel
 
@@ -79,6 +79,11 @@ class HystereticPlant:
     @property
     def y(self) -> float:
         return self.x[0]
+
+    def aleph_for(self, v: float) -> float:
+        """aleph that holding ``v`` would give, without committing the move."""
+        h = self.hysteresis
+        return backlash_move(h.v, h.aleph, v, h.params)
 
     def set_input(self, v: float) -> float:
         """Hold a new input ``v``: aleph jumps by the exact update. Returns aleph."""

@@ -14,7 +14,7 @@ def _independent_v(p, t, x, thetas):
     """Spec section 5 written out by hand for the symmetric band, any n."""
     omega = p.w1 * math.exp(-p.w3 * t) + p.w2
     domega = -p.w1 * p.w3 * math.exp(-p.w3 * t)
-    e1 = x[0] - (p.amplitude * math.sin(p.frequency * t + p.phase) + p.offset)
+    e1 = x[0] - (p.yr_amplitude * math.sin(p.yr_frequency * t + p.yr_phase) + p.yr_offset)
     zeta = math.tan(math.pi * e1 / omega)
     ybar = math.pi / (omega * math.cos(math.pi * e1 / omega) ** 2)
     s = [zeta]
@@ -38,7 +38,7 @@ def test_law_any_order_matches_hand_written(n):
         t = rng.uniform(0, 20)
         thetas = [rng.normal(size=s) for s in law.sizes]
         x = list(rng.normal(scale=0.3, size=n))
-        x[0] = p.amplitude * math.sin(t) + 0.2 * (p.w1 * math.exp(-p.w3 * t) + p.w2) * rng.uniform(-1, 1)
+        x[0] = p.yr_amplitude * math.sin(t) + 0.2 * (p.w1 * math.exp(-p.w3 * t) + p.w2) * rng.uniform(-1, 1)
         out = law.evaluate(t, x, thetas)
         assert out.v == pytest.approx(_independent_v(p, t, x, thetas), rel=1e-12)
         assert len(out.z) == n and len(out.alpha) == n - 1 and len(out.g) == n
@@ -110,9 +110,10 @@ def test_controller_state_round_trip():
     (dict(approximator="nn"), "approximator"),
     (dict(band="wide"), "band"),
     (dict(violation_fraction=1.5), "violation_fraction"),
-    (dict(rbf_centres=(7, 1, 5)), "rbf_centres"),
-    (dict(rbf_half_widths=(1.0, 0.2)), "rbf_half_widths"),
-    (dict(amplitude=float("inf")), "amplitude"),
+    (dict(rbf_centres=(7, 1, 5)), "rbf_centres2"),
+    (dict(rbf_half_widths=(1.0, 0.2)), "rbf_half_width"),
+    (dict(rbf_half_widths=(1.0, -0.2, 1.0)), "rbf_half_width2"),
+    (dict(yr_amplitude=float("inf")), "yr_amplitude"),
 ])
 def test_bad_parameters_name_the_parameter(change, name):
     with pytest.raises(ValueError, match=name):

@@ -1,0 +1,158 @@
+"""Plant FMU: a strict-feedback plant with backlash-like hysteresis (paper eqs. 1-2).
+
+Thin adapter over :class:`plant.HystereticPlant`; no mathematics here.
+
+Variables (value references in this order, stable across builds):
+
+- input ``v`` - actuator command, held over each step;
+- outputs ``x1``..``xn``, ``y`` (= x1), ``aleph`` (hysteresis output);
+- parameters ``hbar``, ``iota``, ``Lambda``, ``aleph0``, ``v0``, ``x1_0``..``xn_0``,
+  ``d1``..``dn`` (disturbance amplitudes), ``max_substep``.
+
+Semantics per communication step (spec section 6): ``aleph`` is direct
+feedthrough of ``v`` - reading it after setting ``v`` returns the value after
+the hysteresis jump, previewed from the memory without committing it, so setting
+``v`` twice at one point is harmless. ``do_step`` commits the jump, then
+integrates x over the step with aleph held.
+
+Failures (invalid parameters at initialization, a NaN or infinite ``v``, a
+state that became non-finite) are logged through the FMU logger, then raised:
+the importer sees fmi2Fatal and the logged reason.
+
+FMU state: parameters, input, time and the whole plant state (x and the
+hysteresis memory); serialized as JSON (exact for floats).
+"""
+
+import importlib
+import json
+import math
+from pathlib import Path
+
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
+
+_DEFAULTS = {"fmu": "PptcPlantExample1", "plant_model": "example1", "core": "plant", "support": "fmus.support"}
+_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
+_VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
+_core = importlib.import_module(_VARIANT["core"])
+_support = importlib.import_module(_VARIANT["support"])
+reporting = _support.reporting
+
+_PARAMETER_DOCS = {
+    "hbar": ("1", "hysteresis rate hbar (> 0), eq. 2"),
+    "iota": ("1", "hysteresis slope iota (> Lambda), eq. 2"),
+    "Lambda": ("1", "hysteresis parameter Lambda (< iota), eq. 2"),
+    "aleph0": ("1", "initial hysteresis output aleph(0)"),
+    "v0": ("1", "input at which the hysteresis memory starts"),
+    "max_substep": ("s", "longest internal RK4 substep; substeps per step = ceil(h / max_substep)"),
+}
+
+
+class PlantFmu(Fmi2Slave):
+    author = "pptc-fmu"
+    license = "MIT"
+    version = "0.1.0"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=50.0, step_size=1e-3)
+
+    def __init__(self, **kwargs):
+        variant = {**_VARIANT, **kwargs.pop("variant", {})}
+        super().__init__(**kwargs)
+        model_cls = _core.MODELS[variant["plant_model"]]
+        self.modelName = variant["fmu"]
+        self.description = f"{model_cls.title}, with backlash-like hysteresis (eq. 2) on its input"
+        self.model_name = variant["plant_model"]
+        n = self.order = model_cls.order
+        hp = _core.HysteresisParameters()
+        self.params = {"hbar": hp.hbar, "iota": hp.iota, "Lambda": hp.Lambda, "aleph0": 0.0, "v0": 0.0,
+                       "max_substep": model_cls.max_substep}
+        self.params.update({f"x{i}_0": 0.0 for i in range(1, n + 1)})
+        self.params.update({f"d{i}": d for i, d in enumerate(model_cls.default_disturbance, start=1)})
+        self.v = 0.0
+        self.time = 0.0
+        self.initialized = False
+        self.plant = self._make_plant()
+        self._register(n)
+
+    # -- variables --------------------------------------------------------------------------
+    def _register(self, n):
+        Real = _support.UnitReal
+        self.register_variable(Real("v", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                    description="actuator command v, held over the step", start=0.0))
+        for i in range(n):
+            self.register_variable(Real(f"x{i + 1}", causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                                        description=f"plant state x{i + 1}", getter=self._state_getter(i)))
+        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                    initial=Fmi2Initial.exact, description="plant output y = x1",
+                                    getter=self._state_getter(0)))
+        self.register_variable(Real("aleph", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                                    initial=Fmi2Initial.exact, getter=self._get_aleph,
+                                    description="hysteresis output aleph for the current v (direct feedthrough)"))
+        for name in ("hbar", "iota", "Lambda", "aleph0", "v0"):
+            self._register_parameter(name, *_PARAMETER_DOCS[name])
+        for i in range(1, n + 1):
+            self._register_parameter(f"x{i}_0", "1", f"initial state x{i}(0)")
+        for i in range(1, n + 1):
+            self._register_parameter(f"d{i}", "1", f"amplitude d{i} of the disturbance tau{i}(t) = d{i} sin(t)")
+        self._register_parameter("max_substep", *_PARAMETER_DOCS["max_substep"])
+
+    def _register_parameter(self, name, unit, description):
+        self.register_variable(_support.UnitReal(
+            name, unit=unit, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            description=description, getter=lambda: self.params[name],
+            setter=lambda value: self.params.__setitem__(name, value)))
+
+    def _state_getter(self, i):
+        return lambda: self.plant.x[i]
+
+    @reporting
+    def _get_aleph(self):
+        if not math.isfinite(self.v):
+            _support.fail(self, f"input v = {self.v} is not finite at t = {self.time:.9g} s")
+        return self.plant.aleph_for(self.v)
+
+    def to_xml(self, model_options=dict()):
+        deps = {f"x{i}": [] for i in range(1, self.order + 1)}
+        deps.update({"y": [], "aleph": ["v"]})
+        return _support.finish_model_description(super().to_xml(model_options), self.vars.values(), deps)
+
+    # -- model ------------------------------------------------------------------------------
+    def _make_plant(self):
+        p, n = self.params, self.order
+        hyst = _core.BacklashHysteresis(p["hbar"], p["iota"], p["Lambda"], p["aleph0"], p["v0"])
+        model = _core.make_model(self.model_name, [p[f"d{i}"] for i in range(1, n + 1)])
+        return _core.HystereticPlant(model, hyst, [p[f"x{i}_0"] for i in range(1, n + 1)], self.time,
+                                     p["max_substep"])
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.time = float(start_time)
+
+    @reporting
+    def exit_initialization_mode(self):
+        try:
+            self.plant = self._make_plant()
+        except ValueError as exc:
+            _support.fail(self, f"invalid parameter: {exc}")
+        self.initialized = True
+
+    @reporting
+    def do_step(self, current_time, step_size):
+        _support.check_finite(self, ("v",), (self.v,), current_time)
+        self.plant.set_input(self.v)
+        x = self.plant.step(current_time, step_size)
+        if not all(math.isfinite(xi) for xi in x):
+            _support.fail(self, f"plant state became non-finite over the step from t = {current_time:.9g} s "
+                                f"(x = {x}, v = {self.v})")
+        self.time = current_time + step_size
+        return True
+
+    # -- FMU state --------------------------------------------------------------------------
+    def _get_fmu_state(self):
+        return {"params": dict(self.params), "v": self.v, "time": self.time, "initialized": self.initialized,
+                "plant": self.plant.get_state()}
+
+    @reporting
+    def _set_fmu_state(self, state):
+        self.params = dict(state["params"])
+        self.v, self.time, self.initialized = state["v"], state["time"], state["initialized"]
+        self.plant = self._make_plant()
+        self.plant.set_state(state["plant"])
