@@ -8,7 +8,8 @@ Variables (value references in this order, stable across builds):
   ``yr_from_input`` is true);
 - outputs ``v`` (control command), ``yr``, ``e1``, ``zeta1``, ``omega``,
   ``band_lower``, ``band_upper``, ``bound_ratio`` (|e1| over the band edge),
-  ``z2``..``zn``, ``theta1_norm``..``thetan_norm``;
+  ``z2``..``zn``, ``theta1_norm``..``thetan_norm``, ``status`` (Integer:
+  0 = ok, 1 = bound violated, 2 = invalid input);
 - parameters ``k1..kn``, ``r1..rn``, ``sigma1..sigman``, ``m``, ``w1``, ``w2``,
   ``w3``, ``iota_c``, ``approximator`` (0 = MTN, 1 = RBF), ``rbf_centres1..n``,
   ``rbf_half_width1..n``, ``yr_amplitude``, ``yr_frequency``, ``yr_phase``,
@@ -21,10 +22,17 @@ time with the current weights. ``do_step(t, h)`` advances the weights over the
 step with the regressors of that evaluation held (exact update), re-evaluating
 first if the inputs or the time changed since.
 
-Failures (an invalid parameter or e1(0) outside the band at initialization, a
-NaN or infinite input, a bound violation) are logged through the FMU logger
-with the parameter, or the time and values, then raised: the importer sees
-fmi2Fatal and the logged reason.
+Failures (see ``fmus/support.py`` for why):
+
+- an invalid parameter or e1(0) outside the band is logged, naming the
+  parameter, and fails ``fmi2ExitInitializationMode`` (fmi2Fatal);
+- a NaN or infinite input, or a bound violation (|e1| at ``violation_fraction``
+  of the band edge), is logged with the time and the values when the outputs
+  are evaluated; ``status`` becomes 1 or 2, ``e1``, ``yr``, ``omega``, the band
+  edges and ``bound_ratio`` show the offending sample, ``v``, ``zeta1`` and
+  ``z_i`` hold their last valid values (tan() is never evaluated past the
+  edge), and ``do_step`` is discarded (fmi2Discard) without touching the
+  weights.
 
 FMU state: parameters, inputs, time and the controller state (all weights, the
 held regressors, the band); serialized as JSON (exact for floats).
@@ -43,7 +51,8 @@ _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
 _support = importlib.import_module(_VARIANT["support"])
-reporting = _support.reporting
+reporting, step_reporting = _support.reporting, _support.step_reporting
+STATUS_OK, STATUS_BOUND_VIOLATED, STATUS_INVALID_INPUT = 0, 1, 2
 
 _SCALARS = {  # parameter: (unit, description)
     "w1": ("1", "performance function omega = w1 exp(-w3 t) + w2: w1 (> 0), eq. 10"),
@@ -83,6 +92,9 @@ class ControllerFmu(Fmi2Slave):
         self.ctrl = _core.SampledController(base)
         self._out = None   # LawOutput of the last evaluation, None when inputs or time changed
         self._out_time = None
+        self._valid = None  # the last LawOutput without failure (held on a failure)
+        self.status = STATUS_OK
+        self._failure = None
         self._register(n)
 
     @staticmethod
@@ -141,7 +153,10 @@ class ControllerFmu(Fmi2Slave):
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
                                         description=f"Euclidean norm of the weight estimate theta{i}",
                                         getter=self._norm_getter(i - 1)))
-        self._outputs = [name for name, _, _ in outputs] + [f"theta{i}_norm" for i in range(1, n + 1)]
+        self.register_variable(Integer("status", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
+                                       initial=Fmi2Initial.exact, getter=self._get_status,
+                                       description="0 = ok, 1 = bound violated, 2 = invalid input (NaN/inf)"))
+        self._outputs = [name for name, _, _ in outputs] + [f"theta{i}_norm" for i in range(1, n + 1)] + ["status"]
         for name, unit, text in (("k", "1", "gain k{i} (> 0)"), ("r", "1", "adaptation rate r{i} (> 0)"),
                                  ("sigma", "1/s", "leakage sigma{i} (> 0) of the adaptive law")):
             for i in range(1, n + 1):
@@ -188,6 +203,10 @@ class ControllerFmu(Fmi2Slave):
     def _norm_getter(self, i):
         return lambda: self.ctrl.theta_norms()[i]
 
+    def _get_status(self):
+        self._evaluate()
+        return self.status
+
     def to_xml(self, model_options=dict()):
         inputs = [f"x{i}" for i in range(1, self.order + 1)] + ["yr_in"]
         deps = {name: inputs for name in self._outputs if not name.endswith("_norm")}
@@ -200,18 +219,43 @@ class ControllerFmu(Fmi2Slave):
         """The law at (current time, current inputs), computed once per change."""
         if self._out is not None and self._out_time == self.time:
             return self._out
-        names = [f"x{i}" for i in range(1, self.order + 1)]
+        t = self.time
         yr = self.yr_in if self.params["yr_from_input"] else None
-        _support.check_finite(self, names + (["yr_in"] if yr is not None else []),
-                              self.x + ([yr] if yr is not None else []), self.time)
-        try:
-            out = self.ctrl.output(self.time, self.x, yr)
-        except _core.BoundViolation as exc:
-            _support.fail(self, f"{exc} (x = {self.x})")
-        if not math.isfinite(out.v):
-            _support.fail(self, f"control command v became non-finite at t = {self.time:.9g} s (x = {self.x})")
-        self._out, self._out_time = out, self.time
+        names = [f"x{i}" for i in range(1, self.order + 1)] + (["yr_in"] if yr is not None else [])
+        bad = _support.first_non_finite(names, self.x + ([yr] if yr is not None else []))
+        self.status, self._failure = STATUS_OK, None
+        if bad is not None:
+            ref = self.ctrl.law.ref(t) if yr is None else yr
+            out = self._held(t, ref, self.x[0] - ref, float("nan"))
+            self._record_failure(STATUS_INVALID_INPUT, f"input {bad[0]} = {bad[1]} is not finite at t = {t:.9g} s")
+        else:
+            try:
+                out = self.ctrl.output(t, self.x, yr)
+            except _core.BoundViolation as exc:
+                out = self._held(t, self.x[0] - exc.e1, exc.e1, exc.ratio)
+                self._record_failure(STATUS_BOUND_VIOLATED, f"{exc} (x = {self.x})")
+            else:
+                if math.isfinite(out.v):
+                    self._valid = out
+                else:
+                    out = self._held(t, out.yr, out.e1, out.ratio)
+                    self._record_failure(STATUS_INVALID_INPUT, f"control command v became non-finite at "
+                                                               f"t = {t:.9g} s (x = {self.x})")
+        self._out, self._out_time = out, t
         return out
+
+    def _held(self, t, yr, e1, ratio):
+        """Outputs at a failed sample: the true e1 and funnel, the last valid v, zeta1 and z."""
+        last = self._valid
+        omega = self.ctrl.law.perf.omega(t)
+        n = self.order
+        return _core.LawOutput(v=last.v if last else 0.0, yr=yr, e1=e1, zeta1=last.zeta1 if last else 0.0, omega=omega,
+                               z=list(last.z) if last else [0.0] * n, alpha=list(last.alpha) if last else [],
+                               g=None, ratio=ratio)
+
+    def _record_failure(self, status, message):
+        self.status, self._failure = status, message
+        _support.log_error(self, f"{message}")
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = float(start_time)
@@ -228,12 +272,14 @@ class ControllerFmu(Fmi2Slave):
         self._out = None
         self.initialized = True
 
-    @reporting
+    @step_reporting
     def do_step(self, current_time, step_size):
         if self.time != current_time:
             self.time = float(current_time)
             self._out = None
         self._evaluate()
+        if self._failure is not None:
+            return False   # logged when detected; the weights stay as they were
         self.ctrl.advance(step_size)
         self.time = current_time + step_size
         self._out = None
@@ -242,7 +288,9 @@ class ControllerFmu(Fmi2Slave):
     # -- FMU state --------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {"params": dict(self.params), "x": list(self.x), "yr_in": self.yr_in, "time": self.time,
-                "initialized": self.initialized, "controller": self.ctrl.get_state()}
+                "initialized": self.initialized, "controller": self.ctrl.get_state(),
+                "last_valid": None if self._valid is None else [self._valid.v, self._valid.zeta1,
+                                                                list(self._valid.z), list(self._valid.alpha)]}
 
     @reporting
     def _set_fmu_state(self, state):
@@ -253,4 +301,7 @@ class ControllerFmu(Fmi2Slave):
         if params != self.ctrl.params:
             self.ctrl = _core.SampledController(params, self.time, self.x[0])
         self.ctrl.set_state(state["controller"])
+        last = state.get("last_valid")
+        self._valid = None if last is None else _core.LawOutput(last[0], 0.0, 0.0, last[1], 0.0, last[2], last[3],
+                                                                None, 0.0)
         self._out = None

@@ -15,9 +15,11 @@ the hysteresis jump, previewed from the memory without committing it, so setting
 ``v`` twice at one point is harmless. ``do_step`` commits the jump, then
 integrates x over the step with aleph held.
 
-Failures (invalid parameters at initialization, a NaN or infinite ``v``, a
-state that became non-finite) are logged through the FMU logger, then raised:
-the importer sees fmi2Fatal and the logged reason.
+Failures (see ``fmus/support.py`` for why): invalid parameters are logged and
+fail ``fmi2ExitInitializationMode`` (fmi2Fatal); a NaN or infinite ``v`` or a
+state that became non-finite is logged and discards the step (``do_step``
+returns fmi2Discard; ``aleph`` keeps its last committed value). After a
+discarded step the state is undefined: restore a saved FMU state to go on.
 
 FMU state: parameters, input, time and the whole plant state (x and the
 hysteresis memory); serialized as JSON (exact for floats).
@@ -35,7 +37,7 @@ _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
 _support = importlib.import_module(_VARIANT["support"])
-reporting = _support.reporting
+reporting, step_reporting = _support.reporting, _support.step_reporting
 
 _PARAMETER_DOCS = {
     "hbar": ("1", "hysteresis rate hbar (> 0), eq. 2"),
@@ -104,10 +106,9 @@ class PlantFmu(Fmi2Slave):
     def _state_getter(self, i):
         return lambda: self.plant.x[i]
 
-    @reporting
     def _get_aleph(self):
         if not math.isfinite(self.v):
-            _support.fail(self, f"input v = {self.v} is not finite at t = {self.time:.9g} s")
+            return self.plant.aleph   # the step that uses this v will be discarded
         return self.plant.aleph_for(self.v)
 
     def to_xml(self, model_options=dict()):
@@ -134,15 +135,19 @@ class PlantFmu(Fmi2Slave):
             _support.fail(self, f"invalid parameter: {exc}")
         self.initialized = True
 
-    @reporting
+    @step_reporting
     def do_step(self, current_time, step_size):
-        _support.check_finite(self, ("v",), (self.v,), current_time)
+        if not math.isfinite(self.v):
+            _support.log_error(self, f"input v = {self.v} is not finite at "
+                                     f"t = {current_time:.9g} s; step discarded")
+            return False
         self.plant.set_input(self.v)
         x = self.plant.step(current_time, step_size)
-        if not all(math.isfinite(xi) for xi in x):
-            _support.fail(self, f"plant state became non-finite over the step from t = {current_time:.9g} s "
-                                f"(x = {x}, v = {self.v})")
         self.time = current_time + step_size
+        if _support.first_non_finite(x, x) is not None:
+            _support.log_error(self, f"plant state became non-finite over the step from "
+                                     f"t = {current_time:.9g} s (x = {x}, v = {self.v}); step discarded")
+            return False
         return True
 
     # -- FMU state --------------------------------------------------------------------------

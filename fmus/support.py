@@ -5,27 +5,35 @@
 - :class:`UnitReal` - a pythonfmu ``Real`` with a ``unit``;
 - :func:`finish_model_description` - adds ``UnitDefinitions`` and the output
   dependencies (direct feedthrough) that pythonfmu does not write;
-- :func:`fail` / :func:`reporting` - every failure is logged through the FMU
-  logger at level error, then raised. pythonfmu turns any Python exception into
-  ``fmi2Fatal`` and passes only "unknown error" to the importer, so the logged
-  message is how the reason reaches the user.
+- :func:`log_error`, :func:`fail`, :func:`reporting`, :func:`step_reporting` -
+  how failures reach the importer.
+
+Failure policy (pythonfmu 0.7.0 constraints, measured in ``tests/test_fmu_errors.py``):
+
+- pythonfmu turns any Python exception into ``fmi2Fatal`` and passes only
+  "unknown error" on; after ``fmi2Fatal`` FMI 2.0 allows no further call, and
+  pythonfmu double-frees its Python objects if ``fmi2FreeInstance`` is called
+  anyway (a later segmentation fault). So exceptions are used only where FMI
+  offers no other way to fail: invalid parameters at initialization.
+- Everything that can go wrong during a run (a bound violation, a NaN input, a
+  non-finite state) is logged and makes ``do_step`` return False, which
+  pythonfmu reports as ``fmi2Discard``: the instance stays valid, can be read,
+  restored to a saved state, terminated and freed.
+- pythonfmu delivers log messages only when the importer instantiates with
+  ``loggingOn = fmi2True``; with logging off even errors are dropped.
 """
 
 from __future__ import annotations
 
 import functools
-import json
 import math
-from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["VARIANT_FILE", "load_variant", "UnitReal", "UNITS", "finish_model_description", "FmuFailure", "fail",
-           "reporting", "check_finite"]
-
-VARIANT_FILE = "pptc_variant.json"
+__all__ = ["UnitReal", "UNITS", "finish_model_description", "FmuFailure", "log_error", "fail", "reporting",
+           "step_reporting", "first_non_finite"]
 
 UNITS = {
     "1": {},
@@ -35,14 +43,6 @@ UNITS = {
     "rad/s": {"rad": "1", "s": "-1"},
 }
 """Units used by the FMUs, with their SI base-unit exponents."""
-
-
-def load_variant(script_file: str, defaults: dict) -> dict:
-    """The variant configuration beside ``script_file`` merged over ``defaults``."""
-    path = Path(script_file).with_name(VARIANT_FILE)
-    if not path.is_file():
-        return dict(defaults)
-    return {**defaults, **json.loads(path.read_text(encoding="utf-8"))}
 
 
 class UnitReal(Real):
@@ -99,9 +99,14 @@ class FmuFailure(RuntimeError):
     """A failure whose reason has already been logged through the FMU logger."""
 
 
+def log_error(slave, message: str) -> None:
+    """Log ``message`` at level error through the FMU logger."""
+    slave.log(message, Fmi2Status.error)
+
+
 def fail(slave, message: str):
-    """Log ``message`` at level error through the FMU logger, then raise :class:`FmuFailure`."""
-    slave.log(f"{slave.instance_name}: {message}", Fmi2Status.error)
+    """Log ``message`` at level error, then raise :class:`FmuFailure` (fmi2Fatal for the importer)."""
+    log_error(slave, message)
     raise FmuFailure(message)
 
 
@@ -120,8 +125,23 @@ def reporting(method):
     return wrapper
 
 
-def check_finite(slave, names, values, t: float) -> None:
-    """Fail with a message naming the first NaN or infinite input."""
+def step_reporting(method):
+    """Decorator for ``do_step``: an unexpected exception is logged and the step discarded."""
+
+    @functools.wraps(method)
+    def wrapper(self, current_time, step_size):
+        try:
+            return method(self, current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - a failed step must not become fmi2Fatal
+            log_error(self, f"do_step at t = {current_time:.9g} s failed: {type(exc).__name__}: {exc}")
+            return False
+
+    return wrapper
+
+
+def first_non_finite(names, values):
+    """``(name, value)`` of the first NaN or infinite value, or None."""
     for name, value in zip(names, values):
         if not math.isfinite(value):
-            fail(slave, f"input {name} = {value} is not finite at t = {t:.9g} s")
+            return name, value
+    return None

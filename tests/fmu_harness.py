@@ -1,0 +1,113 @@
+"""A thin test harness over fmpy's FMU2Slave: variables by name, captured log, cleanup."""
+
+from __future__ import annotations
+
+import shutil
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+from pptc.master import FmuLog
+
+
+FATAL = 4
+
+
+class _Guarded:
+    """Proxy of an FMU2Slave that remembers a fatal status (after which FMI allows no call)."""
+
+    def __init__(self, fmu, owner):
+        self._fmu, self._owner = fmu, owner
+
+    def __getattr__(self, name):
+        attr = getattr(self._fmu, name)
+        if not callable(attr):
+            return attr
+
+        def call(*args, **kwargs):
+            try:
+                return attr(*args, **kwargs)
+            except FMICallException as exc:
+                if exc.status >= FATAL:
+                    self._owner.fatal = True
+                raise
+        return call
+
+
+class Instance:
+    """One FMU instance through fmpy; use as a context manager.
+
+    Parameters set with ``start`` are applied before initialization. After a
+    fatal status the instance is neither terminated nor freed (FMI 2.0 forbids
+    any further call; pythonfmu would double-free).
+    """
+
+    def __init__(self, path, name="inst", start=None, t0=0.0, log=None, initialize=True):
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.log = log or FmuLog()
+        self.name = name
+        self.fatal = False
+        self.fmu = _Guarded(FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                                      modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name), self)
+        # pythonfmu delivers no message at all (not even errors) unless logging is on
+        self.fmu.instantiate(callbacks=self.log.callbacks(), loggingOn=True)
+        if initialize:
+            self.initialize(start or {}, t0)
+
+    def initialize(self, start, t0=0.0):
+        self.fmu.setupExperiment(startTime=t0)
+        self.fmu.enterInitializationMode()
+        self.set(start)
+        self.fmu.exitInitializationMode()
+
+    def vr(self, names):
+        return [self.vars[n].valueReference for n in names]
+
+    def set(self, values: dict):
+        by_type = {}
+        for name, value in values.items():
+            by_type.setdefault(self.vars[name].type, []).append((self.vars[name].valueReference, value))
+        for typ, items in by_type.items():
+            vrs, vals = [i[0] for i in items], [i[1] for i in items]
+            {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean}[typ](vrs, vals)
+
+    def get(self, names):
+        return self.fmu.getReal(self.vr(names))
+
+    def close(self):
+        try:
+            if not self.fatal:
+                self.fmu.terminate()
+                self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def closed_loop(plant: Instance, ctrl: Instance, n: int, h: float, steps: int, k0: int = 0):
+    """Gauss-Seidel loop over two instances; returns rows (t, x.., v, aleph, e1)."""
+    xs = [f"x{i}" for i in range(1, n + 1)]
+    pvr, cxvr = plant.vr(xs), ctrl.vr(xs)
+    cout = ctrl.vr(["v", "e1"])
+    pin, pal = plant.vr(["v"]), plant.vr(["aleph"])
+    rows = []
+    for k in range(k0, k0 + steps):
+        t = k * h
+        x = plant.fmu.getReal(pvr)
+        ctrl.fmu.setReal(cxvr, x)
+        v, e1 = ctrl.fmu.getReal(cout)
+        plant.fmu.setReal(pin, [v])
+        (aleph,) = plant.fmu.getReal(pal)
+        rows.append((t, *x, v, aleph, e1))
+        plant.fmu.doStep(t, h)
+        ctrl.fmu.doStep(t, h)
+    return rows
