@@ -144,19 +144,18 @@ class ControllerFmu(Fmi2Slave):
                    ("bound_ratio", "|e1| over the band edge on its side (1 at the edge)", lambda o: o.ratio)]
         outputs += [(f"z{i}", f"backstepping error z{i} = x{i} - alpha{i - 1}", self._z_getter(i))
                     for i in range(2, n + 1)]
-        for name, description, pick in outputs:
+        outputs += [(f"theta{i}_norm", f"Euclidean norm of the weight estimate theta{i}", None)
+                    for i in range(1, n + 1)]
+        # every output value is computed once per evaluation (see _evaluate); getters index into it
+        self._picks = [pick for _, _, pick in outputs[:-n]]
+        for index, (name, description, _) in enumerate(outputs):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=description,
-                                        getter=self._output_getter(pick)))
-        for i in range(1, n + 1):
-            self.register_variable(Real(f"theta{i}_norm", causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-                                        description=f"Euclidean norm of the weight estimate theta{i}",
-                                        getter=self._norm_getter(i - 1)))
+                                        getter=self._output_getter(index)))
         self.register_variable(Integer("status", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
                                        initial=Fmi2Initial.exact, getter=self._get_status,
                                        description="0 = ok, 1 = bound violated, 2 = invalid input (NaN/inf)"))
-        self._outputs = [name for name, _, _ in outputs] + [f"theta{i}_norm" for i in range(1, n + 1)] + ["status"]
+        self._outputs = [name for name, _, _ in outputs] + ["status"]
         for name, unit, text in (("k", "1", "gain k{i} (> 0)"), ("r", "1", "adaptation rate r{i} (> 0)"),
                                  ("sigma", "1/s", "leakage sigma{i} (> 0) of the adaptive law")):
             for i in range(1, n + 1):
@@ -194,17 +193,19 @@ class ControllerFmu(Fmi2Slave):
         self.yr_in = value
         self._out = None
 
-    def _output_getter(self, pick):
-        return lambda: pick(self._evaluate())
+    def _output_getter(self, index):
+        def getter():
+            if self._out is None or self._out_time != self.time:
+                self._evaluate()
+            return self._values[index]
+        return getter
 
     def _z_getter(self, i):
         return lambda o: o.z[i - 1]
 
-    def _norm_getter(self, i):
-        return lambda: self.ctrl.theta_norms()[i]
-
     def _get_status(self):
-        self._evaluate()
+        if self._out is None or self._out_time != self.time:
+            self._evaluate()
         return self.status
 
     def to_xml(self, model_options=dict()):
@@ -242,6 +243,7 @@ class ControllerFmu(Fmi2Slave):
                     self._record_failure(STATUS_INVALID_INPUT, f"control command v became non-finite at "
                                                                f"t = {t:.9g} s (x = {self.x})")
         self._out, self._out_time = out, t
+        self._values = [pick(out) for pick in self._picks] + self.ctrl.theta_norms()
         return out
 
     def _held(self, t, yr, e1, ratio):
