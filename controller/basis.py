@@ -1,8 +1,10 @@
 """Approximator bases behind one interface: MTN polynomials and Gaussian RBFs.
 
 An approximator network outputs ``theta^T S(s)``; the controller only needs a
-basis object with ``size``, ``dim`` and ``__call__(s) -> ndarray``, so the
-choice of approximator is a parameter, not a fork of the code.
+basis object with ``size``, ``dim`` and ``__call__(s) -> list``, so the
+choice of approximator is a parameter, not a fork of the code. Bases return
+plain Python lists: for the sizes here (3 to 125 terms) list arithmetic beats
+numpy's per-call cost, and lists carry complex numbers for the complex step.
 
 - :class:`MTNBasis` - multi-dimensional Taylor network P_m(s) (paper eq. 6):
   all monomials of total degree 1..m, ordered by degree, then
@@ -47,7 +49,7 @@ class MTNBasis:
     >>> b = MTNBasis(2, 2)
     >>> b.exponents()
     [(1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
-    >>> b([2.0, 3.0]).tolist()
+    >>> b([2.0, 3.0])
     [2.0, 3.0, 4.0, 6.0, 9.0]
     """
 
@@ -60,15 +62,13 @@ class MTNBasis:
         # Terms of degree k are combinations with replacement of the d indices,
         # in lexicographic order; each is its degree k-1 parent times one s_j.
         self._combos: list[tuple[int, ...]] = [(j,) for j in range(d)]
-        self._levels: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+        self._products: list[tuple[int, int]] = []   # (parent term, variable) per term of degree >= 2
         prev = {c: i for i, c in enumerate(self._combos)}
         for k in range(2, m + 1):
             start = len(self._combos)
             level = list(itertools.combinations_with_replacement(range(d), k))
-            parents = np.array([prev[c[:-1]] for c in level], dtype=np.intp)
-            var = np.array([c[-1] for c in level], dtype=np.intp)
+            self._products.extend((prev[c[:-1]], c[-1]) for c in level)
             self._combos.extend(level)
-            self._levels.append((start, len(self._combos), parents, var))
             prev = {c: start + i for i, c in enumerate(level)}
         self.size = len(self._combos)
 
@@ -82,12 +82,11 @@ class MTNBasis:
             out.append(tuple(e))
         return out
 
-    def __call__(self, s: Sequence) -> np.ndarray:
-        s = np.asarray(s)
-        out = np.empty(self.size, dtype=np.result_type(s.dtype, np.float64))
-        out[: self.dim] = s
-        for start, stop, parents, var in self._levels:
-            out[start:stop] = out[parents] * s[var]
+    def __call__(self, s: Sequence) -> list:
+        out = list(s[: self.dim])
+        append = out.append
+        for parent, var in self._products:
+            append(out[parent] * s[var])
         return out
 
     def __repr__(self) -> str:
@@ -112,7 +111,7 @@ class RBFBasis:
     Examples
     --------
     >>> b = RBFBasis([3], [1.0])
-    >>> b([0.0]).round(4).tolist()
+    >>> [round(value, 4) for value in b([0.0])]
     [0.3679, 1.0, 0.3679]
     """
 
@@ -136,13 +135,13 @@ class RBFBasis:
         """All centres, shape (size, dim), in basis order."""
         return np.array(list(itertools.product(*self.centres)))
 
-    def __call__(self, s: Sequence) -> np.ndarray:
+    def __call__(self, s: Sequence) -> list:
         out = None
         for d in range(self.dim):
             u = (s[d] - self.centres[d]) / self.widths[d]
             g = np.exp(-(u * u))
             out = g if out is None else np.multiply.outer(out, g).ravel()
-        return out
+        return out.tolist()
 
     def __repr__(self) -> str:
         return f"RBFBasis(counts={self.counts}, half_widths={self.half_widths})"

@@ -16,8 +16,6 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
-
 from .errors import InitialErrorOutsideBand
 from .law import LawOutput, PPTCLaw
 from .parameters import ControllerParameters
@@ -66,13 +64,13 @@ class SampledController:
         self.band = resolve_band(params, t0, x1_0, yr0)
         self.law = PPTCLaw(params, self.band)
         if params.theta0 is None:
-            self.thetas = [np.zeros(s) for s in self.law.sizes]
+            self.thetas = [[0.0] * s for s in self.law.sizes]
         else:
-            self.thetas = [np.array(th, dtype=float) for th in params.theta0]
+            self.thetas = [[float(v) for v in th] for th in params.theta0]
             for i, (th, s) in enumerate(zip(self.thetas, self.law.sizes), start=1):
-                if th.shape != (s,):
-                    raise ValueError(f"controller parameter theta0[{i}] must have {s} weights, got {th.size}")
-        self.g = [np.zeros(s) for s in self.law.sizes]
+                if len(th) != s:
+                    raise ValueError(f"controller parameter theta0[{i}] must have {s} weights, got {len(th)}")
+        self.g = [[0.0] * s for s in self.law.sizes]
         self.t = float(t0)
         self.last: LawOutput | None = None
 
@@ -98,23 +96,23 @@ class SampledController:
 
     def theta_norms(self) -> list[float]:
         """Euclidean norm of each theta_i."""
-        return [float(np.sqrt(th @ th)) for th in self.thetas]
+        return [math.hypot(*th) for th in self.thetas]
 
     def get_state(self) -> dict:
         """A copy of every internal state (JSON-friendly)."""
         return {
             "t": self.t,
-            "theta": [th.tolist() for th in self.thetas],
-            "g": [gi.tolist() for gi in self.g],
+            "theta": [list(th) for th in self.thetas],
+            "g": [list(gi) for gi in self.g],
             "band": [self.band.lo, self.band.hi],
         }
 
     def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state`."""
-        thetas = [np.array(th, dtype=float) for th in state["theta"]]
-        g = [np.array(gi, dtype=float) for gi in state["g"]]
+        thetas = [[float(v) for v in th] for th in state["theta"]]
+        g = [[float(v) for v in gi] for gi in state["g"]]
         sizes = self.law.sizes
-        if [th.size for th in thetas] != sizes or [gi.size for gi in g] != sizes:
+        if [len(th) for th in thetas] != sizes or [len(gi) for gi in g] != sizes:
             raise ValueError(f"controller state must hold weight vectors of sizes {sizes}")
         band = Band(*state["band"])
         if band != self.band:

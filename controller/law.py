@@ -21,9 +21,8 @@ theta has the exact update ``theta(t+h) = E theta + (1 - E)/sigma g`` with
 from __future__ import annotations
 
 import math
+from operator import mul
 from typing import Sequence
-
-import numpy as np
 
 from .basis import MTNBasis, RBFBasis
 from .errors import BoundViolation
@@ -54,7 +53,7 @@ class LawOutput:
         z1 .. zn (z1 = e1).
     alpha : list
         Virtual controls alpha_1 .. alpha_{n-1}.
-    g : list of ndarray
+    g : list of list
         Regressors g_i (r_i zeta1 P or r_i z_i P).
     ratio : float
         |e1| over the band edge on its side.
@@ -86,10 +85,9 @@ class PPTCLaw:
         self.sizes = [b.size for b in self.bases]
         self._k = params.k
         self._r = params.r
-        self._sigma = np.array(params.sigma)
         self._step_cache: dict[float, tuple[list[float], list[float]]] = {}
 
-    def evaluate(self, t, x: Sequence, thetas: Sequence[np.ndarray], fn=math, check: bool = True,
+    def evaluate(self, t, x: Sequence, thetas: Sequence[Sequence], fn=math, check: bool = True,
                  yr=None) -> LawOutput:
         """Evaluate the law at ``(t, x, theta)``.
 
@@ -98,8 +96,8 @@ class PPTCLaw:
         t : float or complex
         x : sequence
             Plant state x1..xn.
-        thetas : sequence of ndarray
-            The n weight vectors.
+        thetas : sequence of sequences
+            The n weight vectors (lists or arrays).
         fn : module
             ``math`` (default) or ``cmath`` for complex-step differentiation.
         check : bool
@@ -127,8 +125,9 @@ class PPTCLaw:
         zeta1, ybar = self.band.transform(e1, omega, fn)
         s = [zeta1]
         P = self.bases[0](s)
-        alpha = -(k[0] * zeta1 + thetas[0] @ P) / ybar + (self.perf.omega_dot(t, fn) / omega) * e1
-        g = [r[0] * zeta1 * P]
+        alpha = -(k[0] * zeta1 + sum(map(mul, thetas[0], P))) / ybar + (self.perf.omega_dot(t, fn) / omega) * e1
+        c = r[0] * zeta1
+        g = [[c * p for p in P]]
         z = [e1]
         alphas = [alpha]
         v = 0.0
@@ -137,8 +136,9 @@ class PPTCLaw:
             z.append(zi)
             s.append(zi)
             P = self.bases[i](s)
-            g.append(r[i] * zi * P)
-            u = -k[i] * zi - thetas[i] @ P
+            c = r[i] * zi
+            g.append([c * p for p in P])
+            u = -k[i] * zi - sum(map(mul, thetas[i], P))
             if i < n - 1:
                 alpha = u
                 alphas.append(alpha)
@@ -146,11 +146,11 @@ class PPTCLaw:
                 v = u / p.iota_c
         return LawOutput(v, yr, e1, zeta1, omega, z, alphas, g, ratio)
 
-    def theta_rate(self, thetas: Sequence[np.ndarray], g: Sequence[np.ndarray]) -> list[np.ndarray]:
+    def theta_rate(self, thetas: Sequence[Sequence], g: Sequence[Sequence]) -> list[list]:
         """theta_i' = g_i - sigma_i theta_i (eqs. 30, 52, 69)."""
-        return [gi - si * th for gi, si, th in zip(g, self.params.sigma, thetas)]
+        return [[gj - si * tj for gj, tj in zip(gi, th)] for gi, si, th in zip(g, self.params.sigma, thetas)]
 
-    def theta_step(self, thetas: Sequence[np.ndarray], g: Sequence[np.ndarray], h: float) -> list[np.ndarray]:
+    def theta_step(self, thetas: Sequence[Sequence], g: Sequence[Sequence], h: float) -> list[list]:
         """Exact update of theta over a step ``h`` with the regressors ``g`` held (spec section 6)."""
         coeffs = self._step_cache.get(h)
         if coeffs is None:
@@ -158,4 +158,4 @@ class PPTCLaw:
             F = [-math.expm1(-s * h) / s for s in self.params.sigma]
             coeffs = self._step_cache[h] = (E, F)
         E, F = coeffs
-        return [e * th + f * gi for e, f, th, gi in zip(E, F, thetas, g)]
+        return [[e * tj + f * gj for tj, gj in zip(th, gi)] for e, f, th, gi in zip(E, F, thetas, g)]

@@ -208,6 +208,12 @@ class ControllerFmu(Fmi2Slave):
             self._evaluate()
         return self.status
 
+    def get_real(self, vrs):
+        return _support.get_real(self, vrs)
+
+    def set_real(self, vrs, values):
+        _support.set_real(self, vrs, values)
+
     def to_xml(self, model_options=dict()):
         inputs = [f"x{i}" for i in range(1, self.order + 1)] + ["yr_in"]
         deps = {name: inputs for name in self._outputs if not name.endswith("_norm")}
@@ -276,7 +282,9 @@ class ControllerFmu(Fmi2Slave):
 
     @step_reporting
     def do_step(self, current_time, step_size):
-        if self.time != current_time:
+        # the FMU's own clock (last point + h) and the importer's t_k may differ by rounding:
+        # within 1e-9 h they are the same communication point and the evaluation is reused
+        if abs(self.time - current_time) > 1e-9 * step_size:
             self.time = float(current_time)
             self._out = None
         self._evaluate()
@@ -307,3 +315,4 @@ class ControllerFmu(Fmi2Slave):
         self._valid = None if last is None else _core.LawOutput(last[0], 0.0, 0.0, last[1], 0.0, last[2], last[3],
                                                                 None, 0.0)
         self._out = None
+

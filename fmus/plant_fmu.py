@@ -111,6 +111,12 @@ class PlantFmu(Fmi2Slave):
             return self.plant.aleph   # the step that uses this v will be discarded
         return self.plant.aleph_for(self.v)
 
+    def get_real(self, vrs):
+        return _support.get_real(self, vrs)
+
+    def set_real(self, vrs, values):
+        _support.set_real(self, vrs, values)
+
     def to_xml(self, model_options=dict()):
         deps = {f"x{i}": [] for i in range(1, self.order + 1)}
         deps.update({"y": [], "aleph": ["v"]})
@@ -161,3 +167,4 @@ class PlantFmu(Fmi2Slave):
         self.v, self.time, self.initialized = state["v"], state["time"], state["initialized"]
         self.plant = self._make_plant()
         self.plant.set_state(state["plant"])
+

@@ -32,7 +32,7 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["UnitReal", "UNITS", "finish_model_description", "FmuFailure", "log_error", "fail", "reporting",
+__all__ = ["get_real", "set_real", "UnitReal", "UNITS", "finish_model_description", "FmuFailure", "log_error", "fail", "reporting",
            "step_reporting", "first_non_finite"]
 
 UNITS = {
@@ -43,6 +43,35 @@ UNITS = {
     "rad/s": {"rad": "1", "s": "-1"},
 }
 """Units used by the FMUs, with their SI base-unit exponents."""
+
+
+def _real_tables(slave):
+    tables = getattr(slave, "_pptc_real_tables", None)
+    if tables is None:
+        reals = {vr: v for vr, v in slave.vars.items() if isinstance(v, Real)}
+        tables = slave._pptc_real_tables = ({vr: v.getter for vr, v in reals.items()},
+                                            {vr: v.setter for vr, v in reals.items()})
+    return tables
+
+
+def get_real(slave, vrs):
+    """``Fmi2Slave.get_real`` without pythonfmu's per-variable ABC ``isinstance`` check."""
+    getters = _real_tables(slave)[0]
+    try:
+        return [float(getters[vr]()) for vr in vrs]
+    except KeyError as exc:
+        raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
+
+
+def set_real(slave, vrs, values) -> None:
+    """``Fmi2Slave.set_real`` with the setters looked up once."""
+    setters = _real_tables(slave)[1]
+    for vr, value in zip(vrs, values):
+        try:
+            setter = setters[vr]
+        except KeyError:
+            raise TypeError(f"Variable with valueReference={vr} is not of type Real!") from None
+        setter(value)
 
 
 class UnitReal(Real):

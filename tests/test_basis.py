@@ -50,8 +50,8 @@ def test_mtn_complex_step_derivative():
     b = MTNBasis(2, 3)
     s = np.array([0.3, -0.7])
     d = np.array([1.0, 0.5])
-    cs = b(s + 1e-30j * d).imag / 1e-30
-    fd = (b(s + 1e-6 * d) - b(s - 1e-6 * d)) / 2e-6
+    cs = np.array(b(s + 1e-30j * d)).imag / 1e-30
+    fd = (np.array(b(s + 1e-6 * d)) - np.array(b(s - 1e-6 * d))) / 2e-6
     assert cs == pytest.approx(fd, rel=1e-7, abs=1e-9)
 
 
@@ -72,7 +72,7 @@ def test_rbf_shape_and_grid():
     # at a centre its own basis function is 1; its grid neighbour along input 2 is exp(-1)
     j = 62  # the middle centre (0, 0, 0)
     assert grid[j] == pytest.approx([0.0, 0.0, 0.0])
-    S = b(grid[j])
+    S = np.array(b(grid[j]))
     assert S[j] == pytest.approx(1.0)
     assert S[j + 1] == pytest.approx(math.exp(-1.0))
     assert S.argmax() == j

@@ -122,7 +122,7 @@ def test_complex_step_dv_dt_matches_central_difference(name):
         t = rng.uniform(0.0, 10.0)
         x = rng.normal(scale=0.05, size=ode.n)
         x[0] += ode.law.ref(t)
-        thetas = [rng.normal(scale=0.5, size=s) for s in ode.law.sizes]
+        thetas = [rng.normal(scale=0.5, size=s).tolist() for s in ode.law.sizes]
         aleph = rng.normal()
         out = ode.law.evaluate(t, x, thetas)
         dx = np.array(ode.model.rhs(t, list(x), aleph))
@@ -131,7 +131,8 @@ def test_complex_step_dv_dt_matches_central_difference(name):
         daleph = ode(t, y)[ode.n]
 
         def v_at(eps):
-            return ode.law.evaluate(t + eps, x + eps * dx, [th + eps * d for th, d in zip(thetas, dth)]).v
+            return ode.law.evaluate(t + eps, x + eps * dx,
+                                    [np.add(th, eps * np.array(d)) for th, d in zip(thetas, dth)]).v
 
         fd = (v_at(1e-6) - v_at(-1e-6)) / 2e-6
         hp = ode.hyst
@@ -139,6 +140,6 @@ def test_complex_step_dv_dt_matches_central_difference(name):
         assert daleph == pytest.approx(expected, rel=1e-6, abs=1e-6)
         # and the complex step itself
         xc = [x[i] + 1e-30j * dx[i] for i in range(ode.n)]
-        vc = ode.law.evaluate(t + 1e-30j, xc, [th + 1e-30j * d for th, d in zip(thetas, dth)], fn=cmath,
-                              check=False).v
+        vc = ode.law.evaluate(t + 1e-30j, xc, [np.add(th, 1e-30j * np.array(d)) for th, d in zip(thetas, dth)],
+                              fn=cmath, check=False).v
         assert vc.imag / 1e-30 == pytest.approx(fd, rel=1e-6, abs=1e-8)

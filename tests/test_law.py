@@ -43,7 +43,7 @@ def test_law_any_order_matches_hand_written(n):
         assert out.v == pytest.approx(_independent_v(p, t, x, thetas), rel=1e-12)
         assert len(out.z) == n and len(out.alpha) == n - 1 and len(out.g) == n
         # regressors: r1 zeta1 P(s1) and r_i z_i P(s_i)
-        assert out.g[0] == pytest.approx(p.r[0] * out.zeta1 * law.bases[0]([out.zeta1]))
+        assert out.g[0] == pytest.approx([p.r[0] * out.zeta1 * q for q in law.bases[0]([out.zeta1])])
 
 
 def test_theta_step_is_exact_for_held_regressor():

@@ -46,7 +46,7 @@ class ClosedLoopODE:
 
     def unpack(self, y: np.ndarray):
         parts = np.split(y, self.splits)
-        return parts[0][: self.n], float(parts[0][self.n]), parts[1:]
+        return parts[0][: self.n].tolist(), float(parts[0][self.n]), [p.tolist() for p in parts[1:]]
 
     def initial_state(self, t0: float) -> np.ndarray:
         """[x0, aleph(t0+), theta0]; aleph jumps if v(t0) differs from the memory's v0."""
@@ -63,7 +63,7 @@ class ClosedLoopODE:
         dx = self.model.rhs(t, x, aleph)
         dth = self.law.theta_rate(thetas, out.g)
         xc = [x[i] + 1j * _EPS * dx[i] for i in range(self.n)]
-        thc = [th + 1j * _EPS * d for th, d in zip(thetas, dth)]
+        thc = [[tj + 1j * _EPS * dj for tj, dj in zip(th, d)] for th, d in zip(thetas, dth)]
         vdot = self.law.evaluate(t + 1j * _EPS, xc, thc, fn=cmath, check=False).v.imag / _EPS
         hp = self.hyst
         daleph = hp.hbar * abs(vdot) * (hp.iota * out.v - aleph) + hp.Lambda * vdot
@@ -133,7 +133,7 @@ def simulate_continuous(
         e1.append(out.e1)
         omega.append(out.omega)
         ratio.append(out.ratio)
-        norms.append([math.sqrt(th @ th) for th in thetas])
+        norms.append([math.hypot(*th) for th in thetas])
     status, message, vt, vr = "ok", "", None, None
     if sol.status == 1 and sol.t_events[0].size:
         vt = float(sol.t_events[0][0])

@@ -1,0 +1,263 @@
+"""The fixed-step co-simulation master: lifecycle and step loop.
+
+Usage::
+
+    with CoSimulation(system, order="gauss-seidel") as sim:
+        sim.initialize(experiment)
+        sim.run(experiment, observer)
+
+``observer(k, t, values)`` is called at every communication point t_k after the
+exchange (see :mod:`pptc.master.schedule` for what the values are in each
+order); ``values[sim.slot("inst.var")]`` is the current value of a connected or
+recorded variable. The observer may return True to stop the run.
+
+Time is ``start + k * step`` from the integer step counter k. On any failure
+the instances are still terminated and freed (except after a fatal status, when
+FMI 2.0 forbids further calls) and their extracted folders removed, when the
+``with`` block is left.
+"""
+
+from __future__ import annotations
+
+import operator
+from pathlib import Path
+
+from .errors import ConfigurationError, FmuCallError
+from .fmilog import FmuLog
+from .fmu import FmuInstance, load_model_description
+from .schedule import make_plan
+from .system import ORDERS, Experiment, System, split_name
+
+__all__ = ["CoSimulation", "validate_system"]
+
+
+def _qualified(name: str, where: str):
+    try:
+        return split_name(name)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc), where) from None
+
+
+def validate_system(system: System, descriptions: dict) -> list:
+    """Check connections and start values against the model descriptions.
+
+    Parameters
+    ----------
+    descriptions : dict
+        instance name -> object with ``variables`` (name -> fmpy ModelVariable).
+
+    Returns
+    -------
+    list of ((src_inst, src_var), (dst_inst, dst_var))
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the item at fault in ``where`` (``connections[i].from`` ...).
+    """
+
+    def lookup(name, where):
+        inst, var = _qualified(name, where)
+        if inst not in descriptions:
+            import difflib
+
+            close = difflib.get_close_matches(inst, list(descriptions), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ConfigurationError(f"unknown instance {inst!r} in {name!r}{hint}", where)
+        try:
+            return inst, var, descriptions[inst].variable(var)
+        except ConfigurationError as exc:
+            raise ConfigurationError(str(exc), where) from None
+
+    pairs, fed = [], {}
+    for i, c in enumerate(system.connections):
+        si, sv, src = lookup(c.source, f"connections[{i}].from")
+        di, dv, dst = lookup(c.target, f"connections[{i}].to")
+        if src.causality != "output":
+            raise ConfigurationError(f"{c.source} is not an output (causality {src.causality}); a connection "
+                                     f"goes from an output to an input", f"connections[{i}].from")
+        if dst.causality != "input":
+            raise ConfigurationError(f"{c.target} is not an input (causality {dst.causality}); a connection "
+                                     f"goes from an output to an input", f"connections[{i}].to")
+        if src.type != dst.type:
+            raise ConfigurationError(f"{c.source} ({src.type}) and {c.target} ({dst.type}) have different types",
+                                     f"connections[{i}]")
+        if (di, dv) in fed:
+            raise ConfigurationError(f"{c.target} has two sources: {fed[(di, dv)]} and {c.source}",
+                                     f"connections[{i}].to")
+        fed[(di, dv)] = c.source
+        pairs.append(((si, sv), (di, dv)))
+    for spec in system.instances:
+        d = descriptions[spec.name]
+        for name in spec.parameters:
+            v = d.variable(name) if name in d.variables else None
+            if v is None:
+                lookup(f"{spec.name}.{name}", f"instances.{spec.name}.parameters.{name}")
+            elif v.causality != "parameter":
+                raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})",
+                                         f"instances.{spec.name}.parameters.{name}")
+        for name in spec.start:
+            v = d.variable(name) if name in d.variables else None
+            if v is None:
+                lookup(f"{spec.name}.{name}", f"instances.{spec.name}.start.{name}")
+            elif v.causality not in ("input", "parameter") and v.initial not in ("exact", "approx"):
+                raise ConfigurationError(f"{spec.name}.{name} has no start value to set (causality {v.causality})",
+                                         f"instances.{spec.name}.start.{name}")
+    for i, name in enumerate(system.record):
+        lookup(name, f"output.record[{i}]")
+    return pairs
+
+
+class _Description:
+    """Model description of one instance, before it is instantiated."""
+
+    def __init__(self, name: str, path: Path):
+        self.name, self.path = name, path
+        self.md = load_model_description(path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+
+    variable = FmuInstance.variable
+
+
+class CoSimulation:
+    """A set of FMU instances co-simulated with a fixed step (context manager)."""
+
+    def __init__(self, system: System, order: str = "gauss-seidel", log: FmuLog | None = None) -> None:
+        if order not in ORDERS:
+            raise ConfigurationError(f"unknown order {order!r}; choose one of {', '.join(ORDERS)}", "order")
+        self.system, self.order = system, order
+        self.log = log or FmuLog()
+        names = [s.name for s in system.instances]
+        if len(set(names)) != len(names):
+            raise ConfigurationError("two instances have the same name", "instances")
+        descriptions = {}
+        for spec in system.instances:
+            if not Path(spec.fmu).is_file():
+                raise ConfigurationError(f"FMU file {spec.fmu} does not exist", f"instances.{spec.name}.fmu")
+            descriptions[spec.name] = _Description(spec.name, Path(spec.fmu))
+        self.connections = validate_system(system, descriptions)
+        record = [split_name(r) for r in system.record]
+        self.plan = make_plan(descriptions, self.connections, record, order)
+        self._init_plan = make_plan(descriptions, self.connections, record, "gauss-seidel") \
+            if order == "gauss-seidel" else self.plan
+        self._descriptions = descriptions
+        self.instances: dict[str, FmuInstance] = {}
+        self.values = [0.0] * self.plan.n_slots
+        self.steps_done = 0
+
+    def slot(self, qualified: str) -> int:
+        """Index in the observer's ``values`` of a connected or recorded variable."""
+        return self.plan.slots[split_name(qualified)]
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def __enter__(self):
+        try:
+            for spec in self.system.instances:
+                self.instances[spec.name] = FmuInstance(spec.name, Path(spec.fmu), self.log,
+                                                        self._descriptions[spec.name].md)
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self) -> list[str]:
+        """Terminate and free every instance, remove extracted folders; returns problems met."""
+        problems = []
+        for inst in self.instances.values():
+            problems += inst.close()
+        self.instances = {}
+        return problems
+
+    def _compile(self, plan):
+        """The plan as a list of closures over prepared accessors."""
+        ops, vals = [], self.values
+        for stage in plan.stages:
+            inst = self.instances[stage.instance]
+            accessors = inst.access(stage.kind, stage.variables)
+            # accessors are per type, in first-seen order; split the slots the same way
+            by_type: dict[str, list[int]] = {}
+            for var, slot in zip(stage.variables, stage.slots):
+                by_type.setdefault(inst.variables[var].type, []).append(slot)
+            for acc, slots in zip(accessors, by_type.values()):
+                ops.append(self._op(stage.kind, acc, slots, vals))
+        return ops
+
+    @staticmethod
+    def _op(kind, acc, slots, vals):
+        if kind == "get":
+            if slots == list(range(slots[0], slots[0] + len(slots))):
+                a, b = slots[0], slots[0] + len(slots)
+
+                def get():
+                    vals[a:b] = acc.get()
+            else:
+                def get():
+                    for s, value in zip(slots, acc.get()):
+                        vals[s] = value
+            return get
+        pick = operator.itemgetter(*slots) if len(slots) > 1 else (lambda v, s=slots[0]: (v[s],))
+
+        def put():
+            acc.set(pick(vals))
+        return put
+
+    def initialize(self, experiment: Experiment) -> None:
+        """setupExperiment, initialization mode with parameters, start values and one exchange."""
+        experiment.validate()
+        for spec in self.system.instances:
+            inst = self.instances[spec.name]
+            inst.setup(experiment.start, experiment.stop)
+            inst.enter_initialization()
+            values = {**spec.parameters, **spec.start}
+            if values:
+                inst.set_values(values)
+        try:
+            for op in self._compile(self._init_plan):
+                op()
+        except FmuCallError as exc:
+            raise FmuCallError(exc.instance, exc.function, exc.status, experiment.start, exc.messages) from None
+        for inst in self.instances.values():
+            inst.exit_initialization()
+
+    def run(self, experiment: Experiment, observer=None) -> int:
+        """Step from start to stop; returns the number of steps done.
+
+        Raises
+        ------
+        FmuCallError
+            With the communication point of the failed call; ``steps_done`` says how far it got.
+        """
+        ops = self._compile(self.plan)
+        insts = list(self.instances.values())
+        t0, h, n = experiment.start, experiment.step, experiment.steps
+        vals = self.values
+        self.steps_done = 0
+        t = t0
+        try:
+            for k in range(n + 1):
+                t = t0 + k * h
+                for op in ops:
+                    op()
+                if observer is not None and observer(k, t, vals):
+                    break
+                if k == n:
+                    break
+                for inst in insts:
+                    inst.do_step(t, h)
+                self.steps_done = k + 1
+        except FmuCallError as exc:
+            raise FmuCallError(exc.instance, exc.function, exc.status, t, exc.messages) from None
+        return self.steps_done
+
+    def get(self, qualified: str):
+        """Read one variable now (e.g. after a failure); None if the instance cannot be called."""
+        inst_name, var = split_name(qualified)
+        inst = self.instances.get(inst_name)
+        if inst is None or inst.fatal:
+            return None
+        (acc,) = inst.access("get", [var])
+        return acc.get()[0]

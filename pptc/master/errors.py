@@ -1,0 +1,50 @@
+"""Exceptions of the master: configuration mistakes and failed FMI calls."""
+
+from __future__ import annotations
+
+__all__ = ["MasterError", "ConfigurationError", "FmuCallError"]
+
+
+class MasterError(Exception):
+    """Base class of the master's errors."""
+
+
+class ConfigurationError(MasterError):
+    """The system description is inconsistent with the FMUs (unknown variable, bad connection ...).
+
+    ``where`` names the offending item (e.g. ``connections[2].to``) for the caller's message.
+    """
+
+    def __init__(self, message: str, where: str = "") -> None:
+        self.where = where
+        super().__init__(message)
+
+
+class FmuCallError(MasterError):
+    """An FMI function returned discard, error or fatal.
+
+    Attributes
+    ----------
+    instance : str
+    function : str
+        e.g. ``fmi2DoStep``.
+    status : int
+        fmi2Status (2 discard, 3 error, 4 fatal).
+    time : float or None
+        Communication point of the failed call.
+    messages : list of str
+        What the instance logged at level error or above just before.
+    """
+
+    STATUS = {1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+
+    def __init__(self, instance: str, function: str, status: int, time: float | None, messages: list[str]):
+        self.instance, self.function, self.status, self.time = instance, function, status, time
+        self.messages = list(messages)
+        when = "" if time is None else f" at t = {time:.9g} s"
+        reason = f": {self.messages[-1]}" if self.messages else " (the FMU logged no reason)"
+        super().__init__(f"{instance}: {function} returned {self.status_name}{when}{reason}")
+
+    @property
+    def status_name(self) -> str:
+        return self.STATUS.get(self.status, str(self.status))
