@@ -2,8 +2,9 @@
 
 Examples::
 
-    pptc build                 # build all FMUs into the project's fmus/ folder
-    pptc build --out /tmp/fmus --force
+    pptc run scenarios/example1.toml          # build what is missing, co-simulate, write runs/example1/
+    pptc run scenarios/example2.toml --step 0.01 --stop 100 --order jacobi
+    pptc build                                # build all FMUs into the project's fmus/ folder
 """
 
 from __future__ import annotations
@@ -39,10 +40,53 @@ def _cmd_build(args) -> int:
     return 0
 
 
+def _cmd_run(args) -> int:
+    from .build import VARIANTS
+    from .master import ConfigurationError
+    from .run import OutputError, choose_out_dir, run_scenario, text_summary
+    from .scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
+        scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
+        out_dir = choose_out_dir(scenario, args.out, args.force)
+    except (ScenarioError, OutputError) as exc:
+        raise UserError(str(exc)) from None
+    try:
+        outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures)
+    except ConfigurationError as exc:
+        where = f"{exc.where}: " if exc.where else ""
+        raise UserError(f"{scenario.source}: {where}{exc}") from None
+    if not args.quiet:
+        print(text_summary(outcome))
+    elif outcome.status != "ok":
+        print(f"pptc run {scenario.name}: {outcome.status}: {outcome.summary['message']}", file=sys.stderr)
+    return outcome.exit_code
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pptc", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    r = sub.add_parser("run", help="co-simulate a scenario: results.csv, summary.json, figures",
+                       description="Co-simulate a scenario with the fmpy master. Builds missing built-in FMUs, "
+                                   "writes results.csv (as the run goes), summary.json and PNG figures into the "
+                                   "run folder. Exit codes: 0 ok, 2 bad input, 3 bound violated, 4 FMU failure, "
+                                   "130 interrupted.",
+                       epilog="examples:\n  pptc run scenarios/example1.toml\n"
+                              "  pptc run scenarios/example2.toml --step 0.01 --stop 100\n"
+                              "  pptc run scenarios/example1.toml --order jacobi --out runs/ex1-jacobi --force",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML)")
+    r.add_argument("--out", metavar="DIR", help="run folder (default runs/<scenario name>/, or a new "
+                                                "runs/<name>-N/ if that one holds a run)")
+    r.add_argument("--force", action="store_true", help="replace the results in an existing --out folder")
+    r.add_argument("--step", type=float, metavar="H", help="communication step in s (overrides the scenario)")
+    r.add_argument("--stop", type=float, metavar="T", help="stop time in s (overrides the scenario)")
+    r.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the scenario)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.set_defaults(func=_cmd_run)
     b = sub.add_parser("build", help="build the plant and controller FMUs",
                        description="Build the plant FMUs (one per plant model) and the controller FMUs (one per "
                                    "order) with pythonfmu. Unchanged FMUs are not rebuilt.",

@@ -1,0 +1,133 @@
+"""Figures of a run, one PNG each, in the manner of the paper's Figures 3-11.
+
+Per analysis loop (file names carry the loop label when there are several):
+
+- ``tracking.png`` - y and y_r (Figures 3, 7);
+- ``error_funnel.png`` - e1 inside its band (Figures 4, 8);
+- ``states.png`` - x1..xn (Figures 5, 9);
+- ``v_aleph.png`` - v and aleph against time (Figures 6, 10);
+- ``hysteresis_loop.png`` - aleph against v over the second half of the run (past the start-up);
+- ``theta_norms.png`` - the norms of the weight estimates;
+- ``errors_compared.png`` - e1 of every loop on one plot (Figure 11), with two or more loops.
+
+Long runs are thinned to at most ``MAX_POINTS`` points per line (every k-th sample:
+no averaging, so oscillations keep their amplitude).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_figures", "MAX_POINTS"]
+
+MAX_POINTS = 20000
+
+
+def _thin(*arrays):
+    n = len(arrays[0])
+    stride = max(1, -(-n // MAX_POINTS))
+    return [a[::stride] for a in arrays]
+
+
+def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -> list[Path]:
+    """Write the figures; ``columns`` maps ``time`` and ``instance.variable`` to arrays."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    written = []
+    t = columns["time"]
+
+    def save(fig, name):
+        path = out_dir / name
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    def col(name):
+        return None if name is None else columns.get(name)
+
+    def mark(ax):
+        if violation_time is not None:
+            ax.axvline(violation_time, color="red", lw=0.8, ls=":", label=f"bound violated, t = {violation_time:.4g} s")
+
+    many = len(analysis) > 1
+    for loop in analysis:
+        sig = loop.signals
+        suffix = f"_{loop.label}" if many else ""
+        title = f" ({loop.label})" if many else ""
+        y, yr = col(sig.get("y")), col(sig.get("yr"))
+        if y is not None or yr is not None:
+            fig, ax = plt.subplots(figsize=(7, 3.6))
+            if yr is not None:
+                ax.plot(*_thin(t, yr), "r--", lw=1.2, label="$y_r$")
+            if y is not None:
+                ax.plot(*_thin(t, y), "b-", lw=0.9, label="$y$")
+            mark(ax)
+            ax.set(xlabel="time (s)", ylabel="output", title=f"Desired trajectory and output{title}")
+            ax.legend(loc="upper right")
+            save(fig, f"tracking{suffix}.png")
+        e1 = col(sig.get("e1"))
+        if e1 is not None:
+            fig, ax = plt.subplots(figsize=(7, 3.6))
+            lo, hi = col(sig.get("band_lower")), col(sig.get("band_upper"))
+            if lo is not None and hi is not None:
+                ax.plot(*_thin(t, hi), "r--", lw=1.0, label="band edges")
+                ax.plot(*_thin(t, lo), "r--", lw=1.0)
+            ax.plot(*_thin(t, e1), "b-", lw=0.7, label="$e_1$")
+            mark(ax)
+            ax.set(xlabel="time (s)", ylabel="$e_1$", title=f"Tracking error inside the prescribed band{title}")
+            ax.legend(loc="upper right")
+            save(fig, f"error_funnel{suffix}.png")
+        states = [col(s) for s in sig.get("states", [])]
+        if states and all(s is not None for s in states):
+            fig, axes = plt.subplots(len(states), 1, figsize=(7, 1.9 * len(states) + 0.6), sharex=True)
+            axes = np.atleast_1d(axes)
+            for i, (ax, s) in enumerate(zip(axes, states), start=1):
+                ax.plot(*_thin(t, s), lw=0.7)
+                ax.set_ylabel(f"$x_{i}$")
+            axes[0].set_title(f"States{title}")
+            axes[-1].set_xlabel("time (s)")
+            save(fig, f"states{suffix}.png")
+        v, aleph = col(sig.get("v")), col(sig.get("aleph"))
+        if v is not None and aleph is not None:
+            fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True)
+            a1.plot(*_thin(t, aleph), "b-", lw=0.6)
+            a1.set(ylabel="$\\aleph$", title=f"Hysteresis output and input{title}")
+            a2.plot(*_thin(t, v), "g-", lw=0.6)
+            a2.set(ylabel="$v$", xlabel="time (s)")
+            save(fig, f"v_aleph{suffix}.png")
+            half = t >= t[0] + 0.5 * (t[-1] - t[0])     # the steady oscillation, past the start-up transient
+            fig, ax = plt.subplots(figsize=(5.2, 4.4))
+            ax.plot(*_thin(v[half], aleph[half]), "b-", lw=0.4)
+            ax.set(xlabel="$v$", ylabel="$\\aleph$", title=f"Hysteresis loop, t >= {t[half][0]:.3g} s{title}")
+            save(fig, f"hysteresis_loop{suffix}.png")
+        norms = [col(s) for s in sig.get("theta_norms", [])]
+        if norms and all(s is not None for s in norms):
+            fig, ax = plt.subplots(figsize=(7, 3.6))
+            for i, s in enumerate(norms, start=1):
+                ax.plot(*_thin(t, s), lw=0.9, label=f"$\\|\\hat\\theta_{i}\\|$")
+            ax.set(xlabel="time (s)", ylabel="norm", title=f"Weight estimates{title}")
+            ax.legend(loc="upper right")
+            save(fig, f"theta_norms{suffix}.png")
+    if many:
+        loops = [(a.label, col(a.signals.get("e1")), col(a.signals.get("band_lower")), col(a.signals.get("band_upper")))
+                 for a in analysis]
+        loops = [lp for lp in loops if lp[1] is not None]
+        if len(loops) > 1:
+            fig, ax = plt.subplots(figsize=(7, 3.6))
+            for label, e1, _, _ in loops:
+                ax.plot(*_thin(t, e1), lw=0.8, label=f"$e_1$, {label}")
+            lo, hi = loops[0][2], loops[0][3]
+            if lo is not None and hi is not None:
+                ax.plot(*_thin(t, hi), "k--", lw=0.8, label="band edges")
+                ax.plot(*_thin(t, lo), "k--", lw=0.8)
+            ax.set(xlabel="time (s)", ylabel="$e_1$", title="Tracking errors compared")
+            ax.legend(loc="upper right")
+            save(fig, "errors_compared.png")
+    return written

@@ -1,0 +1,308 @@
+"""``pptc run``: co-simulate a scenario and write results, summary and figures.
+
+Exit codes: 0 ok, 2 bad input (scenario, options, output folder), 3 the
+prescribed bound was violated, 4 an FMU failed otherwise, 130 interrupted
+(SIGINT or SIGTERM). Whatever was computed is kept: ``results.csv`` is written
+as the run goes and ``summary.json`` is always written (atomically).
+
+What a row of ``results.csv`` holds (one row per recorded communication point
+t_k = start + k h):
+
+- Gauss-Seidel: the values after the exchange at t_k - x(t_k), v_k computed from
+  them, aleph after its jump to v_k, e1(t_k).
+- Jacobi: each FMU's outputs at t_k as left by the step to t_k, computed from the
+  inputs it received at t_{k-1}: x(t_k), v computed from x(t_{k-1}) (at time t_k, with
+  the weights of t_k), aleph for the v it held over the last step; inputs as set at t_k.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import operator
+import os
+import signal
+import sys
+import time
+from array import array
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .build import VARIANTS, build_all, default_fmu_dir, fmu_path
+from .master import ConfigurationError, CoSimulation, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, \
+    System
+from .master.fmu import load_model_description
+from .metrics import LoopMetrics
+from .scenario import Scenario, ScenarioError
+
+__all__ = ["run_scenario", "RunOutcome", "EXIT_CODES", "choose_out_dir", "Interrupted"]
+
+EXIT_CODES = {"ok": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
+RESULT_FILES = ("results.csv", "summary.json")
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM, turned into the same path as Ctrl-C."""
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used."""
+
+
+@dataclass
+class RunOutcome:
+    status: str
+    exit_code: int
+    out_dir: Path
+    summary: dict = field(default_factory=dict)
+
+
+def choose_out_dir(scenario: Scenario, out: str | None, force: bool) -> Path:
+    """The run folder: ``--out`` (refused if it holds a run, unless ``force``) or a new
+    ``runs/<name>`` (``runs/<name>-2``, ``-3`` ... when taken). Checked writable now."""
+    if out:
+        path = Path(out)
+        if path.exists() and not path.is_dir():
+            raise OutputError(f"--out {path}: exists and is not a folder")
+        taken = path.is_dir() and any((path / f).exists() for f in RESULT_FILES)
+        if taken and not force:
+            raise OutputError(f"--out {path}: already holds a run; use --force to replace it, or another folder")
+        if taken:
+            for f in list(path.glob("*.png")) + [path / f for f in RESULT_FILES]:
+                f.unlink(missing_ok=True)
+    else:
+        base = Path("runs") / scenario.name
+        path, n = base, 2
+        while path.exists() and any(path.iterdir()):
+            path, n = base.with_name(f"{scenario.name}-{n}"), n + 1
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".pptc-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OutputError(f"cannot write to the output folder {path}: {exc.strerror or exc}") from None
+    return path
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _json_default(value):
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serializable: {value!r}")
+
+
+def _finite_or_none(value):
+    return value if isinstance(value, (int, float)) and math.isfinite(value) else None
+
+
+def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
+    """FMU file per instance; built-in FMUs are built (or found up to date) in fmus/."""
+    builtins = sorted({i.builtin for i in scenario.instances if i.builtin})
+    if builtins:
+        build_all(default_fmu_dir(), names=builtins, log=log)
+    return {i.name: (fmu_path(i.builtin) if i.builtin else i.fmu_path) for i in scenario.instances}
+
+
+def _record_list(scenario: Scenario, paths: dict) -> list[str]:
+    if scenario.record is not None:
+        record = list(scenario.record)
+    else:
+        record = []
+        for inst in scenario.instances:
+            md = load_model_description(paths[inst.name])
+            record += [f"{inst.name}.{v.name}" for v in md.modelVariables if v.causality == "output"]
+    for loop in scenario.analysis:
+        for value in loop.signals.values():
+            for name in value if isinstance(value, list) else [value]:
+                if name not in record:
+                    record.append(name)
+    return record
+
+
+def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progress: bool | None = None,
+                 figures: bool = True, echo=print) -> RunOutcome:
+    """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring)."""
+    build_log = (lambda *_: None) if quiet else echo
+    paths = resolve_fmus(scenario, build_log)
+    record = _record_list(scenario, paths)
+    system = System(
+        instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start) for i in scenario.instances),
+        connections=tuple(Connection(a, b) for a, b in scenario.connections),
+        record=tuple(record),
+    )
+    experiment = Experiment(scenario.start, scenario.stop, scenario.step)
+    log = FmuLog()
+    sim = CoSimulation(system, scenario.order, log)     # validates against the model descriptions
+    rec_slots = [sim.slot(r) for r in record]
+    pick = operator.itemgetter(*rec_slots) if len(rec_slots) > 1 else (lambda v, s=rec_slots[0]: (v[s],))
+    loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
+                         scenario.step) for a in scenario.analysis]
+    updates = [m.update for m in loops]
+    dec = scenario.decimation
+    n_steps = experiment.steps
+    buffer = array("d")
+    last = {"t": None, "k": -1}
+
+    show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
+    bar = None
+    if show:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_steps, unit="step", unit_scale=True, desc=scenario.name, leave=False, mininterval=0.3)
+
+    results = open(out_dir / "results.csv", "w", encoding="utf-8", newline="\n")
+    results.write(",".join(["time"] + record) + "\n")
+    write = results.write
+
+    def observer(k, t, vals):
+        for update in updates:
+            update(vals)
+        last["t"], last["k"] = t, k
+        if k % dec == 0 or k == n_steps:
+            row = (t,) + pick(vals)
+            buffer.extend(row)
+            write(",".join(map(repr, row)) + "\n")
+        if bar is not None and k % 500 == 0:
+            bar.n = k
+            bar.refresh() if bar.n == 0 else bar.update(0)
+        return False
+
+    status, message, failure = "ok", "", None
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_sigterm(signum, frame):
+        raise Interrupted()
+
+    in_main = _in_main_thread()
+    if in_main:
+        signal.signal(signal.SIGTERM, on_sigterm)
+    wall0 = time.perf_counter()
+    try:
+        try:
+            with sim:                       # instances are terminated and freed when this block is left
+                sim.initialize(experiment)
+                sim.run(experiment, observer)
+        except FmuCallError as exc:
+            failure = exc
+            status, message = "error", str(exc)
+            if _bound_violated(sim, scenario):
+                status = "bound_violated"
+        except KeyboardInterrupt:
+            t_now = last["t"]
+            status = "interrupted"
+            message = f"interrupted at t = {t_now:.9g} s" if t_now is not None else "interrupted"
+    finally:
+        wall = time.perf_counter() - wall0
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
+        results.close()
+        if bar is not None:
+            bar.close()
+
+    width = len(record) + 1
+    data = np.frombuffer(buffer, dtype=float).reshape(-1, width) if len(buffer) else np.empty((0, width))
+    columns = {"time": data[:, 0], **{name: data[:, i + 1] for i, name in enumerate(record)}}
+    t_end = last["t"]
+    duration = (t_end - scenario.start) if t_end is not None else 0.0
+    step_recorded = scenario.step * dec
+    loop_summaries = {}
+    for loop, spec in zip(loops, scenario.analysis):
+        v = columns.get(spec.signals.get("v"))
+        s = loop.summary(duration, v, step_recorded, spec.min_frequency_hz)
+        s["violation_time"] = t_end if status == "bound_violated" and _loop_violated(sim, spec) else None
+        loop_summaries[loop.label] = {k: _finite_or_none(val) if k != "violation_time" else val
+                                      for k, val in s.items()}
+    first = next(iter(loop_summaries.values()), {})
+    summary = {
+        "scenario": scenario.name,
+        "source": str(scenario.source),
+        "status": status,
+        "message": message,
+        "t_end": t_end,
+        "steps": sim.steps_done,
+        "wall_s": wall,
+        "max_bound_ratio": first.get("max_bound_ratio"),
+        "rms_e1_last_10s": first.get("rms_e1_last_10s"),
+        "max_abs_v": first.get("max_abs_v"),
+        "max_abs_aleph": first.get("max_abs_aleph"),
+        "violation_time": next((s["violation_time"] for s in loop_summaries.values() if s["violation_time"]), None),
+        "v_total_variation_per_s": first.get("v_total_variation_per_s"),
+        "v_dominant_frequency_hz": first.get("v_dominant_frequency_hz"),
+        "loops": loop_summaries,
+        "experiment": {"start": scenario.start, "stop": scenario.stop, "step": scenario.step, "order": scenario.order,
+                       "decimation": dec},
+        "failed_instance": failure.instance if failure else None,
+        "failed_call": failure.function if failure else None,
+        "fmu_messages": [str(r) for r in log.errors()],
+        "fmus": {name: str(p) for name, p in paths.items()},
+        "results": "results.csv",
+        "rows": int(data.shape[0]),
+        "figures": [],
+    }
+    _write_json_atomic(out_dir / "summary.json", summary)
+    if figures and data.shape[0] > 1:
+        try:
+            written = _figures(out_dir, columns, scenario, summary["violation_time"])
+            summary["figures"] = [p.name for p in written]
+        except Exception as exc:  # noqa: BLE001 - figures are a by-product; the results stand
+            summary["figures_error"] = f"{type(exc).__name__}: {exc}"
+        _write_json_atomic(out_dir / "summary.json", summary)
+    return RunOutcome(status, EXIT_CODES[status], out_dir, summary)
+
+
+def _figures(out_dir, columns, scenario, violation_time):
+    from .figures import write_figures
+
+    return write_figures(out_dir, columns, scenario.analysis, violation_time)
+
+
+def _in_main_thread() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _loop_violated(sim: CoSimulation, spec) -> bool:
+    name = spec.signals.get("status")
+    if name is None:
+        return False
+    value = sim.values[sim.slot(name)]
+    return value == 1
+
+
+def _bound_violated(sim: CoSimulation, scenario: Scenario) -> bool:
+    """A failed step counts as a bound violation when a loop's status output says 1."""
+    return any(_loop_violated(sim, spec) for spec in scenario.analysis)
+
+
+def text_summary(outcome: RunOutcome) -> str:
+    """A one-screen summary of a run."""
+    s = outcome.summary
+    e = s["experiment"]
+    lines = [f"pptc run {s['scenario']}: {s['status']}"
+             f"  ({s['steps']} steps, t = {e['start']:g}..{s['t_end'] if s['t_end'] is not None else e['start']:g} s,"
+             f" h = {e['step']:g}, {e['order']}, {s['wall_s']:.2f} s)"]
+    if s["message"]:
+        lines.append(f"  {s['message']}")
+
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    for label, m in s["loops"].items():
+        lines.append(f"  {label}: max |e1|/edge {fmt(m['max_bound_ratio'], '.3f')}, RMS e1 last 10 s "
+                     f"{fmt(m['rms_e1_last_10s'], '.3g')}, max |v| {fmt(m['max_abs_v'], '.4g')}, max |aleph| "
+                     f"{fmt(m['max_abs_aleph'], '.4g')}")
+        lines.append(f"  {' ' * len(label)}  v: total variation {fmt(m['v_total_variation_per_s'], '.4g')} /s, "
+                     f"dominant frequency {fmt(m['v_dominant_frequency_hz'], '.3g')} Hz"
+                     + (f"; bound violated at t = {m['violation_time']:.9g} s" if m["violation_time"] else ""))
+    lines.append(f"  written to {outcome.out_dir}/: results.csv ({s['rows']} rows), summary.json"
+                 + (f", {len(s['figures'])} figures" if s["figures"] else ""))
+    return "\n".join(lines)

@@ -1,0 +1,306 @@
+"""Scenario files: TOML data describing a co-simulation, validated as written.
+
+A scenario (see ``scenarios/example1.toml``)::
+
+    name = "example1"                  # optional; the file name by default
+    description = "..."                # optional
+
+    [experiment]
+    start = 0.0                        # s, default 0
+    stop = 50.0                        # s
+    step = 1e-3                        # communication step, s
+    order = "gauss-seidel"             # or "jacobi"
+
+    [instances.plant]
+    fmu = "PptcPlantExample1"          # a built-in FMU (built on demand) or a path to an .fmu,
+                                       # relative to this file
+    parameters = { iota = 3.1635 }     # optional: values of causality-parameter variables
+    start = {}                         # optional: start values of inputs
+
+    [[connections]]
+    from = "plant.x1"                  # instance.output
+    to = "controller.x1"               # instance.input
+
+    [output]
+    record = ["plant.x1", ...]         # optional; all outputs of all instances by default
+    decimation = 1                     # optional; record every n-th communication point
+
+    [[analysis]]                       # optional: the loops the summary and the figures describe
+    label = "MTN"
+    e1 = "controller.e1"               # and yr, y, omega, band_lower, band_upper, bound_ratio,
+    v = "controller.v"                 # v, aleph, status, states = [...], theta_norms = [...]
+
+Unknown keys are errors. Every error is a :class:`ScenarioError` naming the
+file, the key path and the problem, with the closest valid name where one
+exists.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Scenario", "Analysis", "ScenarioError", "load_scenario", "ANALYSIS_KEYS"]
+
+ORDERS = ("gauss-seidel", "jacobi")
+ANALYSIS_SCALARS = ("yr", "y", "e1", "omega", "band_lower", "band_upper", "bound_ratio", "v", "aleph", "status")
+ANALYSIS_LISTS = ("states", "theta_norms")
+ANALYSIS_KEYS = ("label", "min_frequency_hz") + ANALYSIS_SCALARS + ANALYSIS_LISTS
+
+
+class ScenarioError(ValueError):
+    """A problem in a scenario: ``file: key.path: problem``."""
+
+    def __init__(self, source: str, where: str, problem: str) -> None:
+        self.source, self.where, self.problem = source, where, problem
+        super().__init__(f"{source}: {where + ': ' if where else ''}{problem}")
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """Which recorded variables form one control loop, for metrics and figures."""
+
+    label: str
+    signals: dict                       # analysis key -> "instance.variable" (lists for states/theta_norms)
+    min_frequency_hz: float = 0.5
+
+    def get(self, key: str):
+        return self.signals.get(key)
+
+
+@dataclass(frozen=True)
+class InstanceEntry:
+    name: str
+    fmu: str                            # as written
+    fmu_path: Path | None               # resolved path, or None for a built-in FMU
+    builtin: str | None
+    parameters: dict = field(default_factory=dict)
+    start: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario."""
+
+    source: Path
+    name: str
+    description: str
+    start: float
+    stop: float
+    step: float
+    order: str
+    instances: tuple[InstanceEntry, ...]
+    connections: tuple[tuple[str, str], ...]
+    record: tuple[str, ...] | None      # None: all outputs
+    decimation: int
+    analysis: tuple[Analysis, ...]
+
+    def with_overrides(self, step=None, stop=None, order=None, label="command line") -> "Scenario":
+        """A copy with command-line overrides, validated after they are applied."""
+        changed = replace(self, step=self.step if step is None else step, stop=self.stop if stop is None else stop,
+                          order=self.order if order is None else order)
+        _check_experiment(label, changed.start, changed.stop, changed.step, changed.order,
+                          {"step": "--step", "stop": "--stop", "order": "--order", "start": "experiment.start"})
+        return changed
+
+
+# -- validation helpers ----------------------------------------------------------------------
+def _unknown(source, where, key, allowed):
+    close = difflib.get_close_matches(key, list(allowed), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {', '.join(allowed)}"
+    raise ScenarioError(source, f"{where}.{key}" if where else key, f"unknown key{hint}")
+
+
+def _table(source, where, value, allowed, required=()):
+    if not isinstance(value, dict):
+        raise ScenarioError(source, where, f"must be a table, got {type(value).__name__}")
+    for key in value:
+        if key not in allowed:
+            _unknown(source, where, key, allowed)
+    for key in required:
+        if key not in value:
+            raise ScenarioError(source, f"{where}.{key}" if where else key, "is required")
+    return value
+
+
+def _number(source, where, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(source, where, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _string(source, where, value):
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(source, where, f"must be a non-empty string, got {value!r}")
+    return value
+
+
+def _qualified(source, where, value, instances):
+    _string(source, where, value)
+    inst, sep, var = value.partition(".")
+    if not sep or not inst or not var:
+        raise ScenarioError(source, where, f"{value!r} is not of the form instance.variable")
+    if inst not in instances:
+        close = difflib.get_close_matches(inst, list(instances), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else f"; instances: {', '.join(instances)}"
+        raise ScenarioError(source, where, f"unknown instance {inst!r}{hint}")
+    return value
+
+
+def _check_experiment(source, start, stop, step, order, names):
+    if not step > 0:
+        raise ScenarioError(source, names["step"], f"must be > 0, got {step}")
+    if not stop > start:
+        raise ScenarioError(source, names["stop"], f"must be greater than experiment.start = {start}, got {stop}")
+    if step > stop - start:
+        raise ScenarioError(source, names["step"], f"{step} is longer than the horizon stop - start = {stop - start}")
+    if order not in ORDERS:
+        close = difflib.get_close_matches(str(order), ORDERS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ScenarioError(source, names["order"], f"must be one of {', '.join(ORDERS)}, got {order!r}{hint}")
+
+
+def _values(source, where, value):
+    _table(source, where, value, allowed=value.keys() if isinstance(value, dict) else ())
+    out = {}
+    for key, v in value.items():
+        if isinstance(v, bool) or isinstance(v, (int, float)):
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ScenarioError(source, f"{where}.{key}", f"must be finite, got {v}")
+            out[key] = v
+        else:
+            raise ScenarioError(source, f"{where}.{key}", f"must be a number or a boolean, got {v!r}")
+    return out
+
+
+# -- loading ---------------------------------------------------------------------------------
+def load_scenario(path, builtin_fmus=()) -> Scenario:
+    """Read and validate a scenario file.
+
+    Parameters
+    ----------
+    path : path-like
+    builtin_fmus : iterable of str
+        Names accepted as built-in FMUs.
+
+    Raises
+    ------
+    ScenarioError
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(source, "", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(source, "", f"cannot read: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+    return parse_scenario(data, path, builtin_fmus)
+
+
+def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
+    """Validate scenario data already read from ``path``."""
+    source = str(path)
+    builtin_fmus = tuple(builtin_fmus)
+    _table(source, "", data, ("name", "description", "experiment", "instances", "connections", "output", "analysis"),
+           required=("experiment", "instances"))
+    name = _string(source, "name", data.get("name", path.stem))
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(source, "description", "must be a string")
+
+    exp = _table(source, "experiment", data["experiment"], ("start", "stop", "step", "order"), ("stop", "step"))
+    start = _number(source, "experiment.start", exp.get("start", 0.0))
+    stop = _number(source, "experiment.stop", exp["stop"])
+    step = _number(source, "experiment.step", exp["step"])
+    order = exp.get("order", "gauss-seidel")
+    _check_experiment(source, start, stop, step, order,
+                      {k: f"experiment.{k}" for k in ("start", "stop", "step", "order")})
+
+    insts = _table(source, "instances", data["instances"], allowed=data["instances"].keys()
+                   if isinstance(data["instances"], dict) else ())
+    if not insts:
+        raise ScenarioError(source, "instances", "needs at least one instance")
+    instances = []
+    for iname, spec in insts.items():
+        where = f"instances.{iname}"
+        if "." in iname:
+            raise ScenarioError(source, where, "an instance name cannot contain '.'")
+        _table(source, where, spec, ("fmu", "parameters", "start"), ("fmu",))
+        fmu = _string(source, f"{where}.fmu", spec["fmu"])
+        if fmu in builtin_fmus:
+            fmu_path, builtin = None, fmu
+        elif fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu:
+            fmu_path, builtin = (path.parent / fmu).resolve(), None
+            if not fmu_path.is_file():
+                raise ScenarioError(source, f"{where}.fmu", f"FMU file {fmu_path} does not exist")
+        else:
+            close = difflib.get_close_matches(fmu, builtin_fmus, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; built-in FMUs: {', '.join(builtin_fmus)}"
+            raise ScenarioError(source, f"{where}.fmu", f"{fmu!r} is neither a built-in FMU nor a path to an "
+                                                        f".fmu file{hint}")
+        instances.append(InstanceEntry(iname, fmu, fmu_path, builtin,
+                                       _values(source, f"{where}.parameters", spec.get("parameters", {})),
+                                       _values(source, f"{where}.start", spec.get("start", {}))))
+    names = [i.name for i in instances]
+
+    conns = data.get("connections", [])
+    if not isinstance(conns, list):
+        raise ScenarioError(source, "connections", "must be an array of tables {from, to}")
+    connections = []
+    for i, c in enumerate(conns):
+        where = f"connections[{i}]"
+        _table(source, where, c, ("from", "to"), ("from", "to"))
+        connections.append((_qualified(source, f"{where}.from", c["from"], names),
+                            _qualified(source, f"{where}.to", c["to"], names)))
+
+    out = _table(source, "output", data.get("output", {}), ("record", "decimation"))
+    record = out.get("record")
+    if record is not None:
+        if not isinstance(record, list):
+            raise ScenarioError(source, "output.record", "must be an array of instance.variable names")
+        record = tuple(_qualified(source, f"output.record[{i}]", r, names) for i, r in enumerate(record))
+        if len(set(record)) != len(record):
+            dup = next(r for r in record if record.count(r) > 1)
+            raise ScenarioError(source, "output.record", f"{dup!r} is listed twice")
+    decimation = out.get("decimation", 1)
+    if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
+        raise ScenarioError(source, "output.decimation", f"must be a positive integer, got {decimation!r}")
+
+    an = data.get("analysis", [])
+    if isinstance(an, dict):
+        an = [an]
+    if not isinstance(an, list):
+        raise ScenarioError(source, "analysis", "must be an array of tables")
+    analysis = []
+    for i, a in enumerate(an):
+        where = f"analysis[{i}]"
+        _table(source, where, a, ANALYSIS_KEYS)
+        signals = {}
+        for key in ANALYSIS_SCALARS:
+            if key in a:
+                signals[key] = _qualified(source, f"{where}.{key}", a[key], names)
+        for key in ANALYSIS_LISTS:
+            if key in a:
+                if not isinstance(a[key], list):
+                    raise ScenarioError(source, f"{where}.{key}", "must be an array of instance.variable names")
+                signals[key] = [_qualified(source, f"{where}.{key}[{j}]", s, names) for j, s in enumerate(a[key])]
+        fmin = _number(source, f"{where}.min_frequency_hz", a.get("min_frequency_hz", 0.5))
+        if fmin < 0:
+            raise ScenarioError(source, f"{where}.min_frequency_hz", "must be >= 0")
+        label = _string(source, f"{where}.label", a.get("label", f"loop{i + 1}" if len(an) > 1 else name))
+        analysis.append(Analysis(label, signals, fmin))
+    labels = [a.label for a in analysis]
+    if len(set(labels)) != len(labels):
+        raise ScenarioError(source, "analysis", "two analysis entries have the same label")
+
+    return Scenario(path, name, description, start, stop, step, order, tuple(instances), tuple(connections),
+                    record, decimation, tuple(analysis))
