@@ -93,6 +93,7 @@ class ControllerFmu(Fmi2Slave):
         self._out = None   # LawOutput of the last evaluation, None when inputs or time changed
         self._out_time = None
         self._valid = None  # the last LawOutput without failure (held on a failure)
+        self._norms = None  # theta norms, None when the weights changed
         self.status = STATUS_OK
         self._failure = None
         self._register(n)
@@ -134,28 +135,31 @@ class ControllerFmu(Fmi2Slave):
         self.register_variable(Real("yr_in", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                     start=0.0, description="reference y_r, used when yr_from_input is true",
                                     getter=lambda: self.yr_in, setter=self._set_yr_in))
-        outputs = [("v", "control command v (eq. 69)", lambda o: o.v),
-                   ("yr", "reference y_r(t)", lambda o: o.yr),
-                   ("e1", "tracking error e1 = x1 - y_r", lambda o: o.e1),
-                   ("zeta1", "transformed error zeta1 (eq. 14)", lambda o: o.zeta1),
-                   ("omega", "performance function omega(t) (eq. 10)", lambda o: o.omega),
-                   ("band_lower", "lower edge of the band for e1", lambda o: self.ctrl.band.lo * o.omega),
-                   ("band_upper", "upper edge of the band for e1", lambda o: self.ctrl.band.hi * o.omega),
-                   ("bound_ratio", "|e1| over the band edge on its side (1 at the edge)", lambda o: o.ratio)]
-        outputs += [(f"z{i}", f"backstepping error z{i} = x{i} - alpha{i - 1}", self._z_getter(i))
-                    for i in range(2, n + 1)]
-        outputs += [(f"theta{i}_norm", f"Euclidean norm of the weight estimate theta{i}", None)
-                    for i in range(1, n + 1)]
-        # every output value is computed once per evaluation (see _evaluate); getters index into it
-        self._picks = [pick for _, _, pick in outputs[:-n]]
-        for index, (name, description, _) in enumerate(outputs):
+        outputs = [("v", "control command v (eq. 69)"),
+                   ("yr", "reference y_r(t)"),
+                   ("e1", "tracking error e1 = x1 - y_r"),
+                   ("zeta1", "transformed error zeta1 (eq. 14)"),
+                   ("omega", "performance function omega(t) (eq. 10)"),
+                   ("band_lower", "lower edge of the band for e1"),
+                   ("band_upper", "upper edge of the band for e1"),
+                   ("bound_ratio", "|e1| over the band edge on its side (1 at the edge)")]
+        outputs += [(f"z{i}", f"backstepping error z{i} = x{i} - alpha{i - 1}") for i in range(2, n + 1)]
+        # every output value is computed once per evaluation, in this order (see _evaluate)
+        for index, (name, description) in enumerate(outputs):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=description,
                                         getter=self._output_getter(index)))
+        # the norms depend on the weights only (no direct feedthrough): their own cache
+        for i in range(1, n + 1):
+            self.register_variable(Real(f"theta{i}_norm", causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                                        description=f"Euclidean norm of the weight estimate theta{i}",
+                                        getter=self._norm_getter(i - 1)))
+        outputs += [(f"theta{i}_norm", "") for i in range(1, n + 1)]
         self.register_variable(Integer("status", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
                                        initial=Fmi2Initial.exact, getter=self._get_status,
                                        description="0 = ok, 1 = bound violated, 2 = invalid input (NaN/inf)"))
-        self._outputs = [name for name, _, _ in outputs] + ["status"]
+        self._outputs = [name for name, _ in outputs] + ["status"]
         for name, unit, text in (("k", "1", "gain k{i} (> 0)"), ("r", "1", "adaptation rate r{i} (> 0)"),
                                  ("sigma", "1/s", "leakage sigma{i} (> 0) of the adaptive law")):
             for i in range(1, n + 1):
@@ -200,8 +204,12 @@ class ControllerFmu(Fmi2Slave):
             return self._values[index]
         return getter
 
-    def _z_getter(self, i):
-        return lambda o: o.z[i - 1]
+    def _norm_getter(self, i):
+        def getter():
+            if self._norms is None:
+                self._norms = self.ctrl.theta_norms()
+            return self._norms[i]
+        return getter
 
     def _get_status(self):
         if self._out is None or self._out_time != self.time:
@@ -228,8 +236,10 @@ class ControllerFmu(Fmi2Slave):
             return self._out
         t = self.time
         yr = self.yr_in if self.params["yr_from_input"] else None
-        names = [f"x{i}" for i in range(1, self.order + 1)] + (["yr_in"] if yr is not None else [])
-        bad = _support.first_non_finite(names, self.x + ([yr] if yr is not None else []))
+        bad = None
+        if not math.isfinite(sum(self.x) + (0.0 if yr is None else yr)):   # a NaN or inf somewhere: find it
+            names = [f"x{i}" for i in range(1, self.order + 1)] + (["yr_in"] if yr is not None else [])
+            bad = _support.first_non_finite(names, self.x + ([yr] if yr is not None else []))
         self.status, self._failure = STATUS_OK, None
         if bad is not None:
             ref = self.ctrl.law.ref(t) if yr is None else yr
@@ -249,7 +259,9 @@ class ControllerFmu(Fmi2Slave):
                     self._record_failure(STATUS_INVALID_INPUT, f"control command v became non-finite at "
                                                                f"t = {t:.9g} s (x = {self.x})")
         self._out, self._out_time = out, t
-        self._values = [pick(out) for pick in self._picks] + self.ctrl.theta_norms()
+        band = self.ctrl.band
+        self._values = [out.v, out.yr, out.e1, out.zeta1, out.omega, band.lo * out.omega, band.hi * out.omega,
+                        out.ratio, *out.z[1:]]      # the order of the outputs registered in _register
         return out
 
     def _held(self, t, yr, e1, ratio):
@@ -277,7 +289,7 @@ class ControllerFmu(Fmi2Slave):
             self.ctrl = _core.SampledController(params, self.time, self.x[0], yr0)
         except ValueError as exc:
             _support.fail(self, f"initialization refused: {exc}")
-        self._out = None
+        self._out = self._norms = None
         self.initialized = True
 
     @step_reporting
@@ -291,6 +303,7 @@ class ControllerFmu(Fmi2Slave):
         if self._failure is not None:
             return False   # logged when detected; the weights stay as they were
         self.ctrl.advance(step_size)
+        self._norms = None
         self.time = current_time + step_size
         self._out = None
         return True
@@ -314,5 +327,5 @@ class ControllerFmu(Fmi2Slave):
         last = state.get("last_valid")
         self._valid = None if last is None else _core.LawOutput(last[0], 0.0, 0.0, last[1], 0.0, last[2], last[3],
                                                                 None, 0.0)
-        self._out = None
+        self._out = self._norms = None
 

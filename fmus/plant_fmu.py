@@ -150,7 +150,7 @@ class PlantFmu(Fmi2Slave):
         self.plant.set_input(self.v)
         x = self.plant.step(current_time, step_size)
         self.time = current_time + step_size
-        if _support.first_non_finite(x, x) is not None:
+        if not math.isfinite(sum(x)):     # any NaN or inf makes the sum non-finite
             _support.log_error(self, f"plant state became non-finite over the step from "
                                      f"t = {current_time:.9g} s (x = {x}, v = {self.v}); step discarded")
             return False

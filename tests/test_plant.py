@@ -8,6 +8,7 @@ from scipy.integrate import solve_ivp
 
 from plant import (BacklashHysteresis, DuffingHolmesModel, Example1Model, HystereticPlant,
                    StrictFeedbackModel, make_model, rk4_advance, substeps_for)
+from plant.integrate import rk4_advance_generic
 
 
 @pytest.mark.parametrize("model_cls, scale, aleph_max", [
@@ -121,3 +122,13 @@ def test_rk4_fourth_order():
         x = rk4_advance(rhs, 0.0, [1.0], 0.0, 1.0, sub)
         errs.append(abs(x[0] - math.exp(-1.0)))
     assert 14.0 < errs[0] / errs[1] < 18.0
+
+
+@pytest.mark.parametrize("model_cls", [Example1Model, DuffingHolmesModel])
+def test_unrolled_rk4_is_bit_identical_to_generic(model_cls):
+    m = model_cls()
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        x = list(rng.normal(size=m.order))
+        t, a, sub = rng.uniform(0, 50), rng.normal(scale=50), int(rng.integers(1, 6))
+        assert rk4_advance(m.rhs, t, x, a, 1e-3, sub) == rk4_advance_generic(m.rhs, t, x, a, 1e-3, sub)
