@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -59,8 +60,9 @@ VARIANTS: tuple[FmuVariant, ...] = (
 
 
 def default_fmu_dir() -> Path:
-    """Where ``pptc build`` writes by default: the project's ``fmus/`` folder."""
-    return FMUS_DIR
+    """Where ``pptc build`` writes by default: ``$PPTC_FMU_DIR`` if set, else the project's ``fmus/``."""
+    env = os.environ.get("PPTC_FMU_DIR")
+    return Path(env) if env else FMUS_DIR
 
 
 def fmu_path(name: str, out_dir: Path | None = None) -> Path:
@@ -122,7 +124,7 @@ def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False) -> tuple[
         config = {"fmu": variant.name, **dict(variant.config), "core": core, "support": support,
                   "source_hash": digest}
         (stage / VARIANT_FILE).write_text(json.dumps(config, indent=1), encoding="utf-8")
-        partial = out_dir / f".{variant.filename}.partial"
+        partial = out_dir / f".{variant.name}.{os.getpid()}.partial"   # unique: builds may run in parallel
         saved_path = list(sys.path)
         try:
             FmuBuilder.build_FMU(

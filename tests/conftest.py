@@ -1,4 +1,10 @@
-"""Shared fixtures: the FMUs are built once per test worker into a temporary folder."""
+"""Shared fixtures: the FMUs are built once per test worker into a temporary folder.
+
+``PPTC_FMU_DIR`` points there too, so that ``pptc run`` in the tests uses (and, if
+needed, builds) the built-in FMUs in that folder, never in the working tree.
+"""
+
+import os
 
 import pytest
 
@@ -9,4 +15,26 @@ def built_fmus(tmp_path_factory):
     from pptc.build import build_all
 
     out = tmp_path_factory.mktemp("fmus")
+    os.environ["PPTC_FMU_DIR"] = str(out)
     return {p.stem: p for p in build_all(out, force=True, log=lambda *_: None)}
+
+
+@pytest.fixture(scope="session")
+def test_fmus(tmp_path_factory):
+    """``{name: path}`` of the small FMUs in tests/fmus_for_tests (not the project's)."""
+    import sys
+    from pathlib import Path
+
+    from pythonfmu import FmuBuilder
+
+    out = tmp_path_factory.mktemp("test_fmus")
+    here = Path(__file__).parent / "fmus_for_tests"
+    saved = list(sys.path)
+    fmus = {}
+    try:
+        for script in sorted(here.glob("pptc_test_*.py")):
+            path = FmuBuilder.build_FMU(script, dest=out, needsExecutionTool=False)
+            fmus[script.stem.removeprefix("pptc_test_")] = Path(path)
+    finally:
+        sys.path[:] = saved
+    return fmus

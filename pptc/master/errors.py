@@ -42,8 +42,14 @@ class FmuCallError(MasterError):
         self.instance, self.function, self.status, self.time = instance, function, status, time
         self.messages = list(messages)
         when = "" if time is None else f" at t = {time:.9g} s"
-        reason = f": {self.messages[-1]}" if self.messages else " (the FMU logged no reason)"
+        reason = f": {self.reason}" if self.messages else " (the FMU logged no reason)"
         super().__init__(f"{instance}: {function} returned {self.status_name}{when}{reason}")
+
+    @property
+    def reason(self) -> str:
+        """The FMU's own last message (pythonfmu's generic fatal notice only if there is nothing else)."""
+        own = [m for m in self.messages if not m.startswith("Fatal py exception encountered")]
+        return " ".join((own or self.messages)[-1].split()) if self.messages else ""
 
     @property
     def status_name(self) -> str:

@@ -1,0 +1,133 @@
+"""The FMI master on FMUs that are not this project's: closed-form answers, orders, checks, cleanup."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from pptc.master import (ConfigurationError, Connection, CoSimulation, Experiment, FmuCallError, InstanceSpec,
+                         System)
+
+TAU, SLOPE, GAIN, H = 0.5, 1.0, 2.0, 0.01
+
+
+def _chain(test_fmus, record=("lag.x", "gain.y", "source.u")):
+    return System(
+        instances=(InstanceSpec("source", test_fmus["source"], {"slope": SLOPE}),
+                   InstanceSpec("gain", test_fmus["gain"], {"gain": GAIN}),
+                   InstanceSpec("lag", test_fmus["lag"], {"tau": TAU})),
+        connections=(Connection("source.u", "gain.u"), Connection("gain.y", "lag.u")),
+        record=record)
+
+
+def _run(system, order, experiment):
+    rows = []
+    with CoSimulation(system, order) as sim:
+        slots = [sim.slot(r) for r in system.record]
+        sim.initialize(experiment)
+        sim.run(experiment, lambda k, t, vals: rows.append([t] + [vals[s] for s in slots]))
+        dirs = [inst.dir for inst in sim.instances.values()]
+    assert not any(os.path.exists(d) for d in dirs)        # extracted folders removed
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
+def test_source_gain_lag_matches_closed_form(test_fmus, order):
+    exp = Experiment(0.0, 2.0, H)
+    rows = _run(_chain(test_fmus), order, exp)
+    t = rows[:, 0]
+    assert np.array_equal(t, H * np.arange(201))           # t_k = k h from the step counter
+    # the lag's input over [t_k, t_k + h]: 2 u(t_k) in Gauss-Seidel; Jacobi reads the gain's output
+    # computed from the u it received at t_{k-1}
+    held = GAIN * SLOPE * (t if order == "gauss-seidel" else np.maximum(t - H, 0.0))
+    x = np.zeros_like(t)
+    e = math.exp(-H / TAU)
+    for k in range(len(t) - 1):
+        x[k + 1] = held[k] + (x[k] - held[k]) * e
+    assert np.max(np.abs(rows[:, 1] - x)) <= 1e-12
+    # and the continuous answer x = 2s(t - tau) + 2s tau exp(-t/tau), to within the hold's O(h)
+    cont = GAIN * SLOPE * (t - TAU + TAU * np.exp(-t / TAU))
+    assert np.max(np.abs(rows[:, 1] - cont)) <= 2 * GAIN * SLOPE * H
+
+
+def test_gauss_seidel_stages_follow_the_dependencies(test_fmus):
+    with CoSimulation(_chain(test_fmus), "gauss-seidel") as sim:
+        plan = [(s.kind, s.instance, s.variables) for s in sim.plan.stages]
+    assert plan == [("get", "source", ["u"]), ("get", "lag", ["x"]), ("set", "gain", ["u"]),
+                    ("get", "gain", ["y"]), ("set", "lag", ["u"])]
+
+
+def test_jacobi_reads_everything_first(test_fmus):
+    with CoSimulation(_chain(test_fmus), "jacobi") as sim:
+        kinds = [s.kind for s in sim.plan.stages]
+    assert kinds == ["get", "get", "get", "set", "set"]
+
+
+def test_algebraic_loop_is_refused_in_gauss_seidel_only(test_fmus):
+    system = System(
+        instances=(InstanceSpec("a", test_fmus["gain"]), InstanceSpec("b", test_fmus["gain"])),
+        connections=(Connection("a.y", "b.u"), Connection("b.y", "a.u")), record=("a.y",))
+    with pytest.raises(ConfigurationError, match="algebraic loop"):
+        CoSimulation(system, "gauss-seidel")
+    rows = _run(system, "jacobi", Experiment(0.0, 0.05, H))
+    assert np.all(rows[:, 1] == 0.0)
+
+
+@pytest.mark.parametrize("connections, where, words", [
+    ((Connection("sauce.u", "gain.u"),), "connections[0].from", ["unknown instance 'sauce'", "'source'"]),
+    ((Connection("source.uu", "gain.u"),), "connections[0].from", ["no variable 'uu'", "did you mean 'u'"]),
+    ((Connection("source.u", "lag.x"),), "connections[0].to", ["lag.x is not an input"]),
+    ((Connection("gain.u", "lag.u"),), "connections[0].from", ["gain.u is not an output"]),
+    ((Connection("source.u", "lag.u"), Connection("gain.y", "lag.u")), "connections[1].to", ["two sources"]),
+    ((Connection("source", "lag.u"),), "connections[0].from", ["instance.variable"]),
+])
+def test_bad_connections_name_the_item(test_fmus, connections, where, words):
+    system = System(instances=(InstanceSpec("source", test_fmus["source"]), InstanceSpec("gain", test_fmus["gain"]),
+                               InstanceSpec("lag", test_fmus["lag"])), connections=connections)
+    with pytest.raises(ConfigurationError) as info:
+        CoSimulation(system)
+    assert info.value.where == where
+    for w in words:
+        assert w in str(info.value)
+
+
+def test_parameter_that_is_not_a_parameter(test_fmus):
+    system = System(instances=(InstanceSpec("lag", test_fmus["lag"], {"x": 1.0}),))
+    with pytest.raises(ConfigurationError, match="lag.x is not a parameter") as info:
+        CoSimulation(system)
+    assert info.value.where == "instances.lag.parameters.x"
+    system = System(instances=(InstanceSpec("lag", test_fmus["lag"], {"taux": 1.0}),))
+    with pytest.raises(ConfigurationError, match="did you mean 'tau'"):
+        CoSimulation(system)
+
+
+@pytest.mark.parametrize("mode, status", [(0, 2), (1, 4)])
+def test_failure_stops_the_run_and_everything_is_released(test_fmus, mode, status):
+    system = System(
+        instances=(InstanceSpec("source", test_fmus["source"]),
+                   InstanceSpec("bad", test_fmus["failing"], {"fail_at": 0.3, "mode": mode}),
+                   InstanceSpec("lag", test_fmus["lag"])),
+        connections=(Connection("source.u", "bad.u"), Connection("bad.y", "lag.u")), record=("lag.x",))
+    exp = Experiment(0.0, 1.0, 0.1)
+    times = []
+    sim = CoSimulation(system)
+    with pytest.raises(FmuCallError) as info:
+        with sim:
+            sim.initialize(exp)
+            sim.run(exp, lambda k, t, vals: times.append(t))
+    exc = info.value
+    assert exc.instance == "bad" and exc.function == "fmi2DoStep" and exc.status == status
+    assert exc.time == pytest.approx(0.3) and "failing on purpose at t = 0.3" in str(exc)
+    assert times[-1] == pytest.approx(0.3)                 # the rows up to the failure were delivered
+    assert sim.instances == {}                              # all closed
+
+
+def test_experiment_steps_from_an_integer_counter():
+    assert Experiment(0.0, 50.0, 1e-3).steps == 50000
+    assert Experiment(0.0, 1.0, 0.1).steps == 10
+    assert Experiment(0.0, 1.05, 0.1).steps == 10
+    with pytest.raises(ValueError, match="step"):
+        Experiment(0.0, 1.0, 0.0).validate()
+    with pytest.raises(ValueError, match="stop"):
+        Experiment(1.0, 1.0, 0.1).validate()
