@@ -181,3 +181,20 @@ def test_bad_overrides_are_one_line_errors(tmp_path, capsys, extra, words):
 def test_missing_scenario_file(tmp_path, capsys):
     assert main(["run", str(tmp_path / "nope.toml")]) == 2
     assert "nope.toml: no such file" in capsys.readouterr().err
+
+
+def test_readme_scenario_example_is_valid(tmp_path):
+    """The scenario shown in the README parses and validates (with a built-in FMU for the path)."""
+    text = (SCENARIOS.parent / "README.md").read_text()
+    block = text.split("```toml\n", 1)[1].split("```", 1)[0]
+    block = block.replace('"../my_fmus/Controller.fmu"', '"PptcControllerN2"')
+    path = tmp_path / "readme.toml"
+    path.write_text(block)
+    sc = load_scenario(path, BUILTIN)
+    assert sc.name == "my-study" and sc.decimation == 10 and len(sc.connections) == 3
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.name)
+def test_shipped_scenarios_are_valid(path):
+    sc = load_scenario(path, BUILTIN)
+    assert sc.stop == 50.0 and sc.step == 1e-3 and sc.analysis
