@@ -43,21 +43,26 @@ def _cmd_build(args) -> int:
 def _cmd_run(args) -> int:
     from .build import VARIANTS
     from .master import ConfigurationError
-    from .run import OutputError, choose_out_dir, run_scenario, text_summary
+    from .run import OutputError, choose_out_dir, prepare_run, run_scenario, text_summary
     from .scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
         scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
+        try:
+            prepared = prepare_run(scenario, (lambda *_: None) if args.quiet else print)
+        except ConfigurationError as exc:
+            where = f"{exc.where}: " if exc.where else ""
+            raise UserError(f"{scenario.source}: {where}{exc}") from None
         out_dir = choose_out_dir(scenario, args.out, args.force)
     except (ScenarioError, OutputError) as exc:
         raise UserError(str(exc)) from None
-    try:
-        outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures)
-    except ConfigurationError as exc:
-        where = f"{exc.where}: " if exc.where else ""
-        raise UserError(f"{scenario.source}: {where}{exc}") from None
-    if not args.quiet:
+    outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures, prepared=prepared)
+    if outcome.summary.get("failed_at_initialization"):
+        s = outcome.summary
+        print(f"pptc run: error: {scenario.source}: instances.{s['failed_instance']}: "
+              f"{' '.join(s['message'].split())} (summary in {out_dir}/summary.json)", file=sys.stderr)
+    elif not args.quiet:
         print(text_summary(outcome))
     elif outcome.status != "ok":
         print(f"pptc run {scenario.name}: {outcome.status}: {outcome.summary['message']}", file=sys.stderr)

@@ -1,8 +1,9 @@
 """``pptc run``: co-simulate a scenario and write results, summary and figures.
 
-Exit codes: 0 ok, 2 bad input (scenario, options, output folder), 3 the
-prescribed bound was violated, 4 an FMU failed otherwise, 130 interrupted
-(SIGINT or SIGTERM). Whatever was computed is kept: ``results.csv`` is written
+Exit codes: 0 ok; 2 bad input (scenario, options, output folder, or a parameter
+value an FMU refuses at initialization); 3 the prescribed bound was violated;
+4 an FMU failed otherwise; 130 interrupted (SIGINT or SIGTERM: the run stops at the
+next communication point, keeps its rows and frees the FMUs). Whatever was computed is kept: ``results.csv`` is written
 as the run goes and ``summary.json`` is always written (atomically).
 
 What a row of ``results.csv`` holds (one row per recorded communication point
@@ -37,14 +38,11 @@ from .master.fmu import load_model_description
 from .metrics import LoopMetrics
 from .scenario import Scenario, ScenarioError
 
-__all__ = ["run_scenario", "RunOutcome", "EXIT_CODES", "choose_out_dir", "Interrupted"]
+__all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir"]
 
 EXIT_CODES = {"ok": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
+EXIT_USAGE = 2          # bad input, including parameter values an FMU refuses at initialization
 RESULT_FILES = ("results.csv", "summary.json")
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGTERM, turned into the same path as Ctrl-C."""
 
 
 class OutputError(ValueError):
@@ -127,20 +125,74 @@ def _record_list(scenario: Scenario, paths: dict) -> list[str]:
     return record
 
 
-def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progress: bool | None = None,
-                 figures: bool = True, echo=print) -> RunOutcome:
-    """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring)."""
-    build_log = (lambda *_: None) if quiet else echo
-    paths = resolve_fmus(scenario, build_log)
+@dataclass
+class PreparedRun:
+    """A scenario checked against its FMUs, ready to run (nothing written yet)."""
+
+    scenario: Scenario
+    paths: dict
+    record: list
+    sim: CoSimulation
+    log: FmuLog
+
+
+def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
+    """Build missing built-in FMUs and validate the scenario against the model descriptions.
+
+    Raises
+    ------
+    pptc.master.ConfigurationError
+        Naming the scenario key at fault in ``where``.
+    """
+    paths = resolve_fmus(scenario, log)
     record = _record_list(scenario, paths)
     system = System(
         instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start) for i in scenario.instances),
         connections=tuple(Connection(a, b) for a, b in scenario.connections),
         record=tuple(record),
     )
+    fmu_log = FmuLog()
+    return PreparedRun(scenario, paths, record, CoSimulation(system, scenario.order, fmu_log), fmu_log)
+
+
+class _StopRequest:
+    """SIGINT/SIGTERM during a run: remembered here and honoured at the next communication point.
+
+    Raising from the signal handler instead would interrupt whatever Python code runs at that
+    moment - possibly an FMU's own, which pythonfmu would turn into fmi2Fatal. A second
+    signal while stopping raises KeyboardInterrupt.
+    """
+
+    def __init__(self):
+        self.signal = None
+        self._previous = {}
+
+    def _handler(self, signum, frame):
+        if self.signal is not None:
+            raise KeyboardInterrupt
+        self.signal = signal.Signals(signum).name
+
+    def __enter__(self):
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
+def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progress: bool | None = None,
+                 figures: bool = True, echo=print, prepared: PreparedRun | None = None) -> RunOutcome:
+    """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring)."""
+    if prepared is None:
+        prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
+    sim, record, paths, log = prepared.sim, prepared.record, prepared.paths, prepared.log
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
-    log = FmuLog()
-    sim = CoSimulation(system, scenario.order, log)     # validates against the model descriptions
     rec_slots = [sim.slot(r) for r in record]
     pick = operator.itemgetter(*rec_slots) if len(rec_slots) > 1 else (lambda v, s=rec_slots[0]: (v[s],))
     loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
@@ -150,6 +202,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     n_steps = experiment.steps
     buffer = array("d")
     last = {"t": None, "k": -1}
+    stop = _StopRequest()
 
     show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
     bar = None
@@ -170,39 +223,34 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
             row = (t,) + pick(vals)
             buffer.extend(row)
             write(",".join(map(repr, row)) + "\n")
-        if bar is not None and k % 500 == 0:
-            bar.n = k
-            bar.refresh() if bar.n == 0 else bar.update(0)
-        return False
+        if k % 500 == 0:
+            if bar is not None:
+                bar.n = k
+                bar.refresh()
+            results.flush()
+        return stop.signal is not None
 
     status, message, failure = "ok", "", None
-    previous = signal.getsignal(signal.SIGTERM)
-
-    def on_sigterm(signum, frame):
-        raise Interrupted()
-
-    in_main = _in_main_thread()
-    if in_main:
-        signal.signal(signal.SIGTERM, on_sigterm)
     wall0 = time.perf_counter()
     try:
-        try:
-            with sim:                       # instances are terminated and freed when this block is left
-                sim.initialize(experiment)
-                sim.run(experiment, observer)
-        except FmuCallError as exc:
-            failure = exc
-            status, message = "error", str(exc)
-            if _bound_violated(sim, scenario):
-                status = "bound_violated"
-        except KeyboardInterrupt:
+        with stop:
+            try:
+                with sim:                   # instances are terminated and freed when this block is left
+                    sim.initialize(experiment)
+                    sim.run(experiment, observer)
+            except FmuCallError as exc:
+                failure = exc
+                status, message = "error", str(exc)
+                if _bound_violated(sim, scenario):
+                    status = "bound_violated"
+            except KeyboardInterrupt:
+                stop.signal = stop.signal or "SIGINT"
+        if stop.signal is not None and failure is None:
             t_now = last["t"]
             status = "interrupted"
-            message = f"interrupted at t = {t_now:.9g} s" if t_now is not None else "interrupted"
+            message = f"{stop.signal} at t = {t_now:.9g} s" if t_now is not None else f"{stop.signal}"
     finally:
         wall = time.perf_counter() - wall0
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
         results.close()
         if bar is not None:
             bar.close()
@@ -221,6 +269,10 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         loop_summaries[loop.label] = {k: _finite_or_none(val) if k != "violation_time" else val
                                       for k, val in s.items()}
     first = next(iter(loop_summaries.values()), {})
+    at_init = failure is not None and failure.function in ("fmi2Instantiate", "fmi2SetupExperiment",
+                                                           "fmi2EnterInitializationMode",
+                                                           "fmi2ExitInitializationMode") and sim.steps_done == 0 \
+        and last["k"] < 0
     summary = {
         "scenario": scenario.name,
         "source": str(scenario.source),
@@ -241,6 +293,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
                        "decimation": dec},
         "failed_instance": failure.instance if failure else None,
         "failed_call": failure.function if failure else None,
+        "failed_at_initialization": at_init,
         "fmu_messages": [str(r) for r in log.errors()],
         "fmus": {name: str(p) for name, p in paths.items()},
         "results": "results.csv",
@@ -248,26 +301,21 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         "figures": [],
     }
     _write_json_atomic(out_dir / "summary.json", summary)
-    if figures and data.shape[0] > 1:
+    if figures and data.shape[0] > 1 and status != "interrupted":
         try:
             written = _figures(out_dir, columns, scenario, summary["violation_time"])
             summary["figures"] = [p.name for p in written]
         except Exception as exc:  # noqa: BLE001 - figures are a by-product; the results stand
             summary["figures_error"] = f"{type(exc).__name__}: {exc}"
         _write_json_atomic(out_dir / "summary.json", summary)
-    return RunOutcome(status, EXIT_CODES[status], out_dir, summary)
+    code = EXIT_CODES[status] if not at_init else EXIT_USAGE
+    return RunOutcome(status, code, out_dir, summary)
 
 
 def _figures(out_dir, columns, scenario, violation_time):
     from .figures import write_figures
 
     return write_figures(out_dir, columns, scenario.analysis, violation_time)
-
-
-def _in_main_thread() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
 
 
 def _loop_violated(sim: CoSimulation, spec) -> bool:

@@ -89,23 +89,36 @@ def validate_system(system: System, descriptions: dict) -> list:
         pairs.append(((si, sv), (di, dv)))
     for spec in system.instances:
         d = descriptions[spec.name]
-        for name in spec.parameters:
-            v = d.variable(name) if name in d.variables else None
-            if v is None:
-                lookup(f"{spec.name}.{name}", f"instances.{spec.name}.parameters.{name}")
-            elif v.causality != "parameter":
-                raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})",
-                                         f"instances.{spec.name}.parameters.{name}")
-        for name in spec.start:
-            v = d.variable(name) if name in d.variables else None
-            if v is None:
-                lookup(f"{spec.name}.{name}", f"instances.{spec.name}.start.{name}")
-            elif v.causality not in ("input", "parameter") and v.initial not in ("exact", "approx"):
-                raise ConfigurationError(f"{spec.name}.{name} has no start value to set (causality {v.causality})",
-                                         f"instances.{spec.name}.start.{name}")
+        for table, values in (("parameters", spec.parameters), ("start", spec.start)):
+            for name, value in values.items():
+                where = f"instances.{spec.name}.{table}.{name}"
+                v = d.variable(name) if name in d.variables else None
+                if v is None:
+                    lookup(f"{spec.name}.{name}", where)
+                elif table == "parameters" and v.causality != "parameter":
+                    raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})",
+                                             where)
+                elif table == "start" and v.causality != "input":
+                    raise ConfigurationError(f"{spec.name}.{name} is not an input (causality {v.causality}); "
+                                             f"start values are for inputs, parameters go under parameters", where)
+                _check_value_type(f"{spec.name}.{name}", v, value, where)
     for i, name in enumerate(system.record):
         lookup(name, f"output.record[{i}]")
     return pairs
+
+
+def _check_value_type(name, variable, value, where):
+    """A value that fits the variable's type: Real takes numbers, Integer integers, Boolean booleans."""
+    kind = variable.type
+    ok = {"Real": isinstance(value, (int, float)) and not isinstance(value, bool),
+          "Integer": isinstance(value, int) and not isinstance(value, bool),
+          "Boolean": isinstance(value, bool)}.get(kind)
+    if ok is None:
+        raise ConfigurationError(f"{name} is of type {kind}, which cannot be set", where)
+    if not ok:
+        raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", where)
+    if kind == "Integer" and not -2**31 <= value < 2**31:
+        raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", where)
 
 
 class _Description:

@@ -11,9 +11,10 @@ import shutil
 from ctypes import c_double, c_int, c_uint
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
+from .archive import check_fmu_archive
 from .errors import ConfigurationError, FmuCallError
 from .fmilog import FmuLog
 
@@ -26,13 +27,8 @@ DISCARD, FATAL = 2, 4
 
 
 def load_model_description(path: Path):
-    """Read and check a model description: FMI 2.0 with co-simulation."""
-    md = read_model_description(str(path), validate=False)
-    if md.fmiVersion != "2.0":
-        raise ConfigurationError(f"{path}: FMI version {md.fmiVersion} is not supported (FMI 2.0 only)")
-    if md.coSimulation is None:
-        raise ConfigurationError(f"{path}: not a co-simulation FMU")
-    return md
+    """Check the archive (see :mod:`pptc.master.archive`) and return its model description."""
+    return check_fmu_archive(Path(path))
 
 
 class _Access:
