@@ -37,12 +37,13 @@ exists.
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
+
+from .master.names import hint as _hint
 
 __all__ = ["Scenario", "Analysis", "ScenarioError", "load_scenario", "ANALYSIS_KEYS"]
 
@@ -110,8 +111,7 @@ class Scenario:
 
 # -- validation helpers ----------------------------------------------------------------------
 def _unknown(source, where, key, allowed):
-    close = difflib.get_close_matches(key, list(allowed), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else f"; allowed: {', '.join(allowed)}"
+    hint = _hint(key, list(allowed), f"; allowed: {', '.join(allowed)}")
     raise ScenarioError(source, f"{where}.{key}" if where else key, f"unknown key{hint}")
 
 
@@ -145,8 +145,7 @@ def _qualified(source, where, value, instances):
     if not sep or not inst or not var:
         raise ScenarioError(source, where, f"{value!r} is not of the form instance.variable")
     if inst not in instances:
-        close = difflib.get_close_matches(inst, list(instances), n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else f"; instances: {', '.join(instances)}"
+        hint = _hint(inst, list(instances), f"; instances: {', '.join(instances)}")
         raise ScenarioError(source, where, f"unknown instance {inst!r}{hint}")
     return value
 
@@ -159,8 +158,7 @@ def _check_experiment(source, start, stop, step, order, names):
     if step > stop - start:
         raise ScenarioError(source, names["step"], f"{step} is longer than the horizon stop - start = {stop - start}")
     if order not in ORDERS:
-        close = difflib.get_close_matches(str(order), ORDERS, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = _hint(str(order), ORDERS)
         raise ScenarioError(source, names["order"], f"must be one of {', '.join(ORDERS)}, got {order!r}{hint}")
 
 
@@ -243,8 +241,7 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
             if not fmu_path.is_file():
                 raise ScenarioError(source, f"{where}.fmu", f"FMU file {fmu_path} does not exist")
         else:
-            close = difflib.get_close_matches(fmu, builtin_fmus, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; built-in FMUs: {', '.join(builtin_fmus)}"
+            hint = _hint(fmu, builtin_fmus, f"; built-in FMUs: {', '.join(builtin_fmus)}")
             raise ScenarioError(source, f"{where}.fmu", f"{fmu!r} is neither a built-in FMU nor a path to an "
                                                         f".fmu file{hint}")
         instances.append(InstanceEntry(iname, fmu, fmu_path, builtin,

@@ -25,6 +25,7 @@ from pathlib import Path
 from .errors import ConfigurationError, FmuCallError
 from .fmilog import FmuLog
 from .fmu import FmuInstance, load_model_description
+from .names import hint as closest_hint
 from .schedule import make_plan
 from .system import ORDERS, Experiment, System, split_name
 
@@ -59,10 +60,7 @@ def validate_system(system: System, descriptions: dict) -> list:
     def lookup(name, where):
         inst, var = _qualified(name, where)
         if inst not in descriptions:
-            import difflib
-
-            close = difflib.get_close_matches(inst, list(descriptions), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = closest_hint(inst, list(descriptions))
             raise ConfigurationError(f"unknown instance {inst!r} in {name!r}{hint}", where)
         try:
             return inst, var, descriptions[inst].variable(var)

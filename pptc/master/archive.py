@@ -80,6 +80,14 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
         names = {i.filename for i in infos}
         if "modelDescription.xml" not in names:
             raise UnsafeFmuError(f"{name}: no modelDescription.xml at the top of the archive")
+        try:
+            from xml.etree import ElementTree
+
+            version = ElementTree.fromstring(archive.read("modelDescription.xml")).get("fmiVersion")
+        except ElementTree.ParseError as exc:
+            raise UnsafeFmuError(f"{name}: unreadable modelDescription.xml: {exc}") from None
+    if version != "2.0":
+        raise UnsafeFmuError(f"{name}: FMI version {version} is not supported (FMI 2.0 only)")
     try:
         md = read_model_description(name, validate=False)
     except Exception as exc:  # noqa: BLE001 - any parse failure is a bad archive

@@ -16,6 +16,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from .archive import check_fmu_archive
 from .errors import ConfigurationError, FmuCallError
+from .names import hint as closest_hint
 from .fmilog import FmuLog
 
 __all__ = ["FmuInstance", "load_model_description"]
@@ -103,10 +104,7 @@ class FmuInstance:
         try:
             return self.variables[name]
         except KeyError:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(self.variables), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = closest_hint(name, list(self.variables))
             raise ConfigurationError(f"instance {self.name} ({self.path.name}) has no variable {name!r}{hint}") \
                 from None
 
