@@ -49,6 +49,14 @@ def _cmd_run(args) -> int:
     try:
         scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
         scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
+        if args.set:
+            scenario = scenario.with_parameters(dict(_parse_set(s) for s in args.set))
+        if args.decimation is not None:
+            if args.decimation < 1:
+                raise UserError(f"--decimation {args.decimation}: must be a positive integer")
+            from dataclasses import replace
+
+            scenario = replace(scenario, decimation=args.decimation)
         try:
             prepared = prepare_run(scenario, (lambda *_: None) if args.quiet else print)
         except ConfigurationError as exc:
@@ -67,6 +75,76 @@ def _cmd_run(args) -> int:
     elif outcome.status != "ok":
         print(f"pptc run {scenario.name}: {outcome.status}: {outcome.summary['message']}", file=sys.stderr)
     return outcome.exit_code
+
+
+def _cmd_sweep(args) -> int:
+    from .build import VARIANTS
+    from .master import ConfigurationError
+    from .scenario import ScenarioError
+    from .study import load_study
+    from .sweep import find_max_step, run_study
+
+    builtin = [v.name for v in VARIANTS]
+    try:
+        study = load_study(args.study, builtin)
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers {args.workers}: must be >= 1")
+    if args.scheduler and args.find_max_step:
+        raise UserError("--find-max-step runs its evaluations one after the other; drop --scheduler")
+    if args.scheduler:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise UserError("--scheduler needs dask.distributed: pip install -e \".[dask]\"") from None
+    out = Path(args.out) if args.out else Path("runs") / study.name
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / ".pptc-write-test").write_text("")
+        (out / ".pptc-write-test").unlink()
+    except OSError as exc:
+        raise UserError(f"cannot write to the study folder {out}: {exc.strerror or exc}") from None
+    try:
+        if args.find_max_step:
+            if not args.quiet:
+                print(f"pptc sweep {study.name}: bisection on the communication step "
+                      f"({study.max_step['low']:g} .. {study.max_step['high']:g} s)")
+            result = find_max_step(study, out, quiet=args.quiet)
+            if not args.quiet:
+                shown = result["max_step"] if result["max_step"] is not None else "-"
+                print(f"largest step that keeps the funnel: {shown} s  (bracket {result['bracket']}; "
+                      f"{len(result['evaluations'])} runs) {result['note']}".rstrip())
+                print(f"written to {out}/: max_step.json, points.csv")
+            return 0
+        rows = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
+                         builtin_fmus=builtin, figures=not args.no_figures)
+    except (ConfigurationError, ValueError) as exc:
+        raise UserError(f"{study.source}: {exc}") from None
+    if not args.quiet:
+        held = sum(1 for r in rows if r["funnel_held"])
+        failed = sum(1 for r in rows if r["status"] == "error")
+        print(f"pptc sweep {study.name}: {len(rows)} points, funnel held in {held}, violated in "
+              f"{len(rows) - held - failed}, failed {failed}")
+        print(f"written to {out}/: points.csv, figures, points/<id>/summary.json")
+    return 0
+
+
+def _parse_set(text: str):
+    """``instance.parameter=value`` -> (name, value): int, float or true/false."""
+    name, sep, raw = text.partition("=")
+    if not sep or not name.strip():
+        raise UserError(f"--set {text}: expected instance.parameter=value")
+    raw = raw.strip()
+    if raw.lower() in ("true", "false"):
+        return name.strip(), raw.lower() == "true"
+    try:
+        return name.strip(), int(raw)
+    except ValueError:
+        try:
+            return name.strip(), float(raw)
+        except ValueError:
+            raise UserError(f"--set {text}: {raw!r} is not a number or true/false") from None
 
 
 def make_parser() -> argparse.ArgumentParser:
@@ -89,9 +167,29 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--step", type=float, metavar="H", help="communication step in s (overrides the scenario)")
     r.add_argument("--stop", type=float, metavar="T", help="stop time in s (overrides the scenario)")
     r.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the scenario)")
+    r.add_argument("--set", metavar="INST.PARAM=VALUE", action="append",
+                   help="set a parameter (repeatable), e.g. --set plant.iota=2.5")
+    r.add_argument("--decimation", type=int, metavar="N", help="record every N-th point (overrides the scenario)")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     r.set_defaults(func=_cmd_run)
+    w = sub.add_parser("sweep", help="run a study: many independent co-simulations",
+                       description="Run the points of a study (a base scenario and the parameters to vary) as "
+                                   "independent co-simulations, each in its own process, locally or on a Dask "
+                                   "cluster. Points already done are skipped.",
+                       epilog="examples:\n  pptc sweep scenarios/study-robustness-example1.toml --workers 2\n"
+                              "  pptc sweep scenarios/study-robustness-example2.toml --find-max-step\n"
+                              "  pptc sweep STUDY.toml --scheduler tcp://10.0.0.5:8786",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    w.add_argument("study", metavar="STUDY", help="study file (TOML)")
+    w.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask distributed cluster")
+    w.add_argument("--out", metavar="DIR", help="study folder (default runs/<study name>/)")
+    w.add_argument("--find-max-step", action="store_true",
+                   help="find the largest communication step that keeps the funnel (bisection)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    w.add_argument("--no-figures", action="store_true", help="skip the figures")
+    w.set_defaults(func=_cmd_sweep)
     b = sub.add_parser("build", help="build the plant and controller FMUs",
                        description="Build the plant FMUs (one per plant model) and the controller FMUs (one per "
                                    "order) with pythonfmu. Unchanged FMUs are not rebuilt.",

@@ -100,6 +100,22 @@ class Scenario:
     decimation: int
     analysis: tuple[Analysis, ...]
 
+    def with_parameters(self, values: dict, label: str = "--set") -> "Scenario":
+        """A copy with ``{"instance.parameter": value}`` added to the instances' parameters.
+
+        Unknown instances are refused here; unknown parameters when the FMUs are checked.
+        """
+        names = [i.name for i in self.instances]
+        changed = {i.name: dict(i.parameters) for i in self.instances}
+        for qualified, value in values.items():
+            _qualified(label, qualified, qualified, names)
+            inst, _, var = qualified.partition(".")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                    (isinstance(value, float) and not math.isfinite(value)):
+                raise ScenarioError(label, qualified, f"must be a finite number or a boolean, got {value!r}")
+            changed[inst][var] = value
+        return replace(self, instances=tuple(replace(i, parameters=changed[i.name]) for i in self.instances))
+
     def with_overrides(self, step=None, stop=None, order=None, label="command line") -> "Scenario":
         """A copy with command-line overrides, validated after they are applied."""
         changed = replace(self, step=self.step if step is None else step, stop=self.stop if stop is None else stop,

@@ -1,0 +1,263 @@
+"""Study files: a base scenario and the parameters to vary, as TOML data.
+
+::
+
+    name = "robustness-example1"
+    scenario = "example1.toml"          # the base scenario, relative to this file
+
+    [run]                               # optional; applied to every point
+    stop = 50.0                         # s (the scenario's by default)
+    step = 1e-3                         # s
+    order = "gauss-seidel"
+    decimation = 10                     # rows kept in each point's results (metrics see every step)
+    keep_results = false                # keep each point's results.csv (default: only summary.json)
+
+    [[sweep]]                           # a grid: the Cartesian product of its axes
+    name = "iota"
+    [[sweep.axis]]
+    parameter = "plant.iota"            # instance.parameter, a list of them (set together), or "step"
+    values = [0.5, 1.0, 1.5]            # or from = ..., to = ..., num = ..., spacing = "linear" | "log"
+    relative = true                     # factors of the nominal value (scenario, else the FMU's start)
+
+    [[montecarlo]]                      # random draws, reproducible from the seed
+    name = "mc"
+    samples = 64
+    seed = 1
+    [[montecarlo.axis]]
+    parameter = "plant.iota"
+    low = 0.5
+    high = 1.5
+    relative = true
+    distribution = "uniform"            # or "loguniform"
+
+    [find_max_step]                     # for pptc sweep --find-max-step
+    low = 1e-4
+    high = 5e-2
+    digits = 2
+
+The points of a study are the union of its sweeps' and Monte-Carlo blocks' points.
+Unknown keys are errors (:class:`pptc.scenario.ScenarioError`, ``file: key.path: problem``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import ScenarioError, _number, _string, _table, load_scenario
+
+__all__ = ["Study", "Point", "load_study"]
+
+
+@dataclass(frozen=True)
+class Axis:
+    parameters: tuple[str, ...]        # ("step",) for the communication step
+    values: tuple[float, ...] = ()     # grid values (sweep)
+    low: float | None = None           # Monte-Carlo bounds
+    high: float | None = None
+    distribution: str = "uniform"
+    relative: bool = False
+    log: bool = False                  # log spacing or log-uniform draws: figures use a log axis
+
+    @property
+    def label(self) -> str:
+        return "+".join(self.parameters) + (" (x nominal)" if self.relative else "")
+
+
+@dataclass(frozen=True)
+class Block:
+    kind: str                          # "sweep" or "montecarlo"
+    name: str
+    axes: tuple[Axis, ...]
+    samples: int = 0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Point:
+    """One co-simulation of a study."""
+
+    block: str
+    coordinates: dict                  # axis label -> the drawn or grid value (factor if relative)
+    parameters: dict                   # "instance.parameter" -> value
+    step: float
+    id: str = ""
+
+
+@dataclass(frozen=True)
+class Study:
+    source: Path
+    name: str
+    description: str
+    scenario_path: Path
+    stop: float
+    step: float
+    order: str
+    decimation: int
+    keep_results: bool
+    blocks: tuple[Block, ...]
+    max_step: dict = field(default_factory=dict)
+
+    def points(self, nominal) -> list[Point]:
+        """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
+        out = []
+        for block in self.blocks:
+            if block.kind == "sweep":
+                grids = [a.values for a in block.axes]
+                combos = [dict(zip(block.axes, vals)) for vals in _product(grids)]
+            else:
+                rng = np.random.default_rng(block.seed)
+                combos = []
+                for _ in range(block.samples):
+                    combo = {}
+                    for a in block.axes:
+                        if a.distribution == "loguniform":
+                            combo[a] = float(math.exp(rng.uniform(math.log(a.low), math.log(a.high))))
+                        else:
+                            combo[a] = float(rng.uniform(a.low, a.high))
+                    combos.append(combo)
+            for combo in combos:
+                params, step, coords = {}, self.step, {}
+                for axis, value in combo.items():
+                    coords[axis.label] = value
+                    for p in axis.parameters:
+                        actual = value * nominal(p) if axis.relative else value
+                        if p == "step":
+                            step = actual
+                        else:
+                            params[p] = actual
+                point = Point(block.name, coords, params, step)
+                out.append(Point(block.name, coords, params, step, self.point_id(point)))
+        return out
+
+    def point_id(self, point: Point) -> str:
+        key = json.dumps({"scenario": str(self.scenario_path), "stop": self.stop, "order": self.order,
+                          "decimation": self.decimation, "step": repr(point.step),
+                          "parameters": {k: repr(v) for k, v in sorted(point.parameters.items())}}, sort_keys=True)
+        return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+def _product(grids):
+    if not grids:
+        return [()]
+    rest = _product(grids[1:])
+    return [(v,) + r for v in grids[0] for r in rest]
+
+
+def _axis(source, where, a, kind):
+    allowed = ("parameter", "relative") + (("values", "from", "to", "num", "spacing") if kind == "sweep"
+                                           else ("low", "high", "distribution"))
+    _table(source, where, a, allowed, ("parameter",))
+    params = a["parameter"]
+    params = (params,) if isinstance(params, str) else tuple(params) if isinstance(params, list) else None
+    if not params or not all(isinstance(p, str) and (p == "step" or "." in p) for p in params):
+        raise ScenarioError(source, f"{where}.parameter", "must be instance.parameter, a list of them, or \"step\"")
+    relative = a.get("relative", False)
+    if not isinstance(relative, bool):
+        raise ScenarioError(source, f"{where}.relative", "must be true or false")
+    if kind == "sweep":
+        if "values" in a:
+            if any(k in a for k in ("from", "to", "num", "spacing")):
+                raise ScenarioError(source, where, "give either values or from/to/num, not both")
+            vals = a["values"]
+            if not isinstance(vals, list) or not vals:
+                raise ScenarioError(source, f"{where}.values", "must be a non-empty array of numbers")
+            values = tuple(v if isinstance(v, int) and not isinstance(v, bool)       # Integer parameters stay int
+                           else _number(source, f"{where}.values[{i}]", v) for i, v in enumerate(vals))
+        else:
+            for k in ("from", "to", "num"):
+                if k not in a:
+                    raise ScenarioError(source, f"{where}.{k}", "is required (or give values)")
+            lo, hi = _number(source, f"{where}.from", a["from"]), _number(source, f"{where}.to", a["to"])
+            num = a["num"]
+            if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+                raise ScenarioError(source, f"{where}.num", f"must be a positive integer, got {num!r}")
+            spacing = a.get("spacing", "linear")
+            if spacing == "log":
+                if lo <= 0 or hi <= 0:
+                    raise ScenarioError(source, f"{where}.spacing", "log spacing needs from > 0 and to > 0")
+                values = tuple(float(v) for v in np.geomspace(lo, hi, num))
+            elif spacing == "linear":
+                values = tuple(float(v) for v in np.linspace(lo, hi, num))
+            else:
+                raise ScenarioError(source, f"{where}.spacing", f"must be linear or log, got {spacing!r}")
+        return Axis(params, values, relative=relative, log=a.get("spacing") == "log" or "step" in params)
+    for k in ("low", "high"):
+        if k not in a:
+            raise ScenarioError(source, f"{where}.{k}", "is required")
+    lo, hi = _number(source, f"{where}.low", a["low"]), _number(source, f"{where}.high", a["high"])
+    if not hi > lo:
+        raise ScenarioError(source, f"{where}.high", f"must be greater than low = {lo}")
+    dist = a.get("distribution", "uniform")
+    if dist not in ("uniform", "loguniform"):
+        raise ScenarioError(source, f"{where}.distribution", f"must be uniform or loguniform, got {dist!r}")
+    if dist == "loguniform" and lo <= 0:
+        raise ScenarioError(source, f"{where}.low", "loguniform needs low > 0")
+    return Axis(params, low=lo, high=hi, distribution=dist, relative=relative,
+                log=dist == "loguniform" or "step" in params)
+
+
+def load_study(path, builtin_fmus=()) -> Study:
+    """Read and validate a study file (the base scenario is loaded and validated too)."""
+    path = Path(path)
+    source = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(source, "", "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+    _table(source, "", data, ("name", "description", "scenario", "run", "sweep", "montecarlo", "find_max_step"),
+           ("scenario",))
+    scenario_path = (path.parent / _string(source, "scenario", data["scenario"])).resolve()
+    base = load_scenario(scenario_path, builtin_fmus)
+    run = _table(source, "run", data.get("run", {}), ("stop", "step", "order", "decimation", "keep_results"))
+    stop = _number(source, "run.stop", run.get("stop", base.stop))
+    step = _number(source, "run.step", run.get("step", base.step))
+    order = run.get("order", base.order)
+    base.with_overrides(step=step, stop=stop, order=order, label=source)
+    decimation = run.get("decimation", base.decimation)
+    if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
+        raise ScenarioError(source, "run.decimation", f"must be a positive integer, got {decimation!r}")
+    keep = run.get("keep_results", False)
+    if not isinstance(keep, bool):
+        raise ScenarioError(source, "run.keep_results", "must be true or false")
+    blocks = []
+    for kind in ("sweep", "montecarlo"):
+        entries = data.get(kind, [])
+        if not isinstance(entries, list):
+            raise ScenarioError(source, kind, f"must be an array of tables ([[{kind}]])")
+        for i, b in enumerate(entries):
+            where = f"{kind}[{i}]"
+            allowed = ("name", "axis") + (("samples", "seed") if kind == "montecarlo" else ())
+            _table(source, where, b, allowed, ("axis",) + (("samples",) if kind == "montecarlo" else ()))
+            axes = b["axis"]
+            if not isinstance(axes, list) or not axes:
+                raise ScenarioError(source, f"{where}.axis", f"needs at least one [[{kind}.axis]]")
+            name = _string(source, f"{where}.name", b.get("name", f"{kind}{i + 1}"))
+            samples, seed = 0, 0
+            if kind == "montecarlo":
+                samples, seed = b["samples"], b.get("seed", 0)
+                if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+                    raise ScenarioError(source, f"{where}.samples", f"must be a positive integer, got {samples!r}")
+                if isinstance(seed, bool) or not isinstance(seed, int):
+                    raise ScenarioError(source, f"{where}.seed", f"must be an integer, got {seed!r}")
+            blocks.append(Block(kind, name, tuple(_axis(source, f"{where}.axis[{j}]", a, kind)
+                                                  for j, a in enumerate(axes)), samples, seed))
+    names = [b.name for b in blocks]
+    if len(set(names)) != len(names):
+        raise ScenarioError(source, "sweep", "two blocks have the same name")
+    ms = _table(source, "find_max_step", data.get("find_max_step", {}), ("low", "high", "digits"))
+    max_step = {"low": _number(source, "find_max_step.low", ms.get("low", 1e-4)),
+                "high": _number(source, "find_max_step.high", ms.get("high", 5e-2)),
+                "digits": ms.get("digits", 2)}
+    if not 0 < max_step["low"] < max_step["high"]:
+        raise ScenarioError(source, "find_max_step", "needs 0 < low < high")
+    return Study(path, _string(source, "name", data.get("name", path.stem)), data.get("description", ""),
+                 scenario_path, stop, step, order, decimation, keep, tuple(blocks), max_step)

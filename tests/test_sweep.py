@@ -1,0 +1,143 @@
+"""pptc sweep: points, skipping, failures, Dask against local, the max-step bisection."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from pptc.build import VARIANTS
+from pptc.cli import main
+from pptc.study import load_study
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+BUILTIN = [v.name for v in VARIANTS]
+
+STUDY = f"""
+name = "small"
+scenario = "{SCENARIOS / 'example2.toml'}"
+[run]
+stop = 0.5
+decimation = 10
+[[sweep]]
+name = "iota"
+[[sweep.axis]]
+parameter = "plant.iota"
+values = [0.05, 0.75, 1.25]      # 0.05 x nominal is below Lambda: that point must fail, cleanly
+relative = true
+[[sweep]]
+name = "m-sigma"
+[[sweep.axis]]
+parameter = "controller.m"
+values = [1, 3]
+[[sweep.axis]]
+parameter = ["controller.sigma1", "controller.sigma2"]
+values = [0.01, 1.0]
+[[montecarlo]]
+name = "mc"
+samples = 2
+seed = 3
+[[montecarlo.axis]]
+parameter = "step"
+low = 1e-3
+high = 2e-3
+"""
+
+
+def _table(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture
+def study_file(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(STUDY)
+    return path
+
+
+def test_points_of_a_study(study_file):
+    study = load_study(study_file, BUILTIN)
+    points = study.points(lambda p: {"plant.iota": 3.1635, "step": 1e-3}[p])
+    assert len(points) == 3 + 4 + 2
+    assert [p.parameters for p in points[:3]] == [{"plant.iota": 0.05 * 3.1635}, {"plant.iota": 0.75 * 3.1635},
+                                                  {"plant.iota": 1.25 * 3.1635}]
+    assert points[3].parameters == {"controller.m": 1, "controller.sigma1": 0.01, "controller.sigma2": 0.01}
+    assert all(1e-3 <= p.step <= 2e-3 for p in points[7:])
+    assert len({p.id for p in points}) == len(points)
+    again = load_study(study_file, BUILTIN).points(lambda p: {"plant.iota": 3.1635, "step": 1e-3}[p])
+    assert [p.id for p in again] == [p.id for p in points]          # reproducible (seeded draws, stable ids)
+
+
+def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, built_fmus, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(study_file), "--workers", "2", "--out", str(out)]) == 0
+    rows = _table(out / "points.csv")
+    assert len(rows) == 9
+    bad = rows[0]
+    assert bad["status"] == "error" and "iota must be > Lambda" in bad["message"] and bad["funnel_held"] == "False"
+    assert all(r["status"] == "ok" and r["funnel_held"] == "True" for r in rows[1:3])
+    assert {"plant.iota (x nominal)", "set plant.iota", "controller.m", "step", "max_bound_ratio",
+            "rms_e1_last_10s", "v_dominant_frequency_hz"} <= set(rows[0])
+    for png in ("funnel_iota.png", "funnel_m-sigma.png", "funnel_mc.png", "max_bound_ratio_distribution.png"):
+        assert (out / png).stat().st_size > 5000, png
+    assert not list((out / "points").glob("*/results.csv"))        # only summaries kept by default
+    stamps = {p: p.stat().st_mtime_ns for p in (out / "points").glob("*/summary.json")}
+    assert main(["sweep", str(study_file), "--out", str(out), "--quiet"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in (out / "points").glob("*/summary.json")} == stamps   # nothing re-run
+    assert _table(out / "points.csv") == rows
+
+
+def test_dask_cluster_gives_the_same_table(tmp_path, study_file, built_fmus):
+    from dask.distributed import LocalCluster
+
+    local, remote = tmp_path / "local", tmp_path / "dask"
+    assert main(["sweep", str(study_file), "--out", str(local), "--quiet", "--no-figures"]) == 0
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        assert main(["sweep", str(study_file), "--scheduler", cluster.scheduler_address, "--out", str(remote),
+                     "--quiet", "--no-figures"]) == 0
+
+    def strip(rows):
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+    assert strip(_table(local / "points.csv")) == strip(_table(remote / "points.csv"))
+
+
+def test_find_max_step_brackets_the_boundary(tmp_path, built_fmus):
+    study = tmp_path / "maxstep.toml"
+    study.write_text(f"""
+scenario = "{SCENARIOS / 'example2.toml'}"
+[run]
+stop = 40.0
+[find_max_step]
+low = 4e-3
+high = 5e-2
+digits = 2
+""")
+    out = tmp_path / "ms"
+    assert main(["sweep", str(study), "--find-max-step", "--out", str(out), "--quiet"]) == 0
+    result = json.loads((out / "max_step.json").read_text())
+    lo, hi = result["bracket"]
+    assert 4e-3 <= lo < hi and hi / lo < 1.03
+    assert result["max_step"] == float(f"{lo:.2g}")
+    held = {e["step"]: e["funnel_held"] for e in result["evaluations"]}
+    assert held[lo] is True and held[hi] is False and held[5e-2] is False
+
+
+@pytest.mark.parametrize("text, words", [
+    ('scenario = "nope.toml"\n', ["nope.toml", "no such file"]),
+    ('scenarioo = "x.toml"\n', ["scenarioo", "did you mean 'scenario'"]),
+    (f'scenario = "{SCENARIOS / "example2.toml"}"\n[[sweep]]\n[[sweep.axis]]\nparameter = "plant.iota"\n',
+     ["sweep[0].axis[0].from", "is required"]),
+    (f'scenario = "{SCENARIOS / "example2.toml"}"\n[[montecarlo]]\nsamples = 0\n[[montecarlo.axis]]\n'
+     f'parameter = "plant.iota"\nlow = 1\nhigh = 2\n', ["montecarlo[0].samples", "positive integer"]),
+    (f'scenario = "{SCENARIOS / "example2.toml"}"\n[run]\nstep = -1.0\n', ["step", "must be > 0"]),
+])
+def test_bad_studies_are_one_line_errors(tmp_path, capsys, text, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    for w in words:
+        assert w in err, (w, err)
