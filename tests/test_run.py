@@ -194,7 +194,16 @@ def test_readme_scenario_example_is_valid(tmp_path):
     assert sc.name == "my-study" and sc.decimation == 10 and len(sc.connections) == 3
 
 
-@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("example*.toml")), ids=lambda p: p.name)
 def test_shipped_scenarios_are_valid(path):
     sc = load_scenario(path, BUILTIN)
     assert sc.stop == 50.0 and sc.step == 1e-3 and sc.analysis
+
+
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("study-*.toml")), ids=lambda p: p.name)
+def test_shipped_studies_are_valid(path):
+    from pptc.study import load_study
+
+    study = load_study(path, BUILTIN)
+    assert study.blocks and study.stop == 50.0
+    assert len(study.points(lambda p: 1.0)) == 20
