@@ -43,7 +43,7 @@ import json
 import math
 from pathlib import Path
 
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer
 
 _DEFAULTS = {"fmu": "PptcControllerN3", "order": 3, "preset": "example1", "core": "controller",
              "support": "fmus.support"}
@@ -69,10 +69,8 @@ _SCALARS = {  # parameter: (unit, description)
 
 
 class ControllerFmu(Fmi2Slave):
-    author = "pptc-fmu"
-    license = "MIT"
-    version = "0.1.0"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=50.0, step_size=1e-3)
+    author, license, version = _support.AUTHOR, _support.LICENSE, _support.VERSION
+    default_experiment = _support.DEFAULT_EXPERIMENT
 
     def __init__(self, **kwargs):
         variant = {**_VARIANT, **kwargs.pop("variant", {})}

@@ -30,7 +30,7 @@ import json
 import math
 from pathlib import Path
 
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 
 _DEFAULTS = {"fmu": "PptcPlantExample1", "plant_model": "example1", "core": "plant", "support": "fmus.support"}
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
@@ -50,10 +50,8 @@ _PARAMETER_DOCS = {
 
 
 class PlantFmu(Fmi2Slave):
-    author = "pptc-fmu"
-    license = "MIT"
-    version = "0.1.0"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=50.0, step_size=1e-3)
+    author, license, version = _support.AUTHOR, _support.LICENSE, _support.VERSION
+    default_experiment = _support.DEFAULT_EXPERIMENT
 
     def __init__(self, **kwargs):
         variant = {**_VARIANT, **kwargs.pop("variant", {})}

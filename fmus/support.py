@@ -29,10 +29,10 @@ import functools
 import math
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Real
+from pythonfmu import DefaultExperiment, Real
 from pythonfmu.enums import Fmi2Status
 
-__all__ = ["get_real", "set_real", "UnitReal", "UNITS", "finish_model_description", "FmuFailure", "log_error", "fail", "reporting",
+__all__ = ["AUTHOR", "LICENSE", "VERSION", "DEFAULT_EXPERIMENT", "get_real", "set_real", "UnitReal", "UNITS", "finish_model_description", "FmuFailure", "log_error", "fail", "reporting",
            "step_reporting", "first_non_finite"]
 
 UNITS = {
@@ -43,6 +43,11 @@ UNITS = {
     "rad/s": {"rad": "1", "s": "-1"},
 }
 """Units used by the FMUs, with their SI base-unit exponents."""
+
+
+AUTHOR, LICENSE, VERSION = "pptc-fmu", "MIT", "0.1.0"
+DEFAULT_EXPERIMENT = DefaultExperiment(start_time=0.0, stop_time=50.0, step_size=1e-3)
+"""Model metadata shared by the FMUs: 0..50 s at 1 ms, as the paper's examples."""
 
 
 def _real_tables(slave):
