@@ -130,6 +130,41 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _load_for_export(args):
+    """Scenario + overrides, validated against the FMUs (built if needed): (scenario, FMU paths)."""
+    from .build import VARIANTS
+    from .master import ConfigurationError
+    from .run import prepare_run
+    from .scenario import ScenarioError, load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
+        scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
+    try:
+        prepared = prepare_run(scenario, log=lambda *_: None)
+    except ConfigurationError as exc:
+        where = f"{exc.where}: " if exc.where else ""
+        raise UserError(f"{scenario.source}: {where}{exc}") from None
+    target = Path(args.output)
+    if not target.parent.is_dir():
+        raise UserError(f"-o {target}: the folder {target.parent} does not exist")
+    return scenario, prepared.paths, target
+
+
+def _cmd_export_ssp(args) -> int:
+    from .ssp import export_ssp
+
+    scenario, paths, target = _load_for_export(args)
+    if target.suffix != ".ssp":
+        raise UserError(f"-o {target}: an SSP archive must end in .ssp")
+    export_ssp(scenario, paths, target)
+    print(f"written {target}: {len(scenario.instances)} components, {len(scenario.connections)} connections, "
+          f"step {scenario.step:g} s, 0..{scenario.stop:g} s")
+    return 0
+
+
 def _parse_set(text: str):
     """``instance.parameter=value`` -> (name, value): int, float or true/false."""
     name, sep, raw = text.partition("=")
@@ -190,6 +225,19 @@ def make_parser() -> argparse.ArgumentParser:
     w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     w.add_argument("--no-figures", action="store_true", help="skip the figures")
     w.set_defaults(func=_cmd_sweep)
+    for name, func, what, ext in (("export-ssp", "_cmd_export_ssp", "an SSP 1.0 archive (SystemStructure.ssd + "
+                                                                   "resources/*.fmu) for libcosim, Ecos, fmpy ...",
+                                   ".ssp"),):
+        e = sub.add_parser(name, help=f"write the scenario as {what.split(' (')[0]}",
+                           description=f"Write the scenario as {what}",
+                           epilog=f"example:\n  pptc {name} scenarios/example1.toml -o example1{ext}",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        e.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML)")
+        e.add_argument("-o", "--output", required=True, metavar=f"FILE{ext}", help="the file to write")
+        e.add_argument("--step", type=float, metavar="H", help="communication step (overrides the scenario)")
+        e.add_argument("--stop", type=float, metavar="T", help="stop time (overrides the scenario)")
+        e.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="recorded in the annotation")
+        e.set_defaults(func=globals()[func])
     b = sub.add_parser("build", help="build the plant and controller FMUs",
                        description="Build the plant FMUs (one per plant model) and the controller FMUs (one per "
                                    "order) with pythonfmu. Unchanged FMUs are not rebuilt.",
