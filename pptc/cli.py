@@ -165,6 +165,17 @@ def _cmd_export_ssp(args) -> int:
     return 0
 
 
+def _cmd_export_container(args) -> int:
+    from .container import export_container
+
+    scenario, paths, target = _load_for_export(args)
+    if target.suffix != ".fmu":
+        raise UserError(f"-o {target}: an FMU must end in .fmu")
+    export_container(scenario, paths, target)
+    print(f"written {target}: {len(scenario.instances)} FMUs in one container, internal step {scenario.step:g} s")
+    return 0
+
+
 def _parse_set(text: str):
     """``instance.parameter=value`` -> (name, value): int, float or true/false."""
     name, sep, raw = text.partition("=")
@@ -227,7 +238,9 @@ def make_parser() -> argparse.ArgumentParser:
     w.set_defaults(func=_cmd_sweep)
     for name, func, what, ext in (("export-ssp", "_cmd_export_ssp", "an SSP 1.0 archive (SystemStructure.ssd + "
                                                                    "resources/*.fmu) for libcosim, Ecos, fmpy ...",
-                                   ".ssp"),):
+                                   ".ssp"),
+                                  ("export-container", "_cmd_export_container", "one FMU (fmpy's container FMU) "
+                                   "holding the closed loop", ".fmu")):
         e = sub.add_parser(name, help=f"write the scenario as {what.split(' (')[0]}",
                            description=f"Write the scenario as {what}",
                            epilog=f"example:\n  pptc {name} scenarios/example1.toml -o example1{ext}",

@@ -215,3 +215,26 @@ def test_each_fmu_alone_through_the_fmpy_command_line(built_fmus, tmp_path, name
     with open(out) as f:
         rows = list(csv.reader(f))
     assert len(rows) == 1 + 101 and rows[0][0] == "time"
+
+
+def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi, tmp_path):
+    """fmpy's container applies the connections in order (x to the controller, then v to the plant)
+    after each step, which honours the controller's direct feedthrough: it reproduces the master's
+    Gauss-Seidel run to the bit, and differs from Jacobi by O(h)."""
+    from fmpy import simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    target = tmp_path / "loop.fmu"
+    assert main(["export-container", str(modified_scenario), "-o", str(target), "--stop", str(STOP)]) == 0
+    assert validate_fmu(str(target)) == []
+    res = simulate_fmu(str(target), stop_time=STOP, step_size=1e-3, output_interval=1e-3,
+                       output=["plant.x1", "controller.e1", "controller.v", "plant.aleph"])
+    out = tmp_path / "gs"
+    assert main(["run", str(modified_scenario), "--stop", str(STOP), "--out", str(out), "--quiet",
+                 "--no-figures"]) == 0
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    for col in ("plant.x1", "controller.e1", "controller.v", "plant.aleph"):
+        ref = np.array([float(r[col]) for r in rows])
+        assert np.max(np.abs(res[col] - ref[:len(res)])) <= TOL, col
+    assert 1e-5 < np.max(np.abs(res["controller.e1"] - jacobi["controller.e1"][:len(res)])) < 1e-2
