@@ -26,7 +26,8 @@ def _cmd_build(args) -> int:
     from .build import VARIANTS, build_all
 
     if args.fmi != 2:
-        raise UserError(f"--fmi {args.fmi}: only FMI 2.0 FMUs are built (see the README on FMI 3.0)")
+        raise UserError(f"--fmi {args.fmi}: only FMI 2.0 FMUs are built; pythonfmu3 would need a second adapter "
+                        f"layer and an FMI 3 master path (README, 'Using the FMUs elsewhere', FMI 3.0)")
     names = args.only or None
     if names:
         known = {v.name for v in VARIANTS}

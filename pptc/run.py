@@ -31,12 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import VARIANTS, build_all, default_fmu_dir, fmu_path
-from .master import ConfigurationError, CoSimulation, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, \
-    System
+from .build import build_all, default_fmu_dir, fmu_path
+from .master import CoSimulation, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
 from .master.fmu import load_model_description
 from .metrics import LoopMetrics
-from .scenario import Scenario, ScenarioError
+from .scenario import Scenario
 
 __all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir"]
 

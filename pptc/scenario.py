@@ -41,7 +41,6 @@ import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 from .master.names import hint as _hint
 

@@ -70,7 +70,7 @@ def test_size_limit(plant):
 
 
 def test_refused_archive_through_pptc_run(tmp_path, plant, built_fmus, capsys):
-    bad = _copy(plant, tmp_path / "evil.fmu", add=[("resources/../../evil.txt", b"x")])
+    _copy(plant, tmp_path / "evil.fmu", add=[("resources/../../evil.txt", b"x")])
     scenario = tmp_path / "s.toml"
     scenario.write_text('[experiment]\nstop = 0.01\nstep = 1e-3\n[instances.p]\nfmu = "evil.fmu"\n')
     assert main(["run", str(scenario), "--out", str(tmp_path / "run")]) == 2

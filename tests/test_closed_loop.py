@@ -5,7 +5,6 @@ Heavy tests of one example share an xdist group so the cached runs in
 """
 
 import cmath
-import math
 
 import numpy as np
 import pytest

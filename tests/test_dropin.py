@@ -8,14 +8,8 @@ about 1e-3 in e1 at h = 1e-3 (Gauss-Seidel against Jacobi, tests/test_run.py).
 """
 
 import csv
-import json
-import os
-import shutil
-import stat
 import subprocess
 import sys
-import sysconfig
-import textwrap
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -23,6 +17,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
+from pptc import dropin
 from pptc.cli import main
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -93,116 +88,45 @@ def test_ssp_archive_structure(ssp):
 def test_fmpy_simulate_ssp(ssp, jacobi, jacobi_defaults, modified_scenario):
     """fmpy runs the archive but ignores the SSD's parameter bindings (a known limit): parameters
     must be passed as its parameter_set argument, named component.parameter."""
-    from fmpy.ssp.ssd import Parameter, ParameterSet
-    from fmpy.ssp.simulation import simulate_ssp
-
-    n = int(round(STOP / 1e-3))
-    # fmpy labels a row with the start of the step but records the connectors after it
-    res = simulate_ssp(str(ssp), stop_time=STOP, step_size=1e-3)
-    assert np.max(np.abs(res["plant.x1"][:n] - jacobi_defaults["plant.x1"][1:n + 1])) <= TOL
-    assert np.max(np.abs(res["plant.x1"][:n] - jacobi["plant.x1"][1:n + 1])) > 1e-3
     from pptc.build import VARIANTS
     from pptc.scenario import load_scenario
 
+    n = int(round(STOP / 1e-3))
+    # fmpy labels a row with the start of the step but records the connectors after it
+    res = dropin.run_fmpy_ssp(ssp, STOP, 1e-3)
+    assert np.max(np.abs(res["x1"][:n] - jacobi_defaults["plant.x1"][1:n + 1])) <= TOL
+    assert np.max(np.abs(res["x1"][:n] - jacobi["plant.x1"][1:n + 1])) > 1e-3
     sc = load_scenario(modified_scenario, [v.name for v in VARIANTS])
-    pset = ParameterSet(name="scenario", parameters=[Parameter(name=f"{i.name}.{k}", type="Real", value=v)
-                                                     for i in sc.instances for k, v in i.parameters.items()])
-    res = simulate_ssp(str(ssp), stop_time=STOP, step_size=1e-3, parameter_set=pset)
-    assert np.max(np.abs(res["plant.x1"][:n] - jacobi["plant.x1"][1:n + 1])) <= TOL
-    assert np.max(np.abs(res["plant.v"][:n] - jacobi["controller.v"][1:n + 1])) <= TOL
+    res = dropin.run_fmpy_ssp(ssp, STOP, 1e-3, {f"{i.name}.{k}": v for i in sc.instances
+                                                 for k, v in i.parameters.items()})
+    assert np.max(np.abs(res["x1"][:n] - jacobi["plant.x1"][1:n + 1])) <= TOL
+    assert np.max(np.abs(res["v"][:n] - jacobi["controller.v"][1:n + 1])) <= TOL
 
 
-def test_libcosimpy_runs_the_ssp(ssp, jacobi, tmp_path):
-    script = tmp_path / "run_libcosim.py"
-    script.write_text(textwrap.dedent(f"""
-        import json, sys
-        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        log_output_level(CosimLogLevel.ERROR)
-        from libcosimpy.CosimEnums import CosimVariableType
-        from libcosimpy.CosimExecution import CosimExecution
-        from libcosimpy.CosimObserver import CosimObserver
-        ex = CosimExecution.from_ssp_file({str(ssp)!r}, step_size=1_000_000)        # 1 ms in ns
-        ctrl = ex.slave_index_from_instance_name("controller")
-        refs = {{v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}}
-        obs = CosimObserver.create_time_series(buffer_size=100000)
-        ex.add_observer(obs)
-        obs.start_time_series(ctrl, refs["e1"], CosimVariableType.REAL)
-        ex.simulate_until(int({STOP} * 1e9))
-        times, steps, values = obs.time_series_real_samples(ctrl, refs["e1"], from_step=0, sample_count=100000)
-        json.dump({{"t": [t * 1e-9 for t in times], "e1": list(values)}}, sys.stdout)
-    """))
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    data = json.loads(out.stdout)
-    t, e1 = np.array(data["t"]), np.array(data["e1"])
-    assert len(t) >= STOP / 1e-3
-    idx = np.rint(t / 1e-3).astype(int)
-    assert np.max(np.abs(e1 - jacobi["controller.e1"][idx])) <= TOL
+def test_libcosimpy_runs_the_ssp(ssp, jacobi):
+    res = dropin.run_libcosim(ssp, STOP, 1e-3)
+    assert len(res["t"]) >= STOP / 1e-3
+    idx = np.rint(res["t"] / 1e-3).astype(int)
+    assert np.max(np.abs(res["e1"] - jacobi["controller.e1"][idx])) <= TOL
 
 
-def _tbb():
-    return Path(sys.prefix) / "lib" / "libtbb.so.12"
-
-
-def test_ecospy_runs_the_ssp_in_process(ssp, jacobi, tmp_path):
-    script = tmp_path / "run_ecospy.py"
-    script.write_text(textwrap.dedent(f"""
-        import ctypes, json, sys
-        ctypes.CDLL({str(_tbb())!r}, mode=ctypes.RTLD_GLOBAL)     # libecosc needs libtbb.so.12
-        from ecospy import EcosLib, EcosSimulation
-        EcosLib.set_log_level("warn")
-        x1, e1 = [], []
-        with EcosSimulation(step_size=1e-3, ssp_path={str(ssp)!r}) as sim:
-            sim.init(parameter_set="scenario")     # Ecos applies the SSP's parameter sets by name
-            for k in range({int(STOP / 1e-3)}):
-                x1.append(sim.get_real("plant::x1"))
-                e1.append(sim.get_real("controller::e1"))
-                sim.step()
-            sim.terminate()
-        json.dump({{"x1": x1, "e1": e1}}, sys.stdout)
-    """))
-    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    data = json.loads(out.stdout)
-    n = len(data["x1"])
-    assert np.max(np.abs(np.array(data["x1"]) - jacobi["plant.x1"][:n])) <= TOL
+def test_ecospy_runs_the_ssp_in_process(ssp, jacobi):
+    res = dropin.run_ecospy(ssp, STOP, 1e-3)
+    n = len(res["x1"])
+    assert n == STOP / 1e-3
+    assert np.max(np.abs(res["x1"] - jacobi["plant.x1"][:n])) <= TOL
     # Ecos reads e1 after it has passed the new inputs on: the controller then evaluates with the
     # fresh x(t_k), i.e. e1 = x1(t_k) - y_r(t_k), where the Jacobi row holds e1 from x(t_{k-1})
     fresh = jacobi["plant.x1"][:n] - jacobi["controller.yr"][:n]
-    assert np.max(np.abs(np.array(data["e1"]) - fresh)) <= TOL
+    assert np.max(np.abs(res["e1"] - fresh)) <= TOL
 
 
-def test_ecos_native_program_runs_the_ssp(ssp, jacobi, tmp_path):
-    import importlib.util
-
-    # locate the wheel's binaries without importing ecospy (its import loads libtbb)
-    src = Path(importlib.util.find_spec("ecospy").submodule_search_locations[0]) / "binaries"
-    bin_dir = tmp_path / "ecos-bin"
-    bin_dir.mkdir()
-    for name in ("ecos", "libecosc.so", "proxyfmu"):
-        shutil.copy2(src / name, bin_dir / name)
-    for name in ("ecos", "proxyfmu"):       # the wheel does not keep the executable bit
-        (bin_dir / name).chmod((bin_dir / name).stat().st_mode | stat.S_IXUSR)
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
-    env = {**os.environ, "LD_PRELOAD": str(libpython),
-           "LD_LIBRARY_PATH": os.pathsep.join([str(_tbb().parent), str(bin_dir)]),
-           "PATH": os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])}
-    run_dir = tmp_path / "ecos-run"
-    run_dir.mkdir()
-    out = subprocess.run([str(bin_dir / "ecos"), "simulate", "--path", str(ssp), "--stopTime", str(STOP),
-                          "--stepSize", "0.001", "--parameterSet", "scenario", "--noParallel", "-l", "warn"], cwd=run_dir, env=env,
-                         capture_output=True, text=True, timeout=300)
-    assert out.returncode == 0, (out.stdout[-2000:], out.stderr[-2000:])
-    (csv_file,) = run_dir.glob("*.csv")
-    with open(csv_file) as f:
-        rows = list(csv.reader(f))
-    header = [h.strip() for h in rows[0]]
-    data = np.array(rows[1:], dtype=float)
-    t, x1 = data[:, header.index("time")], data[:, header.index("plant::x1[REAL]")]
-    idx = np.rint(t / 1e-3).astype(int)
-    assert len(t) >= STOP / 1e-3
+def test_ecos_native_program_runs_the_ssp(ssp, jacobi):
+    res = dropin.run_ecos_cli(ssp, STOP, 1e-3)
+    idx = np.rint(res["t"] / 1e-3).astype(int)
+    assert len(res["t"]) >= STOP / 1e-3
     # ecos writes its CSV with 6 significant digits: the bound is that precision, not TOL
-    assert np.allclose(x1, jacobi["plant.x1"][idx], rtol=1e-5, atol=1e-6)
+    assert np.allclose(res["x1"], jacobi["plant.x1"][idx], rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.parametrize("name", ["PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2"])

@@ -6,7 +6,6 @@ import sys
 import textwrap
 import zipfile
 
-import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 

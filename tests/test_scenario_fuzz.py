@@ -1,7 +1,6 @@
 """Property: a mutated valid scenario either runs cleanly or fails with exit 2 and one line, never a traceback."""
 
 import copy
-import itertools
 import tomllib
 
 from hypothesis import HealthCheck, event, given, settings
