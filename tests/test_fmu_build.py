@@ -119,6 +119,9 @@ def test_cli_build_and_errors(tmp_path, capsys):
     assert "PptcPlant" in err and "PptcPlantExample1" in err and "Traceback" not in err
     (tmp_path / "file").write_text("x")
     assert main(["build", "--out", str(tmp_path / "file")]) == 2
+    capsys.readouterr()
+    assert main(["build", "--out", str(tmp_path), "--fmi", "3"]) == 2
+    assert "pythonfmu3" in capsys.readouterr().err
 
 
 def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
