@@ -44,7 +44,8 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -
 
     def save(fig, name):
         path = out_dir / name
-        fig.tight_layout()
+        # fixed margins: tight_layout took a third of the figures' time and these layouts are simple
+        fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
