@@ -143,6 +143,8 @@ class ControllerFmu(Fmi2Slave):
                    ("bound_ratio", "|e1| over the band edge on its side (1 at the edge)")]
         outputs += [(f"z{i}", f"backstepping error z{i} = x{i} - alpha{i - 1}") for i in range(2, n + 1)]
         # every output value is computed once per evaluation, in this order (see _evaluate)
+        self._law_vrs = [len(self.vars) + i for i in range(len(outputs))]
+        self._read_plans = {}
         for index, (name, description) in enumerate(outputs):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                                         initial=Fmi2Initial.exact, description=description,
@@ -215,7 +217,19 @@ class ControllerFmu(Fmi2Slave):
         return self.status
 
     def get_real(self, vrs):
-        return _support.get_real(self, vrs)
+        # fast path for a batch of law outputs (the master's read after setting x): one staleness
+        # check, then the evaluated values by index; anything else goes through the getters
+        key = tuple(vrs)
+        plan = self._read_plans.get(key)
+        if plan is None:
+            index = {self.vars[vr].value_reference: i for i, vr in enumerate(self._law_vrs)}
+            plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) else False
+        if plan is False:
+            return _support.get_real(self, vrs)
+        if self._out is None or self._out_time != self.time:
+            self._evaluate()
+        values = self._values
+        return [float(values[i]) for i in plan]
 
     def set_real(self, vrs, values):
         _support.set_real(self, vrs, values)
