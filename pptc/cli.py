@@ -122,6 +122,10 @@ def _cmd_sweep(args) -> int:
                          builtin_fmus=builtin, figures=not args.no_figures)
     except (ConfigurationError, ValueError) as exc:
         raise UserError(f"{study.source}: {exc}") from None
+    except KeyboardInterrupt:
+        print(f"pptc sweep {study.name}: interrupted; the points done are kept in {out}/points, "
+              f"run the same command again to go on", file=sys.stderr)
+        return 130
     if not args.quiet:
         held = sum(1 for r in rows if r["funnel_held"])
         failed = sum(1 for r in rows if r["status"] == "error")

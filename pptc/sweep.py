@@ -6,7 +6,7 @@ one interpreter, so two co-simulations never share a process). The same point fu
 subprocesses) and by a Dask distributed cluster (``--scheduler ADDRESS``: the function is
 shipped to the workers, which need this project installed and the study's files at the same
 paths). A point that fails is recorded with its message; the study goes on. A point whose
-``points/<id>/summary.json`` exists is not run again.
+``points/<id>/summary.json`` exists is not run again, unless it was interrupted.
 
 Outputs in the study folder (``runs/<study name>/`` by default): ``points.csv`` (and
 ``points.parquet`` when pyarrow is installed) with the varied values and every summary
@@ -49,6 +49,8 @@ def run_point(spec: dict) -> dict:
     """Run one point as a ``pptc run`` subprocess and return its table row."""
     out = Path(spec["out_dir"])
     done = out / "summary.json"
+    if done.is_file() and json.loads(done.read_text()).get("status") == "interrupted":
+        done.unlink()                   # an interrupted point is not done: run it again
     if not done.is_file():
         cmd = [sys.executable, "-m", "pptc.cli", "run", spec["scenario"], "--out", str(out), "--force", "--quiet",
                "--no-figures", "--stop", repr(spec["stop"]), "--step", repr(spec["step"]), "--order", spec["order"],
