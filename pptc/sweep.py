@@ -120,11 +120,15 @@ def _execute(specs, workers: int, scheduler: str | None, progress):
                 progress()
                 yield fut.result()
         return
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+    pool = ThreadPoolExecutor(max_workers=max(1, workers))
+    try:
         futures = [pool.submit(run_point, s) for s in specs]
         for fut in as_completed(futures):
             progress()
             yield fut.result()
+    finally:
+        # on Ctrl-C: points not started are dropped; running ones end (they get the signal too)
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler: str | None = None,

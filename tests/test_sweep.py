@@ -154,3 +154,40 @@ def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus):
     assert main(["sweep", str(study_file), "--out", str(out), "--quiet", "--no-figures"]) == 0
     assert json.loads(victim.read_text())["status"] in ("ok", "bound_violated", "error")
     assert {p: p.stat().st_mtime_ns for p in others} == others
+
+
+def test_ctrl_c_stops_a_sweep_and_a_rerun_resumes(tmp_path, built_fmus):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = tmp_path / "long.toml"
+    study.write_text(f"""
+name = "long"
+scenario = "{SCENARIOS / 'example2.toml'}"
+[run]
+stop = 4.0
+decimation = 100
+[[sweep]]
+name = "k1"
+[[sweep.axis]]
+parameter = "controller.k1"
+values = [1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7]
+""")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--workers", "1", "--out",
+                             str(out), "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(out.glob("points/*/summary.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)                    # as Ctrl-C in a terminal: the whole group
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    done = len([p for p in out.glob("points/*/summary.json")
+                if json.loads(p.read_text())["status"] != "interrupted"])
+    assert 2 <= done < 12                                  # stopped early, finished points kept
+    assert main(["sweep", str(study), "--out", str(out), "--quiet", "--no-figures"]) == 0
+    assert len(_table(out / "points.csv")) == 12
