@@ -142,3 +142,16 @@ def test_complex_step_dv_dt_matches_central_difference(name):
         vc = ode.law.evaluate(t + 1e-30j, xc, [np.add(th, 1e-30j * np.array(d)) for th, d in zip(thetas, dth)],
                               fn=cmath, check=False).v
         assert vc.imag / 1e-30 == pytest.approx(fd, rel=1e-6, abs=1e-8)
+
+
+def test_asymmetric_band_admits_an_initial_error_outside_the_symmetric_one():
+    """e1(0) = 0.3 > omega(0)/2 = 0.175: refused by the symmetric band, kept by (-delta, 1) omega."""
+    from dataclasses import replace
+
+    from controller import InitialErrorOutsideBand
+
+    with pytest.raises(InitialErrorOutsideBand):
+        simulate_sampled(replace(make_case("example2"), x0=(0.3, 0.0)), 1e-3, 1.0)
+    res = simulate_sampled(replace(make_case("example2", band="asymmetric"), x0=(0.3, 0.0)), 1e-3, 20.0)
+    assert res.status == "ok"
+    assert np.all((res.e1 > -0.5 * res.omega) & (res.e1 < res.omega))
