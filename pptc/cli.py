@@ -282,5 +282,22 @@ def main(argv=None) -> int:
         return EXIT_USAGE
 
 
+def entry() -> None:
+    """Console entry point (``pptc``, ``python -m pptc.cli``): :func:`main`, then exit at once.
+
+    pythonfmu 0.7.0's binary tears its interpreter state down from a shared-library destructor
+    when the process exits; run after Python's own finalization, that can corrupt the heap
+    (glibc: "corrupted double-linked list", SIGABRT), seen for about one ``pptc run`` in ten
+    under a loaded parallel sweep, always after every result had been written. Everything is
+    closed and flushed here, then ``os._exit`` skips those destructors.
+    """
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -20,8 +20,10 @@ import csv
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
+import uuid
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
@@ -45,32 +47,51 @@ def point_spec(study: Study, point: Point, out_dir: Path) -> dict:
             "scenario": str(study.scenario_path), "out_dir": str(Path(out_dir) / "points" / point.id)}
 
 
+def _finished(folder: Path) -> bool:
+    done = folder / "summary.json"
+    return done.is_file() and json.loads(done.read_text()).get("status") != "interrupted"
+
+
 def run_point(spec: dict) -> dict:
-    """Run one point as a ``pptc run`` subprocess and return its table row."""
+    """Run one point as a ``pptc run`` subprocess and return its table row.
+
+    The run writes into a folder of its own, renamed to ``points/<id>`` when it is complete, so
+    that two runs of one point (a scheduler may start a task twice) never mix their files: the
+    first complete one is kept. An interrupted point is run again.
+    """
     out = Path(spec["out_dir"])
-    done = out / "summary.json"
-    if done.is_file() and json.loads(done.read_text()).get("status") == "interrupted":
-        done.unlink()                   # an interrupted point is not done: run it again
-    if not done.is_file():
-        cmd = [sys.executable, "-m", "pptc.cli", "run", spec["scenario"], "--out", str(out), "--force", "--quiet",
+    if not _finished(out):
+        work = out.with_name(f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}")
+        cmd = [sys.executable, "-m", "pptc.cli", "run", spec["scenario"], "--out", str(work), "--quiet",
                "--no-figures", "--stop", repr(spec["stop"]), "--step", repr(spec["step"]), "--order", spec["order"],
                "--decimation", str(spec["decimation"])]
         for name, value in spec["parameters"].items():
             cmd += ["--set", f"{name}={_format(value)}"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if not done.is_file():          # refused before running: record why, so that it is not run again
-            out.mkdir(parents=True, exist_ok=True)
-            lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
-            summary = {"status": "error", "message": lines[-1] if lines else f"exit code {proc.returncode}"}
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            work.mkdir(parents=True, exist_ok=True)
+            done = work / "summary.json"
+            if done.is_file():
+                summary = json.loads(done.read_text())
+            else:                       # refused before running: record why, so that it is not run again
+                lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+                summary = {"status": "error", "message": lines[-1] if lines else f"exit code {proc.returncode}"}
             summary["exit_code"] = proc.returncode
+            if proc.returncode < 0:     # killed by a signal: keep what it said, for the record
+                summary["stderr_tail"] = proc.stderr[-2000:]
             done.write_text(json.dumps(summary, indent=2))
-        else:
-            summary = json.loads(done.read_text())
-            summary["exit_code"] = proc.returncode
-            done.write_text(json.dumps(summary, indent=2))
-        if not spec["keep_results"]:
-            (out / "results.csv").unlink(missing_ok=True)
-    summary = json.loads(done.read_text())
+            if not spec["keep_results"]:
+                (work / "results.csv").unlink(missing_ok=True)
+            if not _finished(out):
+                if out.exists():
+                    shutil.rmtree(out)  # an interrupted earlier run
+                try:
+                    work.rename(out)
+                except OSError:         # another run of this point finished first: keep that one
+                    pass
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    summary = json.loads((out / "summary.json").read_text())
     row = {"point": spec["id"], "block": spec["block"], **spec["coordinates"],
            **{f"set {k}": v for k, v in spec["parameters"].items()}, "step": spec["step"]}
     row.update({k: summary.get(k) for k in METRICS})

@@ -77,6 +77,7 @@ def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file
     bad = rows[0]
     assert bad["status"] == "error" and "iota must be > Lambda" in bad["message"] and bad["funnel_held"] == "False"
     assert all(r["status"] == "ok" and r["funnel_held"] == "True" for r in rows[1:3])
+    assert all(r["exit_code"] in ("0", "2") for r in rows), [r["exit_code"] for r in rows]   # no crash
     assert {"plant.iota (x nominal)", "set plant.iota", "controller.m", "step", "max_bound_ratio",
             "rms_e1_last_10s", "v_dominant_frequency_hz"} <= set(rows[0])
     for png in ("funnel_iota.png", "funnel_m-sigma.png", "funnel_mc.png", "max_bound_ratio_distribution.png"):
