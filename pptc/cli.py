@@ -293,7 +293,11 @@ def entry() -> None:
     """
     import os
 
-    code = main()
+    try:
+        code = main()
+    except KeyboardInterrupt:       # Ctrl-C outside a run (a run handles it itself: exit 130 with a summary)
+        print("pptc: interrupted", file=sys.stderr)
+        code = 130
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

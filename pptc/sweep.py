@@ -21,6 +21,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import uuid
@@ -69,6 +70,13 @@ def run_point(spec: dict) -> dict:
             cmd += ["--set", f"{name}={_format(value)}"]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True)
+            last_line = (proc.stderr.strip().splitlines() or [""])[-1]
+            if proc.returncode in (130, -signal.SIGINT, -signal.SIGTERM) or last_line == "KeyboardInterrupt":
+                # interrupted: record nothing, so that the point runs again next time
+                return {"point": spec["id"], "block": spec["block"], **spec["coordinates"],
+                        **{f"set {k}": v for k, v in spec["parameters"].items()}, "step": spec["step"],
+                        "status": "interrupted", "message": "interrupted", "exit_code": proc.returncode,
+                        "funnel_held": False}
             work.mkdir(parents=True, exist_ok=True)
             done = work / "summary.json"
             if done.is_file():

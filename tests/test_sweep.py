@@ -187,8 +187,9 @@ values = [1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7]
     os.killpg(proc.pid, signal.SIGINT)                    # as Ctrl-C in a terminal: the whole group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
-    done = len([p for p in out.glob("points/*/summary.json")
-                if json.loads(p.read_text())["status"] != "interrupted"])
-    assert 2 <= done < 12                                  # stopped early, finished points kept
+    summaries = [json.loads(p.read_text()) for p in out.glob("points/*/summary.json")]
+    assert 2 <= len(summaries) < 12                        # stopped early, finished points kept
+    assert all(s["status"] == "ok" and s["exit_code"] == 0 for s in summaries), \
+        [(s["status"], s["exit_code"], s["message"]) for s in summaries]      # nothing half-done kept
     assert main(["sweep", str(study), "--out", str(out), "--quiet", "--no-figures"]) == 0
     assert len(_table(out / "points.csv")) == 12
