@@ -230,8 +230,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         return stop.signal is not None
 
     status, message, failure = "ok", "", None
-    if figures:
-        _preload_matplotlib()
     wall0 = time.perf_counter()
     try:
         with stop:
@@ -311,23 +309,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         _write_json_atomic(out_dir / "summary.json", summary)
     code = EXIT_CODES[status] if not at_init else EXIT_USAGE
     return RunOutcome(status, code, out_dir, summary)
-
-
-def _preload_matplotlib() -> None:
-    """Import matplotlib in a daemon thread while the co-simulation runs: the import is mostly file
-    and extension loading, so it overlaps the loop instead of delaying the figures afterwards."""
-    import threading
-
-    def load():
-        try:
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot  # noqa: F401
-        except Exception:  # noqa: BLE001 - the figures step reports any real problem
-            pass
-
-    threading.Thread(target=load, name="pptc-matplotlib-preload", daemon=True).start()
 
 
 def _figures(out_dir, columns, scenario, violation_time):
