@@ -41,30 +41,48 @@ def _cmd_build(args) -> int:
     return 0
 
 
-def _cmd_run(args) -> int:
+def _scenario_from_args(args):
+    """The scenario file with the command line's overrides, validated after they are applied."""
     from .build import VARIANTS
-    from .master import ConfigurationError
-    from .run import OutputError, choose_out_dir, prepare_run, run_scenario, text_summary
     from .scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
         scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
-        if args.set:
+        if getattr(args, "set", None):
             scenario = scenario.with_parameters(dict(_parse_set(s) for s in args.set))
-        if args.decimation is not None:
-            if args.decimation < 1:
-                raise UserError(f"--decimation {args.decimation}: must be a positive integer")
-            from dataclasses import replace
+    except ScenarioError as exc:
+        raise UserError(str(exc)) from None
+    decimation = getattr(args, "decimation", None)
+    if decimation is not None:
+        if decimation < 1:
+            raise UserError(f"--decimation {decimation}: must be a positive integer")
+        from dataclasses import replace
 
-            scenario = replace(scenario, decimation=args.decimation)
-        try:
-            prepared = prepare_run(scenario, (lambda *_: None) if args.quiet else print)
-        except ConfigurationError as exc:
-            where = f"{exc.where}: " if exc.where else ""
-            raise UserError(f"{scenario.source}: {where}{exc}") from None
+        scenario = replace(scenario, decimation=decimation)
+    return scenario
+
+
+def _prepare(scenario, log):
+    """Build what is missing and check the scenario against its FMUs; one line on a mistake."""
+    from .master import ConfigurationError
+    from .run import prepare_run
+
+    try:
+        return prepare_run(scenario, log)
+    except ConfigurationError as exc:
+        where = f"{exc.where}: " if exc.where else ""
+        raise UserError(f"{scenario.source}: {where}{exc}") from None
+
+
+def _cmd_run(args) -> int:
+    from .run import OutputError, choose_out_dir, run_scenario, text_summary
+
+    scenario = _scenario_from_args(args)
+    prepared = _prepare(scenario, (lambda *_: None) if args.quiet else print)
+    try:
         out_dir = choose_out_dir(scenario, args.out, args.force)
-    except (ScenarioError, OutputError) as exc:
+    except OutputError as exc:
         raise UserError(str(exc)) from None
     outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures, prepared=prepared)
     if outcome.summary.get("failed_at_initialization"):
@@ -137,21 +155,8 @@ def _cmd_sweep(args) -> int:
 
 def _load_for_export(args):
     """Scenario + overrides, validated against the FMUs (built if needed): (scenario, FMU paths)."""
-    from .build import VARIANTS
-    from .master import ConfigurationError
-    from .run import prepare_run
-    from .scenario import ScenarioError, load_scenario
-
-    try:
-        scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
-        scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
-    except ScenarioError as exc:
-        raise UserError(str(exc)) from None
-    try:
-        prepared = prepare_run(scenario, log=lambda *_: None)
-    except ConfigurationError as exc:
-        where = f"{exc.where}: " if exc.where else ""
-        raise UserError(f"{scenario.source}: {where}{exc}") from None
+    scenario = _scenario_from_args(args)
+    prepared = _prepare(scenario, lambda *_: None)
     target = Path(args.output)
     if not target.parent.is_dir():
         raise UserError(f"-o {target}: the folder {target.parent} does not exist")

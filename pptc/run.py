@@ -41,6 +41,7 @@ __all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_COD
 
 EXIT_CODES = {"ok": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
 EXIT_USAGE = 2          # bad input, including parameter values an FMU refuses at initialization
+INIT_CALLS = ("fmi2Instantiate", "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode")
 RESULT_FILES = ("results.csv", "summary.json")
 
 
@@ -268,10 +269,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         loop_summaries[loop.label] = {k: _finite_or_none(val) if k != "violation_time" else val
                                       for k, val in s.items()}
     first = next(iter(loop_summaries.values()), {})
-    at_init = failure is not None and failure.function in ("fmi2Instantiate", "fmi2SetupExperiment",
-                                                           "fmi2EnterInitializationMode",
-                                                           "fmi2ExitInitializationMode") and sim.steps_done == 0 \
-        and last["k"] < 0
+    at_init = failure is not None and failure.function in INIT_CALLS
     summary = {
         "scenario": scenario.name,
         "source": str(scenario.source),

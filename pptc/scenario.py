@@ -43,6 +43,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .master.names import hint as _hint
+from .master.system import experiment_problem
 
 __all__ = ["Scenario", "Analysis", "ScenarioError", "load_scenario", "ANALYSIS_KEYS"]
 
@@ -166,19 +167,22 @@ def _qualified(source, where, value, instances):
 
 
 def _check_experiment(source, start, stop, step, order, names):
-    if not step > 0:
-        raise ScenarioError(source, names["step"], f"must be > 0, got {step}")
-    if not stop > start:
-        raise ScenarioError(source, names["stop"], f"must be greater than experiment.start = {start}, got {stop}")
-    if step > stop - start:
-        raise ScenarioError(source, names["step"], f"{step} is longer than the horizon stop - start = {stop - start}")
+    problem = experiment_problem(start, stop, step)
+    if problem is not None:
+        raise ScenarioError(source, names[problem[0]], problem[1])
     if order not in ORDERS:
         hint = _hint(str(order), ORDERS)
         raise ScenarioError(source, names["order"], f"must be one of {', '.join(ORDERS)}, got {order!r}{hint}")
 
 
+def _is_table(source, where, value):
+    if not isinstance(value, dict):
+        raise ScenarioError(source, where, f"must be a table, got {type(value).__name__}")
+    return value
+
+
 def _values(source, where, value):
-    _table(source, where, value, allowed=value.keys() if isinstance(value, dict) else ())
+    _is_table(source, where, value)
     out = {}
     for key, v in value.items():
         if isinstance(v, bool) or isinstance(v, (int, float)):
@@ -238,8 +242,7 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
     _check_experiment(source, start, stop, step, order,
                       {k: f"experiment.{k}" for k in ("start", "stop", "step", "order")})
 
-    insts = _table(source, "instances", data["instances"], allowed=data["instances"].keys()
-                   if isinstance(data["instances"], dict) else ())
+    insts = _is_table(source, "instances", data["instances"])
     if not insts:
         raise ScenarioError(source, "instances", "needs at least one instance")
     instances = []

@@ -73,10 +73,8 @@ def run_point(spec: dict) -> dict:
             last_line = (proc.stderr.strip().splitlines() or [""])[-1]
             if proc.returncode in (130, -signal.SIGINT, -signal.SIGTERM) or last_line == "KeyboardInterrupt":
                 # interrupted: record nothing, so that the point runs again next time
-                return {"point": spec["id"], "block": spec["block"], **spec["coordinates"],
-                        **{f"set {k}": v for k, v in spec["parameters"].items()}, "step": spec["step"],
-                        "status": "interrupted", "message": "interrupted", "exit_code": proc.returncode,
-                        "funnel_held": False}
+                return _row(spec, {"status": "interrupted", "message": "interrupted",
+                                   "exit_code": proc.returncode})
             work.mkdir(parents=True, exist_ok=True)
             done = work / "summary.json"
             if done.is_file():
@@ -99,7 +97,11 @@ def run_point(spec: dict) -> dict:
                     pass
         finally:
             shutil.rmtree(work, ignore_errors=True)
-    summary = json.loads((out / "summary.json").read_text())
+    return _row(spec, json.loads((out / "summary.json").read_text()))
+
+
+def _row(spec: dict, summary: dict) -> dict:
+    """The table row of a point: its varied values and the summary's metrics."""
     row = {"point": spec["id"], "block": spec["block"], **spec["coordinates"],
            **{f"set {k}": v for k, v in spec["parameters"].items()}, "step": spec["step"]}
     row.update({k: summary.get(k) for k in METRICS})

@@ -153,10 +153,8 @@ class FmuInstance:
                 for fname, call in (("fmi2Terminate", self.fmu.terminate), ("fmi2FreeInstance", self.fmu.freeInstance)):
                     try:
                         call()
-                    except Exception as exc:  # noqa: BLE001 - cleanup goes on
+                    except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
                         problems.append(f"{self.name}: {fname}: {exc}")
-                        if fname == "fmi2Terminate":
-                            continue
         finally:
             shutil.rmtree(self.dir, ignore_errors=True)
         return problems

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["InstanceSpec", "Connection", "Experiment", "System", "ORDERS", "split_name"]
+__all__ = ["InstanceSpec", "Connection", "Experiment", "System", "ORDERS", "split_name", "experiment_problem"]
 
 ORDERS = ("gauss-seidel", "jacobi")
 """Master algorithms: see :mod:`pptc.master.schedule`."""
@@ -41,6 +41,17 @@ class Connection:
     target: str
 
 
+def experiment_problem(start: float, stop: float, step: float) -> tuple[str, str] | None:
+    """The first broken rule of a fixed-step experiment as ``(field, problem)``, or None."""
+    if not step > 0:
+        return "step", f"must be > 0, got {step}"
+    if not stop > start:
+        return "stop", f"must be greater than experiment.start = {start}, got {stop}"
+    if step > stop - start:
+        return "step", f"{step} is longer than the horizon stop - start = {stop - start}"
+    return None
+
+
 @dataclass(frozen=True)
 class Experiment:
     """Fixed-step experiment: communication points t_k = start + k * step, k = 0 .. steps."""
@@ -60,12 +71,9 @@ class Experiment:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value \
                     or value in (float("inf"), float("-inf")):
                 raise ValueError(f"experiment {name} must be a finite number, got {value!r}")
-        if not self.step > 0:
-            raise ValueError(f"experiment step must be > 0, got {self.step}")
-        if not self.stop > self.start:
-            raise ValueError(f"experiment stop ({self.stop}) must be greater than start ({self.start})")
-        if self.step > self.stop - self.start:
-            raise ValueError(f"experiment step ({self.step}) is longer than the horizon {self.stop - self.start}")
+        problem = experiment_problem(self.start, self.stop, self.step)
+        if problem is not None:
+            raise ValueError(f"experiment {problem[0]} {problem[1]}")
 
 
 @dataclass(frozen=True)
