@@ -138,6 +138,9 @@ def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
         for path in sys.argv[1:]:
             res = simulate_fmu(path, stop_time=0.05, step_size=1e-3)
             print(path, len(res))
+        import os
+        sys.stdout.flush()
+        os._exit(0)      # skip pythonfmu's exit-time destructor (see pptc.cli.entry)
     """))
     out = subprocess.run([sys.executable, str(script), *map(str, built_fmus.values())], capture_output=True, text=True,
                          timeout=120)
