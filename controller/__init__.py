@@ -8,7 +8,7 @@ from .basis import MTNBasis, RBFBasis, mtn_size
 from .controller import SampledController, resolve_band
 from .errors import BoundViolation, InitialErrorOutsideBand
 from .law import LawOutput, PPTCLaw, make_bases
-from .parameters import APPROXIMATORS, BANDS, PRESETS, ControllerParameters, preset
+from .parameters import APPROXIMATORS, BANDS, PRESETS, ControllerParameters, generic_parameters, preset
 from .performance import Band, PerformanceFunction
 from .trajectory import SineTrajectory
 
@@ -17,6 +17,6 @@ __all__ = [
     "SampledController", "resolve_band",
     "BoundViolation", "InitialErrorOutsideBand",
     "LawOutput", "PPTCLaw", "make_bases",
-    "APPROXIMATORS", "BANDS", "PRESETS", "ControllerParameters", "preset",
+    "APPROXIMATORS", "BANDS", "PRESETS", "ControllerParameters", "generic_parameters", "preset",
     "Band", "PerformanceFunction", "SineTrajectory",
 ]

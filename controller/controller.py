@@ -74,6 +74,25 @@ class SampledController:
         self.t = float(t0)
         self.last: LawOutput | None = None
 
+    @classmethod
+    def restored(cls, params: ControllerParameters, state: dict) -> "SampledController":
+        """A controller rebuilt from :meth:`get_state` output, without the start-up checks.
+
+        Restoring a saved state must not re-check e1(t0) against the band (the state's
+        band is already resolved, and y_r may come from outside).
+        """
+        self = cls.__new__(cls)
+        self.params = params
+        self.band = Band(*state["band"])
+        self.law = PPTCLaw(params, self.band)
+        sizes = self.law.sizes
+        self.thetas = [[0.0] * s for s in sizes]
+        self.g = [[0.0] * s for s in sizes]
+        self.t = float(state["t"])
+        self.last = None
+        self.set_state(state)
+        return self
+
     @property
     def order(self) -> int:
         return self.params.order

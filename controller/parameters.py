@@ -6,7 +6,8 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-__all__ = ["ControllerParameters", "PRESETS", "preset", "APPROXIMATORS", "BANDS"]
+__all__ = ["ControllerParameters", "PRESETS", "preset", "generic_parameters", "GENERIC_GAIN", "GENERIC_RATE",
+           "APPROXIMATORS", "BANDS"]
 
 APPROXIMATORS = ("mtn", "rbf")
 """Approximator choices: 0 = "mtn" (eq. 6), 1 = "rbf" (spec section 8)."""
@@ -135,6 +136,29 @@ class ControllerParameters:
         return replace(self, **changes)
 
 
+GENERIC_GAIN = 2.0
+"""Default gain k_i of every step, for every order: the paper's Example 2 gain (Table 1)."""
+
+GENERIC_RATE = 1.0
+"""Default adaptation rate r_i of every step, for every order: the paper's r_1 (Table 1)."""
+
+
+def generic_parameters(order: int) -> ControllerParameters:
+    """The defaults of the built-in controller FMU of order ``order``: the same for every order.
+
+    k_i = :data:`GENERIC_GAIN`, r_i = :data:`GENERIC_RATE`, and the
+    :class:`ControllerParameters` defaults for the rest (sigma_i 0.1, m 3, omega(t) =
+    0.3 exp(-0.1 t) + 0.05, iota_c 3.1635, y_r = 0.35 sin t, the symmetric band).
+    A starting point to tune from, not a design for any particular plant.
+
+    >>> generic_parameters(4).k
+    (2.0, 2.0, 2.0, 2.0)
+    """
+    if isinstance(order, bool) or not isinstance(order, int) or order < 2:
+        raise ValueError(f"controller order must be an integer >= 2, got {order!r}")
+    return ControllerParameters(k=(GENERIC_GAIN,) * order, r=(GENERIC_RATE,) * order)
+
+
 PRESETS: dict[str, dict[str, Any]] = {
     # Table 1 and spec section 8 (RBF grid that works on Example 1).
     "example1": dict(k=(50.0, 10.0, 25.0), r=(1.0, 1.2, 2.0), yr_amplitude=0.35,
@@ -144,7 +168,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "example2": dict(k=(2.0, 2.0), r=(1.0, 1.2), yr_amplitude=0.4,
                      rbf_centres=(7, 5), rbf_half_widths=(1.0, 0.2)),
 }
-"""Controller settings of the paper's examples; everything else takes the defaults."""
+"""Controller settings of the paper's examples, for the in-process oracles; everything else takes the
+defaults. The example scenarios set the same values on the generic FMUs (tested)."""
 
 
 def preset(name: str, **overrides: Any) -> ControllerParameters:

@@ -45,8 +45,7 @@ from pathlib import Path
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer
 
-_DEFAULTS = {"fmu": "PptcControllerN3", "order": 3, "preset": "example1", "core": "controller",
-             "support": "fmus.support"}
+_DEFAULTS = {"fmu": "PptcControllerN3", "order": 3, "core": "controller", "support": "fmus.support"}
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
@@ -78,10 +77,8 @@ class ControllerFmu(Fmi2Slave):
         self.modelName = variant["fmu"]
         n = self.order = int(variant["order"])
         self.description = (f"MTN prescribed-performance adaptive backstepping controller, order n = {n}, for "
-                            f"strict-feedback plants with backlash-like hysteresis (defaults: {variant['preset']})")
-        base = _core.preset(variant["preset"])
-        if base.order != n:
-            raise ValueError(f"preset {variant['preset']} is of order {base.order}, not {n}")
+                            f"strict-feedback plants with backlash-like hysteresis (generic defaults)")
+        base = _core.generic_parameters(n)
         self.params = self._params_from(base)
         self.x = [0.0] * n
         self.yr_in = 0.0
@@ -333,9 +330,10 @@ class ControllerFmu(Fmi2Slave):
         self.x, self.yr_in = list(state["x"]), state["yr_in"]
         self.time, self.initialized = state["time"], state["initialized"]
         params = self._controller_parameters()
-        if params != self.ctrl.params:
-            self.ctrl = _core.SampledController(params, self.time, self.x[0])
-        self.ctrl.set_state(state["controller"])
+        if params != self.ctrl.params:   # a fresh instance: rebuilt from the state, no start-up checks
+            self.ctrl = _core.SampledController.restored(params, state["controller"])
+        else:
+            self.ctrl.set_state(state["controller"])
         last = state.get("last_valid")
         self._valid = None if last is None else _core.LawOutput(last[0], 0.0, 0.0, last[1], 0.0, last[2], last[3],
                                                                 None, 0.0)

@@ -1,13 +1,15 @@
 """Plant FMU: a strict-feedback plant with backlash-like hysteresis (paper eqs. 1-2).
 
-Thin adapter over :class:`plant.HystereticPlant`; no mathematics here.
+Thin adapter over :class:`plant.HystereticPlant` for any plant description
+(:mod:`plant.description`, embedded in the FMU's variant file); no mathematics here.
 
 Variables (value references in this order, stable across builds):
 
 - input ``v`` - actuator command, held over each step;
 - outputs ``x1``..``xn``, ``y`` (= x1), ``aleph`` (hysteresis output);
 - parameters ``hbar``, ``iota``, ``Lambda``, ``aleph0``, ``v0``, ``x1_0``..``xn_0``,
-  ``d1``..``dn`` (disturbance amplitudes), ``max_substep``.
+  the description's ``[parameters]`` in file order (``d1``..``dn``, the disturbance
+  amplitudes, for the paper's plants), ``max_substep``.
 
 Semantics per communication step (spec section 6): ``aleph`` is direct
 feedthrough of ``v`` - reading it after setting ``v`` returns the value after
@@ -32,7 +34,7 @@ from pathlib import Path
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 
-_DEFAULTS = {"fmu": "PptcPlantExample1", "plant_model": "example1", "core": "plant", "support": "fmus.support"}
+_DEFAULTS = {"fmu": "PptcPlantExample1", "core": "plant", "support": "fmus.support"}
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
@@ -56,16 +58,16 @@ class PlantFmu(Fmi2Slave):
     def __init__(self, **kwargs):
         variant = {**_VARIANT, **kwargs.pop("variant", {})}
         super().__init__(**kwargs)
-        model_cls = _core.MODELS[variant["plant_model"]]
+        desc = self.plant_description = (_core.parse_description(variant["description"], variant["fmu"])
+                                         if "description" in variant else _core.example_description("example1"))
         self.modelName = variant["fmu"]
-        self.description = f"{model_cls.title}, with backlash-like hysteresis (eq. 2) on its input"
-        self.model_name = variant["plant_model"]
-        n = self.order = model_cls.order
-        hp = _core.HysteresisParameters()
-        self.params = {"hbar": hp.hbar, "iota": hp.iota, "Lambda": hp.Lambda, "aleph0": 0.0, "v0": 0.0,
-                       "max_substep": model_cls.max_substep}
-        self.params.update({f"x{i}_0": 0.0 for i in range(1, n + 1)})
-        self.params.update({f"d{i}": d for i, d in enumerate(model_cls.default_disturbance, start=1)})
+        self.description = desc.title
+        n = self.order = desc.order
+        hp = desc.hysteresis
+        self.params = {"hbar": hp["hbar"], "iota": hp["iota"], "Lambda": hp["Lambda"], "aleph0": hp["aleph0"],
+                       "v0": 0.0, "max_substep": desc.max_substep}
+        self.params.update({f"x{i}_0": x for i, x in enumerate(desc.x0, start=1)})
+        self.params.update(desc.parameters)
         self.v = 0.0
         self.time = 0.0
         self.initialized = False
@@ -91,8 +93,8 @@ class PlantFmu(Fmi2Slave):
             self._register_parameter(name, *_PARAMETER_DOCS[name])
         for i in range(1, n + 1):
             self._register_parameter(f"x{i}_0", "1", f"initial state x{i}(0)")
-        for i in range(1, n + 1):
-            self._register_parameter(f"d{i}", "1", f"amplitude d{i} of the disturbance tau{i}(t) = d{i} sin(t)")
+        for name in self.plant_description.parameters:
+            self._register_parameter(name, "1", f"parameter {name} of the plant description")
         self._register_parameter("max_substep", *_PARAMETER_DOCS["max_substep"])
 
     def _register_parameter(self, name, unit, description):
@@ -124,7 +126,8 @@ class PlantFmu(Fmi2Slave):
     def _make_plant(self):
         p, n = self.params, self.order
         hyst = _core.BacklashHysteresis(p["hbar"], p["iota"], p["Lambda"], p["aleph0"], p["v0"])
-        model = _core.make_model(self.model_name, [p[f"d{i}"] for i in range(1, n + 1)])
+        model = _core.StrictFeedbackModel(self.plant_description,
+                                          {name: p[name] for name in self.plant_description.parameters})
         return _core.HystereticPlant(model, hyst, [p[f"x{i}_0"] for i in range(1, n + 1)], self.time,
                                      p["max_substep"])
 

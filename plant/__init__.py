@@ -7,7 +7,9 @@ unique package name.
 
 from .hysteresis import BacklashHysteresis, HysteresisParameters, backlash_move
 from .integrate import rk4_advance, substeps_for
-from .models import MODELS, DuffingHolmesModel, Example1Model, StrictFeedbackModel, make_model
+from .description import DescriptionError, PlantDescription, load_description, parse_description
+from .expressions import ExpressionError
+from .models import EXAMPLES, StrictFeedbackModel, example_description, make_model
 from .plant import HystereticPlant
 
 __all__ = [
@@ -16,10 +18,14 @@ __all__ = [
     "backlash_move",
     "rk4_advance",
     "substeps_for",
-    "MODELS",
+    "DescriptionError",
+    "PlantDescription",
+    "load_description",
+    "parse_description",
+    "ExpressionError",
+    "EXAMPLES",
     "StrictFeedbackModel",
-    "Example1Model",
-    "DuffingHolmesModel",
+    "example_description",
     "make_model",
     "HystereticPlant",
 ]

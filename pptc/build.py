@@ -29,7 +29,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["FmuVariant", "VARIANTS", "build_all", "build_fmu", "default_fmu_dir", "source_hash", "fmu_path"]
+__all__ = ["FmuVariant", "VARIANTS", "DEFAULT_BUILD", "CONTROLLER_ORDERS", "controller_variant", "plant_variant",
+           "build_all", "build_fmu", "build_description", "default_fmu_dir", "source_hash", "fmu_path"]
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS_DIR = ROOT / "fmus"
@@ -50,13 +51,35 @@ class FmuVariant:
         return f"{self.name}.fmu"
 
 
-VARIANTS: tuple[FmuVariant, ...] = (
-    FmuVariant("PptcPlantExample1", "plant_fmu.py", "plant", (("plant_model", "example1"),)),
-    FmuVariant("PptcPlantExample2", "plant_fmu.py", "plant", (("plant_model", "example2"),)),
-    FmuVariant("PptcControllerN3", "controller_fmu.py", "controller", (("order", 3), ("preset", "example1"))),
-    FmuVariant("PptcControllerN2", "controller_fmu.py", "controller", (("order", 2), ("preset", "example2"))),
-)
-"""The built-in FMUs: one plant FMU per plant model, one controller FMU per order."""
+CONTROLLER_ORDERS = range(2, 9)
+"""Orders n of the built-in controller FMUs ``PptcControllerN<n>``."""
+
+
+def controller_variant(order: int) -> FmuVariant:
+    """The built-in controller FMU of order ``order`` (2..8), with the generic defaults."""
+    if isinstance(order, bool) or not isinstance(order, int) or order not in CONTROLLER_ORDERS:
+        raise ValueError(f"controller order must be an integer in {CONTROLLER_ORDERS.start}.."
+                         f"{CONTROLLER_ORDERS.stop - 1}, got {order!r}")
+    return FmuVariant(f"PptcControllerN{order}", "controller_fmu.py", "controller", (("order", order),))
+
+
+def plant_variant(description) -> FmuVariant:
+    """The plant FMU of a checked :class:`plant.PlantDescription` (named after it)."""
+    return FmuVariant(description.name, "plant_fmu.py", "plant", (("description", description.to_data()),))
+
+
+def _example_plants() -> tuple[FmuVariant, ...]:
+    from plant import EXAMPLES, example_description
+
+    return tuple(plant_variant(example_description(name)) for name in EXAMPLES)
+
+
+VARIANTS: tuple[FmuVariant, ...] = _example_plants() + tuple(controller_variant(n) for n in CONTROLLER_ORDERS)
+"""The built-in FMUs: the paper's two plants (from ``plant/examples/*.toml``) and one controller FMU
+per order 2..8."""
+
+DEFAULT_BUILD = ("PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2")
+"""What ``pptc build`` builds without ``--only``, ``--all`` or ``--controller-order``: the paper's examples."""
 
 
 def default_fmu_dir() -> Path:
@@ -81,7 +104,8 @@ def source_hash(variant: FmuVariant) -> str:
 
     h = hashlib.sha256()
     h.update(f"pythonfmu {pythonfmu.__version__}\n".encode())
-    h.update(json.dumps([variant.name, variant.adapter, variant.package, list(variant.config)]).encode())
+    h.update(json.dumps([variant.name, variant.adapter, variant.package, list(variant.config)],
+                        sort_keys=True).encode())
     files = [FMUS_DIR / variant.adapter, FMUS_DIR / "support.py", Path(__file__)] + _package_files(variant.package)
     for f in files:
         h.update(str(f.relative_to(ROOT)).encode())
@@ -139,9 +163,10 @@ def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False) -> tuple[
 
 
 def build_all(out_dir: Path | None = None, force: bool = False, names=None, log=print) -> list[Path]:
-    """Build every built-in FMU (or those in ``names``); unchanged ones are kept."""
+    """Build the built-in FMUs ``names`` (default :data:`DEFAULT_BUILD`); unchanged ones are kept."""
     out = Path(out_dir) if out_dir is not None else default_fmu_dir()
-    chosen = [v for v in VARIANTS if names is None or v.name in names]
+    names = DEFAULT_BUILD if names is None else names
+    chosen = [v for v in VARIANTS if v.name in names]
     unknown = set(names or ()) - {v.name for v in VARIANTS}
     if unknown:
         raise ValueError(f"unknown FMU {sorted(unknown)[0]!r}; built-in FMUs: {', '.join(v.name for v in VARIANTS)}")
@@ -151,3 +176,31 @@ def build_all(out_dir: Path | None = None, force: bool = False, names=None, log=
         log(f"{'built' if rebuilt else 'up to date'}: {path}")
         paths.append(path)
     return paths
+
+
+def build_description(path, out_dir: Path | None = None, force: bool = False, log=print) -> Path:
+    """Build the plant FMU of a description file into ``out_dir``; returns its path.
+
+    Rebuilt only when the description (or the plant code) changed: the description's
+    data is part of the source hash. A description may not take the name of a
+    built-in FMU unless it is that FMU's own shipped file.
+
+    Raises
+    ------
+    plant.DescriptionError
+        For any mistake in the file (one line, naming the key).
+    """
+    from plant import DescriptionError, load_description
+    from plant.models import EXAMPLES_DIR
+
+    path = Path(path)
+    description = load_description(path)
+    builtin = {v.name for v in VARIANTS}
+    shipped = path.resolve().parent == EXAMPLES_DIR.resolve()
+    if description.name in builtin and not shipped:
+        raise DescriptionError(str(path), "name", f"{description.name!r} is the name of a built-in FMU; choose "
+                                                  f"another")
+    out = Path(out_dir) if out_dir is not None else default_fmu_dir()
+    target, rebuilt = build_fmu(plant_variant(description), out, force)
+    log(f"{'built' if rebuilt else 'up to date'}: {target}")
+    return target

@@ -23,21 +23,61 @@ class UserError(Exception):
 
 
 def _cmd_build(args) -> int:
-    from .build import VARIANTS, build_all
+    from plant import DescriptionError
+
+    from .build import CONTROLLER_ORDERS, DEFAULT_BUILD, VARIANTS, build_all, build_description
 
     if args.fmi != 2:
         raise UserError(f"--fmi {args.fmi}: only FMI 2.0 FMUs are built; pythonfmu3 would need a second adapter "
                         f"layer and an FMI 3 master path (README, 'Using the FMUs elsewhere', FMI 3.0)")
-    names = args.only or None
-    if names:
-        known = {v.name for v in VARIANTS}
-        for name in names:
-            if name not in known:
-                raise UserError(f"--only {name}: no such FMU; built-in FMUs: {', '.join(sorted(known))}")
+    known = [v.name for v in VARIANTS]
+    names = list(args.only or [])
+    for name in names:
+        if name not in known:
+            raise UserError(f"--only {name}: no such FMU{_hint(name, known)}; built-in FMUs: {', '.join(known)}")
+    for order in args.controller_order or []:
+        if order not in CONTROLLER_ORDERS:
+            raise UserError(f"--controller-order {order}: must be in {CONTROLLER_ORDERS.start}.."
+                            f"{CONTROLLER_ORDERS.stop - 1}")
+        names.append(f"PptcControllerN{order}")
+    if args.all:
+        names = known
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
-    build_all(out, force=args.force, names=names, log=(lambda *_: None) if args.quiet else print)
+    log = (lambda *_: None) if args.quiet else print
+    plants = list(args.plant or [])
+    if names or not plants:
+        build_all(out, force=args.force, names=names or DEFAULT_BUILD, log=log)
+    for description in plants:
+        try:
+            build_description(description, out, force=args.force, log=log)
+        except DescriptionError as exc:
+            raise UserError(str(exc)) from None
+    return 0
+
+
+def _hint(name, options):
+    from .master.names import hint
+
+    return hint(name, options)
+
+
+def _cmd_inspect(args) -> int:
+    from .inspection import InspectError, describe_fmu, format_table
+
+    try:
+        info = describe_fmu(args.fmu, log=(lambda *_: None))
+    except InspectError as exc:
+        raise UserError(str(exc)) from None
+    if args.json:
+        import json
+
+        if args.causality:
+            info["variables"] = [v for v in info["variables"] if v["causality"] == args.causality]
+        print(json.dumps(info, indent=1))
+    else:
+        print(format_table(info, causality=args.causality))
     return 0
 
 
@@ -262,17 +302,39 @@ def make_parser() -> argparse.ArgumentParser:
         e.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="recorded in the annotation")
         e.set_defaults(func=globals()[func])
     b = sub.add_parser("build", help="build the plant and controller FMUs",
-                       description="Build the plant FMUs (one per plant model) and the controller FMUs (one per "
-                                   "order) with pythonfmu. Unchanged FMUs are not rebuilt.",
+                       description="Build FMUs with pythonfmu: without options the paper's plants "
+                                   "(PptcPlantExample1, PptcPlantExample2) and controllers (PptcControllerN3, "
+                                   "PptcControllerN2); controllers of any order 2..8; plant FMUs from plant "
+                                   "description files. Unchanged FMUs are not rebuilt.",
                        epilog="examples:\n  pptc build\n  pptc build --out build/fmus --force\n"
+                              "  pptc build --controller-order 4\n"
+                              "  pptc build --plant scenarios/plants/example4.toml --out build/fmus\n"
                               "  pptc build --only PptcPlantExample1",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     b.add_argument("--out", metavar="DIR", help="output folder (default: the project's fmus/ folder)")
     b.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
-    b.add_argument("--only", metavar="NAME", action="append", help="build only this FMU (repeatable)")
+    b.add_argument("--only", metavar="NAME", action="append", help="build only this built-in FMU (repeatable)")
+    b.add_argument("--controller-order", metavar="N", type=int, action="append",
+                   help="build the controller FMU PptcControllerN<N> of order N = 2..8 (repeatable)")
+    b.add_argument("--plant", metavar="FILE.toml", action="append",
+                   help="build the plant FMU of a plant description file (repeatable; <name>.fmu)")
+    b.add_argument("--all", action="store_true", help="build every built-in FMU (all controller orders)")
     b.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (default 2)")
     b.add_argument("--quiet", action="store_true", help="print nothing")
     b.set_defaults(func=_cmd_build)
+    i = sub.add_parser("inspect", help="list an FMU's variables: causality, type, start, unit, description",
+                       description="List every variable of an FMI 2.0 FMU with its causality, variability, type, "
+                                   "start value, unit and description. FMU is a .fmu file, a built-in FMU name "
+                                   "(built if needed) or a plant description file (.toml, built if needed).",
+                       epilog="examples:\n  pptc inspect PptcControllerN4\n"
+                              "  pptc inspect fmus/PptcPlantExample1.fmu --causality parameter\n"
+                              "  pptc inspect scenarios/plants/example4.toml --json",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    i.add_argument("fmu", metavar="FMU", help=".fmu file, built-in FMU name or plant description (.toml)")
+    i.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    i.add_argument("--causality", choices=("parameter", "input", "output", "local", "calculatedParameter",
+                                           "independent"), help="list only variables of this causality")
+    i.set_defaults(func=_cmd_inspect)
     return parser
 
 

@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import build_all, default_fmu_dir, fmu_path
-from .master import CoSimulation, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
+from .build import build_all, build_description, default_fmu_dir, fmu_path
+from .master import CoSimulation, ConfigurationError, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
 from .master.fmu import load_model_description
 from .metrics import LoopMetrics
 from .scenario import Scenario
@@ -102,11 +102,28 @@ def _finite_or_none(value):
 
 
 def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
-    """FMU file per instance; built-in FMUs are built (or found up to date) in fmus/."""
+    """FMU file per instance; built-in FMUs and plant descriptions are built (or found up to date) in fmus/.
+
+    Raises
+    ------
+    pptc.master.ConfigurationError
+        For a mistake in a plant description (``where`` names the instance's ``fmu`` key).
+    """
+    from plant import DescriptionError
+
     builtins = sorted({i.builtin for i in scenario.instances if i.builtin})
     if builtins:
         build_all(default_fmu_dir(), names=builtins, log=log)
-    return {i.name: (fmu_path(i.builtin) if i.builtin else i.fmu_path) for i in scenario.instances}
+    paths = {}
+    for inst in scenario.instances:
+        if inst.description is not None:
+            try:
+                paths[inst.name] = build_description(inst.description, default_fmu_dir(), log=log)
+            except DescriptionError as exc:
+                raise ConfigurationError(str(exc), f"instances.{inst.name}.fmu") from None
+        else:
+            paths[inst.name] = fmu_path(inst.builtin) if inst.builtin else inst.fmu_path
+    return paths
 
 
 def _record_list(scenario: Scenario, paths: dict) -> list[str]:
@@ -147,7 +164,8 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
     paths = resolve_fmus(scenario, log)
     record = _record_list(scenario, paths)
     system = System(
-        instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start) for i in scenario.instances),
+        instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start, i.no_feedthrough)
+                        for i in scenario.instances),
         connections=tuple(Connection(a, b) for a, b in scenario.connections),
         record=tuple(record),
     )

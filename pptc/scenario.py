@@ -16,6 +16,11 @@ A scenario (see ``scenarios/example1.toml``)::
                                        # relative to this file
     parameters = { iota = 3.1635 }     # optional: values of causality-parameter variables
     start = {}                         # optional: start values of inputs
+    no_feedthrough = true              # optional: these outputs (true: all) do not depend directly on
+                                       # the inputs, for an FMU that declares no dependencies
+
+    [instances.myplant]
+    fmu = "plants/myplant.toml"        # a plant description, relative to this file (built on demand)
 
     [[connections]]
     from = "plant.x1"                  # instance.output
@@ -81,6 +86,8 @@ class InstanceEntry:
     builtin: str | None
     parameters: dict = field(default_factory=dict)
     start: dict = field(default_factory=dict)
+    description: Path | None = None     # a plant description file (built on demand), or None
+    no_feedthrough: tuple | bool = ()   # outputs stated free of direct feedthrough (True: all)
 
 
 @dataclass(frozen=True)
@@ -194,6 +201,14 @@ def _values(source, where, value):
     return out
 
 
+def _no_feedthrough(source, where, value):
+    if value is True or value is False:
+        return bool(value)
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(source, where, f"must be true, false or an array of output names, got {value!r}")
+    return tuple(_string(source, f"{where}[{i}]", v) for i, v in enumerate(value))
+
+
 # -- loading ---------------------------------------------------------------------------------
 def load_scenario(path, builtin_fmus=()) -> Scenario:
     """Read and validate a scenario file.
@@ -250,10 +265,17 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
         where = f"instances.{iname}"
         if "." in iname:
             raise ScenarioError(source, where, "an instance name cannot contain '.'")
-        _table(source, where, spec, ("fmu", "parameters", "start"), ("fmu",))
+        _table(source, where, spec, ("fmu", "parameters", "start", "no_feedthrough"), ("fmu",))
         fmu = _string(source, f"{where}.fmu", spec["fmu"])
+        description = None
         if fmu in builtin_fmus:
             fmu_path, builtin = None, fmu
+        elif fmu.endswith(".toml"):
+            fmu_path, builtin = None, None
+            description = (path.parent / fmu).resolve()
+            if not description.is_file():
+                raise ScenarioError(source, f"{where}.fmu", f"plant description {description} "
+                                                            f"{'is not a file' if description.exists() else 'does not exist'}")
         elif fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu:
             fmu_path, builtin = (path.parent / fmu).resolve(), None
             if not fmu_path.is_file():
@@ -264,7 +286,9 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
                                                         f".fmu file{hint}")
         instances.append(InstanceEntry(iname, fmu, fmu_path, builtin,
                                        _values(source, f"{where}.parameters", spec.get("parameters", {})),
-                                       _values(source, f"{where}.start", spec.get("start", {}))))
+                                       _values(source, f"{where}.start", spec.get("start", {})),
+                                       description, _no_feedthrough(source, f"{where}.no_feedthrough",
+                                                                    spec.get("no_feedthrough", ()))))
     names = [i.name for i in instances]
 
     conns = data.get("connections", [])

@@ -12,11 +12,11 @@ import pytest
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
     """``{name: path}`` of every built-in FMU, freshly built for this session."""
-    from pptc.build import build_all
+    from pptc.build import VARIANTS, build_all
 
     out = tmp_path_factory.mktemp("fmus")
     os.environ["PPTC_FMU_DIR"] = str(out)
-    return {p.stem: p for p in build_all(out, force=True, log=lambda *_: None)}
+    return {p.stem: p for p in build_all(out, force=True, names=[v.name for v in VARIANTS], log=lambda *_: None)}
 
 
 @pytest.fixture(scope="session")

@@ -93,6 +93,20 @@ class Instance:
         return False
 
 
+def paper_design(case: str) -> dict:
+    """The controller FMU parameters of a paper example's design (Table 1): the start values that turn the
+    generic controller FMU into that example's controller, from the in-process preset."""
+    from controller import preset
+
+    p = preset(case)
+    values = {"m": p.m, "iota_c": p.iota_c, "yr_amplitude": p.yr_amplitude}
+    for name in ("k", "r", "sigma"):
+        values.update({f"{name}{i}": v for i, v in enumerate(getattr(p, name), start=1)})
+    values.update({f"rbf_centres{i}": c for i, c in enumerate(p.rbf_centres, start=1)})
+    values.update({f"rbf_half_width{i}": w for i, w in enumerate(p.rbf_half_widths, start=1)})
+    return values
+
+
 def closed_loop(plant: Instance, ctrl: Instance, n: int, h: float, steps: int, k0: int = 0):
     """Gauss-Seidel loop over two instances; returns rows (t, x.., v, aleph, e1)."""
     xs = [f"x{i}" for i in range(1, n + 1)]

@@ -58,7 +58,17 @@ def jacobi(modified_scenario, built_fmus):
 
 @pytest.fixture(scope="module")
 def jacobi_defaults(modified_scenario, built_fmus):
-    return _jacobi(SCENARIOS / "example1.toml", modified_scenario.with_name("jacobi-defaults"))
+    """Example 1's loop with every FMU parameter at its default (what an archive without bindings gives)."""
+    import tomllib
+
+    from toml_writer import dumps
+
+    data = tomllib.loads((SCENARIOS / "example1.toml").read_text())
+    for inst in data["instances"].values():
+        inst.pop("parameters", None)
+    path = modified_scenario.with_name("example1_defaults.toml")
+    path.write_text(dumps(data))
+    return _jacobi(path, modified_scenario.with_name("jacobi-defaults"))
 
 
 def test_ssp_archive_structure(ssp):

@@ -12,7 +12,7 @@ from fmpy.validation import validate_fmu
 from pptc.build import VARIANTS, build_fmu, source_hash
 from pptc.cli import main
 
-EXPECTED = {"PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2"}
+EXPECTED = {"PptcPlantExample1", "PptcPlantExample2"} | {f"PptcControllerN{n}" for n in range(2, 9)}
 
 
 def test_all_fmus_built_and_valid(built_fmus):
@@ -45,12 +45,14 @@ def test_start_values_are_the_spec_defaults(built_fmus):
     s = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
     assert (s["hbar"], s["iota"], s["Lambda"], s["aleph0"]) == (1.0, 3.1635, 0.345, 0.0)
     assert (s["d1"], s["d2"], s["d3"]) == (0.7, 0.04, 0.1)
-    md = read_model_description(str(built_fmus["PptcControllerN2"]))
-    s = {v.name: v.start for v in md.modelVariables if v.start is not None}
-    assert [float(s[f"k{i}"]) for i in (1, 2)] == [2.0, 2.0]
-    assert [float(s[f"r{i}"]) for i in (1, 2)] == [1.0, 1.2]
-    assert float(s["yr_amplitude"]) == 0.4 and int(s["m"]) == 3 and float(s["sigma1"]) == 0.1
-    assert (float(s["w1"]), float(s["w2"]), float(s["w3"]), float(s["iota_c"])) == (0.3, 0.05, 0.1, 3.1635)
+    for n in range(2, 9):   # every order has the same generic defaults
+        md = read_model_description(str(built_fmus[f"PptcControllerN{n}"]))
+        s = {v.name: v.start for v in md.modelVariables if v.start is not None}
+        assert [float(s[f"k{i}"]) for i in range(1, n + 1)] == [2.0] * n
+        assert [float(s[f"r{i}"]) for i in range(1, n + 1)] == [1.0] * n
+        assert [float(s[f"sigma{i}"]) for i in range(1, n + 1)] == [0.1] * n
+        assert float(s["yr_amplitude"]) == 0.35 and int(s["m"]) == 3
+        assert (float(s["w1"]), float(s["w2"]), float(s["w3"]), float(s["iota_c"])) == (0.3, 0.05, 0.1, 3.1635)
 
 
 def test_value_references_are_stable(built_fmus):
@@ -145,4 +147,4 @@ def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
     out = subprocess.run([sys.executable, str(script), *map(str, built_fmus.values())], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.count(" 51") == 4, out.stdout
+    assert out.stdout.count(" 51") == len(built_fmus), out.stdout

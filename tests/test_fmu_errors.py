@@ -5,7 +5,7 @@ import math
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from fmu_harness import Instance, closed_loop
+from fmu_harness import Instance, closed_loop, paper_design
 
 FATAL = 4
 
@@ -76,7 +76,7 @@ def test_infinite_input_is_reported_and_discards_the_controller_step(built_fmus)
 
 
 def test_bound_violation_is_reported_with_time_and_values(built_fmus):
-    with Instance(built_fmus["PptcPlantExample2"], "p") as p, Instance(built_fmus["PptcControllerN2"], "c") as c:
+    with Instance(built_fmus["PptcPlantExample2"], "p") as p, Instance(built_fmus["PptcControllerN2"], "c", paper_design("example2")) as c:
         rows = closed_loop(p, c, 2, 1e-3, 500)
         saved = c.fmu.getFMUstate()
         c.set({"x1": 1.0, "x2": 0.0})                      # far outside the band at t = 0.5

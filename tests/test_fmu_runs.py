@@ -7,7 +7,7 @@ import pytest
 from fmpy import simulate_fmu
 
 from controller import SampledController, preset
-from fmu_harness import Instance, closed_loop
+from fmu_harness import Instance, closed_loop, paper_design
 from plant import BacklashHysteresis, HystereticPlant, make_model
 from pptc.oracle import make_case, simulate_sampled
 
@@ -51,7 +51,7 @@ def test_controller_fmu_alone_on_recorded_states(built_fmus, name, case, n):
     outs = ["v", "e1", "zeta1", "omega", "bound_ratio"] + [f"z{i}" for i in range(2, n + 1)] + \
            [f"theta{i}_norm" for i in range(1, n + 1)]
     worst = 0.0
-    with Instance(built_fmus[name], "ctrl") as fmu:
+    with Instance(built_fmus[name], "ctrl", paper_design(case)) as fmu:
         xvr, ovr = fmu.vr([f"x{i}" for i in range(1, n + 1)]), fmu.vr(outs)
         for k, t in enumerate(rec.time):
             x = list(rec.x[k])
@@ -66,15 +66,16 @@ def test_controller_fmu_alone_on_recorded_states(built_fmus, name, case, n):
     assert worst <= 1e-12
 
 
-def _loop_pair(built_fmus, plant_name, ctrl_name, n, steps, tag=""):
-    with Instance(built_fmus[plant_name], "plant" + tag) as p, Instance(built_fmus[ctrl_name], "ctrl" + tag) as c:
+def _loop_pair(built_fmus, plant_name, ctrl_name, n, steps, case, tag=""):
+    with Instance(built_fmus[plant_name], "plant" + tag) as p, \
+            Instance(built_fmus[ctrl_name], "ctrl" + tag, paper_design(case)) as c:
         return np.array(closed_loop(p, c, n, H, steps))
 
 
 @pytest.mark.parametrize("pair, case, n", [(("PptcPlantExample1", "PptcControllerN3"), "example1", 3),
                                            (("PptcPlantExample2", "PptcControllerN2"), "example2", 2)])
 def test_two_fmus_close_the_loop(built_fmus, pair, case, n):
-    rows = _loop_pair(built_fmus, *pair, n, 3001)
+    rows = _loop_pair(built_fmus, *pair, n, 3001, case)
     ref = simulate_sampled(make_case(case), H, 3.0)
     assert np.max(np.abs(rows[:, n + 1] - ref.v)) <= 1e-9
     assert np.max(np.abs(rows[:, n + 2] - ref.aleph)) <= 1e-9
@@ -83,10 +84,11 @@ def test_two_fmus_close_the_loop(built_fmus, pair, case, n):
 
 def test_two_instances_of_each_fmu_in_one_process(built_fmus):
     """Two closed loops interleaved step by step, with different parameters, do not interfere."""
-    variants = [({}, {}), ({"iota": 2.0, "Lambda": 0.5}, {"k1": 30.0})]
+    design = paper_design("example1")
+    variants = [({}, design), ({"iota": 2.0, "Lambda": 0.5}, {**design, "k1": 30.0})]
     refs = []
     for pstart, cstart in variants:
-        case = make_case("example1", **({"k": (30.0, 10.0, 25.0)} if cstart else {}))
+        case = make_case("example1", **({"k": (30.0, 10.0, 25.0)} if pstart else {}))
         if pstart:
             from plant import HysteresisParameters
             case = type(case)(**{**case.__dict__, "hysteresis": HysteresisParameters(1.0, 2.0, 0.5)})
@@ -112,7 +114,7 @@ def test_two_instances_of_each_fmu_in_one_process(built_fmus):
 
 def test_fmu_state_round_trip_is_bit_exact(built_fmus):
     """1,000 steps, save, 500 steps, restore, the same 500 again: identical; also via serialization."""
-    with Instance(built_fmus["PptcPlantExample2"], "p") as p, Instance(built_fmus["PptcControllerN2"], "c") as c:
+    with Instance(built_fmus["PptcPlantExample2"], "p") as p, Instance(built_fmus["PptcControllerN2"], "c", paper_design("example2")) as c:
         closed_loop(p, c, 2, H, 1000)
         sp, sc = p.fmu.getFMUstate(), c.fmu.getFMUstate()
         first = closed_loop(p, c, 2, H, 500, k0=1000)
@@ -126,7 +128,7 @@ def test_fmu_state_round_trip_is_bit_exact(built_fmus):
         p.fmu.freeFMUstate(sp)
         c.fmu.freeFMUstate(sc)
     # restore the serialized bytes into fresh instances
-    with Instance(built_fmus["PptcPlantExample2"], "p2") as p, Instance(built_fmus["PptcControllerN2"], "c2") as c:
+    with Instance(built_fmus["PptcPlantExample2"], "p2") as p, Instance(built_fmus["PptcControllerN2"], "c2", paper_design("example2")) as c:
         sp, sc = p.fmu.deSerializeFMUstate(bp), c.fmu.deSerializeFMUstate(bc)
         p.fmu.setFMUstate(sp)
         c.fmu.setFMUstate(sc)

@@ -6,9 +6,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from plant import (BacklashHysteresis, DuffingHolmesModel, Example1Model, HystereticPlant,
-                   StrictFeedbackModel, make_model, rk4_advance, substeps_for)
+from plant import (BacklashHysteresis, HystereticPlant, StrictFeedbackModel, make_model, parse_description,
+                   rk4_advance, substeps_for)
 from plant.integrate import rk4_advance_generic
+
+
+def Example1Model(disturbance=None):
+    return make_model("example1", disturbance)
+
+
+def DuffingHolmesModel(disturbance=None):
+    return make_model("example2", disturbance)
 
 
 @pytest.mark.parametrize("model_cls, scale, aleph_max", [
@@ -33,14 +41,25 @@ def test_step_matches_solve_ivp(model_cls, scale, aleph_max):
     assert worst <= 1e-9
 
 
-def test_generic_rhs_equals_unrolled():
+def _eq81(t, x, a, d=(0.7, 0.04, 0.1)):
+    """The paper's eq. (81), typed here from the paper, independently of the description files."""
+    return [x[1] - 1.5 * x[0] + d[0] * math.sin(t), x[2] - x[0] + d[1] * math.sin(t),
+            a - 50.0 * x[2] + d[2] * math.sin(t)]
+
+
+def _eq82(t, x, a, d=(0.4, 0.01)):
+    """The paper's eq. (82), the Duffing-Holmes oscillator."""
+    return [x[1] + d[0] * math.sin(t), a - 2.0 * x[0] - x[1] - x[0] ** 3 + d[1] * math.sin(t)]
+
+
+@pytest.mark.parametrize("name, reference", [("example1", _eq81), ("example2", _eq82)])
+def test_shipped_descriptions_are_the_papers_plants(name, reference):
+    m = make_model(name)
     rng = np.random.default_rng(0)
-    for cls in (Example1Model, DuffingHolmesModel):
-        m = cls()
-        for _ in range(10):
-            x = list(rng.normal(size=m.order))
-            t, a = rng.uniform(0, 10), rng.normal()
-            assert StrictFeedbackModel.rhs(m, t, x, a) == pytest.approx(m.rhs(t, x, a), rel=1e-15, abs=1e-15)
+    for _ in range(200):
+        x = list(rng.normal(scale=3.0, size=m.order))
+        t, a = rng.uniform(0, 50), rng.normal(scale=100)
+        assert m.rhs(t, x, a) == pytest.approx(reference(t, x, a), rel=1e-13, abs=1e-13)
 
 
 def test_substeps():
@@ -52,15 +71,9 @@ def test_substeps():
         substeps_for(1e-3, 0.0)
 
 
-class ChainOfIntegrators(StrictFeedbackModel):
-    """A new plant added without touching the integrator: x1' = x2, x2' = aleph."""
-
-    name = "double_integrator"
-    order = 2
-    default_disturbance = (0.0, 0.0)
-
-    def drift(self, x):
-        return [0.0, 0.0]
+def ChainOfIntegrators():
+    """A new plant from data, with no change to the integrator: x1' = x2, x2' = aleph."""
+    return StrictFeedbackModel(parse_description({"name": "double_integrator", "f": ["0", "0"]}))
 
 
 def test_new_plant_needs_no_integrator_change():

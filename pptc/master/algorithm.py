@@ -119,6 +119,18 @@ def _check_value_type(name, variable, value, where):
         raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", where)
 
 
+def _no_feedthrough(spec, desc) -> frozenset:
+    """The outputs of ``spec`` stated in the scenario to have no direct feedthrough."""
+    outputs = [v.name for v in desc.md.modelVariables if v.causality == "output"]
+    if spec.no_feedthrough is True:
+        return frozenset(outputs)
+    for i, name in enumerate(spec.no_feedthrough or ()):
+        if name not in outputs:
+            raise ConfigurationError(f"{name!r} is not an output of {Path(spec.fmu).name}{closest_hint(name, outputs)}",
+                                     f"instances.{spec.name}.no_feedthrough[{i}]")
+    return frozenset(spec.no_feedthrough or ())
+
+
 class _Description:
     """Model description of one instance, before it is instantiated."""
 
@@ -146,6 +158,7 @@ class CoSimulation:
             if not Path(spec.fmu).is_file():
                 raise ConfigurationError(f"FMU file {spec.fmu} does not exist", f"instances.{spec.name}.fmu")
             descriptions[spec.name] = _Description(spec.name, Path(spec.fmu))
+            descriptions[spec.name].no_feedthrough = _no_feedthrough(spec, descriptions[spec.name])
         self.connections = validate_system(system, descriptions)
         record = [split_name(r) for r in system.record]
         self.plan = make_plan(descriptions, self.connections, record, order)

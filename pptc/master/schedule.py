@@ -46,14 +46,21 @@ class Plan:
     n_slots: int
 
 
-def _depends_on(md, output: str, connected_inputs: set[str]) -> set[str]:
-    """Connected inputs that ``output`` depends on directly (FMI 2.0 ModelStructure)."""
-    for unknown in md.outputs:
+def _depends_on(desc, output: str, connected_inputs: set[str]) -> tuple[set[str], bool]:
+    """Connected inputs that ``output`` depends on directly, and whether that was declared.
+
+    From the FMI 2.0 ModelStructure; an output the scenario lists in ``no_feedthrough``
+    depends on nothing. The flag is False when the FMU declares no dependencies for
+    the output, which then counts as depending on every input.
+    """
+    if output in getattr(desc, "no_feedthrough", ()):
+        return set(), True
+    for unknown in desc.md.outputs:
         if unknown.variable.name == output:
             if unknown.dependencies is None:
-                return set(connected_inputs)
-            return {d.name for d in unknown.dependencies} & connected_inputs
-    return set(connected_inputs)  # not declared as output unknown: assume the worst
+                return set(connected_inputs), False
+            return {d.name for d in unknown.dependencies} & connected_inputs, True
+    return set(connected_inputs), False  # not declared as output unknown: assume the worst
 
 
 def make_plan(instances: dict, connections, record, order: str) -> Plan:
@@ -102,17 +109,29 @@ def make_plan(instances: dict, connections, record, order: str) -> Plan:
     return Plan(stages, slots, len(reads))
 
 
+def _loop_message(key, undeclared) -> str:
+    message = (f"algebraic loop through {key[0]}.{key[1]}: direct feedthrough in a cycle cannot be ordered; "
+               f"use order = \"jacobi\"")
+    if undeclared:
+        inst, var = undeclared[0]
+        message += (f". Cause: {inst}'s FMU declares no output dependencies for {var!r} (its modelDescription.xml "
+                    f"has no 'dependencies' attribute, as pythonfmu writes none), so {var!r} counts as depending "
+                    f"on every input; if its outputs do not depend directly on its inputs, state it in the "
+                    f"scenario: instances.{inst}.no_feedthrough = true (or a list of outputs)")
+    return message
+
+
 def _gauss_seidel_levels(instances, sources, connected_inputs, reads):
     """Even levels read, odd levels write; raises on an algebraic loop."""
     level: dict[tuple[str, str], int] = {}
     visiting: set = set()
+    undeclared: list[tuple[str, str]] = []   # outputs on the path that declare no dependencies
 
     def of(key):
         if key in level:
             return level[key]
         if key in visiting:
-            raise ConfigurationError(f"algebraic loop through {key[0]}.{key[1]}: direct feedthrough in a cycle "
-                                     f"cannot be ordered; use order = \"jacobi\"", "connections")
+            raise ConfigurationError(_loop_message(key, undeclared), "connections")
         visiting.add(key)
         if key in sources:                                      # an input: one after its source
             lv = of(sources[key]) + 1
@@ -120,13 +139,17 @@ def _gauss_seidel_levels(instances, sources, connected_inputs, reads):
             inst, var = key
             v = instances[inst].variables[var]
             if v.causality == "output":
-                deps = _depends_on(instances[inst].md, var, connected_inputs.get(inst, set()))
+                deps, declared = _depends_on(instances[inst], var, connected_inputs.get(inst, set()))
+                if not declared and deps:
+                    undeclared.append(key)
             else:   # parameters, locals, unconnected inputs: read after all inputs of the instance are set
                 deps = connected_inputs.get(inst, set())
             lv = max((of((inst, d)) + 1 for d in deps), default=0)
             if lv % 2:   # reads sit on even levels
                 lv += 1
         visiting.discard(key)
+        if undeclared and undeclared[-1] == key:   # only outputs on the current path are named
+            undeclared.pop()
         level[key] = lv
         return lv
 

@@ -31,6 +31,9 @@ class InstanceSpec:
     fmu: Path
     parameters: dict = field(default_factory=dict)
     start: dict = field(default_factory=dict)
+    no_feedthrough: tuple | bool = ()
+    """Outputs stated to have no direct feedthrough from the inputs (True: all), overriding the FMU's
+    ``ModelStructure`` where it declares none."""
 
 
 @dataclass(frozen=True)
