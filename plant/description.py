@@ -237,7 +237,12 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
 
     desc = PlantDescription(name, description, tuple(e.text for e in f), tuple(e.text for e in tau), x0,
                             max_substep, parameters, hysteresis, source)
-    object.__setattr__(desc, "_source", rhs_source(f, tau, list(parameters)))
+    try:
+        source_code = rhs_source(f, tau, list(parameters))
+        compile(source_code, "<plant description>", "exec")
+    except (SyntaxError, RecursionError, MemoryError):
+        raise DescriptionError(source, "f", "the expressions are too deeply nested to compile") from None
+    object.__setattr__(desc, "_source", source_code)
     return desc
 
 

@@ -33,6 +33,7 @@ MAX_LENGTH = 10_000
 """Longest expression accepted, in characters (deeper trees than Python's parser takes are refused too)."""
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
+_PRECEDENCE = {ast.Add: 1, ast.Sub: 1, ast.Mult: 2, ast.Div: 2, ast.Pow: 4}
 _REFUSED_BINOPS = {ast.BitXor: "'^' (use '**' for powers)", ast.FloorDiv: "'//'", ast.Mod: "'%'",
                    ast.MatMult: "'@'", ast.LShift: "'<<'", ast.RShift: "'>>'", ast.BitOr: "'|'",
                    ast.BitAnd: "'&'"}
@@ -223,32 +224,49 @@ class Emitter:
             self.counts = saved
 
     def emit(self, node) -> str:
-        """Python source for a checked tree (fully parenthesised: the tree's own evaluation order)."""
+        """Python source for a checked tree, with the parentheses its structure needs and no others."""
+        return self._emit(node)[0]
+
+    def _emit(self, node) -> tuple[str, int]:
+        """(source, precedence): 1 sums, 2 products, 3 unary minus, 4 powers, 5 atoms."""
         if isinstance(node, ast.Constant):
-            return repr(float(node.value))
+            text = repr(float(node.value))
+            return text, 5
         if isinstance(node, ast.Name):
             if node.id in CONSTANTS:
-                return repr(CONSTANTS[node.id])
-            return self.names[node.id]
+                return repr(CONSTANTS[node.id]), 5
+            return self.names[node.id], 5
         if isinstance(node, ast.BinOp):
-            return f"({self.emit(node.left)} {_BINOPS[type(node.op)]} {self.emit(node.right)})"
+            prec = _PRECEDENCE[type(node.op)]
+            left, lp = self._emit(node.left)
+            right, rp = self._emit(node.right)
+            if prec == 4:   # ** is right-associative and binds tighter than a unary minus on its left
+                left = left if lp == 5 else f"({left})"
+                right = right if rp >= 3 else f"({right})"
+            else:           # + - * / are left-associative
+                left = left if lp >= prec else f"({left})"
+                right = right if rp > prec else f"({right})"
+            return f"{left} {_BINOPS[type(node.op)]} {right}", prec
         if isinstance(node, ast.UnaryOp):
-            operand = self.emit(node.operand)
-            return f"(-{operand})" if isinstance(node.op, ast.USub) else operand
+            operand, op_prec = self._emit(node.operand)
+            if isinstance(node.op, ast.UAdd):
+                return operand, op_prec
+            return (f"-{operand}" if op_prec >= 3 else f"-({operand})"), 3
         if isinstance(node, ast.Call):
             text = f"_f_{node.func.id}({self.emit(node.args[0])})"
             if self.counts.get(text, 0) < 2:
-                return text
+                return text, 5
             local = self.hoisted.get(text)
             if local is None:
                 local = self.hoisted[text] = f"_c{len(self.hoisted)}"
                 self.assignments.append(f"{local} = {text}")
-            return local
+            return local, 5
         raise AssertionError(f"unchecked node {type(node).__name__}")   # parse_expression refuses these
 
     def emit_sum(self, first: str, terms) -> str:
-        """``first`` followed by the signed terms, left to right, without extra parentheses."""
+        """``first`` followed by the signed terms, left to right (a left-associated sum)."""
         out = first
         for sign, term in terms:
-            out = f"{out} {sign} {self.emit(term)}"
+            text, prec = self._emit(term)
+            out = f"{out} {sign} {text if prec > 1 else '(' + text + ')'}"
         return out

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from controller import ControllerParameters, preset
-from plant import BacklashHysteresis, HysteresisParameters, HystereticPlant, make_model
+from plant import BacklashHysteresis, HysteresisParameters, HystereticPlant, PlantDescription, StrictFeedbackModel, make_model
 
 __all__ = ["Case", "CASES", "make_case"]
 
@@ -17,8 +17,8 @@ class Case:
 
     Parameters
     ----------
-    model : str
-        A name from :data:`plant.MODELS`.
+    model : str or PlantDescription
+        A paper example (``"example1"``, ``"example2"``: :data:`plant.EXAMPLES`) or any plant description.
     controller : ControllerParameters
     hysteresis : HysteresisParameters
         The *true* hysteresis of the plant (the controller only knows iota_c).
@@ -27,10 +27,12 @@ class Case:
     aleph0, v0 : float
         Initial hysteresis memory.
     disturbance : tuple of float, optional
-        Disturbance amplitudes (the model's defaults if omitted).
+        Disturbance amplitudes (the model's defaults if omitted); for a paper example only.
+    plant_parameters : dict, optional
+        Values of a description's ``[parameters]``.
     """
 
-    model: str
+    model: str | PlantDescription
     controller: ControllerParameters
     hysteresis: HysteresisParameters = field(default_factory=HysteresisParameters)
     x0: tuple[float, ...] | None = None
@@ -38,17 +40,22 @@ class Case:
     v0: float = 0.0
     disturbance: tuple[float, ...] | None = None
     max_substep: float | None = None
+    plant_parameters: dict | None = None
 
     def make_plant(self, t0: float = 0.0) -> HystereticPlant:
         """A fresh plant object at t0."""
-        model = make_model(self.model, self.disturbance)
+        if isinstance(self.model, PlantDescription):
+            model = StrictFeedbackModel(self.model, self.plant_parameters)
+        else:
+            model = make_model(self.model, self.disturbance)
         if model.order != self.controller.order:
             raise ValueError(
-                f"controller order {self.controller.order} does not match plant {self.model} of order {model.order}"
+                f"controller order {self.controller.order} does not match plant {model.name} of order {model.order}"
             )
         h = self.hysteresis
         hyst = BacklashHysteresis(h.hbar, h.iota, h.Lambda, self.aleph0, self.v0)
-        return HystereticPlant(model, hyst, self.x0, t0, self.max_substep)
+        x0 = self.x0 if self.x0 is not None or not isinstance(self.model, PlantDescription) else self.model.x0
+        return HystereticPlant(model, hyst, x0, t0, self.max_substep)
 
 
 CASES = ("example1", "example2")
