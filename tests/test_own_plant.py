@@ -215,3 +215,14 @@ def test_no_feedthrough_lets_gauss_seidel_order_the_loop(built_fmus, test_fmus, 
     assert main(["run", str(scenario), "--out", str(tmp_path / "q"), "--quiet", "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert "instances.plant.no_feedthrough[0]" in err and "'x3' is not an output" in err and "did you mean" in err
+
+
+def test_set_suggests_parameters_only_and_points_to_inspect(built_fmus, capsys):
+    from pathlib import Path
+
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example1.toml"
+    assert main(["run", str(scenario), "--set", "controller.omega0=0.3", "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "has no parameter 'omega0'" in err and "'omega'" not in err and "--causality parameter" in err
+    assert main(["run", str(scenario), "--set", "controller.k_1=3", "--quiet", "--no-figures"]) == 2
+    assert "did you mean 'k1'?" in capsys.readouterr().err

@@ -76,7 +76,7 @@ CASES = [
     ("unknown instance key", _edit("parameters = { iota", "paramters = { iota"), "instances.plant.paramters",
      ["did you mean 'parameters'"]),
     ("unknown parameter", _edit("{ iota = 3.1635 }", "{ iotta = 3.1635 }"), "instances.plant.parameters.iotta",
-     ["no variable 'iotta'", "did you mean 'iota'"]),
+     ["has no parameter 'iotta'", "did you mean 'iota'", "pptc inspect"]),
     ("output given as a parameter", _edit("{ iota = 3.1635 }", "{ x1 = 0.1 }"), "instances.plant.parameters.x1",
      ["is not a parameter"]),
     ("string parameter value", _edit("{ iota = 3.1635 }", '{ iota = "big" }'), "instances.plant.parameters.iota",

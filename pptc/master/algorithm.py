@@ -91,6 +91,8 @@ def validate_system(system: System, descriptions: dict) -> list:
             for name, value in values.items():
                 where = f"instances.{spec.name}.{table}.{name}"
                 v = d.variable(name) if name in d.variables else None
+                if v is None and table == "parameters":
+                    raise ConfigurationError(_unknown_parameter(spec, d, name), where)
                 if v is None:
                     lookup(f"{spec.name}.{name}", where)
                 elif table == "parameters" and v.causality != "parameter":
@@ -103,6 +105,13 @@ def validate_system(system: System, descriptions: dict) -> list:
     for i, name in enumerate(system.record):
         lookup(name, f"output.record[{i}]")
     return pairs
+
+
+def _unknown_parameter(spec, desc, name) -> str:
+    """'has no parameter' with the closest parameter (never an output) and where to list them."""
+    params = [v.name for v in desc.md.modelVariables if v.causality == "parameter"]
+    return (f"{Path(spec.fmu).name} has no parameter {name!r}{closest_hint(name, params)} (list them with: "
+            f"pptc inspect {spec.fmu} --causality parameter)")
 
 
 def _check_value_type(name, variable, value, where):
