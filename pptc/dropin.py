@@ -58,8 +58,13 @@ def _python(script: str, timeout: float = 600) -> dict:
     return {k: (np.array(v) if isinstance(v, list) else v) for k, v in data.items()}
 
 
-def run_libcosim(ssp: Path, stop: float, step: float) -> dict:
-    """libcosim's fixed-step algorithm on the archive; e1 of the instance ``controller``."""
+def run_libcosim(ssp: Path, stop: float, step: float, pass_step: bool = True) -> dict:
+    """libcosim's fixed-step algorithm on the archive; e1 of the instance ``controller``.
+
+    ``pass_step=False`` lets libcosim take the step from the archive (its OSP annotation);
+    ``step`` then only sizes the observer's buffer."""
+    create = (f"CosimExecution.from_ssp_file({str(ssp)!r}, step_size=int(round({step!r} * 1e9)))" if pass_step
+              else f"CosimExecution.from_ssp_file({str(ssp)!r})")
     return _python(f"""
         import json, time
         from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -68,7 +73,7 @@ def run_libcosim(ssp: Path, stop: float, step: float) -> dict:
         from libcosimpy.CosimExecution import CosimExecution
         from libcosimpy.CosimObserver import CosimObserver
         t0 = time.perf_counter()
-        ex = CosimExecution.from_ssp_file({str(ssp)!r}, step_size=int(round({step!r} * 1e9)))   # integer ns
+        ex = {create}   # libcosim counts time in integer ns
         ctrl = ex.slave_index_from_instance_name("controller")
         refs = {{v.name.decode(): v.reference for v in ex.slave_variables(ctrl)}}
         obs = CosimObserver.create_time_series(buffer_size=int({stop!r} / {step!r}) + 10)

@@ -9,13 +9,14 @@ What goes in:
   those);
 - the scenario's parameters as an inline ``ssv:ParameterSet`` per component (SSP 1.0
   ParameterBindings), all named ``scenario``;
-- ``ssd:DefaultExperiment`` with start and stop time;
-- the communication step in two annotations: the OSP one that libcosim reads
-  (``org.open-simulation-platform``: ``osp:FixedStepMaster stepSize``) and a generic
-  ``com.pptc-fmu`` one (step size and master order) for other tools.
+- ``ssd:DefaultExperiment`` with start and stop time, and the communication step in the
+  annotation that libcosim's ``ssp_parser`` reads: type ``com.opensimulationplatform``,
+  ``osp:Algorithm`` / ``osp:FixedStepAlgorithm baseStepSize`` (libcosim matches the prefixes
+  ``ssd:``, ``ssc:`` and ``osp:`` literally, so the archive uses exactly those);
+- a generic ``com.pptc-fmu`` annotation on the system (step size and master order) for other tools.
 
-The step is also passed explicitly by the tools' APIs (libcosimpy, ecospy, ecos ``-ss``): SSP 1.0
-has no standard element for it.
+SSP 1.0 has no standard element for the step: libcosimpy's ``from_ssp_file`` takes it from the
+OSP annotation when no step is passed; ecospy and ``ecos`` still need it passed (``-ss``).
 """
 
 from __future__ import annotations
@@ -91,14 +92,14 @@ def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
                                                      "endElement": di, "endConnector": dv})
     # the SSP 1.0 schema puts Annotations last in a System
     annotations = ET.SubElement(system, _q(SSD, "Annotations"))
-    osp = ET.SubElement(annotations, _q(SSC, "Annotation"), {"type": "org.open-simulation-platform"})
-    info = ET.SubElement(osp, _q(OSP, "SimulationInformation"))
-    ET.SubElement(info, _q(OSP, "FixedStepMaster"), {"description": "FixedStepAlgorithm",
-                                                      "stepSize": repr(scenario.step)})
     generic = ET.SubElement(annotations, _q(SSC, "Annotation"), {"type": "com.pptc-fmu"})
     ET.SubElement(generic, _q(PPTC, "FixedStep"), {"stepSize": repr(scenario.step), "order": scenario.order})
-    ET.SubElement(root, _q(SSD, "DefaultExperiment"), {"startTime": repr(scenario.start),
-                                                       "stopTime": repr(scenario.stop)})
+    experiment = ET.SubElement(root, _q(SSD, "DefaultExperiment"), {"startTime": repr(scenario.start),
+                                                                    "stopTime": repr(scenario.stop)})
+    osp = ET.SubElement(ET.SubElement(experiment, _q(SSD, "Annotations")), _q(SSC, "Annotation"),
+                        {"type": "com.opensimulationplatform"})
+    ET.SubElement(ET.SubElement(osp, _q(OSP, "Algorithm")), _q(OSP, "FixedStepAlgorithm"),
+                  {"baseStepSize": repr(scenario.step)})
     tree = ET.ElementTree(root)
     ET.indent(tree)
     return tree, resources

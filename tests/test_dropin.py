@@ -79,10 +79,19 @@ def test_ssp_archive_structure(ssp):
     params = {p.get("name"): p.find("ssv:Real", ns).get("value")
               for p in comps["plant"].findall(".//ssv:Parameter", ns)}
     assert params["iota"] == "2.5" and params["Lambda"] == "0.5"
-    step = root.find(".//osp:FixedStepMaster", ns)
-    assert float(step.get("stepSize")) == 1e-3
     de = root.find("ssd:DefaultExperiment", ns)
     assert (float(de.get("startTime")), float(de.get("stopTime"))) == (0.0, STOP)
+    # where libcosim's ssp_parser looks for the step: DefaultExperiment/Annotations, type
+    # com.opensimulationplatform, osp:Algorithm/osp:FixedStepAlgorithm baseStepSize
+    (osp,) = [a for a in de.findall("ssd:Annotations/ssc:Annotation", ns)
+              if a.get("type") == "com.opensimulationplatform"]
+    assert float(osp.find("osp:Algorithm/osp:FixedStepAlgorithm", ns).get("baseStepSize")) == 1e-3
+    generic = root.find("ssd:System/ssd:Annotations/ssc:Annotation[@type='com.pptc-fmu']", ns)
+    assert float(generic[0].get("stepSize")) == 1e-3 and generic[0].get("order") == "gauss-seidel"
+    # libcosim matches the prefixes literally (boost property_tree), not the namespaces
+    with zipfile.ZipFile(ssp) as z:
+        text = z.read("SystemStructure.ssd").decode()
+    assert "<osp:FixedStepAlgorithm" in text and "<ssd:DefaultExperiment" in text
 
 
 def test_fmpy_simulate_ssp(ssp, jacobi, jacobi_defaults, modified_scenario):
@@ -103,9 +112,13 @@ def test_fmpy_simulate_ssp(ssp, jacobi, jacobi_defaults, modified_scenario):
     assert np.max(np.abs(res["v"][:n] - jacobi["controller.v"][1:n + 1])) <= TOL
 
 
-def test_libcosimpy_runs_the_ssp(ssp, jacobi):
-    res = dropin.run_libcosim(ssp, STOP, 1e-3)
+@pytest.mark.parametrize("pass_step", [True, False], ids=["step-passed", "step-from-archive"])
+def test_libcosimpy_runs_the_ssp(ssp, jacobi, pass_step):
+    """With no step passed libcosim takes it from the archive's OSP annotation (it crashed with a
+    segmentation fault when the archive carried the step where libcosim does not look)."""
+    res = dropin.run_libcosim(ssp, STOP, 1e-3, pass_step=pass_step)
     assert len(res["t"]) >= STOP / 1e-3
+    assert np.allclose(np.diff(res["t"]), 1e-3, rtol=0, atol=1e-12)       # stepped at h = 1e-3
     idx = np.rint(res["t"] / 1e-3).astype(int)
     assert np.max(np.abs(res["e1"] - jacobi["controller.e1"][idx])) <= TOL
 
