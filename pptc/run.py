@@ -1,6 +1,7 @@
 """``pptc run``: co-simulate a scenario and write results, summary and figures.
 
-Exit codes: 0 ok; 2 bad input (scenario, options, output folder, or a parameter
+Exit codes: 0 ok (also ``terminated``: an FMU asked to end the simulation early, the last row
+recorded at its fmi2LastSuccessfulTime); 2 bad input (scenario, options, output folder, or a parameter
 value an FMU refuses at initialization); 3 the prescribed bound was violated;
 4 an FMU failed otherwise; 130 interrupted (SIGINT or SIGTERM: the run stops at the
 next communication point, keeps its rows and frees the FMUs). Whatever was computed is kept: ``results.csv`` is written
@@ -18,6 +19,7 @@ t_k = start + k h):
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import operator
@@ -39,7 +41,7 @@ from .scenario import Scenario
 
 __all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir"]
 
-EXIT_CODES = {"ok": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
+EXIT_CODES = {"ok": 0, "terminated": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
 EXIT_USAGE = 2          # bad input, including parameter values an FMU refuses at initialization
 INIT_CALLS = ("fmi2Instantiate", "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode")
 RESULT_FILES = ("results.csv", "summary.json")
@@ -195,6 +197,10 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     rec_slots = [sim.slot(r) for r in record]
     pick = operator.itemgetter(*rec_slots) if len(rec_slots) > 1 else (lambda v, s=rec_slots[0]: (v[s],))
+    # String columns go to results.csv only; the numeric ones are also kept for metrics and figures
+    numeric = [i for i, r in enumerate(record) if sim.variable_type(r) != "String"]
+    keep = (lambda row: row) if len(numeric) == len(record) else \
+        (lambda row, get=operator.itemgetter(0, *[i + 1 for i in numeric]): get(row))
     loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
                          scenario.step) for a in scenario.analysis]
     updates = [m.update for m in loops]
@@ -211,18 +217,21 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
 
         bar = tqdm(total=n_steps, unit="step", unit_scale=True, desc=scenario.name, leave=False, mininterval=0.3)
 
-    results = open(out_dir / "results.csv", "w", encoding="utf-8", newline="\n")
-    results.write(",".join(["time"] + record) + "\n")
-    write = results.write
+    # csv module semantics: a field is quoted when it holds a comma, a quote or a line break;
+    # floats are written with repr (the shortest form that reads back exactly)
+    results = open(out_dir / "results.csv", "w", encoding="utf-8", newline="")
+    writer = csv.writer(results, lineterminator="\n")
+    writer.writerow(["time"] + record)
+    write = writer.writerow
 
     def observer(k, t, vals):
         for update in updates:
             update(vals)
         last["t"], last["k"] = t, k
-        if k % dec == 0 or k == n_steps:
+        if k % dec == 0 or k == n_steps or sim.termination is not None:
             row = (t,) + pick(vals)
-            buffer.extend(row)
-            write(",".join(map(repr, row)) + "\n")
+            buffer.extend(keep(row))
+            write(row)
         if k % 500 == 0:
             if bar is not None:
                 bar.n = k
@@ -245,7 +254,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
                     status = "bound_violated"
             except KeyboardInterrupt:
                 stop.signal = stop.signal or "SIGINT"
-        if stop.signal is not None and failure is None:
+        if sim.termination is not None and failure is None:
+            status, message = "terminated", str(sim.termination)
+        elif stop.signal is not None and failure is None:
             t_now = last["t"]
             status = "interrupted"
             message = f"{stop.signal} at t = {t_now:.9g} s" if t_now is not None else f"{stop.signal}"
@@ -255,9 +266,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         if bar is not None:
             bar.close()
 
-    width = len(record) + 1
+    width = len(numeric) + 1
     data = np.frombuffer(buffer, dtype=float).reshape(-1, width) if len(buffer) else np.empty((0, width))
-    columns = {"time": data[:, 0], **{name: data[:, i + 1] for i, name in enumerate(record)}}
+    columns = {"time": data[:, 0], **{record[i]: data[:, j + 1] for j, i in enumerate(numeric)}}
     t_end = last["t"]
     duration = (t_end - scenario.start) if t_end is not None else 0.0
     step_recorded = scenario.step * dec
@@ -269,7 +280,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         loop_summaries[loop.label] = {k: _finite_or_none(val) if k != "violation_time" else val
                                       for k, val in s.items()}
     first = next(iter(loop_summaries.values()), {})
-    at_init = failure is not None and failure.function in INIT_CALLS
+    at_init = failure is not None and (failure.function in INIT_CALLS or not sim.initialized)
     summary = {
         "scenario": scenario.name,
         "source": str(scenario.source),

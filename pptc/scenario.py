@@ -15,7 +15,8 @@ A scenario (see ``scenarios/example1.toml``)::
     fmu = "PptcPlantExample1"          # a built-in FMU (built on demand) or a path to an .fmu,
                                        # relative to this file
     parameters = { iota = 3.1635 }     # optional: values of causality-parameter variables
-    start = {}                         # optional: start values of inputs
+    start = {}                         # optional: start values of inputs and of variables with
+                                       # initial exact or approx (FMI 2.0), e.g. initial states
 
     [[connections]]
     from = "plant.x1"                  # instance.output
@@ -182,15 +183,17 @@ def _is_table(source, where, value):
 
 
 def _values(source, where, value):
+    """Parameter or start values: numbers (Real, Integer, Enumeration values), booleans, strings
+    (String, Enumeration item names); whether each fits its variable is checked against the FMU."""
     _is_table(source, where, value)
     out = {}
     for key, v in value.items():
-        if isinstance(v, bool) or isinstance(v, (int, float)):
+        if isinstance(v, (bool, int, float, str)):
             if isinstance(v, float) and not math.isfinite(v):
                 raise ScenarioError(source, f"{where}.{key}", f"must be finite, got {v}")
             out[key] = v
         else:
-            raise ScenarioError(source, f"{where}.{key}", f"must be a number or a boolean, got {v!r}")
+            raise ScenarioError(source, f"{where}.{key}", f"must be a number, a boolean or a string, got {v!r}")
     return out
 
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import operator
 from pathlib import Path
 
-from .errors import ConfigurationError, FmuCallError
+from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .fmilog import FmuLog
 from .fmu import FmuInstance, load_model_description
 from .names import hint as closest_hint
@@ -80,6 +80,9 @@ def validate_system(system: System, descriptions: dict) -> list:
         if src.type != dst.type:
             raise ConfigurationError(f"{c.source} ({src.type}) and {c.target} ({dst.type}) have different types",
                                      f"connections[{i}]")
+        if src.type == "Enumeration" and _enum_name(src) != _enum_name(dst):
+            raise ConfigurationError(f"{c.source} (Enumeration {_enum_name(src)}) and {c.target} (Enumeration "
+                                     f"{_enum_name(dst)}) are enumerations of different types", f"connections[{i}]")
         if (di, dv) in fed:
             raise ConfigurationError(f"{c.target} has two sources: {fed[(di, dv)]} and {c.source}",
                                      f"connections[{i}].to")
@@ -96,27 +99,66 @@ def validate_system(system: System, descriptions: dict) -> list:
                 elif table == "parameters" and v.causality != "parameter":
                     raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})",
                                              where)
-                elif table == "start" and v.causality != "input":
-                    raise ConfigurationError(f"{spec.name}.{name} is not an input (causality {v.causality}); "
-                                             f"start values are for inputs, parameters go under parameters", where)
+                elif table == "start" and v.causality == "parameter":
+                    raise ConfigurationError(f"{spec.name}.{name} is a parameter; set it under parameters", where)
+                elif table == "start" and not settable_before_initialization(v):
+                    raise ConfigurationError(f"{spec.name}.{name} cannot be given a start value (causality "
+                                             f"{v.causality}, variability {v.variability}, initial {v.initial}): "
+                                             f"FMI 2.0 lets a master set inputs and variables with initial exact or "
+                                             f"approx, not constant", where)
                 _check_value_type(f"{spec.name}.{name}", v, value, where)
     for i, name in enumerate(system.record):
         lookup(name, f"output.record[{i}]")
     return pairs
 
 
+def settable_before_initialization(variable) -> bool:
+    """What FMI 2.0 lets a master set before fmi2ExitInitializationMode: inputs, and variables that
+    are not constant and have initial exact or approx (parameters among them)."""
+    return variable.causality == "input" or (variable.variability != "constant"
+                                             and variable.initial in ("exact", "approx"))
+
+
+def _enum_name(variable) -> str | None:
+    return getattr(variable.declaredType, "name", None)
+
+
+def _enum_items(variable) -> dict:
+    """Item name -> value of an Enumeration variable's declared type."""
+    items = getattr(variable.declaredType, "items", None) or []
+    return {item.name: int(item.value) for item in items}
+
+
 def _check_value_type(name, variable, value, where):
-    """A value that fits the variable's type: Real takes numbers, Integer integers, Boolean booleans."""
+    """A value that fits the variable's type: Real takes numbers, Integer integers, Boolean
+    booleans, String strings, Enumeration an item's name or value."""
     kind = variable.type
     ok = {"Real": isinstance(value, (int, float)) and not isinstance(value, bool),
           "Integer": isinstance(value, int) and not isinstance(value, bool),
-          "Boolean": isinstance(value, bool)}.get(kind)
+          "Boolean": isinstance(value, bool),
+          "String": isinstance(value, str),
+          "Enumeration": isinstance(value, (int, str)) and not isinstance(value, bool)}.get(kind)
     if ok is None:
         raise ConfigurationError(f"{name} is of type {kind}, which cannot be set", where)
     if not ok:
         raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", where)
     if kind == "Integer" and not -2**31 <= value < 2**31:
         raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", where)
+    if kind == "String" and "\0" in value:
+        raise ConfigurationError(f"{name}: a String cannot contain a NUL character", where)
+    if kind == "Enumeration":
+        items = _enum_items(variable)
+        if (value not in items) if isinstance(value, str) else (items and value not in items.values()):
+            listed = ", ".join(f"{k} = {v}" for k, v in items.items())
+            raise ConfigurationError(f"{name} is an Enumeration of {_enum_name(variable)}; {value!r} is not one of "
+                                     f"its items ({listed})", where)
+
+
+def _fmi_value(variable, value):
+    """The value as the FMI call takes it (an Enumeration item's name becomes its value)."""
+    if variable.type == "Enumeration" and isinstance(value, str):
+        return _enum_items(variable)[value]
+    return value
 
 
 class _Description:
@@ -155,10 +197,20 @@ class CoSimulation:
         self.instances: dict[str, FmuInstance] = {}
         self.values = [0.0] * self.plan.n_slots
         self.steps_done = 0
+        self.termination: FmuTerminated | None = None
+        self.initialized = False
 
     def slot(self, qualified: str) -> int:
         """Index in the observer's ``values`` of a connected or recorded variable."""
         return self.plan.slots[split_name(qualified)]
+
+    def variable_type(self, qualified: str) -> str:
+        """FMI type of a variable (``Real``, ``Integer``, ``Boolean``, ``String``, ``Enumeration``).
+
+        In the observer's ``values`` Real is float, Integer, Boolean (0/1) and Enumeration are
+        int, String is str."""
+        inst, var = split_name(qualified)
+        return self._descriptions[inst].variables[var].type
 
     # -- lifecycle ------------------------------------------------------------------------
     def __enter__(self):
@@ -183,10 +235,12 @@ class CoSimulation:
         self.instances = {}
         return problems
 
-    def _compile(self, plan):
-        """The plan as a list of closures over prepared accessors."""
+    def _compile(self, plan, no_set=None):
+        """The plan as a list of closures over prepared accessors (without writes to ``no_set``)."""
         ops, vals = [], self.values
         for stage in plan.stages:
+            if stage.kind == "set" and stage.instance == no_set:
+                continue
             inst = self.instances[stage.instance]
             accessors = inst.access(stage.kind, stage.variables)
             # accessors are per type, in first-seen order; split the slots the same way
@@ -222,10 +276,13 @@ class CoSimulation:
         for spec in self.system.instances:
             inst = self.instances[spec.name]
             inst.setup(experiment.start, experiment.stop)
+            values = {name: _fmi_value(inst.variables[name], value)
+                      for name, value in {**spec.parameters, **spec.start}.items()}
+            # initial approx may only be set before initialization mode (FMI 2.0, state Instantiated)
+            early = {n: v for n, v in values.items() if inst.variables[n].initial == "approx"}
+            self._set_values(inst, early)
             inst.enter_initialization()
-            values = {**spec.parameters, **spec.start}
-            if values:
-                inst.set_values(values)
+            self._set_values(inst, {n: v for n, v in values.items() if n not in early})
         try:
             for op in self._compile(self._init_plan):
                 op()
@@ -233,9 +290,28 @@ class CoSimulation:
             raise FmuCallError(exc.instance, exc.function, exc.status, experiment.start, exc.messages) from None
         for inst in self.instances.values():
             inst.exit_initialization()
+        self.initialized = True
+
+    @staticmethod
+    def _set_values(inst, values: dict) -> None:
+        """Set parameters or start values; a refusal names the variables."""
+        if not values:
+            return
+        try:
+            inst.set_values(values)
+        except FmuCallError as exc:
+            raise FmuCallError(exc.instance, f"{exc.function} ({', '.join(values)})", exc.status, exc.time,
+                               exc.messages) from None
 
     def run(self, experiment: Experiment, observer=None) -> int:
         """Step from start to stop; returns the number of steps done.
+
+        An FMU that asks to end the simulation (fmi2DoStep returns fmi2Discard and
+        fmi2GetBooleanStatus(fmi2Terminated) is true) ends the run normally: the other instances
+        still complete that step, the outputs are read once more (no input is written to the
+        FMU that stopped: FMI 2.0 allows it only reads then) and the observer gets a last call
+        with ``t`` = that FMU's fmi2LastSuccessfulTime, as fmpy records it. ``termination``
+        then holds the :class:`FmuTerminated`.
 
         Raises
         ------
@@ -247,7 +323,10 @@ class CoSimulation:
         t0, h, n = experiment.start, experiment.step, experiment.steps
         vals = self.values
         self.steps_done = 0
-        t = t0
+        self.termination = None
+        for inst in insts:
+            inst.mark_log()
+        t, k = t0, 0
         try:
             for k in range(n + 1):
                 t = t0 + k * h
@@ -260,9 +339,26 @@ class CoSimulation:
                 for inst in insts:
                     inst.do_step(t, h)
                 self.steps_done = k + 1
+        except FmuTerminated as stop:
+            self._terminated(stop, insts, k, t, h, observer)
         except FmuCallError as exc:
             raise FmuCallError(exc.instance, exc.function, exc.status, t, exc.messages) from None
         return self.steps_done
+
+    def _terminated(self, stop: FmuTerminated, insts, k, t, h, observer) -> None:
+        """The rest of the step in which ``stop.instance`` asked to terminate, and the last row."""
+        try:
+            after = [inst.name for inst in insts].index(stop.instance) + 1
+            for inst in insts[after:]:
+                inst.do_step(t, h)
+            self.steps_done = k + 1
+            self.termination = stop
+            for op in self._compile(self.plan, no_set=stop.instance):
+                op()
+        except FmuCallError as exc:
+            raise FmuCallError(exc.instance, exc.function, exc.status, t, exc.messages) from None
+        if observer is not None:
+            observer(k + 1, stop.last_successful_time, self.values)
 
     def get(self, qualified: str):
         """Read one variable now (e.g. after a failure); None if the instance cannot be called."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["MasterError", "ConfigurationError", "FmuCallError"]
+__all__ = ["MasterError", "ConfigurationError", "FmuCallError", "FmuTerminated"]
 
 
 class MasterError(Exception):
@@ -54,3 +54,21 @@ class FmuCallError(MasterError):
     @property
     def status_name(self) -> str:
         return self.STATUS.get(self.status, str(self.status))
+
+
+class FmuTerminated(MasterError):
+    """An FMU asked to end the simulation: fmi2DoStep returned fmi2Discard and
+    fmi2GetBooleanStatus(fmi2Terminated) said true. Not a failure.
+
+    Attributes
+    ----------
+    instance : str
+    time : float
+        Communication point of the step that ended the run.
+    last_successful_time : float
+        The FMU's fmi2LastSuccessfulTime (the step's end if it does not say).
+    """
+
+    def __init__(self, instance: str, time: float, last_successful_time: float) -> None:
+        self.instance, self.time, self.last_successful_time = instance, time, last_successful_time
+        super().__init__(f"{instance} asked to terminate the simulation at t = {last_successful_time:.9g} s")

@@ -8,23 +8,29 @@ fmpy's per-call array allocation; every status is still checked.
 from __future__ import annotations
 
 import shutil
-from ctypes import c_double, c_int, c_uint
+from ctypes import byref, c_char_p, c_double, c_int, c_uint
 from pathlib import Path
 
 from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
 from .archive import check_fmu_archive
-from .errors import ConfigurationError, FmuCallError
+from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .names import hint as closest_hint
 from .fmilog import FmuLog
 
 __all__ = ["FmuInstance", "load_model_description"]
 
-_SET = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean"}
-_GET = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Boolean": "fmi2GetBoolean"}
-_CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int}
+# FMI 2.0 accesses Enumeration variables through the Integer functions
+_SET = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean", "String": "fmi2SetString",
+        "Enumeration": "fmi2SetInteger"}
+_GET = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Boolean": "fmi2GetBoolean", "String": "fmi2GetString",
+        "Enumeration": "fmi2GetInteger"}
+_CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p, "Enumeration": c_int}
+TYPES = tuple(_GET)
+"""The FMI 2.0 variable types the master reads, writes and connects."""
 DISCARD, FATAL = 2, 4
+FMI2_TERMINATED, FMI2_LAST_SUCCESSFUL_TIME = 3, 2       # fmi2StatusKind
 
 
 def load_model_description(path: Path):
@@ -58,6 +64,20 @@ class _Access:
         status = self.func(self.component, self.vrs, self.n, self.values)
         if status > 1:
             self.owner.failed(self.name, status)
+
+
+class _StringAccess(_Access):
+    """Strings: read as ``str`` (decoded at once: the FMU's buffer is only valid until its next
+    call), written from ``str``; the encoded bytes are kept alive until the next set."""
+
+    __slots__ = ("_keep",)
+
+    def get(self):
+        return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
+
+    def set(self, values) -> None:
+        self._keep = [str(v).encode("utf-8") for v in values]
+        super().set(self._keep)
 
 
 class FmuInstance:
@@ -116,7 +136,7 @@ class FmuInstance:
             if v.type not in _GET:
                 raise ConfigurationError(f"{self.name}.{n}: variables of type {v.type} are not supported")
             by_type.setdefault(v.type, []).append(v.valueReference)
-        return [_Access(self, kind, t, vrs) for t, vrs in by_type.items()]
+        return [(_StringAccess if t == "String" else _Access)(self, kind, t, vrs) for t, vrs in by_type.items()]
 
     def set_values(self, values: dict) -> None:
         """Set variables by name (any supported type), one batched call per type."""
@@ -142,7 +162,42 @@ class FmuInstance:
         self.time = t
         status = self._do_step(self.fmu.component, t, h, 1)
         if status > 1:
+            if status == DISCARD and self._terminate_requested():
+                raise FmuTerminated(self.name, t, self._last_successful_time(t + h))
             self.failed("fmi2DoStep", status)
+
+    def mark_log(self) -> None:
+        """Remember where the log stands (at the start of a run, see :meth:`_terminate_requested`)."""
+        self._log_mark = len(self.log.records)
+
+    def _terminate_requested(self) -> bool:
+        """After a discard: did the FMU ask to end the simulation, as a normal end?
+
+        fmi2GetBooleanStatus(fmi2Terminated) must say true, and the instance must have logged
+        nothing at level error or fatal since the run started: pythonfmu 0.7.0 answers true after
+        every discard (a ``do_step`` that returns False), including the project's controller
+        refusing a step with an error message, which stays a failure. An FMU that cannot answer
+        (status other than ok) did not ask."""
+        mark = getattr(self, "_log_mark", 0)
+        if any(r.status >= 3 and r.instance == self.name for r in self.log.records[mark:]):
+            return False
+        flag, logged = c_int(0), len(self.log.records)
+        try:
+            status = self.fmu._functions["fmi2GetBooleanStatus"](self.fmu.component, FMI2_TERMINATED, byref(flag))
+        except (KeyError, OSError):
+            return False
+        if status != 0:     # what it logged about our inquiry is not the reason for its discard
+            del self.log.records[logged:]
+        return status == 0 and bool(flag.value)
+
+    def _last_successful_time(self, otherwise: float) -> float:
+        value = c_double(otherwise)
+        try:
+            status = self.fmu._functions["fmi2GetRealStatus"](self.fmu.component, FMI2_LAST_SUCCESSFUL_TIME,
+                                                              byref(value))
+        except (KeyError, OSError):
+            return otherwise
+        return value.value if status == 0 and value.value == value.value else otherwise
 
     def close(self) -> list[str]:
         """Terminate and free (not after a fatal status: FMI 2.0 forbids any further call) and
