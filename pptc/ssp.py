@@ -47,6 +47,22 @@ def _q(ns, tag):
     return f"{{{ns}}}{tag}"
 
 
+def _parameter_value(variable, value) -> tuple[str, str]:
+    """``(ssv element, value text)`` of a parameter. An Enumeration goes as ssv:Integer with the
+    item's value (FMI sets enumerations through fmi2SetInteger; libcosim 0.0.6 aborts on
+    ssv:Enumeration)."""
+    from .master.algorithm import _fmi_value
+
+    kind = variable.type
+    if kind == "Boolean":
+        return kind, "true" if value else "false"
+    if kind in ("Integer", "Enumeration"):
+        return "Integer", repr(int(_fmi_value(variable, value)))
+    if kind == "String":
+        return kind, str(value)
+    return kind, repr(float(value))
+
+
 def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
     """The SystemStructure.ssd tree and ``{archive name: FMU path}``."""
     root = ET.Element(_q(SSD, "SystemStructureDescription"), {"name": scenario.name, "version": "1.0"})
@@ -80,9 +96,7 @@ def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
             params = ET.SubElement(pset, _q(SSV, "Parameters"))
             for name, value in inst.parameters.items():
                 p = ET.SubElement(params, _q(SSV, "Parameter"), {"name": name})
-                kind = variables[inst.name][name].type
-                text = ("true" if value else "false") if kind == "Boolean" else repr(int(value)) \
-                    if kind == "Integer" else repr(float(value))
+                kind, text = _parameter_value(variables[inst.name][name], value)
                 ET.SubElement(p, _q(SSV, kind), {"value": text})
     conns = ET.SubElement(system, _q(SSD, "Connections"))
     for src, dst in scenario.connections:

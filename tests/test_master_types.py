@@ -233,3 +233,22 @@ def test_a_discard_with_an_error_message_stays_a_failure(test_fmus, tmp_path):
     assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 4
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "error" and "failing on purpose at t = 0.3" in summary["message"]
+
+
+def test_ssp_parameters_of_every_type(test_fmus, tmp_path):
+    from xml.etree import ElementTree as ET
+
+    from pptc.scenario import load_scenario
+    from pptc.ssp import build_ssd
+
+    path = _scenario(tmp_path, {"t": {"fmu": str(test_fmus["types"]),
+                                      "parameters": {"label": LABEL, "mode_par": "fast", "flag_par": True,
+                                                     "n_par": 4}}})
+    sc = load_scenario(path)
+    tree, _ = build_ssd(sc, {"t": test_fmus["types"]})
+    ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    got = {p.get("name"): (p[0].tag.split("}")[1], p[0].get("value"))
+           for p in tree.getroot().iter("{%s}Parameter" % ns["ssv"])}
+    assert got == {"label": ("String", LABEL), "mode_par": ("Integer", "2"), "flag_par": ("Boolean", "true"),
+                   "n_par": ("Integer", "4")}
+    assert ET.fromstring(ET.tostring(tree.getroot())) is not None
