@@ -29,7 +29,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["FmuVariant", "VARIANTS", "build_all", "build_fmu", "default_fmu_dir", "source_hash", "fmu_path"]
+__all__ = ["FmuVariant", "VARIANTS", "build_all", "build_fmu", "build_reference_table", "default_fmu_dir",
+           "source_hash", "fmu_path"]
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS_DIR = ROOT / "fmus"
@@ -55,8 +56,9 @@ VARIANTS: tuple[FmuVariant, ...] = (
     FmuVariant("PptcPlantExample2", "plant_fmu.py", "plant", (("plant_model", "example2"),)),
     FmuVariant("PptcControllerN3", "controller_fmu.py", "controller", (("order", 3), ("preset", "example1"))),
     FmuVariant("PptcControllerN2", "controller_fmu.py", "controller", (("order", 2), ("preset", "example2"))),
+    FmuVariant("PptcReference", "reference_fmu.py", "reference", ()),
 )
-"""The built-in FMUs: one plant FMU per plant model, one controller FMU per order."""
+"""The built-in FMUs: one plant FMU per plant model, one controller FMU per order, the reference signals."""
 
 
 def default_fmu_dir() -> Path:
@@ -151,3 +153,26 @@ def build_all(out_dir: Path | None = None, force: bool = False, names=None, log=
         log(f"{'built' if rebuilt else 'up to date'}: {path}")
         paths.append(path)
     return paths
+
+
+def build_reference_table(csv_path, name: str, out_dir: Path | None = None, force: bool = False) -> tuple[Path, bool]:
+    """Build ``out_dir/name.fmu``: the reference FMU with the table of ``csv_path`` (``signal`` = 4, table).
+
+    The CSV holds ``time,value`` rows (a header row allowed); the table is embedded in the FMU's
+    variant file. Returns ``(path, rebuilt)`` like :func:`build_fmu`.
+
+    Raises
+    ------
+    ValueError
+        One line: ``name`` is not a plain identifier or is a built-in FMU's name, or the CSV is
+        wrong (:class:`reference.TableError`, naming the row and column).
+    """
+    from reference import read_table_csv
+
+    if not (name.isascii() and name.isidentifier()):
+        raise ValueError(f"--name {name!r}: must be a plain identifier (letters, digits, _; not starting with a digit)")
+    if name in {v.name for v in VARIANTS}:
+        raise ValueError(f"--name {name}: is a built-in FMU's name; choose another")
+    table = read_table_csv(csv_path)
+    variant = FmuVariant(name, "reference_fmu.py", "reference", (("table", tuple(zip(table.times, table.values))),))
+    return build_fmu(variant, Path(out_dir) if out_dir is not None else default_fmu_dir(), force)

@@ -12,7 +12,7 @@ from fmpy.validation import validate_fmu
 from pptc.build import VARIANTS, build_fmu, source_hash
 from pptc.cli import main
 
-EXPECTED = {"PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2"}
+EXPECTED = {"PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2", "PptcReference"}
 
 
 def test_all_fmus_built_and_valid(built_fmus):
@@ -78,11 +78,11 @@ def test_each_fmu_ships_only_its_packages(built_fmus):
             files = z.namelist()
             variant = json.loads(z.read("resources/pptc_variant.json"))
         tops = {f.split("/")[1] for f in files if f.startswith("resources/") and f.count("/") >= 2}
-        wanted = "plant" if "Plant" in name else "controller"
-        other = "controller" if wanted == "plant" else "plant"
+        wanted = "plant" if "Plant" in name else "reference" if "Reference" in name else "controller"
+        others = {"plant", "controller", "reference"} - {wanted}
         assert variant["core"].startswith(f"pptcfmu_{wanted}_") and variant["core"] in tops
-        assert not any(t.startswith(f"pptcfmu_{other}_") for t in tops)
-        assert not {"plant", "controller", "fmus", "pptc"} & tops
+        assert not any(t.startswith(f"pptcfmu_{other}_") for t in tops for other in others)
+        assert not {"plant", "controller", "reference", "fmus", "pptc"} & tops
 
 
 def test_rebuild_only_when_sources_changed(tmp_path):
@@ -131,7 +131,7 @@ def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
         import sys, importlib.abc
         class Block(importlib.abc.MetaPathFinder):
             def find_spec(self, name, path=None, target=None):
-                if name.split(".")[0] in {"plant", "controller", "fmus", "pptc"}:
+                if name.split(".")[0] in {"plant", "controller", "reference", "fmus", "pptc"}:
                     raise ImportError("blocked: " + name)
         sys.meta_path.insert(0, Block())
         from fmpy import simulate_fmu
@@ -145,4 +145,4 @@ def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
     out = subprocess.run([sys.executable, str(script), *map(str, built_fmus.values())], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.count(" 51") == 4, out.stdout
+    assert out.stdout.count(" 51") == len(built_fmus), out.stdout
