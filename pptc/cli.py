@@ -28,6 +28,8 @@ def _cmd_build(args) -> int:
     if args.fmi != 2:
         raise UserError(f"--fmi {args.fmi}: only FMI 2.0 FMUs are built; pythonfmu3 would need a second adapter "
                         f"layer and an FMI 3 master path (README, 'Using the FMUs elsewhere', FMI 3.0)")
+    if args.reference_table is not None or args.name is not None:
+        return _build_reference_table(args)
     names = args.only or None
     if names:
         known = {v.name for v in VARIANTS}
@@ -38,6 +40,26 @@ def _cmd_build(args) -> int:
     if out is not None and out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     build_all(out, force=args.force, names=names, log=(lambda *_: None) if args.quiet else print)
+    return 0
+
+
+def _build_reference_table(args) -> int:
+    """``pptc build --reference-table FILE.csv --name NAME [--out DIR] [--force]``."""
+    from .build import build_reference_table
+
+    if args.reference_table is None or args.name is None:
+        raise UserError("--reference-table FILE.csv and --name NAME go together")
+    if args.only:
+        raise UserError("--reference-table builds one FMU of its own; drop --only")
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    try:
+        path, rebuilt = build_reference_table(args.reference_table, args.name, out, force=args.force)
+    except ValueError as exc:
+        raise UserError(" ".join(str(exc).split())) from None
+    if not args.quiet:
+        print(f"{'built' if rebuilt else 'up to date'}: {path}")
     return 0
 
 
@@ -265,12 +287,16 @@ def make_parser() -> argparse.ArgumentParser:
                        description="Build the plant FMUs (one per plant model) and the controller FMUs (one per "
                                    "order) with pythonfmu. Unchanged FMUs are not rebuilt.",
                        epilog="examples:\n  pptc build\n  pptc build --out build/fmus --force\n"
-                              "  pptc build --only PptcPlantExample1",
+                              "  pptc build --only PptcPlantExample1\n"
+                              "  pptc build --reference-table profile.csv --name MyProfile --out build/fmus",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     b.add_argument("--out", metavar="DIR", help="output folder (default: the project's fmus/ folder)")
     b.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
     b.add_argument("--only", metavar="NAME", action="append", help="build only this FMU (repeatable)")
     b.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (default 2)")
+    b.add_argument("--reference-table", metavar="FILE.csv",
+                   help="build a reference FMU from a CSV of time,value (with --name; linear, held at the ends)")
+    b.add_argument("--name", metavar="NAME", help="with --reference-table: the FMU's name (DIR/NAME.fmu)")
     b.add_argument("--quiet", action="store_true", help="print nothing")
     b.set_defaults(func=_cmd_build)
     return parser
