@@ -59,7 +59,7 @@ _PARAMETERS = {  # name: (unit, default, description)
     "wn": ("rad/s", 0.0, "prefilter yf'' + 2 zeta wn yf' + wn^2 yf = wn^2 r: natural frequency wn (>= 0; 0 = no filter)"),
     "zeta": ("1", 1.0, "prefilter: damping zeta (>= 0; 1 = critical, no overshoot)"),
     "max_substep": ("s", _core.DEFAULT_MAX_SUBSTEP,
-                    "prefilter: longest RK4 substep (also at most 0.1/wn); substeps per step = ceil(h / that)"),
+                    "prefilter: longest RK4 substep (also at most 0.05/wn); substeps per step = ceil(h / that)"),
 }
 
 

@@ -10,13 +10,14 @@ starts at rest on the signal, (yf, yf') = (r(t0), 0), and is advanced over a com
 h with the classical fourth-order Runge-Kutta method on n = ceil(h / hmax) equal substeps of
 length h / n, where
 
-    hmax = min(max_substep, 0.1 / wn)          (max_substep = 1e-3 s by default)
+    hmax = min(max_substep, 0.05 / wn)          (max_substep = 1e-3 s by default)
 
-so that wn times the substep is at most 0.1 (RK4's stability limit is 2.78; at 0.1 its error
-per unit time is about 1e-7 relative, measured against the analytic step response in
-``tests/test_reference.py``). r is evaluated at the RK4 stage times: a jump inside a substep
-costs one substep of first-order error, a jump on a communication point (a step at a multiple
-of h) none.
+so that wn times the substep is at most 0.05 (RK4's stability limit is 2.78). Measured against
+the analytic step response (``tests/test_reference.py``, h = 1 ms): the error in yf and in
+yf'/wn is below 1e-7 of the step's height for any wn (6e-8 at wn hs = 0.05, the worst case),
+below 1e-9 for wn <= 20 rad/s and about 1e-11 for wn <= 5 rad/s. r is evaluated at the RK4 stage times, the last one as the left
+limit r((t + hs)-): a jump on a substep boundary (a step at a communication point) is integrated
+exactly, a jump inside a substep costs an error of first order in the substep.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ class Prefilter:
     zeta : float
         Damping (>= 0); 1 is critical damping (no overshoot on a step).
     max_substep : float
-        Bound on the RK4 substep in s (> 0); the substep is also at most 0.1 / wn.
+        Bound on the RK4 substep in s (> 0); the substep is also at most 0.05 / wn.
     """
 
     __slots__ = ("wn", "zeta", "max_substep", "hmax", "_a", "_b")
@@ -61,18 +62,23 @@ class Prefilter:
                 raise ValueError(f"prefilter parameter {name} must be a finite number "
                                  f"{'> 0' if name != 'zeta' else '>= 0'}, got {value!r}")
         self.wn, self.zeta, self.max_substep = float(wn), float(zeta), float(max_substep)
-        self.hmax = min(self.max_substep, 0.1 / self.wn)
+        self.hmax = min(self.max_substep, 0.05 / self.wn)
         self._a, self._b = self.wn * self.wn, 2.0 * self.zeta * self.wn
 
-    def advance(self, r, t0: float, y: float, yd: float, h: float) -> tuple[float, float]:
-        """(yf, yf') at ``t0 + h`` from (y, yd) at ``t0``, for the signal ``r`` (a callable of t)."""
+    def advance(self, signal, t0: float, y: float, yd: float, h: float) -> tuple[float, float]:
+        """(yf, yf') at ``t0 + h`` from (y, yd) at ``t0``, driven by ``signal`` (``value``, ``left``).
+
+        Substep times are ``t0 + j * (h / n)`` from an integer counter. On each substep
+        [t, t + hs] the stages use r(t), r(t + hs/2) and the left limit r((t + hs)-).
+        """
         n = substeps_for(h, self.hmax)
         hs = h / n
         half = 0.5 * hs
         a, b = self._a, self._b
+        r, r_left = signal.value, signal.left
         for j in range(n):
             t = t0 + j * hs
-            r0, rm, r1 = r(t), r(t + half), r(t + hs)
+            r0, rm, r1 = r(t), r(t + half), r_left(t + hs)
             k1y, k1d = yd, a * (r0 - y) - b * yd
             y2, d2 = y + half * k1y, yd + half * k1d
             k2y, k2d = d2, a * (rm - y2) - b * d2
@@ -153,7 +159,7 @@ class ReferenceGenerator:
     def advance(self, t0: float, h: float) -> None:
         """Advance from ``t0`` (the communication point) to ``t0 + h``."""
         if self.filter is not None:
-            self.yf, self.yfd = self.filter.advance(self.signal.value, t0, self.yf, self.yfd, h)
+            self.yf, self.yfd = self.filter.advance(self.signal, t0, self.yf, self.yfd, h)
         else:
             self.yf = self.signal.value(t0 + h)
         self.time = t0 + h

@@ -1,8 +1,10 @@
 """The raw reference signals r(t): sine, step, square, ramp and table.
 
-Each signal is a small frozen object with ``value(t)`` (r(t)) and ``derivative(t)``
-(the right-hand derivative dr/dt, 0 across a jump: what the FMU reports as
-``yr_dot`` when there is no prefilter). Plain Python floats, no numpy.
+Each signal is a small frozen object with ``value(t)`` (r(t); right-continuous at a
+jump), ``left(t)`` (the left limit r(t-), which the prefilter's RK4 uses at the end of a
+substep, so that a jump on a substep boundary is integrated exactly) and ``derivative(t)``
+(the right-hand derivative dr/dt, 0 across a jump: what the FMU reports as ``yr_dot`` when
+there is no prefilter). Plain Python floats, no numpy.
 """
 
 from __future__ import annotations
@@ -51,6 +53,8 @@ class Sine:
         """r(t)."""
         return self.amplitude * math.sin(self.frequency * t + self.phase) + self.offset
 
+    left = value   # continuous
+
     def derivative(self, t: float) -> float:
         """dr/dt = A w cos(w t + phi)."""
         return self.amplitude * self.frequency * math.cos(self.frequency * t + self.phase)
@@ -80,6 +84,10 @@ class Step:
     def value(self, t: float) -> float:
         """r(t)."""
         return self.offset + self.amplitude if t >= self.step_time else self.offset
+
+    def left(self, t: float) -> float:
+        """r(t-): the lower value up to and including ``step_time``."""
+        return self.offset + self.amplitude if t > self.step_time else self.offset
 
     def derivative(self, t: float) -> float:
         """0 (the jump has no derivative)."""
@@ -120,6 +128,11 @@ class Square:
         p = (self.frequency * t + self.phase) / TWO_PI
         return self.offset + (self.amplitude if p - math.floor(p) < 0.5 else -self.amplitude)
 
+    def left(self, t: float) -> float:
+        """r(t-): +A on (0, 1/2] of each period in p, -A elsewhere."""
+        p = (self.frequency * t + self.phase) / TWO_PI
+        return self.offset + (self.amplitude if 0.0 < p - math.floor(p) <= 0.5 else -self.amplitude)
+
     def derivative(self, t: float) -> float:
         """0 (constant between the jumps)."""
         return 0.0
@@ -149,6 +162,8 @@ class Ramp:
     def value(self, t: float) -> float:
         """r(t)."""
         return self.offset + self.slope * (t - self.start_time) if t > self.start_time else self.offset
+
+    left = value   # continuous
 
     def derivative(self, t: float) -> float:
         """Right-hand derivative: ``slope`` from ``start_time`` on, 0 before."""
@@ -209,6 +224,8 @@ class Table:
         if t == t0:
             return vs[i]
         return vs[i] + (vs[i + 1] - vs[i]) * ((t - t0) / (t1 - t0))
+
+    left = value   # continuous
 
     def derivative(self, t: float) -> float:
         """Right-hand derivative: the slope of the segment starting at or before t, 0 outside."""
