@@ -30,7 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["FmuVariant", "VARIANTS", "DEFAULT_BUILD", "CONTROLLER_ORDERS", "controller_variant", "plant_variant",
-           "build_all", "build_fmu", "build_description", "default_fmu_dir", "source_hash", "fmu_path"]
+           "build_all", "build_fmu", "build_description", "build_reference_table", "default_fmu_dir", "source_hash",
+           "fmu_path"]
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS_DIR = ROOT / "fmus"
@@ -74,11 +75,12 @@ def _example_plants() -> tuple[FmuVariant, ...]:
     return tuple(plant_variant(example_description(name)) for name in EXAMPLES)
 
 
-VARIANTS: tuple[FmuVariant, ...] = _example_plants() + tuple(controller_variant(n) for n in CONTROLLER_ORDERS)
-"""The built-in FMUs: the paper's two plants (from ``plant/examples/*.toml``) and one controller FMU
-per order 2..8."""
+VARIANTS: tuple[FmuVariant, ...] = (_example_plants() + tuple(controller_variant(n) for n in CONTROLLER_ORDERS)
+                                    + (FmuVariant("PptcReference", "reference_fmu.py", "reference", ()),))
+"""The built-in FMUs: the paper's two plants (from ``plant/examples/*.toml``), one controller FMU
+per order 2..8, and the reference signals."""
 
-DEFAULT_BUILD = ("PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2")
+DEFAULT_BUILD = ("PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcControllerN2", "PptcReference")
 """What ``pptc build`` builds without ``--only``, ``--all`` or ``--controller-order``: the paper's examples."""
 
 
@@ -204,3 +206,26 @@ def build_description(path, out_dir: Path | None = None, force: bool = False, lo
     target, rebuilt = build_fmu(plant_variant(description), out, force)
     log(f"{'built' if rebuilt else 'up to date'}: {target}")
     return target
+
+
+def build_reference_table(csv_path, name: str, out_dir: Path | None = None, force: bool = False) -> tuple[Path, bool]:
+    """Build ``out_dir/name.fmu``: the reference FMU with the table of ``csv_path`` (``signal`` = 4, table).
+
+    The CSV holds ``time,value`` rows (a header row allowed); the table is embedded in the FMU's
+    variant file. Returns ``(path, rebuilt)`` like :func:`build_fmu`.
+
+    Raises
+    ------
+    ValueError
+        One line: ``name`` is not a plain identifier or is a built-in FMU's name, or the CSV is
+        wrong (:class:`reference.TableError`, naming the row and column).
+    """
+    from reference import read_table_csv
+
+    if not (name.isascii() and name.isidentifier()):
+        raise ValueError(f"--name {name!r}: must be a plain identifier (letters, digits, _; not starting with a digit)")
+    if name in {v.name for v in VARIANTS}:
+        raise ValueError(f"--name {name}: is a built-in FMU's name; choose another")
+    table = read_table_csv(csv_path)
+    variant = FmuVariant(name, "reference_fmu.py", "reference", (("table", tuple(zip(table.times, table.values))),))
+    return build_fmu(variant, Path(out_dir) if out_dir is not None else default_fmu_dir(), force)

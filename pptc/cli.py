@@ -30,6 +30,8 @@ def _cmd_build(args) -> int:
     if args.fmi != 2:
         raise UserError(f"--fmi {args.fmi}: only FMI 2.0 FMUs are built; pythonfmu3 would need a second adapter "
                         f"layer and an FMI 3 master path (README, 'Using the FMUs elsewhere', FMI 3.0)")
+    if args.reference_table is not None or args.name is not None:
+        return _build_reference_table(args)
     known = [v.name for v in VARIANTS]
     names = list(args.only or [])
     for name in names:
@@ -78,6 +80,26 @@ def _cmd_inspect(args) -> int:
         print(json.dumps(info, indent=1))
     else:
         print(format_table(info, causality=args.causality))
+    return 0
+
+
+def _build_reference_table(args) -> int:
+    """``pptc build --reference-table FILE.csv --name NAME [--out DIR] [--force]``."""
+    from .build import build_reference_table
+
+    if args.reference_table is None or args.name is None:
+        raise UserError("--reference-table FILE.csv and --name NAME go together")
+    if args.only:
+        raise UserError("--reference-table builds one FMU of its own; drop --only")
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and not out.is_dir():
+        raise UserError(f"--out {out}: exists and is not a directory")
+    try:
+        path, rebuilt = build_reference_table(args.reference_table, args.name, out, force=args.force)
+    except ValueError as exc:
+        raise UserError(" ".join(str(exc).split())) from None
+    if not args.quiet:
+        print(f"{'built' if rebuilt else 'up to date'}: {path}")
     return 0
 
 
@@ -304,12 +326,14 @@ def make_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("build", help="build the plant and controller FMUs",
                        description="Build FMUs with pythonfmu: without options the paper's plants "
                                    "(PptcPlantExample1, PptcPlantExample2) and controllers (PptcControllerN3, "
-                                   "PptcControllerN2); controllers of any order 2..8; plant FMUs from plant "
-                                   "description files. Unchanged FMUs are not rebuilt.",
+                                   "PptcControllerN2) and the reference signals (PptcReference); controllers of any "
+                                   "order 2..8; plant FMUs from plant description files; reference FMUs from a "
+                                   "table. Unchanged FMUs are not rebuilt.",
                        epilog="examples:\n  pptc build\n  pptc build --out build/fmus --force\n"
                               "  pptc build --controller-order 4\n"
                               "  pptc build --plant scenarios/plants/example4.toml --out build/fmus\n"
-                              "  pptc build --only PptcPlantExample1",
+                              "  pptc build --only PptcPlantExample1\n"
+                              "  pptc build --reference-table profile.csv --name MyProfile --out build/fmus",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     b.add_argument("--out", metavar="DIR", help="output folder (default: the project's fmus/ folder)")
     b.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
@@ -320,6 +344,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="build the plant FMU of a plant description file (repeatable; <name>.fmu)")
     b.add_argument("--all", action="store_true", help="build every built-in FMU (all controller orders)")
     b.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (default 2)")
+    b.add_argument("--reference-table", metavar="FILE.csv",
+                   help="build a reference FMU from a CSV of time,value (with --name; linear, held at the ends)")
+    b.add_argument("--name", metavar="NAME", help="with --reference-table: the FMU's name (DIR/NAME.fmu)")
     b.add_argument("--quiet", action="store_true", help="print nothing")
     b.set_defaults(func=_cmd_build)
     i = sub.add_parser("inspect", help="list an FMU's variables: causality, type, start, unit, description",
