@@ -110,8 +110,6 @@ def _cmd_sweep(args) -> int:
         raise UserError(str(exc)) from None
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers {args.workers}: must be >= 1")
-    if args.scheduler and args.find_max_step:
-        raise UserError("--find-max-step runs its evaluations one after the other; drop --scheduler")
     if args.scheduler:
         try:
             import dask.distributed  # noqa: F401
@@ -126,14 +124,22 @@ def _cmd_sweep(args) -> int:
         raise UserError(f"cannot write to the study folder {out}: {exc.strerror or exc}") from None
     try:
         if args.find_max_step:
+            ms = study.max_step
             if not args.quiet:
-                print(f"pptc sweep {study.name}: bisection on the communication step "
-                      f"({study.max_step['low']:g} .. {study.max_step['high']:g} s)")
-            result = find_max_step(study, out, quiet=args.quiet)
+                print(f"pptc sweep {study.name}: scan of the communication step from {ms['low']:g} to "
+                      f"{ms['high']:g} s (grid ratio {ms['ratio']:g}, then refined to {ms['resolution']:.3g})")
+            result = find_max_step(study, out, quiet=args.quiet, workers=args.workers, scheduler=args.scheduler)
             if not args.quiet:
-                shown = result["max_step"] if result["max_step"] is not None else "-"
-                print(f"largest step that keeps the funnel: {shown} s  (bracket {result['bracket']}; "
-                      f"{len(result['evaluations'])} runs) {result['note']}".rstrip())
+                safe, failing, band = result["safe_step"], result["smallest_failing_step"], result["chaotic_band"]
+                print(f"safe step (every step tried up to it keeps the funnel): "
+                      f"{'-' if safe is None else f'{safe:g} s'}; smallest failing step: "
+                      f"{'-' if failing is None else f'{failing:g} s'}; "
+                      f"{result['runs']} runs ({result['reused']} already done)")
+                if band:
+                    print(f"chaotic band: above {failing:g} s these steps kept the funnel too, but are not "
+                          f"safe: {', '.join(f'{h:g}' for h in band)}")
+                if result["note"]:
+                    print(result["note"])
                 print(f"written to {out}/: max_step.json, points.csv")
             return 0
         rows = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
@@ -242,7 +248,8 @@ def make_parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask distributed cluster")
     w.add_argument("--out", metavar="DIR", help="study folder (default runs/<study name>/)")
     w.add_argument("--find-max-step", action="store_true",
-                   help="find the largest communication step that keeps the funnel (bisection)")
+                   help="find the safe communication step: the largest one such that every step tried up to "
+                        "it keeps the funnel (a geometric grid, then a refinement)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     w.add_argument("--no-figures", action="store_true", help="skip the figures")
     w.set_defaults(func=_cmd_sweep)

@@ -30,10 +30,11 @@
     relative = true
     distribution = "uniform"            # or "loguniform"
 
-    [find_max_step]                     # for pptc sweep --find-max-step
-    low = 1e-4
-    high = 5e-2
-    digits = 2
+    [find_max_step]                     # for pptc sweep --find-max-step (see pptc.sweep.find_max_step)
+    low = 1e-4                          # s: the geometric grid starts here ...
+    high = 5e-2                         # s: ... and ends here
+    ratio = 1.25                        # grid density: each grid step is 1.25 x the one below
+    resolution = 0.01                   # refinement: tried steps at most 1 % apart near the boundary
 
 The points of a study are the union of its sweeps' and Monte-Carlo blocks' points.
 Unknown keys are errors (:class:`pptc.scenario.ScenarioError`, ``file: key.path: problem``).
@@ -203,6 +204,58 @@ def _axis(source, where, a, kind):
                 log=dist == "loguniform" or "step" in params)
 
 
+#: at most this many grid (or refinement) steps in one --find-max-step scan
+MAX_STEP_GRID_LIMIT = 200
+
+
+def _max_step(source, ms) -> dict:
+    """The ``[find_max_step]`` table: low, high, ratio and resolution, validated.
+
+    Parameters
+    ----------
+    source : str
+        The study file, for error messages.
+    ms : dict
+        The table as read from TOML.
+
+    Returns
+    -------
+    dict
+        ``{"low": s, "high": s, "ratio": r, "resolution": q}`` (floats).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key at fault.
+    """
+    if isinstance(ms, dict) and "digits" in ms:
+        raise ScenarioError(source, "find_max_step.digits", "is no longer used: the scan's density is "
+                            "find_max_step.ratio (grid) and find_max_step.resolution (refinement)")
+    _table(source, "find_max_step", ms, ("low", "high", "ratio", "resolution"))
+    out = {k: _number(source, f"find_max_step.{k}", ms.get(k, default))
+           for k, default in (("low", 1e-4), ("high", 5e-2), ("ratio", 1.25), ("resolution", 0.01))}
+    if not out["low"] > 0:
+        raise ScenarioError(source, "find_max_step.low", f"must be > 0, got {out['low']!r}")
+    if not out["high"] > out["low"]:
+        raise ScenarioError(source, "find_max_step.high", f"must be greater than low = {out['low']!r}")
+    if not 1.0 < out["ratio"] <= 10.0:
+        raise ScenarioError(source, "find_max_step.ratio", f"must be in (1, 10], got {out['ratio']!r}")
+    if not 0.002 <= out["resolution"] <= 0.5:
+        raise ScenarioError(source, "find_max_step.resolution",
+                            f"must be in [0.002, 0.5] (steps are tried at 4 significant digits), "
+                            f"got {out['resolution']!r}")
+    grid = math.log(out["high"] / out["low"]) / math.log(out["ratio"])
+    if grid > MAX_STEP_GRID_LIMIT:
+        raise ScenarioError(source, "find_max_step.ratio", f"{out['ratio']!r} makes {grid:.0f} grid steps "
+                            f"from low to high (at most {MAX_STEP_GRID_LIMIT}); make it larger")
+    fine = math.log(out["ratio"]) / math.log(1.0 + out["resolution"])
+    if fine > MAX_STEP_GRID_LIMIT:
+        raise ScenarioError(source, "find_max_step.resolution", f"{out['resolution']!r} makes {fine:.0f} "
+                            f"refinement steps per grid interval (at most {MAX_STEP_GRID_LIMIT}); "
+                            f"make it larger")
+    return out
+
+
 def load_study(path, builtin_fmus=()) -> Study:
     """Read and validate a study file (the base scenario is loaded and validated too)."""
     path = Path(path)
@@ -253,11 +306,6 @@ def load_study(path, builtin_fmus=()) -> Study:
     names = [b.name for b in blocks]
     if len(set(names)) != len(names):
         raise ScenarioError(source, "sweep", "two blocks have the same name")
-    ms = _table(source, "find_max_step", data.get("find_max_step", {}), ("low", "high", "digits"))
-    max_step = {"low": _number(source, "find_max_step.low", ms.get("low", 1e-4)),
-                "high": _number(source, "find_max_step.high", ms.get("high", 5e-2)),
-                "digits": ms.get("digits", 2)}
-    if not 0 < max_step["low"] < max_step["high"]:
-        raise ScenarioError(source, "find_max_step", "needs 0 < low < high")
+    max_step = _max_step(source, data.get("find_max_step", {}))
     return Study(path, _string(source, "name", data.get("name", path.stem)), data.get("description", ""),
                  scenario_path, stop, step, order, decimation, keep, tuple(blocks), max_step)

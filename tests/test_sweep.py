@@ -1,4 +1,4 @@
-"""pptc sweep: points, skipping, failures, Dask against local, the max-step bisection."""
+"""pptc sweep: points, skipping, failures, Dask against local (--find-max-step: test_max_step.py)."""
 
 import csv
 import json
@@ -102,27 +102,6 @@ def test_dask_cluster_gives_the_same_table(tmp_path, study_file, built_fmus):
         return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
 
     assert strip(_table(local / "points.csv")) == strip(_table(remote / "points.csv"))
-
-
-def test_find_max_step_brackets_the_boundary(tmp_path, built_fmus):
-    study = tmp_path / "maxstep.toml"
-    study.write_text(f"""
-scenario = "{SCENARIOS / 'example2.toml'}"
-[run]
-stop = 40.0
-[find_max_step]
-low = 4e-3
-high = 5e-2
-digits = 2
-""")
-    out = tmp_path / "ms"
-    assert main(["sweep", str(study), "--find-max-step", "--out", str(out), "--quiet"]) == 0
-    result = json.loads((out / "max_step.json").read_text())
-    lo, hi = result["bracket"]
-    assert 4e-3 <= lo < hi and hi / lo < 1.03
-    assert result["max_step"] == float(f"{lo:.2g}")
-    held = {e["step"]: e["funnel_held"] for e in result["evaluations"]}
-    assert held[lo] is True and held[hi] is False and held[5e-2] is False
 
 
 @pytest.mark.parametrize("text, words", [
