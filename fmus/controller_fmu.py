@@ -144,17 +144,17 @@ class ControllerFmu(Fmi2Slave):
         self._read_plans = {}
         for index, (name, description) in enumerate(outputs):
             self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.exact, description=description,
+                                        initial=Fmi2Initial.calculated, description=description,
                                         getter=self._output_getter(index)))
         # the norms depend on the weights only (no direct feedthrough): their own cache
         for i in range(1, n + 1):
             self.register_variable(Real(f"theta{i}_norm", causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
                                         description=f"Euclidean norm of the weight estimate theta{i}",
                                         getter=self._norm_getter(i - 1)))
         outputs += [(f"theta{i}_norm", "") for i in range(1, n + 1)]
         self.register_variable(Integer("status", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
-                                       initial=Fmi2Initial.exact, getter=self._get_status,
+                                       initial=Fmi2Initial.calculated, getter=self._get_status,
                                        description="0 = ok, 1 = bound violated, 2 = invalid input (NaN/inf)"))
         self._outputs = [name for name, _ in outputs] + ["status"]
         for name, unit, text in (("k", "1", "gain k{i} (> 0)"), ("r", "1", "adaptation rate r{i} (> 0)"),

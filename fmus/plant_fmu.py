@@ -82,12 +82,14 @@ class PlantFmu(Fmi2Slave):
         for i in range(n):
             self.register_variable(Real(f"x{i + 1}", causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-                                        description=f"plant state x{i + 1}", getter=self._state_getter(i)))
+                                        description=f"plant state x{i + 1} (a start value sets x{i + 1}(0), as "
+                                                    f"x{i + 1}_0 does)",
+                                        getter=self._state_getter(i), setter=self._initial_state_setter(i)))
         self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.exact, description="plant output y = x1",
+                                    initial=Fmi2Initial.calculated, description="plant output y = x1",
                                     getter=self._state_getter(0)))
         self.register_variable(Real("aleph", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.exact, getter=self._get_aleph,
+                                    initial=Fmi2Initial.calculated, getter=self._get_aleph,
                                     description="hysteresis output aleph for the current v (direct feedthrough)"))
         for name in ("hbar", "iota", "Lambda", "aleph0", "v0"):
             self._register_parameter(name, *_PARAMETER_DOCS[name])
@@ -105,6 +107,13 @@ class PlantFmu(Fmi2Slave):
 
     def _state_getter(self, i):
         return lambda: self.plant.x[i]
+
+    def _initial_state_setter(self, i):
+        """x_i has initial="exact": before initialization a host may set it; it is the initial state x_i(0)."""
+        def setter(value):
+            self.params[f"x{i + 1}_0"] = value
+            self.plant.x[i] = float(value)
+        return setter
 
     def _get_aleph(self):
         if not math.isfinite(self.v):

@@ -95,7 +95,7 @@ class ReferenceFmu(Fmi2Slave):
                 ("yr_raw", "1", "the unfiltered signal r(t)"),
                 ("yr_dot", "1/s", "dy_r/dt: the prefilter state yf' (r's right-hand derivative when wn = 0)")):
             self.register_variable(Real(name, unit=unit, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
+                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
                                         description=description, getter=self._output_getter(name)))
         self.register_variable(Integer("signal", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed, description=_SIGNAL_DOC,

@@ -126,7 +126,21 @@ def finish_model_description(root: Element, variables, dependencies: dict[str, l
             node.set("dependencies", " ".join(str(index[i]) for i in inputs))
             if inputs:
                 node.set("dependenciesKind", " ".join("dependent" for _ in inputs))
+    _add_initial_unknowns(root, variables, index)
     return root
+
+
+def _add_initial_unknowns(root: Element, variables, index) -> None:
+    """List the outputs with initial="calculated" in ``ModelStructure/InitialUnknowns``, as FMI 2.0 requires
+    (pythonfmu writes none). No ``dependencies`` attribute: each may depend on every input and parameter."""
+    structure = root.find("ModelStructure")
+    calculated = [v for v in variables if getattr(v, "causality", None) is not None
+                  and v.causality.name == "output" and v.initial is not None and v.initial.name == "calculated"]
+    if structure is None or not calculated or structure.find("InitialUnknowns") is not None:
+        return
+    unknowns = SubElement(structure, "InitialUnknowns")
+    for v in calculated:
+        SubElement(unknowns, "Unknown", index=str(index[v.name]))
 
 
 class FmuFailure(RuntimeError):

@@ -35,8 +35,8 @@ def test_model_descriptions(built_fmus):
             assert v.description, (name, v.name)
             if v.type == "Real":
                 assert v.unit, (name, v.name)
-            if v.causality == "output":
-                assert v.initial == "exact"
+            if v.causality == "output":   # states a host may set (initial exact), or computed ones
+                assert v.initial in ("exact", "calculated"), (name, v.name)
             if v.type in ("Integer", "Boolean") or v.causality == "parameter":
                 assert v.variability in ("fixed", "tunable", "discrete"), (name, v.name)
 

@@ -226,3 +226,18 @@ def test_set_suggests_parameters_only_and_points_to_inspect(built_fmus, capsys):
     assert "has no parameter 'omega0'" in err and "'omega'" not in err and "--causality parameter" in err
     assert main(["run", str(scenario), "--set", "controller.k_1=3", "--quiet", "--no-figures"]) == 2
     assert "did you mean 'k1'?" in capsys.readouterr().err
+
+
+def test_a_start_value_on_a_plant_state_is_its_initial_state(built_fmus, tmp_path):
+    """x_i is declared initial="exact": setting it before initialization is the same as x_i_0."""
+    from pathlib import Path
+
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example2.toml"
+    text = scenario.read_text().replace('fmu = "PptcPlantExample2"', 'fmu = "PptcPlantExample2"\nstart = { x1 = 0.05 }')
+    started = tmp_path / "started.toml"
+    started.write_text(text)
+    assert main(["run", str(started), "--stop", "0.5", "--out", str(tmp_path / "a"), "--quiet", "--no-figures"]) == 0
+    assert main(["run", str(scenario), "--stop", "0.5", "--set", "plant.x1_0=0.05", "--out", str(tmp_path / "b"),
+                 "--quiet", "--no-figures"]) == 0
+    a, b = _csv(tmp_path / "a" / "results.csv"), _csv(tmp_path / "b" / "results.csv")
+    assert a["plant.x1"][0] == 0.05 and all(np.array_equal(a[k], b[k]) for k in a)

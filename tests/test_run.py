@@ -206,4 +206,5 @@ def test_shipped_studies_are_valid(path):
 
     study = load_study(path, BUILTIN)
     assert study.blocks and study.stop == 50.0
-    assert len(study.points(lambda p: 1.0)) == 20
+    expected = {"study-example4-gains.toml": 27}.get(path.name, 20)   # points as the file's axes give them
+    assert len(study.points(lambda p: 1.0)) == expected

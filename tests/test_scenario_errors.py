@@ -85,11 +85,11 @@ CASES = [
      ["Integer", "2.5"]),
     ("boolean for a Real parameter", _edit("{ iota = 3.1635 }", "{ iota = true }"),
      "instances.plant.parameters.iota", ["Real", "does not fit"]),
-    # FMI 2.0 lets a master set an output with initial="exact" (as the plant declares x1); the
-    # plant cannot take it, and says so at initialization
-    ("start value the FMU refuses at initialization",
-     _edit("parameters = { iota = 3.1635 }", "parameters = { iota = 3.1635 }\nstart = { x1 = 0.1 }"),
-     "instances.plant", ["fmi2SetReal (iota, x1) returned fatal"]),
+    # FMI 2.0 lets a master set an output with initial="exact" (the plant's states, tested in
+    # test_own_plant.py), not one with initial="calculated" such as y
+    ("start value on a calculated output",
+     _edit("parameters = { iota = 3.1635 }", "parameters = { iota = 3.1635 }\nstart = { y = 0.1 }"),
+     "instances.plant.start.y", ["cannot be given a start value", "initial calculated"]),
     ("parameter refused by the FMU at initialization", _edit("{ iota = 3.1635 }", "{ iota = 0.2 }"),
      "instances.plant", ["iota must be > Lambda"]),
     ("connection from an unknown instance", _edit('from = "plant.x1"', 'from = "plnt.x1"'), "connections[0].from",
