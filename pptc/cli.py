@@ -49,13 +49,16 @@ def _cmd_build(args) -> int:
         raise UserError(f"--out {out}: exists and is not a directory")
     log = (lambda *_: None) if args.quiet else print
     plants = list(args.plant or [])
-    if names or not plants:
-        build_all(out, force=args.force, names=names or DEFAULT_BUILD, log=log)
-    for description in plants:
-        try:
+    try:
+        if names or not plants:
+            build_all(out, force=args.force, names=names or DEFAULT_BUILD, log=log)
+        for description in plants:
             build_description(description, out, force=args.force, log=log)
-        except DescriptionError as exc:
-            raise UserError(str(exc)) from None
+    except DescriptionError as exc:
+        raise UserError(str(exc)) from None
+    except OSError as exc:
+        where = exc.filename or out or "the FMU folder"
+        raise UserError(f"cannot write the FMUs to {where}: {exc.strerror or exc}") from None
     return 0
 
 

@@ -241,3 +241,12 @@ def test_a_start_value_on_a_plant_state_is_its_initial_state(built_fmus, tmp_pat
                  "--quiet", "--no-figures"]) == 0
     a, b = _csv(tmp_path / "a" / "results.csv"), _csv(tmp_path / "b" / "results.csv")
     assert a["plant.x1"][0] == 0.05 and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_build_into_a_folder_that_cannot_be_made_is_one_line(tmp_path, plant4, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    for args in (["--plant", str(plant4)], ["--controller-order", "4"]):
+        assert main(["build", *args, "--out", str(blocker / "sub")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "cannot write the FMUs to" in err and "Traceback" not in err
