@@ -5,7 +5,7 @@ inside this package are relative so that the plant FMU can ship it under a
 unique package name.
 """
 
-from .hysteresis import BacklashHysteresis, HysteresisParameters, backlash_move
+from .hysteresis import BacklashHysteresis, HysteresisParameters, backlash_move, backlash_rate
 from .integrate import rk4_advance, substeps_for
 from .description import DescriptionError, PlantDescription, load_description, parse_description
 from .expressions import ExpressionError
@@ -16,6 +16,7 @@ __all__ = [
     "BacklashHysteresis",
     "HysteresisParameters",
     "backlash_move",
+    "backlash_rate",
     "rk4_advance",
     "substeps_for",
     "DescriptionError",

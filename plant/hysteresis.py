@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["HysteresisParameters", "BacklashHysteresis", "backlash_move"]
+__all__ = ["HysteresisParameters", "BacklashHysteresis", "backlash_move", "backlash_rate"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,15 @@ class HysteresisParameters:
             raise ValueError(
                 f"hysteresis parameter iota must be > Lambda, got iota={self.iota}, Lambda={self.Lambda}"
             )
+
+
+def backlash_rate(v: float, aleph: float, dv_dt: float, p: HysteresisParameters) -> float:
+    """Right-hand side of eq. (2): d aleph/dt for the input ``v`` moving at ``dv_dt``.
+
+    Used by the continuous-time reference (the sampled plant uses the exact jump of
+    :func:`backlash_move` instead).
+    """
+    return p.hbar * abs(dv_dt) * (p.iota * v - aleph) + p.Lambda * dv_dt
 
 
 def backlash_move(v0: float, aleph0: float, v1: float, p: HysteresisParameters) -> float:
@@ -141,7 +150,3 @@ class BacklashHysteresis:
     def memory(self, value: tuple[float, float]) -> None:
         self.v, self.aleph = float(value[0]), float(value[1])
 
-    def rate(self, v: float, aleph: float, dv_dt: float) -> float:
-        """Right-hand side of eq. (2): d aleph/dt for input rate ``dv_dt``."""
-        p = self.params
-        return p.hbar * abs(dv_dt) * (p.iota * v - aleph) + p.Lambda * dv_dt

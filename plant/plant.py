@@ -1,6 +1,6 @@
 """The plant as a sampled-data component: model + hysteresis + explicit state.
 
-This is the object the plant FMU wraps (issue 3). Its state is
+This is the object the plant FMU wraps. Its state is
 ``(t, x, v, aleph)``; nothing else is remembered between calls.
 
 Semantics per communication step (spec section 6):
@@ -21,10 +21,7 @@ from .hysteresis import BacklashHysteresis, backlash_move
 from .integrate import rk4_advance, substeps_for
 from .models import StrictFeedbackModel
 
-__all__ = ["HystereticPlant", "PlantState"]
-
-PlantState = dict
-"""A plain dict ``{"t", "x", "v", "aleph"}`` of floats (``x`` a list)."""
+__all__ = ["HystereticPlant"]
 
 
 class HystereticPlant:
@@ -98,11 +95,11 @@ class HystereticPlant:
         self.t = t + h
         return self.x
 
-    def get_state(self) -> PlantState:
-        """A copy of every internal state: time, x and the hysteresis memory."""
+    def get_state(self) -> dict:
+        """A copy of every internal state: ``{"t", "x", "v", "aleph"}`` (floats; ``x`` a list)."""
         return {"t": self.t, "x": list(self.x), "v": self.hysteresis.v, "aleph": self.hysteresis.aleph}
 
-    def set_state(self, state: PlantState) -> None:
+    def set_state(self, state: dict) -> None:
         """Restore a state from :meth:`get_state`."""
         x = [float(xi) for xi in state["x"]]
         if len(x) != self.order:

@@ -4,19 +4,20 @@
 needed, builds) the built-in FMUs in that folder, never in the working tree.
 """
 
-import os
 
 import pytest
 
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory):
-    """``{name: path}`` of every built-in FMU, freshly built for this session."""
+    """``{name: path}`` of every built-in FMU, freshly built for this session; ``PPTC_FMU_DIR`` points
+    there for the session and is restored afterwards."""
     from pptc.build import VARIANTS, build_all
 
     out = tmp_path_factory.mktemp("fmus")
-    os.environ["PPTC_FMU_DIR"] = str(out)
-    return {p.stem: p for p in build_all(out, force=True, names=[v.name for v in VARIANTS], log=lambda *_: None)}
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("PPTC_FMU_DIR", str(out))
+        yield {p.stem: p for p in build_all(out, force=True, names=[v.name for v in VARIANTS], log=lambda *_: None)}
 
 
 @pytest.fixture(scope="session")

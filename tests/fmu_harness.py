@@ -1,4 +1,9 @@
-"""A thin test harness over fmpy's FMU2Slave: variables by name, captured log, cleanup."""
+"""A thin test harness over fmpy's FMU2Slave: variables by name, captured log, cleanup.
+
+:func:`closed_loop` is a second, minimal Gauss-Seidel loop beside the master on purpose: the FMU
+tests drive the instances through raw fmpy calls, so that a defect of the master cannot hide (or
+fake) a defect of an FMU; the master itself is tested against fmpy's own ``simulate_fmu``.
+"""
 
 from __future__ import annotations
 

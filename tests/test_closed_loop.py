@@ -38,7 +38,7 @@ def test_sampled_keeps_funnel_and_matches_reference(name):
     assert res.status == "ok" and len(res.time) == 50001
     assert _funnel_held(res)
     s, c = summarize(res), summarize(continuous(name))
-    # bound ratio and RMS match the continuous reference to within 1 %
+    # bound ratio within 2.5 % and RMS within 1 % of the continuous reference
     assert s["max_bound_ratio"] == pytest.approx(c["max_bound_ratio"], rel=0.025)
     assert s["rms_e1"] == pytest.approx(c["rms_e1"], rel=0.01)
     for key, (value, tol) in zip(STAT_KEYS[:2], SPEC_TABLE[name][:2]):

@@ -32,7 +32,7 @@ def modified_scenario(tmp_path_factory):
     text = text.replace("iota = 3.1635, Lambda = 0.345", "iota = 2.5, Lambda = 0.5")
     text = text.replace("k1 = 50.0", "k1 = 40.0")
     path = tmp_path_factory.mktemp("dropin") / "example1_modified.toml"
-    path.write_text(text.replace('fmu = "PptcPlantExample1"', 'fmu = "PptcPlantExample1"'))
+    path.write_text(text)
     return path
 
 

@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from controller import (Band, BoundViolation, ControllerParameters, MTNBasis, PPTCLaw, SampledController,
+from controller import (Band, BoundViolation, ControllerParameters, PPTCLaw, SampledController,
                         preset)
+
+
+def _monomials(s, m):
+    """P_m(s) of eq. (6) from its definition: every monomial of degree 1..m, by degree, then by the
+    lexicographic order of the variable indices (written here without the basis class under test)."""
+    import itertools
+
+    return np.array([math.prod(s[j] for j in combo) for degree in range(1, m + 1)
+                     for combo in itertools.combinations_with_replacement(range(len(s)), degree)])
 
 
 def _independent_v(p, t, x, thetas):
@@ -18,12 +27,12 @@ def _independent_v(p, t, x, thetas):
     zeta = math.tan(math.pi * e1 / omega)
     ybar = math.pi / (omega * math.cos(math.pi * e1 / omega) ** 2)
     s = [zeta]
-    alpha = -(p.k[0] * zeta + thetas[0] @ MTNBasis(1, p.m)(s)) / ybar + domega / omega * e1
+    alpha = -(p.k[0] * zeta + thetas[0] @ _monomials(s, p.m)) / ybar + domega / omega * e1
     n = len(p.k)
     for i in range(1, n):
         z = x[i] - alpha
         s.append(z)
-        u = -p.k[i] * z - thetas[i] @ MTNBasis(i + 1, p.m)(s)
+        u = -p.k[i] * z - thetas[i] @ _monomials(s, p.m)
         if i == n - 1:
             return u / p.iota_c
         alpha = u

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from pptc.cli import main
-from test_scenario_errors import BASE
+from mini_scenario import BASE
 from toml_writer import dumps
 
 VALUES = st.one_of(st.integers(-3, 3), st.floats(allow_nan=True, allow_infinity=True), st.booleans(),
@@ -43,7 +43,7 @@ def test_mutated_scenarios_never_crash(tmp_path_factory, built_fmus, mutations):
         prefix, key = paths[pick % len(paths)]
         parent = _container(data, prefix)
         if op == "delete" or (op == "rename" and isinstance(parent, list)):
-            parent.pop(key) if isinstance(parent, dict) else parent.pop(key)
+            parent.pop(key)
         elif op == "rename":
             parent[f"{key}x"] = parent.pop(key)
         else:

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from controller import PPTCLaw, resolve_band
-from plant import backlash_move
+from plant import backlash_move, backlash_rate
 
 from .cases import Case
 from .result import SimulationResult
@@ -65,8 +65,7 @@ class ClosedLoopODE:
         xc = [x[i] + 1j * _EPS * dx[i] for i in range(self.n)]
         thc = [[tj + 1j * _EPS * dj for tj, dj in zip(th, d)] for th, d in zip(thetas, dth)]
         vdot = self.law.evaluate(t + 1j * _EPS, xc, thc, fn=cmath, check=False).v.imag / _EPS
-        hp = self.hyst
-        daleph = hp.hbar * abs(vdot) * (hp.iota * out.v - aleph) + hp.Lambda * vdot
+        daleph = backlash_rate(out.v, aleph, vdot, self.hyst)
         return np.concatenate([dx, [daleph], *dth])
 
     def bound_event(self, t: float, y: np.ndarray) -> float:
