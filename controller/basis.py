@@ -8,8 +8,8 @@ numpy's per-call cost, and lists carry complex numbers for the complex step.
 
 - :class:`MTNBasis` - multi-dimensional Taylor network P_m(s) (paper eq. 6):
   all monomials of total degree 1..m, ordered by degree, then
-  lexicographically (spec section 4); length C(d + m, m) - 1.
-- :class:`RBFBasis` - Gaussian radial basis on a tensor grid (spec section 8).
+  lexicographically (docs/equations.md, section 4); length C(d + m, m) - 1.
+- :class:`RBFBasis` - Gaussian radial basis on a tensor grid (docs/equations.md, section 8).
 
 Both evaluate real and complex inputs (the complex step of the oracle).
 """

@@ -1,7 +1,7 @@
 """The sampled-data MTN-PPTC controller: the object the controller FMU wraps.
 
 State: time, the weights theta_1..theta_n, the regressors held since the last
-evaluation, and the resolved band. Per communication point t_k (spec section 6):
+evaluation, and the resolved band. Per communication point t_k (docs/equations.md, section 6):
 
 1. :meth:`SampledController.output` reads x(t_k) and returns v_k (direct
    feedthrough) together with all diagnostics; it raises
@@ -26,7 +26,7 @@ __all__ = ["SampledController", "resolve_band"]
 
 
 def resolve_band(params: ControllerParameters, t0: float, x1_0: float, yr0: float | None = None) -> Band:
-    """The band for this run; refuses e1(t0) outside it (spec section 3).
+    """The band for this run; refuses e1(t0) outside it (docs/equations.md, section 3).
 
     Raises
     ------

@@ -9,7 +9,7 @@ class BoundViolation(Exception):
     """|e1| reached ``fraction`` of the band edge at a communication point.
 
     Past the edge tan() of the error transformation (eq. 14) wraps and the
-    loop diverges, so the controller stops here instead (spec section 6).
+    loop diverges, so the controller stops here instead (docs/equations.md, section 6).
 
     Attributes
     ----------

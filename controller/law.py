@@ -10,7 +10,7 @@ Spec section 5 (paper eqs. 23, 30, 36, 46, 52, 61, 69)::
     theta_i' = r_i z_i P(s_i) - sigma_i theta_i                i = 2..n
 
 with network inputs s_i = (zeta1, z2, .., z_i). The regressor g_i is the
-first term of theta_i'. Over a communication step with g held (spec section 6)
+first term of theta_i'. Over a communication step with g held (docs/equations.md, section 6)
 theta has the exact update ``theta(t+h) = E theta + (1 - E)/sigma g`` with
 ``E = exp(-sigma h)``: see :meth:`PPTCLaw.theta_step`.
 
@@ -67,7 +67,7 @@ class LawOutput:
 
 
 class PPTCLaw:
-    """The control and adaptive laws of spec section 5 for a given band.
+    """The control and adaptive laws of docs/equations.md, section 5 for a given band.
 
     Parameters
     ----------
@@ -151,7 +151,7 @@ class PPTCLaw:
         return [[gj - si * tj for gj, tj in zip(gi, th)] for gi, si, th in zip(g, self.params.sigma, thetas)]
 
     def theta_step(self, thetas: Sequence[Sequence], g: Sequence[Sequence], h: float) -> list[list]:
-        """Exact update of theta over a step ``h`` with the regressors ``g`` held (spec section 6)."""
+        """Exact update of theta over a step ``h`` with the regressors ``g`` held (docs/equations.md, section 6)."""
         coeffs = self._step_cache.get(h)
         if coeffs is None:
             E = [math.exp(-s * h) for s in self.params.sigma]

@@ -1,4 +1,4 @@
-"""Validated controller parameters and the paper's presets (Table 1, spec sections 3-5, 8)."""
+"""Validated controller parameters and the paper's presets (Table 1, docs/equations.md, sections 3-5, 8)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ __all__ = ["ControllerParameters", "PRESETS", "preset", "generic_parameters", "G
            "APPROXIMATORS", "BANDS"]
 
 APPROXIMATORS = ("mtn", "rbf")
-"""Approximator choices: 0 = "mtn" (eq. 6), 1 = "rbf" (spec section 8)."""
+"""Approximator choices: 0 = "mtn" (eq. 6), 1 = "rbf" (docs/equations.md, section 8)."""
 
 BANDS = ("symmetric", "asymmetric")
 """Band choices: 0 = "symmetric" (-1/2, 1/2), 1 = "asymmetric" (eqs. 11-12 with delta)."""
@@ -31,14 +31,14 @@ def _positive_tuple(name: str, values: Any, n: int) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class ControllerParameters:
-    """Everything the MTN-PPTC law needs (spec sections 3-6, 8).
+    """Everything the MTN-PPTC law needs (docs/equations.md, sections 3-6, 8).
 
     Parameters
     ----------
     k, r, sigma : tuple of float
         Gains k_i, adaptation rates r_i and leakages sigma_i, one per order (all > 0).
     m : int
-        MTN order in every step (>= 1); default 3 (spec section 4).
+        MTN order in every step (>= 1); default 3 (docs/equations.md, section 4).
     w1, w2, w3 : float
         Performance function omega(t) = w1 exp(-w3 t) + w2 (> 0).
     iota_c : float
@@ -160,11 +160,11 @@ def generic_parameters(order: int) -> ControllerParameters:
 
 
 PRESETS: dict[str, dict[str, Any]] = {
-    # Table 1 and spec section 8 (RBF grid that works on Example 1).
+    # Table 1 and docs/equations.md, section 8 (RBF grid that works on Example 1).
     "example1": dict(k=(50.0, 10.0, 25.0), r=(1.0, 1.2, 2.0), yr_amplitude=0.35,
                      rbf_centres=(7, 5, 5), rbf_half_widths=(1.0, 0.2, 1.0)),
     # Table 1. The RBF grid follows Example 1's first two networks (the RBF variant
-    # leaves the band on Example 2 with the paper's gains, spec section 8).
+    # leaves the band on Example 2 with the paper's gains, docs/equations.md, section 8).
     "example2": dict(k=(2.0, 2.0), r=(1.0, 1.2), yr_amplitude=0.4,
                      rbf_centres=(7, 5), rbf_half_widths=(1.0, 0.2)),
 }

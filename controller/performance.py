@@ -1,6 +1,6 @@
 """Prescribed performance: the funnel omega(t) and the error transformation.
 
-Paper eqs. 10-22, resolved in spec section 3::
+Paper eqs. 10-22, resolved in docs/equations.md, section 3::
 
     omega(t) = w1 exp(-w3 t) + w2                      (eq. 10)
     e1 = x1 - y_r
@@ -75,7 +75,7 @@ class Band:
 
     @classmethod
     def symmetric(cls) -> "Band":
-        """The paper's band (-1/2, 1/2) (spec section 3)."""
+        """The paper's band (-1/2, 1/2) (docs/equations.md, section 3)."""
         return cls(-0.5, 0.5)
 
     @classmethod

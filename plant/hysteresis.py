@@ -1,11 +1,11 @@
 """Backlash-like hysteresis, eq. (2) of the paper, with its exact update.
 
-The model (paper eq. 2, spec section 2) is
+The model (paper eq. 2, docs/equations.md, section 2) is
 
     d aleph/dt = hbar |dv/dt| (iota v - aleph) + Lambda dv/dt
 
 It is rate-independent: aleph depends on the path of v, not on its speed, so
-for a monotone move of v from v0 to v1 it has the closed form (spec section 2;
+for a monotone move of v from v0 to v1 it has the closed form (docs/equations.md, section 2;
 the paper's eq. 4 has a sign error in its first exponent)::
 
     s  = sign(v1 - v0),  w = aleph - iota v,  c = s (Lambda - iota) / hbar
@@ -67,7 +67,7 @@ def backlash_rate(v: float, aleph: float, dv_dt: float, p: HysteresisParameters)
 def backlash_move(v0: float, aleph0: float, v1: float, p: HysteresisParameters) -> float:
     """Return aleph after a monotone move of the input from ``v0`` to ``v1``.
 
-    Exact solution of eq. (2) along the path (spec section 2).
+    Exact solution of eq. (2) along the path (docs/equations.md, section 2).
 
     Parameters
     ----------

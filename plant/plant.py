@@ -3,7 +3,7 @@
 This is the object the plant FMU wraps. Its state is
 ``(t, x, v, aleph)``; nothing else is remembered between calls.
 
-Semantics per communication step (spec section 6):
+Semantics per communication step (docs/equations.md, section 6):
 
 1. :meth:`HystereticPlant.set_input` - the new held input v_k moves the
    hysteresis memory: aleph jumps by the exact formula (direct feedthrough

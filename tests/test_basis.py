@@ -1,4 +1,4 @@
-"""MTN basis (eq. 6) and Gaussian RBF basis (spec section 8)."""
+"""MTN basis (eq. 6) and Gaussian RBF basis (docs/equations.md, section 8)."""
 
 import itertools
 import math

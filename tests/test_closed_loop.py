@@ -1,4 +1,4 @@
-"""The two oracles on the paper's examples (spec sections 6-8).
+"""The two oracles on the paper's examples (docs/equations.md, sections 6-8).
 
 Heavy tests of one example share an xdist group so the cached runs in
 ``oracle_runs`` are computed once per worker.
@@ -107,7 +107,7 @@ def test_rbf_on_example1_keeps_the_band():
 
 
 def test_continuous_event_stops_at_the_fraction():
-    """m = 2 on Example 2 blows up at about 1.1 s (spec section 4): the event catches it at 0.999."""
+    """m = 2 on Example 2 blows up at about 1.1 s (docs/equations.md, section 4): the event catches it at 0.999."""
     res = simulate_continuous(make_case("example2", m=2), 3.0)
     assert res.status == "bound_violated" and 0.9 < res.violation_time < 1.3
     assert res.violation_ratio == pytest.approx(0.999, abs=1e-6)

@@ -1,4 +1,4 @@
-"""Backstepping and adaptive laws (spec section 5), the exact theta update, bound detection."""
+"""Backstepping and adaptive laws (docs/equations.md, section 5), the exact theta update, bound detection."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Performance function, band and error transformation (eqs. 10-22, spec section 3)."""
+"""Performance function, band and error transformation (eqs. 10-22, docs/equations.md, section 3)."""
 
 import cmath
 import math

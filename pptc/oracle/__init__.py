@@ -1,6 +1,6 @@
 """In-process reference simulators: the oracles the FMUs and the master are checked against.
 
-- :func:`simulate_sampled` - sampled-data loop, zero-order hold on v (spec section 6),
+- :func:`simulate_sampled` - sampled-data loop, zero-order hold on v (docs/equations.md, section 6),
   with the very plant and controller objects that the FMUs wrap;
 - :func:`simulate_continuous` - the continuous-time closed loop as one ODE (scipy LSODA).
 """

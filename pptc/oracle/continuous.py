@@ -5,7 +5,7 @@ dv/dt; v depends on (t, x, theta) only, so dv/dt is the directional derivative
 of v along (1, x', theta'). It is computed exactly by complex step: one extra
 evaluation of the law at ``(t, x, theta) + i eps (1, x', theta')``,
 ``dv/dt = Im v / eps`` with eps = 1e-30 - no subtraction, so no cancellation and
-no finite difference in time (spec section 2).
+no finite difference in time (docs/equations.md, section 2).
 
 A terminal event stops the solver where |e1| reaches ``violation_fraction`` of
 the band edge (status ``bound_violated``).
@@ -31,7 +31,7 @@ _EPS = 1e-30
 
 
 class ClosedLoopODE:
-    """Right-hand side of the closed loop (eqs. 1, 2 and the laws of spec section 5)."""
+    """Right-hand side of the closed loop (eqs. 1, 2 and the laws of docs/equations.md, section 5)."""
 
     def __init__(self, case: Case, t0: float = 0.0) -> None:
         self.case = case

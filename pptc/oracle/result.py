@@ -1,4 +1,4 @@
-"""Result of a reference simulation and its summary statistics (spec section 7)."""
+"""Result of a reference simulation and its summary statistics (docs/equations.md, section 7)."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ class SimulationResult:
 
 
 def summarize(res: SimulationResult, rms_window: tuple[float, float] = (40.0, 50.0)) -> dict:
-    """The statistics of spec section 7.
+    """The statistics of docs/equations.md, section 7.
 
     Returns
     -------

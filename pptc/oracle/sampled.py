@@ -1,4 +1,4 @@
-"""Sampled-data closed loop with zero-order hold on v (spec section 6).
+"""Sampled-data closed loop with zero-order hold on v (docs/equations.md, section 6).
 
 The loop is the Gauss-Seidel co-simulation in miniature, using the same
 :class:`plant.HystereticPlant` and :class:`controller.SampledController` that
