@@ -17,6 +17,17 @@ __all__ = ["main"]
 
 EXIT_USAGE = 2
 
+DESCRIPTION = """Co-simulate the MTN prescribed-performance tracking controller and hysteretic plants as FMI 2.0
+co-simulation FMUs.
+
+examples:
+  pptc run scenarios/example1.toml          # build what is missing, co-simulate, write runs/example1/
+  pptc run scenarios/example2.toml --step 0.01 --stop 100 --order jacobi
+  pptc plot runs/example1 --format svg      # the figures again, from results.csv
+  pptc compare runs/example1 runs/example1-2
+  pptc build                                # build all FMUs into the project's fmus/ folder
+"""
+
 
 class UserError(Exception):
     """A mistake of the user's: reported in one line, exit code 2, no traceback."""
@@ -254,6 +265,39 @@ def _cmd_export_container(args) -> int:
     return 0
 
 
+def _cmd_plot(args) -> int:
+    from .plot import PlotError, replot
+
+    only = [n.strip() for item in args.only or [] for n in item.split(",") if n.strip()] or None
+    try:
+        written = replot(args.run_dir, only=only, fmt=args.format)
+    except PlotError as exc:
+        raise UserError(str(exc)) from None
+    if not args.quiet:
+        print(f"written to {args.run_dir}/: {', '.join(p.name for p in written) or 'no figure (none applies)'}")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from .plot import PlotError, compare, format_table
+
+    try:
+        rows, written = compare(args.run_dirs, args.out, fmt=args.format)
+    except PlotError as exc:
+        raise UserError(str(exc)) from None
+    print(format_table(rows))
+    print(f"written to {args.out}/: {', '.join(p.name for p in written)}")
+    return 0
+
+
+def _version_text() -> str:
+    from .provenance import versions
+
+    v = versions()
+    return (f"pptc {v['pptc']} (Python {v['python']}, fmpy {v['fmpy']}, pythonfmu {v['pythonfmu']}, "
+            f"numpy {v['numpy']})")
+
+
 def _parse_set(text: str):
     """``instance.parameter=value`` -> (name, value): int, float or true/false."""
     name, sep, raw = text.partition("=")
@@ -272,9 +316,11 @@ def _parse_set(text: str):
 
 
 def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pptc", description=__doc__,
+    parser = argparse.ArgumentParser(prog="pptc", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=_version_text())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser.subcommands = sub.choices
     r = sub.add_parser("run", help="co-simulate a scenario: results.csv, summary.json, figures",
                        description="Co-simulate a scenario with the fmpy master. Builds missing built-in FMUs, "
                                    "writes results.csv (as the run goes), summary.json and PNG figures into the "
@@ -369,18 +415,63 @@ def make_parser() -> argparse.ArgumentParser:
     i.add_argument("--causality", choices=("parameter", "input", "output", "local", "calculatedParameter",
                                            "independent"), help="list only variables of this causality")
     i.set_defaults(func=_cmd_inspect)
+    from .figures import FIGURES, FORMATS
+
+    p = sub.add_parser("plot", help="draw a run's figures again from its results.csv",
+                       description="Draw the figures of a run folder again from its results.csv (the loops and "
+                                   "units from its provenance.json), into the same folder.",
+                       epilog="examples:\n  pptc plot runs/example1\n  pptc plot runs/example1 --only tracking "
+                              "--only error_funnel --format svg\n\nfigures: " + ", ".join(FIGURES),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (results.csv, summary.json)")
+    p.add_argument("--only", metavar="NAME", action="append",
+                   help="draw only this figure (repeatable, or comma-separated), e.g. tracking")
+    p.add_argument("--format", choices=FORMATS, default="png", help="file format (default png)")
+    p.add_argument("--quiet", action="store_true", help="print nothing")
+    p.set_defaults(func=_cmd_plot)
+    c = sub.add_parser("compare", help="overlay several runs and print their metrics side by side",
+                       description="Overlay e1 in its band, v, and y against y_r of several runs (the first loop "
+                                   "of each) in compare.<format>, print their metrics side by side, with every "
+                                   "parameter whose value differs between them, and write the table as compare.csv.",
+                       epilog="example:\n  pptc run scenarios/example1.toml --out runs/h1e-3\n"
+                              "  pptc run scenarios/example1.toml --step 5e-3 --out runs/h5e-3\n"
+                              "  pptc compare runs/h1e-3 runs/h5e-3 --out runs/compare-h",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    c.add_argument("run_dirs", metavar="RUN_DIR", nargs="+", help="run folders (two or more)")
+    c.add_argument("--out", metavar="DIR", default="runs/compare",
+                   help="where compare.csv and the figure go (default runs/compare)")
+    c.add_argument("--format", choices=FORMATS, default="png", help="figure format (default png)")
+    c.set_defaults(func=_cmd_compare)
     return parser
+
+
+def _unrecognized(argv, extra) -> str:
+    """The message for arguments the subcommand does not take, with a hint for ``--set NAME VALUE``."""
+    message = f"unrecognized arguments: {' '.join(extra)}"
+    for k, token in enumerate(argv[:-2]):
+        if token == "--set" and "=" not in argv[k + 1] and argv[k + 2] in extra:
+            message += f" (--set takes INST.PARAM=VALUE as one word: --set {argv[k + 1]}={argv[k + 2]})"
+            break
+    return message
 
 
 def main(argv=None) -> int:
     """Entry point; returns the exit code (0 ok, 2 usage or input error)."""
+    from . import provenance
+
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     parser = make_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:       # the subcommand's usage, not the top-level one (argparse would print that)
+        parser.subcommands[args.command].error(_unrecognized(argv, extra))
+    provenance.set_command(["pptc", *argv])
     try:
         return args.func(args)
     except UserError as exc:
         print(f"pptc {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    finally:
+        provenance.set_command(None)
 
 
 def entry() -> None:

@@ -12,6 +12,11 @@ Per analysis loop (file names carry the loop label when there are several):
 
 Long runs are thinned to at most ``MAX_POINTS`` points per line (every k-th sample:
 no averaging, so oscillations keep their amplitude).
+
+Axes carry the unit each FMU declares for the variable (``units``; by default read from the run
+folder's ``provenance.json``): ``time (s)``, and ``(dimensionless)`` for unit ``1``. Legends sit
+above the plot area, right of the title, never on the curves. Axis labels spell ``aleph``: the
+Hebrew glyph rotated on a y axis reads like a per-cent sign.
 """
 
 from __future__ import annotations
@@ -20,9 +25,33 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_figures", "MAX_POINTS"]
+__all__ = ["write_figures", "MAX_POINTS", "FIGURES", "FORMATS"]
 
 MAX_POINTS = 20000
+FIGURES = ("tracking", "error_funnel", "states", "v_aleph", "hysteresis_loop", "theta_norms", "errors_compared")
+FORMATS = ("png", "svg", "pdf")
+
+
+def _with_unit(label: str, unit) -> str:
+    if not unit:
+        return label
+    return f"{label} (dimensionless)" if unit == "1" else f"{label} ({unit})"
+
+
+def _legend(ax, ncol=None):
+    """The legend above the plot area at the right (the title goes left): off the curves."""
+    n = len(ax.get_legend_handles_labels()[0])
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=ncol or max(1, n), frameon=False,
+              borderaxespad=0.2, fontsize="small", handlelength=1.6, columnspacing=1.0)
+
+
+def _units_of(out_dir: Path) -> dict:
+    import json
+
+    try:
+        return json.loads((out_dir / "provenance.json").read_text(encoding="utf-8")).get("units", {})
+    except (OSError, ValueError):
+        return {}
 
 
 def _thin(*arrays):
@@ -31,8 +60,12 @@ def _thin(*arrays):
     return [a[::stride] for a in arrays]
 
 
-def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -> list[Path]:
-    """Write the figures; ``columns`` maps ``time`` and ``instance.variable`` to arrays."""
+def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, units=None, fmt="png",
+                  only=None) -> list[Path]:
+    """Write the figures; ``columns`` maps ``time`` and ``instance.variable`` to arrays.
+
+    ``units``: ``{"instance.variable": unit}`` (default: the run folder's provenance.json);
+    ``fmt``: png, svg or pdf; ``only``: names from :data:`FIGURES` to draw (default all)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -41,9 +74,14 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -
     out_dir = Path(out_dir)
     written = []
     t = columns["time"]
+    units = _units_of(out_dir) if units is None else units
+    wanted = set(FIGURES if only is None else only)
+
+    def unit(name, label):
+        return _with_unit(label, units.get(name) if name else None)
 
     def save(fig, name):
-        path = out_dir / name
+        path = out_dir / f"{name.removesuffix('.png')}.{fmt}"
         # fixed margins: tight_layout took a third of the figures' time and these layouts are simple
         fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
         fig.savefig(path, dpi=110)
@@ -63,18 +101,19 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -
         suffix = f"_{loop.label}" if many else ""
         title = f" ({loop.label})" if many else ""
         y, yr = col(sig.get("y")), col(sig.get("yr"))
-        if y is not None or yr is not None:
+        if (y is not None or yr is not None) and "tracking" in wanted:
             fig, ax = plt.subplots(figsize=(7, 3.6))
             if yr is not None:
                 ax.plot(*_thin(t, yr), "r--", lw=1.2, label="$y_r$")
             if y is not None:
                 ax.plot(*_thin(t, y), "b-", lw=0.9, label="$y$")
             mark(ax)
-            ax.set(xlabel="time (s)", ylabel="output", title=f"Desired trajectory and output{title}")
-            ax.legend(loc="upper right")
+            ax.set(xlabel="time (s)", ylabel=unit(sig.get("y") or sig.get("yr"), "output y, reference $y_r$"))
+            ax.set_title(f"Desired trajectory and output{title}", loc="left")
+            _legend(ax)
             save(fig, f"tracking{suffix}.png")
         e1 = col(sig.get("e1"))
-        if e1 is not None:
+        if e1 is not None and "error_funnel" in wanted:
             fig, ax = plt.subplots(figsize=(7, 3.6))
             lo, hi = col(sig.get("band_lower")), col(sig.get("band_upper"))
             if lo is not None and hi is not None:
@@ -82,41 +121,46 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -
                 ax.plot(*_thin(t, lo), "r--", lw=1.0)
             ax.plot(*_thin(t, e1), "b-", lw=0.7, label="$e_1$")
             mark(ax)
-            ax.set(xlabel="time (s)", ylabel="$e_1$", title=f"Tracking error inside the prescribed band{title}")
-            ax.legend(loc="upper right")
+            ax.set(xlabel="time (s)", ylabel=unit(sig.get("e1"), "tracking error $e_1$"))
+            ax.set_title(f"Tracking error inside the prescribed band{title}", loc="left")
+            _legend(ax)
             save(fig, f"error_funnel{suffix}.png")
         states = [col(s) for s in sig.get("states", [])]
-        if states and all(s is not None for s in states):
+        if states and all(s is not None for s in states) and "states" in wanted:
             fig, axes = plt.subplots(len(states), 1, figsize=(7, 1.9 * len(states) + 0.6), sharex=True)
             axes = np.atleast_1d(axes)
             for i, (ax, s) in enumerate(zip(axes, states), start=1):
                 ax.plot(*_thin(t, s), lw=0.7)
-                ax.set_ylabel(f"$x_{i}$")
-            axes[0].set_title(f"States{title}")
+                ax.set_ylabel(unit(sig["states"][i - 1], f"$x_{i}$"))
+            axes[0].set_title(f"States{title}", loc="left")
             axes[-1].set_xlabel("time (s)")
             save(fig, f"states{suffix}.png")
         v, aleph = col(sig.get("v")), col(sig.get("aleph"))
-        if v is not None and aleph is not None:
+        if v is not None and aleph is not None and "v_aleph" in wanted:
             fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True)
             a1.plot(*_thin(t, aleph), "b-", lw=0.6)
-            a1.set(ylabel="$\\aleph$", title=f"Hysteresis output and input{title}")
+            a1.set_ylabel(unit(sig.get("aleph"), "aleph"))
+            a1.set_title(f"Hysteresis output $\\aleph$ and input $v${title}", loc="left")
             a2.plot(*_thin(t, v), "g-", lw=0.6)
-            a2.set(ylabel="$v$", xlabel="time (s)")
+            a2.set(ylabel=unit(sig.get("v"), "$v$"), xlabel="time (s)")
             save(fig, f"v_aleph{suffix}.png")
+        if v is not None and aleph is not None and "hysteresis_loop" in wanted:
             half = t >= t[0] + 0.5 * (t[-1] - t[0])     # the steady oscillation, past the start-up transient
             fig, ax = plt.subplots(figsize=(5.2, 4.4))
             ax.plot(*_thin(v[half], aleph[half]), "b-", lw=0.4)
-            ax.set(xlabel="$v$", ylabel="$\\aleph$", title=f"Hysteresis loop, t >= {t[half][0]:.3g} s{title}")
+            ax.set(xlabel=unit(sig.get("v"), "input $v$"), ylabel=unit(sig.get("aleph"), "output aleph"))
+            ax.set_title(f"Hysteresis loop, t >= {t[half][0]:.3g} s{title}", loc="left")
             save(fig, f"hysteresis_loop{suffix}.png")
         norms = [col(s) for s in sig.get("theta_norms", [])]
-        if norms and all(s is not None for s in norms):
+        if norms and all(s is not None for s in norms) and "theta_norms" in wanted:
             fig, ax = plt.subplots(figsize=(7, 3.6))
             for i, s in enumerate(norms, start=1):
                 ax.plot(*_thin(t, s), lw=0.9, label=f"$\\|\\hat\\theta_{i}\\|$")
-            ax.set(xlabel="time (s)", ylabel="norm", title=f"Weight estimates{title}")
-            ax.legend(loc="upper right")
+            ax.set(xlabel="time (s)", ylabel=unit(sig["theta_norms"][0], "norm"))
+            ax.set_title(f"Weight estimates{title}", loc="left")
+            _legend(ax)
             save(fig, f"theta_norms{suffix}.png")
-    if many:
+    if many and "errors_compared" in wanted:
         loops = [(a.label, col(a.signals.get("e1")), col(a.signals.get("band_lower")), col(a.signals.get("band_upper")))
                  for a in analysis]
         loops = [lp for lp in loops if lp[1] is not None]
@@ -128,7 +172,8 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -
             if lo is not None and hi is not None:
                 ax.plot(*_thin(t, hi), "k--", lw=0.8, label="band edges")
                 ax.plot(*_thin(t, lo), "k--", lw=0.8)
-            ax.set(xlabel="time (s)", ylabel="$e_1$", title="Tracking errors compared")
-            ax.legend(loc="upper right")
+            ax.set(xlabel="time (s)", ylabel=unit(analysis[0].signals.get("e1"), "tracking error $e_1$"))
+            ax.set_title("Tracking errors compared", loc="left")
+            _legend(ax, ncol=2)
             save(fig, "errors_compared.png")
     return written

@@ -37,6 +37,7 @@ from .build import build_all, build_description, default_fmu_dir, fmu_path
 from .master import CoSimulation, ConfigurationError, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
 from .master.fmu import load_model_description
 from .metrics import LoopMetrics
+from .provenance import write_provenance
 from .scenario import Scenario
 
 __all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir"]
@@ -264,6 +265,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
             try:
                 with sim:                   # instances are terminated and freed when this block is left
                     sim.initialize(experiment)
+                    write_provenance(out_dir, scenario, sim)    # scenario as run, parameters, versions
                     sim.run(experiment, observer)
             except FmuCallError as exc:
                 failure = exc
@@ -370,12 +372,14 @@ def text_summary(outcome: RunOutcome) -> str:
     def fmt(v, spec):
         return "-" if v is None else format(v, spec)
 
+    window = min(10.0, (s["t_end"] if s["t_end"] is not None else e["start"]) - e["start"])   # the RMS window
     for label, m in s["loops"].items():
-        lines.append(f"  {label}: max |e1|/edge {fmt(m['max_bound_ratio'], '.3f')}, RMS e1 last 10 s "
+        lines.append(f"  {label}: max |e1|/edge {fmt(m['max_bound_ratio'], '.3f')}, RMS e1 last {window:.4g} s "
                      f"{fmt(m['rms_e1_last_10s'], '.3g')}, max |v| {fmt(m['max_abs_v'], '.4g')}, max |aleph| "
                      f"{fmt(m['max_abs_aleph'], '.4g')}")
+        freq = m["v_dominant_frequency_hz"]
         lines.append(f"  {' ' * len(label)}  v: total variation {fmt(m['v_total_variation_per_s'], '.4g')} /s, "
-                     f"dominant frequency {fmt(m['v_dominant_frequency_hz'], '.3g')} Hz"
+                     + ("no dominant frequency" if freq is None else f"dominant frequency {freq:.3g} Hz")
                      + (f"; bound violated at t = {m['violation_time']:.9g} s" if m["violation_time"] else ""))
     lines.append(f"  written to {outcome.out_dir}/: results.csv ({s['rows']} rows), summary.json"
                  + (f", {len(s['figures'])} figures" if s["figures"] else ""))
