@@ -1,0 +1,28 @@
+"""The drop-in recipes under examples/ run as written (1 s of Example 1 each)."""
+
+import csv
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+CASES = {"fmpy_simulate_ssp": ("fmpy_ssp.csv", "plant.x1", 1000), "libcosim_run": ("libcosim.csv", "controller.e1", 1000),
+         "ecospy_run": ("ecospy.csv", "controller.e1", 1000), "container_run": ("container.csv", "controller.e1", 1001)}
+
+
+@pytest.mark.parametrize("script", sorted(CASES))
+def test_example_runs_as_written(script, tmp_path, built_fmus):
+    done = subprocess.run([sys.executable, str(EXAMPLES / f"{script}.py"), "1"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    output, column, rows = CASES[script]
+    with open(tmp_path / output) as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == rows
+    values = [float(r[column]) for r in table]
+    assert all(math.isfinite(v) for v in values) and max(map(abs, values)) > 0
+    # quiet: a line from pptc export and the example's own line, not a library's debug log
+    assert len((done.stdout + done.stderr).splitlines()) <= 4, done.stdout + done.stderr
