@@ -1,6 +1,9 @@
 """Controller FMU: the MTN-PPTC controller of order n (spec sections 3-6, 8).
 
-Thin adapter over :class:`controller.SampledController`; no mathematics here.
+Thin adapter over :class:`controller.SampledController` and
+:class:`controller.evaluation.Evaluator`; no mathematics here and no FMI version: its interface
+(:meth:`ControllerAdapter.interface`) is registered by the FMI 2.0 layer (:mod:`fmus.fmi2`) or
+the FMI 3.0 layer (:mod:`fmus.fmi3`).
 
 Variables (value references in this order, stable across builds):
 
@@ -22,7 +25,7 @@ time with the current weights. ``do_step(t, h)`` advances the weights over the
 step with the regressors of that evaluation held (exact update), re-evaluating
 first if the inputs or the time changed since.
 
-Failures (see ``fmus/support.py`` for why):
+Failures (see ``fmus/core.py`` for why):
 
 - an invalid parameter or e1(0) outside the band is logged, naming the
   parameter, and fails ``fmi2ExitInitializationMode`` (fmi2Fatal);
@@ -31,8 +34,8 @@ Failures (see ``fmus/support.py`` for why):
   are evaluated; ``status`` becomes 1 or 2, ``e1``, ``yr``, ``omega``, the band
   edges and ``bound_ratio`` show the offending sample, ``v``, ``zeta1`` and
   ``z_i`` hold their last valid values (tan() is never evaluated past the
-  edge), and ``do_step`` is discarded (fmi2Discard) without touching the
-  weights.
+  edge), and ``do_step`` is discarded (fmi2Discard, fmi3Discard) without
+  touching the weights.
 
 FMU state: parameters, inputs, time and the controller state (all weights, the
 held regressors, the band); serialized as JSON (exact for floats).
@@ -40,18 +43,17 @@ held regressors, the band); serialized as JSON (exact for floats).
 
 import importlib
 import json
-import math
 from pathlib import Path
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer
-
-_DEFAULTS = {"fmu": "PptcControllerN3", "order": 3, "core": "controller", "support": "fmus.support"}
+# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported
+_DEFAULTS = {"fmu": "PptcControllerN3", "order": 3, "core": "controller", "fmucore": "fmus.core"}
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
-_support = importlib.import_module(_VARIANT["support"])
-reporting, step_reporting = _support.reporting, _support.step_reporting
-STATUS_OK, STATUS_BOUND_VIOLATED, STATUS_INVALID_INPUT = 0, 1, 2
+_evaluation = importlib.import_module(_VARIANT["core"] + ".evaluation")
+_fmu = importlib.import_module(_VARIANT["fmucore"])
+Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting
+STATUS_OK = _evaluation.STATUS_OK
 
 _SCALARS = {  # parameter: (unit, description)
     "w1": ("1", "performance function omega = w1 exp(-w3 t) + w2: w1 (> 0), eq. 10"),
@@ -67,9 +69,39 @@ _SCALARS = {  # parameter: (unit, description)
 }
 
 
-class ControllerFmu(Fmi2Slave):
-    author, license, version = _support.AUTHOR, _support.LICENSE, _support.VERSION
-    default_experiment = _support.DEFAULT_EXPERIMENT
+def controller_interface(n: int):
+    """The controller FMU's variables of order ``n``, in value-reference order."""
+    inputs = tuple(f"x{i}" for i in range(1, n + 1)) + ("yr_in",)
+    out = dict(causality="output", variability="continuous", type="Real", initial="calculated")
+    par = lambda name, type_, unit, text: Variable(name, "parameter", "fixed", type_, text, unit=unit)  # noqa: E731
+    v = [Variable(f"x{i}", "input", "continuous", "Real", f"plant state x{i}", start=0.0) for i in range(1, n + 1)]
+    v.append(Variable("yr_in", "input", "continuous", "Real", "reference y_r, used when yr_from_input is true",
+                      start=0.0))
+    v += [Variable(name, description=text, depends_on=inputs, **out) for name, text in _evaluation.output_names(n)]
+    # the norms depend on the weights only (no direct feedthrough)
+    v += [Variable(f"theta{i}_norm", description=f"Euclidean norm of the weight estimate theta{i}", depends_on=(),
+                   **out) for i in range(1, n + 1)]
+    v.append(Variable("status", "output", "discrete", "Integer", "0 = ok, 1 = bound violated, 2 = invalid input "
+                      "(NaN/inf)", initial="calculated", depends_on=inputs))
+    for name, unit, text in (("k", "1", "gain k{i} (> 0)"), ("r", "1", "adaptation rate r{i} (> 0)"),
+                             ("sigma", "1/s", "leakage sigma{i} (> 0) of the adaptive law")):
+        v += [par(f"{name}{i}", "Real", unit, text.format(i=i) + ", eqs. 23-69") for i in range(1, n + 1)]
+    v.append(par("m", "Integer", None, "MTN order m (>= 1), eq. 6"))
+    v += [par(name, "Real", *_SCALARS[name]) for name in ("w1", "w2", "w3", "iota_c")]
+    v.append(par("approximator", "Integer", None, "approximator: 0 = MTN (eq. 6), 1 = Gaussian RBF"))
+    v += [par(f"rbf_centres{i}", "Integer", None, f"RBF: centres per input in network {i} (>= 2)")
+          for i in range(1, n + 1)]
+    v += [par(f"rbf_half_width{i}", "Real", "1", f"RBF: grid half-width along input {var} (> 0)")
+          for i, var in enumerate(["zeta1"] + [f"z{j}" for j in range(2, n + 1)], start=1)]
+    v += [par(name, "Real", *_SCALARS[name]) for name in ("yr_amplitude", "yr_frequency", "yr_phase", "yr_offset")]
+    v.append(par("yr_from_input", "Boolean", None, "take y_r from input yr_in instead of the internal sine"))
+    v.append(par("band", "Integer", None, "band: 0 = symmetric (-omega/2, omega/2), 1 = asymmetric (eqs. 11-12)"))
+    v += [par(name, "Real", *_SCALARS[name]) for name in ("delta", "violation_fraction")]
+    return _fmu.Interface(tuple(v))
+
+
+class ControllerAdapter(_fmu.Adapter):
+    """The controller FMU without its FMI layer (a mixin before ``Fmi2Layer``/``Fmi3Layer``)."""
 
     def __init__(self, **kwargs):
         variant = {**_VARIANT, **kwargs.pop("variant", {})}
@@ -85,17 +117,17 @@ class ControllerFmu(Fmi2Slave):
         self.time = 0.0
         self.initialized = False
         self.ctrl = _core.SampledController(base)
-        self._out = None   # LawOutput of the last evaluation, None when inputs or time changed
-        self._out_time = None
-        self._valid = None  # the last LawOutput without failure (held on a failure)
+        self.evaluator = _evaluation.Evaluator(self.ctrl)
+        self._ev = None     # Evaluation at (time, inputs); None when the inputs or the time changed
         self._norms = None  # theta norms, None when the weights changed
-        self.status = STATUS_OK
-        self._failure = None
-        self._register(n)
+        interface = controller_interface(n)
+        self.register_interface(interface, self.accessors(interface))
+        self.bind_floats()
+        self._law_vrs = {interface.value_reference(name): i for i, (name, _) in enumerate(_evaluation.output_names(n))}
+        self._read_plans = {}
 
     @staticmethod
     def _params_from(p):
-        n = p.order
         d = {}
         for name in ("k", "r", "sigma"):
             d.update({f"{name}{i}": v for i, v in enumerate(getattr(p, name), start=1)})
@@ -104,7 +136,6 @@ class ControllerFmu(Fmi2Slave):
         d.update({f"rbf_half_width{i}": w for i, w in enumerate(p.rbf_half_widths, start=1)})
         d.update({"m": p.m, "approximator": _core.APPROXIMATORS.index(p.approximator),
                   "band": _core.BANDS.index(p.band), "yr_from_input": False})
-        assert len([k for k in d if k[-1].isdigit() and k.startswith("k")]) == n
         return d
 
     def _controller_parameters(self):
@@ -119,67 +150,18 @@ class ControllerFmu(Fmi2Slave):
             rbf_centres=seq("rbf_centres"), rbf_half_widths=seq("rbf_half_width"), band=_core.BANDS[p["band"]],
             **{name: p[name] for name in _SCALARS})
 
-    # -- variables --------------------------------------------------------------------------
-    def _register(self, n):
-        Real = _support.UnitReal
-        for i in range(n):
-            self.register_variable(Real(f"x{i + 1}", causality=Fmi2Causality.input,
-                                        variability=Fmi2Variability.continuous, start=0.0,
-                                        description=f"plant state x{i + 1}", getter=self._input_getter(i),
-                                        setter=self._input_setter(i)))
-        self.register_variable(Real("yr_in", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                    start=0.0, description="reference y_r, used when yr_from_input is true",
-                                    getter=lambda: self.yr_in, setter=self._set_yr_in))
-        outputs = [("v", "control command v (eq. 69)"),
-                   ("yr", "reference y_r(t)"),
-                   ("e1", "tracking error e1 = x1 - y_r"),
-                   ("zeta1", "transformed error zeta1 (eq. 14)"),
-                   ("omega", "performance function omega(t) (eq. 10)"),
-                   ("band_lower", "lower edge of the band for e1"),
-                   ("band_upper", "upper edge of the band for e1"),
-                   ("bound_ratio", "|e1| over the band edge on its side (1 at the edge)")]
-        outputs += [(f"z{i}", f"backstepping error z{i} = x{i} - alpha{i - 1}") for i in range(2, n + 1)]
-        # every output value is computed once per evaluation, in this order (see _evaluate)
-        self._law_vrs = [len(self.vars) + i for i in range(len(outputs))]
-        self._read_plans = {}
-        for index, (name, description) in enumerate(outputs):
-            self.register_variable(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                        initial=Fmi2Initial.calculated, description=description,
-                                        getter=self._output_getter(index)))
-        # the norms depend on the weights only (no direct feedthrough): their own cache
-        for i in range(1, n + 1):
-            self.register_variable(Real(f"theta{i}_norm", causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
-                                        description=f"Euclidean norm of the weight estimate theta{i}",
-                                        getter=self._norm_getter(i - 1)))
-        outputs += [(f"theta{i}_norm", "") for i in range(1, n + 1)]
-        self.register_variable(Integer("status", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
-                                       initial=Fmi2Initial.calculated, getter=self._get_status,
-                                       description="0 = ok, 1 = bound violated, 2 = invalid input (NaN/inf)"))
-        self._outputs = [name for name, _ in outputs] + ["status"]
-        for name, unit, text in (("k", "1", "gain k{i} (> 0)"), ("r", "1", "adaptation rate r{i} (> 0)"),
-                                 ("sigma", "1/s", "leakage sigma{i} (> 0) of the adaptive law")):
-            for i in range(1, n + 1):
-                self._parameter(Real, f"{name}{i}", unit, text.format(i=i) + ", eqs. 23-69")
-        self._parameter(Integer, "m", None, "MTN order m (>= 1), eq. 6")
-        for name in ("w1", "w2", "w3", "iota_c"):
-            self._parameter(Real, name, *_SCALARS[name])
-        self._parameter(Integer, "approximator", None, "approximator: 0 = MTN (eq. 6), 1 = Gaussian RBF")
-        for i in range(1, n + 1):
-            self._parameter(Integer, f"rbf_centres{i}", None, f"RBF: centres per input in network {i} (>= 2)")
-        for i, var in enumerate(["zeta1"] + [f"z{j}" for j in range(2, n + 1)], start=1):
-            self._parameter(Real, f"rbf_half_width{i}", "1", f"RBF: grid half-width along input {var} (> 0)")
-        for name in ("yr_amplitude", "yr_frequency", "yr_phase", "yr_offset"):
-            self._parameter(Real, name, *_SCALARS[name])
-        self._parameter(Boolean, "yr_from_input", None, "take y_r from input yr_in instead of the internal sine")
-        self._parameter(Integer, "band", None, "band: 0 = symmetric (-omega/2, omega/2), 1 = asymmetric (eqs. 11-12)")
-        for name in ("delta", "violation_fraction"):
-            self._parameter(Real, name, *_SCALARS[name])
+    # -- variables: name -> (getter, setter) ------------------------------------------------
+    def accessors(self, interface):
+        acc = {f"x{i + 1}": (self._input_getter(i), self._input_setter(i)) for i in range(self.order)}
+        acc["yr_in"] = (lambda: self.yr_in, self._set_yr_in)
+        acc.update({name: (self._output_getter(i), None) for i, (name, _) in enumerate(_evaluation.output_names(self.order))})
+        acc.update({f"theta{i + 1}_norm": (self._norm_getter(i), None) for i in range(self.order)})
+        acc["status"] = (lambda: self._current().status, None)
+        acc.update({name: self._parameter(name) for name in interface.names("parameter")})
+        return acc
 
-    def _parameter(self, cls, name, unit, description):
-        kwargs = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed, description=description,
-                      getter=lambda: self.params[name], setter=lambda value: self.params.__setitem__(name, value))
-        self.register_variable(cls(name, unit=unit, **kwargs) if unit else cls(name, **kwargs))
+    def _parameter(self, name):
+        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def _input_getter(self, i):
         return lambda: self.x[i]
@@ -187,19 +169,15 @@ class ControllerFmu(Fmi2Slave):
     def _input_setter(self, i):
         def setter(value):
             self.x[i] = value
-            self._out = None
+            self._ev = None
         return setter
 
     def _set_yr_in(self, value):
         self.yr_in = value
-        self._out = None
+        self._ev = None
 
     def _output_getter(self, index):
-        def getter():
-            if self._out is None or self._out_time != self.time:
-                self._evaluate()
-            return self._values[index]
-        return getter
+        return lambda: self._current().values[index]
 
     def _norm_getter(self, i):
         def getter():
@@ -208,97 +186,47 @@ class ControllerFmu(Fmi2Slave):
             return self._norms[i]
         return getter
 
-    def _get_status(self):
-        if self._out is None or self._out_time != self.time:
-            self._evaluate()
-        return self.status
-
-    def get_real(self, vrs):
+    def get_floats(self, vrs):
         # fast path for a batch of law outputs (the master's read after setting x): one staleness
         # check, then the evaluated values by index; anything else goes through the getters
         key = tuple(vrs)
         plan = self._read_plans.get(key)
         if plan is None:
-            index = {self.vars[vr].value_reference: i for i, vr in enumerate(self._law_vrs)}
+            index = self._law_vrs
             plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) else False
         if plan is False:
-            return _support.get_real(self, vrs)
-        if self._out is None or self._out_time != self.time:
-            self._evaluate()
-        values = self._values
+            return _fmu.Adapter.get_floats(self, vrs)
+        ev = self._ev
+        values = (ev if ev is not None else self._evaluate()).values
         return [float(values[i]) for i in plan]
 
-    def set_real(self, vrs, values):
-        _support.set_real(self, vrs, values)
-
-    def to_xml(self, model_options=dict()):
-        inputs = [f"x{i}" for i in range(1, self.order + 1)] + ["yr_in"]
-        deps = {name: inputs for name in self._outputs if not name.endswith("_norm")}
-        deps.update({name: [] for name in self._outputs if name.endswith("_norm")})
-        return _support.finish_model_description(super().to_xml(model_options), self.vars.values(), deps)
-
     # -- model ------------------------------------------------------------------------------
+    def _current(self):
+        """The evaluation at (current time, current inputs), computed once per change."""
+        ev = self._ev
+        return ev if ev is not None else self._evaluate()
+
     @reporting
     def _evaluate(self):
-        """The law at (current time, current inputs), computed once per change."""
-        if self._out is not None and self._out_time == self.time:
-            return self._out
-        t = self.time
-        yr = self.yr_in if self.params["yr_from_input"] else None
-        bad = None
-        if not math.isfinite(sum(self.x) + (0.0 if yr is None else yr)):   # a NaN or inf somewhere: find it
-            names = [f"x{i}" for i in range(1, self.order + 1)] + (["yr_in"] if yr is not None else [])
-            bad = _support.first_non_finite(names, self.x + ([yr] if yr is not None else []))
-        self.status, self._failure = STATUS_OK, None
-        if bad is not None:
-            ref = self.ctrl.law.ref(t) if yr is None else yr
-            out = self._held(t, ref, self.x[0] - ref, float("nan"))
-            self._record_failure(STATUS_INVALID_INPUT, f"input {bad[0]} = {bad[1]} is not finite at t = {t:.9g} s")
-        else:
-            try:
-                out = self.ctrl.output(t, self.x, yr)
-            except _core.BoundViolation as exc:
-                out = self._held(t, self.x[0] - exc.e1, exc.e1, exc.ratio)
-                self._record_failure(STATUS_BOUND_VIOLATED, f"{exc} (x = {self.x})")
-            else:
-                if math.isfinite(out.v):
-                    self._valid = out
-                else:
-                    out = self._held(t, out.yr, out.e1, out.ratio)
-                    self._record_failure(STATUS_INVALID_INPUT, f"control command v became non-finite at "
-                                                               f"t = {t:.9g} s (x = {self.x})")
-        self._out, self._out_time = out, t
-        band = self.ctrl.band
-        self._values = [out.v, out.yr, out.e1, out.zeta1, out.omega, band.lo * out.omega, band.hi * out.omega,
-                        out.ratio, *out.z[1:]]      # the order of the outputs registered in _register
-        return out
-
-    def _held(self, t, yr, e1, ratio):
-        """Outputs at a failed sample: the true e1 and funnel, the last valid v, zeta1 and z."""
-        last = self._valid
-        omega = self.ctrl.law.perf.omega(t)
-        n = self.order
-        return _core.LawOutput(v=last.v if last else 0.0, yr=yr, e1=e1, zeta1=last.zeta1 if last else 0.0, omega=omega,
-                               z=list(last.z) if last else [0.0] * n, alpha=list(last.alpha) if last else [],
-                               g=None, ratio=ratio)
-
-    def _record_failure(self, status, message):
-        self.status, self._failure = status, message
-        _support.log_error(self, f"{message}")
+        """Evaluate (or hold), and log a failure once, when it is detected."""
+        ev = self._ev = self.evaluator.evaluate(self.time, self.x, self.yr_in if self.params["yr_from_input"] else None)
+        if ev.failure is not None:
+            self.log_error(ev.failure)
+        return ev
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = float(start_time)
-        self._out = None
+        self._ev = None
 
     @reporting
     def exit_initialization_mode(self):
         try:
             params = self._controller_parameters()
             yr0 = self.yr_in if self.params["yr_from_input"] else None
-            self.ctrl = _core.SampledController(params, self.time, self.x[0], yr0)
+            self.ctrl = self.evaluator.controller = _core.SampledController(params, self.time, self.x[0], yr0)
         except ValueError as exc:
-            _support.fail(self, f"initialization refused: {exc}")
-        self._out = self._norms = None
+            _fmu.fail(self, f"initialization refused: {exc}")
+        self._ev = self._norms = None
         self.initialized = True
 
     @step_reporting
@@ -307,22 +235,20 @@ class ControllerFmu(Fmi2Slave):
         # within 1e-9 h they are the same communication point and the evaluation is reused
         if abs(self.time - current_time) > 1e-9 * step_size:
             self.time = float(current_time)
-            self._out = None
-        self._evaluate()
-        if self._failure is not None:
+            self._ev = None
+        if self._current().failure is not None:
             return False   # logged when detected; the weights stay as they were
         self.ctrl.advance(step_size)
         self._norms = None
         self.time = current_time + step_size
-        self._out = None
+        self._ev = None
         return True
 
     # -- FMU state --------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {"params": dict(self.params), "x": list(self.x), "yr_in": self.yr_in, "time": self.time,
                 "initialized": self.initialized, "controller": self.ctrl.get_state(),
-                "last_valid": None if self._valid is None else [self._valid.v, self._valid.zeta1,
-                                                                list(self._valid.z), list(self._valid.alpha)]}
+                "last_valid": self.evaluator.get_state()}
 
     @reporting
     def _set_fmu_state(self, state):
@@ -331,11 +257,11 @@ class ControllerFmu(Fmi2Slave):
         self.time, self.initialized = state["time"], state["initialized"]
         params = self._controller_parameters()
         if params != self.ctrl.params:   # a fresh instance: rebuilt from the state, no start-up checks
-            self.ctrl = _core.SampledController.restored(params, state["controller"])
+            self.ctrl = self.evaluator.controller = _core.SampledController.restored(params, state["controller"])
         else:
             self.ctrl.set_state(state["controller"])
-        last = state.get("last_valid")
-        self._valid = None if last is None else _core.LawOutput(last[0], 0.0, 0.0, last[1], 0.0, last[2], last[3],
-                                                                None, 0.0)
-        self._out = self._norms = None
+        self.evaluator.set_state(state.get("last_valid"))
+        self._ev = self._norms = None
 
+
+Adapter = ControllerAdapter

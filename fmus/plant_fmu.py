@@ -1,7 +1,9 @@
 """Plant FMU: a strict-feedback plant with backlash-like hysteresis (paper eqs. 1-2).
 
 Thin adapter over :class:`plant.HystereticPlant` for any plant description
-(:mod:`plant.description`, embedded in the FMU's variant file); no mathematics here.
+(:mod:`plant.description`, embedded in the FMU's variant file); no mathematics here and no FMI
+version: its interface (:func:`plant_interface`) is registered by the FMI 2.0 layer
+(:mod:`fmus.fmi2`) or the FMI 3.0 layer (:mod:`fmus.fmi3`).
 
 Variables (value references in this order, stable across builds):
 
@@ -17,10 +19,10 @@ the hysteresis jump, previewed from the memory without committing it, so setting
 ``v`` twice at one point is harmless. ``do_step`` commits the jump, then
 integrates x over the step with aleph held.
 
-Failures (see ``fmus/support.py`` for why): invalid parameters are logged and
-fail ``fmi2ExitInitializationMode`` (fmi2Fatal); a NaN or infinite ``v`` or a
+Failures (see ``fmus/core.py`` for why): invalid parameters are logged and
+fail ``fmi2ExitInitializationMode`` (fmi2Fatal; FMI 3.0: fmi3Error); a NaN or infinite ``v`` or a
 state that became non-finite is logged and discards the step (``do_step``
-returns fmi2Discard; ``aleph`` keeps its last committed value). After a
+returns fmi2Discard or fmi3Discard; ``aleph`` keeps its last committed value). After a
 discarded step the state is undefined: restore a saved FMU state to go on.
 
 FMU state: parameters, input, time and the whole plant state (x and the
@@ -32,14 +34,13 @@ import json
 import math
 from pathlib import Path
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
-
-_DEFAULTS = {"fmu": "PptcPlantExample1", "core": "plant", "support": "fmus.support"}
+# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported
+_DEFAULTS = {"fmu": "PptcPlantExample1", "core": "plant", "fmucore": "fmus.core"}
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
-_support = importlib.import_module(_VARIANT["support"])
-reporting, step_reporting = _support.reporting, _support.step_reporting
+_fmu = importlib.import_module(_VARIANT["fmucore"])
+Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting
 
 _PARAMETER_DOCS = {
     "hbar": ("1", "hysteresis rate hbar (> 0), eq. 2"),
@@ -51,9 +52,25 @@ _PARAMETER_DOCS = {
 }
 
 
-class PlantFmu(Fmi2Slave):
-    author, license, version = _support.AUTHOR, _support.LICENSE, _support.VERSION
-    default_experiment = _support.DEFAULT_EXPERIMENT
+def plant_interface(desc):
+    """The plant FMU's variables for a :class:`plant.PlantDescription`, in value-reference order."""
+    n = desc.order
+    par = lambda name, unit, text: Variable(name, "parameter", "fixed", "Real", text, unit=unit)  # noqa: E731
+    v = [Variable("v", "input", "continuous", "Real", "actuator command v, held over the step", start=0.0)]
+    v += [Variable(f"x{i}", "output", "continuous", "Real", f"plant state x{i} (a start value sets x{i}(0), as "
+                   f"x{i}_0 does)", initial="exact", depends_on=()) for i in range(1, n + 1)]
+    v.append(Variable("y", "output", "continuous", "Real", "plant output y = x1", initial="calculated", depends_on=()))
+    v.append(Variable("aleph", "output", "continuous", "Real", "hysteresis output aleph for the current v (direct "
+                      "feedthrough)", initial="calculated", depends_on=("v",)))
+    v += [par(name, *_PARAMETER_DOCS[name]) for name in ("hbar", "iota", "Lambda", "aleph0", "v0")]
+    v += [par(f"x{i}_0", "1", f"initial state x{i}(0)") for i in range(1, n + 1)]
+    v += [par(name, "1", f"parameter {name} of the plant description") for name in desc.parameters]
+    v.append(par("max_substep", *_PARAMETER_DOCS["max_substep"]))
+    return _fmu.Interface(tuple(v))
+
+
+class PlantAdapter(_fmu.Adapter):
+    """The plant FMU without its FMI layer (a mixin before ``Fmi2Layer``/``Fmi3Layer``)."""
 
     def __init__(self, **kwargs):
         variant = {**_VARIANT, **kwargs.pop("variant", {})}
@@ -72,38 +89,20 @@ class PlantFmu(Fmi2Slave):
         self.time = 0.0
         self.initialized = False
         self.plant = self._make_plant()
-        self._register(n)
+        interface = plant_interface(desc)
+        self.register_interface(interface, self.accessors(interface))
+        self.bind_floats()
 
-    # -- variables --------------------------------------------------------------------------
-    def _register(self, n):
-        Real = _support.UnitReal
-        self.register_variable(Real("v", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                                    description="actuator command v, held over the step", start=0.0))
-        for i in range(n):
-            self.register_variable(Real(f"x{i + 1}", causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact,
-                                        description=f"plant state x{i + 1} (a start value sets x{i + 1}(0), as "
-                                                    f"x{i + 1}_0 does)",
-                                        getter=self._state_getter(i), setter=self._initial_state_setter(i)))
-        self.register_variable(Real("y", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.calculated, description="plant output y = x1",
-                                    getter=self._state_getter(0)))
-        self.register_variable(Real("aleph", causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.calculated, getter=self._get_aleph,
-                                    description="hysteresis output aleph for the current v (direct feedthrough)"))
-        for name in ("hbar", "iota", "Lambda", "aleph0", "v0"):
-            self._register_parameter(name, *_PARAMETER_DOCS[name])
-        for i in range(1, n + 1):
-            self._register_parameter(f"x{i}_0", "1", f"initial state x{i}(0)")
-        for name in self.plant_description.parameters:
-            self._register_parameter(name, "1", f"parameter {name} of the plant description")
-        self._register_parameter("max_substep", *_PARAMETER_DOCS["max_substep"])
+    # -- variables: name -> (getter, setter); v is the attribute of that name ---------------
+    def accessors(self, interface):
+        acc = {f"x{i + 1}": (self._state_getter(i), self._initial_state_setter(i)) for i in range(self.order)}
+        acc["y"] = (self._state_getter(0), None)
+        acc["aleph"] = (self._get_aleph, None)
+        acc.update({name: self._parameter(name) for name in interface.names("parameter")})
+        return acc
 
-    def _register_parameter(self, name, unit, description):
-        self.register_variable(_support.UnitReal(
-            name, unit=unit, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-            description=description, getter=lambda: self.params[name],
-            setter=lambda value: self.params.__setitem__(name, value)))
+    def _parameter(self, name):
+        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def _state_getter(self, i):
         return lambda: self.plant.x[i]
@@ -119,17 +118,6 @@ class PlantFmu(Fmi2Slave):
         if not math.isfinite(self.v):
             return self.plant.aleph   # the step that uses this v will be discarded
         return self.plant.aleph_for(self.v)
-
-    def get_real(self, vrs):
-        return _support.get_real(self, vrs)
-
-    def set_real(self, vrs, values):
-        _support.set_real(self, vrs, values)
-
-    def to_xml(self, model_options=dict()):
-        deps = {f"x{i}": [] for i in range(1, self.order + 1)}
-        deps.update({"y": [], "aleph": ["v"]})
-        return _support.finish_model_description(super().to_xml(model_options), self.vars.values(), deps)
 
     # -- model ------------------------------------------------------------------------------
     def _make_plant(self):
@@ -148,21 +136,21 @@ class PlantFmu(Fmi2Slave):
         try:
             self.plant = self._make_plant()
         except ValueError as exc:
-            _support.fail(self, f"invalid parameter: {exc}")
+            _fmu.fail(self, f"invalid parameter: {exc}")
         self.initialized = True
 
     @step_reporting
     def do_step(self, current_time, step_size):
         if not math.isfinite(self.v):
-            _support.log_error(self, f"input v = {self.v} is not finite at "
-                                     f"t = {current_time:.9g} s; step discarded")
+            self.log_error(f"input v = {self.v} is not finite at "
+                           f"t = {current_time:.9g} s; step discarded")
             return False
         self.plant.set_input(self.v)
         x = self.plant.step(current_time, step_size)
         self.time = current_time + step_size
         if not math.isfinite(sum(x)):     # any NaN or inf makes the sum non-finite
-            _support.log_error(self, f"plant state became non-finite over the step from "
-                                     f"t = {current_time:.9g} s (x = {x}, v = {self.v}); step discarded")
+            self.log_error(f"plant state became non-finite over the step from "
+                           f"t = {current_time:.9g} s (x = {x}, v = {self.v}); step discarded")
             return False
         return True
 
@@ -178,3 +166,6 @@ class PlantFmu(Fmi2Slave):
         self.plant = self._make_plant()
         self.plant.set_state(state["plant"])
 
+
+
+Adapter = PlantAdapter

@@ -1,7 +1,8 @@
 """Reference FMU: a reference signal y_r(t) with an optional smoothing prefilter.
 
 Thin adapter over :class:`reference.ReferenceGenerator`; no mathematics here (equations:
-``reference/README.md``). Connect ``yr`` to the controller's ``yr_in`` and set the
+``reference/README.md``) and no FMI version: its interface (:func:`reference_interface`) is
+registered by the FMI 2.0 layer (:mod:`fmus.fmi2`) or the FMI 3.0 layer (:mod:`fmus.fmi3`). Connect ``yr`` to the controller's ``yr_in`` and set the
 controller's ``yr_from_input = true``.
 
 Variables (value references in this order, stable across builds):
@@ -22,11 +23,11 @@ The outputs at a communication point t are those of the state at t; before
 rest on r(start), so yr = yr_raw = r(start)): a master that exchanges values during
 initialization gives the controller y_r(start) for its initial band check.
 
-Failures (see ``fmus/support.py`` for why): invalid parameters (an unknown ``signal``, a
+Failures (see ``fmus/core.py`` for why): invalid parameters (an unknown ``signal``, a
 non-finite value, ``wn < 0``, ``zeta < 0``, ``max_substep <= 0``, the table signal in an FMU
 without a table) are logged and fail ``fmi2ExitInitializationMode`` (fmi2Fatal); outputs read
 before that with such parameters are NaN. A state that became non-finite during a step is
-logged and discards the step (fmi2Discard) with the state left as it was at the start of the
+logged and discards the step (fmi2Discard, fmi3Discard) with the state left as it was at the start of the
 step.
 
 FMU state: parameters, time and the prefilter state (yf, yf'); serialized as JSON (exact for
@@ -38,16 +39,18 @@ import json
 import math
 from pathlib import Path
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer
-
-_DEFAULTS = {"fmu": "PptcReference", "core": "reference", "support": "fmus.support"}
+# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported
+_DEFAULTS = {"fmu": "PptcReference", "core": "reference", "fmucore": "fmus.core"}
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 _VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
 _core = importlib.import_module(_VARIANT["core"])
-_support = importlib.import_module(_VARIANT["support"])
-reporting, step_reporting = _support.reporting, _support.step_reporting
+_fmu = importlib.import_module(_VARIANT["fmucore"])
+Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting
 
 _SIGNAL_DOC = "signal: 0 = sine, 1 = step, 2 = square, 3 = ramp, 4 = table (only in a table FMU)"
+_OUTPUTS = (("yr", "1", "reference y_r: the prefilter output yf (the raw signal when wn = 0)"),
+            ("yr_raw", "1", "the unfiltered signal r(t)"),
+            ("yr_dot", "1/s", "dy_r/dt: the prefilter state yf' (r's right-hand derivative when wn = 0)"))
 _PARAMETERS = {  # name: (unit, default, description)
     "amplitude": ("1", 1.0, "sine, square: amplitude A; step: height of the step"),
     "frequency": ("rad/s", 1.0, "sine, square: angular frequency w (the square wave jumps every pi/w)"),
@@ -63,9 +66,17 @@ _PARAMETERS = {  # name: (unit, default, description)
 }
 
 
-class ReferenceFmu(Fmi2Slave):
-    author, license, version = _support.AUTHOR, _support.LICENSE, _support.VERSION
-    default_experiment = _support.DEFAULT_EXPERIMENT
+def reference_interface():
+    """The reference FMU's variables, in value-reference order (no inputs; no output depends on one)."""
+    v = [Variable(name, "output", "continuous", "Real", text, unit=unit, initial="calculated", depends_on=())
+         for name, unit, text in _OUTPUTS]
+    v.append(Variable("signal", "parameter", "fixed", "Integer", _SIGNAL_DOC))
+    v += [Variable(name, "parameter", "fixed", "Real", text, unit=unit) for name, (unit, _, text) in _PARAMETERS.items()]
+    return _fmu.Interface(tuple(v))
+
+
+class ReferenceAdapter(_fmu.Adapter):
+    """The reference FMU without its FMI layer (a mixin before ``Fmi2Layer``/``Fmi3Layer``)."""
 
     def __init__(self, **kwargs):
         variant = {**_VARIANT, **kwargs.pop("variant", {})}
@@ -85,32 +96,18 @@ class ReferenceFmu(Fmi2Slave):
         self.initialized = False
         self.gen = None            # the ReferenceGenerator once initialized
         self._preview = None       # (params, time, generator or None) before initialization
-        self._register()
+        interface = reference_interface()
+        self.register_interface(interface, self.accessors(interface))
+        self.bind_floats()
 
-    # -- variables --------------------------------------------------------------------------
-    def _register(self):
-        Real = _support.UnitReal
-        for name, unit, description in (
-                ("yr", "1", "reference y_r: the prefilter output yf (the raw signal when wn = 0)"),
-                ("yr_raw", "1", "the unfiltered signal r(t)"),
-                ("yr_dot", "1/s", "dy_r/dt: the prefilter state yf' (r's right-hand derivative when wn = 0)")):
-            self.register_variable(Real(name, unit=unit, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
-                                        description=description, getter=self._output_getter(name)))
-        self.register_variable(Integer("signal", causality=Fmi2Causality.parameter,
-                                       variability=Fmi2Variability.fixed, description=_SIGNAL_DOC,
-                                       getter=lambda: self.params["signal"],
-                                       setter=lambda value: self.params.__setitem__("signal", value)))
-        for name, (unit, _, description) in _PARAMETERS.items():
-            self.register_variable(Real(name, unit=unit, causality=Fmi2Causality.parameter,
-                                        variability=Fmi2Variability.fixed, description=description,
-                                        getter=self._param_getter(name), setter=self._param_setter(name)))
+    # -- variables: name -> (getter, setter) ------------------------------------------------
+    def accessors(self, interface):
+        acc = {name: (self._output_getter(name), None) for name in interface.names("output")}
+        acc.update({name: self._parameter(name) for name in interface.names("parameter")})
+        return acc
 
-    def _param_getter(self, name):
-        return lambda: self.params[name]
-
-    def _param_setter(self, name):
-        return lambda value: self.params.__setitem__(name, value)
+    def _parameter(self, name):
+        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def _output_getter(self, name):
         def getter():
@@ -129,16 +126,6 @@ class ReferenceFmu(Fmi2Slave):
             self._preview = (key, gen)
         return self._preview[1]
 
-    def get_real(self, vrs):
-        return _support.get_real(self, vrs)
-
-    def set_real(self, vrs, values):
-        _support.set_real(self, vrs, values)
-
-    def to_xml(self, model_options=dict()):
-        deps = {"yr": [], "yr_raw": [], "yr_dot": []}
-        return _support.finish_model_description(super().to_xml(model_options), self.vars.values(), deps)
-
     # -- model ------------------------------------------------------------------------------
     def _make_generator(self):
         p = dict(self.params)
@@ -152,7 +139,7 @@ class ReferenceFmu(Fmi2Slave):
         try:
             self.gen = self._make_generator()
         except ValueError as exc:
-            _support.fail(self, f"invalid parameter: {exc}")
+            _fmu.fail(self, f"invalid parameter: {exc}")
         self.initialized = True
         self._preview = None
 
@@ -163,9 +150,9 @@ class ReferenceFmu(Fmi2Slave):
         if not (math.isfinite(self.gen.yf) and math.isfinite(self.gen.yfd)):
             state = self.gen.get_state()
             self.gen.set_state(before)
-            _support.log_error(self, f"prefilter state became non-finite over the step from "
-                                     f"t = {current_time:.9g} s (yf = {state['yf']}, yf' = {state['yfd']}); "
-                                     f"step discarded")
+            self.log_error(f"prefilter state became non-finite over the step from "
+                           f"t = {current_time:.9g} s (yf = {state['yf']}, yf' = {state['yfd']}); "
+                           f"step discarded")
             return False
         self.time = self.gen.time
         return True
@@ -185,3 +172,6 @@ class ReferenceFmu(Fmi2Slave):
         else:
             self.gen = self._make_generator()
             self.gen.set_state(state["generator"])
+
+
+Adapter = ReferenceAdapter

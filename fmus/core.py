@@ -1,0 +1,200 @@
+"""What every adapter shares, independent of the FMI version; no mathematics here.
+
+- :class:`Variable`, :class:`Interface` - the one description of an FMU's interface
+  (names, causality, variability, type, unit, description, start, initial, output
+  dependencies) that both adapter layers register from: :mod:`fmus.support`
+  (FMI 2.0, pythonfmu) and :mod:`fmus.support3` (FMI 3.0, pythonfmu3);
+- :class:`Adapter` - the batched float accessors both layers route to;
+- the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
+  :func:`step_reporting`, :func:`first_non_finite`.
+
+Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4 constraints, measured in
+``tests/test_fmu_errors.py`` and ``tests/test_fmi3.py``):
+
+- pythonfmu turns any Python exception into fmi2Fatal (pythonfmu3: fmi3Error or
+  fmi3Fatal) and passes only "unknown error" on; after fmi2Fatal FMI 2.0 allows no
+  further call, and pythonfmu double-frees its Python objects if ``fmi2FreeInstance``
+  is called anyway (a later segmentation fault). So exceptions are used only where
+  FMI offers no other way to fail: invalid parameters at initialization.
+- Everything that can go wrong during a run (a bound violation, a NaN input, a
+  non-finite state) is logged and makes ``do_step`` return False, which both
+  wrappers report as discard (fmi2Discard, fmi3Discard): the instance stays valid,
+  can be read, restored to a saved state, terminated and freed.
+- Log messages are delivered only when the importer instantiates with logging on;
+  with logging off even errors are dropped.
+
+An adapter (a model class of :mod:`fmus.plant_fmu`, :mod:`fmus.controller_fmu`,
+:mod:`fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`fmus.fmi2`,
+:mod:`fmus.fmi3`) combines it with the pythonfmu base class and provides
+``log_error(message)``; the adapter provides ``interface()`` and ``accessors()``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+__all__ = ["AUTHOR", "LICENSE", "VERSION", "DEFAULT_EXPERIMENT", "UNITS", "Variable", "Interface", "Adapter",
+           "FmuFailure", "fail", "reporting", "step_reporting", "first_non_finite"]
+
+UNITS = {
+    "1": {},
+    "s": {"s": "1"},
+    "1/s": {"s": "-1"},
+    "rad": {"rad": "1"},
+    "rad/s": {"rad": "1", "s": "-1"},
+}
+"""Units used by the FMUs, with their SI base-unit exponents."""
+
+AUTHOR, LICENSE, VERSION = "pptc-fmu", "MIT", "0.1.0"
+DEFAULT_EXPERIMENT = (0.0, 50.0, 1e-3)
+"""Model metadata shared by the FMUs; DefaultExperiment (start, stop, step): 0..50 s at 1 ms, as the paper's examples."""
+
+CAUSALITIES = ("input", "output", "parameter")
+VARIABILITIES = ("continuous", "discrete", "fixed")
+TYPES = ("Real", "Integer", "Boolean")
+INITIALS = (None, "exact", "calculated")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One scalar variable of an FMU interface.
+
+    ``type`` is the FMI 2.0 name (Real, Integer, Boolean); the FMI 3.0 layer maps it to
+    Float64, Int32, Boolean. A Real has a unit ("1" unless given); Integer and Boolean none. ``start`` None means "the getter's value when the model
+    description is written" (parameters: the default). ``depends_on`` (outputs only) names
+    the inputs the output depends on directly at the same communication point; None: not
+    declared (dependent on every input).
+    """
+
+    name: str
+    causality: str
+    variability: str
+    type: str
+    description: str
+    unit: str | None = None
+    start: float | None = None
+    initial: str | None = None
+    depends_on: tuple[str, ...] | None = None
+
+    def __post_init__(self):
+        for attr, allowed in (("causality", CAUSALITIES), ("variability", VARIABILITIES), ("type", TYPES),
+                              ("initial", INITIALS)):
+            if getattr(self, attr) not in allowed:
+                raise ValueError(f"variable {self.name}: {attr} {getattr(self, attr)!r} is not one of {allowed}")
+        if self.type == "Real" and self.unit is None:
+            object.__setattr__(self, "unit", "1")
+        if self.unit is not None and self.unit not in UNITS:
+            raise ValueError(f"variable {self.name}: unit {self.unit!r} is not defined in fmus.core.UNITS")
+        if self.depends_on is not None and self.causality != "output":
+            raise ValueError(f"variable {self.name}: only outputs have dependencies")
+
+
+@dataclass(frozen=True)
+class Interface:
+    """An FMU's variables in value-reference order (value reference = position, from 0)."""
+
+    variables: tuple[Variable, ...]
+    by_name: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "by_name", {v.name: v for v in self.variables})
+        if len(self.by_name) != len(self.variables):
+            raise ValueError("interface: variable names are not unique")
+        inputs = {v.name for v in self.variables if v.causality == "input"}
+        for v in self.variables:
+            unknown = set(v.depends_on or ()) - inputs
+            if unknown:
+                raise ValueError(f"variable {v.name}: depends on {sorted(unknown)}, which are not inputs")
+
+    def units(self) -> dict:
+        """The units used, sorted by name: name -> SI base-unit exponents."""
+        return {name: UNITS[name] for name in sorted({v.unit for v in self.variables} - {None})}
+
+    def names(self, causality: str | None = None) -> list[str]:
+        """Variable names in value-reference order (of one causality)."""
+        return [v.name for v in self.variables if causality is None or v.causality == causality]
+
+    def value_reference(self, name: str) -> int:
+        return self.variables.index(self.by_name[name])
+
+
+class FmuFailure(RuntimeError):
+    """A failure whose reason has already been logged through the FMU logger."""
+
+
+def fail(slave, message: str):
+    """Log ``message`` at level error, then raise :class:`FmuFailure` (fatal for the importer)."""
+    slave.log_error(message)
+    raise FmuFailure(message)
+
+
+def reporting(method):
+    """Decorator: log any unexpected exception of an FMI entry point before it propagates."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except FmuFailure:
+            raise
+        except Exception as exc:  # noqa: BLE001 - everything must reach the importer's log
+            fail(self, f"{method.__name__} failed: {type(exc).__name__}: {exc}")
+
+    return wrapper
+
+
+def step_reporting(method):
+    """Decorator for ``do_step``: an unexpected exception is logged and the step discarded."""
+
+    @functools.wraps(method)
+    def wrapper(self, current_time, step_size):
+        try:
+            return method(self, current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - a failed step must not become fatal
+            self.log_error(f"do_step at t = {current_time:.9g} s failed: {type(exc).__name__}: {exc}")
+            return False
+
+    return wrapper
+
+
+def first_non_finite(names, values):
+    """``(name, value)`` of the first NaN or infinite value, or None."""
+    for name, value in zip(names, values):
+        if not math.isfinite(value):
+            return name, value
+    return None
+
+
+class Adapter:
+    """Base of the adapters: the float accessors both layers route their batched calls to.
+
+    pythonfmu's own ``get_real``/``get_float64`` check every variable's class with an ABC
+    ``isinstance``; these look the getters and setters up once, after registration.
+    """
+
+    metadata = {"author": AUTHOR, "license": LICENSE, "version": VERSION}
+    experiment = DEFAULT_EXPERIMENT
+
+    def bind_floats(self) -> None:
+        """Index the getters and setters of the Real variables (call after registering)."""
+        reals = [vr for vr, v in enumerate(self.interface_description.variables) if v.type == "Real"]
+        self._float_getters = {vr: self.vars[vr].getter for vr in reals}
+        self._float_setters = {vr: self.vars[vr].setter for vr in reals}
+
+    def get_floats(self, vrs):
+        getters = self._float_getters
+        try:
+            return [float(getters[vr]()) for vr in vrs]
+        except KeyError as exc:
+            raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real (Float64)!") from None
+
+    def set_floats(self, vrs, values) -> None:
+        setters = self._float_setters
+        for vr, value in zip(vrs, values):
+            try:
+                setter = setters[vr]
+            except KeyError:
+                raise TypeError(f"Variable with valueReference={vr} is not of type Real (Float64)!") from None
+            setter(value)

@@ -1,0 +1,36 @@
+"""The FMI 2.0 co-simulation FMU of an adapter (pythonfmu): the script ``pptc build`` ships.
+
+``pptc_variant.json`` beside it names the adapter module (:mod:`fmus.plant_fmu`,
+:mod:`fmus.controller_fmu` or :mod:`fmus.reference_fmu`, renamed in the FMU) and the FMI 2.0
+layer (:mod:`fmus.support`); the FMU class is the adapter, then the layer, then pythonfmu's
+``Fmi2Slave``. No mathematics and no variables here: they are the adapter's interface.
+"""
+
+import importlib
+import json
+from pathlib import Path
+
+from pythonfmu import Fmi2Slave
+
+# which adapter this FMU is: read at import time, since the class below derives from it
+_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
+_VARIANT = {"adapter": "fmus.controller_fmu", "support": "fmus.support",
+            **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
+_adapter = importlib.import_module(_VARIANT["adapter"]).Adapter
+_layer = importlib.import_module(_VARIANT["support"]).Fmi2Layer
+
+
+# pythonfmu 0.7.0's binary re-executes this file in this module's namespace at every instantiation
+# and then releases a reference to that namespace it never took (Py_DECREF of PyModule_GetDict's
+# borrowed dict in its findClass): every instantiation costs the dict one reference, and once they
+# are used up the interpreter crashes at the next instantiation. Functions defined in a module hold
+# such references; this script defines almost none, so it holds them here (enough for 65,536
+# instantiations of this FMU in one process).
+_REFERENCES_FOR_PYTHONFMU = [globals()] * 65536
+
+
+class PptcFmu2(_adapter, _layer, Fmi2Slave):
+    """The adapter's FMU for FMI 2.0; batched Real access goes straight to the adapter's fast path."""
+
+    get_real = _adapter.get_floats
+    set_real = _adapter.set_floats

@@ -1,0 +1,27 @@
+"""The FMI 3.0 co-simulation FMU of an adapter (pythonfmu3): the script ``pptc build --fmi 3`` ships.
+
+The FMI 3.0 twin of :mod:`fmus.fmi2`: ``pptc_variant.json`` beside it names the adapter module
+and the FMI 3.0 layer (:mod:`fmus.support3`); the FMU class is the adapter, then the layer,
+then pythonfmu3's ``Fmi3Slave``. The adapter's ``do_step`` returns a bool, which pythonfmu3
+maps as pythonfmu does (False: fmi3Discard), so the failure policy is the same.
+"""
+
+import importlib
+import json
+from pathlib import Path
+
+from pythonfmu3 import Fmi3Slave
+
+# which adapter this FMU is: read at import time, since the class below derives from it
+_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
+_VARIANT = {"adapter": "fmus.controller_fmu", "support": "fmus.support3",
+            **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
+_adapter = importlib.import_module(_VARIANT["adapter"]).Adapter
+_layer = importlib.import_module(_VARIANT["support"]).Fmi3Layer
+
+
+class PptcFmu3(_adapter, _layer, Fmi3Slave):
+    """The adapter's FMU for FMI 3.0; batched Float64 access goes straight to the adapter's fast path."""
+
+    get_float64 = _adapter.get_floats
+    set_float64 = _adapter.set_floats

@@ -1,0 +1,85 @@
+"""The FMI 3.0 layer (pythonfmu3): registers an adapter's :class:`~fmus.core.Interface`; no mathematics here.
+
+:class:`Fmi3Layer` is mixed in between an adapter and ``pythonfmu3.Fmi3Slave`` (see
+:mod:`fmus.fmi3`); it is the FMI 3.0 counterpart of :class:`fmus.support.Fmi2Layer` and
+registers the same interface: the same names, value references, units, descriptions and
+start values, with the FMI 3.0 types (Real -> Float64, Integer -> Int32, Boolean ->
+Boolean). ``to_xml`` adds what pythonfmu3 0.3.4 does not write:
+
+- the output dependencies (``ModelStructure/Output`` ``dependencies`` by value reference;
+  ``dependencies=""``: none at the same communication point);
+- ``UnitDefinitions`` (units are written from the interface, with their SI base units);
+- the independent variable ``time`` (FMI 3.0 requires one), after every other variable so
+  that the value references stay those of the FMI 2.0 FMU.
+"""
+
+from __future__ import annotations
+
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu3 import Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability, Float64, Int32
+
+__all__ = ["Fmi3Layer", "finish_model_description"]
+
+_CLASSES = {"Integer": Int32, "Boolean": Boolean}
+
+
+def _variable(v, getter, setter):
+    kwargs = dict(causality=Fmi3Causality[v.causality], variability=Fmi3Variability[v.variability],
+                  description=v.description, getter=getter, setter=setter)
+    if v.initial is not None:
+        kwargs["initial"] = Fmi3Initial[v.initial]
+    if v.start is not None:
+        kwargs["start"] = v.start
+    if v.type == "Real":
+        return Float64(v.name, unit=v.unit, **kwargs)
+    return _CLASSES[v.type](v.name, **kwargs)
+
+
+class Fmi3Layer:
+    """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO)."""
+
+    def register_interface(self, interface, accessors: dict) -> None:
+        """Register every variable of ``interface``; ``accessors``: name -> (getter, setter).
+
+        A name without accessors gets pythonfmu3's default (the adapter's attribute of that name)."""
+        self.interface_description = interface
+        for key, value in self.metadata.items():
+            setattr(self, key, value)
+        self.default_experiment = DefaultExperiment(*self.experiment)
+        for v in interface.variables:
+            self.register_variable(_variable(v, *accessors.get(v.name, (None, None))))
+
+    def log_error(self, message: str) -> None:
+        """Log ``message`` at level error through the FMU logger."""
+        self.log(message, Fmi3Status.error)
+
+    def to_xml(self, model_options=dict()):
+        return finish_model_description(super().to_xml(model_options), self.interface_description)
+
+
+def finish_model_description(root: Element, interface) -> Element:
+    """Add UnitDefinitions, output dependencies and the independent ``time`` to pythonfmu3's model description."""
+    variables = interface.variables
+    units = interface.units()
+    if units and root.find("UnitDefinitions") is None:
+        node = Element("UnitDefinitions")
+        for name, exponents in units.items():
+            unit = SubElement(node, "Unit", name=name)
+            SubElement(unit, "BaseUnit", exponents) if exponents else None
+        position = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(position, node)
+    model_variables = root.find("ModelVariables")
+    SubElement(model_variables, "Float64", name="time", valueReference=str(len(variables)),
+               causality="independent", variability="continuous", description="simulation time")
+    structure = root.find("ModelStructure")
+    vr = {v.name: i for i, v in enumerate(variables)}
+    by_vr = {int(u.get("valueReference")): u for u in structure.findall("Output")}
+    for v in variables:
+        if v.depends_on is None:
+            continue
+        node = by_vr[vr[v.name]]
+        node.set("dependencies", " ".join(str(vr[i]) for i in v.depends_on))
+        if v.depends_on:
+            node.set("dependenciesKind", " ".join("dependent" for _ in v.depends_on))
+    return root
