@@ -8,8 +8,8 @@
 - the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
   :func:`step_reporting`, :func:`first_non_finite`.
 
-Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4 constraints, measured in
-``tests/test_fmu_errors.py`` and ``tests/test_fmi3.py``):
+Failure policy (pythonfmu 0.7.0 constraints, measured in ``tests/test_fmu_errors.py``; read from
+pythonfmu3 0.3.4's source for FMI 3.0, not yet tested):
 
 - pythonfmu turns any Python exception into fmi2Fatal (pythonfmu3: fmi3Error or
   fmi3Fatal) and passes only "unknown error" on; after fmi2Fatal FMI 2.0 allows no
