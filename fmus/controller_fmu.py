@@ -147,6 +147,7 @@ class ControllerFmu(Fmi2Slave):
                                         initial=Fmi2Initial.calculated, description=description,
                                         getter=self._output_getter(index)))
         # the norms depend on the weights only (no direct feedthrough): their own cache
+        self._norm_vrs = [len(self.vars) + i for i in range(n)]
         for i in range(1, n + 1):
             self.register_variable(Real(f"theta{i}_norm", causality=Fmi2Causality.output,
                                         variability=Fmi2Variability.continuous, initial=Fmi2Initial.calculated,
@@ -219,13 +220,16 @@ class ControllerFmu(Fmi2Slave):
         key = tuple(vrs)
         plan = self._read_plans.get(key)
         if plan is None:
-            index = {self.vars[vr].value_reference: i for i, vr in enumerate(self._law_vrs)}
-            plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) else False
+            index = {self.vars[vr].value_reference: i for i, vr in enumerate(self._law_vrs + self._norm_vrs)}
+            plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) and any(
+                vr in self._law_vrs for vr in key) else False     # norms alone: no evaluation
         if plan is False:
             return _support.get_real(self, vrs)
         if self._out is None or self._out_time != self.time:
             self._evaluate()
         values = self._values
+        if max(plan) >= len(values):                # law outputs and weight norms in one read
+            values = values + [self._norm_getter(i)() for i in range(self.order)]
         return [float(values[i]) for i in plan]
 
     def set_real(self, vrs, values):

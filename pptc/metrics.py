@@ -64,6 +64,44 @@ class LoopMetrics:
             self.ring[self.count % self.window] = e * e
         self.count += 1
 
+    def update_columns(self, columns: dict) -> None:
+        """The state that :meth:`update` at every sample would leave, from whole columns at once.
+
+        ``columns`` maps ``e1``, ``bound_ratio``, ``v``, ``aleph`` (those of the loop's slots
+        that are set) to float arrays holding every sample in order; the results are the same
+        floats: maxima taken over the samples above 0 (NaN never counts, as in ``update``), the
+        total variation summed in order (``np.add.accumulate`` adds one term after the other),
+        the ring buffer holding the same squares at the same places."""
+        with np.errstate(all="ignore"):         # overflow to inf as Python's floats do
+            self._update_columns(columns)
+
+    def _update_columns(self, columns: dict) -> None:
+        n = None
+        for key, attr in (("bound_ratio", "ratio"), ("v", "v"), ("aleph", "aleph"), ("e1", "e1")):
+            if getattr(self, attr) is not None:
+                n = len(columns[key])
+        if n is None:
+            return
+        if self.ratio is not None:
+            self.max_ratio = _max_above(self.max_ratio, np.asarray(columns["bound_ratio"], dtype=float))
+        if self.v is not None and n:
+            v = np.asarray(columns["v"], dtype=float)
+            self.max_v = _max_above(self.max_v, np.abs(v))
+            steps = np.abs(np.diff(v)) if self.v_prev is None else np.abs(np.diff(np.concatenate(([self.v_prev], v))))
+            if steps.size:
+                self.tv = float(np.add.accumulate(np.concatenate(([self.tv], steps)))[-1])
+            self.v_prev = float(v[-1])
+        if self.aleph is not None:
+            self.max_aleph = _max_above(self.max_aleph, np.abs(np.asarray(columns["aleph"], dtype=float)))
+        if self.e1 is not None:
+            e = np.asarray(columns["e1"], dtype=float)
+            first = max(0, n - self.window)
+            where = (np.arange(first, n) + self.count) % self.window
+            ring = np.array(self.ring)
+            ring[where] = e[first:] * e[first:]
+            self.ring = ring.tolist()
+        self.count += n
+
     def summary(self, duration: float, v_series=None, step_recorded=None, min_frequency_hz=0.5) -> dict:
         n = min(self.count, self.window)
         rms = math.sqrt(sum(self.ring[:n] if self.count < self.window else self.ring) / n) if n else None
@@ -78,6 +116,12 @@ class LoopMetrics:
             "v_total_variation_per_s": self.tv / duration if self.v is not None and duration > 0 else None,
             "v_dominant_frequency_hz": freq,
         }
+
+
+def _max_above(current: float, values) -> float:
+    """What ``if x > current: current = x`` over ``values`` leaves."""
+    above = values[values > current]
+    return float(above.max()) if above.size else current
 
 
 def dominant_frequency(v, dt: float, min_frequency_hz: float = 0.5):

@@ -37,6 +37,7 @@ from .build import build_all, build_description, default_fmu_dir, fmu_path
 from .master import CoSimulation, ConfigurationError, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
 from .master.fmu import load_model_description
 from .metrics import LoopMetrics
+from .rowformat import row_writer
 from .scenario import Scenario
 
 __all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir"]
@@ -221,7 +222,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         (lambda row, get=operator.itemgetter(0, *[i + 1 for i in numeric]): get(row))
     loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
                          scenario.step) for a in scenario.analysis]
-    updates = [m.update for m in loops]
+    after_run = _metrics_after_run(scenario, sim)
+    updates = [] if after_run else [m.update for m in loops]
     dec = scenario.decimation
     n_steps = experiment.steps
     buffer = array("d")
@@ -238,9 +240,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     # csv module semantics: a field is quoted when it holds a comma, a quote or a line break;
     # floats are written with repr (the shortest form that reads back exactly)
     results = open(out_dir / "results.csv", "w", encoding="utf-8", newline="")
-    writer = csv.writer(results, lineterminator="\n")
-    writer.writerow(["time"] + record)
-    write = writer.writerow
+    csv.writer(results, lineterminator="\n").writerow(["time"] + record)
+    rows = row_writer(results, len(numeric) == len(record), len(record) + 1)    # csv's bytes, in chunks
+    write = rows.writerow
 
     def observer(k, t, vals):
         for update in updates:
@@ -254,7 +256,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
             if bar is not None:
                 bar.n = k
                 bar.refresh()
-            results.flush()
+            rows.flush()
         return stop.signal is not None
 
     status, message, failure = "ok", "", None
@@ -280,13 +282,20 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
             message = f"{stop.signal} at t = {t_now:.9g} s" if t_now is not None else f"{stop.signal}"
     finally:
         wall = time.perf_counter() - wall0
-        results.close()
+        try:
+            rows.flush()
+        finally:
+            results.close()
         if bar is not None:
             bar.close()
 
     width = len(numeric) + 1
     data = np.frombuffer(buffer, dtype=float).reshape(-1, width) if len(buffer) else np.empty((0, width))
     columns = {"time": data[:, 0], **{record[i]: data[:, j + 1] for j, i in enumerate(numeric)}}
+    if after_run:
+        for loop, spec in zip(loops, scenario.analysis):
+            loop.update_columns({key: columns[spec.signals[key]] for key in METRIC_SIGNALS
+                                 if isinstance(spec.signals.get(key), str)})
     t_end = last["t"]
     duration = (t_end - scenario.start) if t_end is not None else 0.0
     step_recorded = scenario.step * dec
@@ -336,6 +345,17 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         _write_json_atomic(out_dir / "summary.json", summary)
     code = EXIT_CODES[status] if not at_init else EXIT_USAGE
     return RunOutcome(status, code, out_dir, summary)
+
+
+METRIC_SIGNALS = ("e1", "bound_ratio", "v", "aleph")
+
+
+def _metrics_after_run(scenario: Scenario, sim: CoSimulation) -> bool:
+    """Every step recorded and the metrics' signals Real: the metrics are computed after the run from
+    the recorded columns (:meth:`LoopMetrics.update_columns`, the same values), not at every step."""
+    return scenario.decimation == 1 and all(
+        sim.variable_type(a.signals[key]) == "Real" for a in scenario.analysis for key in METRIC_SIGNALS
+        if isinstance(a.signals.get(key), str))
 
 
 def _figures(out_dir, columns, scenario, violation_time):

@@ -26,7 +26,7 @@ from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .fmilog import FmuLog
 from .fmu import FmuInstance, load_model_description
 from .names import hint as closest_hint
-from .schedule import make_plan
+from .schedule import Stage, make_plan
 from .system import ORDERS, Experiment, System, split_name
 
 __all__ = ["CoSimulation", "validate_system"]
@@ -182,6 +182,26 @@ def _no_feedthrough(spec, desc) -> frozenset:
     return frozenset(spec.no_feedthrough or ())
 
 
+def _fewer_reads(stages: list) -> list:
+    """Gauss-Seidel stages with fewer calls: a read that feeds no input at this point (a recorded
+    output, like the weight norms, read early only because it has no direct feedthrough) joins
+    the instance's last read. Its value is the same there: the inputs written in between are
+    ones it does not depend on (otherwise its stage would come after them)."""
+    fed = {slot for st in stages if st.kind == "set" for slot in st.slots}
+    last = {st.instance: i for i, st in enumerate(stages) if st.kind == "get"}
+    out = [Stage(st.kind, st.instance, list(st.variables), list(st.slots)) for st in stages]
+    for i, st in enumerate(out):
+        if st.kind != "get" or last[st.instance] == i:
+            continue
+        moved = [j for j, slot in enumerate(st.slots) if slot not in fed]
+        target = out[last[st.instance]]
+        target.variables += [st.variables[j] for j in moved]
+        target.slots += [st.slots[j] for j in moved]
+        st.variables = [v for j, v in enumerate(st.variables) if j not in moved]
+        st.slots = [s for j, s in enumerate(st.slots) if j not in moved]
+    return [st for st in out if st.variables]
+
+
 class _Description:
     """Model description of one instance, before it is instantiated."""
 
@@ -260,7 +280,8 @@ class CoSimulation:
     def _compile(self, plan, no_set=None):
         """The plan as a list of closures over prepared accessors (without writes to ``no_set``)."""
         ops, vals = [], self.values
-        for stage in plan.stages:
+        stages = _fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" else plan.stages
+        for stage in stages:
             if stage.kind == "set" and stage.instance == no_set:
                 continue
             inst = self.instances[stage.instance]

@@ -1,14 +1,17 @@
 """One FMU instance through fmpy: model description, lifecycle, fast batched access.
 
 The hot path (get/set of a fixed list of value references, doStep) calls the
-FMI functions that fmpy has loaded with preallocated ctypes arrays, avoiding
-fmpy's per-call array allocation; every status is still checked.
+FMI 2.0 functions straight from fmpy's library handle, as fresh function
+pointers without ``argtypes``, with every argument a prebuilt ctypes object
+(component, value references, count, value array; doStep's time and step in
+reused ``c_double``): ctypes then converts nothing and checks nothing per call
+(:func:`_raw_function`). Every status is still checked.
 """
 
 from __future__ import annotations
 
 import shutil
-from ctypes import byref, c_char_p, c_double, c_int, c_uint
+from ctypes import byref, c_char_p, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 
 from fmpy import extract
@@ -38,6 +41,15 @@ def load_model_description(path: Path):
     return check_fmu_archive(Path(path))
 
 
+def _raw_function(fmu, fname: str):
+    """``fname`` from the FMU's shared library as a new function pointer without ``argtypes``
+    (``CDLL[name]`` does not cache: fmpy's own pointer keeps its argtypes). Called only with
+    ctypes objects of exactly the FMI 2.0 types, so no conversion is needed; restype fmi2Status."""
+    func = fmu.dll[fname]
+    func.restype = c_int
+    return func
+
+
 class _Access:
     """A prepared get or set of fixed variables of one type."""
 
@@ -46,11 +58,11 @@ class _Access:
     def __init__(self, owner: "FmuInstance", kind: str, type_: str, vrs: list[int]):
         fname = (_GET if kind == "get" else _SET)[type_]
         self.owner, self.name = owner, fname
-        self.func = owner.fmu._functions[fname]
-        self.component = owner.fmu.component
-        self.n = len(vrs)
-        self.vrs = (c_uint * self.n)(*vrs)
-        self.values = (_CTYPE[type_] * self.n)()
+        self.func = _raw_function(owner.fmu, fname)
+        self.component = c_void_p(owner.fmu.component)
+        self.n = c_size_t(len(vrs))
+        self.vrs = (c_uint * len(vrs))(*vrs)
+        self.values = (_CTYPE[type_] * len(vrs))()
 
     def get(self):
         """Read the variables; returns the ctypes array (index it, do not keep it)."""
@@ -96,7 +108,9 @@ class FmuInstance:
             self._instantiated = False
             self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=log.callbacks(), loggingOn=True))
             self._instantiated = True
-            self._do_step = self.fmu._functions["fmi2DoStep"]
+            self._do_step = _raw_function(self.fmu, "fmi2DoStep")
+            self._component = c_void_p(self.fmu.component)
+            self._t, self._h, self._no_set_state = c_double(), c_double(), c_int(1)
         except BaseException:
             shutil.rmtree(self.dir, ignore_errors=True)
             raise
@@ -160,7 +174,8 @@ class FmuInstance:
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
-        status = self._do_step(self.fmu.component, t, h, 1)
+        self._t.value, self._h.value = t, h
+        status = self._do_step(self._component, self._t, self._h, self._no_set_state)
         if status > 1:
             if status == DISCARD and self._terminate_requested():
                 raise FmuTerminated(self.name, t, self._last_successful_time(t + h))

@@ -1,0 +1,96 @@
+"""The fast paths give what the plain ones give: row formatting, metrics after the run, fewer reads."""
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pptc.build import VARIANTS
+from pptc.master import algorithm
+from pptc.metrics import LoopMetrics
+from pptc.rowformat import ChunkedRows, format_rows, row_writer
+from pptc.run import prepare_run, run_scenario
+from pptc.scenario import load_scenario
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+BUILTIN = [v.name for v in VARIANTS]
+
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-2**31, 2**31 - 1),
+                   st.sampled_from([0.0, -0.0, 1e-5, 1e-4, 1e15, 1e16, 123456789012345678.0, 5e-324]))
+
+
+def _csv(rows):
+    f = io.StringIO()
+    w = csv.writer(f, lineterminator="\n")
+    for row in rows:
+        w.writerow(row)
+    return f.getvalue()
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(values, values, values), max_size=20))
+def test_chunked_rows_are_the_csv_modules_bytes(rows):
+    assert format_rows(rows) == _csv(rows)
+    f = io.StringIO()
+    w = ChunkedRows(f, chunk=3)
+    for row in rows:
+        w.writerow(row)
+    w.flush()
+    assert f.getvalue() == _csv(rows)
+
+
+def test_rows_with_strings_or_one_column_use_the_csv_module():
+    f = io.StringIO()
+    w = row_writer(f, numeric=False, width=3)
+    w.writerow((0.5, 'a, "b"', 2))
+    w.writerow(("x", "", 1.0))
+    w.flush()
+    assert f.getvalue() == _csv([(0.5, 'a, "b"', 2), ("x", "", 1.0)])
+    assert not isinstance(row_writer(f, numeric=True, width=1), ChunkedRows)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(allow_nan=True, allow_infinity=True, width=64)] * 4), max_size=40),
+       st.integers(1, 15))
+def test_metrics_after_the_run_equal_the_streamed_ones(samples, window):
+    slots = {"e1": 0, "bound_ratio": 1, "v": 2, "aleph": 3}
+    streamed, after = LoopMetrics("a", slots, 1.0, window), LoopMetrics("a", slots, 1.0, window)
+    for row in samples:
+        streamed.update(row)
+    data = np.array(samples, dtype=float).reshape(-1, 4)
+    after.update_columns({key: data[:, i] for key, i in slots.items()})
+    for attr in ("max_ratio", "max_v", "max_aleph", "tv", "count", "ring", "v_prev"):
+        a, b = getattr(streamed, attr), getattr(after, attr)
+        assert repr(a) == repr(b), attr        # the same floats, NaN included
+    assert repr(streamed.summary(2.0)) == repr(after.summary(2.0))
+
+
+def test_weight_norms_join_the_law_read(built_fmus):
+    """Example 1: the controller's weight norms (no feedthrough) are read with v, not in a call of their own."""
+    prepared = prepare_run(load_scenario(SCENARIOS / "example1.toml", BUILTIN), lambda *_: None)
+    stages = [(s.kind, s.instance, s.variables) for s in algorithm._fewer_reads(prepared.sim.plan.stages)]
+    law = ["v", "yr", "e1", "zeta1", "omega", "band_lower", "band_upper", "bound_ratio", "z2", "z3", "status"]
+    assert stages == [("get", "plant", ["x1", "x2", "x3"]), ("set", "controller", ["x1", "x2", "x3"]),
+                      ("get", "controller", law + ["theta1_norm", "theta2_norm", "theta3_norm"]),
+                      ("set", "plant", ["v"]), ("get", "plant", ["aleph"])]
+
+
+@pytest.mark.parametrize("name", ["example1", "example2"])
+def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatch, name):
+    """2 s of the example with every fast path, and with the per-call plan, csv module and streamed metrics."""
+    scenario = load_scenario(SCENARIOS / f"{name}.toml", BUILTIN).with_overrides(stop=2.0)
+    for folder in ("fast", "plain"):
+        (tmp_path / folder).mkdir()
+    fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
+    monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
+    monkeypatch.setattr("pptc.run.row_writer", lambda f, numeric, width: row_writer(f, False, width))
+    monkeypatch.setattr("pptc.run._metrics_after_run", lambda scenario, sim: False)
+    plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
+    assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
+    assert fast.summary["loops"] == plain.summary["loops"]
+    assert math.isfinite(fast.summary["max_bound_ratio"])
