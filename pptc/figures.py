@@ -12,15 +12,24 @@ Per analysis loop (file names carry the loop label when there are several):
 
 Long runs are thinned to at most ``MAX_POINTS`` points per line (every k-th sample:
 no averaging, so oscillations keep their amplitude).
+
+:class:`FigureProcess` draws them in a child process started at the beginning of a run: it
+imports matplotlib while the run goes on (a third of a second), then draws from the columns sent
+to it with the same :func:`write_figures` (the same PNG bytes). Anything wrong with the child
+(it cannot start, dies, answers nothing) and the figures are drawn in this process instead.
 """
 
 from __future__ import annotations
 
+import os
+import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_figures", "MAX_POINTS"]
+__all__ = ["write_figures", "FigureProcess", "MAX_POINTS"]
 
 MAX_POINTS = 20000
 
@@ -132,3 +141,74 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None) -
             ax.legend(loc="upper right")
             save(fig, "errors_compared.png")
     return written
+
+
+class FigureProcess:
+    """A child process (``python -m pptc.figures``) that imports matplotlib now and draws later.
+
+    ``draw`` sends the columns and waits for the figures; ``close`` ends the child when no
+    figures are wanted (it also ends by itself when this process goes away: its stdin closes).
+    It ignores SIGINT: an interrupted run ends it through ``close``."""
+
+    def __init__(self) -> None:
+        self._proc = None
+        try:
+            root = str(Path(__file__).resolve().parent.parent)
+            env = {**os.environ, "PYTHONPATH": os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p])}
+            self._proc = subprocess.Popen([sys.executable, "-m", "pptc.figures"], stdin=subprocess.PIPE,
+                                          stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
+        except OSError:
+            self._proc = None
+
+    def draw(self, out_dir: Path, columns: dict, analysis, violation_time=None) -> list[Path]:
+        """:func:`write_figures` in the child (in this process if the child fails)."""
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            try:
+                message = (str(out_dir), {k: np.ascontiguousarray(v) for k, v in columns.items()}, list(analysis),
+                           violation_time)
+                out, _ = proc.communicate(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+                kind, value = pickle.loads(out)
+            except Exception:  # noqa: BLE001 - the child is a shortcut only
+                proc.kill()
+                proc.wait()
+            else:
+                if kind == "ok":
+                    return [Path(out_dir) / name for name in value]
+                raise RuntimeError(value)
+        return write_figures(out_dir, columns, analysis, violation_time)
+
+    def close(self) -> None:
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            try:
+                proc.communicate(pickle.dumps(None), timeout=10)
+            except Exception:  # noqa: BLE001
+                proc.kill()
+                proc.wait()
+
+
+def _serve() -> None:
+    """The child's side of :class:`FigureProcess`."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401 - imported now, while the run goes on
+
+    message = pickle.load(sys.stdin.buffer)
+    if message is None:
+        return
+    out_dir, columns, analysis, violation_time = message
+    try:
+        result = ("ok", [p.name for p in write_figures(Path(out_dir), columns, analysis, violation_time)])
+    except Exception as exc:  # noqa: BLE001 - reported to the parent as the in-process call would raise it
+        result = ("error", f"{type(exc).__name__}: {exc}")
+    sys.stdout.buffer.write(pickle.dumps(result))
+    sys.stdout.buffer.flush()
+
+
+if __name__ == "__main__":
+    _serve()

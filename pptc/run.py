@@ -212,6 +212,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring)."""
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
+    drawer = _figure_process() if figures else None     # imports matplotlib while the run goes on
     sim, record, paths, log = prepared.sim, prepared.record, prepared.paths, prepared.log
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     rec_slots = [sim.slot(r) for r in record]
@@ -338,11 +339,13 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     _write_json_atomic(out_dir / "summary.json", summary)
     if figures and data.shape[0] > 1 and status != "interrupted":
         try:
-            written = _figures(out_dir, columns, scenario, summary["violation_time"])
+            written = _figures(out_dir, columns, scenario, summary["violation_time"], drawer)
             summary["figures"] = [p.name for p in written]
         except Exception as exc:  # noqa: BLE001 - figures are a by-product; the results stand
             summary["figures_error"] = f"{type(exc).__name__}: {exc}"
         _write_json_atomic(out_dir / "summary.json", summary)
+    if drawer is not None:
+        drawer.close()
     code = EXIT_CODES[status] if not at_init else EXIT_USAGE
     return RunOutcome(status, code, out_dir, summary)
 
@@ -358,9 +361,17 @@ def _metrics_after_run(scenario: Scenario, sim: CoSimulation) -> bool:
         if isinstance(a.signals.get(key), str))
 
 
-def _figures(out_dir, columns, scenario, violation_time):
+def _figure_process():
+    from .figures import FigureProcess
+
+    return FigureProcess()
+
+
+def _figures(out_dir, columns, scenario, violation_time, drawer=None):
     from .figures import write_figures
 
+    if drawer is not None:
+        return drawer.draw(out_dir, columns, scenario.analysis, violation_time)
     return write_figures(out_dir, columns, scenario.analysis, violation_time)
 
 

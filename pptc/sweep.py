@@ -1,9 +1,11 @@
 """``pptc sweep``: run a study's points, each an independent co-simulation in its own process.
 
-Every point runs as a ``pptc run`` subprocess (pythonfmu runs all FMUs of a process in
-one interpreter, so two co-simulations never share a process). The same point function,
-:func:`run_point`, is used by the local executor (a thread pool whose threads wait on the
-subprocesses) and by a Dask distributed cluster (``--scheduler ADDRESS``: the function is
+Every point runs as ``pptc run`` in a process of its own (pythonfmu runs all FMUs of a process in
+one interpreter, so two co-simulations never run in one process at the same time). The same point
+function, :func:`run_point`, is used by the local executor (a thread pool whose threads each keep
+a worker process that runs its points one after the other, fresh FMU instances for each, and is
+replaced after a point that failed: :mod:`pptc.sweep_worker`) and by a Dask distributed cluster
+(a subprocess per point there) (``--scheduler ADDRESS``: the function is
 shipped to the workers, which need this project installed and the study's files at the same
 paths). A point that fails is recorded with its message; the study goes on. A point whose
 ``points/<id>/summary.json`` exists is not run again, unless it was interrupted.
@@ -25,6 +27,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import uuid
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
@@ -71,7 +74,7 @@ def run_point(spec: dict) -> dict:
         for name, value in spec["parameters"].items():
             cmd += ["--set", f"{name}={_format(value)}"]
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True)
+            proc = _run_cli(cmd)
             last_line = (proc.stderr.strip().splitlines() or [""])[-1]
             if proc.returncode in (130, -signal.SIGINT, -signal.SIGTERM) or last_line == "KeyboardInterrupt":
                 # interrupted: record nothing, so that the point runs again next time
@@ -100,6 +103,18 @@ def run_point(spec: dict) -> dict:
         finally:
             shutil.rmtree(work, ignore_errors=True)
     return _row(spec, json.loads((out / "summary.json").read_text()))
+
+
+_local = threading.local()      # a local pool's thread: its pptc.sweep_worker.Worker
+
+
+def _run_cli(cmd: list) -> subprocess.CompletedProcess:
+    """``cmd`` (``python -m pptc.cli ...``) in this thread's worker process, which runs many points
+    (see :mod:`pptc.sweep_worker`), or as a subprocess of its own (on a Dask worker)."""
+    worker = getattr(_local, "worker", None)
+    if worker is None:
+        return subprocess.run(cmd, capture_output=True, text=True)
+    return worker.run(cmd[3:])
 
 
 def _row(spec: dict, summary: dict) -> dict:
@@ -153,7 +168,15 @@ def _execute(specs, workers: int, scheduler: str | None, progress):
                 progress()
                 yield fut.result()
         return
-    pool = ThreadPoolExecutor(max_workers=max(1, workers))
+    from .sweep_worker import Worker
+
+    started = []
+
+    def start_worker():
+        _local.worker = Worker()
+        started.append(_local.worker)
+
+    pool = ThreadPoolExecutor(max_workers=max(1, workers), initializer=start_worker)
     try:
         futures = [pool.submit(run_point, s) for s in specs]
         for fut in as_completed(futures):
@@ -162,6 +185,8 @@ def _execute(specs, workers: int, scheduler: str | None, progress):
     finally:
         # on Ctrl-C: points not started are dropped; running ones end (they get the signal too)
         pool.shutdown(wait=True, cancel_futures=True)
+        for worker in started:
+            worker.close()
 
 
 def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler: str | None = None,
