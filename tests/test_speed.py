@@ -94,3 +94,47 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
     assert fast.summary["loops"] == plain.summary["loops"]
     assert math.isfinite(fast.summary["max_bound_ratio"])
+
+
+def test_figures_from_the_child_process_are_the_same_bytes(tmp_path):
+    from types import SimpleNamespace
+
+    from pptc.figures import FigureProcess, write_figures
+
+    t = np.linspace(0.0, 4.0, 401)
+    columns = {"time": t, "p.y": np.sin(t), "c.yr": np.sin(t) + 0.01, "c.v": np.cos(3 * t), "p.aleph": np.tanh(t)}
+    loop = SimpleNamespace(label="L", signals={"y": "p.y", "yr": "c.yr", "v": "c.v", "aleph": "p.aleph"})
+    (tmp_path / "here").mkdir()
+    (tmp_path / "child").mkdir()
+    here = write_figures(tmp_path / "here", columns, [loop])
+    child = FigureProcess().draw(tmp_path / "child", columns, [loop])
+    assert [p.name for p in child] == [p.name for p in here] == ["tracking.png", "v_aleph.png", "hysteresis_loop.png"]
+    for a, b in zip(here, child):
+        assert a.read_bytes() == b.read_bytes()
+
+
+def test_a_worker_runs_points_like_subprocesses_and_is_replaced_after_a_failure(tmp_path, built_fmus):
+    import subprocess
+    import sys
+
+    from pptc.sweep_worker import Worker
+
+    scenario = str(SCENARIOS / "example2.toml")
+    argv = lambda out, *extra: ["run", scenario, "--out", str(tmp_path / out), "--quiet", "--no-figures",  # noqa
+                                "--stop", "0.5", *extra]
+    worker = Worker()
+    try:
+        first = worker.run(argv("a"))
+        pid = worker._proc.pid
+        second = worker.run(argv("b", "--set", "plant.iota=2.0"))
+        assert (first.returncode, second.returncode) == (0, 0) and worker._proc.pid == pid     # reused
+        refused = worker.run(argv("c", "--set", "plant.nosuch=1"))
+        assert refused.returncode == 2 and "nosuch" in refused.stderr and worker._proc is None  # ended
+        again = worker.run(argv("d"))
+        assert again.returncode == 0 and worker._proc.pid != pid
+    finally:
+        worker.close()
+    plain = subprocess.run([sys.executable, "-m", "pptc.cli"] + argv("e", "--set", "plant.nosuch=1"),
+                           capture_output=True, text=True)
+    assert (plain.returncode, plain.stderr.strip().splitlines()[-1]) == (2, refused.stderr.strip().splitlines()[-1])
+    assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "d" / "results.csv").read_bytes()
