@@ -123,7 +123,10 @@ class ControllerAdapter(_fmu.Adapter):
         interface = controller_interface(n)
         self.register_interface(interface, self.accessors(interface))
         self.bind_floats()
-        self._law_vrs = {interface.value_reference(name): i for i, (name, _) in enumerate(_evaluation.output_names(n))}
+        names = _evaluation.output_names(n)
+        self._law_vrs = {interface.value_reference(name): i for i, (name, _) in enumerate(names)}
+        # the weight norms may come in the same read, after the law outputs (index len(names) + i)
+        self._norm_vrs = {interface.value_reference(f"theta{i + 1}_norm"): len(names) + i for i in range(n)}
         self._read_plans = {}
 
     @staticmethod
@@ -192,12 +195,16 @@ class ControllerAdapter(_fmu.Adapter):
         key = tuple(vrs)
         plan = self._read_plans.get(key)
         if plan is None:
-            index = self._law_vrs
-            plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) else False
+            law = self._law_vrs
+            index = {**law, **self._norm_vrs}
+            plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) and any(
+                vr in law for vr in key) else False     # norms alone: no evaluation
         if plan is False:
             return _fmu.Adapter.get_floats(self, vrs)
         ev = self._ev
         values = (ev if ev is not None else self._evaluate()).values
+        if max(plan) >= len(values):                # law outputs and weight norms in one read
+            values = list(values) + [self._norm_getter(i)() for i in range(self.order)]
         return [float(values[i]) for i in plan]
 
     # -- model ------------------------------------------------------------------------------
