@@ -18,6 +18,7 @@ from typing import Sequence
 
 from .errors import InitialErrorOutsideBand
 from .law import LawOutput, PPTCLaw
+from .lawgen import compile_law, compile_theta_step
 from .parameters import ControllerParameters
 from .performance import Band, PerformanceFunction
 from .trajectory import SineTrajectory
@@ -63,6 +64,7 @@ class SampledController:
         self.params = params
         self.band = resolve_band(params, t0, x1_0, yr0)
         self.law = PPTCLaw(params, self.band)
+        self._bind_law()
         if params.theta0 is None:
             self.thetas = [[0.0] * s for s in self.law.sizes]
         else:
@@ -85,6 +87,7 @@ class SampledController:
         self.params = params
         self.band = Band(*state["band"])
         self.law = PPTCLaw(params, self.band)
+        self._bind_law()
         sizes = self.law.sizes
         self.thetas = [[0.0] * s for s in sizes]
         self.g = [[0.0] * s for s in sizes]
@@ -97,20 +100,28 @@ class SampledController:
     def order(self) -> int:
         return self.params.order
 
+    def _bind_law(self) -> None:
+        """The law as straight-line code for this configuration (:mod:`controller.lawgen`, bit-identical to
+        :meth:`PPTCLaw.evaluate`); the generic law where none is generated (the RBF approximator)."""
+        self._evaluate = compile_law(self.law)
+        self._step = compile_theta_step(self.law.sizes)
+
     def output(self, t: float, x: Sequence[float], yr: float | None = None) -> LawOutput:
         """Evaluate the law at ``(t, x)`` with the current theta; hold its regressors.
 
         ``yr`` replaces the internal reference when given.
         """
-        out = self.law.evaluate(t, x, self.thetas, yr=yr)
+        fast = self._evaluate
+        out = fast(t, x, self.thetas, yr) if fast is not None else self.law.evaluate(t, x, self.thetas, yr=yr)
         self.g = out.g
         self.t = t
         self.last = out
         return out
 
     def advance(self, h: float) -> None:
-        """Advance theta over one step ``h`` with the held regressors."""
-        self.thetas = self.law.theta_step(self.thetas, self.g, h)
+        """Advance theta over one step ``h`` with the held regressors (exact update, docs/equations.md, section 6)."""
+        E, F = self.law.step_coefficients(h)
+        self.thetas = self._step(self.thetas, self.g, E, F)
         self.t = self.t + h
 
     def theta_norms(self) -> list[float]:
@@ -137,5 +148,6 @@ class SampledController:
         if band != self.band:
             self.band = band
             self.law = PPTCLaw(self.params, band)
+            self._bind_law()
         self.thetas, self.g, self.t = thetas, g, float(state["t"])
         self.last = None

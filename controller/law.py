@@ -150,12 +150,16 @@ class PPTCLaw:
         """theta_i' = g_i - sigma_i theta_i (eqs. 30, 52, 69)."""
         return [[gj - si * tj for gj, tj in zip(gi, th)] for gi, si, th in zip(g, self.params.sigma, thetas)]
 
-    def theta_step(self, thetas: Sequence[Sequence], g: Sequence[Sequence], h: float) -> list[list]:
-        """Exact update of theta over a step ``h`` with the regressors ``g`` held (docs/equations.md, section 6)."""
+    def step_coefficients(self, h: float) -> tuple[list[float], list[float]]:
+        """``(E, F)`` of the exact update over ``h``: E_i = exp(-sigma_i h), F_i = (1 - E_i)/sigma_i."""
         coeffs = self._step_cache.get(h)
         if coeffs is None:
             E = [math.exp(-s * h) for s in self.params.sigma]
             F = [-math.expm1(-s * h) / s for s in self.params.sigma]
             coeffs = self._step_cache[h] = (E, F)
-        E, F = coeffs
+        return coeffs
+
+    def theta_step(self, thetas: Sequence[Sequence], g: Sequence[Sequence], h: float) -> list[list]:
+        """Exact update of theta over a step ``h`` with the regressors ``g`` held (docs/equations.md, section 6)."""
+        E, F = self.step_coefficients(h)
         return [[e * tj + f * gj for tj, gj in zip(th, gi)] for e, f, th, gi in zip(E, F, thetas, g)]

@@ -1,0 +1,171 @@
+"""Straight-line code for the MTN-PPTC law of one configuration, generated from the generic law.
+
+:meth:`controller.law.PPTCLaw.evaluate` loops over the n networks, builds each MTN basis
+P_m(s^(i)) (eq. 6) as a list and takes ``sum(map(mul, theta, P))``; per communication point
+that bookkeeping costs more than the arithmetic. For one configuration (order n, MTN order m,
+band, reference, gains) this module prints the same computation as one function without loops
+and compiles it once:
+
+- every monomial of eq. 6 is computed once for all networks, by the same parent-times-variable
+  chain as :class:`controller.basis.MTNBasis` (a monomial's parent does not depend on the
+  network's dimension, so the values are the same floats);
+- each ``theta^T P`` is written ``0.0 + t0*p0 + t1*p1 + ...``, which is what ``sum`` computes
+  (it starts from the integer 0 and adds left to right);
+- every other expression is the generic one, operand for operand (eqs. 10, 14, 20, 23-69).
+
+So the results are bit-identical to the generic law (``tests/test_lawgen.py`` checks random
+states, weights, references, both bands and the bound violation). The generic law stays the
+definition: it is what the continuous-time oracle differentiates by complex step, and what the
+RBF approximator uses. :func:`compile_theta_step` does the same for the exact theta update of
+docs/equations.md, section 6.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+
+from .errors import BoundViolation
+from .law import LawOutput, PPTCLaw
+
+__all__ = ["law_source", "compile_law", "theta_step_source", "compile_theta_step"]
+
+
+def _monomials(n: int, m: int):
+    """Every monomial of degree 1..m in n variables as (combo, parent combo, variable)."""
+    out = []
+    for degree in range(1, m + 1):
+        for combo in itertools.combinations_with_replacement(range(n), degree):
+            out.append((combo, combo[:-1] if degree > 1 else None, combo[-1]))
+    return out
+
+
+def _basis_combos(d: int, m: int):
+    """The combos of network with ``d`` inputs, in :class:`MTNBasis` order (degree, then lexicographic)."""
+    return [c for degree in range(1, m + 1) for c in itertools.combinations_with_replacement(range(d), degree)]
+
+
+def law_source(n: int, m: int) -> str:
+    """Python source of ``_make(constants) -> evaluate(t, x, thetas, yr=None)`` for order n, MTN order m."""
+    name = {}
+
+    def mono(combo):
+        return name.setdefault(combo, f"m{len(name)}")
+
+    lines = [
+        "def _make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf, k, r, iota_c):",
+        f"    {', '.join(f'k{i}' for i in range(n))}, = k",
+        f"    {', '.join(f'r{i}' for i in range(n))}, = r",
+        "    def evaluate(t, x, thetas, yr=None):",
+        "        ex = _exp(-w3 * t)",
+        "        omega = w1 * ex + w2",
+        "        if yr is None:",
+        "            yr = amp * _sin(freq * t + phase) + offset",
+        f"        {', '.join(f'x{i}' for i in range(n))}, = x",
+        "        e1 = x0 - yr",
+        "        ratio = e1 / (hi * omega) if e1 >= 0.0 else e1 / (lo * omega)",
+        "        if ratio >= vf:",
+        "            raise _BoundViolation(float(t), float(e1), hi * omega if e1 >= 0 else lo * omega, ratio, vf)",
+        "        arg = (e1 / omega - b) / a",
+        "        c = _cos(arg)",
+        "        zeta1 = _tan(arg)",
+        "        ybar = 1.0 / (a * omega * c * c)",
+        f"        {', '.join(f'th{i}' for i in range(n))}, = thetas",
+    ]
+    done = set()
+    s_names = ["zeta1"] + [f"z{i}" for i in range(1, n)]
+    g_names, alphas = [], []
+    for i in range(n):
+        d = i + 1
+        combos = _basis_combos(d, m)
+        if i > 0:
+            lines.append(f"        z{i} = x{i} - alpha")
+        for combo in combos:          # the monomials this network needs that are not computed yet
+            if combo in done:
+                continue
+            done.add(combo)
+            if len(combo) == 1:
+                lines.append(f"        {mono(combo)} = {s_names[combo[0]]}")
+            else:
+                lines.append(f"        {mono(combo)} = {mono(combo[:-1])} * {s_names[combo[-1]]}")
+        weights = [f"a{i}_{j}" for j in range(len(combos))]
+        lines.append(f"        {', '.join(weights)}, = th{i}")
+        dot = "0.0 + " + " + ".join(f"{w} * {mono(c)}" for w, c in zip(weights, combos))
+        lines.append(f"        dot = {dot}")
+        gain = "zeta1" if i == 0 else f"z{i}"
+        lines.append(f"        cg = r{i} * {gain}")
+        lines.append(f"        g{i} = [{', '.join(f'cg * {mono(c)}' for c in combos)}]")
+        g_names.append(f"g{i}")
+        if i == 0:
+            # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
+            lines.append("        alpha = -(k0 * zeta1 + dot) / ybar + (-w1 * w3 * ex / omega) * e1")
+            lines.append("        alpha1 = alpha")
+            alphas.append("alpha1")
+        else:
+            lines.append(f"        u = -k{i} * z{i} - dot")
+            if i < n - 1:
+                lines.append("        alpha = u")
+                lines.append(f"        alpha{i + 1} = u")
+                alphas.append(f"alpha{i + 1}")
+            else:
+                lines.append("        v = u / iota_c")
+    z_list = ", ".join(["e1"] + [f"z{i}" for i in range(1, n)])
+    lines.append(f"        return _LawOutput(v, yr, e1, zeta1, omega, [{z_list}], [{', '.join(alphas)}], "
+                 f"[{', '.join(g_names)}], ratio)")
+    lines.append("    return evaluate")
+    return "\n".join(lines) + "\n"
+
+
+def compile_law(law: PPTCLaw):
+    """``evaluate(t, x, thetas, yr=None) -> LawOutput``: :meth:`PPTCLaw.evaluate` (real arguments,
+    ``check=True``) as straight-line code, or None when the law uses the RBF approximator.
+
+    Raises :class:`~controller.errors.BoundViolation` exactly where the generic law does.
+    """
+    p = law.params
+    if p.approximator != "mtn":
+        return None
+    band = law.band
+    return _law_factory(p.order, p.m)(p.w1, p.w2, p.w3, p.yr_amplitude, p.yr_frequency, p.yr_phase, p.yr_offset,
+                              band.lo, band.hi, band.a, band.b, p.violation_fraction, tuple(p.k), tuple(p.r),
+                              p.iota_c)
+
+
+@functools.lru_cache(maxsize=None)
+def _law_factory(n: int, m: int):
+    """The compiled ``_make`` for order n and MTN order m (compiled once per process)."""
+    namespace = {"__builtins__": {"float": float}, "_exp": math.exp, "_sin": math.sin, "_cos": math.cos,
+                 "_tan": math.tan, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
+    exec(compile(law_source(n, m), f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
+    return namespace["_make"]
+
+
+def theta_step_source(sizes) -> str:
+    """Python source of ``step(thetas, g, E, F) -> new thetas``: theta_i <- E_i theta_i + F_i g_i."""
+    n = len(sizes)
+    lines = ["def step(thetas, g, E, F):",
+             f"    {', '.join(f'E{i}' for i in range(n))}, = E",
+             f"    {', '.join(f'F{i}' for i in range(n))}, = F",
+             f"    {', '.join(f'th{i}' for i in range(n))}, = thetas",
+             f"    {', '.join(f'g{i}' for i in range(n))}, = g"]
+    rows = []
+    for i, size in enumerate(sizes):
+        lines.append(f"    {', '.join(f't{i}_{j}' for j in range(size))}, = th{i}")
+        lines.append(f"    {', '.join(f'q{i}_{j}' for j in range(size))}, = g{i}")
+        rows.append("[" + ", ".join(f"E{i} * t{i}_{j} + F{i} * q{i}_{j}" for j in range(size)) + "]")
+    lines.append(f"    return [{', '.join(rows)}]")
+    return "\n".join(lines) + "\n"
+
+
+@functools.lru_cache(maxsize=None)
+def _step_factory(sizes: tuple):
+    namespace = {"__builtins__": {}}
+    exec(compile(theta_step_source(list(sizes)), "<theta step>", "exec"), namespace)  # noqa: S102 - our own source
+    return namespace["step"]
+
+
+def compile_theta_step(sizes):
+    """``step(thetas, g, E, F)``: the exact theta update of :meth:`PPTCLaw.theta_step` for weight vectors
+    of ``sizes``, unrolled (E, F from :meth:`PPTCLaw.step_coefficients`)."""
+    return _step_factory(tuple(sizes))
