@@ -75,10 +75,7 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
 
     ``units``: ``{"instance.variable": unit}`` (default: the run folder's provenance.json);
     ``fmt``: png, svg or pdf; ``only``: names from :data:`FIGURES` to draw (default all)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from . import mpl
 
     out_dir = Path(out_dir)
     written = []
@@ -94,7 +91,6 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
         # fixed margins: tight_layout took a third of the figures' time and these layouts are simple
         fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         written.append(path)
 
     def col(name):
@@ -111,7 +107,7 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
         title = f" ({loop.label})" if many else ""
         y, yr = col(sig.get("y")), col(sig.get("yr"))
         if (y is not None or yr is not None) and "tracking" in wanted:
-            fig, ax = plt.subplots(figsize=(7, 3.6))
+            fig, ax = mpl.subplots(figsize=(7, 3.6))
             if yr is not None:
                 ax.plot(*_thin(t, yr), "r--", lw=1.2, label="$y_r$")
             if y is not None:
@@ -123,7 +119,7 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
             save(fig, f"tracking{suffix}.png")
         e1 = col(sig.get("e1"))
         if e1 is not None and "error_funnel" in wanted:
-            fig, ax = plt.subplots(figsize=(7, 3.6))
+            fig, ax = mpl.subplots(figsize=(7, 3.6))
             lo, hi = col(sig.get("band_lower")), col(sig.get("band_upper"))
             if lo is not None and hi is not None:
                 ax.plot(*_thin(t, hi), "r--", lw=1.0, label="band edges")
@@ -136,7 +132,7 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
             save(fig, f"error_funnel{suffix}.png")
         states = [col(s) for s in sig.get("states", [])]
         if states and all(s is not None for s in states) and "states" in wanted:
-            fig, axes = plt.subplots(len(states), 1, figsize=(7, 1.9 * len(states) + 0.6), sharex=True)
+            fig, axes = mpl.subplots(len(states), 1, figsize=(7, 1.9 * len(states) + 0.6), sharex=True)
             axes = np.atleast_1d(axes)
             for i, (ax, s) in enumerate(zip(axes, states), start=1):
                 ax.plot(*_thin(t, s), lw=0.7)
@@ -146,7 +142,7 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
             save(fig, f"states{suffix}.png")
         v, aleph = col(sig.get("v")), col(sig.get("aleph"))
         if v is not None and aleph is not None and "v_aleph" in wanted:
-            fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 4.6), sharex=True)
+            fig, (a1, a2) = mpl.subplots(2, 1, figsize=(7, 4.6), sharex=True)
             a1.plot(*_thin(t, aleph), "b-", lw=0.6)
             a1.set_ylabel(unit(sig.get("aleph"), "aleph"))
             a1.set_title(f"Hysteresis output $\\aleph$ and input $v${title}", loc="left")
@@ -155,14 +151,14 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
             save(fig, f"v_aleph{suffix}.png")
         if v is not None and aleph is not None and "hysteresis_loop" in wanted:
             half = t >= t[0] + 0.5 * (t[-1] - t[0])     # the steady oscillation, past the start-up transient
-            fig, ax = plt.subplots(figsize=(5.2, 4.4))
+            fig, ax = mpl.subplots(figsize=(5.2, 4.4))
             ax.plot(*_thin(v[half], aleph[half]), "b-", lw=0.4)
             ax.set(xlabel=unit(sig.get("v"), "input $v$"), ylabel=unit(sig.get("aleph"), "output aleph"))
             ax.set_title(f"Hysteresis loop, t >= {t[half][0]:.3g} s{title}", loc="left")
             save(fig, f"hysteresis_loop{suffix}.png")
         norms = [col(s) for s in sig.get("theta_norms", [])]
         if norms and all(s is not None for s in norms) and "theta_norms" in wanted:
-            fig, ax = plt.subplots(figsize=(7, 3.6))
+            fig, ax = mpl.subplots(figsize=(7, 3.6))
             for i, s in enumerate(norms, start=1):
                 ax.plot(*_thin(t, s), lw=0.9, label=f"$\\|\\hat\\theta_{i}\\|$")
             ax.set(xlabel="time (s)", ylabel=unit(sig["theta_norms"][0], "norm"))
@@ -174,7 +170,7 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
                  for a in analysis]
         loops = [lp for lp in loops if lp[1] is not None]
         if len(loops) > 1:
-            fig, ax = plt.subplots(figsize=(7, 3.6))
+            fig, ax = mpl.subplots(figsize=(7, 3.6))
             for label, e1, _, _ in loops:
                 ax.plot(*_thin(t, e1), lw=0.8, label=f"$e_1$, {label}")
             lo, hi = loops[0][2], loops[0][3]
@@ -238,10 +234,8 @@ def _serve() -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot  # noqa: F401 - imported now, while the run goes on
+    import matplotlib.figure  # noqa: F401 - imported now, while the run goes on
+    import matplotlib.backends.backend_agg  # noqa: F401
 
     message = pickle.load(sys.stdin.buffer)
     if message is None:

@@ -143,13 +143,10 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
     except OSError as exc:
         raise PlotError(f"cannot write to {out_dir}: {exc.strerror or exc}") from None
 
-    import matplotlib
+    from . import mpl
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_e, ax_v, ax_y) = plt.subplots(3, 1, figsize=(8, 8.4), sharex=True)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, (ax_e, ax_v, ax_y) = mpl.subplots(3, 1, figsize=(8, 8.4), sharex=True)
+    colours = mpl.colour_cycle()
     units = runs[0].provenance.get("units", {})
     for k, (run, loop, label) in enumerate(zip(runs, loops, labels)):
         if loop is None:
@@ -185,7 +182,6 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
     fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.07, hspace=0.3)
     figure = out_dir / f"compare.{fmt}"
     fig.savefig(figure, dpi=110)
-    plt.close(fig)
     return rows, [out_dir / "compare.csv", figure]
 
 

@@ -16,10 +16,7 @@ def _ratio(row):
 
 
 def write_sweep_figures(out_dir: Path, study, rows: list[dict]) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from . import mpl
 
     written = []
     for block in study.blocks:
@@ -31,7 +28,7 @@ def write_sweep_figures(out_dir: Path, study, rows: list[dict]) -> list[Path]:
         failed = np.array([r["status"] == "error" for r in brows])
         ratio = np.array([_ratio(r) for r in brows])
         x = np.array([float(r[labels[0]]) for r in brows])
-        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        fig, ax = mpl.subplots(figsize=(6.4, 4.2))
         if len(labels) == 1:
             ax.axhline(1.0, color="k", lw=0.8, ls="--", label="band edge")
             for mask, style, label in ((held, "go", "funnel held"), (~held & ~failed, "rx", "violated"),
@@ -59,12 +56,11 @@ def write_sweep_figures(out_dir: Path, study, rows: list[dict]) -> list[Path]:
         fig.tight_layout()
         path = Path(out_dir) / f"funnel_{block.name}.png"
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         written.append(path)
     ratios = np.array([_ratio(r) for r in rows])
     ratios = ratios[np.isfinite(ratios)]
     if ratios.size:
-        fig, ax = plt.subplots(figsize=(6.4, 3.8))
+        fig, ax = mpl.subplots(figsize=(6.4, 3.8))
         ax.hist(np.minimum(ratios, 2.0), bins=min(30, max(5, ratios.size // 2)), color="tab:blue")
         ax.axvline(1.0, color="r", ls="--", label="band edge")
         ax.set(xlabel="max |e1| / band edge (clipped at 2)", ylabel="points",
@@ -73,6 +69,5 @@ def write_sweep_figures(out_dir: Path, study, rows: list[dict]) -> list[Path]:
         fig.tight_layout()
         path = Path(out_dir) / "max_bound_ratio_distribution.png"
         fig.savefig(path, dpi=110)
-        plt.close(fig)
         written.append(path)
     return written
