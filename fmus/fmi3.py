@@ -19,6 +19,16 @@ _VARIANT = {"adapter": "fmus.controller_fmu", "support": "fmus.support3",
 _adapter = importlib.import_module(_VARIANT["adapter"]).Adapter
 _layer = importlib.import_module(_VARIANT["support"]).Fmi3Layer
 
+# No guard like fmus/fmi2.py's _REFERENCES_FOR_PYTHONFMU: pythonfmu3 0.3.4's binary imports this
+# script with PyImport_ImportModule (a new reference, released once) instead of re-executing it in
+# a borrowed namespace, so instantiating does not drain the module's references
+# (tests/test_fmi3_fmus.py instantiates 300 times). It does insert the resources folder into
+# sys.path once per instantiation (a harmless growth of sys.path).
+#
+# pythonfmu3 0.3.4's fmi3EnterInitializationMode ignores its startTime (setup_experiment is never
+# called): the adapter's time starts at 0. The master refuses an FMI 3.0 pythonfmu3 FMU in a
+# scenario whose experiment.start is not 0 (pptc/master/fmu.py).
+
 
 class PptcFmu3(_adapter, _layer, Fmi3Slave):
     """The adapter's FMU for FMI 3.0; batched Float64 access goes straight to the adapter's fast path."""
