@@ -36,11 +36,9 @@ class UserError(Exception):
 def _cmd_build(args) -> int:
     from plant import DescriptionError
 
-    from .build import CONTROLLER_ORDERS, DEFAULT_BUILD, VARIANTS, build_all, build_description
+    from .build import CONTROLLER_ORDERS, DEFAULT_BUILD, FMI3_PREFIX, VARIANTS, Fmi3Description, build_all, \
+        build_description
 
-    if args.fmi != 2:
-        raise UserError(f"--fmi {args.fmi}: only FMI 2.0 FMUs are built; pythonfmu3 would need a second adapter "
-                        f"layer and an FMI 3 master path (README, 'Using the FMUs elsewhere', FMI 3.0)")
     if args.reference_table is not None or args.name is not None:
         return _build_reference_table(args)
     known = [v.name for v in VARIANTS]
@@ -60,6 +58,9 @@ def _cmd_build(args) -> int:
         raise UserError(f"--out {out}: exists and is not a directory")
     log = (lambda *_: None) if args.quiet else print
     plants = list(args.plant or [])
+    if args.fmi == 3:       # the FMI 3.0 versions: into the fmi3/ subfolder of the FMU folder
+        names = [FMI3_PREFIX + n for n in names or DEFAULT_BUILD] if names or not plants else []
+        plants = [Fmi3Description(p) for p in plants]
     try:
         if names or not plants:
             build_all(out, force=args.force, names=names or DEFAULT_BUILD, log=log)
@@ -108,8 +109,12 @@ def _build_reference_table(args) -> int:
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
+    if args.fmi == 3:       # into the fmi3/ subfolder of the FMU folder, as the built-in ones
+        from .build import default_fmu_dir
+
+        out = (out if out is not None else default_fmu_dir()) / "fmi3"
     try:
-        path, rebuilt = build_reference_table(args.reference_table, args.name, out, force=args.force)
+        path, rebuilt = build_reference_table(args.reference_table, args.name, out, force=args.force, fmi=args.fmi)
     except ValueError as exc:
         raise UserError(" ".join(str(exc).split())) from None
     if not args.quiet:
@@ -399,7 +404,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--plant", metavar="FILE.toml", action="append",
                    help="build the plant FMU of a plant description file (repeatable; <name>.fmu)")
     b.add_argument("--all", action="store_true", help="build every built-in FMU (all controller orders)")
-    b.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (default 2)")
+    b.add_argument("--fmi", type=int, default=2, choices=(2, 3), help="FMI version (default 2); 3 builds the FMI 3.0 versions (pythonfmu3) into the fmi3/ "
+                        "subfolder of the FMU folder (DIR/fmi3 with --out DIR)")
     b.add_argument("--reference-table", metavar="FILE.csv",
                    help="build a reference FMU from a CSV of time,value (with --name; linear, held at the ends)")
     b.add_argument("--name", metavar="NAME", help="with --reference-table: the FMU's name (DIR/NAME.fmu)")
