@@ -98,6 +98,8 @@ def scenario_toml(scenario) -> str:
     lines += ["", "[experiment]", f"start = {_toml_value(float(scenario.start))}",
               f"stop = {_toml_value(float(scenario.stop))}", f"step = {_toml_value(float(scenario.step))}",
               f"order = {_toml_value(scenario.order)}"]
+    if getattr(scenario, "fmi", 2) != 2:
+        lines.append(f"fmi = {scenario.fmi}")
     for inst in scenario.instances:
         if inst.builtin:
             fmu = inst.builtin

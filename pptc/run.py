@@ -35,7 +35,7 @@ import numpy as np
 
 from .build import build_all, build_description, default_fmu_dir, fmu_path
 from .master import CoSimulation, ConfigurationError, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
-from .master.fmu import load_model_description
+from .master.fmu import load_model_description, start_time_problem
 from .metrics import LoopMetrics
 from .provenance import write_provenance
 from .scenario import Scenario
@@ -44,7 +44,8 @@ __all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_COD
 
 EXIT_CODES = {"ok": 0, "terminated": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
 EXIT_USAGE = 2          # bad input, including parameter values an FMU refuses at initialization
-INIT_CALLS = ("fmi2Instantiate", "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode")
+INIT_CALLS = ("fmi2Instantiate", "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
+              "fmi3InstantiateCoSimulation", "fmi3EnterInitializationMode", "fmi3ExitInitializationMode")
 RESULT_FILES = ("results.csv", "summary.json")
 
 
@@ -173,7 +174,12 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
         record=tuple(record),
     )
     fmu_log = FmuLog()
-    return PreparedRun(scenario, paths, record, CoSimulation(system, scenario.order, fmu_log), fmu_log)
+    sim = CoSimulation(system, scenario.order, fmu_log)
+    for inst in scenario.instances:     # pythonfmu3's FMI 3.0 FMUs start at t = 0 (pptc.master.fmu)
+        problem = start_time_problem(inst.name, paths[inst.name], sim._descriptions[inst.name].md, scenario.start)
+        if problem:
+            raise ConfigurationError(problem, "experiment.start")
+    return PreparedRun(scenario, paths, record, sim, fmu_log)
 
 
 class _StopRequest:

@@ -10,10 +10,13 @@ A scenario (see ``scenarios/example1.toml``)::
     stop = 50.0                        # s
     step = 1e-3                        # communication step, s
     order = "gauss-seidel"             # or "jacobi"
+    fmi = 2                            # optional: 3 runs the built-in FMUs and plant descriptions
+                                       # as FMI 3.0 (pythonfmu3; start must then be 0)
 
     [instances.plant]
     fmu = "PptcPlantExample1"          # a built-in FMU (built on demand) or a path to an .fmu,
-                                       # relative to this file
+                                       # relative to this file; "fmi3/PptcPlantExample1": the FMI
+                                       # 3.0 version of a built-in FMU, whatever experiment.fmi says
     parameters = { iota = 3.1635 }     # optional: values of causality-parameter variables
     start = {}                         # optional: start values of inputs and of variables with
                                        # initial exact or approx (FMI 2.0), e.g. initial states
@@ -107,6 +110,7 @@ class Scenario:
     record: tuple[str, ...] | None      # None: all outputs
     decimation: int
     analysis: tuple[Analysis, ...]
+    fmi: int = 2                        # FMI version of the built-in FMUs and plant descriptions
 
     def with_parameters(self, values: dict, label: str = "--set") -> "Scenario":
         """A copy with ``{"instance.parameter": value}`` added to the instances' parameters.
@@ -252,13 +256,18 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
     if not isinstance(description, str):
         raise ScenarioError(source, "description", "must be a string")
 
-    exp = _table(source, "experiment", data["experiment"], ("start", "stop", "step", "order"), ("stop", "step"))
+    exp = _table(source, "experiment", data["experiment"], ("start", "stop", "step", "order", "fmi"), ("stop", "step"))
     start = _number(source, "experiment.start", exp.get("start", 0.0))
     stop = _number(source, "experiment.stop", exp["stop"])
     step = _number(source, "experiment.step", exp["step"])
     order = exp.get("order", "gauss-seidel")
     _check_experiment(source, start, stop, step, order,
                       {k: f"experiment.{k}" for k in ("start", "stop", "step", "order")})
+    fmi = exp.get("fmi", 2)
+    if isinstance(fmi, bool) or fmi not in (2, 3):
+        raise ScenarioError(source, "experiment.fmi", f"must be 2 or 3 (the FMI version of the built-in FMUs), "
+                                                      f"got {fmi!r}")
+    fmi3_prefix = "fmi3/"          # pptc.build.FMI3_PREFIX
 
     insts = _is_table(source, "instances", data["instances"])
     if not insts:
@@ -272,6 +281,8 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
         fmu = _string(source, f"{where}.fmu", spec["fmu"])
         description = None
         if fmu in builtin_fmus:
+            fmu_path, builtin = None, fmi3_prefix + fmu if fmi == 3 else fmu
+        elif fmu.startswith(fmi3_prefix) and fmu[len(fmi3_prefix):] in builtin_fmus:
             fmu_path, builtin = None, fmu
         elif fmu.endswith(".toml"):
             fmu_path, builtin = None, None
@@ -279,6 +290,10 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
             if not description.is_file():
                 raise ScenarioError(source, f"{where}.fmu", f"plant description {description} "
                                                             f"{'is not a file' if description.exists() else 'does not exist'}")
+            if fmi == 3:
+                from .build import Fmi3Description
+
+                description = Fmi3Description(description)
         elif fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu:
             fmu_path, builtin = (path.parent / fmu).resolve(), None
             if not fmu_path.is_file():
@@ -345,4 +360,4 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
         raise ScenarioError(source, "analysis", "two analysis entries have the same label")
 
     return Scenario(path, name, description, start, stop, step, order, tuple(instances), tuple(connections),
-                    record, decimation, tuple(analysis))
+                    record, decimation, tuple(analysis), fmi)

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .fmilog import FmuLog
-from .fmu import FmuInstance, load_model_description
+from .fmu import FmuInstance, instance_class, load_model_description
 from .names import hint as closest_hint
 from .schedule import make_plan
 from .system import ORDERS, Experiment, System, split_name
@@ -238,8 +238,8 @@ class CoSimulation:
     def __enter__(self):
         try:
             for spec in self.system.instances:
-                self.instances[spec.name] = FmuInstance(spec.name, Path(spec.fmu), self.log,
-                                                        self._descriptions[spec.name].md)
+                md = self._descriptions[spec.name].md       # FMI 2.0 or 3.0 (fmu.instance_class)
+                self.instances[spec.name] = instance_class(md)(spec.name, Path(spec.fmu), self.log, md)
         except BaseException:
             self.close()
             raise

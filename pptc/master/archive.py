@@ -12,8 +12,9 @@ Refused, each with a one-line reason:
 - more than :data:`MAX_UNCOMPRESSED_BYTES` uncompressed in total, or more than
   :data:`MAX_ENTRIES` entries (zip bombs);
 - no ``modelDescription.xml``;
-- a model description that is not FMI 2.0 co-simulation;
-- no binary for this platform (``binaries/<platform>/<modelIdentifier>.<ext>``).
+- a model description that is not FMI 2.0 or 3.0 co-simulation;
+- no binary for this platform (``binaries/<platform>/<modelIdentifier>.<ext>``; FMI 3.0:
+  ``binaries/<arch>-<os>/``, e.g. ``x86_64-linux``).
 """
 
 from __future__ import annotations
@@ -36,10 +37,14 @@ class UnsafeFmuError(ConfigurationError):
     """The archive was refused before extraction."""
 
 
-def _platform() -> tuple[str, str]:
-    from fmpy import platform, sharedLibraryExtension
+def _platform(fmi_version: str = "2.0") -> tuple[str, str]:
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
 
-    return platform, sharedLibraryExtension
+    return (platform_tuple if fmi_version.startswith("3.") else platform), sharedLibraryExtension
+
+
+FMI_VERSIONS = ("2.0", "3.0")
+"""The model description versions accepted (co-simulation only)."""
 
 
 def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
@@ -86,17 +91,17 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
             version = ElementTree.fromstring(archive.read("modelDescription.xml")).get("fmiVersion")
         except ElementTree.ParseError as exc:
             raise UnsafeFmuError(f"{name}: unreadable modelDescription.xml: {exc}") from None
-    if version != "2.0":
-        raise UnsafeFmuError(f"{name}: FMI version {version} is not supported (FMI 2.0 only)")
+    if version not in FMI_VERSIONS:
+        raise UnsafeFmuError(f"{name}: FMI version {version} is not supported (FMI 2.0 and 3.0 only)")
     try:
         md = read_model_description(name, validate=False)
     except Exception as exc:  # noqa: BLE001 - any parse failure is a bad archive
         raise UnsafeFmuError(f"{name}: unreadable modelDescription.xml: {exc}") from None
-    if md.fmiVersion != "2.0":
-        raise UnsafeFmuError(f"{name}: FMI version {md.fmiVersion} is not supported (FMI 2.0 only)")
+    if md.fmiVersion not in FMI_VERSIONS:
+        raise UnsafeFmuError(f"{name}: FMI version {md.fmiVersion} is not supported (FMI 2.0 and 3.0 only)")
     if md.coSimulation is None:
         raise UnsafeFmuError(f"{name}: not a co-simulation FMU (no CoSimulation element)")
-    platform, ext = _platform()
+    platform, ext = _platform(md.fmiVersion)
     binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{ext}"
     if binary not in names:
         found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})

@@ -3,23 +3,32 @@
 The hot path (get/set of a fixed list of value references, doStep) calls the
 FMI functions that fmpy has loaded with preallocated ctypes arrays, avoiding
 fmpy's per-call array allocation; every status is still checked.
+
+:class:`FmuInstance` is an FMI 2.0 co-simulation instance (fmpy's FMU2Slave),
+:class:`Fmu3Instance` an FMI 3.0 one (FMU3Slave); :func:`instance_class` picks one for a
+model description. The master works with the FMI 2.0 type names: :func:`load_model_description`
+gives FMI 3.0 variables the name of their FMI 2.0 counterpart in ``type`` (Float64 -> Real,
+Int32 -> Integer; Boolean, String, Enumeration as they are), so that connections between FMI 2.0
+and 3.0 FMUs type-check; other FMI 3.0 types (Float32, Int8 ... UInt64, Binary, Clock) keep
+their name and are refused where they would be read or written.
 """
 
 from __future__ import annotations
 
 import shutil
-from ctypes import byref, c_char_p, c_double, c_int, c_uint
+from ctypes import byref, c_bool, c_char_p, c_double, c_int, c_int32, c_int64, c_uint
 from pathlib import Path
 
 from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
 from .archive import check_fmu_archive
 from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .names import hint as closest_hint
 from .fmilog import FmuLog
 
-__all__ = ["FmuInstance", "load_model_description"]
+__all__ = ["FmuInstance", "Fmu3Instance", "instance_class", "load_model_description", "start_time_problem"]
 
 # FMI 2.0 accesses Enumeration variables through the Integer functions
 _SET = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBoolean", "String": "fmi2SetString",
@@ -33,9 +42,26 @@ DISCARD, FATAL = 2, 4
 FMI2_TERMINATED, FMI2_LAST_SUCCESSFUL_TIME = 3, 2       # fmi2StatusKind
 
 
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
+               "Enumeration": "Enumeration"}
+"""FMI 3.0 type -> the FMI 2.0 type name the master uses for it."""
+
+
 def load_model_description(path: Path):
-    """Check the archive (see :mod:`pptc.master.archive`) and return its model description."""
-    return check_fmu_archive(Path(path))
+    """Check the archive (see :mod:`pptc.master.archive`) and return its model description.
+
+    FMI 3.0: each variable's ``type`` becomes its FMI 2.0 counterpart's name (see the module's
+    docstring)."""
+    md = check_fmu_archive(Path(path))
+    if md.fmiVersion.startswith("3."):
+        for v in md.modelVariables:
+            v.type = _FMI3_TYPES.get(v.type, v.type)
+    return md
+
+
+def instance_class(md):
+    """:class:`Fmu3Instance` for an FMI 3.0 model description, else :class:`FmuInstance`."""
+    return Fmu3Instance if md.fmiVersion.startswith("3.") else FmuInstance
 
 
 class _Access:
@@ -206,6 +232,168 @@ class FmuInstance:
         try:
             if self._instantiated and not self.fatal:
                 for fname, call in (("fmi2Terminate", self.fmu.terminate), ("fmi2FreeInstance", self.fmu.freeInstance)):
+                    try:
+                        call()
+                    except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
+                        problems.append(f"{self.name}: {fname}: {exc}")
+        finally:
+            shutil.rmtree(self.dir, ignore_errors=True)
+        return problems
+
+
+# -- FMI 3.0 ----------------------------------------------------------------------------------
+_SET3 = {"Real": "fmi3SetFloat64", "Integer": "fmi3SetInt32", "Boolean": "fmi3SetBoolean", "String": "fmi3SetString",
+         "Enumeration": "fmi3SetInt64"}
+_GET3 = {"Real": "fmi3GetFloat64", "Integer": "fmi3GetInt32", "Boolean": "fmi3GetBoolean", "String": "fmi3GetString",
+         "Enumeration": "fmi3GetInt64"}
+_CTYPE3 = {"Real": c_double, "Integer": c_int32, "Boolean": c_bool, "String": c_char_p, "Enumeration": c_int64}
+
+
+class _Access3(_Access):
+    """A prepared FMI 3.0 get or set (fmi3GetFloat64 ... take the number of values too)."""
+
+    __slots__ = ()
+
+    def __init__(self, owner: "Fmu3Instance", kind: str, type_: str, vrs: list[int]):
+        fname = (_GET3 if kind == "get" else _SET3)[type_]
+        self.owner, self.name = owner, fname
+        self.func = owner.fmu._functions[fname]
+        self.component = owner.fmu.component
+        self.n = len(vrs)
+        self.vrs = (c_uint * self.n)(*vrs)
+        self.values = (_CTYPE3[type_] * self.n)()
+
+    def get(self):
+        status = self.func(self.component, self.vrs, self.n, self.values, self.n)
+        if status > 1:
+            self.owner.failed(self.name, status)
+        return self.values
+
+    def set(self, values) -> None:
+        self.values[:] = values
+        status = self.func(self.component, self.vrs, self.n, self.values, self.n)
+        if status > 1:
+            self.owner.failed(self.name, status)
+
+
+class _BooleanAccess3(_Access3):
+    """fmi3Boolean is a C bool: read as 0/1, as FMI 2.0 Booleans are."""
+
+    __slots__ = ()
+
+    def get(self):
+        return [int(b) for b in super().get()]
+
+
+class _StringAccess3(_Access3):
+    """As :class:`_StringAccess`, through fmi3GetString/fmi3SetString."""
+
+    __slots__ = ("_keep",)
+
+    def get(self):
+        return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
+
+    def set(self, values) -> None:
+        self._keep = [str(v).encode("utf-8") for v in values]
+        super().set(self._keep)
+
+
+_ACCESS3 = {"Boolean": _BooleanAccess3, "String": _StringAccess3}
+
+PYTHONFMU3 = "PythonFMU3"
+"""generationTool prefix of pythonfmu3's FMUs: their fmi3EnterInitializationMode ignores startTime (0.3.4)."""
+
+
+def start_time_problem(name: str, path: Path, md, start: float) -> str | None:
+    """Why instance ``name`` of ``path`` cannot start at ``start`` (a pythonfmu3 FMU only starts at 0), or None."""
+    if start != 0 and md.fmiVersion.startswith("3.") and (md.generationTool or "").startswith(PYTHONFMU3):
+        return (f"must be 0 with instance {name} ({Path(path).name}), got {start:g}: an FMI 3.0 FMU made by "
+                f"{md.generationTool} starts at t = 0 whatever the start time (or use its FMI 2.0 version)")
+    return None
+
+
+class Fmu3Instance(FmuInstance):
+    """An extracted, instantiated FMI 3.0 co-simulation FMU (fmpy's FMU3Slave), logging on.
+
+    The same interface as :class:`FmuInstance`: fmi3EnterInitializationMode takes the start and
+    stop time given to :meth:`setup`. A step that returns fmi3Discard with terminateSimulation
+    true, from an instance that logged no error since the run started, ends the run normally
+    (:class:`FmuTerminated`, at the step's lastSuccessfulTime), as fmi2Terminated does for
+    :class:`FmuInstance`. An FMU generated by pythonfmu3 starts at t = 0 whatever it is told
+    (pythonfmu3 0.3.4 drops fmi3EnterInitializationMode's startTime), so :meth:`setup` refuses
+    another start time for it.
+    """
+
+    def __init__(self, name: str, path: Path, log: FmuLog, model_description=None) -> None:
+        self.name, self.path, self.log = name, Path(path), log
+        self.md = model_description or load_model_description(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.fatal = False
+        self.time = self._stop = None
+        self.dir = extract(str(self.path))
+        try:
+            self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                                 modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+            self._instantiated = False
+
+            def log_message(env, status, category, message, _log=log._log, _name=name):   # FMI 3.0 logger
+                _log(env, _name, status, category, message)
+
+            self._call("fmi3InstantiateCoSimulation",
+                       lambda: self.fmu.instantiate(loggingOn=True, logMessage=log_message))
+            self._instantiated = True
+            self._do_step = self.fmu._functions["fmi3DoStep"]
+            # fmi3DoStep's outputs: eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
+            self._flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
+            self._flag_refs = tuple(byref(f) for f in self._flags)
+        except BaseException:
+            shutil.rmtree(self.dir, ignore_errors=True)
+            raise
+
+    def access(self, kind: str, names: list[str]) -> list[_Access3]:
+        """Prepared accessors for ``names``, one per variable type, in first-seen type order."""
+        by_type: dict[str, list[int]] = {}
+        for n in names:
+            v = self.variable(n)
+            if v.type not in _GET3 or v.causality == "independent":
+                raise ConfigurationError(f"{self.name}.{n}: variables of type {v.type}"
+                                         f"{' (the independent variable)' if v.causality == 'independent' else ''}"
+                                         f" are not supported")
+            by_type.setdefault(v.type, []).append(v.valueReference)
+        return [_ACCESS3.get(t, _Access3)(self, kind, t, vrs) for t, vrs in by_type.items()]
+
+    def setup(self, start: float, stop: float) -> None:
+        problem = start_time_problem(self.name, self.path, self.md, start)
+        if problem:
+            raise ConfigurationError(problem, "experiment.start")
+        self.time, self._stop = start, stop
+
+    def enter_initialization(self) -> None:
+        self._call("fmi3EnterInitializationMode",
+                   lambda: self.fmu.enterInitializationMode(startTime=self.time, stopTime=self._stop))
+
+    def exit_initialization(self) -> None:
+        self._call("fmi3ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.time = t
+        status = self._do_step(self.fmu.component, t, h, True, *self._flag_refs)
+        if status > 1:
+            if status == DISCARD and self._flags[1].value and not self._errors_since_mark():
+                last = self._flags[3].value
+                raise FmuTerminated(self.name, t, last if last == last else t + h)
+            self.failed("fmi3DoStep", status)
+
+    def _errors_since_mark(self) -> bool:
+        mark = getattr(self, "_log_mark", 0)
+        return any(r.status >= 3 and r.instance == self.name for r in self.log.records[mark:])
+
+    def close(self) -> list[str]:
+        """Terminate and free (not after a fatal status) and remove the extracted folder."""
+        problems = []
+        try:
+            if self._instantiated and not self.fatal:
+                for fname, call in (("fmi3Terminate", self.fmu.terminate), ("fmi3FreeInstance", self.fmu.freeInstance)):
                     try:
                         call()
                     except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
