@@ -6,7 +6,9 @@ Each FMU is instantiated through fmpy (FMU2Slave, or FMU3Slave for the FMI 3.0 b
 parameters its example's scenario sets, and driven, on signals recorded from the in-process
 closed loop of its example, with the calls a co-simulation master makes per step: set of all
 inputs, get of all Real outputs (one batched call each: fmi2SetReal/fmi2GetReal,
-fmi3SetFloat64/fmi3GetFloat64) and doStep(h = 1e-3). Prints the median over R runs of the mean
+fmi3SetFloat64/fmi3GetFloat64) and doStep(h = 1e-3), every other step through fmpy's
+``doStep`` and through the raw C function with preallocated arguments (``doStep (raw)``, as
+the master calls it). Prints the median over R runs of the mean
 microseconds per call, with the spread (min-max); with ``--fmi both`` the FMI 2.0 and 3.0 runs
 alternate and the ratio 3/2 of the medians is printed. A controller get right after the set
 includes the evaluation of the law (direct feedthrough); a second get without new inputs shows
@@ -34,7 +36,7 @@ from pptc.oracle import make_case, simulate_sampled
 ROOT = Path(__file__).resolve().parent.parent
 CASE = {"PptcPlantExample1": "example1", "PptcControllerN3": "example1",
         "PptcPlantExample2": "example2", "PptcControllerN2": "example2"}
-CALLS = ("set", "get (after set)", "get (cached)", "doStep")
+CALLS = ("set", "get (after set)", "get (cached)", "doStep", "doStep (raw)")
 
 
 def _parameters(name: str) -> dict:
@@ -77,6 +79,22 @@ def _measure(path: Path, calls: int, fmi: int) -> dict[str, float]:
         fmu.setFloat64([variables[k].valueReference for k in params], list(params.values()))
         set_, get = fmu.setFloat64, fmu.getFloat64
     fmu.exitInitializationMode()
+    # the raw C function with preallocated arguments, as pptc/master/fmu.py calls it
+    if fmi == 2:
+        raw, component = fmu._functions["fmi2DoStep"], fmu.component
+
+        def raw_step(t, h):
+            return raw(component, t, h, 1)
+    else:
+        from ctypes import byref
+
+        from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+        raw, component = fmu._functions["fmi3DoStep"], fmu.component
+        refs = tuple(byref(f) for f in (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()))
+
+        def raw_step(t, h):
+            return raw(component, t, h, True, *refs)
     acc = dict.fromkeys(CALLS, 0.0)
     clock = time.perf_counter
     for k in range(calls):
@@ -89,16 +107,21 @@ def _measure(path: Path, calls: int, fmi: int) -> dict[str, float]:
         t2 = clock()
         get(out_vr)
         t3 = clock()
-        fmu.doStep(t, h)
-        t4 = clock()
+        if k % 2:                   # alternate: fmpy's doStep, the raw call
+            fmu.doStep(t, h)
+            acc["doStep"] += clock() - t3
+        else:
+            if raw_step(t, h) > 1:
+                raise RuntimeError(f"{path.name}: doStep failed at t = {t}")
+            acc["doStep (raw)"] += clock() - t3
         acc["set"] += t1 - t0
         acc["get (after set)"] += t2 - t1
         acc["get (cached)"] += t3 - t2
-        acc["doStep"] += t4 - t3
     fmu.terminate()
     fmu.freeInstance()
     shutil.rmtree(d, ignore_errors=True)
-    return {key: 1e6 * value / calls for key, value in acc.items()}, len(in_vr), len(out_vr)
+    counts = {"doStep": calls // 2, "doStep (raw)": calls - calls // 2}
+    return {key: 1e6 * value / counts.get(key, calls) for key, value in acc.items()}, len(in_vr), len(out_vr)
 
 
 def main(argv=None) -> None:
@@ -114,17 +137,18 @@ def main(argv=None) -> None:
     names = list(CASE)
     paths = {}
     if 2 in versions:
-        paths[2] = ([Path(args.fmu_dir) / f"{n}.fmu" for n in names] if args.fmu_dir
-                    else build_all(out, names=names, log=lambda *_: None))
+        built = ([Path(args.fmu_dir) / f"{n}.fmu" for n in names] if args.fmu_dir
+                 else build_all(out, names=names, log=lambda *_: None))
+        paths[2] = {p.stem: p for p in built}          # build_all returns them in its own order
     if 3 in versions:
-        paths[3] = build_all(out / "fmi3", names=names, log=lambda *_: None, fmi=3)
+        paths[3] = {p.stem: p for p in build_all(out / "fmi3", names=names, log=lambda *_: None, fmi=3)}
     ratio = " ratio 3/2" if len(versions) == 2 else ""
     print(f"{'FMU':20} {'FMI':>3} {'in':>3} {'out':>4} {'call':18} {'median us':>10} {'min-max us':>14}{ratio}")
-    for i, name in enumerate(names):
+    for name in names:
         runs = {fmi: [] for fmi in versions}
         for _ in range(args.repeat):          # the versions alternate: load drifts hit both alike
             for fmi in versions:
-                res, n_in, n_out = _measure(paths[fmi][i], args.calls, fmi)
+                res, n_in, n_out = _measure(paths[fmi][name], args.calls, fmi)
                 runs[fmi].append(res)
         medians = {fmi: {key: statistics.median(r[key] for r in runs[fmi]) for key in CALLS} for fmi in versions}
         for fmi in versions:
