@@ -138,6 +138,34 @@ def test_state_round_trip_into_a_fresh_instance_is_bit_identical(fmus3):
         a.close(), b.close()
 
 
+def test_controller_state_round_trip_is_bit_identical(fmus3):
+    """The controller's weights, band and held regressors travel in the serialized state."""
+    outs = ["v", "e1", "zeta1", "z2", "z3", "theta1_norm", "theta3_norm"]
+    xs = [("x1", "x2", "x3")]
+
+    def drive(slave, k0, steps):
+        got = []
+        for k in range(k0, k0 + steps):
+            t = k * 1e-3
+            slave.fmu.setFloat64([slave.vr[x] for x in xs[0]], [0.3 * np.sin(t), 0.3 * np.cos(t), -0.3 * np.sin(t)])
+            got.append(slave.get(outs))
+            slave.fmu.doStep(t, 1e-3)
+        return got
+
+    a = Slave3(fmus3["PptcControllerN3"][1], "a").init({"k1": 40.0, "k2": 10.0, "k3": 25.0, "yr_amplitude": 0.3})
+    b = Slave3(fmus3["PptcControllerN3"][1], "b").init()
+    try:
+        drive(a, 0, 600)
+        blob = a.fmu.serializeFMUState(a.fmu.getFMUState())
+        want = drive(a, 600, 300)
+        b.fmu.setFMUState(b.fmu.deserializeFMUState(blob))
+        assert b.get(["k1"]) == [40.0]
+        assert drive(b, 600, 300) == want
+        assert not any(status >= 3 for status, _ in a.messages + b.messages)
+    finally:
+        a.close(), b.close()
+
+
 def test_invalid_parameter_is_fatal_with_the_reason_logged(fmus3):
     s = Slave3(fmus3["PptcPlantExample1"][1], "bad")
     try:
