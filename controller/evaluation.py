@@ -1,6 +1,6 @@
 """Evaluate the law at a communication point, or hold the last valid outputs.
 
-What the controller gives its importer at t_k (spec section 6): the law's command v_k and its
+What the controller gives its importer at t_k (docs/equations.md, section 6): the law's command v_k and its
 diagnostics, named and in one fixed order (:func:`output_names`), with a status. A sample at
 which the law must not be applied - an input that is NaN or infinite, |e1| at the detection
 fraction of the band edge (eq. 14 would wrap past the edge), a command that became non-finite

@@ -1,4 +1,4 @@
-"""Controller FMU: the MTN-PPTC controller of order n (spec sections 3-6, 8).
+"""Controller FMU: the MTN-PPTC controller of order n (docs/equations.md, sections 3-6, 8).
 
 Thin adapter over :class:`controller.SampledController` and
 :class:`controller.evaluation.Evaluator`; no mathematics here and no FMI version: its interface
@@ -115,7 +115,6 @@ class ControllerAdapter(_fmu.Adapter):
         self.x = [0.0] * n
         self.yr_in = 0.0
         self.time = 0.0
-        self.initialized = False
         self.ctrl = _core.SampledController(base)
         self.evaluator = _evaluation.Evaluator(self.ctrl)
         self._ev = None     # Evaluation at (time, inputs); None when the inputs or the time changed
@@ -234,7 +233,6 @@ class ControllerAdapter(_fmu.Adapter):
         except ValueError as exc:
             _fmu.fail(self, f"initialization refused: {exc}")
         self._ev = self._norms = None
-        self.initialized = True
 
     @step_reporting
     def do_step(self, current_time, step_size):
@@ -254,14 +252,14 @@ class ControllerAdapter(_fmu.Adapter):
     # -- FMU state --------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {"params": dict(self.params), "x": list(self.x), "yr_in": self.yr_in, "time": self.time,
-                "initialized": self.initialized, "controller": self.ctrl.get_state(),
+                "controller": self.ctrl.get_state(),
                 "last_valid": self.evaluator.get_state()}
 
     @reporting
     def _set_fmu_state(self, state):
         self.params = dict(state["params"])
         self.x, self.yr_in = list(state["x"]), state["yr_in"]
-        self.time, self.initialized = state["time"], state["initialized"]
+        self.time = state["time"]
         params = self._controller_parameters()
         if params != self.ctrl.params:   # a fresh instance: rebuilt from the state, no start-up checks
             self.ctrl = self.evaluator.controller = _core.SampledController.restored(params, state["controller"])

@@ -13,7 +13,7 @@ Variables (value references in this order, stable across builds):
   the description's ``[parameters]`` in file order (``d1``..``dn``, the disturbance
   amplitudes, for the paper's plants), ``max_substep``.
 
-Semantics per communication step (spec section 6): ``aleph`` is direct
+Semantics per communication step (docs/equations.md, section 6): ``aleph`` is direct
 feedthrough of ``v`` - reading it after setting ``v`` returns the value after
 the hysteresis jump, previewed from the memory without committing it, so setting
 ``v`` twice at one point is harmless. ``do_step`` commits the jump, then
@@ -87,7 +87,6 @@ class PlantAdapter(_fmu.Adapter):
         self.params.update(desc.parameters)
         self.v = 0.0
         self.time = 0.0
-        self.initialized = False
         self.plant = self._make_plant()
         interface = plant_interface(desc)
         self.register_interface(interface, self.accessors(interface))
@@ -137,7 +136,6 @@ class PlantAdapter(_fmu.Adapter):
             self.plant = self._make_plant()
         except ValueError as exc:
             _fmu.fail(self, f"invalid parameter: {exc}")
-        self.initialized = True
 
     @step_reporting
     def do_step(self, current_time, step_size):
@@ -156,13 +154,13 @@ class PlantAdapter(_fmu.Adapter):
 
     # -- FMU state --------------------------------------------------------------------------
     def _get_fmu_state(self):
-        return {"params": dict(self.params), "v": self.v, "time": self.time, "initialized": self.initialized,
+        return {"params": dict(self.params), "v": self.v, "time": self.time,
                 "plant": self.plant.get_state()}
 
     @reporting
     def _set_fmu_state(self, state):
         self.params = dict(state["params"])
-        self.v, self.time, self.initialized = state["v"], state["time"], state["initialized"]
+        self.v, self.time = state["v"], state["time"]
         self.plant = self._make_plant()
         self.plant.set_state(state["plant"])
 

@@ -1,7 +1,7 @@
 """Fixed-step integration of the plant over one communication step.
 
 Inside a communication step the hysteresis output aleph is constant (zero-order
-hold on v, spec section 6), so the plant is a smooth ODE in x alone. It is
+hold on v, docs/equations.md, section 6), so the plant is a smooth ODE in x alone. It is
 advanced with the classical fourth-order Runge-Kutta method on ``substeps``
 equal substeps; substep times are ``t0 + j * (h / substeps)`` from an integer
 counter, never accumulated.
