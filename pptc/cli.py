@@ -13,9 +13,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from .master.system import ORDERS
+
 __all__ = ["main"]
 
-EXIT_USAGE = 2
+from .summary import EXIT_USAGE  # noqa: E402 - one definition of the exit codes (pptc.summary)
 
 
 class UserError(Exception):
@@ -110,18 +112,12 @@ def _scenario_from_args(args):
 
     try:
         scenario = load_scenario(args.scenario, [v.name for v in VARIANTS])
-        scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order)
+        scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order,
+                                           decimation=getattr(args, "decimation", None))
         if getattr(args, "set", None):
             scenario = scenario.with_parameters(dict(_parse_set(s) for s in args.set))
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
-    decimation = getattr(args, "decimation", None)
-    if decimation is not None:
-        if decimation < 1:
-            raise UserError(f"--decimation {decimation}: must be a positive integer")
-        from dataclasses import replace
-
-        scenario = replace(scenario, decimation=decimation)
     return scenario
 
 
@@ -140,14 +136,25 @@ def _prepare(scenario, log):
 def _cmd_run(args) -> int:
     from .run import OutputError, choose_out_dir, run_scenario, text_summary
 
+    if args.time_limit is not None and not (args.time_limit > 0 and args.time_limit < float("inf")):
+        raise UserError(f"--time-limit {args.time_limit}: must be a positive number of seconds")
     scenario = _scenario_from_args(args)
     prepared = _prepare(scenario, (lambda *_: None) if args.quiet else print)
     try:
         out_dir = choose_out_dir(scenario, args.out, args.force)
     except OutputError as exc:
         raise UserError(str(exc)) from None
-    outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures, prepared=prepared)
-    if outcome.summary.get("failed_at_initialization"):
+    from .run import release
+
+    try:
+        outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures, prepared=prepared,
+                               time_limit=args.time_limit)
+    finally:
+        release(out_dir)
+    if outcome.status == "write_failed":
+        s = outcome.summary
+        print(f"pptc run {scenario.name}: write_failed: {s.get('write_error') or s['message']}", file=sys.stderr)
+    elif outcome.summary.get("failed_at_initialization"):
         s = outcome.summary
         print(f"pptc run: error: {scenario.source}: instances.{s['failed_instance']}: "
               f"{' '.join(s['message'].split())} (summary in {out_dir}/summary.json)", file=sys.stderr)
@@ -170,14 +177,26 @@ def _cmd_sweep(args) -> int:
         study = load_study(args.study, builtin)
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers {args.workers}: must be >= 1")
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise UserError(f"--workers {args.workers}: must be in 1..1024")
+    if args.time_limit is not None:
+        if not (args.time_limit > 0 and args.time_limit < float("inf")):
+            raise UserError(f"--time-limit {args.time_limit}: must be a positive number of seconds")
+        from dataclasses import replace
+
+        study = replace(study, time_limit=args.time_limit)
     if args.scheduler:
         try:
             import dask.distributed  # noqa: F401
         except ImportError:
             raise UserError("--scheduler needs dask.distributed: pip install -e \".[dask]\"") from None
     out = Path(args.out) if args.out else Path("runs") / study.name
+    import signal
+
+    def _term(signum, frame):
+        raise KeyboardInterrupt
+    if __import__("threading").current_thread() is __import__("threading").main_thread():
+        signal.signal(signal.SIGTERM, _term)
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / ".pptc-write-test").write_text("")
@@ -207,6 +226,8 @@ def _cmd_sweep(args) -> int:
         rows = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
                          builtin_fmus=builtin, figures=not args.no_figures)
     except (ConfigurationError, ValueError) as exc:
+        if str(exc).startswith("--"):
+            raise UserError(str(exc)) from None
         raise UserError(f"{study.source}: {exc}") from None
     except KeyboardInterrupt:
         print(f"pptc sweep {study.name}: interrupted; the points done are kept in {out}/points, "
@@ -214,7 +235,7 @@ def _cmd_sweep(args) -> int:
         return 130
     if not args.quiet:
         held = sum(1 for r in rows if r["funnel_held"])
-        failed = sum(1 for r in rows if r["status"] == "error")
+        failed = sum(1 for r in rows if r["status"] in ("error", "timed_out", "write_failed"))
         print(f"pptc sweep {study.name}: {len(rows)} points, funnel held in {held}, violated in "
               f"{len(rows) - held - failed}, failed {failed}")
         print(f"written to {out}/: points.csv, figures, points/<id>/summary.json")
@@ -226,6 +247,8 @@ def _load_for_export(args):
     scenario = _scenario_from_args(args)
     prepared = _prepare(scenario, lambda *_: None)
     target = Path(args.output)
+    if target.is_dir():
+        raise UserError(f"-o {target}: is a directory; name the file to write")
     if not target.parent.is_dir():
         raise UserError(f"-o {target}: the folder {target.parent} does not exist")
     return scenario, prepared.paths, target
@@ -290,12 +313,14 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="replace the results in an existing --out folder")
     r.add_argument("--step", type=float, metavar="H", help="communication step in s (overrides the scenario)")
     r.add_argument("--stop", type=float, metavar="T", help="stop time in s (overrides the scenario)")
-    r.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="master algorithm (overrides the scenario)")
+    r.add_argument("--order", choices=ORDERS, help="master algorithm (overrides the scenario)")
     r.add_argument("--set", metavar="INST.PARAM=VALUE", action="append",
                    help="set a parameter (repeatable), e.g. --set plant.iota=2.5")
     r.add_argument("--decimation", type=int, metavar="N", help="record every N-th point (overrides the scenario)")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--time-limit", type=float, metavar="SECONDS",
+                   help="end the run after this much wall time (status timed_out, exit code 6; rows kept)")
     r.set_defaults(func=_cmd_run)
     w = sub.add_parser("sweep", help="run a study: many independent co-simulations",
                        description="Run the points of a study (a base scenario and the parameters to vary) as "
@@ -314,6 +339,9 @@ def make_parser() -> argparse.ArgumentParser:
                         "it keeps the funnel (a geometric grid, then a refinement)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     w.add_argument("--no-figures", action="store_true", help="skip the figures")
+    w.add_argument("--time-limit", type=float, metavar="SECONDS",
+                   help="wall time per point (overrides the study's run.time_limit): a point over it is "
+                        "recorded as timed_out and the study goes on")
     w.set_defaults(func=_cmd_sweep)
     for name, func, what, ext in (("export-ssp", "_cmd_export_ssp", "an SSP 1.0 archive (SystemStructure.ssd + "
                                                                    "resources/*.fmu) for libcosim, Ecos, fmpy ...",
@@ -328,7 +356,7 @@ def make_parser() -> argparse.ArgumentParser:
         e.add_argument("-o", "--output", required=True, metavar=f"FILE{ext}", help="the file to write")
         e.add_argument("--step", type=float, metavar="H", help="communication step (overrides the scenario)")
         e.add_argument("--stop", type=float, metavar="T", help="stop time (overrides the scenario)")
-        e.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="recorded in the annotation")
+        e.add_argument("--order", choices=ORDERS, help="recorded in the annotation")
         e.set_defaults(func=globals()[func])
     b = sub.add_parser("build", help="build the plant and controller FMUs",
                        description="Build FMUs with pythonfmu: without options the paper's plants "
@@ -381,6 +409,33 @@ def main(argv=None) -> int:
     except UserError as exc:
         print(f"pptc {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:      # the environment: PPTC_FMU_DIR or an --out folder that cannot be written ...
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"pptc {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+class _SafeStream:
+    """stdout/stderr that never raise: a closed pipe (``pptc run ... | head -1``) or a full
+    device loses the text, not the exit code."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except (OSError, ValueError):
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except (OSError, ValueError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def entry() -> None:
@@ -394,6 +449,9 @@ def entry() -> None:
     """
     import os
 
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is not None:
+            setattr(sys, name, _SafeStream(getattr(sys, name)))
     try:
         code = main()
     except KeyboardInterrupt:       # Ctrl-C outside a run (a run handles it itself: exit 130 with a summary)

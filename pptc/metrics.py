@@ -1,6 +1,6 @@
 """Run metrics, updated at every communication point in constant memory.
 
-Per analysis loop (see :mod:`pptc.scenario`):
+Per analysis loop (see :mod:`pptc.scenario`; the names are :data:`pptc.summary.STREAMED_METRICS`):
 
 - ``max_bound_ratio`` - max of |e1| over the band edge, including a violating sample;
 - ``max_abs_v``, ``max_abs_aleph``;
@@ -18,25 +18,29 @@ import math
 
 import numpy as np
 
+from .summary import STREAMED_METRICS
+
 __all__ = ["LoopMetrics", "dominant_frequency"]
 
 
 class LoopMetrics:
     """Streaming statistics of one loop; slots index the master's value vector (or None)."""
 
-    def __init__(self, label: str, slots: dict, step: float, window_s: float = 10.0) -> None:
+    def __init__(self, label: str, slots: dict, step: float, window_s: float = 10.0, n_steps: int | None = None) -> None:
         self.label = label
         self.e1 = slots.get("e1")
         self.ratio = slots.get("bound_ratio")
         self.v = slots.get("v")
         self.aleph = slots.get("aleph")
-        self.status = slots.get("status")
         self.max_ratio = 0.0
         self.max_v = 0.0
         self.max_aleph = 0.0
         self.tv = 0.0
         self.v_prev = None
+        # the last 10 s, but never more slots than the run has points (stop = 1e-8, step = 1e-9 ...)
         self.window = max(1, int(round(window_s / step)))
+        if n_steps is not None:
+            self.window = min(self.window, n_steps + 1)
         self.ring = [0.0] * self.window
         self.count = 0
 
@@ -70,14 +74,13 @@ class LoopMetrics:
         freq = None
         if v_series is not None and step_recorded:
             freq = dominant_frequency(v_series, step_recorded, min_frequency_hz)
-        return {
-            "max_bound_ratio": self.max_ratio if self.ratio is not None else None,
-            "rms_e1_last_10s": rms if self.e1 is not None else None,
-            "max_abs_v": self.max_v if self.v is not None else None,
-            "max_abs_aleph": self.max_aleph if self.aleph is not None else None,
-            "v_total_variation_per_s": self.tv / duration if self.v is not None and duration > 0 else None,
-            "v_dominant_frequency_hz": freq,
-        }
+        values = (self.max_ratio if self.ratio is not None else None,
+                  rms if self.e1 is not None else None,
+                  self.max_v if self.v is not None else None,
+                  self.max_aleph if self.aleph is not None else None,
+                  self.tv / duration if self.v is not None and duration > 0 else None,
+                  freq)
+        return dict(zip(STREAMED_METRICS, values))
 
 
 def dominant_frequency(v, dt: float, min_frequency_hz: float = 0.5):

@@ -1,11 +1,15 @@
 """``pptc run``: co-simulate a scenario and write results, summary and figures.
 
-Exit codes: 0 ok (also ``terminated``: an FMU asked to end the simulation early, the last row
-recorded at its fmi2LastSuccessfulTime); 2 bad input (scenario, options, output folder, or a parameter
-value an FMU refuses at initialization); 3 the prescribed bound was violated;
-4 an FMU failed otherwise; 130 interrupted (SIGINT or SIGTERM: the run stops at the
-next communication point, keeps its rows and frees the FMUs). Whatever was computed is kept: ``results.csv`` is written
-as the run goes and ``summary.json`` is always written (atomically).
+Exit codes (:data:`pptc.summary.EXIT_CODES`): 0 ok (also ``terminated``: an FMU asked to end the
+simulation early, the last row recorded at its fmi2LastSuccessfulTime); 2 bad input (scenario,
+options, output folder, or a parameter value an FMU refuses at initialization); 3 the prescribed
+bound was violated; 4 an FMU failed otherwise (or a connected variable became NaN or infinite);
+5 results.csv or summary.json could not be written; 6 the run's time limit was reached;
+130 interrupted (SIGINT or SIGTERM: the run stops at the next communication point, keeps its
+rows and frees the FMUs; an FMU that does not return within :data:`GRACE_S` seconds is left
+and the process ends with the rows and the summary written). Whatever was computed is kept:
+``results.csv`` is written as the run goes (:mod:`pptc.results`) and ``summary.json`` is always
+written, atomically, when the disk allows (:mod:`pptc.summary`).
 
 What a row of ``results.csv`` holds (one row per recorded communication point
 t_k = start + k h):
@@ -15,36 +19,44 @@ t_k = start + k h):
 - Jacobi: each FMU's outputs at t_k as left by the step to t_k, computed from the
   inputs it received at t_{k-1}: x(t_k), v computed from x(t_{k-1}) (at time t_k, with
   the weights of t_k), aleph for the v it held over the last step; inputs as set at t_k.
+
+Memory does not grow with the horizon: rows go to disk as they are computed and the metrics
+are streamed (:mod:`pptc.metrics`); the figures and the spectrum of v read their columns back
+from results.csv after the run.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import operator
 import os
+import shutil
 import signal
 import sys
+import threading
 import time
-from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from .build import build_all, build_description, default_fmu_dir, fmu_path
 from .master import CoSimulation, ConfigurationError, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
+from .master.archive import clean_stale_extractions
 from .master.fmu import load_model_description
 from .metrics import LoopMetrics
+from .results import ResultsWriteError, ResultsWriter, read_columns
 from .scenario import Scenario
+from .summary import EXIT_CODES, EXIT_USAGE, RunSummary, text_summary as _text_summary
 
-__all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir"]
+__all__ = ["run_scenario", "prepare_run", "PreparedRun", "RunOutcome", "EXIT_CODES", "EXIT_USAGE", "choose_out_dir",
+           "GRACE_S"]
 
-EXIT_CODES = {"ok": 0, "terminated": 0, "bound_violated": 3, "error": 4, "interrupted": 130}
-EXIT_USAGE = 2          # bad input, including parameter values an FMU refuses at initialization
 INIT_CALLS = ("fmi2Instantiate", "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode")
 RESULT_FILES = ("results.csv", "summary.json")
+GRACE_S = 3.0
+"""After SIGINT, SIGTERM or the time limit: seconds an FMU call may take before the run is ended
+without it (rows flushed, summary written, extracted folders removed)."""
+
+_LOCKS: dict = {}
 
 
 class OutputError(ValueError):
@@ -59,50 +71,77 @@ class RunOutcome:
     summary: dict = field(default_factory=dict)
 
 
+# -- the run folder ---------------------------------------------------------------------------
+def _lock(path: Path) -> bool:
+    """Take the folder's lock (flock on the folder itself, released when the process ends)."""
+    import fcntl
+
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return False
+    _LOCKS[str(path.resolve())] = fd
+    return True
+
+
+def release(path: Path) -> None:
+    """Release the lock of a run folder taken by :func:`choose_out_dir`."""
+    fd = _LOCKS.pop(str(Path(path).resolve()), None)
+    if fd is not None:
+        os.close(fd)
+
+
+def _check_links(path: Path) -> None:
+    for f in list(RESULT_FILES) + [p.name for p in path.glob("*.png")]:
+        if (path / f).is_symlink():
+            raise OutputError(f"--out {path}: {f} is a symbolic link; refusing to write through it "
+                              f"(remove it, or use --force to replace the link itself)")
+
+
 def choose_out_dir(scenario: Scenario, out: str | None, force: bool) -> Path:
     """The run folder: ``--out`` (refused if it holds a run, unless ``force``) or a new
-    ``runs/<name>`` (``runs/<name>-2``, ``-3`` ... when taken). Checked writable now."""
-    if out:
-        path = Path(out)
-        if path.exists() and not path.is_dir():
-            raise OutputError(f"--out {path}: exists and is not a folder")
-        taken = path.is_dir() and any((path / f).exists() for f in RESULT_FILES)
-        if taken and not force:
-            raise OutputError(f"--out {path}: already holds a run; use --force to replace it, or another folder")
-        if taken:
-            for f in list(path.glob("*.png")) + [path / f for f in RESULT_FILES]:
-                f.unlink(missing_ok=True)
-    else:
-        base = Path("runs") / scenario.name
-        path, n = base, 2
-        while path.exists() and any(path.iterdir()):
-            path, n = base.with_name(f"{scenario.name}-{n}"), n + 1
+    ``runs/<name>`` (``runs/<name>-2``, ``-3`` ... when taken). Checked writable now, and
+    locked: one run writes a folder at a time (the lock lasts until :func:`release` or the
+    process ends)."""
     try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".pptc-write-test"
+        if out:
+            path = Path(out)
+            if path.exists() and not path.is_dir():
+                raise OutputError(f"--out {path}: exists and is not a folder")
+            path.mkdir(parents=True, exist_ok=True)
+            if not _lock(path):
+                raise OutputError(f"--out {path}: another pptc run is writing there now")
+            taken = any(os.path.lexists(path / f) for f in RESULT_FILES)
+            if taken and not force:
+                release(path)
+                raise OutputError(f"--out {path}: already holds a run; use --force to replace it, or another folder")
+            if not force:
+                _check_links(path)
+            if taken or force:
+                for f in list(path.glob("*.png")) + [path / f for f in RESULT_FILES]:
+                    f.unlink(missing_ok=True)
+        else:
+            base = Path("runs") / scenario.name
+            path, n = base, 2
+            while True:
+                if not (path.exists() and any(path.iterdir())):
+                    path.mkdir(parents=True, exist_ok=True)
+                    if _lock(path):
+                        if not any(path.iterdir()):
+                            break
+                        release(path)
+                path, n = base.with_name(f"{scenario.name}-{n}"), n + 1
+        probe = path / f".pptc-write-test.{os.getpid()}"
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        raise OutputError(f"cannot write to the output folder {path}: {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write to the output folder {out or path}: {exc.strerror or exc}") from None
     return path
 
 
-def _write_json_atomic(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-
-
-def _json_default(value):
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"not JSON serializable: {value!r}")
-
-
-def _finite_or_none(value):
-    return value if isinstance(value, (int, float)) and math.isfinite(value) else None
-
-
+# -- preparing --------------------------------------------------------------------------------
 def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
     """FMU file per instance; built-in FMUs and plant descriptions are built (or found up to date) in fmus/.
 
@@ -128,7 +167,10 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
     return paths
 
 
-def _record_list(scenario: Scenario, paths: dict) -> list[str]:
+def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
+    """The recorded variables, and for each one not listed in ``output.record`` the scenario key
+    that asked for it (``analysis[0].e1`` ...), for error messages."""
+    origin = {}
     if scenario.record is not None:
         record = list(scenario.record)
     else:
@@ -136,12 +178,14 @@ def _record_list(scenario: Scenario, paths: dict) -> list[str]:
         for inst in scenario.instances:
             md = load_model_description(paths[inst.name])
             record += [f"{inst.name}.{v.name}" for v in md.modelVariables if v.causality == "output"]
-    for loop in scenario.analysis:
-        for value in loop.signals.values():
-            for name in value if isinstance(value, list) else [value]:
+    for i, loop in enumerate(scenario.analysis):
+        for key, value in loop.signals.items():
+            names = value if isinstance(value, list) else [value]
+            for j, name in enumerate(names):
                 if name not in record:
+                    origin[len(record)] = f"analysis[{i}].{key}" + (f"[{j}]" if isinstance(value, list) else "")
                     record.append(name)
-    return record
+    return record, origin
 
 
 @dataclass
@@ -164,7 +208,7 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
         Naming the scenario key at fault in ``where``.
     """
     paths = resolve_fmus(scenario, log)
-    record = _record_list(scenario, paths)
+    record, origin = _record_list(scenario, paths)
     system = System(
         instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start, i.no_feedthrough)
                         for i in scenario.instances),
@@ -172,61 +216,211 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
         record=tuple(record),
     )
     fmu_log = FmuLog()
-    return PreparedRun(scenario, paths, record, CoSimulation(system, scenario.order, fmu_log), fmu_log)
+    try:
+        sim = CoSimulation(system, scenario.order, fmu_log)
+    except ConfigurationError as exc:
+        where = exc.where or ""
+        if where.startswith("output.record[") and where.endswith("]"):
+            index = where[len("output.record["):-1]
+            if index.isdigit() and int(index) in origin:
+                raise ConfigurationError(str(exc), origin[int(index)]) from None
+        raise
+    return PreparedRun(scenario, paths, record, sim, fmu_log)
 
 
-class _StopRequest:
-    """SIGINT/SIGTERM during a run: remembered here and honoured at the next communication point.
+# -- stopping ---------------------------------------------------------------------------------
+class _Stop:
+    """SIGINT/SIGTERM and the time limit during a run.
 
-    Raising from the signal handler instead would interrupt whatever Python code runs at that
-    moment - possibly an FMU's own, which pythonfmu would turn into fmi2Fatal. A second
-    signal while stopping raises KeyboardInterrupt.
+    The signals are blocked in the running thread and taken by a thread of their own
+    (``sigtimedwait``), so that they are seen even while an FMU's code runs or hangs. The first
+    one asks the loop to stop at the next communication point; if the loop has not stopped
+    within ``grace`` seconds (an FMU that hangs), or at a second signal, ``hard_stop`` is called
+    from a thread: it writes what it can and ends the process. After the loop (figures),
+    a signal interrupts the main thread (KeyboardInterrupt).
     """
 
-    def __init__(self):
-        self.signal = None
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, grace: float, time_limit: float | None, hard_stop):
+        self.grace, self.time_limit, self.hard_stop = grace, time_limit, hard_stop
+        self.reason = None              # "SIGINT", "SIGTERM", "time limit"
+        self.status = None              # "interrupted", "timed_out"
+        self.in_loop = True
+        self.claim = threading.Lock()   # the one who ends the run: the main thread or hard_stop
+        self._done = threading.Event()       # the run has ended: no hard stop any more
+        self._closing = threading.Event()    # the signal thread ends
+        self._threads = []
+        self._masked = False
         self._previous = {}
 
-    def _handler(self, signum, frame):
-        if self.signal is not None:
-            raise KeyboardInterrupt
-        self.signal = signal.Signals(signum).name
+    @property
+    def requested(self) -> bool:
+        return self.reason is not None
+
+    def request(self, reason: str, status: str) -> None:
+        if self.reason is not None:
+            if status == "interrupted":       # a second signal: stop now
+                self._spawn(self._hard)
+            return
+        self.reason, self.status = reason, status
+        if not self.in_loop and status == "interrupted":
+            import _thread
+
+            _thread.interrupt_main()
+        timer = threading.Timer(self.grace, self._hard)
+        timer.daemon = True
+        timer.start()
+        self._threads.append(timer)
+
+    def _spawn(self, target):
+        t = threading.Thread(target=target, daemon=True)
+        t.start()
+
+    def _hard(self):
+        if self._done.is_set() or not self.claim.acquire(blocking=False):
+            return
+        self.hard_stop(self)
+
+    def _wait(self):
+        while not self._closing.is_set():
+            try:
+                sig = signal.sigtimedwait(self.SIGNALS, 0.1)
+            except (OSError, InterruptedError):
+                continue
+            if sig is not None:
+                self.request(signal.Signals(sig.si_signo).name, "interrupted")
 
     def __enter__(self):
-        import threading
-
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            # a handler (never raising) wherever the signal lands; blocked here and taken by
+            # a thread of its own, so that an FMU that hangs in C code cannot hide it
+            for sig in self.SIGNALS:
                 self._previous[sig] = signal.signal(sig, self._handler)
+            if hasattr(signal, "sigtimedwait"):
+                signal.pthread_sigmask(signal.SIG_BLOCK, self.SIGNALS)
+                self._masked = True
+                self._spawn(self._wait)
+        if self.time_limit is not None:
+            timer = threading.Timer(self.time_limit, self.request, ("time limit", "timed_out"))
+            timer.daemon = True
+            timer.start()
+            self._threads.append(timer)
         return self
 
+    def done(self) -> None:
+        """The main thread ends the run itself (blocks while a hard stop is under way)."""
+        self.claim.acquire()
+        self._done.set()
+        for t in self._threads:
+            if isinstance(t, threading.Timer):
+                t.cancel()
+
     def __exit__(self, *exc):
+        self._done.set()
+        self._closing.set()
+        for t in self._threads:
+            if isinstance(t, threading.Timer):
+                t.cancel()
+        if self._masked:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, self.SIGNALS)
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         return False
 
+    def _handler(self, signum, frame):
+        self.request(signal.Signals(signum).name, "interrupted")
+
+
+# -- the run ----------------------------------------------------------------------------------
+class _Loop:
+    """The observer of the co-simulation: metrics, rows, non-finite checks, stop requests."""
+
+    def __init__(self, prepared: PreparedRun, writer: ResultsWriter, stop: _Stop, n_steps: int, bar):
+        scenario, sim, record = prepared.scenario, prepared.sim, prepared.record
+        self.writer, self.stop, self.bar, self.sim = writer, stop, bar, sim
+        rec_slots = [sim.slot(r) for r in record]
+        self.pick = operator.itemgetter(*rec_slots) if len(rec_slots) > 1 else (lambda v, s=rec_slots[0]: (v[s],))
+        self.real = [i for i, r in enumerate(record) if sim.variable_type(r) == "Real"]
+        self.record = record
+        self.loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
+                                  scenario.step, n_steps=n_steps) for a in scenario.analysis]
+        self.updates = [m.update for m in self.loops]
+        connected = sorted({src for src, _ in sim.connections})
+        self.connected = [(f"{i}.{v}", sim.plan.slots[(i, v)]) for i, v in connected
+                          if sim.variable_type(f"{i}.{v}") == "Real"]
+        self.connected_slots = [s for _, s in self.connected]
+        self.dec, self.n_steps = scenario.decimation, n_steps
+        self.t, self.k = None, -1
+        self.non_finite: dict = {}
+        self.bad_connection = None        # (variable, value, t)
+        self.write_error = None
+
+    def __call__(self, k, t, vals):
+        for update in self.updates:
+            update(vals)
+        self.t, self.k = t, k
+        stop = self.stop.reason is not None
+        if self.connected_slots:
+            total = 0.0
+            for s in self.connected_slots:
+                total += vals[s]
+            if total - total != 0.0 and self._connected_check(vals, t):
+                stop = True
+        try:
+            if k % self.dec == 0 or k == self.n_steps or self.sim.termination is not None or stop:
+                row = (t,) + self.pick(vals)
+                total = 0.0
+                for i in self.real:
+                    total += row[i + 1]
+                if total - total != 0.0:
+                    self._flag(row, t)
+                self.writer.add(row)
+            elif k & 63 == 0:
+                self.writer.poll()
+        except ResultsWriteError as exc:
+            self.write_error = exc
+            return True
+        if k % 500 == 0 and self.bar is not None:
+            self.bar.n = k
+            self.bar.refresh()
+        return stop
+
+    def _connected_check(self, vals, t) -> bool:
+        for name, s in self.connected:
+            if not math.isfinite(vals[s]):
+                self.bad_connection = (name, vals[s], t)
+                return True
+        return False
+
+    def _flag(self, row, t):
+        for i in self.real:
+            value = row[i + 1]
+            if not math.isfinite(value) and self.record[i] not in self.non_finite:
+                self.non_finite[self.record[i]] = t
+
 
 def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progress: bool | None = None,
-                 figures: bool = True, echo=print, prepared: PreparedRun | None = None) -> RunOutcome:
+                 figures: bool = True, echo=print, prepared: PreparedRun | None = None,
+                 time_limit: float | None = None, grace: float = GRACE_S) -> RunOutcome:
     """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring)."""
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
-    sim, record, paths, log = prepared.sim, prepared.record, prepared.paths, prepared.log
+    clean_stale_extractions()           # what runs that died left behind
+    sim = prepared.sim
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
-    rec_slots = [sim.slot(r) for r in record]
-    pick = operator.itemgetter(*rec_slots) if len(rec_slots) > 1 else (lambda v, s=rec_slots[0]: (v[s],))
-    # String columns go to results.csv only; the numeric ones are also kept for metrics and figures
-    numeric = [i for i, r in enumerate(record) if sim.variable_type(r) != "String"]
-    keep = (lambda row: row) if len(numeric) == len(record) else \
-        (lambda row, get=operator.itemgetter(0, *[i + 1 for i in numeric]): get(row))
-    loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
-                         scenario.step) for a in scenario.analysis]
-    updates = [m.update for m in loops]
-    dec = scenario.decimation
     n_steps = experiment.steps
-    buffer = array("d")
-    last = {"t": None, "k": -1}
-    stop = _StopRequest()
+    summary = RunSummary(scenario.name, str(scenario.source),
+                         {"start": scenario.start, "stop": scenario.stop, "step": scenario.step,
+                          "order": scenario.order, "decimation": scenario.decimation},
+                         fmus={name: str(p) for name, p in prepared.paths.items()})
+    if time_limit is not None:
+        summary.extra["time_limit_s"] = time_limit
+    try:
+        writer = ResultsWriter(out_dir, prepared.record)
+    except ResultsWriteError as exc:
+        summary.status, summary.message = "write_failed", str(exc)
+        return _write_summary(summary, out_dir)
 
     show = (not quiet) and (sys.stderr.isatty() if progress is None else progress)
     bar = None
@@ -235,107 +429,145 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
 
         bar = tqdm(total=n_steps, unit="step", unit_scale=True, desc=scenario.name, leave=False, mininterval=0.3)
 
-    # csv module semantics: a field is quoted when it holds a comma, a quote or a line break;
-    # floats are written with repr (the shortest form that reads back exactly)
-    results = open(out_dir / "results.csv", "w", encoding="utf-8", newline="")
-    writer = csv.writer(results, lineterminator="\n")
-    writer.writerow(["time"] + record)
-    write = writer.writerow
-
-    def observer(k, t, vals):
-        for update in updates:
-            update(vals)
-        last["t"], last["k"] = t, k
-        if k % dec == 0 or k == n_steps or sim.termination is not None:
-            row = (t,) + pick(vals)
-            buffer.extend(keep(row))
-            write(row)
-        if k % 500 == 0:
-            if bar is not None:
-                bar.n = k
-                bar.refresh()
-            results.flush()
-        return stop.signal is not None
-
-    status, message, failure = "ok", "", None
     wall0 = time.perf_counter()
-    try:
-        with stop:
+    state = {}
+
+    def hard_stop(stop):
+        """An FMU did not return in time: write what there is and end the process."""
+        loop = state["loop"]
+        try:
+            writer.flush()
+        except ResultsWriteError:
+            pass
+        _finish(summary, loop, prepared, stop.status, time.perf_counter() - wall0, None, spectrum=False)
+        summary.message += (f"; an FMU call did not return within {stop.grace:g} s: ended without terminating "
+                            f"the instances")
+        outcome = _write_summary(summary, out_dir)
+        for inst in list(sim.instances.values()):
+            shutil.rmtree(getattr(inst, "dir", ""), ignore_errors=True)
+        try:
+            sys.stderr.write(f"pptc run {scenario.name}: {summary.status}: {summary.message}\n")
+            sys.stderr.flush()
+        except (OSError, ValueError):
+            pass
+        os._exit(outcome.exit_code)
+
+    failure = None
+    with _Stop(grace, time_limit, hard_stop) as stop:
+        loop = state["loop"] = _Loop(prepared, writer, stop, n_steps, bar)
+        try:
             try:
                 with sim:                   # instances are terminated and freed when this block is left
                     sim.initialize(experiment)
-                    sim.run(experiment, observer)
+                    sim.run(experiment, loop)
             except FmuCallError as exc:
                 failure = exc
-                status, message = "error", str(exc)
-                if _bound_violated(sim, scenario):
-                    status = "bound_violated"
             except KeyboardInterrupt:
-                stop.signal = stop.signal or "SIGINT"
-        if sim.termination is not None and failure is None:
-            status, message = "terminated", str(sim.termination)
-        elif stop.signal is not None and failure is None:
-            t_now = last["t"]
-            status = "interrupted"
-            message = f"{stop.signal} at t = {t_now:.9g} s" if t_now is not None else f"{stop.signal}"
-    finally:
-        wall = time.perf_counter() - wall0
-        results.close()
-        if bar is not None:
-            bar.close()
+                stop.reason, stop.status = stop.reason or "SIGINT", stop.status or "interrupted"
+            stop.done()
+            wall = time.perf_counter() - wall0
+            try:
+                writer.flush()
+            except ResultsWriteError as exc:
+                loop.write_error = exc
+        finally:
+            writer.close()
+            if bar is not None:
+                bar.close()
+        stop.in_loop = False
+        _finish(summary, loop, prepared, stop.status if stop.requested else None, wall, failure)
+        outcome = _write_summary(summary, out_dir)
+        if figures and summary.rows > 1 and summary.status not in ("interrupted", "write_failed", "timed_out") \
+                and outcome.exit_code != 5:
+            try:
+                columns = _columns(out_dir, scenario, summary.rows)
+                written = _figures(out_dir, columns, scenario, summary.as_dict()["violation_time"])
+                summary.figures = [p.name for p in written]
+            except KeyboardInterrupt:
+                summary.status = "interrupted"
+                summary.message = f"{stop.reason or 'SIGINT'} while the figures were drawn (the run itself " \
+                                  f"ended {outcome.status} at t = {summary.t_end} s)"
+            except Exception as exc:  # noqa: BLE001 - figures are a by-product; the results stand
+                summary.extra["figures_error"] = f"{type(exc).__name__}: {exc}"
+            outcome = _write_summary(summary, out_dir)
+    return outcome
 
-    width = len(numeric) + 1
-    data = np.frombuffer(buffer, dtype=float).reshape(-1, width) if len(buffer) else np.empty((0, width))
-    columns = {"time": data[:, 0], **{record[i]: data[:, j + 1] for j, i in enumerate(numeric)}}
-    t_end = last["t"]
+
+def _finish(summary: RunSummary, loop: _Loop, prepared: PreparedRun, stopped: str | None, wall: float,
+            failure: FmuCallError | None, spectrum: bool = True) -> None:
+    """Fill the summary from the loop's state at the end of a run."""
+    scenario, sim, log = prepared.scenario, prepared.sim, prepared.log
+    status, message = "ok", ""
+    if failure is not None:
+        status, message = "error", str(failure)
+        if _bound_violated(sim, scenario):
+            status = "bound_violated"
+    elif loop.write_error is not None:
+        status, message = "write_failed", str(loop.write_error)
+    elif loop.bad_connection is not None:
+        name, value, t = loop.bad_connection
+        status, message = "error", f"{name} is {value} at t = {t:.9g} s: a connected variable must be finite"
+    elif sim.termination is not None:
+        status, message = "terminated", str(sim.termination)
+    elif stopped is not None:
+        status = stopped
+        what = loop.stop.reason
+        message = f"{what} at t = {loop.t:.9g} s" if loop.t is not None else what
+        if stopped == "timed_out":
+            message = f"the time limit of {loop.stop.time_limit:g} s was reached at t = " \
+                      f"{loop.t if loop.t is not None else scenario.start:.9g} s"
+    t_end = loop.t
     duration = (t_end - scenario.start) if t_end is not None else 0.0
-    step_recorded = scenario.step * dec
-    loop_summaries = {}
-    for loop, spec in zip(loops, scenario.analysis):
-        v = columns.get(spec.signals.get("v"))
-        s = loop.summary(duration, v, step_recorded, spec.min_frequency_hz)
-        s["violation_time"] = t_end if status == "bound_violated" and _loop_violated(sim, spec) else None
-        loop_summaries[loop.label] = {k: _finite_or_none(val) if k != "violation_time" else val
-                                      for k, val in s.items()}
-    first = next(iter(loop_summaries.values()), {})
-    at_init = failure is not None and (failure.function in INIT_CALLS or not sim.initialized)
-    summary = {
-        "scenario": scenario.name,
-        "source": str(scenario.source),
-        "status": status,
-        "message": message,
-        "t_end": t_end,
-        "steps": sim.steps_done,
-        "wall_s": wall,
-        "max_bound_ratio": first.get("max_bound_ratio"),
-        "rms_e1_last_10s": first.get("rms_e1_last_10s"),
-        "max_abs_v": first.get("max_abs_v"),
-        "max_abs_aleph": first.get("max_abs_aleph"),
-        "violation_time": next((s["violation_time"] for s in loop_summaries.values() if s["violation_time"]), None),
-        "v_total_variation_per_s": first.get("v_total_variation_per_s"),
-        "v_dominant_frequency_hz": first.get("v_dominant_frequency_hz"),
-        "loops": loop_summaries,
-        "experiment": {"start": scenario.start, "stop": scenario.stop, "step": scenario.step, "order": scenario.order,
-                       "decimation": dec},
-        "failed_instance": failure.instance if failure else None,
-        "failed_call": failure.function if failure else None,
-        "failed_at_initialization": at_init,
-        "fmu_messages": [str(r) for r in log.errors()],
-        "fmus": {name: str(p) for name, p in paths.items()},
-        "results": "results.csv",
-        "rows": int(data.shape[0]),
-        "figures": [],
-    }
-    _write_json_atomic(out_dir / "summary.json", summary)
-    if figures and data.shape[0] > 1 and status != "interrupted":
+    columns = {}
+    if spectrum and loop.writer.rows and any(a.signals.get("v") for a in scenario.analysis):
         try:
-            written = _figures(out_dir, columns, scenario, summary["violation_time"])
-            summary["figures"] = [p.name for p in written]
-        except Exception as exc:  # noqa: BLE001 - figures are a by-product; the results stand
-            summary["figures_error"] = f"{type(exc).__name__}: {exc}"
-        _write_json_atomic(out_dir / "summary.json", summary)
-    code = EXIT_CODES[status] if not at_init else EXIT_USAGE
-    return RunOutcome(status, code, out_dir, summary)
+            columns, stride = _read_back(summary, loop.writer.path, [a.signals["v"] for a in scenario.analysis
+                                                                    if a.signals.get("v")], loop.writer.rows)
+        except OSError:
+            columns, stride = {}, 1
+    else:
+        stride = 1
+    for metrics, spec in zip(loop.loops, scenario.analysis):
+        v = columns.get(spec.signals.get("v"))
+        s = metrics.summary(duration, v, scenario.step * scenario.decimation * stride, spec.min_frequency_hz)
+        s["violation_time"] = t_end if status == "bound_violated" and _loop_violated(sim, spec) else None
+        summary.set_loop(metrics.label, s)
+    summary.status, summary.message = status, message
+    summary.t_end, summary.steps, summary.wall_s = t_end, sim.steps_done, wall
+    summary.failed_instance = failure.instance if failure else (loop.bad_connection[0].partition(".")[0]
+                                                                if loop.bad_connection else None)
+    summary.failed_call = failure.function if failure else None
+    summary.failed_at_initialization = failure is not None and (failure.function in INIT_CALLS or not sim.initialized)
+    summary.fmu_messages = [str(r) for r in log.errors()]
+    summary.rows = loop.writer.rows
+    summary.non_finite = dict(loop.non_finite)
+
+
+def _read_back(summary, path, names, rows):
+    columns, stride = read_columns(path, names, rows)
+    if stride > 1:
+        summary.extra["readback_stride"] = stride
+    return columns, stride
+
+
+def _write_summary(summary: RunSummary, out_dir: Path) -> RunOutcome:
+    """summary.json; if it cannot be written, the run's status becomes write_failed."""
+    try:
+        summary.write(out_dir)
+    except OSError as exc:
+        summary.extra["write_error"] = f"cannot write {out_dir}/summary.json: {exc.strerror or exc}"
+        code = 5
+        return RunOutcome("write_failed", code, out_dir, summary.as_dict())
+    return RunOutcome(summary.status, summary.exit_code, out_dir, summary.as_dict())
+
+
+def _columns(out_dir: Path, scenario: Scenario, rows: int) -> dict:
+    names = []
+    for a in scenario.analysis:
+        for value in a.signals.values():
+            names += value if isinstance(value, list) else [value]
+    columns, _ = read_columns(out_dir / "results.csv", names, rows)
+    return columns
 
 
 def _figures(out_dir, columns, scenario, violation_time):
@@ -358,25 +590,5 @@ def _bound_violated(sim: CoSimulation, scenario: Scenario) -> bool:
 
 
 def text_summary(outcome: RunOutcome) -> str:
-    """A one-screen summary of a run."""
-    s = outcome.summary
-    e = s["experiment"]
-    lines = [f"pptc run {s['scenario']}: {s['status']}"
-             f"  ({s['steps']} steps, t = {e['start']:g}..{s['t_end'] if s['t_end'] is not None else e['start']:g} s,"
-             f" h = {e['step']:g}, {e['order']}, {s['wall_s']:.2f} s)"]
-    if s["message"]:
-        lines.append(f"  {s['message']}")
-
-    def fmt(v, spec):
-        return "-" if v is None else format(v, spec)
-
-    for label, m in s["loops"].items():
-        lines.append(f"  {label}: max |e1|/edge {fmt(m['max_bound_ratio'], '.3f')}, RMS e1 last 10 s "
-                     f"{fmt(m['rms_e1_last_10s'], '.3g')}, max |v| {fmt(m['max_abs_v'], '.4g')}, max |aleph| "
-                     f"{fmt(m['max_abs_aleph'], '.4g')}")
-        lines.append(f"  {' ' * len(label)}  v: total variation {fmt(m['v_total_variation_per_s'], '.4g')} /s, "
-                     f"dominant frequency {fmt(m['v_dominant_frequency_hz'], '.3g')} Hz"
-                     + (f"; bound violated at t = {m['violation_time']:.9g} s" if m["violation_time"] else ""))
-    lines.append(f"  written to {outcome.out_dir}/: results.csv ({s['rows']} rows), summary.json"
-                 + (f", {len(s['figures'])} figures" if s["figures"] else ""))
-    return "\n".join(lines)
+    """A one-screen summary of a run (:meth:`pptc.summary.RunSummary.text`)."""
+    return _text_summary(outcome.summary, outcome.out_dir)

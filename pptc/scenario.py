@@ -44,27 +44,19 @@ exists.
 from __future__ import annotations
 
 import math
-import tomllib
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from . import tomlfile
 from .master.names import hint as _hint
-from .master.system import experiment_problem
+from .tomlfile import ORDERS, ScenarioError
 
 __all__ = ["Scenario", "Analysis", "ScenarioError", "load_scenario", "ANALYSIS_KEYS"]
 
-ORDERS = ("gauss-seidel", "jacobi")
 ANALYSIS_SCALARS = ("yr", "y", "e1", "omega", "band_lower", "band_upper", "bound_ratio", "v", "aleph", "status")
 ANALYSIS_LISTS = ("states", "theta_norms")
 ANALYSIS_KEYS = ("label", "min_frequency_hz") + ANALYSIS_SCALARS + ANALYSIS_LISTS
-
-
-class ScenarioError(ValueError):
-    """A problem in a scenario: ``file: key.path: problem``."""
-
-    def __init__(self, source: str, where: str, problem: str) -> None:
-        self.source, self.where, self.problem = source, where, problem
-        super().__init__(f"{source}: {where + ': ' if where else ''}{problem}")
 
 
 @dataclass(frozen=True)
@@ -118,75 +110,39 @@ class Scenario:
         for qualified, value in values.items():
             _qualified(label, qualified, qualified, names)
             inst, _, var = qualified.partition(".")
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                    (isinstance(value, float) and not math.isfinite(value)):
-                raise ScenarioError(label, qualified, f"must be a finite number or a boolean, got {value!r}")
+            if not isinstance(value, bool):
+                if not isinstance(value, (int, float)):
+                    raise ScenarioError(label, qualified, f"must be a finite number or a boolean, got {value!r}")
+                tomlfile.number(label, qualified, value)
             changed[inst][var] = value
         return replace(self, instances=tuple(replace(i, parameters=changed[i.name]) for i in self.instances))
 
-    def with_overrides(self, step=None, stop=None, order=None, label="command line") -> "Scenario":
+    def with_overrides(self, step=None, stop=None, order=None, label="command line", decimation=None,
+                       decimation_key="--decimation") -> "Scenario":
         """A copy with command-line overrides, validated after they are applied."""
         changed = replace(self, step=self.step if step is None else step, stop=self.stop if stop is None else stop,
-                          order=self.order if order is None else order)
+                          order=self.order if order is None else order,
+                          decimation=self.decimation if decimation is None else
+                          tomlfile.check_decimation(label, decimation_key, decimation))
         _check_experiment(label, changed.start, changed.stop, changed.step, changed.order,
                           {"step": "--step", "stop": "--stop", "order": "--order", "start": "experiment.start"})
         return changed
 
 
-# -- validation helpers ----------------------------------------------------------------------
-def _unknown(source, where, key, allowed):
-    hint = _hint(key, list(allowed), f"; allowed: {', '.join(allowed)}")
-    raise ScenarioError(source, f"{where}.{key}" if where else key, f"unknown key{hint}")
-
-
-def _table(source, where, value, allowed, required=()):
-    if not isinstance(value, dict):
-        raise ScenarioError(source, where, f"must be a table, got {type(value).__name__}")
-    for key in value:
-        if key not in allowed:
-            _unknown(source, where, key, allowed)
-    for key in required:
-        if key not in value:
-            raise ScenarioError(source, f"{where}.{key}" if where else key, "is required")
-    return value
-
-
-def _number(source, where, value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ScenarioError(source, where, f"must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _string(source, where, value):
-    if not isinstance(value, str) or not value:
-        raise ScenarioError(source, where, f"must be a non-empty string, got {value!r}")
-    return value
-
-
-def _qualified(source, where, value, instances):
-    _string(source, where, value)
-    inst, sep, var = value.partition(".")
-    if not sep or not inst or not var:
-        raise ScenarioError(source, where, f"{value!r} is not of the form instance.variable")
-    if inst not in instances:
-        hint = _hint(inst, list(instances), f"; instances: {', '.join(instances)}")
-        raise ScenarioError(source, where, f"unknown instance {inst!r}{hint}")
-    return value
-
-
-def _check_experiment(source, start, stop, step, order, names):
-    problem = experiment_problem(start, stop, step)
-    if problem is not None:
-        raise ScenarioError(source, names[problem[0]], problem[1])
-    if order not in ORDERS:
-        hint = _hint(str(order), ORDERS)
-        raise ScenarioError(source, names["order"], f"must be one of {', '.join(ORDERS)}, got {order!r}{hint}")
+# -- validation helpers (shared with pptc.study: pptc.tomlfile) ----------------------------------
+_table = tomlfile.table
+_number = tomlfile.number
+_string = tomlfile.string
+_qualified = tomlfile.qualified
+_check_experiment = tomlfile.check_experiment
 
 
 def _is_table(source, where, value):
-    if not isinstance(value, dict):
-        raise ScenarioError(source, where, f"must be a table, got {type(value).__name__}")
-    return value
+    return tomlfile.table(source, where, value)
+
+
+#: an instance name: it heads CSV columns (instance.variable) and FMU log lines
+_INSTANCE = re.compile(r"[A-Za-z_][A-Za-z0-9_-]*\Z")
 
 
 def _values(source, where, value):
@@ -198,6 +154,10 @@ def _values(source, where, value):
         if isinstance(v, (bool, int, float, str)):
             if isinstance(v, float) and not math.isfinite(v):
                 raise ScenarioError(source, f"{where}.{key}", f"must be finite, got {v}")
+            if isinstance(v, int) and not isinstance(v, bool) and not -2**63 <= v < 2**63:
+                raise ScenarioError(source, f"{where}.{key}", "an integer this large fits no FMI variable")
+            if isinstance(v, str) and len(v) > 65536:
+                raise ScenarioError(source, f"{where}.{key}", "a string longer than 65536 characters")
             out[key] = v
         else:
             raise ScenarioError(source, f"{where}.{key}", f"must be a number, a boolean or a string, got {v!r}")
@@ -227,18 +187,28 @@ def load_scenario(path, builtin_fmus=()) -> Scenario:
     ScenarioError
     """
     path = Path(path)
-    source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(source, "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(source, "", f"cannot read: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+    data = tomlfile.read_toml(path)
     return parse_scenario(data, path, builtin_fmus)
+
+
+def _stem_name(path: Path) -> str:
+    """The default name, from the file name: characters that are not plain mapped to ``_``."""
+    name = re.sub(r"[^A-Za-z0-9_.+-]", "_", path.stem)[:100].lstrip(".-") or "scenario"
+    return name
+
+
+def _check_file(source, where, what, path: Path) -> None:
+    """A path named in a scenario must be a regular file."""
+    try:
+        is_dir, exists = path.is_dir(), path.exists()
+    except OSError as exc:
+        raise ScenarioError(source, where, f"{what} {path}: {exc.strerror or exc}") from None
+    if is_dir:
+        raise ScenarioError(source, where, f"{what} {path} is a directory, not a file")
+    if not exists:
+        raise ScenarioError(source, where, f"{what} {path} does not exist")
+    if not path.is_file():
+        raise ScenarioError(source, where, f"{what} {path} is not a regular file")
 
 
 def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
@@ -247,7 +217,7 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
     builtin_fmus = tuple(builtin_fmus)
     _table(source, "", data, ("name", "description", "experiment", "instances", "connections", "output", "analysis"),
            required=("experiment", "instances"))
-    name = _string(source, "name", data.get("name", path.stem))
+    name = tomlfile.plain_name(source, "name", data["name"]) if "name" in data else _stem_name(path)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError(source, "description", "must be a string")
@@ -268,6 +238,9 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
         where = f"instances.{iname}"
         if "." in iname:
             raise ScenarioError(source, where, "an instance name cannot contain '.'")
+        if not _INSTANCE.match(iname) or len(iname) > 100:
+            raise ScenarioError(source, where, f"{tomlfile._short(iname)} is not a valid instance name: a letter or "
+                                               f"_, then letters, digits, _ or - (at most 100; it heads CSV columns)")
         _table(source, where, spec, ("fmu", "parameters", "start", "no_feedthrough"), ("fmu",))
         fmu = _string(source, f"{where}.fmu", spec["fmu"])
         description = None
@@ -276,13 +249,10 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
         elif fmu.endswith(".toml"):
             fmu_path, builtin = None, None
             description = (path.parent / fmu).resolve()
-            if not description.is_file():
-                raise ScenarioError(source, f"{where}.fmu", f"plant description {description} "
-                                                            f"{'is not a file' if description.exists() else 'does not exist'}")
+            _check_file(source, f"{where}.fmu", "plant description", description)
         elif fmu.endswith(".fmu") or "/" in fmu or "\\" in fmu:
             fmu_path, builtin = (path.parent / fmu).resolve(), None
-            if not fmu_path.is_file():
-                raise ScenarioError(source, f"{where}.fmu", f"FMU file {fmu_path} does not exist")
+            _check_file(source, f"{where}.fmu", "FMU file", fmu_path)
         else:
             hint = _hint(fmu, builtin_fmus, f"; built-in FMUs: {', '.join(builtin_fmus)}")
             raise ScenarioError(source, f"{where}.fmu", f"{fmu!r} is neither a built-in FMU nor a path to an "
@@ -313,9 +283,7 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
         if len(set(record)) != len(record):
             dup = next(r for r in record if record.count(r) > 1)
             raise ScenarioError(source, "output.record", f"{dup!r} is listed twice")
-    decimation = out.get("decimation", 1)
-    if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
-        raise ScenarioError(source, "output.decimation", f"must be a positive integer, got {decimation!r}")
+    decimation = tomlfile.check_decimation(source, "output.decimation", out.get("decimation", 1))
 
     an = data.get("analysis", [])
     if isinstance(an, dict):

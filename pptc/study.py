@@ -43,15 +43,20 @@ Unknown keys are errors (:class:`pptc.scenario.ScenarioError`, ``file: key.path:
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .scenario import ScenarioError, _number, _string, _table, load_scenario
+from . import tomlfile
+from .scenario import load_scenario
+from .tomlfile import ScenarioError
+from .tomlfile import number as _number
+from .tomlfile import string as _string
+from .tomlfile import table as _table
 
 __all__ = ["Study", "Point", "load_study"]
 
@@ -104,6 +109,7 @@ class Study:
     keep_results: bool
     blocks: tuple[Block, ...]
     max_step: dict = field(default_factory=dict)
+    time_limit: float | None = None    # s of wall time per point (None: no limit)
 
     def points(self, nominal) -> list[Point]:
         """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
@@ -145,10 +151,7 @@ class Study:
 
 
 def _product(grids):
-    if not grids:
-        return [()]
-    rest = _product(grids[1:])
-    return [(v,) + r for v in grids[0] for r in rest]
+    return list(itertools.product(*grids))
 
 
 def _axis(source, where, a, kind):
@@ -169,7 +172,7 @@ def _axis(source, where, a, kind):
             vals = a["values"]
             if not isinstance(vals, list) or not vals:
                 raise ScenarioError(source, f"{where}.values", "must be a non-empty array of numbers")
-            values = tuple(v if isinstance(v, int) and not isinstance(v, bool)       # Integer parameters stay int
+            values = tuple(v if isinstance(v, int) and not isinstance(v, bool) and -2**63 <= v < 2**63  # Integers stay int
                            else _number(source, f"{where}.values[{i}]", v) for i, v in enumerate(vals))
         else:
             for k in ("from", "to", "num"):
@@ -177,8 +180,7 @@ def _axis(source, where, a, kind):
                     raise ScenarioError(source, f"{where}.{k}", "is required (or give values)")
             lo, hi = _number(source, f"{where}.from", a["from"]), _number(source, f"{where}.to", a["to"])
             num = a["num"]
-            if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-                raise ScenarioError(source, f"{where}.num", f"must be a positive integer, got {num!r}")
+            tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_POINTS)
             spacing = a.get("spacing", "linear")
             if spacing == "log":
                 if lo <= 0 or hi <= 0:
@@ -203,6 +205,9 @@ def _axis(source, where, a, kind):
     return Axis(params, low=lo, high=hi, distribution=dist, relative=relative,
                 log=dist == "loguniform" or "step" in params)
 
+
+#: at most this many points in one study (the grids' products and the samples, summed)
+MAX_POINTS = 100_000
 
 #: at most this many grid (or refinement) steps in one --find-max-step scan
 MAX_STEP_GRID_LIMIT = 200
@@ -260,27 +265,23 @@ def load_study(path, builtin_fmus=()) -> Study:
     """Read and validate a study file (the base scenario is loaded and validated too)."""
     path = Path(path)
     source = str(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(source, "", "no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+    data = tomlfile.read_toml(path)
     _table(source, "", data, ("name", "description", "scenario", "run", "sweep", "montecarlo", "find_max_step"),
            ("scenario",))
     scenario_path = (path.parent / _string(source, "scenario", data["scenario"])).resolve()
     base = load_scenario(scenario_path, builtin_fmus)
-    run = _table(source, "run", data.get("run", {}), ("stop", "step", "order", "decimation", "keep_results"))
+    run = _table(source, "run", data.get("run", {}), ("stop", "step", "order", "decimation", "keep_results",
+                                                      "time_limit"))
     stop = _number(source, "run.stop", run.get("stop", base.stop))
     step = _number(source, "run.step", run.get("step", base.step))
     order = run.get("order", base.order)
     base.with_overrides(step=step, stop=stop, order=order, label=source)
-    decimation = run.get("decimation", base.decimation)
-    if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
-        raise ScenarioError(source, "run.decimation", f"must be a positive integer, got {decimation!r}")
-    keep = run.get("keep_results", False)
-    if not isinstance(keep, bool):
-        raise ScenarioError(source, "run.keep_results", "must be true or false")
+    decimation = tomlfile.check_decimation(source, "run.decimation", run.get("decimation", base.decimation))
+    keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
+    time_limit = run.get("time_limit")
+    if time_limit is not None and not _number(source, "run.time_limit", time_limit) > 0:
+        raise ScenarioError(source, "run.time_limit", f"must be > 0 (seconds of wall time per point), "
+                                                      f"got {time_limit!r}")
     blocks = []
     for kind in ("sweep", "montecarlo"):
         entries = data.get(kind, [])
@@ -293,19 +294,35 @@ def load_study(path, builtin_fmus=()) -> Study:
             axes = b["axis"]
             if not isinstance(axes, list) or not axes:
                 raise ScenarioError(source, f"{where}.axis", f"needs at least one [[{kind}.axis]]")
-            name = _string(source, f"{where}.name", b.get("name", f"{kind}{i + 1}"))
+            name = tomlfile.plain_name(source, f"{where}.name", b.get("name", f"{kind}{i + 1}"), "block name")
             samples, seed = 0, 0
             if kind == "montecarlo":
                 samples, seed = b["samples"], b.get("seed", 0)
-                if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-                    raise ScenarioError(source, f"{where}.samples", f"must be a positive integer, got {samples!r}")
-                if isinstance(seed, bool) or not isinstance(seed, int):
-                    raise ScenarioError(source, f"{where}.seed", f"must be an integer, got {seed!r}")
+                tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_POINTS)
+                if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+                    raise ScenarioError(source, f"{where}.seed", f"must be an integer in 0..2**63-1, got "
+                                                                 f"{tomlfile._short(seed)}")
             blocks.append(Block(kind, name, tuple(_axis(source, f"{where}.axis[{j}]", a, kind)
                                                   for j, a in enumerate(axes)), samples, seed))
     names = [b.name for b in blocks]
     if len(set(names)) != len(names):
         raise ScenarioError(source, "sweep", "two blocks have the same name")
+    total = 0
+    for i, block in enumerate(blocks):
+        total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
+        if total > MAX_POINTS:
+            raise ScenarioError(source, f"{block.kind}", f"{total if block.kind == 'montecarlo' else 'the grids'} "
+                                f"make more than {MAX_POINTS} points (block {block.name!r}); split the study")
     max_step = _max_step(source, data.get("find_max_step", {}))
-    return Study(path, _string(source, "name", data.get("name", path.stem)), data.get("description", ""),
-                 scenario_path, stop, step, order, decimation, keep, tuple(blocks), max_step)
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(source, "description", "must be a string")
+    name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else base_name(path)
+    return Study(path, name, description, scenario_path, stop, step, order, decimation, keep, tuple(blocks),
+                 max_step, time_limit)
+
+
+def base_name(path: Path) -> str:
+    from .scenario import _stem_name
+
+    return _stem_name(path)

@@ -30,12 +30,12 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 from .study import Point, Study
+from .summary import SWEEP_COLUMNS, sweep_values
 
 __all__ = ["run_point", "run_study", "find_max_step", "scan_max_step", "max_step_grid", "refinement_steps",
            "point_spec", "METRICS", "nominal_values"]
 
-METRICS = ("status", "message", "exit_code", "t_end", "steps", "wall_s", "max_bound_ratio", "rms_e1_last_10s",
-           "max_abs_v", "max_abs_aleph", "violation_time", "v_total_variation_per_s", "v_dominant_frequency_hz")
+METRICS = SWEEP_COLUMNS         # the columns taken from each point's summary.json (pptc.summary)
 
 
 def _format(value) -> str:
@@ -47,12 +47,66 @@ def point_spec(study: Study, point: Point, out_dir: Path) -> dict:
     return {"id": point.id, "block": point.block, "coordinates": dict(point.coordinates),
             "parameters": dict(point.parameters), "step": point.step, "stop": study.stop, "order": study.order,
             "decimation": study.decimation, "keep_results": study.keep_results,
-            "scenario": str(study.scenario_path), "out_dir": str(Path(out_dir) / "points" / point.id)}
+            "scenario": str(study.scenario_path), "out_dir": str(Path(out_dir) / "points" / point.id),
+            "time_limit": study.time_limit}
+
+
+def _read_summary(folder: Path):
+    """A point's summary.json, or None when it is missing, truncated or not a summary."""
+    try:
+        data = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("status"), str) else None
 
 
 def _finished(folder: Path) -> bool:
-    done = folder / "summary.json"
-    return done.is_file() and json.loads(done.read_text()).get("status") != "interrupted"
+    """Done, and not to be run again: a readable summary of a run that was not interrupted (a
+    truncated or unreadable one, left by a process that died, means: run it again)."""
+    summary = _read_summary(folder)
+    return summary is not None and summary.get("status") != "interrupted"
+
+
+#: the ``pptc run`` processes of this process's points, signalled on Ctrl-C
+_CHILDREN: set = set()
+_CHILDREN_LOCK = __import__("threading").Lock()
+#: seconds beyond a point's time limit before its process is killed (its own limit ends it first)
+KILL_MARGIN_S = 30.0
+
+
+def stop_children(sig=signal.SIGINT) -> None:
+    """Send ``sig`` to every running point process of this process (they stop within seconds)."""
+    with _CHILDREN_LOCK:
+        procs = list(_CHILDREN)
+    for proc in procs:
+        try:
+            proc.send_signal(sig)
+        except OSError:
+            pass
+
+
+def clean_stale(points_dir: Path) -> int:
+    """Remove the temporary point folders (``.<id>.<pid>.<tag>``) of processes no longer alive."""
+    removed = 0
+    try:
+        entries = list(Path(points_dir).iterdir())
+    except OSError:
+        return 0
+    for entry in entries:
+        parts = entry.name.split(".")
+        if len(parts) == 4 and parts[0] == "" and parts[2].isdigit() and entry.is_dir():
+            pid = int(parts[2])
+            try:
+                os.kill(pid, 0)
+                alive = True
+            except ProcessLookupError:
+                alive = False
+            except OSError:
+                alive = True
+            if not alive:
+                shutil.rmtree(entry, ignore_errors=True)
+                removed += 1
+    return removed
 
 
 def run_point(spec: dict) -> dict:
@@ -70,8 +124,11 @@ def run_point(spec: dict) -> dict:
                "--decimation", str(spec["decimation"])]
         for name, value in spec["parameters"].items():
             cmd += ["--set", f"{name}={_format(value)}"]
+        limit = spec.get("time_limit")
+        if limit is not None:
+            cmd += ["--time-limit", repr(limit)]
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True)
+            proc = _run_child(cmd, None if limit is None else limit + KILL_MARGIN_S)
             last_line = (proc.stderr.strip().splitlines() or [""])[-1]
             if proc.returncode in (130, -signal.SIGINT, -signal.SIGTERM) or last_line == "KeyboardInterrupt":
                 # interrupted: record nothing, so that the point runs again next time
@@ -87,6 +144,9 @@ def run_point(spec: dict) -> dict:
             summary["exit_code"] = proc.returncode
             if proc.returncode < 0:     # killed by a signal: keep what it said, for the record
                 summary["stderr_tail"] = proc.stderr[-2000:]
+            if proc.returncode == -signal.SIGKILL and getattr(proc, "timed_out", False):
+                summary.update(status="timed_out", message=f"killed: still running {KILL_MARGIN_S:g} s after "
+                                                           f"its time limit of {limit:g} s")
             done.write_text(json.dumps(summary, indent=2))
             if not spec["keep_results"]:
                 (work / "results.csv").unlink(missing_ok=True)
@@ -99,14 +159,39 @@ def run_point(spec: dict) -> dict:
                     pass
         finally:
             shutil.rmtree(work, ignore_errors=True)
-    return _row(spec, json.loads((out / "summary.json").read_text()))
+    summary = _read_summary(out)
+    if summary is None:
+        summary = {"status": "error", "message": f"{out}/summary.json: unreadable"}
+    return _row(spec, summary)
+
+
+def _run_child(cmd, timeout):
+    """``subprocess.run(cmd, capture_output=True, text=True)``, registered for Ctrl-C, killed after
+    ``timeout`` seconds (``timed_out`` set on the result)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with _CHILDREN_LOCK:
+        _CHILDREN.add(proc)
+    timed_out = False
+    try:
+        try:
+            stdout, stderr = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            proc.kill()
+            stdout, stderr = proc.communicate()
+    finally:
+        with _CHILDREN_LOCK:
+            _CHILDREN.discard(proc)
+    result = subprocess.CompletedProcess(cmd, proc.returncode, stdout, stderr)
+    result.timed_out = timed_out
+    return result
 
 
 def _row(spec: dict, summary: dict) -> dict:
     """The table row of a point: its varied values and the summary's metrics."""
     row = {"point": spec["id"], "block": spec["block"], **spec["coordinates"],
            **{f"set {k}": v for k, v in spec["parameters"].items()}, "step": spec["step"]}
-    row.update({k: summary.get(k) for k in METRICS})
+    row.update(sweep_values(summary))
     ratio = row.get("max_bound_ratio")
     row["funnel_held"] = row["status"] == "ok" and ratio is not None and ratio < 1.0
     return row
@@ -147,20 +232,31 @@ def _execute(specs, workers: int, scheduler: str | None, progress):
         from dask.distributed import Client
         from dask.distributed import as_completed as dask_completed
 
-        with Client(scheduler) as client:
+        try:
+            client = Client(scheduler, timeout=10)
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+        with client:
             futures = client.map(run_point, specs, pure=False)
             for fut in dask_completed(futures):
                 progress()
                 yield fut.result()
         return
     pool = ThreadPoolExecutor(max_workers=max(1, workers))
+    futures = []
     try:
         futures = [pool.submit(run_point, s) for s in specs]
         for fut in as_completed(futures):
             progress()
             yield fut.result()
+    except BaseException:
+        # on Ctrl-C: points not started are dropped; running ones are told to stop (they end
+        # within seconds, keeping what they computed)
+        for fut in futures:
+            fut.cancel()
+        stop_children()
+        raise
     finally:
-        # on Ctrl-C: points not started are dropped; running ones end (they get the signal too)
         pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -169,6 +265,7 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     """Run every point (skipping those done) and write the table and figures; returns the rows."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    clean_stale(out_dir / "points")
     points = study.points(nominal_values(study, builtin_fmus))
     specs = [point_spec(study, p, out_dir) for p in points]
     bar = None

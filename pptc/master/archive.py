@@ -13,18 +13,35 @@ Refused, each with a one-line reason:
   :data:`MAX_ENTRIES` entries (zip bombs);
 - no ``modelDescription.xml``;
 - a model description that is not FMI 2.0 co-simulation;
-- no binary for this platform (``binaries/<platform>/<modelIdentifier>.<ext>``).
+- no binary for this platform (``binaries/<platform>/<modelIdentifier>.<ext>``), or one that is
+  empty or not a shared library of this platform (checked by its magic number);
+- encrypted entries, compression methods other than stored, deflate, bzip2 and lzma;
+- an entry whose data does not match its CRC or whose real size differs from the declared one
+  (every entry is read through once, bounded by its declared size).
+
+:func:`extract_fmu` extracts a checked archive into a folder named ``pptc-fmu-<pid>-...`` in the
+temporary directory, removed again if extraction fails; :func:`clean_stale_extractions` removes
+such folders left by processes that died.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
 import stat
+import tempfile
 import zipfile
 from pathlib import Path, PurePosixPath
 
 from .errors import ConfigurationError
 
-__all__ = ["UnsafeFmuError", "check_fmu_archive", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
+__all__ = ["UnsafeFmuError", "check_fmu_archive", "extract_fmu", "clean_stale_extractions", "MAX_UNCOMPRESSED_BYTES",
+           "MAX_ENTRIES"]
+
+_METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
+_MAGIC = {".so": (b"\x7fELF",), ".dll": (b"MZ",),
+          ".dylib": (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe", b"\xfe\xed\xfa\xcf")}
+_PREFIX = "pptc-fmu-"
 
 MAX_UNCOMPRESSED_BYTES = 1 << 30
 """1 GiB: far above any FMU of this project (about 1.6 MB each)."""
@@ -53,8 +70,12 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
 
     path = Path(path)
     name = str(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise UnsafeFmuError(f"{name}: is a directory, not an FMU file")
+    if not path.exists():
         raise UnsafeFmuError(f"{name}: no such file")
+    if not path.is_file():
+        raise UnsafeFmuError(f"{name}: not a regular file")
     try:
         archive = zipfile.ZipFile(path)
     except (zipfile.BadZipFile, OSError) as exc:
@@ -74,9 +95,16 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
             mode = info.external_attr >> 16
             if stat.S_ISLNK(mode):
                 raise UnsafeFmuError(f"{name}: entry {entry!r} is a symbolic link")
+            if info.flag_bits & 0x1:
+                raise UnsafeFmuError(f"{name}: entry {entry!r} is encrypted")
+            if info.compress_type not in _METHODS:
+                raise UnsafeFmuError(f"{name}: entry {entry!r} uses compression method {info.compress_type}, "
+                                     f"which is not supported")
             total += info.file_size
             if total > max_bytes:
                 raise UnsafeFmuError(f"{name}: uncompressed size exceeds the limit of {max_bytes} bytes")
+        for info in infos:
+            _read_through(archive, info, name)
         names = {i.filename for i in infos}
         if "modelDescription.xml" not in names:
             raise UnsafeFmuError(f"{name}: no modelDescription.xml at the top of the archive")
@@ -102,4 +130,73 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
         found = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
         raise UnsafeFmuError(f"{name}: no binary for this platform ({binary}); the FMU has binaries for: "
                              f"{', '.join(found) or 'none'}")
+    with zipfile.ZipFile(path) as archive:
+        head = archive.open(binary).read(4)
+    if not head:
+        raise UnsafeFmuError(f"{name}: {binary} is empty")
+    if ext in _MAGIC and not head.startswith(_MAGIC[ext]):
+        raise UnsafeFmuError(f"{name}: {binary} is not a shared library for this platform")
     return md
+
+
+def _read_through(archive, info, name):
+    """Read one entry to its end: CRC and size as declared (bounded by the declared size)."""
+    if info.is_dir():
+        return
+    try:
+        with archive.open(info) as f:
+            size = 0
+            while True:
+                chunk = f.read(1 << 20)
+                if not chunk:
+                    break
+                size += len(chunk)
+                if size > info.file_size:
+                    break
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError, NotImplementedError,
+            RuntimeError) as exc:
+        raise UnsafeFmuError(f"{name}: entry {info.filename!r} is damaged ({' '.join(str(exc).split())})") from None
+    except Exception as exc:  # noqa: BLE001 - zlib.error, lzma.LZMAError ...: a damaged entry
+        raise UnsafeFmuError(f"{name}: entry {info.filename!r} is damaged ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())})") from None
+    if size != info.file_size:
+        raise UnsafeFmuError(f"{name}: entry {info.filename!r} holds {'more' if size > info.file_size else size} "
+                             f"bytes, not the {info.file_size} it declares")
+
+
+def extract_fmu(path: Path) -> str:
+    """Extract a checked archive into a new ``pptc-fmu-<pid>-*`` folder; removed if this fails."""
+    folder = tempfile.mkdtemp(prefix=f"{_PREFIX}{os.getpid()}-")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            archive.extractall(folder)
+    except BaseException as exc:
+        shutil.rmtree(folder, ignore_errors=True)
+        if isinstance(exc, Exception):
+            raise UnsafeFmuError(f"{path}: cannot extract: {exc}") from None
+        raise
+    return folder
+
+
+def clean_stale_extractions() -> int:
+    """Remove the extraction folders of processes that no longer run; returns how many."""
+    removed = 0
+    root = Path(tempfile.gettempdir())
+    try:
+        entries = list(root.glob(f"{_PREFIX}*-*"))
+    except OSError:
+        return 0
+    for entry in entries:
+        pid = entry.name[len(_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue
+        except ProcessLookupError:
+            pass
+        except OSError:
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        removed += 1
+    return removed

@@ -11,10 +11,9 @@ import shutil
 from ctypes import byref, c_char_p, c_double, c_int, c_uint
 from pathlib import Path
 
-from fmpy import extract
 from fmpy.fmi2 import FMU2Slave
 
-from .archive import check_fmu_archive
+from .archive import check_fmu_archive, extract_fmu
 from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .names import hint as closest_hint
 from .fmilog import FmuLog
@@ -89,7 +88,7 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
         self.time = None
-        self.dir = extract(str(self.path))
+        self.dir = extract_fmu(self.path)     # a pptc-fmu-<pid>-* folder (removed if extraction fails)
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                                  modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
