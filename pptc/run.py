@@ -329,6 +329,9 @@ class _Stop:
         return False
 
     def _handler(self, signum, frame):
+        if not self.in_loop:            # figures: no FMU code runs, stop at once
+            self.reason, self.status = self.reason or signal.Signals(signum).name, "interrupted"
+            raise KeyboardInterrupt
         self.request(signal.Signals(signum).name, "interrupted")
 
 

@@ -254,7 +254,6 @@ def _execute(specs, workers: int, scheduler: str | None, progress):
         # within seconds, keeping what they computed)
         for fut in futures:
             fut.cancel()
-        stop_children()
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)

@@ -1,0 +1,255 @@
+"""Hostile corpus, process side: hung FMUs and signals, kill -9, concurrent writers, a full disk,
+closed pipes, NaN and infinity, symbolic links in the run folder."""
+
+import csv
+import json
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from pptc.cli import main
+
+
+def _scenario(tmp_path, test_fmus, mode=0, at=0.2, stop=1.0, step=0.01, connect=True, name="s"):
+    conn = ('connections = [ { from = "src.u", to = "bad.u" }, { from = "bad.y", to = "lag.u" } ]' if connect
+            else 'connections = [ { from = "src.u", to = "bad.u" } ]')
+    text = f"""{conn}
+[experiment]
+stop = {stop}
+step = {step}
+[instances.src]
+fmu = "{test_fmus['source']}"
+[instances.bad]
+fmu = "{test_fmus['hostile']}"
+parameters = {{ mode = {mode}, at = {at} }}
+[instances.lag]
+fmu = "{test_fmus['lag']}"
+"""
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def _start(path, out, *extra):
+    return subprocess.Popen([sys.executable, "-m", "pptc.cli", "run", str(path), "--out", str(out), "--no-figures",
+                             "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _rows_complete(path: Path):
+    """Every row has as many fields as the header and parses; returns the rows."""
+    text = path.read_text()
+    assert text.endswith("\n")
+    rows = list(csv.reader(text.splitlines()))
+    for row in rows[1:]:
+        assert len(row) == len(rows[0])
+        [float(x) for x in row]
+    return rows
+
+
+def _leftovers(pid):
+    return list(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{pid}-*"))
+
+
+# -- 14. NaN and infinity ---------------------------------------------------------------------------
+@pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
+def test_a_non_finite_connected_variable_stops_the_run(tmp_path, test_fmus, capsys, mode, word):
+    out = tmp_path / "run"
+    code = main(["run", str(_scenario(tmp_path, test_fmus, mode)), "--out", str(out), "--quiet", "--no-figures"])
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 4 and s["status"] == "error"
+    assert "bad.y" in s["message"] and word in s["message"] and "t = 0.2" in s["message"]
+    assert "bad.y" in s["non_finite"]
+
+
+@pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
+def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, test_fmus, mode, word):
+    out = tmp_path / "run"
+    code = main(["run", str(_scenario(tmp_path, test_fmus, mode, connect=False)), "--out", str(out), "--quiet",
+                 "--no-figures"])
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 0 and s["status"] == "ok" and s["non_finite"]["bad.y"] == pytest.approx(0.21)
+    rows = _rows_complete(out / "results.csv")
+    assert rows[-1][rows[0].index("bad.y")] == word
+
+
+# -- 3. hung FMUs and signals -----------------------------------------------------------------------
+@pytest.mark.parametrize("mode", [pytest.param(3, marks=pytest.mark.xfail(
+    reason="open: an FMU sleeping in doStep is not yet ended by the grace timer", strict=False)), 4],
+    ids=["sleeps", "busy-loops"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, test_fmus, mode, sig):
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, test_fmus, mode, stop=100.0), out)
+    deadline = time.monotonic() + 60
+    while not (out / "results.csv").is_file():
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    time.sleep(1.5)                         # the FMU hangs from t = 0.2 s on
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert time.monotonic() - sent < 15
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted" and s["message"].startswith(sig.name)
+    rows = _rows_complete(out / "results.csv")
+    assert s["rows"] == len(rows) - 1 >= 20
+    assert not _leftovers(proc.pid)
+
+
+def test_the_time_limit_ends_a_hung_run(tmp_path, test_fmus):
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, test_fmus, 3, stop=100.0), out, "--time-limit", "1")
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 6 and "Traceback" not in stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "timed_out" and "time limit" in s["message"]
+    _rows_complete(out / "results.csv")
+
+
+def test_a_study_point_over_its_time_limit_is_failed_and_the_study_goes_on(tmp_path, test_fmus):
+    base = _scenario(tmp_path, test_fmus, 0, stop=100.0)
+    study = tmp_path / "study.toml"
+    study.write_text(f'scenario = "{base.name}"\n[run]\nstop = 1.0\ntime_limit = 1.5\n[[sweep]]\n[[sweep.axis]]\n'
+                     f'parameter = "bad.mode"\nvalues = [0, 3]\n')
+    proc = subprocess.run([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(tmp_path / "o"),
+                           "--no-figures", "--workers", "2", "--quiet"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    with open(tmp_path / "o" / "points.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert sorted(r["status"] for r in rows) == ["ok", "timed_out"]
+    assert not [p for p in (tmp_path / "o" / "points").iterdir() if p.name.startswith(".")]
+
+
+# -- 9. rows when the process dies --------------------------------------------------------------
+@pytest.mark.parametrize("seed", range(4))
+def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, test_fmus, seed):
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, test_fmus, 0, stop=1000.0, step=1e-3), out)
+    while not (out / "results.csv").is_file():
+        time.sleep(0.02)
+    time.sleep(random.Random(seed).uniform(0.2, 1.5))
+    proc.kill()
+    proc.communicate()
+    rows = _rows_complete(out / "results.csv")
+    assert len(rows) >= 1
+
+
+@pytest.mark.parametrize("mode", [5, 6], ids=["os._exit", "segfault"])
+def test_an_fmu_that_ends_the_process_leaves_complete_rows_and_is_cleaned_up_after(tmp_path, test_fmus, mode):
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, test_fmus, mode, at=0.5, stop=1.0, step=1e-5), out)
+    proc.communicate(timeout=120)
+    assert proc.returncode != 0
+    rows = _rows_complete(out / "results.csv")
+    assert len(rows) > 1                    # rows flushed by wall time before the FMU ended it all
+    again = tmp_path / "again"
+    assert main(["run", str(_scenario(tmp_path, test_fmus, 0, name="ok")), "--out", str(again), "--quiet",
+                 "--no-figures"]) == 0
+    assert not _leftovers(proc.pid)
+
+
+# -- 2. races ---------------------------------------------------------------------------------------
+def test_two_runs_into_one_folder_never_mix(tmp_path, test_fmus):
+    out = tmp_path / "run"
+    path = _scenario(tmp_path, test_fmus, 3, stop=100.0)
+    a = _start(path, out, "--force", "--time-limit", "4")
+    b = _start(path, out, "--force", "--time-limit", "4")
+    ra, rb = a.communicate(timeout=60), b.communicate(timeout=60)
+    codes = sorted([a.returncode, b.returncode])
+    assert codes == [2, 6], (ra, rb)
+    refused = ra[1] if a.returncode == 2 else rb[1]
+    assert "another pptc run is writing there now" in refused and len(refused.strip().splitlines()) == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["rows"] == len(_rows_complete(out / "results.csv")) - 1
+
+
+# -- 1. output location: symbolic links -------------------------------------------------------------
+def test_a_dangling_results_link_is_not_written_through(tmp_path, test_fmus, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    target = tmp_path / "elsewhere.csv"
+    (out / "results.csv").symlink_to(target)
+    path = _scenario(tmp_path, test_fmus, 0)
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1 and not target.exists()
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures", "--force"]) == 0
+    assert not target.exists() and not (out / "results.csv").is_symlink()
+
+
+# -- 4. write failures ------------------------------------------------------------------------------
+def test_a_full_disk_is_one_line_exit_5_and_complete_rows(tmp_path, test_fmus):
+    if shutil.which("unshare") is None:
+        pytest.skip("no unshare(1) to mount a small tmpfs")
+    probe = subprocess.run(["unshare", "-rm", "sh", "-c", f"mount -t tmpfs -o size=64k tmpfs {tmp_path}"],
+                           capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {probe.stderr.strip()}")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    path = _scenario(tmp_path, test_fmus, 0, stop=100.0, step=1e-3)
+    script = (f"mount -t tmpfs -o size=96k tmpfs {disk} && {sys.executable} -m pptc.cli run {path} --out {disk}/run "
+              f"--quiet --no-figures; code=$?; mkdir -p {tmp_path}/copy; cp -r {disk}/run {tmp_path}/copy/; "
+              f"exit $code")
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 5, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "write" in proc.stderr
+    rows = _rows_complete(tmp_path / "copy" / "run" / "results.csv")
+    assert len(rows) > 100
+
+
+@pytest.mark.parametrize("stdout", ["closed-pipe", "dev-full"])
+def test_stdout_that_cannot_be_written_keeps_the_exit_code(tmp_path, test_fmus, stdout):
+    path = _scenario(tmp_path, test_fmus, 0)
+    cmd = [sys.executable, "-m", "pptc.cli", "run", str(path), "--out", str(tmp_path / "r"), "--no-figures"]
+    if stdout == "dev-full":
+        with open("/dev/full", "w") as full:
+            proc = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, text=True, timeout=120)
+        code, err = proc.returncode, proc.stderr
+    else:
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        p.stdout.close()
+        err = p.stderr.read()
+        code = p.wait(timeout=120)
+    assert code == 0 and "Traceback" not in err
+
+
+# -- 12. signals outside the loop -----------------------------------------------------------------
+def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_fmus, monkeypatch):
+    import pptc.run
+
+    def slow_figures(*args):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)
+        return []
+    monkeypatch.setattr(pptc.run, "_figures", slow_figures)
+    out = tmp_path / "r"
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example1.toml"
+    code = main(["run", str(scenario), "--out", str(out), "--quiet", "--stop", "0.5"])
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 130 and s["status"] == "interrupted" and "figures" in s["message"]
+
+
+# -- 11. studies: a truncated point summary is run again, not blamed on the study ----------------------
+def test_a_truncated_point_summary_is_run_again(tmp_path, test_fmus):
+    base = _scenario(tmp_path, test_fmus, 0)
+    study = tmp_path / "study.toml"
+    study.write_text(f'scenario = "{base.name}"\n[[sweep]]\n[[sweep.axis]]\nparameter = "bad.at"\nvalues = [0.5]\n')
+    cmd = [sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(tmp_path / "o"), "--no-figures",
+           "--quiet", "--workers", "1"]
+    assert subprocess.run(cmd, capture_output=True, timeout=120).returncode == 0
+    (point,) = (tmp_path / "o" / "points").iterdir()
+    (point / "summary.json").write_text('{"status": "o')
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((point / "summary.json").read_text())["status"] == "ok"
