@@ -47,11 +47,9 @@ with open(out / "results.csv") as f:
     r = csv.reader(f); next(r)
     rows = [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
 try:
-    from pptc.rowformat import row_writer
+    from pptc.rowformat import format_rows
     def fmt(buf):
-        w = row_writer(buf, True, len(rows[0]))
-        for row in rows: w.writerow(row)
-        w.flush()
+        for i in range(0, len(rows), 500): buf.write(format_rows(rows[i:i + 500]))
 except ImportError:
     def fmt(buf):
         w = csv.writer(buf, lineterminator="\n").writerow
