@@ -163,7 +163,7 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
     from . import provenance
     from .build import VARIANTS
     from .master import ConfigurationError
-    from .run import OutputError, choose_out_dir, prepare_run, run_scenario
+    from .run import OutputError, choose_out_dir, prepare_run, release, run_scenario
     from .scenario import Scenario, ScenarioError, load_scenario
 
     try:
@@ -202,6 +202,8 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
         provenance.set_command(None)
         if temporary:
             shutil.rmtree(out_dir, ignore_errors=True)
+        else:
+            release(out_dir)        # the folder's lock (pptc.run.choose_out_dir): the next run may take it
     if temporary:
         result.out_dir = None
     return result

@@ -21,14 +21,14 @@ def built_fmus(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def test_fmus(tmp_path_factory):
+def third_party_fmus(tmp_path_factory):
     """``{name: path}`` of the small FMUs in tests/fmus_for_tests (not the project's)."""
     import sys
     from pathlib import Path
 
     from pythonfmu import FmuBuilder
 
-    out = tmp_path_factory.mktemp("test_fmus")
+    out = tmp_path_factory.mktemp("third_party_fmus")
     here = Path(__file__).parent / "fmus_for_tests"
     saved = list(sys.path)
     fmus = {}

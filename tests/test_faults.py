@@ -16,19 +16,19 @@ from pptc.cli import main
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
-def _failing_scenario(tmp_path, test_fmus, mode):
+def _failing_scenario(tmp_path, third_party_fmus, mode):
     text = f"""
 connections = [ {{ from = "source.u", to = "bad.u" }}, {{ from = "bad.y", to = "lag.u" }} ]
 [experiment]
 stop = 1.0
 step = 0.01
 [instances.source]
-fmu = "{test_fmus['source']}"
+fmu = "{third_party_fmus['source']}"
 [instances.bad]
-fmu = "{test_fmus['failing']}"
+fmu = "{third_party_fmus['failing']}"
 parameters = {{ fail_at = 0.3, mode = {mode} }}
 [instances.lag]
-fmu = "{test_fmus['lag']}"
+fmu = "{third_party_fmus['lag']}"
 """
     path = tmp_path / f"failing{mode}.toml"
     path.write_text(text)
@@ -36,9 +36,9 @@ fmu = "{test_fmus['lag']}"
 
 
 @pytest.mark.parametrize("mode, status_word", [(0, "discard"), (1, "fatal")])
-def test_fmu_failure_keeps_the_rows_and_explains_itself(tmp_path, test_fmus, capsys, mode, status_word):
+def test_fmu_failure_keeps_the_rows_and_explains_itself(tmp_path, third_party_fmus, capsys, mode, status_word):
     out = tmp_path / "run"
-    code = main(["run", str(_failing_scenario(tmp_path, test_fmus, mode)), "--out", str(out), "--quiet"])
+    code = main(["run", str(_failing_scenario(tmp_path, third_party_fmus, mode)), "--out", str(out), "--quiet"])
     assert code == 4
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "error" and s["failed_instance"] == "bad" and s["failed_call"] == "fmi2DoStep"

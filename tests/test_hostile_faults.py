@@ -18,7 +18,7 @@ import pytest
 from pptc.cli import main
 
 
-def _scenario(tmp_path, test_fmus, mode=0, at=0.2, stop=1.0, step=0.01, connect=True, name="s"):
+def _scenario(tmp_path, third_party_fmus, mode=0, at=0.2, stop=1.0, step=0.01, connect=True, name="s"):
     conn = ('connections = [ { from = "src.u", to = "bad.u" }, { from = "bad.y", to = "lag.u" } ]' if connect
             else 'connections = [ { from = "src.u", to = "bad.u" } ]')
     text = f"""{conn}
@@ -26,12 +26,12 @@ def _scenario(tmp_path, test_fmus, mode=0, at=0.2, stop=1.0, step=0.01, connect=
 stop = {stop}
 step = {step}
 [instances.src]
-fmu = "{test_fmus['source']}"
+fmu = "{third_party_fmus['source']}"
 [instances.bad]
-fmu = "{test_fmus['hostile']}"
+fmu = "{third_party_fmus['hostile']}"
 parameters = {{ mode = {mode}, at = {at} }}
 [instances.lag]
-fmu = "{test_fmus['lag']}"
+fmu = "{third_party_fmus['lag']}"
 """
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
@@ -60,9 +60,9 @@ def _leftovers(pid):
 
 # -- 14. NaN and infinity ---------------------------------------------------------------------------
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
-def test_a_non_finite_connected_variable_stops_the_run(tmp_path, test_fmus, capsys, mode, word):
+def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, capsys, mode, word):
     out = tmp_path / "run"
-    code = main(["run", str(_scenario(tmp_path, test_fmus, mode)), "--out", str(out), "--quiet", "--no-figures"])
+    code = main(["run", str(_scenario(tmp_path, third_party_fmus, mode)), "--out", str(out), "--quiet", "--no-figures"])
     s = json.loads((out / "summary.json").read_text())
     assert code == 4 and s["status"] == "error"
     assert "bad.y" in s["message"] and word in s["message"] and "t = 0.2" in s["message"]
@@ -70,9 +70,9 @@ def test_a_non_finite_connected_variable_stops_the_run(tmp_path, test_fmus, caps
 
 
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
-def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, test_fmus, mode, word):
+def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, third_party_fmus, mode, word):
     out = tmp_path / "run"
-    code = main(["run", str(_scenario(tmp_path, test_fmus, mode, connect=False)), "--out", str(out), "--quiet",
+    code = main(["run", str(_scenario(tmp_path, third_party_fmus, mode, connect=False)), "--out", str(out), "--quiet",
                  "--no-figures"])
     s = json.loads((out / "summary.json").read_text())
     assert code == 0 and s["status"] == "ok" and s["non_finite"]["bad.y"] == pytest.approx(0.21)
@@ -85,9 +85,9 @@ def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, test_fm
     reason="open: an FMU sleeping in doStep is not yet ended by the grace timer", strict=False)), 4],
     ids=["sleeps", "busy-loops"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, test_fmus, mode, sig):
+def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, third_party_fmus, mode, sig):
     out = tmp_path / "run"
-    proc = _start(_scenario(tmp_path, test_fmus, mode, stop=100.0), out)
+    proc = _start(_scenario(tmp_path, third_party_fmus, mode, stop=100.0), out)
     deadline = time.monotonic() + 60
     while not (out / "results.csv").is_file():
         assert time.monotonic() < deadline and proc.poll() is None
@@ -106,9 +106,9 @@ def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, test_fmus, mode, s
     assert not _leftovers(proc.pid)
 
 
-def test_the_time_limit_ends_a_hung_run(tmp_path, test_fmus):
+def test_the_time_limit_ends_a_hung_run(tmp_path, third_party_fmus):
     out = tmp_path / "run"
-    proc = _start(_scenario(tmp_path, test_fmus, 3, stop=100.0), out, "--time-limit", "1")
+    proc = _start(_scenario(tmp_path, third_party_fmus, 3, stop=100.0), out, "--time-limit", "1")
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 6 and "Traceback" not in stderr
     s = json.loads((out / "summary.json").read_text())
@@ -116,8 +116,8 @@ def test_the_time_limit_ends_a_hung_run(tmp_path, test_fmus):
     _rows_complete(out / "results.csv")
 
 
-def test_a_study_point_over_its_time_limit_is_failed_and_the_study_goes_on(tmp_path, test_fmus):
-    base = _scenario(tmp_path, test_fmus, 0, stop=100.0)
+def test_a_study_point_over_its_time_limit_is_failed_and_the_study_goes_on(tmp_path, third_party_fmus):
+    base = _scenario(tmp_path, third_party_fmus, 0, stop=100.0)
     study = tmp_path / "study.toml"
     study.write_text(f'scenario = "{base.name}"\n[run]\nstop = 1.0\ntime_limit = 1.5\n[[sweep]]\n[[sweep.axis]]\n'
                      f'parameter = "bad.mode"\nvalues = [0, 3]\n')
@@ -132,9 +132,9 @@ def test_a_study_point_over_its_time_limit_is_failed_and_the_study_goes_on(tmp_p
 
 # -- 9. rows when the process dies --------------------------------------------------------------
 @pytest.mark.parametrize("seed", range(4))
-def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, test_fmus, seed):
+def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, third_party_fmus, seed):
     out = tmp_path / "run"
-    proc = _start(_scenario(tmp_path, test_fmus, 0, stop=1000.0, step=1e-3), out)
+    proc = _start(_scenario(tmp_path, third_party_fmus, 0, stop=1000.0, step=1e-3), out)
     while not (out / "results.csv").is_file():
         time.sleep(0.02)
     time.sleep(random.Random(seed).uniform(0.2, 1.5))
@@ -145,23 +145,23 @@ def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, test_fmus, seed
 
 
 @pytest.mark.parametrize("mode", [5, 6], ids=["os._exit", "segfault"])
-def test_an_fmu_that_ends_the_process_leaves_complete_rows_and_is_cleaned_up_after(tmp_path, test_fmus, mode):
+def test_an_fmu_that_ends_the_process_leaves_complete_rows_and_is_cleaned_up_after(tmp_path, third_party_fmus, mode):
     out = tmp_path / "run"
-    proc = _start(_scenario(tmp_path, test_fmus, mode, at=0.5, stop=1.0, step=1e-5), out)
+    proc = _start(_scenario(tmp_path, third_party_fmus, mode, at=0.5, stop=1.0, step=1e-5), out)
     proc.communicate(timeout=120)
     assert proc.returncode != 0
     rows = _rows_complete(out / "results.csv")
     assert len(rows) > 1                    # rows flushed by wall time before the FMU ended it all
     again = tmp_path / "again"
-    assert main(["run", str(_scenario(tmp_path, test_fmus, 0, name="ok")), "--out", str(again), "--quiet",
+    assert main(["run", str(_scenario(tmp_path, third_party_fmus, 0, name="ok")), "--out", str(again), "--quiet",
                  "--no-figures"]) == 0
     assert not _leftovers(proc.pid)
 
 
 # -- 2. races ---------------------------------------------------------------------------------------
-def test_two_runs_into_one_folder_never_mix(tmp_path, test_fmus):
+def test_two_runs_into_one_folder_never_mix(tmp_path, third_party_fmus):
     out = tmp_path / "run"
-    path = _scenario(tmp_path, test_fmus, 3, stop=100.0)
+    path = _scenario(tmp_path, third_party_fmus, 3, stop=100.0)
     a = _start(path, out, "--force", "--time-limit", "4")
     b = _start(path, out, "--force", "--time-limit", "4")
     ra, rb = a.communicate(timeout=60), b.communicate(timeout=60)
@@ -174,12 +174,12 @@ def test_two_runs_into_one_folder_never_mix(tmp_path, test_fmus):
 
 
 # -- 1. output location: symbolic links -------------------------------------------------------------
-def test_a_dangling_results_link_is_not_written_through(tmp_path, test_fmus, capsys):
+def test_a_dangling_results_link_is_not_written_through(tmp_path, third_party_fmus, capsys):
     out = tmp_path / "run"
     out.mkdir()
     target = tmp_path / "elsewhere.csv"
     (out / "results.csv").symlink_to(target)
-    path = _scenario(tmp_path, test_fmus, 0)
+    path = _scenario(tmp_path, third_party_fmus, 0)
     assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1 and not target.exists()
     assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures", "--force"]) == 0
@@ -187,7 +187,7 @@ def test_a_dangling_results_link_is_not_written_through(tmp_path, test_fmus, cap
 
 
 # -- 4. write failures ------------------------------------------------------------------------------
-def test_a_full_disk_is_one_line_exit_5_and_complete_rows(tmp_path, test_fmus):
+def test_a_full_disk_is_one_line_exit_5_and_complete_rows(tmp_path, third_party_fmus):
     if shutil.which("unshare") is None:
         pytest.skip("no unshare(1) to mount a small tmpfs")
     probe = subprocess.run(["unshare", "-rm", "sh", "-c", f"mount -t tmpfs -o size=64k tmpfs {tmp_path}"],
@@ -196,7 +196,7 @@ def test_a_full_disk_is_one_line_exit_5_and_complete_rows(tmp_path, test_fmus):
         pytest.skip(f"cannot mount a tmpfs here: {probe.stderr.strip()}")
     disk = tmp_path / "disk"
     disk.mkdir()
-    path = _scenario(tmp_path, test_fmus, 0, stop=100.0, step=1e-3)
+    path = _scenario(tmp_path, third_party_fmus, 0, stop=100.0, step=1e-3)
     script = (f"mount -t tmpfs -o size=96k tmpfs {disk} && {sys.executable} -m pptc.cli run {path} --out {disk}/run "
               f"--quiet --no-figures; code=$?; mkdir -p {tmp_path}/copy; cp -r {disk}/run {tmp_path}/copy/; "
               f"exit $code")
@@ -209,8 +209,8 @@ def test_a_full_disk_is_one_line_exit_5_and_complete_rows(tmp_path, test_fmus):
 
 
 @pytest.mark.parametrize("stdout", ["closed-pipe", "dev-full"])
-def test_stdout_that_cannot_be_written_keeps_the_exit_code(tmp_path, test_fmus, stdout):
-    path = _scenario(tmp_path, test_fmus, 0)
+def test_stdout_that_cannot_be_written_keeps_the_exit_code(tmp_path, third_party_fmus, stdout):
+    path = _scenario(tmp_path, third_party_fmus, 0)
     cmd = [sys.executable, "-m", "pptc.cli", "run", str(path), "--out", str(tmp_path / "r"), "--no-figures"]
     if stdout == "dev-full":
         with open("/dev/full", "w") as full:
@@ -241,8 +241,8 @@ def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_f
 
 
 # -- 11. studies: a truncated point summary is run again, not blamed on the study ----------------------
-def test_a_truncated_point_summary_is_run_again(tmp_path, test_fmus):
-    base = _scenario(tmp_path, test_fmus, 0)
+def test_a_truncated_point_summary_is_run_again(tmp_path, third_party_fmus):
+    base = _scenario(tmp_path, third_party_fmus, 0)
     study = tmp_path / "study.toml"
     study.write_text(f'scenario = "{base.name}"\n[[sweep]]\n[[sweep.axis]]\nparameter = "bad.at"\nvalues = [0.5]\n')
     cmd = [sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(tmp_path / "o"), "--no-figures",

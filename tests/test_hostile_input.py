@@ -333,20 +333,20 @@ ARCHIVE_CASES = ["crc", "encrypted", "method", "size", "empty-binary", "text-bin
 
 
 @pytest.mark.parametrize("how", ARCHIVE_CASES)
-def test_malformed_archives_are_refused_in_one_line(tmp_path, test_fmus, how):
+def test_malformed_archives_are_refused_in_one_line(tmp_path, third_party_fmus, how):
     bad = tmp_path / f"bad-{how}.fmu"
-    _corrupt(test_fmus["source"], bad, how)
+    _corrupt(third_party_fmus["source"], bad, how)
     with pytest.raises(UnsafeFmuError) as info:
         check_fmu_archive(bad)
     assert "\n" not in str(info.value) and str(bad) in str(info.value)
 
 
 @pytest.mark.parametrize("how", ARCHIVE_CASES)
-def test_malformed_archives_in_a_run_leave_nothing(tmp_path, capsys, monkeypatch, test_fmus, how):
+def test_malformed_archives_in_a_run_leave_nothing(tmp_path, capsys, monkeypatch, third_party_fmus, how):
     import tempfile
 
     bad = tmp_path / f"bad-{how}.fmu"
-    _corrupt(test_fmus["source"], bad, how)
+    _corrupt(third_party_fmus["source"], bad, how)
     path = tmp_path / "s.toml"
     path.write_text(f'[experiment]\nstop = 0.1\nstep = 0.01\n[instances.src]\nfmu = "{bad}"\n')
     before = set(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{os.getpid()}-*"))
@@ -354,8 +354,8 @@ def test_malformed_archives_in_a_run_leave_nothing(tmp_path, capsys, monkeypatch
     assert set(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{os.getpid()}-*")) == before
 
 
-def test_the_good_archive_passes(test_fmus):
-    assert check_fmu_archive(test_fmus["source"]).coSimulation is not None
+def test_the_good_archive_passes(third_party_fmus):
+    assert check_fmu_archive(third_party_fmus["source"]).coSimulation is not None
 
 
 # -- 13. messages -----------------------------------------------------------------------------------

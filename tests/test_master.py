@@ -12,11 +12,11 @@ from pptc.master import (ConfigurationError, Connection, CoSimulation, Experimen
 TAU, SLOPE, GAIN, H = 0.5, 1.0, 2.0, 0.01
 
 
-def _chain(test_fmus, record=("lag.x", "gain.y", "source.u")):
+def _chain(third_party_fmus, record=("lag.x", "gain.y", "source.u")):
     return System(
-        instances=(InstanceSpec("source", test_fmus["source"], {"slope": SLOPE}),
-                   InstanceSpec("gain", test_fmus["gain"], {"gain": GAIN}),
-                   InstanceSpec("lag", test_fmus["lag"], {"tau": TAU})),
+        instances=(InstanceSpec("source", third_party_fmus["source"], {"slope": SLOPE}),
+                   InstanceSpec("gain", third_party_fmus["gain"], {"gain": GAIN}),
+                   InstanceSpec("lag", third_party_fmus["lag"], {"tau": TAU})),
         connections=(Connection("source.u", "gain.u"), Connection("gain.y", "lag.u")),
         record=record)
 
@@ -33,9 +33,9 @@ def _run(system, order, experiment):
 
 
 @pytest.mark.parametrize("order", ["gauss-seidel", "jacobi"])
-def test_source_gain_lag_matches_closed_form(test_fmus, order):
+def test_source_gain_lag_matches_closed_form(third_party_fmus, order):
     exp = Experiment(0.0, 2.0, H)
-    rows = _run(_chain(test_fmus), order, exp)
+    rows = _run(_chain(third_party_fmus), order, exp)
     t = rows[:, 0]
     assert np.array_equal(t, H * np.arange(201))           # t_k = k h from the step counter
     # the lag's input over [t_k, t_k + h]: 2 u(t_k) in Gauss-Seidel; Jacobi reads the gain's output
@@ -51,22 +51,22 @@ def test_source_gain_lag_matches_closed_form(test_fmus, order):
     assert np.max(np.abs(rows[:, 1] - cont)) <= 2 * GAIN * SLOPE * H
 
 
-def test_gauss_seidel_stages_follow_the_dependencies(test_fmus):
-    with CoSimulation(_chain(test_fmus), "gauss-seidel") as sim:
+def test_gauss_seidel_stages_follow_the_dependencies(third_party_fmus):
+    with CoSimulation(_chain(third_party_fmus), "gauss-seidel") as sim:
         plan = [(s.kind, s.instance, s.variables) for s in sim.plan.stages]
     assert plan == [("get", "source", ["u"]), ("get", "lag", ["x"]), ("set", "gain", ["u"]),
                     ("get", "gain", ["y"]), ("set", "lag", ["u"])]
 
 
-def test_jacobi_reads_everything_first(test_fmus):
-    with CoSimulation(_chain(test_fmus), "jacobi") as sim:
+def test_jacobi_reads_everything_first(third_party_fmus):
+    with CoSimulation(_chain(third_party_fmus), "jacobi") as sim:
         kinds = [s.kind for s in sim.plan.stages]
     assert kinds == ["get", "get", "get", "set", "set"]
 
 
-def test_algebraic_loop_is_refused_in_gauss_seidel_only(test_fmus):
+def test_algebraic_loop_is_refused_in_gauss_seidel_only(third_party_fmus):
     system = System(
-        instances=(InstanceSpec("a", test_fmus["gain"]), InstanceSpec("b", test_fmus["gain"])),
+        instances=(InstanceSpec("a", third_party_fmus["gain"]), InstanceSpec("b", third_party_fmus["gain"])),
         connections=(Connection("a.y", "b.u"), Connection("b.y", "a.u")), record=("a.y",))
     with pytest.raises(ConfigurationError, match="algebraic loop"):
         CoSimulation(system, "gauss-seidel")
@@ -82,9 +82,9 @@ def test_algebraic_loop_is_refused_in_gauss_seidel_only(test_fmus):
     ((Connection("source.u", "lag.u"), Connection("gain.y", "lag.u")), "connections[1].to", ["two sources"]),
     ((Connection("source", "lag.u"),), "connections[0].from", ["instance.variable"]),
 ])
-def test_bad_connections_name_the_item(test_fmus, connections, where, words):
-    system = System(instances=(InstanceSpec("source", test_fmus["source"]), InstanceSpec("gain", test_fmus["gain"]),
-                               InstanceSpec("lag", test_fmus["lag"])), connections=connections)
+def test_bad_connections_name_the_item(third_party_fmus, connections, where, words):
+    system = System(instances=(InstanceSpec("source", third_party_fmus["source"]), InstanceSpec("gain", third_party_fmus["gain"]),
+                               InstanceSpec("lag", third_party_fmus["lag"])), connections=connections)
     with pytest.raises(ConfigurationError) as info:
         CoSimulation(system)
     assert info.value.where == where
@@ -92,22 +92,22 @@ def test_bad_connections_name_the_item(test_fmus, connections, where, words):
         assert w in str(info.value)
 
 
-def test_parameter_that_is_not_a_parameter(test_fmus):
-    system = System(instances=(InstanceSpec("lag", test_fmus["lag"], {"x": 1.0}),))
+def test_parameter_that_is_not_a_parameter(third_party_fmus):
+    system = System(instances=(InstanceSpec("lag", third_party_fmus["lag"], {"x": 1.0}),))
     with pytest.raises(ConfigurationError, match="lag.x is not a parameter") as info:
         CoSimulation(system)
     assert info.value.where == "instances.lag.parameters.x"
-    system = System(instances=(InstanceSpec("lag", test_fmus["lag"], {"taux": 1.0}),))
+    system = System(instances=(InstanceSpec("lag", third_party_fmus["lag"], {"taux": 1.0}),))
     with pytest.raises(ConfigurationError, match="did you mean 'tau'"):
         CoSimulation(system)
 
 
 @pytest.mark.parametrize("mode, status", [(0, 2), (1, 4)])
-def test_failure_stops_the_run_and_everything_is_released(test_fmus, mode, status):
+def test_failure_stops_the_run_and_everything_is_released(third_party_fmus, mode, status):
     system = System(
-        instances=(InstanceSpec("source", test_fmus["source"]),
-                   InstanceSpec("bad", test_fmus["failing"], {"fail_at": 0.3, "mode": mode}),
-                   InstanceSpec("lag", test_fmus["lag"])),
+        instances=(InstanceSpec("source", third_party_fmus["source"]),
+                   InstanceSpec("bad", third_party_fmus["failing"], {"fail_at": 0.3, "mode": mode}),
+                   InstanceSpec("lag", third_party_fmus["lag"])),
         connections=(Connection("source.u", "bad.u"), Connection("bad.y", "lag.u")), record=("lag.x",))
     exp = Experiment(0.0, 1.0, 0.1)
     times = []

@@ -61,13 +61,13 @@ TYPE_KINDS = ["Integer", "Integer", "Boolean", "Enumeration", "Real"]
 
 
 @pytest.mark.parametrize("order", ORDERS)
-def test_every_type_against_fmpy(test_fmus, order):
+def test_every_type_against_fmpy(third_party_fmus, order):
     params = {"n_par": 2, "flag_par": True, "label": LABEL, "mode_par": 2}
     start = {"i_in": 5, "b_in": True, "s_in": "hi", "mode_in": 0}
-    system = System(instances=(InstanceSpec("t", test_fmus["types"], params, start),),
+    system = System(instances=(InstanceSpec("t", third_party_fmus["types"], params, start),),
                     record=tuple(f"t.{v}" for v in TYPE_OUT + ["s_out"]))
     rows, _ = _run(system, order, Experiment(0.0, 1.0, 0.1))
-    ref = _fmpy(test_fmus["types"], 1.0, 0.1, {**params, **start}, TYPE_OUT)
+    ref = _fmpy(third_party_fmus["types"], 1.0, 0.1, {**params, **start}, TYPE_OUT)
     assert _same([r[:-1] for r in rows], ref, TYPE_KINDS) == 0.0
     # fmpy's recorder has no String columns: s_out against its definition
     assert [r[-1] for r in rows] == [f"{LABEL}|hi|{2 * k}" for k in range(11)]
@@ -75,11 +75,11 @@ def test_every_type_against_fmpy(test_fmus, order):
 
 
 @pytest.mark.parametrize("order", ORDERS)
-def test_connections_of_every_type(test_fmus, order):
+def test_connections_of_every_type(third_party_fmus, order):
     """a feeds b with Integer, Boolean, String and Enumeration connections."""
     system = System(
-        instances=(InstanceSpec("a", test_fmus["types"], {"label": "A", "mode_par": "slow"}, {"i_in": 1}),
-                   InstanceSpec("b", test_fmus["types"], {"label": "B", "n_par": 1, "flag_par": True})),
+        instances=(InstanceSpec("a", third_party_fmus["types"], {"label": "A", "mode_par": "slow"}, {"i_in": 1}),
+                   InstanceSpec("b", third_party_fmus["types"], {"label": "B", "n_par": 1, "flag_par": True})),
         connections=(Connection("a.i_out", "b.i_in"), Connection("a.b_out", "b.b_in"),
                      Connection("a.s_out", "b.s_in"), Connection("a.mode_out", "b.mode_in")),
         record=("a.i_out", "b.i_out", "b.b_out", "b.s_out", "b.mode_out"))
@@ -96,7 +96,7 @@ def test_connections_of_every_type(test_fmus, order):
         assert bm == 1                                     # a's mode_par slow, passed on
 
 
-def test_type_mismatches_are_refused_in_one_line(test_fmus, tmp_path):
+def test_type_mismatches_are_refused_in_one_line(third_party_fmus, tmp_path):
     cases = [
         ((Connection("a.s_out", "b.i_in"),), {}, "connections[0]", "different types"),
         ((Connection("a.i_out", "b.mode_in"),), {}, "connections[0]", "different types"),
@@ -106,7 +106,7 @@ def test_type_mismatches_are_refused_in_one_line(test_fmus, tmp_path):
         ((), {"n_par": "3"}, "instances.a.parameters.n_par", "Integer; '3' (str) does not fit"),
     ]
     for connections, params, where, words in cases:
-        system = System(instances=(InstanceSpec("a", test_fmus["types"], params), InstanceSpec("b", test_fmus["types"])),
+        system = System(instances=(InstanceSpec("a", third_party_fmus["types"], params), InstanceSpec("b", third_party_fmus["types"])),
                         connections=connections)
         with pytest.raises(ConfigurationError) as info:
             CoSimulation(system)
@@ -124,10 +124,10 @@ def _scenario(tmp_path, instances, stop=0.5, step=0.1, order="gauss-seidel", con
     return path
 
 
-def test_pptc_run_records_every_type_with_the_default_record(test_fmus, tmp_path):
+def test_pptc_run_records_every_type_with_the_default_record(third_party_fmus, tmp_path):
     """Before: a String/Enumeration FMU with the default record ended in a traceback (exit 1) and a
     header-only results.csv. Now every output is a column, strings quoted as the csv module does."""
-    path = _scenario(tmp_path, {"t": {"fmu": str(test_fmus["types"]),
+    path = _scenario(tmp_path, {"t": {"fmu": str(third_party_fmus["types"]),
                                       "parameters": {"label": LABEL, "mode_par": "fast", "flag_par": True},
                                       "start": {"s_in": "in", "i_in": 2}}})
     out = tmp_path / "run"
@@ -145,15 +145,15 @@ def test_pptc_run_records_every_type_with_the_default_record(test_fmus, tmp_path
 
 # -- start values: what FMI 2.0 allows ---------------------------------------------------------
 @pytest.mark.parametrize("order", ORDERS)
-def test_initial_exact_states_and_the_reset_against_fmpy(test_fmus, order):
+def test_initial_exact_states_and_the_reset_against_fmpy(third_party_fmus, order):
     """The bouncing ball: h and v are outputs with initial="exact", set as start values (refused
     before: "start values are for inputs"); the state is reset at each impact."""
     out = ["h", "v", "bounces", "impact"]
     start = {"h": 2.0, "v": 1.0}
-    system = System(instances=(InstanceSpec("ball", test_fmus["ball"], {"e": 0.8}, start),),
+    system = System(instances=(InstanceSpec("ball", third_party_fmus["ball"], {"e": 0.8}, start),),
                     record=tuple(f"ball.{v}" for v in out))
     rows, _ = _run(system, order, Experiment(0.0, 3.0, 0.01))
-    ref = _fmpy(test_fmus["ball"], 3.0, 0.01, {"e": 0.8, **start}, out)
+    ref = _fmpy(third_party_fmus["ball"], 3.0, 0.01, {"e": 0.8, **start}, out)
     assert _same(rows, ref, ["Real", "Real", "Integer", "Boolean"]) <= ROUNDING
     assert [r[3:] for r in rows] == [[r[3], int(r[4])] for r in ref]       # the resets at the same steps
     assert rows[0][1:3] == [2.0, 1.0]
@@ -163,12 +163,12 @@ def test_initial_exact_states_and_the_reset_against_fmpy(test_fmus, order):
 
 
 @pytest.mark.parametrize("order", ORDERS)
-def test_initial_exact_and_approx_start_values_against_fmpy(test_fmus, order):
+def test_initial_exact_and_approx_start_values_against_fmpy(third_party_fmus, order):
     out = ["x", "der_x", "guess_used"]
-    system = System(instances=(InstanceSpec("d", test_fmus["dahlquist"], {"k": 2.0}, {"x": 3.0, "guess": 0.25}),),
+    system = System(instances=(InstanceSpec("d", third_party_fmus["dahlquist"], {"k": 2.0}, {"x": 3.0, "guess": 0.25}),),
                     record=tuple(f"d.{v}" for v in out))
     rows, _ = _run(system, order, Experiment(0.0, 1.0, 0.1))
-    ref = _fmpy(test_fmus["dahlquist"], 1.0, 0.1, {"k": 2.0, "x": 3.0, "guess": 0.25}, out)
+    ref = _fmpy(third_party_fmus["dahlquist"], 1.0, 0.1, {"k": 2.0, "x": 3.0, "guess": 0.25}, out)
     assert _same(rows, ref, ["Real", "Real", "Real"]) <= ROUNDING
     x = 3.0 * (1 - 2.0 * 0.1) ** np.arange(11)
     assert np.max(np.abs(np.array([r[1] for r in rows]) - x)) <= 1e-12
@@ -180,8 +180,8 @@ def test_initial_exact_and_approx_start_values_against_fmpy(test_fmus, order):
     ("revision", "variability constant"),
     ("k", "d.k is a parameter; set it under parameters"),
 ])
-def test_start_values_the_standard_forbids_are_refused(test_fmus, name, words):
-    system = System(instances=(InstanceSpec("d", test_fmus["dahlquist"], {}, {name: 1}),))
+def test_start_values_the_standard_forbids_are_refused(third_party_fmus, name, words):
+    system = System(instances=(InstanceSpec("d", third_party_fmus["dahlquist"], {}, {name: 1}),))
     with pytest.raises(ConfigurationError) as info:
         CoSimulation(system)
     assert info.value.where == f"instances.d.start.{name}" and words in str(info.value), str(info.value)
@@ -190,12 +190,12 @@ def test_start_values_the_standard_forbids_are_refused(test_fmus, name, words):
 
 # -- an FMU that asks to terminate -----------------------------------------------------------------
 @pytest.mark.parametrize("order", ORDERS)
-def test_terminate_request_ends_the_run_like_fmpy(test_fmus, order):
+def test_terminate_request_ends_the_run_like_fmpy(third_party_fmus, order):
     out = ["n", "y", "stopped"]
-    system = System(instances=(InstanceSpec("s", test_fmus["stopper"], {"stop_at": 0.55}),),
+    system = System(instances=(InstanceSpec("s", third_party_fmus["stopper"], {"stop_at": 0.55}),),
                     record=tuple(f"s.{v}" for v in out))
     rows, termination = _run(system, order, Experiment(0.0, 1.0, 0.1))
-    ref = _fmpy(test_fmus["stopper"], 1.0, 0.1, {"stop_at": 0.55}, out)
+    ref = _fmpy(third_party_fmus["stopper"], 1.0, 0.1, {"stop_at": 0.55}, out)
     assert _same(rows, ref, ["Integer", "Real", "Boolean"]) == 0.0
     assert termination is not None and termination.instance == "s"
     # the step from 0.5 did not happen: fmi2LastSuccessfulTime 0.5, the last row holds stopped
@@ -203,12 +203,12 @@ def test_terminate_request_ends_the_run_like_fmpy(test_fmus, order):
 
 
 @pytest.mark.parametrize("order", ORDERS)
-def test_terminate_request_through_pptc_run(test_fmus, tmp_path, order):
+def test_terminate_request_through_pptc_run(third_party_fmus, tmp_path, order):
     """Before: reported as an FMU failure (exit 4), the last row lost. Now: status terminated,
     exit 0, the final row recorded; the other instances complete the step."""
-    path = _scenario(tmp_path, {"s": {"fmu": str(test_fmus["stopper"]), "parameters": {"stop_at": 0.55}},
-                                "src": {"fmu": str(test_fmus["source"])},
-                                "lag": {"fmu": str(test_fmus["lag"])}},
+    path = _scenario(tmp_path, {"s": {"fmu": str(third_party_fmus["stopper"]), "parameters": {"stop_at": 0.55}},
+                                "src": {"fmu": str(third_party_fmus["source"])},
+                                "lag": {"fmu": str(third_party_fmus["lag"])}},
                      stop=1.0, order=order, connections=[("src.u", "lag.u")])
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 0
@@ -223,11 +223,11 @@ def test_terminate_request_through_pptc_run(test_fmus, tmp_path, order):
     assert float(rows[-1]["src.u"]) == pytest.approx(0.6)
 
 
-def test_a_discard_with_an_error_message_stays_a_failure(test_fmus, tmp_path):
+def test_a_discard_with_an_error_message_stays_a_failure(third_party_fmus, tmp_path):
     """pythonfmu 0.7.0 answers fmi2Terminated = true after every discard; one that logged an error
     (as the project's controller does at a bound violation) is still a failure (exit 4)."""
-    path = _scenario(tmp_path, {"src": {"fmu": str(test_fmus["source"])},
-                                "bad": {"fmu": str(test_fmus["failing"]), "parameters": {"fail_at": 0.3}}},
+    path = _scenario(tmp_path, {"src": {"fmu": str(third_party_fmus["source"])},
+                                "bad": {"fmu": str(third_party_fmus["failing"]), "parameters": {"fail_at": 0.3}}},
                      stop=1.0, connections=[("src.u", "bad.u")])
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 4
@@ -235,17 +235,17 @@ def test_a_discard_with_an_error_message_stays_a_failure(test_fmus, tmp_path):
     assert summary["status"] == "error" and "failing on purpose at t = 0.3" in summary["message"]
 
 
-def test_ssp_parameters_of_every_type(test_fmus, tmp_path):
+def test_ssp_parameters_of_every_type(third_party_fmus, tmp_path):
     from xml.etree import ElementTree as ET
 
     from pptc.scenario import load_scenario
     from pptc.ssp import build_ssd
 
-    path = _scenario(tmp_path, {"t": {"fmu": str(test_fmus["types"]),
+    path = _scenario(tmp_path, {"t": {"fmu": str(third_party_fmus["types"]),
                                       "parameters": {"label": LABEL, "mode_par": "fast", "flag_par": True,
                                                      "n_par": 4}}})
     sc = load_scenario(path)
-    tree, _ = build_ssd(sc, {"t": test_fmus["types"]})
+    tree, _ = build_ssd(sc, {"t": third_party_fmus["types"]})
     ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
     got = {p.get("name"): (p[0].tag.split("}")[1], p[0].get("value"))
            for p in tree.getroot().iter("{%s}Parameter" % ns["ssv"])}

@@ -156,8 +156,8 @@ def test_inspect_lists_parameters_with_meaning_unit_default(built_fmus, capsys):
     assert any(row.split()[:1] == ["d2"] and row.split()[4] == "0.01" for row in rows)
 
 
-def test_inspect_any_fmi2_fmu_and_a_description(test_fmus, plant4, capsys, tmp_path, monkeypatch):
-    assert main(["inspect", str(test_fmus["plain_plant"])]) == 0
+def test_inspect_any_fmi2_fmu_and_a_description(third_party_fmus, plant4, capsys, tmp_path, monkeypatch):
+    assert main(["inspect", str(third_party_fmus["plain_plant"])]) == 0
     table = capsys.readouterr().out
     assert "x1" in table and "input" in table and "(3 variables)" in table
     monkeypatch.setenv("PPTC_FMU_DIR", str(tmp_path))
@@ -167,14 +167,14 @@ def test_inspect_any_fmi2_fmu_and_a_description(test_fmus, plant4, capsys, tmp_p
     assert "no built-in FMU of that name" in capsys.readouterr().err
 
 
-def _plain_scenario(tmp_path, test_fmus, extra=""):
+def _plain_scenario(tmp_path, third_party_fmus, extra=""):
     scenario = tmp_path / "plain.toml"
     scenario.write_text(textwrap.dedent(f"""\
         [experiment]
         stop = 0.2
         step = 1e-3
         [instances.plant]
-        fmu = "{test_fmus['plain_plant']}"
+        fmu = "{third_party_fmus['plain_plant']}"
         {extra}
         [instances.controller]
         fmu = "PptcControllerN2"
@@ -192,8 +192,8 @@ def _plain_scenario(tmp_path, test_fmus, extra=""):
     return scenario
 
 
-def test_undeclared_dependencies_are_named_as_the_cause(built_fmus, test_fmus, tmp_path, capsys):
-    scenario = _plain_scenario(tmp_path, test_fmus)
+def test_undeclared_dependencies_are_named_as_the_cause(built_fmus, third_party_fmus, tmp_path, capsys):
+    scenario = _plain_scenario(tmp_path, third_party_fmus)
     assert main(["run", str(scenario), "--out", str(tmp_path / "r"), "--quiet", "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert "algebraic loop" in err and "declares no output dependencies" in err
@@ -203,15 +203,15 @@ def test_undeclared_dependencies_are_named_as_the_cause(built_fmus, test_fmus, t
                  "--no-figures"]) == 0
 
 
-def test_no_feedthrough_lets_gauss_seidel_order_the_loop(built_fmus, test_fmus, tmp_path, capsys):
+def test_no_feedthrough_lets_gauss_seidel_order_the_loop(built_fmus, third_party_fmus, tmp_path, capsys):
     for extra in ("no_feedthrough = true", 'no_feedthrough = ["x1", "x2"]'):
-        scenario = _plain_scenario(tmp_path, test_fmus, extra)
+        scenario = _plain_scenario(tmp_path, third_party_fmus, extra)
         out = tmp_path / "r"
         assert main(["run", str(scenario), "--out", str(out), "--force", "--quiet", "--no-figures"]) == 0
         got = _csv(out / "results.csv")
         # Gauss-Seidel: v at t_k is computed from x(t_k): the first v already sees x(0) = 0 and yr(0) = 0
         assert got["controller.v"][0] == 0.0 and np.all(np.isfinite(got["controller.v"]))
-    scenario = _plain_scenario(tmp_path, test_fmus, 'no_feedthrough = ["x3"]')
+    scenario = _plain_scenario(tmp_path, third_party_fmus, 'no_feedthrough = ["x3"]')
     assert main(["run", str(scenario), "--out", str(tmp_path / "q"), "--quiet", "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert "instances.plant.no_feedthrough[0]" in err and "'x3' is not an output" in err and "did you mean" in err

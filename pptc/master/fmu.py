@@ -25,6 +25,7 @@ from pathlib import Path
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
+from . import fmpy_internals
 from .archive import check_fmu_archive, extract_fmu
 from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .names import hint as closest_hint
@@ -67,12 +68,8 @@ def instance_class(md):
 
 
 def _raw_function(fmu, fname: str):
-    """``fname`` from the FMU's shared library as a new function pointer without ``argtypes``
-    (``CDLL[name]`` does not cache: fmpy's own pointer keeps its argtypes). Called only with
-    ctypes objects of exactly the FMI 2.0 types, so no conversion is needed; restype fmi2Status."""
-    func = fmu.dll[fname]
-    func.restype = c_int
-    return func
+    """``fname`` from the FMU's shared library without ``argtypes`` (:func:`pptc.master.fmpy_internals.raw`)."""
+    return fmpy_internals.raw(fmu, fname)
 
 
 class _Access:
@@ -223,7 +220,7 @@ class FmuInstance:
             return False
         flag, logged = c_int(0), len(self.log.records)
         try:
-            status = self.fmu._functions["fmi2GetBooleanStatus"](self.fmu.component, FMI2_TERMINATED, byref(flag))
+            status = fmpy_internals.prepared(self.fmu, "fmi2GetBooleanStatus")(self.fmu.component, FMI2_TERMINATED, byref(flag))
         except (KeyError, OSError):
             return False
         if status != 0:     # what it logged about our inquiry is not the reason for its discard
@@ -233,7 +230,7 @@ class FmuInstance:
     def _last_successful_time(self, otherwise: float) -> float:
         value = c_double(otherwise)
         try:
-            status = self.fmu._functions["fmi2GetRealStatus"](self.fmu.component, FMI2_LAST_SUCCESSFUL_TIME,
+            status = fmpy_internals.prepared(self.fmu, "fmi2GetRealStatus")(self.fmu.component, FMI2_LAST_SUCCESSFUL_TIME,
                                                               byref(value))
         except (KeyError, OSError):
             return otherwise
@@ -271,7 +268,7 @@ class _Access3(_Access):
     def __init__(self, owner: "Fmu3Instance", kind: str, type_: str, vrs: list[int]):
         fname = (_GET3 if kind == "get" else _SET3)[type_]
         self.owner, self.name = owner, fname
-        self.func = owner.fmu._functions[fname]
+        self.func = fmpy_internals.prepared(owner.fmu, fname)
         self.component = owner.fmu.component
         self.n = len(vrs)
         self.vrs = (c_uint * self.n)(*vrs)
@@ -344,7 +341,7 @@ class Fmu3Instance(FmuInstance):
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
         self.time = self._stop = None
-        self.dir = extract(str(self.path))
+        self.dir = extract_fmu(self.path)
         try:
             self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
                                  modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
@@ -356,7 +353,7 @@ class Fmu3Instance(FmuInstance):
             self._call("fmi3InstantiateCoSimulation",
                        lambda: self.fmu.instantiate(loggingOn=True, logMessage=log_message))
             self._instantiated = True
-            self._do_step = self.fmu._functions["fmi3DoStep"]
+            self._do_step = fmpy_internals.prepared(self.fmu, "fmi3DoStep")
             # fmi3DoStep's outputs: eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
             self._flags = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
             self._flag_refs = tuple(byref(f) for f in self._flags)

@@ -1,0 +1,38 @@
+"""The master's use of fmpy internals (pptc/master/fmpy_internals.py) still holds for the installed fmpy."""
+
+import shutil
+
+import fmpy
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from pptc.master import fmpy_internals
+
+
+def _version(text):
+    return tuple(int(part) for part in text.split(".")[:3] if part.isdigit())
+
+
+def test_installed_fmpy_is_in_the_tested_range():
+    low, high = fmpy_internals.TESTED
+    assert _version(low) <= _version(fmpy.__version__) < _version(high), (
+        f"fmpy {fmpy.__version__} is outside the range pptc is tested with ({low} <= version < {high}); "
+        f"check pptc/master/fmpy_internals.py against it and widen TESTED and pyproject.toml")
+
+
+def test_fmpy_still_has_what_the_master_uses(built_fmus):
+    path = built_fmus["PptcPlantExample2"]
+    md = read_model_description(str(path))
+    folder = extract(str(path))
+    try:
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                          instanceName="probe")
+        names = ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2GetBooleanStatus",
+                 "fmi2GetRealStatus")
+        problems = fmpy_internals.check(slave, names)
+        assert not problems, "fmpy changed what pptc's master relies on: " + "; ".join(problems)
+        assert callable(fmpy_internals.prepared(slave, "fmi2DoStep"))
+        assert fmpy_internals.raw(slave, "fmi2DoStep") is not fmpy_internals.prepared(slave, "fmi2DoStep")
+        slave.freeLibrary()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
