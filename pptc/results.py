@@ -141,11 +141,20 @@ def read_columns(path: Path, names, rows: int | None = None, limit: int = READBA
     numbers (strings) are skipped. Only the columns asked for are kept in memory.
     """
     stride = max(1, math.ceil(rows / limit)) if rows else 1
+    if stride == 1:
+        fast = _read_numeric_columns(path, names)
+        if fast is not None:
+            return fast, stride
+    return _read_csv_columns(path, names, stride), stride
+
+
+def _read_csv_columns(path: Path, names, stride: int) -> dict:
+    """:func:`read_columns` with the csv module: every k-th row, columns that are not numbers skipped."""
     with open(path, newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, None)
         if header is None:
-            return {}, stride
+            return {}
         wanted = ["time"] + [n for n in names if n != "time"]
         index = {n: header.index(n) for n in wanted if n in header}
         cols = {n: [] for n in index}
@@ -162,4 +171,30 @@ def read_columns(path: Path, names, rows: int | None = None, limit: int = READBA
                     col.append(float(line[i]))
                 except ValueError:
                     cols[n] = None
-    return {n: np.array(c, dtype=float) for n, c in cols.items() if c is not None}, stride
+    return {n: np.array(c, dtype=float) for n, c in cols.items() if c is not None}
+
+
+def _read_numeric_columns(path: Path, names) -> dict | None:
+    """:func:`read_columns` with numpy's C reader, or None where it does not apply (a quoted header,
+    a column that is not a number): the csv module then reads the file."""
+    with open(path, encoding="utf-8") as f:
+        first = f.readline()
+    if '"' in first:
+        return None
+    header = first.rstrip("\n").split(",")
+    wanted = ["time"] + [n for n in names if n != "time"]
+    index = {n: header.index(n) for n in wanted if n in header}
+    order = sorted(set(index.values()))
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)      # "input contained no data": a header-only file
+            data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=order, dtype=float, ndmin=2,
+                              encoding="utf-8")
+    except ValueError:
+        return None
+    if data.shape[1] != len(order):
+        data = np.empty((0, len(order)))
+    position = {col: k for k, col in enumerate(order)}
+    return {n: np.ascontiguousarray(data[:, position[i]]) for n, i in index.items()}

@@ -121,3 +121,24 @@ def test_a_worker_runs_points_like_subprocesses_and_is_replaced_after_a_failure(
                            capture_output=True, text=True)
     assert (plain.returncode, plain.stderr.strip().splitlines()[-1]) == (2, refused.stderr.strip().splitlines()[-1])
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "d" / "results.csv").read_bytes()
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(values, values, values), max_size=300))
+def test_numpy_readback_equals_the_csv_readback(tmp_path_factory, rows):
+    """read_columns' numpy path (pptc.results._read_numeric_columns) gives the csv module path's arrays."""
+    import pptc.results as results
+
+    out = tmp_path_factory.mktemp("r")
+    w = ResultsWriter(out, ["a", "b"], numeric=True)
+    for row in rows:
+        w.add(row)
+    w.flush()
+    w.close()
+    fast, _ = results.read_columns(out / "results.csv", ["a", "b"], len(rows))
+    slow = results._read_csv_columns(out / "results.csv", ["a", "b"], 1)
+    if rows:
+        assert set(fast) == set(slow) == {"time", "a", "b"}
+    for name in fast:
+        want = np.array([float(r[["time", "a", "b"].index(name)]) for r in rows], dtype=float)
+        assert np.array_equal(fast[name], want, equal_nan=True)
