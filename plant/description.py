@@ -32,7 +32,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .codegen import make_rhs, rhs_source
+from .codegen import advance_source, make_rhs, rhs_source
 from .expressions import FUNCTIONS, CONSTANTS, Expression, ExpressionError, closest, parse_expression
 from .hysteresis import HysteresisParameters
 
@@ -126,6 +126,14 @@ class PlantDescription:
 
     def make_rhs(self, parameter_values: dict | None = None):
         """``rhs(t, x, aleph)`` with the parameters bound (defaults, updated by ``parameter_values``)."""
+        return make_rhs(self._source, self._values(parameter_values))
+
+    def make_advance(self, parameter_values: dict | None = None):
+        """``advance(t0, x, aleph, h, substeps)``: RK4 over one step with the right-hand side written in
+        (:func:`plant.codegen.advance_source`; bit-identical to :func:`plant.integrate.rk4_advance`)."""
+        return make_rhs(self._advance_source, self._values(parameter_values))
+
+    def _values(self, parameter_values):
         values = dict(self.parameters)
         for key, value in (parameter_values or {}).items():
             if key not in values:
@@ -134,7 +142,7 @@ class PlantDescription:
         for key, value in values.items():
             if not math.isfinite(value):
                 raise ValueError(f"parameter {key} must be finite, got {value}")
-        return make_rhs(self._source, [values[p] for p in self.parameters])
+        return [values[p] for p in self.parameters]
 
 
 def parse_description(data, source: str = "<description>") -> PlantDescription:
@@ -239,10 +247,13 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
                             max_substep, parameters, hysteresis, source)
     try:
         source_code = rhs_source(f, tau, list(parameters))
+        advance_code = advance_source(f, tau, list(parameters))
         compile(source_code, "<plant description>", "exec")
+        compile(advance_code, "<plant description>", "exec")
     except (SyntaxError, RecursionError, MemoryError):
         raise DescriptionError(source, "f", "the expressions are too deeply nested to compile") from None
     object.__setattr__(desc, "_source", source_code)
+    object.__setattr__(desc, "_advance_source", advance_code)
     return desc
 
 

@@ -53,6 +53,8 @@ class StrictFeedbackModel:
         self.parameters = {**description.parameters, **{k: float(v) for k, v in (parameters or {}).items()}}
         self.rhs = description.make_rhs(self.parameters)
         """``rhs(t, x, aleph) -> list``: dx/dt of eq. (1) for hysteresis output ``aleph``."""
+        self.advance = description.make_advance(self.parameters)
+        """``advance(t0, x, aleph, h, substeps) -> list``: one RK4 step with :attr:`rhs` written in."""
 
 
 def example_description(name: str) -> PlantDescription:

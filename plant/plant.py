@@ -91,7 +91,11 @@ class HystereticPlant:
         substeps = self._substeps.get(h)
         if substeps is None:
             substeps = self._substeps[h] = substeps_for(h, self.max_substep)
-        self.x = rk4_advance(self.model.rhs, t, self.x, self.hysteresis.aleph, h, substeps)
+        advance = getattr(self.model, "advance", None)
+        if advance is not None:     # the model's RK4 with its right-hand side written in (bit-identical)
+            self.x = advance(t, self.x, self.hysteresis.aleph, h, substeps)
+        else:
+            self.x = rk4_advance(self.model.rhs, t, self.x, self.hysteresis.aleph, h, substeps)
         self.t = t + h
         return self.x
 

@@ -233,3 +233,25 @@ def test_long_sums_and_products_compile():
     n = 150
     desc = parse_description({"name": "P", "f": ["0", " + ".join(["x1*x2"] * n) + " - " + "*".join(["x2"] * n)]})
     assert StrictFeedbackModel(desc).rhs(0.0, [1.0, 1.0], 0.0) == [1.0, n - 1.0]
+
+
+@pytest.mark.parametrize("data", [
+    GOOD,
+    {"f": ["-1.5*x1", "-x1", "-50*x3"], "tau": ["d*sin(t)", "0.04*sin(t)", "0.1*sin(t)"], "parameters": {"d": 0.7}},
+    {"f": ["0", "-2*x1 - x2 - x1**3"], "tau": ["0.4*sin(t)", "0.01*sin(t)"]},
+    {"f": ["-x1"]},
+    {"f": ["abs(x1) - x1", "tanh(x1*x2)", "sqrt(1 + x3**2) - exp(-x1**2)", "0", "-x5"],
+     "tau": ["cos(t)", "0", "sin(2*t) + sin(2*t)", "0", "b"], "parameters": {"b": 0.3}},
+])
+def test_generated_rk4_is_the_generic_rk4_to_the_bit(data):
+    from plant.integrate import rk4_advance, rk4_advance_generic
+
+    model = StrictFeedbackModel(parse_description({"name": "P", **data}))
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        x = list(rng.normal(scale=2.0, size=model.order))
+        t, aleph = float(rng.uniform(0, 50)), float(rng.normal(scale=30))
+        h, substeps = float(rng.choice([1e-3, 2.5e-4, 7.3e-3])), int(rng.integers(1, 6))
+        want = rk4_advance(model.rhs, t, x, aleph, h, substeps)
+        assert model.advance(t, x, aleph, h, substeps) == want == rk4_advance_generic(model.rhs, t, x, aleph, h,
+                                                                                      substeps)
