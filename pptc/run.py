@@ -359,6 +359,11 @@ class _Loop:
         self.connected = [(f"{i}.{v}", sim.plan.slots[(i, v)]) for i, v in connected
                           if sim.variable_type(f"{i}.{v}") == "Real"]
         self.connected_slots = [s for _, s in self.connected]
+        slots = self.connected_slots
+        # one C-level sum per step: NaN or inf anywhere makes it non-finite (then each value is checked)
+        self.connected_values = (operator.itemgetter(*slots) if len(slots) > 1 else
+                                 (lambda v, s=slots[0]: (v[s],))) if slots else None
+        self.all_numbers = all(sim.variable_type(r) in ("Real", "Integer", "Boolean", "Enumeration") for r in record)
         self.dec, self.n_steps = scenario.decimation, n_steps
         self.t, self.k = None, -1
         self.non_finite: dict = {}
@@ -370,18 +375,19 @@ class _Loop:
             update(vals)
         self.t, self.k = t, k
         stop = self.stop.reason is not None
-        if self.connected_slots:
-            total = 0.0
-            for s in self.connected_slots:
-                total += vals[s]
+        if self.connected_values is not None:
+            total = sum(self.connected_values(vals))
             if total - total != 0.0 and self._connected_check(vals, t):
                 stop = True
         try:
             if k % self.dec == 0 or k == self.n_steps or self.sim.termination is not None or stop:
                 row = (t,) + self.pick(vals)
-                total = 0.0
-                for i in self.real:
-                    total += row[i + 1]
+                if self.all_numbers:
+                    total = sum(row)
+                else:
+                    total = 0.0
+                    for i in self.real:
+                        total += row[i + 1]
                 if total - total != 0.0:
                     self._flag(row, t)
                 self.writer.add(row)
