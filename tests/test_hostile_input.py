@@ -366,3 +366,38 @@ def test_a_wrong_analysis_signal_is_named_by_its_key(tmp_path, capsys, monkeypat
     path.write_text(text)
     line = refused(capsys, tmp_path, monkeypatch, ["run", str(path), "--no-figures"], "analysis[0].e1")
     assert "output.record" not in line
+
+
+# -- plant description files: hostile expressions and files through pptc build --plant ----------------
+HOSTILE_PLANTS = [
+    ('f = ["__import__(\'os\').system(\'touch pwned\')", "0"]', "not of attribute access"),
+    ('f = ["__import__(\'os\')", "0"]', "unknown function '__import__'"),
+    ('f = ["().__class__.__bases__[0]", "0"]', "subscripts"),
+    ('f = ["open(\'/etc/passwd\')", "0"]', "unknown function 'open'"),
+    ('f = ["(lambda: 0)()", "0"]', "only calls of the named functions"),
+    ('f = ["[x1 for x1 in (1,)]", "0"]', "comprehensions"),
+    ('f = ["x1 if x1 else 0", "0"]', "conditional expressions"),
+    ('f = ["exec(\'1\')", "0"]', "unknown function 'exec'"),
+    ('f = ["sin.__globals__", "0"]', "attribute access"),
+    ('f = ["' + "-" * 9000 + 'x1", "0"]', "nested too deeply"),
+    ('f = ["' + "x1 + " * 3000 + 'x1", "0"]', "characters long"),
+    ('f = ["1e999*x1", "0"]', "not finite"),
+    ('f = ["' + "9" * 400 + '*x1", "0"]', "number"),
+    ('f = ["x2", "0"]', "strict-feedback"),
+    ('f = ["0", "0"]\n[parameters]\nx1 = 1.0', "reserved"),
+    ('f = ["0", "0"]\n[parameters]\n__class__ = 1.0', "letter"),
+    ('name = "../../escape"\nf = ["0", "0"]', "identifier"),
+    ('name = "/abs"\nf = ["0", "0"]', "identifier"),
+    ('name = "PptcControllerN3"\nf = ["0", "0", "0"]', "built-in FMU"),
+    ('f = "x1"', "non-empty array"),
+    ('f = [' + ", ".join(['"0"'] * 40) + ']', "at most 32"),
+]
+
+
+@pytest.mark.parametrize("text, word", HOSTILE_PLANTS, ids=[f"plant{i}" for i in range(len(HOSTILE_PLANTS))])
+def test_hostile_plant_descriptions_are_refused(tmp_path, capsys, monkeypatch, text, word):
+    path = tmp_path / "plant.toml"
+    path.write_text(text + "\n", encoding="utf-8")
+    out = tmp_path / "built"
+    refused(capsys, tmp_path, monkeypatch, ["build", "--plant", str(path), "--out", str(out)], word)
+    assert not (tmp_path / "work" / "pwned").exists()
