@@ -238,12 +238,14 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
 class _Stop:
     """SIGINT/SIGTERM and the time limit during a run.
 
-    The signals are blocked in the running thread and taken by a thread of their own
-    (``sigtimedwait``), so that they are seen even while an FMU's code runs or hangs. The first
-    one asks the loop to stop at the next communication point; if the loop has not stopped
-    within ``grace`` seconds (an FMU that hangs), or at a second signal, ``hard_stop`` is called
-    from a thread: it writes what it can and ends the process. After the loop (figures),
-    a signal interrupts the main thread (KeyboardInterrupt).
+    During the loop a signal is seen by a thread of its own, through the interpreter's wakeup fd
+    (``signal.set_wakeup_fd``): the C-level handler writes the signal's number there in whatever
+    thread the kernel delivers it to, at once, even while the main thread sleeps or spins inside
+    an FMU (where no Python-level handler would run). The first signal asks the loop to stop at
+    the next communication point; if the loop has not stopped within ``grace`` seconds (an FMU
+    that hangs), or at a second signal, ``hard_stop`` is called from a thread: it writes what it
+    can and ends the process. After the loop (figures), a signal interrupts the main thread
+    (KeyboardInterrupt).
     """
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -257,7 +259,8 @@ class _Stop:
         self._done = threading.Event()       # the run has ended: no hard stop any more
         self._closing = threading.Event()    # the signal thread ends
         self._threads = []
-        self._masked = False
+        self._wake = None               # (reader, writer) sockets of the wakeup fd
+        self._old_wakeup = -1
         self._previous = {}
 
     @property
@@ -289,24 +292,31 @@ class _Stop:
         self.hard_stop(self)
 
     def _wait(self):
+        reader = self._wake[0]
+        wanted = {int(sig): sig.name for sig in self.SIGNALS}
         while not self._closing.is_set():
             try:
-                sig = signal.sigtimedwait(self.SIGNALS, 0.1)
-            except (OSError, InterruptedError):
+                data = reader.recv(64)
+            except (TimeoutError, BlockingIOError, InterruptedError):
                 continue
-            if sig is not None:
-                self.request(signal.Signals(sig.si_signo).name, "interrupted")
+            except OSError:
+                return
+            for number in data:
+                if number in wanted and self.in_loop:       # after the loop the handler raises
+                    self.request(wanted[number], "interrupted")
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            # a handler (never raising) wherever the signal lands; blocked here and taken by
-            # a thread of its own, so that an FMU that hangs in C code cannot hide it
+            import socket
+
             for sig in self.SIGNALS:
                 self._previous[sig] = signal.signal(sig, self._handler)
-            if hasattr(signal, "sigtimedwait"):
-                signal.pthread_sigmask(signal.SIG_BLOCK, self.SIGNALS)
-                self._masked = True
-                self._spawn(self._wait)
+            reader, writer = socket.socketpair()
+            reader.settimeout(0.1)
+            writer.setblocking(False)
+            self._wake = (reader, writer)
+            self._old_wakeup = signal.set_wakeup_fd(writer.fileno(), warn_on_full_buffer=False)
+            self._spawn(self._wait)
         if self.time_limit is not None:
             timer = threading.Timer(self.time_limit, self.request, ("time limit", "timed_out"))
             timer.daemon = True
@@ -328,8 +338,11 @@ class _Stop:
         for t in self._threads:
             if isinstance(t, threading.Timer):
                 t.cancel()
-        if self._masked:
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, self.SIGNALS)
+        if self._wake is not None:
+            signal.set_wakeup_fd(self._old_wakeup)
+            for sock in self._wake:
+                sock.close()
+            self._wake = None
         for sig, handler in self._previous.items():
             signal.signal(sig, handler)
         return False
@@ -338,7 +351,8 @@ class _Stop:
         if not self.in_loop:            # figures: no FMU code runs, stop at once
             self.reason, self.status = self.reason or signal.Signals(signum).name, "interrupted"
             raise KeyboardInterrupt
-        self.request(signal.Signals(signum).name, "interrupted")
+        if self._wake is None:          # not the main thread's loop: no wakeup thread sees it
+            self.request(signal.Signals(signum).name, "interrupted")
 
 
 # -- the run ----------------------------------------------------------------------------------

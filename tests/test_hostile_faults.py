@@ -81,9 +81,7 @@ def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, third_p
 
 
 # -- 3. hung FMUs and signals -----------------------------------------------------------------------
-@pytest.mark.parametrize("mode", [pytest.param(3, marks=pytest.mark.xfail(
-    reason="open: an FMU sleeping in doStep is not yet ended by the grace timer", strict=False)), 4],
-    ids=["sleeps", "busy-loops"])
+@pytest.mark.parametrize("mode", [3, 4], ids=["sleeps", "busy-loops"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, third_party_fmus, mode, sig):
     out = tmp_path / "run"
