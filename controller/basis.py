@@ -22,6 +22,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .checks import integer_at_least
+
 __all__ = ["MTNBasis", "RBFBasis", "mtn_size"]
 
 
@@ -54,10 +56,8 @@ class MTNBasis:
     """
 
     def __init__(self, d: int, m: int) -> None:
-        if not isinstance(d, int) or d < 1:
-            raise ValueError(f"MTN input dimension d must be an integer >= 1, got {d!r}")
-        if not isinstance(m, int) or isinstance(m, bool) or m < 1:
-            raise ValueError(f"controller parameter m (MTN order) must be an integer >= 1, got {m!r}")
+        integer_at_least("d (MTN input dimension)", d, 1, "MTN basis")
+        integer_at_least("m (MTN order)", m, 1)
         self.dim, self.order = d, m
         # Terms of degree k are combinations with replacement of the d indices,
         # in lexicographic order; each is its degree k-1 parent times one s_j.

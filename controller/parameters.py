@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
+
+from .checks import finite, integer_at_least, positive
 
 __all__ = ["ControllerParameters", "PRESETS", "preset", "generic_parameters", "GENERIC_GAIN", "GENERIC_RATE",
            "APPROXIMATORS", "BANDS"]
@@ -23,10 +24,7 @@ def _positive_tuple(name: str, values: Any, n: int) -> tuple[float, ...]:
         raise ValueError(f"controller parameter {name} must be a list of {n} numbers, got {values!r}") from None
     if len(vals) != n:
         raise ValueError(f"controller parameter {name} must have {n} entries (one per order), got {len(vals)}")
-    for i, v in enumerate(vals, start=1):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
-            raise ValueError(f"controller parameter {name}{i} must be a finite number > 0, got {v!r}")
-    return tuple(float(v) for v in vals)
+    return tuple(positive(f"{name}{i}", v) for i, v in enumerate(vals, start=1))
 
 
 @dataclass(frozen=True)
@@ -91,16 +89,11 @@ class ControllerParameters:
         set_(self, "k", _positive_tuple("k", self.k, n))
         set_(self, "r", _positive_tuple("r", self.r, n))
         set_(self, "sigma", _positive_tuple("sigma", (0.1,) * n if self.sigma is None else self.sigma, n))
-        if isinstance(self.m, bool) or not isinstance(self.m, int) or self.m < 1:
-            raise ValueError(f"controller parameter m (MTN order) must be an integer >= 1, got {self.m!r}")
+        integer_at_least("m (MTN order)", self.m, 1)
         for name in ("w1", "w2", "w3", "iota_c", "delta"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0:
-                raise ValueError(f"controller parameter {name} must be a finite number > 0, got {v!r}")
+            positive(name, getattr(self, name))
         for name in ("yr_amplitude", "yr_frequency", "yr_phase", "yr_offset"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"controller parameter {name} must be a finite number, got {v!r}")
+            finite(name, getattr(self, name))
         if self.approximator not in APPROXIMATORS:
             raise ValueError(f"controller parameter approximator must be one of {APPROXIMATORS}, got {self.approximator!r}")
         if self.band not in BANDS:

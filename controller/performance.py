@@ -22,6 +22,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .checks import positive
+
 __all__ = ["PerformanceFunction", "Band"]
 
 
@@ -41,9 +43,7 @@ class PerformanceFunction:
 
     def __post_init__(self) -> None:
         for name in ("w1", "w2", "w3"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or not value > 0:
-                raise ValueError(f"controller parameter {name} must be a finite number > 0, got {value!r}")
+            positive(name, getattr(self, name))
 
     def omega(self, t, fn=math):
         """omega(t)."""
@@ -81,8 +81,7 @@ class Band:
     @classmethod
     def asymmetric(cls, delta: float, e1_0: float) -> "Band":
         """Eqs. 11-12: (-delta, 1) if e1(0) >= 0, (-1, delta) if e1(0) < 0."""
-        if not isinstance(delta, (int, float)) or not 0.0 < delta:
-            raise ValueError(f"controller parameter delta must be > 0, got {delta!r}")
+        delta = positive("delta", delta)
         return cls(-float(delta), 1.0) if e1_0 >= 0.0 else cls(-1.0, float(delta))
 
     @property

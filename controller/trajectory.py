@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .checks import finite
+
 __all__ = ["SineTrajectory"]
 
 
@@ -22,9 +24,7 @@ class SineTrajectory:
 
     def __post_init__(self) -> None:
         for name in ("amplitude", "frequency", "phase", "offset"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"reference parameter {name} must be a finite number, got {value!r}")
+            finite(name, getattr(self, name), "reference parameter")
 
     def __call__(self, t, fn=math):
         return self.amplitude * fn.sin(self.frequency * t + self.phase) + self.offset
