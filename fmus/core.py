@@ -177,6 +177,29 @@ class Adapter:
     metadata = {"author": AUTHOR, "license": LICENSE, "version": VERSION}
     experiment = DEFAULT_EXPERIMENT
 
+    def register_interface(self, interface, accessors: dict) -> None:
+        """Register every variable of ``interface`` with the FMI layer in the class's MRO.
+
+        ``accessors``: name -> (getter, setter); a name without accessors gets pythonfmu's default
+        (the adapter's attribute of that name). The layer (``fmus.support.Fmi2Layer``,
+        ``fmus.support3.Fmi3Layer``) supplies its library's enumerations (``CAUSALITY``,
+        ``VARIABILITY``, ``INITIAL``), variable classes by type (``VARIABLE_CLASSES``; Real ones
+        take a ``unit``) and ``DEFAULT_EXPERIMENT`` class: the registration itself is written once."""
+        self.interface_description = interface
+        for key, value in self.metadata.items():
+            setattr(self, key, value)
+        self.default_experiment = self.DEFAULT_EXPERIMENT(*self.experiment)
+        for v in interface.variables:
+            getter, setter = accessors.get(v.name, (None, None))
+            kwargs = dict(causality=self.CAUSALITY[v.causality], variability=self.VARIABILITY[v.variability],
+                          description=v.description, getter=getter, setter=setter)
+            if v.initial is not None:
+                kwargs["initial"] = self.INITIAL[v.initial]
+            if v.start is not None:
+                kwargs["start"] = v.start
+            cls = self.VARIABLE_CLASSES[v.type]
+            self.register_variable(cls(v.name, unit=v.unit, **kwargs) if v.type == "Real" else cls(v.name, **kwargs))
+
     def bind_floats(self) -> None:
         """Index the getters and setters of the Real variables (call after registering)."""
         reals = [vr for vr, v in enumerate(self.interface_description.variables) if v.type == "Real"]

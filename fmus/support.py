@@ -3,9 +3,9 @@
 :class:`Fmi2Layer` is mixed in between an adapter and ``pythonfmu.Fmi2Slave`` (see
 :mod:`fmus.fmi2`). It provides what the adapter needs from FMI 2.0:
 
-- ``register_interface(interface, accessors)`` - one pythonfmu variable per
-  :class:`~fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``, ``Boolean``), value
-  references in the interface's order;
+- the pythonfmu classes and enumerations with which :meth:`fmus.core.Adapter.register_interface`
+  makes one variable per :class:`~fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``,
+  ``Boolean``), value references in the interface's order;
 - ``to_xml`` - pythonfmu's model description plus the ``UnitDefinitions``, the output
   dependencies (direct feedthrough) and the ``InitialUnknowns`` that pythonfmu does not
   write;
@@ -37,34 +37,13 @@ class UnitReal(Real):
         return node
 
 
-_CLASSES = {"Integer": Integer, "Boolean": Boolean}
-
-
-def _variable(v, getter, setter):
-    kwargs = dict(causality=Fmi2Causality[v.causality], variability=Fmi2Variability[v.variability],
-                  description=v.description, getter=getter, setter=setter)
-    if v.initial is not None:
-        kwargs["initial"] = Fmi2Initial[v.initial]
-    if v.start is not None:
-        kwargs["start"] = v.start
-    if v.type == "Real":
-        return UnitReal(v.name, unit=v.unit, **kwargs)
-    return _CLASSES[v.type](v.name, **kwargs)
-
-
 class Fmi2Layer:
-    """FMI 2.0 half of a project FMU (between the adapter and ``Fmi2Slave`` in the MRO)."""
+    """FMI 2.0 half of a project FMU (between the adapter and ``Fmi2Slave`` in the MRO): what
+    :meth:`fmus.core.Adapter.register_interface` registers the interface with."""
 
-    def register_interface(self, interface, accessors: dict) -> None:
-        """Register every variable of ``interface``; ``accessors``: name -> (getter, setter).
-
-        A name without accessors gets pythonfmu's default (the adapter's attribute of that name)."""
-        self.interface_description = interface
-        for key, value in self.metadata.items():
-            setattr(self, key, value)
-        self.default_experiment = DefaultExperiment(*self.experiment)
-        for v in interface.variables:
-            self.register_variable(_variable(v, *accessors.get(v.name, (None, None))))
+    CAUSALITY, VARIABILITY, INITIAL = Fmi2Causality, Fmi2Variability, Fmi2Initial
+    VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean}
+    DEFAULT_EXPERIMENT = DefaultExperiment
 
     def log_error(self, message: str) -> None:
         """Log ``message`` at level error through the FMU logger."""

@@ -21,34 +21,13 @@ from pythonfmu3 import Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, F
 
 __all__ = ["Fmi3Layer", "finish_model_description"]
 
-_CLASSES = {"Integer": Int32, "Boolean": Boolean}
-
-
-def _variable(v, getter, setter):
-    kwargs = dict(causality=Fmi3Causality[v.causality], variability=Fmi3Variability[v.variability],
-                  description=v.description, getter=getter, setter=setter)
-    if v.initial is not None:
-        kwargs["initial"] = Fmi3Initial[v.initial]
-    if v.start is not None:
-        kwargs["start"] = v.start
-    if v.type == "Real":
-        return Float64(v.name, unit=v.unit, **kwargs)
-    return _CLASSES[v.type](v.name, **kwargs)
-
-
 class Fmi3Layer:
-    """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO)."""
+    """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO): what
+    :meth:`fmus.core.Adapter.register_interface` registers the interface with."""
 
-    def register_interface(self, interface, accessors: dict) -> None:
-        """Register every variable of ``interface``; ``accessors``: name -> (getter, setter).
-
-        A name without accessors gets pythonfmu3's default (the adapter's attribute of that name)."""
-        self.interface_description = interface
-        for key, value in self.metadata.items():
-            setattr(self, key, value)
-        self.default_experiment = DefaultExperiment(*self.experiment)
-        for v in interface.variables:
-            self.register_variable(_variable(v, *accessors.get(v.name, (None, None))))
+    CAUSALITY, VARIABILITY, INITIAL = Fmi3Causality, Fmi3Variability, Fmi3Initial
+    VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}
+    DEFAULT_EXPERIMENT = DefaultExperiment
 
     def log_error(self, message: str) -> None:
         """Log ``message`` at level error through the FMU logger."""

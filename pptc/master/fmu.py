@@ -117,6 +117,9 @@ class _StringAccess(_Access):
 class FmuInstance:
     """An extracted, instantiated FMU (logging on: pythonfmu FMUs log nothing otherwise)."""
 
+    CLEANUP = ("fmi2Terminate", "fmi2FreeInstance")
+    """The FMI functions :meth:`close` calls, by name (for the messages)."""
+
     def __init__(self, name: str, path: Path, log: FmuLog, model_description=None) -> None:
         self.name, self.path, self.log = name, Path(path), log
         self.md = model_description or load_model_description(self.path)
@@ -207,6 +210,11 @@ class FmuInstance:
         """Remember where the log stands (at the start of a run, see :meth:`_terminate_requested`)."""
         self._log_mark = len(self.log.records)
 
+    def _errors_since_mark(self) -> bool:
+        """Has this instance logged at level error or fatal since :meth:`mark_log`?"""
+        mark = getattr(self, "_log_mark", 0)
+        return any(r.status >= 3 and r.instance == self.name for r in self.log.records[mark:])
+
     def _terminate_requested(self) -> bool:
         """After a discard: did the FMU ask to end the simulation, as a normal end?
 
@@ -215,8 +223,7 @@ class FmuInstance:
         every discard (a ``do_step`` that returns False), including the project's controller
         refusing a step with an error message, which stays a failure. An FMU that cannot answer
         (status other than ok) did not ask."""
-        mark = getattr(self, "_log_mark", 0)
-        if any(r.status >= 3 and r.instance == self.name for r in self.log.records[mark:]):
+        if self._errors_since_mark():
             return False
         flag, logged = c_int(0), len(self.log.records)
         try:
@@ -237,12 +244,12 @@ class FmuInstance:
         return value.value if status == 0 and value.value == value.value else otherwise
 
     def close(self) -> list[str]:
-        """Terminate and free (not after a fatal status: FMI 2.0 forbids any further call) and
+        """Terminate and free (not after a fatal status: FMI forbids any further call) and
         remove the extracted folder. Returns problems met, never raises."""
         problems = []
         try:
             if self._instantiated and not self.fatal:
-                for fname, call in (("fmi2Terminate", self.fmu.terminate), ("fmi2FreeInstance", self.fmu.freeInstance)):
+                for fname, call in zip(self.CLEANUP, (self.fmu.terminate, self.fmu.freeInstance)):
                     try:
                         call()
                     except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
@@ -335,6 +342,8 @@ class Fmu3Instance(FmuInstance):
     another start time for it.
     """
 
+    CLEANUP = ("fmi3Terminate", "fmi3FreeInstance")
+
     def __init__(self, name: str, path: Path, log: FmuLog, model_description=None) -> None:
         self.name, self.path, self.log = name, Path(path), log
         self.md = model_description or load_model_description(self.path)
@@ -395,20 +404,3 @@ class Fmu3Instance(FmuInstance):
                 raise FmuTerminated(self.name, t, last if last == last else t + h)
             self.failed("fmi3DoStep", status)
 
-    def _errors_since_mark(self) -> bool:
-        mark = getattr(self, "_log_mark", 0)
-        return any(r.status >= 3 and r.instance == self.name for r in self.log.records[mark:])
-
-    def close(self) -> list[str]:
-        """Terminate and free (not after a fatal status) and remove the extracted folder."""
-        problems = []
-        try:
-            if self._instantiated and not self.fatal:
-                for fname, call in (("fmi3Terminate", self.fmu.terminate), ("fmi3FreeInstance", self.fmu.freeInstance)):
-                    try:
-                        call()
-                    except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
-                        problems.append(f"{self.name}: {fname}: {exc}")
-        finally:
-            shutil.rmtree(self.dir, ignore_errors=True)
-        return problems
