@@ -158,8 +158,6 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
     PptcError
         For bad input, with the message ``pptc run`` would print.
     """
-    from dataclasses import replace
-
     from . import provenance
     from .build import VARIANTS
     from .master import ConfigurationError
@@ -168,15 +166,12 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
 
     try:
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, [v.name for v in VARIANTS])
-        sc = sc.with_overrides(step=step, stop=stop, order=order, label="pptc.run")
+        sc = sc.with_overrides(step=step, stop=stop, order=order, label="pptc.run", decimation=decimation,
+                               decimation_key="decimation")
         if set:
             sc = sc.with_parameters(dict(set), label="set")
     except ScenarioError as exc:
         raise PptcError(str(exc)) from None
-    if decimation is not None:
-        if isinstance(decimation, bool) or not isinstance(decimation, int) or decimation < 1:
-            raise PptcError(f"decimation={decimation!r}: must be a positive integer")
-        sc = replace(sc, decimation=decimation)
     try:
         prepared = prepare_run(sc, log or (lambda *_: None))
     except ConfigurationError as exc:
