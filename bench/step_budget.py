@@ -48,8 +48,8 @@ with open(out / "results.csv") as f:
     rows = [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
 try:
     from pptc.rowformat import format_rows
-    def fmt(buf):
-        for i in range(0, len(rows), 500): buf.write(format_rows(rows[i:i + 500]))
+    def fmt(buf):     # str (older trees) or bytes
+        for i in range(0, len(rows), 500): format_rows(rows[i:i + 500])
 except ImportError:
     def fmt(buf):
         w = csv.writer(buf, lineterminator="\n").writerow

@@ -10,14 +10,18 @@
 - A failed write (a full disk, an I/O error) truncates the file back to its last complete row
   and raises :class:`ResultsWriteError` with one line.
 - The file is opened without following a symbolic link.
-- :func:`read_columns` reads columns back (for the figures and the spectrum of v), so that a
-  run keeps no rows in memory.
+- The columns a run needs afterwards (the analysis signals: figures, spectrum of v) are also kept
+  in memory as float arrays, a chunk at a time, up to :data:`KEEP_VALUES` values
+  (:meth:`ResultsWriter.kept_columns`): they are the values written, so they read back exactly
+  (a float's shortest repr round-trips). A longer run drops them and :func:`read_columns` reads
+  the file back instead, so memory does not grow with the horizon.
 """
 
 from __future__ import annotations
 
 import csv
 import errno
+import itertools
 import math
 import os
 import threading
@@ -29,12 +33,14 @@ import numpy as np
 from .rowformat import format_rows
 
 __all__ = ["ResultsWriter", "ResultsWriteError", "row_formatter", "read_columns", "FLUSH_ROWS", "FLUSH_SECONDS",
-           "READBACK_ROWS"]
+           "READBACK_ROWS", "KEEP_VALUES"]
 
 FLUSH_ROWS = 500
 FLUSH_SECONDS = 0.2
 READBACK_ROWS = 2_000_000
 """At most this many rows are read back for figures and the spectrum (longer files: every k-th)."""
+KEEP_VALUES = 1 << 24
+"""At most this many values (rows x kept columns, 128 MiB as float64) are kept in memory by a writer."""
 
 
 class ResultsWriteError(OSError):
@@ -52,7 +58,9 @@ def row_formatter(append):
 class ResultsWriter:
     """``results.csv`` in ``out_dir`` with the header ``time, *names``."""
 
-    def __init__(self, out_dir: Path, names: list[str], numeric: bool = False) -> None:
+    def __init__(self, out_dir: Path, names: list[str], numeric: bool = False, keep=()) -> None:
+        """``numeric``: every column is a number (the chunked formatter applies); ``keep``: names
+        of columns to keep in memory as well (only when ``numeric``; ``time`` is always kept)."""
         self.path = Path(out_dir) / "results.csv"
         self.rows = 0
         self._pending: list[str] = []
@@ -60,6 +68,12 @@ class ResultsWriter:
         # rows of numbers only are kept as tuples and formatted a chunk at a time at flush
         # (pptc.rowformat.format_rows: the csv module's bytes, without its per-field work)
         self._numbers: list | None = [] if numeric and len(names) >= 1 else None
+        header = ["time"] + list(names)
+        kept = ["time"] + [n for n in dict.fromkeys(keep) if n in header and n != "time"]
+        self._kept_names = kept if self._numbers is not None else None
+        self._kept_index = [header.index(n) for n in kept]
+        self._kept_chunks: list = []
+        self._kept_values = 0
         self._lock = threading.RLock()
         self._good = 0                    # bytes of complete rows on disk
         self._last = time.monotonic()
@@ -73,7 +87,7 @@ class ResultsWriter:
             raise
         except OSError as exc:
             raise ResultsWriteError(f"{self.path}: cannot create: {exc.strerror or exc}") from None
-        self._format(["time"] + list(names))
+        self._format(header)
         self.flush()
 
     def add(self, row) -> None:
@@ -98,13 +112,17 @@ class ResultsWriter:
         """Write the pending rows (raises :class:`ResultsWriteError`, keeping the file whole)."""
         with self._lock:
             self._last = time.monotonic()
+            parts = []
+            if self._pending:
+                parts.append("".join(self._pending).encode("utf-8"))
+                self._pending.clear()
+            chunk = None
             if self._numbers:
-                self._pending.append(format_rows(self._numbers))
-                self._numbers.clear()
-            if not self._pending or self._fd is None:
+                parts.append(format_rows(self._numbers))
+                chunk, self._numbers = self._numbers, []
+            if not parts or self._fd is None:
                 return
-            data = "".join(self._pending).encode("utf-8")
-            self._pending.clear()
+            data = b"".join(parts)
             view, done = memoryview(data), 0
             try:
                 while done < len(data):
@@ -123,6 +141,30 @@ class ResultsWriter:
                 self.close()
                 raise self.error from None
             self._good += len(data)
+            if chunk is not None and self._kept_names is not None:
+                self._keep(chunk)
+
+    def _keep(self, chunk: list) -> None:
+        """Append the kept columns of rows just written; all are dropped once they pass
+        :data:`KEEP_VALUES` values or :data:`READBACK_ROWS` rows (beyond which the file is read back
+        thinned: the kept columns must be what :func:`read_columns` would give)."""
+        width = len(chunk[0])
+        self._kept_values += len(chunk) * len(self._kept_index)
+        if self._kept_values > KEEP_VALUES or self.rows > READBACK_ROWS:
+            self._kept_names, self._kept_chunks = None, []
+            return
+        block = np.fromiter(itertools.chain.from_iterable(chunk), float, len(chunk) * width).reshape(-1, width)
+        self._kept_chunks.append(block[:, self._kept_index])
+
+    def kept_columns(self, names) -> dict | None:
+        """``time`` and ``names`` as float arrays of every row written, if all of them were kept,
+        else None (then :func:`read_columns` reads them from the file)."""
+        kept = self._kept_names
+        if kept is None or any(n not in kept for n in names):
+            return None
+        with self._lock:
+            data = np.concatenate(self._kept_chunks) if self._kept_chunks else np.empty((0, len(kept)))
+        return {n: np.ascontiguousarray(data[:, kept.index(n)]) for n in ["time", *names]}
 
     def close(self) -> None:
         with self._lock:

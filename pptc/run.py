@@ -447,7 +447,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         summary.extra["time_limit_s"] = time_limit
     numeric = all(sim.variable_type(r) != "String" for r in prepared.record)
     try:
-        writer = ResultsWriter(out_dir, prepared.record, numeric=numeric)
+        writer = ResultsWriter(out_dir, prepared.record, numeric=numeric, keep=_analysis_names(scenario))
     except ResultsWriteError as exc:
         summary.status, summary.message = "write_failed", str(exc)
         return _write_summary(summary, out_dir)
@@ -512,7 +512,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         if figures and summary.rows > 1 and summary.status not in ("interrupted", "write_failed", "timed_out") \
                 and outcome.exit_code != 5:
             try:
-                columns = _columns(out_dir, scenario, summary.rows)
+                columns = _columns(writer, scenario, summary.rows)
                 written = _figures(out_dir, columns, scenario, summary.as_dict()["violation_time"], drawer)
                 summary.figures = [p.name for p in written]
             except KeyboardInterrupt:
@@ -555,8 +555,8 @@ def _finish(summary: RunSummary, loop: _Loop, prepared: PreparedRun, stopped: st
     columns = {}
     if spectrum and loop.writer.rows and any(a.signals.get("v") for a in scenario.analysis):
         try:
-            columns, stride = _read_back(summary, loop.writer.path, [a.signals["v"] for a in scenario.analysis
-                                                                    if a.signals.get("v")], loop.writer.rows)
+            columns, stride = _read_back(summary, loop.writer, [a.signals["v"] for a in scenario.analysis
+                                                                if a.signals.get("v")])
         except OSError:
             columns, stride = {}, 1
     else:
@@ -577,8 +577,12 @@ def _finish(summary: RunSummary, loop: _Loop, prepared: PreparedRun, stopped: st
     summary.non_finite = dict(loop.non_finite)
 
 
-def _read_back(summary, path, names, rows):
-    columns, stride = read_columns(path, names, rows)
+def _read_back(summary, writer: ResultsWriter, names):
+    """Columns ``names`` of the run: kept by the writer, or read back from results.csv."""
+    columns = writer.kept_columns(names)
+    if columns is not None:
+        return columns, 1
+    columns, stride = read_columns(writer.path, names, writer.rows)
     if stride > 1:
         summary.extra["readback_stride"] = stride
     return columns, stride
@@ -595,12 +599,21 @@ def _write_summary(summary: RunSummary, out_dir: Path) -> RunOutcome:
     return RunOutcome(summary.status, summary.exit_code, out_dir, summary.as_dict())
 
 
-def _columns(out_dir: Path, scenario: Scenario, rows: int) -> dict:
+def _analysis_names(scenario: Scenario) -> list[str]:
+    """The recorded variables the analysis loops name (what the figures and metrics read)."""
     names = []
     for a in scenario.analysis:
         for value in a.signals.values():
-            names += value if isinstance(value, list) else [value]
-    columns, _ = read_columns(out_dir / "results.csv", names, rows)
+            names += value if isinstance(value, list) else [value] if isinstance(value, str) else []
+    return list(dict.fromkeys(names))
+
+
+def _columns(writer: ResultsWriter, scenario: Scenario, rows: int) -> dict:
+    """The analysis columns for the figures: kept by the writer, or read back from results.csv."""
+    names = _analysis_names(scenario)
+    columns = writer.kept_columns(names)
+    if columns is None:
+        columns, _ = read_columns(writer.path, names, rows)
     return columns
 
 

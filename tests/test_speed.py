@@ -20,8 +20,14 @@ from pptc.scenario import load_scenario
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]
 
-values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-2**31, 2**31 - 1),
-                   st.sampled_from([0.0, -0.0, 1e-5, 1e-4, 1e15, 1e16, 123456789012345678.0, 5e-324]))
+# the edges of the notation rules of pptc.rowformat: [1e-5, 1e-4) and one-digit negative exponents
+# are where orjson's text is rewritten; 10.00001 holds "0.0000" inside another number
+edges = st.sampled_from([0.0, -0.0, 1e-5, -1e-5, 1.2345e-05, 9.999999999999999e-05, 1e-4, 9.99e-06, 1.5e-07, 1e-09,
+                         1e-10, 1e15, 1e16, 123456789012345678.0, 5e-324, 10.00001, -100.0001, 1.7976931348623157e308])
+finite = st.floats(allow_nan=False, allow_infinity=False)
+small = st.floats(min_value=-1e-3, max_value=1e-3)
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-2**31, 2**31 - 1), edges)
+numbers = st.one_of(finite, small, st.integers(-2**31, 2**31 - 1), edges)
 
 
 def _csv(rows):
@@ -35,7 +41,45 @@ def _csv(rows):
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.tuples(values, values, values), max_size=20))
 def test_chunked_rows_are_the_csv_modules_bytes(rows):
-    assert format_rows(rows) == _csv(rows)
+    assert format_rows(rows) == _csv(rows).encode()
+
+
+def test_rows_go_through_orjson_here():
+    """The fast path is the one tested below (the import-time check passed with this orjson)."""
+    from pptc import rowformat
+
+    assert rowformat.FAST
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.tuples(numbers, numbers, numbers, numbers), min_size=1, max_size=30))
+def test_orjson_rows_rewritten_are_the_csv_modules_bytes(rows):
+    """Finite numbers only: every chunk takes orjson's path (none falls back to repr)."""
+    from pptc import rowformat
+
+    text = rowformat._orjson_rows(rows)
+    assert text is not None
+    assert text == _csv(rows).encode()
+
+
+@pytest.mark.parametrize("row", [(1.0, float("nan")), (float("-inf"), 2.0), (True, 1.0), (2**70, 1.0)])
+def test_what_orjson_would_write_otherwise_goes_through_repr(row):
+    from pptc import rowformat
+
+    assert rowformat._orjson_rows([row]) is None
+    assert rowformat._orjson_rows([(1.0, np.float64(0.5))]) is None     # a type it does not take
+    assert format_rows([row]) == _csv([row]).encode()
+
+
+def test_an_orjson_that_formats_otherwise_is_not_used(monkeypatch):
+    """The import-time check: an orjson writing other digits fails it, and rows then go through repr."""
+    from pptc import rowformat
+
+    real = rowformat.orjson.dumps
+    monkeypatch.setattr(rowformat.orjson, "dumps", lambda obj: real(obj).replace(b"e+16", b"e16"))
+    assert not rowformat._self_check()
+    monkeypatch.setattr(rowformat, "FAST", False)
+    assert format_rows([(1e16, 1.0)]) == b"1e+16,1.0\n"
 
 
 @settings(max_examples=100, deadline=None)
@@ -52,6 +96,66 @@ def test_the_numeric_writer_writes_the_csv_writers_bytes(tmp_path_factory, rows)
         w.close()
     assert (out / "fast" / "results.csv").read_bytes() == (out / "plain" / "results.csv").read_bytes()
     assert (out / "plain" / "results.csv").read_text() == _csv([("time", "a", "b")] + rows)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(values, values, values), max_size=1300))
+def test_kept_columns_are_what_the_file_reads_back(tmp_path_factory, rows):
+    """ResultsWriter's columns in memory (figures, spectrum) equal read_columns of the file it wrote."""
+    import pptc.results as results
+
+    out = tmp_path_factory.mktemp("k")
+    w = ResultsWriter(out, ["a", "b"], numeric=True, keep=["b", "a", "b"])
+    for row in rows:
+        w.add(row)
+    w.flush()
+    w.close()
+    kept = w.kept_columns(["a", "b"])
+    back, _ = results.read_columns(out / "results.csv", ["a", "b"], len(rows))
+    assert set(kept) == {"time", "a", "b"}
+    for name in kept:
+        assert len(kept[name]) == len(rows)
+        if rows:
+            assert np.array_equal(kept[name], back[name], equal_nan=True)
+    assert w.kept_columns(["nosuch"]) is None
+
+
+def test_a_writer_over_its_memory_budget_keeps_no_columns(tmp_path, monkeypatch):
+    import pptc.results as results
+
+    monkeypatch.setattr(results, "KEEP_VALUES", 1000)
+    w = ResultsWriter(tmp_path, ["a"], numeric=True, keep=["a"])
+    for k in range(499):                        # 499 rows x 2 columns: kept
+        w.add((k * 1e-3, float(k)))
+    w.flush()
+    assert len(w.kept_columns(["a"])["a"]) == 499
+    for k in range(499, 1200):                  # past 1000 values: dropped, the file is read back instead
+        w.add((k * 1e-3, float(k)))
+    w.flush()
+    w.close()
+    assert w.kept_columns(["a"]) is None
+    assert len(results.read_columns(tmp_path / "results.csv", ["a"], 1200)[0]["a"]) == 1200
+
+
+def test_a_run_over_the_memory_budget_gives_the_same_summary_and_figures(tmp_path, built_fmus, monkeypatch):
+    """Example 2 over 3 s with its columns kept, and with the budget too small (read back from the file)."""
+    import pptc.results as results
+
+    scenario = load_scenario(SCENARIOS / "example2.toml", BUILTIN).with_overrides(stop=3.0)
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "back").mkdir()
+    reads = []
+    monkeypatch.setattr("pptc.run.read_columns", lambda *a: reads.append(a) or results.read_columns(*a))
+    kept = run_scenario(scenario, tmp_path / "kept", quiet=True)
+    assert reads == []                          # figures and spectrum from memory
+    monkeypatch.setattr(results, "KEEP_VALUES", 10)
+    back = run_scenario(scenario, tmp_path / "back", quiet=True)
+    assert len(reads) == 2                      # spectrum and figures read back from the file
+    assert kept.status == back.status == "ok"
+    assert kept.summary["loops"] == back.summary["loops"]
+    assert kept.summary["figures"] == back.summary["figures"] and kept.summary["figures"]
+    for name in kept.summary["figures"]:
+        assert (tmp_path / "kept" / name).read_bytes() == (tmp_path / "back" / name).read_bytes()
 
 
 def test_weight_norms_join_the_law_read(built_fmus):
@@ -72,7 +176,7 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
         (tmp_path / folder).mkdir()
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
     monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
-    monkeypatch.setattr("pptc.run.ResultsWriter", lambda out, names, numeric: ResultsWriter(out, names, False))
+    monkeypatch.setattr("pptc.run.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
     assert fast.summary["loops"] == plain.summary["loops"]
