@@ -8,7 +8,24 @@ with the matching non-interactive canvas on its own.
 
 from __future__ import annotations
 
-__all__ = ["subplots", "colour_cycle"]
+import threading
+
+__all__ = ["subplots", "colour_cycle", "preload"]
+
+
+def preload() -> threading.Thread:
+    """Import matplotlib's figure and Agg canvas in a background thread (a third of a second).
+
+    For a process that waits on others (a study's parent, waiting on its workers) and draws at
+    the end: the import is done by then. A later import of the same modules waits for the thread
+    (the import system's module locks), so an early end is safe."""
+    def load():
+        import matplotlib.backends.backend_agg  # noqa: F401
+        import matplotlib.figure  # noqa: F401
+
+    thread = threading.Thread(target=load, name="pptc-import-matplotlib", daemon=True)
+    thread.start()
+    return thread
 
 
 def subplots(nrows: int = 1, ncols: int = 1, figsize=None, **kwargs):

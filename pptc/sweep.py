@@ -242,8 +242,12 @@ def nominal_values(study: Study, builtin_fmus=()):
     return nominal
 
 
-def _execute(specs, workers: int, scheduler: str | None, progress):
-    """Yield rows as points finish, with the local pool or a Dask cluster (same run_point)."""
+def _execute(specs, workers: int, scheduler: str | None, progress, ending: list | None = None):
+    """Yield rows as points finish, with the local pool or a Dask cluster (same run_point).
+
+    ``ending``: a list to which the local worker processes are added when they are told to end,
+    without waiting for them (the caller reaps them: :func:`pptc.sweep_worker.reap`); without
+    it they are waited for here."""
     if scheduler:
         from dask.distributed import Client
         from dask.distributed import as_completed as dask_completed
@@ -282,15 +286,23 @@ def _execute(specs, workers: int, scheduler: str | None, progress):
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         for worker in started:
-            worker.close()
+            proc = worker.close(wait=ending is None)
+            if ending is not None:
+                ending.append(proc)
 
 
 def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler: str | None = None,
               quiet: bool = False, builtin_fmus=(), figures: bool = True) -> list[dict]:
     """Run every point (skipping those done) and write the table and figures; returns the rows."""
+    from .sweep_worker import reap
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     clean_stale(out_dir / "points")
+    if figures:
+        from .mpl import preload
+
+        preload()           # matplotlib is imported while the points run
     points = study.points(nominal_values(study, builtin_fmus))
     specs = [point_spec(study, p, out_dir) for p in points]
     bar = None
@@ -298,20 +310,23 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
         from tqdm import tqdm
 
         bar = tqdm(total=len(specs), unit="point", desc=study.name)
-    rows = {}
+    rows, ending = {}, []
     try:
-        for row in _execute(specs, workers or os.cpu_count() or 1, scheduler,
-                            (lambda: bar.update(1)) if bar is not None else (lambda: None)):
-            rows[row["point"]] = row
-    finally:
-        if bar is not None:
-            bar.close()
-    ordered = [rows[s["id"]] for s in specs if s["id"] in rows]
-    write_table(out_dir, ordered)
-    if figures:
-        from .sweep_figures import write_sweep_figures
+        try:
+            for row in _execute(specs, workers or os.cpu_count() or 1, scheduler,
+                                (lambda: bar.update(1)) if bar is not None else (lambda: None), ending):
+                rows[row["point"]] = row
+        finally:
+            if bar is not None:
+                bar.close()
+        ordered = [rows[s["id"]] for s in specs if s["id"] in rows]
+        write_table(out_dir, ordered)
+        if figures:
+            from .sweep_figures import write_sweep_figures
 
-        write_sweep_figures(out_dir, study, ordered)
+            write_sweep_figures(out_dir, study, ordered)
+    finally:
+        reap(ending)        # the workers exited while the table and figures were written
     return ordered
 
 

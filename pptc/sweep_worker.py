@@ -22,7 +22,7 @@ import tempfile
 import traceback
 from contextlib import redirect_stderr, redirect_stdout
 
-__all__ = ["Worker", "REUSE_AFTER"]
+__all__ = ["Worker", "REUSE_AFTER", "reap"]
 
 REUSE_AFTER = (0, 3)
 """Exit codes after which the worker process runs the next point."""
@@ -63,15 +63,33 @@ class Worker:
             self.close()
         return _Completed(answer["returncode"], answer["stderr"])
 
-    def close(self) -> None:
+    def close(self, wait: bool = True):
+        """End the process: its stdin closes and it exits after the point it runs.
+
+        ``wait=False`` returns at once with the process (or None), for :func:`reap` later: an
+        interpreter that loaded FMUs takes a tenth of a second or more to exit, which a study
+        need not wait for before writing its table and figures."""
         proc, self._proc = self._proc, None
         if proc is not None:
             try:
                 proc.stdin.close()
-                proc.wait(timeout=30)
-            except Exception:  # noqa: BLE001
-                proc.kill()
-                proc.wait()
+            except Exception:  # noqa: BLE001 - it is gone already
+                pass
+            if wait:
+                reap([proc])
+        return proc
+
+
+def reap(procs, timeout: float = 30) -> None:
+    """Wait for worker processes told to end (:meth:`Worker.close`); kill those that do not."""
+    for proc in procs:
+        if proc is None:
+            continue
+        try:
+            proc.wait(timeout=timeout)
+        except Exception:  # noqa: BLE001
+            proc.kill()
+            proc.wait()
 
 
 def _serve() -> None:

@@ -69,9 +69,17 @@ def test_points_of_a_study(study_file):
     assert [p.id for p in again] == [p.id for p in points]          # reproducible (seeded draws, stable ids)
 
 
-def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, built_fmus, capsys):
+def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, built_fmus, capsys, monkeypatch):
+    import pptc.sweep_worker as sweep_worker
+
     out = tmp_path / "out"
+    reaped = []
+    real_reap = sweep_worker.reap
+    monkeypatch.setattr(sweep_worker, "reap", lambda procs: reaped.extend(procs) or real_reap(procs))
     assert main(["sweep", str(study_file), "--workers", "2", "--out", str(out)]) == 0
+    # the workers (two, plus one started again after the failed point) were told to end without
+    # waiting, and reaped once the table and figures were written: none is left running
+    assert len(reaped) >= 2 and all(p is None or p.returncode is not None for p in reaped)
     rows = _table(out / "points.csv")
     assert len(rows) == 9
     bad = rows[0]
