@@ -4,8 +4,8 @@
 form that reads back exactly), an int with ``str``, and quotes nothing in a row of numbers.
 Producing those digits is what costs: ``repr`` takes about 0.5 us a float, 10 us for one of
 Example 1's rows of 19 values, a fifth of its co-simulation step. So a chunk of rows goes through
-orjson, which writes the same shortest round-trip digits in compiled code (0.4 us a row), and two
-differences of notation are rewritten in the result (:func:`_as_repr`):
+orjson, which writes the same shortest round-trip digits in compiled code, and two differences of
+notation are rewritten in the result (:func:`_as_repr`): about 2 us a row of Example 1 in all.
 
 - orjson writes a negative exponent with one digit (``1.5e-7``); ``repr`` pads it to two
   (``1.5e-07``);
@@ -45,9 +45,9 @@ def _repr_rows(rows: list) -> bytes:
     return (repr(rows)[2:-2].replace("), (", "\n").replace(", ", ",") + "\n").encode("ascii")
 
 
-def _exponent_minus_5(text: bytes) -> bytes:
-    """Numbers that orjson wrote as ``0.0000d...`` (|x| in [1e-5, 1e-4)) as ``d.ddde-05``."""
-    parts = text.split(b"0.0000")
+def _exponent_minus_5(parts: list) -> bytes:
+    """Numbers that orjson wrote as ``0.0000d...`` (|x| in [1e-5, 1e-4)) as ``d.ddde-05``;
+    ``parts``: the text split at ``0.0000``."""
     out = [parts[0]]
     for part in parts[1:]:
         before = out[-1][-1:]
@@ -61,12 +61,12 @@ def _exponent_minus_5(text: bytes) -> bytes:
 
 
 def _as_repr(text: bytes) -> bytes:
-    """orjson's text of finite floats and ints with ``repr``'s notation (see the module docstring)."""
-    if b"e-" in text:
-        text = _ONE_DIGIT_EXPONENT.sub(rb"e-0\1", text)
-    if b"0.0000" in text:
-        text = _exponent_minus_5(text)
-    return text
+    """orjson's text of finite floats and ints with ``repr``'s notation (see the module docstring).
+
+    No ``in`` test first: a search for a two-byte needle costs more than the substitution."""
+    text = _ONE_DIGIT_EXPONENT.sub(rb"e-0\1", text)
+    parts = text.split(b"0.0000")
+    return _exponent_minus_5(parts) if len(parts) > 1 else text
 
 
 def _orjson_rows(rows: list) -> bytes | None:
