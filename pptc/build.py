@@ -206,8 +206,38 @@ def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int 
             for name in set(sys.modules) - saved_modules:   # the staged modules: their files are gone
                 if name.startswith("pptcfmu_"):
                     del sys.modules[name]
+        _add_bytecode(partial.with_suffix(".fmu"))
         partial.with_suffix(".fmu").replace(target)
     return target, True
+
+
+def _add_bytecode(fmu: Path) -> None:
+    """Add compiled bytecode of the FMU's Python files, for this interpreter, to the archive.
+
+    An FMU is extracted afresh for every run, so without it the FMU's modules are compiled at
+    every instantiation (about 30 ms for a plant and a controller: a tenth of a study point's cost
+    beyond its loop). The files are ``__pycache__/<name>.<tag>.pyc`` beside each source
+    (pythonfmu leaves them out), *checked-hash* pycs (PEP 552): the interpreter compares them with
+    the source's hash before using them, so an edited source is compiled as before, and another
+    Python version looks for a file of its own tag and ignores these."""
+    import posixpath
+    import py_compile
+
+    tag = sys.implementation.cache_tag
+    if tag is None:             # an interpreter that caches no bytecode
+        return
+    with zipfile.ZipFile(fmu) as z:
+        sources = [(info.filename, z.read(info)) for info in z.infolist()
+                   if info.filename.startswith("resources/") and info.filename.endswith(".py")]
+    with tempfile.TemporaryDirectory(prefix="pptc_pyc_") as tmp, zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+        for i, (name, data) in enumerate(sources):
+            src = Path(tmp) / f"{i}.py"
+            src.write_bytes(data)
+            folder, base = posixpath.split(name)
+            cached = posixpath.join(folder, "__pycache__", f"{base[:-3]}.{tag}.pyc")
+            py_compile.compile(str(src), cfile=str(Path(tmp) / f"{i}.pyc"), dfile=name, doraise=True,
+                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            z.write(Path(tmp) / f"{i}.pyc", arcname=cached)
 
 
 def build_all(out_dir: Path | None = None, force: bool = False, names=None, log=print, fmi: int = 2) -> list[Path]:
