@@ -121,12 +121,13 @@ class ControllerAdapter(_fmu.Adapter):
         self._norms = None  # theta norms, None when the weights changed
         interface = controller_interface(n)
         self.register_interface(interface, self.accessors(interface))
-        self.bind_floats()
+        self.bind_accessors()
         names = _evaluation.output_names(n)
         self._law_vrs = {interface.value_reference(name): i for i, (name, _) in enumerate(names)}
         # the weight norms may come in the same read, after the law outputs (index len(names) + i)
         self._norm_vrs = {interface.value_reference(f"theta{i + 1}_norm"): len(names) + i for i in range(n)}
-        self._read_plans = {}
+        self._input_vrs = tuple(interface.value_reference(f"x{i}") for i in range(1, n + 1))
+        self._status_vr = interface.value_reference("status")
 
     @staticmethod
     def _params_from(p):
@@ -182,29 +183,54 @@ class ControllerAdapter(_fmu.Adapter):
         return lambda: self._current().values[index]
 
     def _norm_getter(self, i):
-        def getter():
-            if self._norms is None:
-                self._norms = self.ctrl.theta_norms()
-            return self._norms[i]
-        return getter
+        return lambda: self._weight_norms()[i]
 
-    def get_floats(self, vrs):
-        # fast path for a batch of law outputs (the master's read after setting x): one staleness
-        # check, then the evaluated values by index; anything else goes through the getters
-        key = tuple(vrs)
-        plan = self._read_plans.get(key)
-        if plan is None:
-            law = self._law_vrs
-            index = {**law, **self._norm_vrs}
-            plan = self._read_plans[key] = [index[vr] for vr in key] if all(vr in index for vr in key) and any(
-                vr in law for vr in key) else False     # norms alone: no evaluation
-        if plan is False:
-            return _fmu.Adapter.get_floats(self, vrs)
-        ev = self._ev
-        values = (ev if ev is not None else self._evaluate()).values
-        if max(plan) >= len(values):                # law outputs and weight norms in one read
-            values = list(values) + [self._norm_getter(i)() for i in range(self.order)]
-        return [float(values[i]) for i in plan]
+    def _weight_norms(self):
+        """The norms of theta_1..theta_n, computed once per change of the weights."""
+        norms = self._norms
+        if norms is None:
+            norms = self._norms = self.ctrl.theta_norms()
+        return norms
+
+    # -- compiled requests (fmus.core.Adapter) ------------------------------------------------
+    def float_reader(self, vrs):
+        """A batch of law outputs (the master's read after setting x), with or without weight norms,
+        is read from one evaluation (one staleness check; the values are floats already); anything
+        else (norms alone: no evaluation; inputs, parameters) goes through the getters."""
+        law, norms = self._law_vrs, self._norm_vrs
+        if not any(vr in law for vr in vrs) or not all(vr in law or vr in norms for vr in vrs):
+            return super().float_reader(vrs)
+        current, weight_norms = self._current, self._weight_norms
+        index = [law[vr] if vr in law else norms[vr] for vr in vrs]
+        n_law = len(law)
+        if index == list(range(n_law)):                    # all law outputs, in order
+            return lambda: list(current().values)
+        if index == list(range(n_law + len(norms))):       # and the weight norms after them
+            return lambda: [*current().values, *weight_norms()]
+        with_norms = max(index) >= n_law
+
+        def read():
+            values = current().values
+            if with_norms:
+                values = (*values, *weight_norms())
+            return [values[i] for i in index]
+        return read
+
+    def integer_reader(self, vrs):
+        """``status`` alone is the current evaluation's status; anything else goes through the getters."""
+        if vrs == (self._status_vr,):
+            current = self._current
+            return lambda: [current().status]
+        return super().integer_reader(vrs)
+
+    def float_writer(self, vrs):
+        """All plant states x1..xn at once (the master's write) replace the inputs in one assignment."""
+        if vrs == self._input_vrs:
+            def write(values):
+                self.x = list(values)
+                self._ev = None
+            return write
+        return super().float_writer(vrs)
 
     # -- model ------------------------------------------------------------------------------
     def _current(self):

@@ -4,7 +4,7 @@
   (names, causality, variability, type, unit, description, start, initial, output
   dependencies) that both adapter layers register from: :mod:`fmus.support`
   (FMI 2.0, pythonfmu) and :mod:`fmus.support3` (FMI 3.0, pythonfmu3);
-- :class:`Adapter` - the batched float accessors both layers route to;
+- :class:`Adapter` - the batched Real and Integer accessors both layers route to;
 - the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
   :func:`step_reporting`, :func:`first_non_finite`.
 
@@ -168,10 +168,15 @@ def first_non_finite(names, values):
 
 
 class Adapter:
-    """Base of the adapters: the float accessors both layers route their batched calls to.
+    """Base of the adapters: the batched accessors both layers route their Real and Integer calls to.
 
     pythonfmu's own ``get_real``/``get_float64`` check every variable's class with an ABC
-    ``isinstance``; these look the getters and setters up once, after registration.
+    ``isinstance`` at every call; here each distinct request (a tuple of value references) is
+    compiled once, at its first call, into a reader or a writer (:meth:`float_reader`,
+    :meth:`float_writer`, :meth:`integer_reader`) that the later calls with the same value
+    references run directly. An adapter overrides these for the requests it answers faster (a whole
+    block of outputs from one evaluation) and falls back to the generic per-variable ones.
+    Readers return a new list (pythonfmu's wrappers index the result as a list).
     """
 
     metadata = {"author": AUTHOR, "license": LICENSE, "version": VERSION}
@@ -200,24 +205,84 @@ class Adapter:
             cls = self.VARIABLE_CLASSES[v.type]
             self.register_variable(cls(v.name, unit=v.unit, **kwargs) if v.type == "Real" else cls(v.name, **kwargs))
 
-    def bind_floats(self) -> None:
-        """Index the getters and setters of the Real variables (call after registering)."""
-        reals = [vr for vr, v in enumerate(self.interface_description.variables) if v.type == "Real"]
+    def bind_accessors(self) -> None:
+        """Index the getters and setters of the Real variables and the getters of the Integer ones
+        (call after registering); no request is compiled yet."""
+        variables = self.interface_description.variables
+        reals = [vr for vr, v in enumerate(variables) if v.type == "Real"]
         self._float_getters = {vr: self.vars[vr].getter for vr in reals}
         self._float_setters = {vr: self.vars[vr].setter for vr in reals}
+        self._integer_getters = {vr: self.vars[vr].getter for vr, v in enumerate(variables) if v.type == "Integer"}
+        self._float_readers, self._float_writers, self._integer_readers = {}, {}, {}
 
-    def get_floats(self, vrs):
-        getters = self._float_getters
-        try:
-            return [float(getters[vr]()) for vr in vrs]
-        except KeyError as exc:
-            raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real (Float64)!") from None
+    def get_floats(self, vrs) -> list:
+        """The values of the Real variables ``vrs`` (a list of float)."""
+        key = tuple(vrs)
+        read = self._float_readers.get(key)
+        if read is None:
+            read = self._float_readers[key] = self.float_reader(key)
+        return read()
 
     def set_floats(self, vrs, values) -> None:
-        setters = self._float_setters
-        for vr, value in zip(vrs, values):
-            try:
-                setter = setters[vr]
-            except KeyError:
-                raise TypeError(f"Variable with valueReference={vr} is not of type Real (Float64)!") from None
-            setter(value)
+        """Set the Real variables ``vrs`` to ``values``."""
+        key = tuple(vrs)
+        write = self._float_writers.get(key)
+        if write is None:
+            write = self._float_writers[key] = self.float_writer(key)
+        write(values)
+
+    def get_integers(self, vrs) -> list:
+        """The values of the Integer variables ``vrs`` (a list of int)."""
+        key = tuple(vrs)
+        read = self._integer_readers.get(key)
+        if read is None:
+            read = self._integer_readers[key] = self.integer_reader(key)
+        return read()
+
+    def float_reader(self, vrs: tuple):
+        """A function of no arguments returning the values of the Real variables ``vrs`` (a new list
+        of float), through each variable's getter.
+
+        Raises
+        ------
+        TypeError
+            If a value reference is not that of a Real variable (as pythonfmu's ``get_real``).
+        """
+        return _reader(self._float_getters, vrs, float, "Real (Float64)")
+
+    def integer_reader(self, vrs: tuple):
+        """As :meth:`float_reader`, for Integer variables (a new list of int)."""
+        return _reader(self._integer_getters, vrs, int, "Integer (Int32)")
+
+    def float_writer(self, vrs: tuple):
+        """A function of ``values`` setting the Real variables ``vrs`` through their setters, in order.
+
+        Raises
+        ------
+        TypeError
+            If a value reference is not that of a Real variable (as pythonfmu's ``set_real``); a
+            variable without a setter (an output) raises when written, as before.
+        """
+        setters = _lookup(self._float_setters, vrs, "Real (Float64)")
+
+        def write(values):
+            for setter, value in zip(setters, values):
+                setter(value)
+        return write
+
+
+def _lookup(table: dict, vrs: tuple, type_name: str) -> tuple:
+    """The entries of ``table`` for ``vrs``; TypeError naming the first value reference not in it."""
+    missing = [vr for vr in vrs if vr not in table]
+    if missing:
+        raise TypeError(f"Variable with valueReference={missing[0]} is not of type {type_name}!")
+    return tuple(table[vr] for vr in vrs)
+
+
+def _reader(getters: dict, vrs: tuple, convert, type_name: str):
+    """A reader of ``vrs`` through their ``getters``, each value passed through ``convert``."""
+    funcs = _lookup(getters, vrs, type_name)
+    if len(funcs) == 1:
+        (func,) = funcs
+        return lambda: [convert(func())]
+    return lambda: [convert(func()) for func in funcs]

@@ -30,7 +30,9 @@ _REFERENCES_FOR_PYTHONFMU = [globals()] * 65536
 
 
 class PptcFmu2(_adapter, _layer, Fmi2Slave):
-    """The adapter's FMU for FMI 2.0; batched Real access goes straight to the adapter's fast path."""
+    """The adapter's FMU for FMI 2.0; batched Real access and Integer reads go straight to the adapter's
+    compiled requests (:class:`fmus.core.Adapter`)."""
 
     get_real = _adapter.get_floats
     set_real = _adapter.set_floats
+    get_integer = _adapter.get_integers

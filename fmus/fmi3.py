@@ -31,7 +31,9 @@ _layer = importlib.import_module(_VARIANT["support"]).Fmi3Layer
 
 
 class PptcFmu3(_adapter, _layer, Fmi3Slave):
-    """The adapter's FMU for FMI 3.0; batched Float64 access goes straight to the adapter's fast path."""
+    """The adapter's FMU for FMI 3.0; batched Float64 access and Int32 reads go straight to the adapter's
+    compiled requests (:class:`fmus.core.Adapter`)."""
 
     get_float64 = _adapter.get_floats
     set_float64 = _adapter.set_floats
+    get_int32 = _adapter.get_integers

@@ -90,7 +90,11 @@ class PlantAdapter(_fmu.Adapter):
         self.plant = self._make_plant()
         interface = plant_interface(desc)
         self.register_interface(interface, self.accessors(interface))
-        self.bind_floats()
+        self.bind_accessors()
+        # value reference -> index in the state, for x1..xn and y (= x1)
+        self._state_index = {interface.value_reference(f"x{i}"): i - 1 for i in range(1, n + 1)}
+        self._state_index[interface.value_reference("y")] = 0
+        self._aleph_vr = interface.value_reference("aleph")
 
     # -- variables: name -> (getter, setter); v is the attribute of that name ---------------
     def accessors(self, interface):
@@ -117,6 +121,25 @@ class PlantAdapter(_fmu.Adapter):
         if not math.isfinite(self.v):
             return self.plant.aleph   # the step that uses this v will be discarded
         return self.plant.aleph_for(self.v)
+
+    # -- compiled requests (fmus.core.Adapter) ------------------------------------------------
+    def float_reader(self, vrs):
+        """States and y (the master's read of x1..xn) come from the plant's state in one read (floats
+        already), aleph alone from :meth:`_get_aleph`; anything else goes through the getters."""
+        index = self._state_index
+        if vrs and all(vr in index for vr in vrs):
+            picks = [index[vr] for vr in vrs]
+            if picks == list(range(self.order)):
+                return lambda: list(self.plant.x)
+
+            def read():
+                x = self.plant.x
+                return [x[i] for i in picks]
+            return read
+        if vrs == (self._aleph_vr,):
+            get_aleph = self._get_aleph
+            return lambda: [get_aleph()]
+        return super().float_reader(vrs)
 
     # -- model ------------------------------------------------------------------------------
     def _make_plant(self):

@@ -98,7 +98,7 @@ class ReferenceAdapter(_fmu.Adapter):
         self._preview = None       # (params, time, generator or None) before initialization
         interface = reference_interface()
         self.register_interface(interface, self.accessors(interface))
-        self.bind_floats()
+        self.bind_accessors()
 
     # -- variables: name -> (getter, setter) ------------------------------------------------
     def accessors(self, interface):
