@@ -19,7 +19,6 @@ FMI 2.0 forbids further calls) and their extracted folders removed, when the
 
 from __future__ import annotations
 
-import operator
 from pathlib import Path
 
 from .errors import ConfigurationError, FmuCallError, FmuTerminated
@@ -296,22 +295,8 @@ class CoSimulation:
 
     @staticmethod
     def _op(kind, acc, slots, vals):
-        if kind == "get":
-            if slots == list(range(slots[0], slots[0] + len(slots))):
-                a, b = slots[0], slots[0] + len(slots)
-
-                def get():
-                    vals[a:b] = acc.get()
-            else:
-                def get():
-                    for s, value in zip(slots, acc.get()):
-                        vals[s] = value
-            return get
-        pick = operator.itemgetter(*slots) if len(slots) > 1 else (lambda v, s=slots[0]: (v[s],))
-
-        def put():
-            acc.set(pick(vals))
-        return put
+        """The accessor's read into ``vals[slots]`` or write from them (a function of no arguments)."""
+        return acc.reader(vals, slots) if kind == "get" else acc.writer(vals, slots)
 
     def initialize(self, experiment: Experiment) -> None:
         """setupExperiment, initialization mode with parameters, start values and one exchange."""
@@ -364,6 +349,7 @@ class CoSimulation:
         ops = self._compile(self.plan)
         insts = list(self.instances.values())
         t0, h, n = experiment.start, experiment.step, experiment.steps
+        steps = [inst.stepper(h) for inst in insts]
         vals = self.values
         self.steps_done = 0
         self.termination = None
@@ -379,8 +365,8 @@ class CoSimulation:
                     break
                 if k == n:
                     break
-                for inst in insts:
-                    inst.do_step(t, h)
+                for step in steps:
+                    step(t)
                 self.steps_done = k + 1
         except FmuTerminated as stop:
             self._terminated(stop, insts, k, t, h, observer)

@@ -18,6 +18,7 @@ Int8 ... UInt64, Binary, Clock) keep their name and are refused where they would
 
 from __future__ import annotations
 
+import operator
 import shutil
 from ctypes import byref, c_bool, c_char_p, c_double, c_int, c_int32, c_int64, c_size_t, c_uint, c_void_p
 from pathlib import Path
@@ -73,9 +74,17 @@ def _raw_function(fmu, fname: str):
 
 
 class _Access:
-    """A prepared get or set of fixed variables of one type."""
+    """A prepared get or set of fixed variables of one type.
+
+    :meth:`get` and :meth:`set` make one call; :meth:`reader` and :meth:`writer` give the master's
+    per-step operations, which move the values between its slots and the FMU with the call's
+    arguments bound once (one Python frame per operation)."""
 
     __slots__ = ("func", "component", "vrs", "n", "values", "name", "owner")
+
+    CONVERTS = False
+    """True where :meth:`get`/:meth:`set` convert the values (strings, FMI 3.0 Booleans): then
+    :meth:`reader`/:meth:`writer` go through them instead of calling the function directly."""
 
     def __init__(self, owner: "FmuInstance", kind: str, type_: str, vrs: list[int]):
         fname = (_GET if kind == "get" else _SET)[type_]
@@ -85,6 +94,10 @@ class _Access:
         self.n = c_size_t(len(vrs))
         self.vrs = (c_uint * len(vrs))(*vrs)
         self.values = (_CTYPE[type_] * len(vrs))()
+
+    def arguments(self) -> tuple:
+        """The function's arguments, all prepared (the value array last but for FMI 3.0's count)."""
+        return self.component, self.vrs, self.n, self.values
 
     def get(self):
         """Read the variables; returns the ctypes array (index it, do not keep it)."""
@@ -99,12 +112,61 @@ class _Access:
         if status > 1:
             self.owner.failed(self.name, status)
 
+    def reader(self, vals: list, slots: list[int]):
+        """A function of no arguments that reads the variables into ``vals[slots[i]]`` (in order)."""
+        a, b = slots[0], slots[0] + len(slots)
+        contiguous = slots == list(range(a, b))
+        if self.CONVERTS:
+            get = self.get
+            if contiguous:
+                def read():
+                    vals[a:b] = get()
+            else:
+                def read():
+                    for s, value in zip(slots, get()):
+                        vals[s] = value
+            return read
+        func, args, values, failed, name = self.func, self.arguments(), self.values, self.owner.failed, self.name
+        if contiguous:
+            def read():
+                status = func(*args)
+                if status > 1:
+                    failed(name, status)
+                vals[a:b] = values
+        else:
+            def read():
+                status = func(*args)
+                if status > 1:
+                    failed(name, status)
+                for s, value in zip(slots, values):
+                    vals[s] = value
+        return read
+
+    def writer(self, vals: list, slots: list[int]):
+        """A function of no arguments that writes ``vals[slots[i]]`` (in order) to the variables."""
+        pick = operator.itemgetter(*slots) if len(slots) > 1 else (lambda v, s=slots[0]: (v[s],))
+        if self.CONVERTS:
+            put = self.set
+
+            def write():
+                put(pick(vals))
+            return write
+        func, args, values, failed, name = self.func, self.arguments(), self.values, self.owner.failed, self.name
+
+        def write():
+            values[:] = pick(vals)
+            status = func(*args)
+            if status > 1:
+                failed(name, status)
+        return write
+
 
 class _StringAccess(_Access):
     """Strings: read as ``str`` (decoded at once: the FMU's buffer is only valid until its next
     call), written from ``str``; the encoded bytes are kept alive until the next set."""
 
     __slots__ = ("_keep",)
+    CONVERTS = True
 
     def get(self):
         return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
@@ -202,9 +264,27 @@ class FmuInstance:
         self._t.value, self._h.value = t, h
         status = self._do_step(self._component, self._t, self._h, self._no_set_state)
         if status > 1:
-            if status == DISCARD and self._terminate_requested():
-                raise FmuTerminated(self.name, t, self._last_successful_time(t + h))
-            self.failed("fmi2DoStep", status)
+            self._step_failed(status, t, h)
+
+    def stepper(self, h: float):
+        """:meth:`do_step` with a fixed step ``h``, as a function of ``t`` (the master's per-step call;
+        its arguments bound once)."""
+        do_step, component, t_arg, h_arg, no_set_state = (self._do_step, self._component, c_double(), c_double(h),
+                                                          self._no_set_state)
+        failed = self._step_failed
+
+        def step(t):
+            self.time = t_arg.value = t
+            status = do_step(component, t_arg, h_arg, no_set_state)
+            if status > 1:
+                failed(status, t, h)
+        return step
+
+    def _step_failed(self, status: int, t: float, h: float):
+        """doStep returned ``status`` > fmi2Warning: the run ends (:class:`FmuTerminated`) or fails."""
+        if status == DISCARD and self._terminate_requested():
+            raise FmuTerminated(self.name, t, self._last_successful_time(t + h))
+        self.failed("fmi2DoStep", status)
 
     def mark_log(self) -> None:
         """Remember where the log stands (at the start of a run, see :meth:`_terminate_requested`)."""
@@ -281,6 +361,9 @@ class _Access3(_Access):
         self.vrs = (c_uint * self.n)(*vrs)
         self.values = (_CTYPE3[type_] * self.n)()
 
+    def arguments(self) -> tuple:
+        return self.component, self.vrs, self.n, self.values, self.n
+
     def get(self):
         status = self.func(self.component, self.vrs, self.n, self.values, self.n)
         if status > 1:
@@ -298,6 +381,7 @@ class _BooleanAccess3(_Access3):
     """fmi3Boolean is a C bool: read as 0/1, as FMI 2.0 Booleans are."""
 
     __slots__ = ()
+    CONVERTS = True
 
     def get(self):
         return [int(b) for b in super().get()]
@@ -307,6 +391,7 @@ class _StringAccess3(_Access3):
     """As :class:`_StringAccess`, through fmi3GetString/fmi3SetString."""
 
     __slots__ = ("_keep",)
+    CONVERTS = True
 
     def get(self):
         return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
@@ -394,6 +479,9 @@ class Fmu3Instance(FmuInstance):
 
     def exit_initialization(self) -> None:
         self._call("fmi3ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def stepper(self, h: float):
+        return lambda t: self.do_step(t, h)
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
