@@ -51,6 +51,31 @@ def test_source_gain_lag_matches_closed_form(third_party_fmus, order):
     assert np.max(np.abs(rows[:, 1] - cont)) <= 2 * GAIN * SLOPE * H
 
 
+def test_calls_with_and_without_the_gil_give_the_same_run(third_party_fmus, monkeypatch):
+    """pythonfmu FMUs are called keeping the GIL; any other FMU releasing it (fmpy's way): the same rows."""
+    import ctypes
+
+    from pptc.master import fmu
+
+    exp = Experiment(0.0, 0.5, H)
+    flags = []
+    original = fmu.fmpy_internals.raw
+
+    def raw(slave, name, keep_gil=False):
+        func = original(slave, name, keep_gil)
+        flags.append(bool(func._flags_ & ctypes._FUNCFLAG_PYTHONAPI))
+        return func
+
+    monkeypatch.setattr(fmu.fmpy_internals, "raw", raw)
+    kept = _run(_chain(third_party_fmus), "gauss-seidel", exp)
+    assert flags and all(flags)
+    flags.clear()
+    monkeypatch.setattr(fmu, "PYTHONFMU", "not a generation tool")    # as if made by another tool
+    released = _run(_chain(third_party_fmus), "gauss-seidel", exp)
+    assert flags and not any(flags)
+    assert np.array_equal(kept, released)
+
+
 def test_gauss_seidel_stages_follow_the_dependencies(third_party_fmus):
     with CoSimulation(_chain(third_party_fmus), "gauss-seidel") as sim:
         plan = [(s.kind, s.instance, s.variables) for s in sim.plan.stages]

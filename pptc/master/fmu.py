@@ -5,7 +5,8 @@ FMI 2.0 functions straight from fmpy's library handle, as fresh function
 pointers without ``argtypes``, with every argument a prebuilt ctypes object
 (component, value references, count, value array; doStep's time and step in
 reused ``c_double``): ctypes then converts nothing and checks nothing per call
-(:func:`_raw_function`). Every status is still checked.
+(:func:`_raw_function`); for a pythonfmu FMU, which takes the GIL itself, without releasing the
+GIL. Every status is still checked.
 
 :class:`FmuInstance` is an FMI 2.0 co-simulation instance (fmpy's FMU2Slave),
 :class:`Fmu3Instance` an FMI 3.0 one (FMU3Slave; fmpy's prepared calls, no raw pointers);
@@ -68,9 +69,15 @@ def instance_class(md):
     return Fmu3Instance if md.fmiVersion.startswith("3.") else FmuInstance
 
 
-def _raw_function(fmu, fname: str):
-    """``fname`` from the FMU's shared library without ``argtypes`` (:func:`pptc.master.fmpy_internals.raw`)."""
-    return fmpy_internals.raw(fmu, fname)
+PYTHONFMU = "PythonFMU"
+"""generationTool prefix of pythonfmu's FMUs (and pythonfmu3's): their functions run Python code of this
+interpreter, taking the GIL in the calling thread."""
+
+
+def _raw_function(owner: "FmuInstance", fname: str):
+    """``fname`` from the FMU's shared library without ``argtypes`` (:func:`pptc.master.fmpy_internals.raw`),
+    called with the GIL held for a pythonfmu FMU (:attr:`FmuInstance.runs_python`)."""
+    return fmpy_internals.raw(owner.fmu, fname, keep_gil=owner.runs_python)
 
 
 class _Access:
@@ -89,7 +96,7 @@ class _Access:
     def __init__(self, owner: "FmuInstance", kind: str, type_: str, vrs: list[int]):
         fname = (_GET if kind == "get" else _SET)[type_]
         self.owner, self.name = owner, fname
-        self.func = _raw_function(owner.fmu, fname)
+        self.func = _raw_function(owner, fname)
         self.component = c_void_p(owner.fmu.component)
         self.n = c_size_t(len(vrs))
         self.vrs = (c_uint * len(vrs))(*vrs)
@@ -188,6 +195,8 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
         self.time = None
+        # the FMU runs Python in this interpreter (pythonfmu): its per-step calls keep the GIL
+        self.runs_python = (self.md.generationTool or "").startswith(PYTHONFMU)
         self.dir = extract_fmu(self.path)     # a pptc-fmu-<pid>-* folder (removed if extraction fails)
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
@@ -195,7 +204,7 @@ class FmuInstance:
             self._instantiated = False
             self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=log.callbacks(), loggingOn=True))
             self._instantiated = True
-            self._do_step = _raw_function(self.fmu, "fmi2DoStep")
+            self._do_step = _raw_function(self, "fmi2DoStep")
             self._component = c_void_p(self.fmu.component)
             self._t, self._h, self._no_set_state = c_double(), c_double(), c_int(1)
         except BaseException:
