@@ -137,3 +137,65 @@ def test_fmu_state_round_trip_is_bit_exact(built_fmus):
         p.fmu.freeFMUstate(sp)
         c.fmu.freeFMUstate(sc)
     assert all(math.isfinite(r[3]) for r in first)
+
+
+def _each_alone(vrs, get):
+    return [get([vr])[0] for vr in vrs]
+
+
+@pytest.mark.parametrize("plant_name, ctrl_name, case, n", [("PptcPlantExample1", "PptcControllerN3", "example1", 3),
+                                                            ("PptcPlantExample2", "PptcControllerN2", "example2", 2)])
+def test_every_request_shape_reads_what_single_reads_do(built_fmus, plant_name, ctrl_name, case, n):
+    """The adapters compile each distinct request once (fmus.core.Adapter): a block of outputs in any
+    order, with or without the weight norms, mixed with inputs or parameters, reads the values that
+    one-variable reads give, and a new read after new inputs or a step is not a stale one."""
+    with Instance(built_fmus[plant_name], "plant") as p, Instance(built_fmus[ctrl_name], "ctrl", paper_design(case)) as c:
+        law = ["v", "yr", "e1", "zeta1", "omega", "band_lower", "band_upper", "bound_ratio"] + \
+              [f"z{i}" for i in range(2, n + 1)]
+        norms = [f"theta{i}_norm" for i in range(1, n + 1)]
+        xs = [f"x{i}" for i in range(1, n + 1)]
+        shapes = [law, law + norms, norms, law[::-1], [law[3]], [norms[-1], law[0]], norms + law[:2],
+                  xs + ["v", "k1", "omega"], ["w1"]]
+        plant_shapes = [xs, xs[::-1], ["y"], ["aleph"], ["y", "aleph"] + xs, ["hbar", "x1"]]
+        for k in range(30):
+            t = k * H
+            x = p.fmu.getReal(p.vr(xs))
+            c.fmu.setReal(c.vr(xs), x)
+            for names in shapes:                  # first the shape, then each variable alone: no stale cache
+                assert c.fmu.getReal(c.vr(names)) == _each_alone(c.vr(names), c.fmu.getReal), names
+            assert c.fmu.getInteger(c.vr(["status"])) == [0]
+            assert c.fmu.getInteger(c.vr(["status", "m"])) == [0, paper_design(case)["m"]]
+            (v,) = c.fmu.getReal(c.vr(["v"]))
+            p.fmu.setReal(p.vr(["v"]), [v])
+            for names in plant_shapes:
+                assert p.fmu.getReal(p.vr(names)) == _each_alone(p.vr(names), p.fmu.getReal), names
+            p.fmu.doStep(t, H)
+            c.fmu.doStep(t, H)
+
+
+def test_requests_of_the_wrong_type_are_refused():
+    """A value reference of another type is a TypeError, as in pythonfmu's own accessors (pythonfmu makes
+    it fmi2Fatal: tested in-process here)."""
+    import importlib
+
+    from pythonfmu import Fmi2Slave
+
+    from fmus import support
+
+    for module in ("fmus.controller_fmu", "fmus.plant_fmu"):
+        adapter = importlib.import_module(module).Adapter
+        cls = type("Probe", (adapter, support.Fmi2Layer, Fmi2Slave), {})
+        fmu = cls(instance_name="probe", resources=".", logger=None, visible=False)
+        names = {v.name: vr for vr, v in enumerate(fmu.interface_description.variables)}
+        integer = names.get("m")
+        real = names["x1"]
+        if integer is not None:
+            with pytest.raises(TypeError, match=f"valueReference={integer} is not of type Real"):
+                fmu.get_floats([real, integer])
+            with pytest.raises(TypeError, match=f"valueReference={integer} is not of type Real"):
+                fmu.set_floats([integer], [1.0])
+        with pytest.raises(TypeError, match=f"valueReference={real} is not of type Integer"):
+            fmu.get_integers([real])
+        with pytest.raises(TypeError, match="valueReference=999 is not of type Real"):
+            fmu.get_floats([999])
+        assert fmu.get_floats([]) == []
