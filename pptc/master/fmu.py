@@ -5,7 +5,8 @@ FMI 2.0 functions straight from fmpy's library handle, as fresh function
 pointers without ``argtypes``, with every argument a prebuilt ctypes object
 (component, value references, count, value array; doStep's time and step in
 reused ``c_double``): ctypes then converts nothing and checks nothing per call
-(:func:`_raw_function`). Every status is still checked.
+(:func:`_raw_function`); for a pythonfmu FMU, which takes the GIL itself, without releasing the
+GIL. Every status is still checked.
 
 :class:`FmuInstance` is an FMI 2.0 co-simulation instance (fmpy's FMU2Slave),
 :class:`Fmu3Instance` an FMI 3.0 one (FMU3Slave; fmpy's prepared calls, no raw pointers);
@@ -18,6 +19,7 @@ Int8 ... UInt64, Binary, Clock) keep their name and are refused where they would
 
 from __future__ import annotations
 
+import operator
 import shutil
 from ctypes import byref, c_bool, c_char_p, c_double, c_int, c_int32, c_int64, c_size_t, c_uint, c_void_p
 from pathlib import Path
@@ -67,24 +69,42 @@ def instance_class(md):
     return Fmu3Instance if md.fmiVersion.startswith("3.") else FmuInstance
 
 
-def _raw_function(fmu, fname: str):
-    """``fname`` from the FMU's shared library without ``argtypes`` (:func:`pptc.master.fmpy_internals.raw`)."""
-    return fmpy_internals.raw(fmu, fname)
+PYTHONFMU = "PythonFMU"
+"""generationTool prefix of pythonfmu's FMUs (and pythonfmu3's): their functions run Python code of this
+interpreter, taking the GIL in the calling thread."""
+
+
+def _raw_function(owner: "FmuInstance", fname: str):
+    """``fname`` from the FMU's shared library without ``argtypes`` (:func:`pptc.master.fmpy_internals.raw`),
+    called with the GIL held for a pythonfmu FMU (:attr:`FmuInstance.runs_python`)."""
+    return fmpy_internals.raw(owner.fmu, fname, keep_gil=owner.runs_python)
 
 
 class _Access:
-    """A prepared get or set of fixed variables of one type."""
+    """A prepared get or set of fixed variables of one type.
+
+    :meth:`get` and :meth:`set` make one call; :meth:`reader` and :meth:`writer` give the master's
+    per-step operations, which move the values between its slots and the FMU with the call's
+    arguments bound once (one Python frame per operation)."""
 
     __slots__ = ("func", "component", "vrs", "n", "values", "name", "owner")
+
+    CONVERTS = False
+    """True where :meth:`get`/:meth:`set` convert the values (strings, FMI 3.0 Booleans): then
+    :meth:`reader`/:meth:`writer` go through them instead of calling the function directly."""
 
     def __init__(self, owner: "FmuInstance", kind: str, type_: str, vrs: list[int]):
         fname = (_GET if kind == "get" else _SET)[type_]
         self.owner, self.name = owner, fname
-        self.func = _raw_function(owner.fmu, fname)
+        self.func = _raw_function(owner, fname)
         self.component = c_void_p(owner.fmu.component)
         self.n = c_size_t(len(vrs))
         self.vrs = (c_uint * len(vrs))(*vrs)
         self.values = (_CTYPE[type_] * len(vrs))()
+
+    def arguments(self) -> tuple:
+        """The function's arguments, all prepared (the value array last but for FMI 3.0's count)."""
+        return self.component, self.vrs, self.n, self.values
 
     def get(self):
         """Read the variables; returns the ctypes array (index it, do not keep it)."""
@@ -99,12 +119,61 @@ class _Access:
         if status > 1:
             self.owner.failed(self.name, status)
 
+    def reader(self, vals: list, slots: list[int]):
+        """A function of no arguments that reads the variables into ``vals[slots[i]]`` (in order)."""
+        a, b = slots[0], slots[0] + len(slots)
+        contiguous = slots == list(range(a, b))
+        if self.CONVERTS:
+            get = self.get
+            if contiguous:
+                def read():
+                    vals[a:b] = get()
+            else:
+                def read():
+                    for s, value in zip(slots, get()):
+                        vals[s] = value
+            return read
+        func, args, values, failed, name = self.func, self.arguments(), self.values, self.owner.failed, self.name
+        if contiguous:
+            def read():
+                status = func(*args)
+                if status > 1:
+                    failed(name, status)
+                vals[a:b] = values
+        else:
+            def read():
+                status = func(*args)
+                if status > 1:
+                    failed(name, status)
+                for s, value in zip(slots, values):
+                    vals[s] = value
+        return read
+
+    def writer(self, vals: list, slots: list[int]):
+        """A function of no arguments that writes ``vals[slots[i]]`` (in order) to the variables."""
+        pick = operator.itemgetter(*slots) if len(slots) > 1 else (lambda v, s=slots[0]: (v[s],))
+        if self.CONVERTS:
+            put = self.set
+
+            def write():
+                put(pick(vals))
+            return write
+        func, args, values, failed, name = self.func, self.arguments(), self.values, self.owner.failed, self.name
+
+        def write():
+            values[:] = pick(vals)
+            status = func(*args)
+            if status > 1:
+                failed(name, status)
+        return write
+
 
 class _StringAccess(_Access):
     """Strings: read as ``str`` (decoded at once: the FMU's buffer is only valid until its next
     call), written from ``str``; the encoded bytes are kept alive until the next set."""
 
     __slots__ = ("_keep",)
+    CONVERTS = True
 
     def get(self):
         return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
@@ -126,6 +195,8 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
         self.time = None
+        # the FMU runs Python in this interpreter (pythonfmu): its per-step calls keep the GIL
+        self.runs_python = (self.md.generationTool or "").startswith(PYTHONFMU)
         self.dir = extract_fmu(self.path)     # a pptc-fmu-<pid>-* folder (removed if extraction fails)
         try:
             self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
@@ -133,7 +204,7 @@ class FmuInstance:
             self._instantiated = False
             self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=log.callbacks(), loggingOn=True))
             self._instantiated = True
-            self._do_step = _raw_function(self.fmu, "fmi2DoStep")
+            self._do_step = _raw_function(self, "fmi2DoStep")
             self._component = c_void_p(self.fmu.component)
             self._t, self._h, self._no_set_state = c_double(), c_double(), c_int(1)
         except BaseException:
@@ -202,9 +273,27 @@ class FmuInstance:
         self._t.value, self._h.value = t, h
         status = self._do_step(self._component, self._t, self._h, self._no_set_state)
         if status > 1:
-            if status == DISCARD and self._terminate_requested():
-                raise FmuTerminated(self.name, t, self._last_successful_time(t + h))
-            self.failed("fmi2DoStep", status)
+            self._step_failed(status, t, h)
+
+    def stepper(self, h: float):
+        """:meth:`do_step` with a fixed step ``h``, as a function of ``t`` (the master's per-step call;
+        its arguments bound once)."""
+        do_step, component, t_arg, h_arg, no_set_state = (self._do_step, self._component, c_double(), c_double(h),
+                                                          self._no_set_state)
+        failed = self._step_failed
+
+        def step(t):
+            self.time = t_arg.value = t
+            status = do_step(component, t_arg, h_arg, no_set_state)
+            if status > 1:
+                failed(status, t, h)
+        return step
+
+    def _step_failed(self, status: int, t: float, h: float):
+        """doStep returned ``status`` > fmi2Warning: the run ends (:class:`FmuTerminated`) or fails."""
+        if status == DISCARD and self._terminate_requested():
+            raise FmuTerminated(self.name, t, self._last_successful_time(t + h))
+        self.failed("fmi2DoStep", status)
 
     def mark_log(self) -> None:
         """Remember where the log stands (at the start of a run, see :meth:`_terminate_requested`)."""
@@ -281,6 +370,9 @@ class _Access3(_Access):
         self.vrs = (c_uint * self.n)(*vrs)
         self.values = (_CTYPE3[type_] * self.n)()
 
+    def arguments(self) -> tuple:
+        return self.component, self.vrs, self.n, self.values, self.n
+
     def get(self):
         status = self.func(self.component, self.vrs, self.n, self.values, self.n)
         if status > 1:
@@ -298,6 +390,7 @@ class _BooleanAccess3(_Access3):
     """fmi3Boolean is a C bool: read as 0/1, as FMI 2.0 Booleans are."""
 
     __slots__ = ()
+    CONVERTS = True
 
     def get(self):
         return [int(b) for b in super().get()]
@@ -307,6 +400,7 @@ class _StringAccess3(_Access3):
     """As :class:`_StringAccess`, through fmi3GetString/fmi3SetString."""
 
     __slots__ = ("_keep",)
+    CONVERTS = True
 
     def get(self):
         return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
@@ -394,6 +488,9 @@ class Fmu3Instance(FmuInstance):
 
     def exit_initialization(self) -> None:
         self._call("fmi3ExitInitializationMode", self.fmu.exitInitializationMode)
+
+    def stepper(self, h: float):
+        return lambda t: self.do_step(t, h)
 
     def do_step(self, t: float, h: float) -> None:
         self.time = t
