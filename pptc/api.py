@@ -214,6 +214,9 @@ def exit(code: int = 0) -> None:
     import os
     import sys
 
+    from .master.archive import finish_removals
+
+    finish_removals()           # the extracted FMUs' folders (atexit does not run)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

@@ -545,9 +545,12 @@ def entry() -> None:
     when the process exits; run after Python's own finalization, that can corrupt the heap
     (glibc: "corrupted double-linked list", SIGABRT), seen for about one ``pptc run`` in ten
     under a loaded parallel sweep, always after every result had been written. Everything is
-    closed and flushed here, then ``os._exit`` skips those destructors.
+    closed and flushed here (the extracted FMUs' folders removed: ``atexit`` does not run), then
+    ``os._exit`` skips those destructors.
     """
     import os
+
+    from .master.archive import finish_removals
 
     for name in ("stdout", "stderr"):
         if getattr(sys, name) is not None:
@@ -557,6 +560,7 @@ def entry() -> None:
     except KeyboardInterrupt:       # Ctrl-C outside a run (a run handles it itself: exit 130 with a summary)
         print("pptc: interrupted", file=sys.stderr)
         code = 130
+    finish_removals()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

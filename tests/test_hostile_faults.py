@@ -251,3 +251,28 @@ def test_a_truncated_point_summary_is_run_again(tmp_path, third_party_fmus):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads((point / "summary.json").read_text())["status"] == "ok"
+
+
+def test_a_finished_run_leaves_no_extraction_folder(tmp_path, built_fmus):
+    """The extracted FMUs are removed in the background (pptc.master.archive.remove_extraction),
+    and the process waits for that before it exits: none is left behind."""
+    scenarios = Path(__file__).resolve().parent.parent / "scenarios"
+    proc = _start(scenarios / "example2.toml", tmp_path / "run", "--stop", "0.2")
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert _leftovers(proc.pid) == []
+
+
+def test_background_removals_are_waited_for(tmp_path):
+    from pptc.master.archive import finish_removals, remove_extraction
+
+    folders = []
+    for i in range(5):
+        folder = tmp_path / f"pptc-fmu-x-{i}" / "resources"
+        folder.mkdir(parents=True)
+        for j in range(50):
+            (folder / f"{j}.py").write_text("x = 1\n")
+        folders.append(folder.parent)
+        remove_extraction(folder.parent)
+    finish_removals()
+    assert not any(f.exists() for f in folders)

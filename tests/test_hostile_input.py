@@ -345,6 +345,9 @@ def test_malformed_archives_are_refused_in_one_line(tmp_path, third_party_fmus, 
 def test_malformed_archives_in_a_run_leave_nothing(tmp_path, capsys, monkeypatch, third_party_fmus, how):
     import tempfile
 
+    from pptc.master.archive import finish_removals
+
+    finish_removals()           # folders of earlier tests in this process still being removed
     bad = tmp_path / f"bad-{how}.fmu"
     _corrupt(third_party_fmus["source"], bad, how)
     path = tmp_path / "s.toml"

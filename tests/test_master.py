@@ -8,6 +8,7 @@ import pytest
 
 from pptc.master import (ConfigurationError, Connection, CoSimulation, Experiment, FmuCallError, InstanceSpec,
                          System)
+from pptc.master.archive import finish_removals
 
 TAU, SLOPE, GAIN, H = 0.5, 1.0, 2.0, 0.01
 
@@ -28,6 +29,7 @@ def _run(system, order, experiment):
         sim.initialize(experiment)
         sim.run(experiment, lambda k, t, vals: rows.append([t] + [vals[s] for s in slots]))
         dirs = [inst.dir for inst in sim.instances.values()]
+    finish_removals()                                       # they are removed in the background
     assert not any(os.path.exists(d) for d in dirs)        # extracted folders removed
     return np.array(rows)
 

@@ -22,22 +22,28 @@ Refused, each with a one-line reason:
 
 :func:`extract_fmu` extracts a checked archive into a folder named ``pptc-fmu-<pid>-...`` in the
 temporary directory, removed again if extraction fails; :func:`clean_stale_extractions` removes
-such folders left by processes that died.
+such folders left by processes that died. :func:`remove_extraction` removes a folder that is done
+with in a background thread: on a file system mounted with ``discard`` (this machine's ext4)
+removing one FMU's files takes 30 ms, which a run (or a study point) need not wait for. The
+process waits for those removals when it exits (:func:`finish_removals`, registered with
+``atexit``); a process that dies first leaves them to :func:`clean_stale_extractions`.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
 import shutil
 import stat
 import tempfile
+import threading
 import zipfile
 from pathlib import Path, PurePosixPath
 
 from .errors import ConfigurationError
 
-__all__ = ["UnsafeFmuError", "check_fmu_archive", "extract_fmu", "clean_stale_extractions", "MAX_UNCOMPRESSED_BYTES",
-           "MAX_ENTRIES"]
+__all__ = ["UnsafeFmuError", "check_fmu_archive", "extract_fmu", "clean_stale_extractions", "remove_extraction",
+           "finish_removals", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
 
 _METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
 _MAGIC = {".so": (b"\x7fELF",), ".dll": (b"MZ",),
@@ -181,6 +187,31 @@ def extract_fmu(path: Path) -> str:
             raise UnsafeFmuError(f"{path}: cannot extract: {exc}") from None
         raise
     return folder
+
+
+_REMOVALS: list = []
+_REMOVALS_LOCK = threading.Lock()
+
+
+def remove_extraction(folder) -> None:
+    """Remove an extraction folder (of an instance freed) in a background thread; see the module
+    docstring. The process waits for it at exit."""
+    thread = threading.Thread(target=shutil.rmtree, args=(folder,), kwargs={"ignore_errors": True},
+                              name="pptc-remove-extraction", daemon=True)
+    with _REMOVALS_LOCK:
+        if not _REMOVALS:
+            atexit.unregister(finish_removals)
+            atexit.register(finish_removals)
+        _REMOVALS[:] = [t for t in _REMOVALS if t.is_alive()] + [thread]
+    thread.start()
+
+
+def finish_removals(timeout: float = 30.0) -> None:
+    """Wait (at most ``timeout`` seconds in all) for the removals :func:`remove_extraction` started."""
+    with _REMOVALS_LOCK:
+        threads, _REMOVALS[:] = list(_REMOVALS), []
+    for thread in threads:
+        thread.join(timeout)
 
 
 def clean_stale_extractions() -> int:

@@ -28,7 +28,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
 from . import fmpy_internals
-from .archive import check_fmu_archive, extract_fmu
+from .archive import check_fmu_archive, extract_fmu, remove_extraction
 from .errors import ConfigurationError, FmuCallError, FmuTerminated
 from .names import hint as closest_hint
 from .fmilog import FmuLog
@@ -344,7 +344,7 @@ class FmuInstance:
                     except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
                         problems.append(f"{self.name}: {fname}: {exc}")
         finally:
-            shutil.rmtree(self.dir, ignore_errors=True)
+            remove_extraction(self.dir)         # in the background (pptc.master.archive)
         return problems
 
 
