@@ -329,6 +329,19 @@ def _version_text() -> str:
             f"numpy {v['numpy']})")
 
 
+class _VersionAction(argparse.Action):
+    """``--version``: the versions are looked up only when asked for (``importlib.metadata`` scans
+    every installed distribution, which every other command can do without)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "show the versions of pptc and its main libraries and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser._print_message(_version_text() + "\n", sys.stdout)
+        parser.exit()
+
+
 def _parse_set(text: str):
     """``instance.parameter=value`` -> (name, value): int, float or true/false."""
     name, sep, raw = text.partition("=")
@@ -349,7 +362,7 @@ def _parse_set(text: str):
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pptc", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=_version_text())
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     parser.subcommands = sub.choices
     r = sub.add_parser("run", help="co-simulate a scenario: results.csv, summary.json, figures",

@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import datetime
+import functools
 import hashlib
 import json
 import math
@@ -46,7 +47,14 @@ def sha256(path) -> str:
 
 
 def versions() -> dict:
-    """Versions of pptc, Python and the libraries a run depends on."""
+    """Versions of pptc, Python and the libraries a run depends on (a new dict each call)."""
+    return dict(_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _versions() -> dict:
+    """:func:`versions`, looked up once per process: ``importlib.metadata`` scans every installed
+    distribution (5 ms), which a worker running many study points need not repeat per point."""
     from importlib import metadata
 
     def version(dist):

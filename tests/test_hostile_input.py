@@ -404,3 +404,18 @@ def test_hostile_plant_descriptions_are_refused(tmp_path, capsys, monkeypatch, t
     out = tmp_path / "built"
     refused(capsys, tmp_path, monkeypatch, ["build", "--plant", str(path), "--out", str(out)], word)
     assert not (tmp_path / "work" / "pwned").exists()
+
+
+def test_a_file_damaged_after_its_check_is_checked_again(tmp_path, third_party_fmus):
+    """The read-through of every entry is skipped only for a file already checked and unchanged."""
+    import time
+
+    good, bad = tmp_path / "good.fmu", tmp_path / "bad.fmu"
+    good.write_bytes(third_party_fmus["source"].read_bytes())
+    check_fmu_archive(good)
+    check_fmu_archive(good)                     # checked once in this process: passes again
+    _corrupt(third_party_fmus["source"], bad, "crc")
+    time.sleep(0.01)
+    good.write_bytes(bad.read_bytes())          # the same path, the same size, damaged in place
+    with pytest.raises(UnsafeFmuError, match="damaged|CRC|Bad"):
+        check_fmu_archive(good)

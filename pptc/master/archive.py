@@ -70,8 +70,30 @@ FMI_VERSIONS = ("2.0", "3.0")
 """The model description versions accepted (co-simulation only)."""
 
 
+_READ_THROUGH: set = set()
+"""Identities (:func:`_identity`) of the files whose every entry has been read through and matched
+its CRC and size in this process."""
+
+
+def _identity(path: Path):
+    """(device, inode, size, modification time in ns, change time in ns) of a regular file, or None.
+
+    A file with the same identity holds the same bytes unless it was rewritten in place within the
+    file system's time resolution and kept its size; the read-through is a check for damaged
+    archives, not a defence against someone rewriting them while we read."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
+
+
 def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
     """Check ``path`` and return its parsed model description.
+
+    The read-through of every entry (CRC and size) is done once per file and process: a worker
+    running many study points checks each FMU once (:data:`_READ_THROUGH`); the other checks run
+    every time.
 
     Raises
     ------
@@ -114,8 +136,12 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
             total += info.file_size
             if total > max_bytes:
                 raise UnsafeFmuError(f"{name}: uncompressed size exceeds the limit of {max_bytes} bytes")
-        for info in infos:
-            _read_through(archive, info, name)
+        identity = _identity(path)
+        if identity is None or identity not in _READ_THROUGH:
+            for info in infos:
+                _read_through(archive, info, name)
+            if identity is not None:
+                _READ_THROUGH.add(identity)
         names = {i.filename for i in infos}
         if "modelDescription.xml" not in names:
             raise UnsafeFmuError(f"{name}: no modelDescription.xml at the top of the archive")
