@@ -362,7 +362,7 @@ class _Loop:
     def __init__(self, prepared: PreparedRun, writer: ResultsWriter, stop: _Stop, n_steps: int, bar):
         scenario, sim, record = prepared.scenario, prepared.sim, prepared.record
         self.writer, self.stop, self.bar, self.sim = writer, stop, bar, sim
-        rec_slots = [sim.slot(r) for r in record]
+        rec_slots = self.pick_slots = [sim.slot(r) for r in record]
         self.pick = operator.itemgetter(*rec_slots) if len(rec_slots) > 1 else (lambda v, s=rec_slots[0]: (v[s],))
         self.real = [i for i, r in enumerate(record) if sim.variable_type(r) == "Real"]
         self.record = record
@@ -414,6 +414,38 @@ class _Loop:
             self.bar.n = k
             self.bar.refresh()
         return stop
+
+    def every_row(self, k, t, vals):
+        """:meth:`__call__` when every point is a row of numbers that holds every connected
+        variable (Example 1's case): one sum checks the row and the connections, and the checks
+        that follow a non-finite sum are the same."""
+        for update in self.updates:
+            update(vals)
+        self.t, self.k = t, k
+        stop = self.stop.reason is not None
+        row = (t,) + self.pick(vals)
+        total = sum(row)
+        if total - total != 0.0:
+            if self.connected_values is not None and self._connected_check(vals, t):
+                stop = True
+            self._flag(row, t)
+        try:
+            self.writer.add(row)
+        except ResultsWriteError as exc:
+            self.write_error = exc
+            return True
+        if k % 500 == 0 and self.bar is not None:
+            self.bar.n = k
+            self.bar.refresh()
+        return stop
+
+    @property
+    def observer(self):
+        """The observer for the master: :meth:`every_row` where it applies, else :meth:`__call__`."""
+        recorded = set(self.pick_slots)
+        if self.dec == 1 and self.all_numbers and all(s in recorded for s in self.connected_slots):
+            return self.every_row
+        return self
 
     def _connected_check(self, vals, t) -> bool:
         for name, s in self.connected:
@@ -491,7 +523,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
                 with sim:                   # instances are terminated and freed when this block is left
                     sim.initialize(experiment)
                     write_provenance(out_dir, scenario, sim)    # scenario as run, parameters, versions
-                    sim.run(experiment, loop)
+                    sim.run(experiment, loop.observer)
             except FmuCallError as exc:
                 failure = exc
             except KeyboardInterrupt:

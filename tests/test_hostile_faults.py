@@ -59,14 +59,24 @@ def _leftovers(pid):
 
 
 # -- 14. NaN and infinity ---------------------------------------------------------------------------
+@pytest.mark.parametrize("observer", ["every_row", "general"])
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
-def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, capsys, mode, word):
+def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, capsys, monkeypatch, mode, word,
+                                                        observer):
+    """Both observers of pptc.run._Loop: every_row (this scenario records every output) and __call__."""
+    from pptc.run import _Loop
+
+    chosen = []
+    real = _Loop.observer.fget
+    monkeypatch.setattr(_Loop, "observer", property(lambda loop: chosen.append(real(loop)) or (
+        chosen[-1] if observer == "every_row" else loop)))
     out = tmp_path / "run"
     code = main(["run", str(_scenario(tmp_path, third_party_fmus, mode)), "--out", str(out), "--quiet", "--no-figures"])
     s = json.loads((out / "summary.json").read_text())
     assert code == 4 and s["status"] == "error"
     assert "bad.y" in s["message"] and word in s["message"] and "t = 0.2" in s["message"]
     assert "bad.y" in s["non_finite"]
+    assert chosen[0].__name__ == "every_row"
 
 
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])

@@ -176,6 +176,7 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
         (tmp_path / folder).mkdir()
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
     monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
+    monkeypatch.setattr("pptc.run._Loop.observer", property(lambda loop: loop))     # not every_row
     monkeypatch.setattr("pptc.run.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
