@@ -18,23 +18,27 @@ folder's ``provenance.json``): ``time (s)``, and ``(dimensionless)`` for unit ``
 above the plot area, right of the title, never on the curves. Axis labels spell ``aleph``: the
 Hebrew glyph rotated on a y axis reads like a per-cent sign.
 
-:class:`FigureProcess` draws them in a child process started at the beginning of a run: it
-imports matplotlib while the run goes on (a third of a second), then draws from the columns sent
-to it with the same :func:`write_figures` (the same PNG bytes). Anything wrong with the child
-(it cannot start, dies, answers nothing) and the figures are drawn in this process instead.
+:class:`FigureProcesses` draws them in two child processes (:class:`FigureProcess`) started at
+the beginning of a run: each imports matplotlib and draws a throw-away figure while the run goes
+on (half a second, on the core the run leaves free), then draws its share of the figures
+(split by :data:`FIGURE_COST`) from the columns sent to it with the same :func:`write_figures`
+(the same bytes). Anything wrong with a child (it cannot start, dies, answers nothing or
+garbage) and its figures are drawn in this process instead.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import pickle
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_figures", "FigureProcess", "MAX_POINTS", "FIGURES", "FORMATS"]
+__all__ = ["write_figures", "FigureProcess", "FigureProcesses", "MAX_POINTS", "FIGURES", "FORMATS", "FIGURE_COST"]
 
 MAX_POINTS = 20000
 FIGURES = ("tracking", "error_funnel", "states", "v_aleph", "hysteresis_loop", "theta_norms", "errors_compared")
@@ -184,67 +188,300 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
     return written
 
 
-class FigureProcess:
-    """A child process (``python -m pptc.figures``) that imports matplotlib now and draws later.
+FIGURE_COST = {"tracking": 0.065, "error_funnel": 0.065, "states": 0.10, "v_aleph": 0.08, "hysteresis_loop": 0.06,
+               "theta_norms": 0.07, "errors_compared": 0.075}
+"""Seconds to draw each figure of one loop of Example 1 (50,000 rows; states with 3 states) in a
+process that has drawn before: the weights by which :class:`FigureProcesses` shares the figures
+out. Only their ratios matter."""
 
-    ``draw`` sends the columns and waits for the figures; ``close`` ends the child when no
-    figures are wanted (it also ends by itself when this process goes away: its stdin closes).
-    It ignores SIGINT: an interrupted run ends it through ``close``."""
+_SIGNALS = {"tracking": ("y", "yr"), "error_funnel": ("e1", "band_lower", "band_upper"), "states": ("states",),
+            "v_aleph": ("v", "aleph"), "hysteresis_loop": ("v", "aleph"), "theta_norms": ("theta_norms",),
+            "errors_compared": ("e1", "band_lower", "band_upper")}
+# the analysis keys whose columns each figure reads (besides time)
+
+
+def _cost(name: str, analysis) -> float:
+    """The expected drawing time of figure ``name`` over every loop (0 for a figure no loop draws)."""
+    if name == "errors_compared":
+        return FIGURE_COST[name] if len(analysis) > 1 else 0.0
+    total = 0.0
+    for loop in analysis:
+        if any(loop.signals.get(key) for key in _SIGNALS[name]):
+            total += FIGURE_COST[name] * (len(loop.signals["states"]) / 3 if name == "states" else 1.0)
+    return total
+
+
+def _shares(names: list, analysis, n: int) -> list[list[str]]:
+    """``names`` in at most ``n`` non-empty lists of about equal :func:`_cost`, each in the order of ``names``.
+
+    The best split when there are few ways to split (``n ** len(names)`` up to 4096: two children
+    and the 7 figures make 128), else the longest first, each to the least loaded list."""
+    costs = [_cost(name, analysis) for name in names]
+    n = max(1, min(n, len(names)))
+    if n ** len(names) <= 4096:
+        def load(assign):
+            return max(sum(c for c, a in zip(costs, assign) if a == j) for j in range(n))
+
+        assign = min(itertools.product(range(n), repeat=len(names)), key=load)
+    else:
+        loads, assign = [0.0] * n, [0] * len(names)
+        for i in sorted(range(len(names)), key=lambda i: -costs[i]):
+            assign[i] = j = loads.index(min(loads))
+            loads[j] += costs[i]
+    shares = [[name for name, a in zip(names, assign) if a == j] for j in range(n)]
+    return [share for share in shares if share]
+
+
+def _columns_for(names, analysis, columns: dict) -> dict:
+    """The columns that the figures ``names`` of :func:`write_figures` read: time and their signals."""
+    wanted = {"time"}
+    keys = {key for name in names for key in _SIGNALS[name]}
+    for loop in analysis:
+        for key in keys:
+            value = loop.signals.get(key)
+            wanted.update(value if isinstance(value, (list, tuple)) else [value])
+    return {k: np.ascontiguousarray(v) for k, v in columns.items() if k in wanted}
+
+
+def _order(analysis):
+    """A sort key putting figure files in the order :func:`write_figures` writes them."""
+    many = len(analysis) > 1
+    keys = {}
+    for i, loop in enumerate(analysis):
+        for j, name in enumerate(f for f in FIGURES if f != "errors_compared"):
+            keys.setdefault(f"{name}_{loop.label}" if many else name, (i, j))
+    keys.setdefault("errors_compared", (len(analysis), 0))
+    return lambda path: keys.get(Path(path).stem, (len(analysis) + 1, 0))
+
+
+def _answer(out: bytes):
+    """A child's answer: ``("ok", names)``, ``("error", exception)``, or None when it is not one."""
+    try:
+        answer = pickle.loads(out)
+    except Exception:  # noqa: BLE001 - nothing, or garbage
+        return None
+    if not isinstance(answer, tuple):
+        return None
+    if len(answer) == 2 and answer[0] == "ok" and isinstance(answer[1], list) \
+            and all(isinstance(name, str) for name in answer[1]):
+        return answer
+    if len(answer) == 3 and answer[0] == "error" and isinstance(answer[2], str):
+        try:
+            exc = pickle.loads(answer[1])
+        except Exception:  # noqa: BLE001 - an exception that does not travel: its text does
+            exc = None
+        return "error", exc if isinstance(exc, Exception) else RuntimeError(answer[2])
+    return None
+
+
+class FigureProcess:
+    """A child process that imports matplotlib now and draws later.
+
+    The child ignores SIGINT from its first line (an interrupted run ends it through ``close``),
+    imports matplotlib and draws a small figure into memory (the fonts and the mathtext parser
+    are loaded then, not after the run), then waits for the columns on its stdin. ``draw`` sends
+    them and waits for the figures; ``close`` ends the child when no figures are wanted. It
+    also ends by itself when this process goes away: its stdin closes.
+
+    One draw per child: after ``draw`` or ``close``, ``draw`` draws in this process.
+    """
 
     def __init__(self) -> None:
         self._proc = None
+        self._answer = None         # what the child answered to _exchange
         try:
             root = str(Path(__file__).resolve().parent.parent)
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p])}
-            self._proc = subprocess.Popen([sys.executable, "-m", "pptc.figures"], stdin=subprocess.PIPE,
+            self._proc = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
                                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
         except OSError:
             self._proc = None
 
-    def draw(self, out_dir: Path, columns: dict, analysis, violation_time=None) -> list[Path]:
-        """:func:`write_figures` in the child (in this process if the child fails)."""
-        proc, self._proc = self._proc, None
-        if proc is not None:
-            try:
-                message = (str(out_dir), {k: np.ascontiguousarray(v) for k, v in columns.items()}, list(analysis),
-                           violation_time)
-                out, _ = proc.communicate(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
-                kind, value = pickle.loads(out)
-            except Exception:  # noqa: BLE001 - the child is a shortcut only
-                proc.kill()
-                proc.wait()
-            else:
-                if kind == "ok":
-                    return [Path(out_dir) / name for name in value]
-                raise RuntimeError(value)
-        return write_figures(out_dir, columns, analysis, violation_time)
+    def draw(self, out_dir: Path, columns: dict, analysis, violation_time=None, units=None, fmt="png",
+             only=None) -> list[Path]:
+        """:func:`write_figures` in the child (in this process if the child fails).
+
+        Parameters are those of :func:`write_figures`; ``analysis`` may be any loops with
+        ``label`` and ``signals`` (the child gets those two only).
+
+        Returns
+        -------
+        list of pathlib.Path
+            The files written, as :func:`write_figures` returns them.
+
+        Raises
+        ------
+        Exception
+            What :func:`write_figures` raised in the child (the same exception when it can be
+            pickled, else a :class:`RuntimeError` with its type and message); the child not
+            starting, dying, or answering anything else is no error: the figures are drawn here.
+        """
+        return _draw([self], out_dir, columns, analysis, violation_time, units, fmt, only)
 
     def close(self) -> None:
+        """End the child without drawing (killed: it has written nothing; waited for: no zombie)."""
+        self._kill()
+
+    def _exchange(self, message: bytes) -> None:
+        """Send ``message``, wait for the child to end; its answer (or None) in ``_answer``."""
+        proc, self._answer = self._proc, None
+        if proc is None:
+            return
+        try:
+            out, _ = proc.communicate(message)
+        except Exception:  # noqa: BLE001 - the child is a shortcut only
+            self._kill()
+        else:
+            self._proc = None
+            self._answer = _answer(out)
+
+    def _kill(self) -> None:
         proc, self._proc = self._proc, None
         if proc is not None:
-            try:
-                proc.communicate(pickle.dumps(None), timeout=10)
-            except Exception:  # noqa: BLE001
+            proc.kill()
+            proc.wait()
+            for pipe in (proc.stdin, proc.stdout):
+                try:
+                    pipe.close()
+                except OSError:
+                    pass
+
+
+class FigureProcesses:
+    """Several :class:`FigureProcess` children, each drawing a share of the figures.
+
+    All start at once (they import matplotlib while the run goes on: it runs on one core, they
+    share the others); ``draw`` splits the figures wanted between them by their expected cost
+    (:data:`FIGURE_COST`), sends each child only the columns its figures read, and waits for all
+    of them. The guarantees are those of :class:`FigureProcess`, child by child: a child that
+    cannot start, dies or answers garbage has its share drawn in this process (while the others
+    draw); an error raised in a child is raised here, after every child has ended (the first in
+    the order of the shares; the other shares' files may be written); on KeyboardInterrupt, or
+    any error here, the children are killed and waited for before it propagates. The files are
+    those :func:`write_figures` writes, byte for byte, and returned in its order.
+
+    Parameters
+    ----------
+    children : int
+        How many children to start (at least 1; 2 suits 2 cores).
+    """
+
+    def __init__(self, children: int = 2) -> None:
+        self._children = [FigureProcess() for _ in range(max(1, children))]
+
+    def draw(self, out_dir: Path, columns: dict, analysis, violation_time=None, units=None, fmt="png",
+             only=None) -> list[Path]:
+        """:func:`write_figures` shared out among the children (see :meth:`FigureProcess.draw`)."""
+        children, self._children = self._children, []
+        if not children:
+            return write_figures(out_dir, columns, analysis, violation_time, units, fmt, only)
+        return _draw(children, out_dir, columns, analysis, violation_time, units, fmt, only)
+
+    def close(self) -> None:
+        """End the children without drawing."""
+        children, self._children = self._children, []
+        for child in children:
+            child.close()
+
+
+def _draw(children: list, out_dir, columns, analysis, violation_time, units, fmt, only) -> list[Path]:
+    """:func:`write_figures` shared out among ``children`` (:class:`FigureProcesses`)."""
+    names = [name for name in FIGURES if only is None or name in only]
+    shares = _shares(names, analysis, len(children))
+    busy = children[:len(shares)]
+    for child in children[len(shares):]:
+        child.close()
+    threads = []
+    try:
+        loops = [(loop.label, dict(loop.signals)) for loop in analysis]
+        messages = [None if child._proc is None else
+                    pickle.dumps((str(out_dir), _columns_for(share, analysis, columns), loops, violation_time, units,
+                                  fmt, share), protocol=pickle.HIGHEST_PROTOCOL)
+                    for child, share in zip(busy, shares)]
+        for child, message in list(zip(busy, messages))[1:]:
+            thread = threading.Thread(target=child._exchange, args=(message,), daemon=True)
+            thread.start()
+            threads.append(thread)
+        if busy:
+            busy[0]._exchange(messages[0])
+        written, errors = [], []
+        for i, (child, share) in enumerate(zip(busy, shares)):
+            if i:
+                threads[i - 1].join()
+            answer = child._answer
+            if answer is None:
+                try:
+                    written += write_figures(out_dir, columns, analysis, violation_time, units, fmt, only=share)
+                except Exception as exc:  # noqa: BLE001 - raised once the other children have ended
+                    errors.append(exc)
+            elif answer[0] == "ok":
+                written += [Path(out_dir) / name for name in answer[1]]
+            else:
+                errors.append(answer[1])
+    except BaseException:
+        for child in busy:              # killed first: the exchanges in threads return at once
+            proc = child._proc
+            if proc is not None:
                 proc.kill()
-                proc.wait()
+        for thread in threads:
+            thread.join()
+        for child in busy:
+            child._kill()
+        raise
+    if errors:
+        raise errors[0]
+    return sorted(written, key=_order(analysis))
+
+
+_CHILD = "import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); from pptc.figures import _serve; _serve()"
+
+
+def _warm_up() -> None:
+    """Draw a small figure into memory: the first figure of a process pays for loading the fonts,
+    the mathtext parser and the PNG writer (about 0.07 s), here while the run goes on."""
+    import io
+
+    from . import mpl
+
+    fig, ax = mpl.subplots(figsize=(2, 2))
+    ax.plot([0.0, 1.0], [0.0, 1.0], "r--", lw=1.0, label="$y_r$")
+    ax.set(xlabel="time (s)", ylabel="aleph $\\|\\hat\\theta_1\\|$ $\\aleph$")
+    ax.set_title("warm-up", loc="left")
+    _legend(ax)
+    fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
+    fig.savefig(io.BytesIO(), format="png", dpi=110)
 
 
 def _serve() -> None:
-    """The child's side of :class:`FigureProcess`."""
+    """The child's side of :class:`FigureProcess` (started with SIGINT ignored: :data:`_CHILD`)."""
     import signal
+    from types import SimpleNamespace
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     import matplotlib.figure  # noqa: F401 - imported now, while the run goes on
     import matplotlib.backends.backend_agg  # noqa: F401
 
-    message = pickle.load(sys.stdin.buffer)
+    try:
+        _warm_up()
+    except Exception:  # noqa: BLE001 - only a head start
+        pass
+    try:
+        message = pickle.load(sys.stdin.buffer)
+    except EOFError:            # the parent went away
+        return
     if message is None:
         return
-    out_dir, columns, analysis, violation_time = message
+    out_dir, columns, loops, violation_time, units, fmt, only = message
+    analysis = [SimpleNamespace(label=label, signals=signals) for label, signals in loops]
     try:
-        result = ("ok", [p.name for p in write_figures(Path(out_dir), columns, analysis, violation_time)])
+        names = [p.name for p in write_figures(Path(out_dir), columns, analysis, violation_time, units, fmt, only)]
+        result = ("ok", names)
     except Exception as exc:  # noqa: BLE001 - reported to the parent as the in-process call would raise it
-        result = ("error", f"{type(exc).__name__}: {exc}")
+        try:
+            blob = pickle.dumps(exc)
+        except Exception:  # noqa: BLE001
+            blob = None
+        result = ("error", blob, f"{type(exc).__name__}: {exc}")
     sys.stdout.buffer.write(pickle.dumps(result))
     sys.stdout.buffer.flush()
 

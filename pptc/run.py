@@ -605,9 +605,10 @@ def _columns(out_dir: Path, scenario: Scenario, rows: int) -> dict:
 
 
 def _figure_process():
-    from .figures import FigureProcess
+    """The children that draw the figures (:class:`pptc.figures.FigureProcesses`), started now."""
+    from .figures import FigureProcesses
 
-    return FigureProcess()
+    return FigureProcesses()
 
 
 def _figures(out_dir, columns, scenario, violation_time, drawer=None):
