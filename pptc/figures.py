@@ -433,7 +433,11 @@ def _draw(children: list, out_dir, columns, analysis, violation_time, units, fmt
     return sorted(written, key=_order(analysis))
 
 
-_CHILD = "import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); from pptc.figures import _serve; _serve()"
+_CHILD = ("import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); from pptc.figures import _serve; _serve(); "
+          "import os; os._exit(0)")
+# the child's program: SIGINT ignored before anything is imported; once its answer is flushed (its
+# files closed), it ends without the interpreter's teardown (a tenth of a second with matplotlib
+# loaded, which the parent would wait for)
 
 
 def _warm_up() -> None:
