@@ -225,7 +225,8 @@ def test_the_children_ignore_sigint_and_end_on_close_or_when_their_stdin_closes(
 
 def test_a_run_draws_the_in_process_bytes(tmp_path, built_fmus):
     """example3 (two loops and errors_compared) through pptc.run, against write_figures here."""
-    from pptc.run import _columns, run_scenario
+    from pptc.results import read_columns
+    from pptc.run import _analysis_names, run_scenario
 
     scenario = load_scenario(SCENARIOS / "example3.toml", BUILTIN).with_overrides(stop=1.0)
     out = tmp_path / "run"
@@ -235,7 +236,9 @@ def test_a_run_draws_the_in_process_bytes(tmp_path, built_fmus):
     here = tmp_path / "here"
     here.mkdir()
     (here / "provenance.json").write_bytes((out / "provenance.json").read_bytes())
-    written = write_figures(here, _columns(out, scenario, outcome.summary["rows"]), scenario.analysis)
+    # the columns read back from the file the run wrote (the run drew from the ones it kept)
+    columns, _ = read_columns(out / "results.csv", _analysis_names(scenario), outcome.summary["rows"])
+    written = write_figures(here, columns, scenario.analysis)
     assert outcome.summary["figures"] == [p.name for p in written]
     for p in written:
         assert p.read_bytes() == (out / p.name).read_bytes(), p.name
