@@ -47,6 +47,10 @@ with open(out / "results.csv") as f:
     r = csv.reader(f); next(r)
     rows = [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
 try:
+    import pptc.rowformat
+    # an editable install resolves a module the tree lacks from the installed project: not the tree's
+    if not Path(pptc.rowformat.__file__).resolve().is_relative_to(root.resolve()):
+        raise ImportError("the tree has no pptc.rowformat")
     from pptc.rowformat import format_rows
     def fmt(buf):     # str (older trees) or bytes
         for i in range(0, len(rows), 500): format_rows(rows[i:i + 500])

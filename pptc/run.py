@@ -21,8 +21,9 @@ t_k = start + k h):
   the weights of t_k), aleph for the v it held over the last step; inputs as set at t_k.
 
 Memory does not grow with the horizon: rows go to disk as they are computed and the metrics
-are streamed (:mod:`pptc.metrics`); the figures and the spectrum of v read their columns back
-from results.csv after the run.
+are streamed (:mod:`pptc.metrics`); the columns the figures and the spectrum of v need are kept by
+the writer up to a budget (:data:`pptc.results.KEEP_VALUES`), past which they are read back from
+results.csv after the run.
 """
 
 from __future__ import annotations
