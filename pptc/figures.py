@@ -29,6 +29,7 @@ garbage) and its figures are drawn in this process instead.
 from __future__ import annotations
 
 import itertools
+import contextlib
 import os
 import pickle
 import subprocess
@@ -456,19 +457,44 @@ def _warm_up() -> None:
     fig.savefig(io.BytesIO(), format="png", dpi=110)
 
 
+@contextlib.contextmanager
+def _one_at_a_time():
+    """An exclusive ``flock`` on this module's file while a child imports matplotlib and warms up.
+
+    The run's loop takes one core; two children importing at once would take the other and part
+    of the loop's (measured: the loop of Example 1 0.4 s slower with two children than without
+    figures on this 2-core machine). One after the other they fit on the other core, and both are
+    ready long before a run of seconds ends. Any failure to lock (no ``fcntl``, a file system
+    without locks) just lets the child go on."""
+    try:
+        import fcntl
+
+        handle = open(__file__, "rb")
+    except (ImportError, OSError):
+        yield
+        return
+    with handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+        except OSError:
+            pass
+        yield                   # closing the file releases the lock
+
+
 def _serve() -> None:
     """The child's side of :class:`FigureProcess` (started with SIGINT ignored: :data:`_CHILD`)."""
     import signal
     from types import SimpleNamespace
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import matplotlib.figure  # noqa: F401 - imported now, while the run goes on
-    import matplotlib.backends.backend_agg  # noqa: F401
+    with _one_at_a_time():
+        import matplotlib.figure  # noqa: F401 - imported now, while the run goes on
+        import matplotlib.backends.backend_agg  # noqa: F401
 
-    try:
-        _warm_up()
-    except Exception:  # noqa: BLE001 - only a head start
-        pass
+        try:
+            _warm_up()
+        except Exception:  # noqa: BLE001 - only a head start
+            pass
     try:
         message = pickle.load(sys.stdin.buffer)
     except EOFError:            # the parent went away

@@ -271,3 +271,22 @@ def test_a_signal_during_figures_drawn_by_the_children_ends_the_run_130_and_reap
     s = json.loads((out / "summary.json").read_text())
     assert code == 130 and s["status"] == "interrupted" and "figures" in s["message"]
     assert len(procs) == 2 and _reaped(procs)
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="reads /proc/<pid>/maps")
+def test_children_import_matplotlib_one_at_a_time(tmp_path):
+    """While the import lock (an flock on pptc/figures.py) is held, a child has not loaded
+    matplotlib's compiled extension; once it is released, the child imports and draws."""
+    import fcntl
+
+    columns, loops = _loops(1)
+    with open(figures.__file__, "rb") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        child = FigureProcess()
+        time.sleep(1.5)                 # ample for numpy and pptc.figures, not past the lock
+        maps = Path(f"/proc/{child._proc.pid}/maps").read_text()
+        assert "numpy" in maps and "ft2font" not in maps
+    (tmp_path / "here").mkdir()
+    here = write_figures(tmp_path / "here", columns, loops, only=["tracking"])
+    (tmp_path / "child").mkdir()
+    _same(here, child.draw(tmp_path / "child", columns, loops, only=["tracking"]))
