@@ -53,11 +53,18 @@ def versions() -> dict:
 
 @functools.lru_cache(maxsize=1)
 def _versions() -> dict:
-    """:func:`versions`, looked up once per process: ``importlib.metadata`` scans every installed
-    distribution (5 ms), which a worker running many study points need not repeat per point."""
-    from importlib import metadata
+    """:func:`versions`, looked up once per process (a worker runs many study points). Each
+    library's own ``__version__`` (they are imported for the run anyway); ``importlib.metadata``
+    only for one that has none: it scans every installed distribution (15 ms with its imports)."""
+    import importlib
 
     def version(dist):
+        try:
+            return str(importlib.import_module(dist).__version__)
+        except (ImportError, AttributeError):
+            pass
+        from importlib import metadata
+
         try:
             return metadata.version(dist)
         except metadata.PackageNotFoundError:
@@ -67,7 +74,20 @@ def _versions() -> dict:
 
     return {"pptc": __version__, "python": platform.python_version(), "fmpy": version("fmpy"),
             "pythonfmu": version("pythonfmu"), "numpy": version("numpy"),
-            "platform": platform.platform(), "python_executable": sys.executable}
+            "platform": _platform(), "python_executable": sys.executable}
+
+
+def _platform() -> str:
+    """``platform.platform()``, without its 10 ms search of the interpreter's binary for the C
+    library's version on Linux (glibc reports its version itself)."""
+    try:
+        name, version = os.confstr("CS_GNU_LIBC_VERSION").split()
+        u = platform.uname()
+        if u.system == "Linux" and name == "glibc" and u.release and u.machine:
+            return f"{u.system}-{u.release}-{u.machine}-with-glibc{version}"
+    except (AttributeError, ValueError, OSError):
+        pass
+    return platform.platform()
 
 
 # -- TOML ------------------------------------------------------------------------------------

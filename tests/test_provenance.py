@@ -47,3 +47,12 @@ def test_provenance_of_the_console_command(tmp_path, built_fmus):
     prov = json.loads((out / "provenance.json").read_text())
     assert prov["command"][:2] == ["pptc", "run"] and prov["command"][-1] == "--no-figures"
     assert prov["parameters"]["plant"]["iota"] > prov["parameters"]["plant"]["Lambda"]
+
+
+def test_the_platform_string_is_platform_platforms():
+    """pptc.provenance._platform skips platform.platform()'s binary search but gives its text."""
+    import platform
+
+    from pptc.provenance import _platform
+
+    assert _platform() == platform.platform()
