@@ -7,10 +7,14 @@ each part, medians of N interleaved runs, each part measured in a subprocess wit
 ``PYTHONPATH``:
 
 - ``loop`` - ``run_scenario`` of example1 without figures (instantiation to the last row, metrics);
-- ``plant and controller maths`` - the in-process sampled loop (``pptc.oracle.simulate_sampled``:
-  the same plant and controller objects, no FMI);
+- ``controller maths`` - the in-process sampled loop (``pptc.oracle.simulate_sampled``: the same
+  plant and controller objects, no FMI) minus the plant's share, measured by replaying the run's v
+  through the plant alone (``plant maths``: RK4 with the hysteresis);
 - ``rows`` - formatting the 19 recorded values (csv module, or the tree's ``pptc.rowformat``);
-- ``FMI, adapters, master, metrics`` - loop minus the two above.
+- ``FMI calls and the master's loop`` - the same run with two trivial pythonfmu FMUs (``bench/floor/``:
+  the same variables, connections, recorded values and calls per step, doing no work) through the
+  tree's master, minus its rows;
+- ``adapters, observer, metrics`` - what is left of the loop.
 
 ``--baseline SRC``: a source tree (``git archive <commit> | tar -x -C SRC``); its FMUs are built
 into a folder of their own. Whole-command wall time: ``bench/run_example1.py``.
@@ -43,34 +47,52 @@ out = Path(tempfile.mkdtemp())
 c = time.process_time(); o = run_scenario(sc, out, quiet=True, figures=False); loop = time.process_time() - c
 steps = o.summary["steps"]
 c = time.process_time(); simulate_sampled(make_case("example1"), 1e-3, stop); models = time.process_time() - c
-with open(out / "results.csv") as f:
-    r = csv.reader(f); next(r)
-    rows = [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
+def read_rows(path):
+    with open(path) as f:
+        r = csv.reader(f); header = next(r)
+        return header, [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
 try:
     import pptc.rowformat
     # an editable install resolves a module the tree lacks from the installed project: not the tree's
     if not Path(pptc.rowformat.__file__).resolve().is_relative_to(root.resolve()):
         raise ImportError("the tree has no pptc.rowformat")
     from pptc.rowformat import format_rows
-    def fmt(buf):     # str (older trees) or bytes
+    def fmt(rows):
         for i in range(0, len(rows), 500): format_rows(rows[i:i + 500])
 except ImportError:
-    def fmt(buf):
-        w = csv.writer(buf, lineterminator="\n").writerow
+    def fmt(rows):
+        w = csv.writer(io.StringIO(), lineterminator="\n").writerow
         for row in rows: w(row)
-c = time.process_time(); fmt(io.StringIO()); rf = time.process_time() - c
+def fmt_time(rows):
+    c = time.process_time(); fmt(rows); return time.process_time() - c
+header, rows = read_rows(out / "results.csv")
+rf = fmt_time(rows)
+# the plant alone, driven by the run's own v (the controller's share is the rest of the sampled loop)
+v = [row[header.index("controller.v")] for row in rows]
+plant, h = make_case("example1").make_plant(0.0), 1e-3
+c = time.process_time()
+for k in range(steps):
+    plant.set_input(v[k])
+    plant.step(k * h, h)
+plant_s = time.process_time() - c
+# the floor: two trivial FMUs, the same calls and recorded values, through this tree's master
+floor_sc = load_scenario(Path(sys.argv[3]), []).with_overrides(stop=stop)
+fout = Path(tempfile.mkdtemp())
+c = time.process_time(); run_scenario(floor_sc, fout, quiet=True, figures=False); floor = time.process_time() - c
+floor -= fmt_time(read_rows(fout / "results.csv")[1])         # its rows (of zeros) are formatted too
 us = lambda s: 1e6 * s / steps
-print(json.dumps({"loop": us(loop), "plant and controller maths": us(models), "rows": us(rf),
-                  "FMI, adapters, master, metrics": us(loop - models - rf)}))
+print(json.dumps({"loop": us(loop), "controller maths": us(models - plant_s), "plant maths": us(plant_s),
+                  "rows": us(rf), "FMI calls and the master's loop": us(floor),
+                  "adapters, observer, metrics": us(loop - models - rf - floor)}))
 """
 
 
-def _probe(src: Path | None, fmu_dir: Path, stop: float) -> dict:
+def _probe(src: Path | None, fmu_dir: Path, stop: float, floor: Path) -> dict:
     env = {**os.environ, "PPTC_FMU_DIR": str(fmu_dir)}
     if src is not None:
         env["PYTHONPATH"] = str(src)
-    out = subprocess.run([sys.executable, "-c", PROBE, repr(stop), str(src or ROOT)], env=env, check=True,
-                         capture_output=True, text=True, cwd=tempfile.gettempdir()).stdout
+    out = subprocess.run([sys.executable, "-c", PROBE, repr(stop), str(src or ROOT), str(floor)], env=env,
+                         check=True, capture_output=True, text=True, cwd=tempfile.gettempdir()).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -82,10 +104,14 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     trees = {"this tree": None} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
     with tempfile.TemporaryDirectory() as tmp:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from run_example1 import _build_floor
+
+        floor = _build_floor(Path(tmp))
         got = {name: [] for name in trees}
         for _ in range(args.repeat):
             for name, src in trees.items():
-                got[name].append(_probe(src, Path(tmp) / f"fmus-{name[:4]}", args.stop))
+                got[name].append(_probe(src, Path(tmp) / f"fmus-{name[:4]}", args.stop, floor))
     parts = list(got["this tree"][0])
     names = list(trees)
     print("| part | " + " | ".join(f"{n} (us/step)" for n in names) + (" | ratio |" if len(names) > 1 else " |"))
