@@ -168,13 +168,17 @@ values = [1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7]
     proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--workers", "1", "--out",
                              str(out), "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
+    def finished():     # points/<id>/, not a point's work folder (.<id>.<pid>.<tag>, renamed when complete)
+        return [p for p in out.glob("points/*/summary.json") if not p.parent.name.startswith(".")]
+
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(list(out.glob("points/*/summary.json"))) < 2:
+    while time.monotonic() < deadline and len(finished()) < 2:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)                    # as Ctrl-C in a terminal: the whole group
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
     summaries = [json.loads(p.read_text()) for p in out.glob("points/*/summary.json")]
+    assert len(summaries) == len(finished())               # no work folder left behind
     assert 2 <= len(summaries) < 12                        # stopped early, finished points kept
     assert all(s["status"] == "ok" and s["exit_code"] == 0 for s in summaries), \
         [(s["status"], s["exit_code"], s["message"]) for s in summaries]      # nothing half-done kept
