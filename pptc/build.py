@@ -219,7 +219,8 @@ def _add_bytecode(fmu: Path) -> None:
     beyond its loop). The files are ``__pycache__/<name>.<tag>.pyc`` beside each source
     (pythonfmu leaves them out), *checked-hash* pycs (PEP 552): the interpreter compares them with
     the source's hash before using them, so an edited source is compiled as before, and another
-    Python version looks for a file of its own tag and ignores these."""
+    Python version looks for a file of its own tag and ignores these. Compiled unoptimized (``-O``
+    bytecode has a name of its own), whatever flags this interpreter runs with."""
     import posixpath
     import py_compile
 
@@ -236,7 +237,7 @@ def _add_bytecode(fmu: Path) -> None:
             folder, base = posixpath.split(name)
             cached = posixpath.join(folder, "__pycache__", f"{base[:-3]}.{tag}.pyc")
             py_compile.compile(str(src), cfile=str(Path(tmp) / f"{i}.pyc"), dfile=name, doraise=True,
-                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+                               optimize=0, invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
             z.write(Path(tmp) / f"{i}.pyc", arcname=cached)
 
 

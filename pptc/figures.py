@@ -28,18 +28,20 @@ garbage) and its figures are drawn in this process instead.
 
 from __future__ import annotations
 
-import itertools
 import contextlib
+import itertools
 import os
 import pickle
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_figures", "FigureProcess", "FigureProcesses", "MAX_POINTS", "FIGURES", "FORMATS", "FIGURE_COST"]
+__all__ = ["write_figures", "FigureProcess", "FigureProcesses", "default_children", "MAX_POINTS", "FIGURES", "FORMATS",
+           "FIGURE_COST", "IMPORT_LOCK_WAIT_S", "DRAW_TIMEOUT_S"]
 
 MAX_POINTS = 20000
 FIGURES = ("tracking", "error_funnel", "states", "v_aleph", "hysteresis_loop", "theta_norms", "errors_compared")
@@ -293,7 +295,7 @@ class FigureProcess:
         try:
             root = str(Path(__file__).resolve().parent.parent)
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p])}
-            self._proc = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
+            self._proc = subprocess.Popen([sys.executable, "-P", "-c", _CHILD], stdin=subprocess.PIPE,
                                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
         except OSError:
             self._proc = None
@@ -329,8 +331,8 @@ class FigureProcess:
         if proc is None:
             return
         try:
-            out, _ = proc.communicate(message)
-        except Exception:  # noqa: BLE001 - the child is a shortcut only
+            out, _ = proc.communicate(message, timeout=DRAW_TIMEOUT_S)
+        except Exception:  # noqa: BLE001 - the child is a shortcut only (a timeout included)
             self._kill()
         else:
             self._proc = None
@@ -348,11 +350,32 @@ class FigureProcess:
                     pass
 
 
+def default_children() -> int:
+    """How many drawing children a run starts: 2 when this process may use two cores or more and
+    the machine is not already busy (1-minute load average below the cores), else 1.
+
+    Two children halve the figure phase only when a second core is free after the loop; on a busy
+    machine (several runs at once) they double the import work for nothing (measured by review:
+    six concurrent runs 45 % slower with two children each)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    if cores < 2:
+        return 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return 2
+    return 2 if load < cores else 1
+
+
 class FigureProcesses:
     """Several :class:`FigureProcess` children, each drawing a share of the figures.
 
-    All start at once (they import matplotlib while the run goes on: it runs on one core, they
-    share the others); ``draw`` splits the figures wanted between them by their expected cost
+    All start at once and import matplotlib while the run goes on, one after the other
+    (:func:`_one_at_a_time`: the run's loop keeps its core); ``pptc run`` starts
+    :func:`default_children` of them. ``draw`` splits the figures wanted between them by their expected cost
     (:data:`FIGURE_COST`), sends each child only the columns its figures read, and waits for all
     of them. The guarantees are those of :class:`FigureProcess`, child by child: a child that
     cannot start, dies or answers garbage has its share drawn in this process (while the others
@@ -457,15 +480,24 @@ def _warm_up() -> None:
     fig.savefig(io.BytesIO(), format="png", dpi=110)
 
 
+IMPORT_LOCK_WAIT_S = 3.0
+"""How long a child waits for the import lock (:func:`_one_at_a_time`) before it goes on without."""
+DRAW_TIMEOUT_S = 120.0
+"""How long :class:`FigureProcess` waits for a child's figures before it kills the child and draws
+its share in this process."""
+
+
 @contextlib.contextmanager
-def _one_at_a_time():
+def _one_at_a_time(wait: float = IMPORT_LOCK_WAIT_S):
     """An exclusive ``flock`` on this module's file while a child imports matplotlib and warms up.
 
     The run's loop takes one core; two children importing at once would take the other and part
-    of the loop's (measured: the loop of Example 1 0.4 s slower with two children than without
-    figures on this 2-core machine). One after the other they fit on the other core, and both are
-    ready long before a run of seconds ends. Any failure to lock (no ``fcntl``, a file system
-    without locks) just lets the child go on."""
+    of the loop's (measured: the loop of Example 1 0.5 s slower with two children than without
+    figures on this 2-core machine, 0.1 s one after the other). The lock is a scheduling hint,
+    never a wait without end: it is tried without blocking for at most ``wait`` seconds (a child
+    of another run that was stopped with Ctrl-Z, or any process holding the file, delays the
+    figures by that much), and any failure to lock (no ``fcntl``, a file system without locks)
+    just lets the child go on."""
     try:
         import fcntl
 
@@ -474,10 +506,17 @@ def _one_at_a_time():
         yield
         return
     with handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX)
-        except OSError:
-            pass
+        deadline = time.monotonic() + wait
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() >= deadline:
+                    break
+                time.sleep(0.02)
+            except OSError:
+                break
         yield                   # closing the file releases the lock
 
 

@@ -60,7 +60,11 @@ def _versions() -> dict:
 
     def version(dist):
         try:
-            return str(importlib.import_module(dist).__version__)
+            module = importlib.import_module(dist)
+            # not the copy an FMU bundles (pythonfmu ships itself in resources/ and its binary may
+            # have imported that one): the installed distribution's version
+            if "pptc-fmu-" not in str(getattr(module, "__file__", "")):
+                return str(module.__version__)
         except (ImportError, AttributeError):
             pass
         from importlib import metadata

@@ -72,7 +72,7 @@ class ResultsWriter:
         kept = ["time"] + [n for n in dict.fromkeys(keep) if n in header and n != "time"]
         self._kept_names = kept if self._numbers is not None else None
         self._kept_index = [header.index(n) for n in kept]
-        self._kept_chunks: list = []
+        self._kept_parts: dict = {n: [] for n in kept} if self._kept_names is not None else {}
         self._kept_values = 0
         self._lock = threading.RLock()
         self._good = 0                    # bytes of complete rows on disk
@@ -151,20 +151,32 @@ class ResultsWriter:
         width = len(chunk[0])
         self._kept_values += len(chunk) * len(self._kept_index)
         if self._kept_values > KEEP_VALUES or self.rows > READBACK_ROWS:
-            self._kept_names, self._kept_chunks = None, []
+            self._kept_names, self._kept_parts = None, {}
             return
         block = np.fromiter(itertools.chain.from_iterable(chunk), float, len(chunk) * width).reshape(-1, width)
-        self._kept_chunks.append(block[:, self._kept_index])
+        for name, j in zip(self._kept_names, self._kept_index):
+            self._kept_parts[name].append(block[:, j].copy())
 
     def kept_columns(self, names) -> dict | None:
         """``time`` and ``names`` as float arrays of every row written, if all of them were kept,
-        else None (then :func:`read_columns` reads them from the file)."""
+        else None (then :func:`read_columns` reads them from the file).
+
+        The arrays are read-only and shared between calls: a column's parts are joined into one
+        array when it is first asked for after rows were written, and dropped, so memory stays
+        at the kept values' size plus one column."""
         kept = self._kept_names
         if kept is None or any(n not in kept for n in names):
             return None
+        out = {}
         with self._lock:
-            data = np.concatenate(self._kept_chunks) if self._kept_chunks else np.empty((0, len(kept)))
-        return {n: np.ascontiguousarray(data[:, kept.index(n)]) for n in ["time", *names]}
+            for name in ["time", *names]:
+                parts = self._kept_parts[name]
+                if len(parts) != 1 or parts[0].flags.writeable:
+                    column = np.concatenate(parts) if parts else np.empty(0)
+                    column.flags.writeable = False
+                    parts[:] = [column]
+                out[name] = parts[0]
+        return out
 
     def close(self) -> None:
         with self._lock:

@@ -41,7 +41,7 @@ from pathlib import Path
 
 from .build import build_all, build_description, default_fmu_dir, fmu_path
 from .master import CoSimulation, ConfigurationError, Connection, Experiment, FmuCallError, FmuLog, InstanceSpec, System
-from .master.archive import clean_stale_extractions
+from .master.archive import clean_stale_extractions, finish_removals
 from .master.fmu import load_model_description, start_time_problem
 from .metrics import LoopMetrics
 from .provenance import write_provenance
@@ -509,6 +509,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         outcome = _write_summary(summary, out_dir)
         for inst in list(sim.instances.values()):
             shutil.rmtree(getattr(inst, "dir", ""), ignore_errors=True)
+        finish_removals(timeout=2.0)    # earlier instances' folders (a study worker's earlier points)
         try:
             sys.stderr.write(f"pptc run {scenario.name}: {summary.status}: {summary.message}\n")
             sys.stderr.flush()
@@ -652,9 +653,9 @@ def _columns(writer: ResultsWriter, scenario: Scenario, rows: int) -> dict:
 
 def _figure_process():
     """The children that draw the figures (:class:`pptc.figures.FigureProcesses`), started now."""
-    from .figures import FigureProcesses
+    from .figures import FigureProcesses, default_children
 
-    return FigureProcesses()
+    return FigureProcesses(default_children())
 
 
 def _figures(out_dir, columns, scenario, violation_time, drawer=None):

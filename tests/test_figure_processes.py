@@ -267,6 +267,7 @@ def test_a_signal_during_figures_drawn_by_the_children_ends_the_run_130_and_reap
         real_init(self)
         procs.append(self._proc)
     monkeypatch.setattr(FigureProcess, "__init__", spy)
+    monkeypatch.setattr(figures, "default_children", lambda: 2)     # whatever the machine's load
     code = main(["run", str(scenario), "--out", str(out), "--quiet", "--stop", "0.5"])
     s = json.loads((out / "summary.json").read_text())
     assert code == 130 and s["status"] == "interrupted" and "figures" in s["message"]
@@ -290,3 +291,46 @@ def test_children_import_matplotlib_one_at_a_time(tmp_path):
     here = write_figures(tmp_path / "here", columns, loops, only=["tracking"])
     (tmp_path / "child").mkdir()
     _same(here, child.draw(tmp_path / "child", columns, loops, only=["tracking"]))
+
+
+def test_a_lock_held_elsewhere_delays_a_child_by_seconds_at_most(tmp_path):
+    """The import lock is a hint: a process that holds it for good (a run stopped with Ctrl-Z)
+    delays another run's figures by IMPORT_LOCK_WAIT_S, never blocks them."""
+    import fcntl
+
+    columns, loops = _loops(1)
+    with open(figures.__file__, "rb") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        child = FigureProcess()
+        (tmp_path / "child").mkdir()
+        t0 = time.monotonic()
+        drawn = child.draw(tmp_path / "child", columns, loops, only=["tracking"])
+        took = time.monotonic() - t0
+    assert [p.name for p in drawn] == ["tracking.png"] and child._proc is None
+    assert figures.IMPORT_LOCK_WAIT_S <= took < figures.IMPORT_LOCK_WAIT_S + 20
+
+
+def test_a_child_that_never_answers_is_killed_and_its_figures_drawn_here(tmp_path, monkeypatch):
+    import os
+
+    columns, loops = _loops(1)
+    monkeypatch.setattr(figures, "DRAW_TIMEOUT_S", 1.0)
+    child = FigureProcess()
+    proc = child._proc
+    os.kill(proc.pid, signal.SIGSTOP)               # stopped: it reads nothing, answers nothing
+    (tmp_path / "child").mkdir()
+    (tmp_path / "here").mkdir()
+    drawn = child.draw(tmp_path / "child", columns, loops, only=["tracking"])
+    _same(write_figures(tmp_path / "here", columns, loops, only=["tracking"]), drawn)
+    assert proc.returncode is not None              # killed and reaped
+
+
+@pytest.mark.parametrize("cores, load, children", [({0}, (0.0, 0, 0), 1), ({0, 1}, (0.5, 0, 0), 2),
+                                                   ({0, 1}, (1.9, 0, 0), 2), ({0, 1}, (6.0, 0, 0), 1),
+                                                   ({0, 1, 2, 3}, (3.0, 0, 0), 2)])
+def test_two_children_only_with_a_core_to_spare(monkeypatch, cores, load, children):
+    import os
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: cores, raising=False)
+    monkeypatch.setattr(os, "getloadavg", lambda: load)
+    assert figures.default_children() == children

@@ -286,3 +286,15 @@ def test_background_removals_are_waited_for(tmp_path):
         remove_extraction(folder.parent)
     finish_removals()
     assert not any(f.exists() for f in folders)
+
+
+def test_waiting_for_removals_keeps_to_its_timeout(monkeypatch, tmp_path):
+    """finish_removals(timeout) waits that long in all, not per folder (a hung temporary file system)."""
+    from pptc.master import archive
+
+    monkeypatch.setattr(archive.shutil, "rmtree", lambda *a, **k: time.sleep(3))
+    for i in range(4):
+        archive.remove_extraction(tmp_path / f"x{i}")
+    t0 = time.monotonic()
+    archive.finish_removals(timeout=0.5)
+    assert time.monotonic() - t0 < 1.5

@@ -56,3 +56,19 @@ def test_the_platform_string_is_platform_platforms():
     from pptc.provenance import _platform
 
     assert _platform() == platform.platform()
+
+
+def test_a_bundled_pythonfmu_is_not_taken_for_the_installed_one(monkeypatch):
+    """pythonfmu's binary may import the copy an FMU bundles (resources/pythonfmu): its
+    __version__ is not the installed distribution's."""
+    import sys
+    import types
+    from importlib import metadata
+
+    from pptc import provenance
+
+    fake = types.ModuleType("pythonfmu")
+    fake.__file__ = "/tmp/pptc-fmu-123-abc/resources/pythonfmu/__init__.py"
+    fake.__version__ = "0.0.0-bundled"
+    monkeypatch.setitem(sys.modules, "pythonfmu", fake)
+    assert provenance._versions.__wrapped__()["pythonfmu"] == metadata.version("pythonfmu")

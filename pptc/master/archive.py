@@ -37,6 +37,7 @@ import shutil
 import stat
 import tempfile
 import threading
+import time
 import zipfile
 from pathlib import Path, PurePosixPath
 
@@ -75,15 +76,15 @@ _READ_THROUGH: set = set()
 its CRC and size in this process."""
 
 
-def _identity(path: Path):
-    """(device, inode, size, modification time in ns, change time in ns) of a regular file, or None.
+def _identity(handle):
+    """(device, inode, size, modification time in ns, change time in ns) of an open file, or None.
 
     A file with the same identity holds the same bytes unless it was rewritten in place within the
     file system's time resolution and kept its size; the read-through is a check for damaged
     archives, not a defence against someone rewriting them while we read."""
     try:
-        st = os.stat(path)
-    except OSError:
+        st = os.fstat(handle.fileno())
+    except (OSError, AttributeError, ValueError):
         return None
     return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
 
@@ -136,7 +137,7 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
             total += info.file_size
             if total > max_bytes:
                 raise UnsafeFmuError(f"{name}: uncompressed size exceeds the limit of {max_bytes} bytes")
-        identity = _identity(path)
+        identity = _identity(archive.fp)          # the file opened, not whatever the path names now
         if identity is None or identity not in _READ_THROUGH:
             for info in infos:
                 _read_through(archive, info, name)
@@ -236,8 +237,9 @@ def finish_removals(timeout: float = 30.0) -> None:
     """Wait (at most ``timeout`` seconds in all) for the removals :func:`remove_extraction` started."""
     with _REMOVALS_LOCK:
         threads, _REMOVALS[:] = list(_REMOVALS), []
+    deadline = time.monotonic() + timeout
     for thread in threads:
-        thread.join(timeout)
+        thread.join(max(0.0, deadline - time.monotonic()))
 
 
 def clean_stale_extractions() -> int:
