@@ -289,13 +289,17 @@ class FigureProcess:
     One draw per child: after ``draw`` or ``close``, ``draw`` draws in this process.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, optional: bool = False) -> None:
+        """``optional``: a helper child, which ends at once if it cannot take the import lock in
+        :data:`IMPORT_LOCK_WAIT_S` (a busy machine: :func:`_one_at_a_time`) instead of importing
+        anyway; :class:`FigureProcesses` then shares the figures among the children left."""
         self._proc = None
         self._answer = None         # what the child answered to _exchange
         try:
             root = str(Path(__file__).resolve().parent.parent)
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p])}
-            self._proc = subprocess.Popen([sys.executable, "-P", "-c", _CHILD], stdin=subprocess.PIPE,
+            argv = [sys.executable, "-P", "-c", _CHILD] + (["optional"] if optional else [])
+            self._proc = subprocess.Popen(argv, stdin=subprocess.PIPE,
                                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
         except OSError:
             self._proc = None
@@ -391,7 +395,7 @@ class FigureProcesses:
     """
 
     def __init__(self, children: int = 2) -> None:
-        self._children = [FigureProcess() for _ in range(max(1, children))]
+        self._children = [FigureProcess(optional=i > 0) for i in range(max(1, children))]
 
     def draw(self, out_dir: Path, columns: dict, analysis, violation_time=None, units=None, fmt="png",
              only=None) -> list[Path]:
@@ -409,7 +413,12 @@ class FigureProcesses:
 
 
 def _draw(children: list, out_dir, columns, analysis, violation_time, units, fmt, only) -> list[Path]:
-    """:func:`write_figures` shared out among ``children`` (:class:`FigureProcesses`)."""
+    """:func:`write_figures` shared out among ``children`` (:class:`FigureProcesses`): those still
+    running (an optional one that gave up has ended), or the first if none is."""
+    for child in children:
+        if child._proc is not None and child._proc.poll() is not None:
+            child._kill()           # ended already (gave up, or died): reaped, no share
+    children = [c for c in children if c._proc is not None] or children[:1]
     names = [name for name in FIGURES if only is None or name in only]
     shares = _shares(names, analysis, len(children))
     busy = children[:len(shares)]
@@ -497,27 +506,31 @@ def _one_at_a_time(wait: float = IMPORT_LOCK_WAIT_S):
     never a wait without end: it is tried without blocking for at most ``wait`` seconds (a child
     of another run that was stopped with Ctrl-Z, or any process holding the file, delays the
     figures by that much), and any failure to lock (no ``fcntl``, a file system without locks)
-    just lets the child go on."""
+    just lets the child go on. Yields whether the lock was taken (True also where there are no
+    locks): an optional child that did not get it ends instead of importing."""
     try:
         import fcntl
 
         handle = open(__file__, "rb")
     except (ImportError, OSError):
-        yield
+        yield True
         return
     with handle:
         deadline = time.monotonic() + wait
         while True:
             try:
                 fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                locked = True
                 break
             except BlockingIOError:
                 if time.monotonic() >= deadline:
+                    locked = False
                     break
                 time.sleep(0.02)
             except OSError:
+                locked = None       # no locks here: as if taken
                 break
-        yield                   # closing the file releases the lock
+        yield locked is not False   # closing the file releases the lock
 
 
 def _serve() -> None:
@@ -526,7 +539,9 @@ def _serve() -> None:
     from types import SimpleNamespace
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    with _one_at_a_time():
+    with _one_at_a_time() as locked:
+        if not locked and "optional" in sys.argv[1:]:
+            return                  # a helper on a busy machine: not worth the import
         import matplotlib.figure  # noqa: F401 - imported now, while the run goes on
         import matplotlib.backends.backend_agg  # noqa: F401
 

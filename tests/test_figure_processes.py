@@ -128,7 +128,7 @@ def _status(pid, key):
 
 
 def _garbage():
-    return subprocess.Popen([sys.executable, "-c", "import sys; sys.stdout.write('not a pickle')"],
+    return subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.buffer.read(); sys.stdout.write('not a pickle')"],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
 
 
@@ -145,6 +145,7 @@ def test_a_child_that_fails_has_its_figures_drawn_here(tmp_path, monkeypatch, fa
     procs = _procs(drawer)
     if fault == "dies":
         procs[0].kill()
+        procs[0].wait()
     elif fault == "garbage":
         procs[0].kill()
         procs[0].wait()
@@ -154,7 +155,13 @@ def test_a_child_that_fails_has_its_figures_drawn_here(tmp_path, monkeypatch, fa
     (tmp_path / "children").mkdir()
     _same(here, drawer.draw(tmp_path / "children", columns, loops))
     shares = figures._shares(list(FIGURES), loops, 2)
-    assert len(shares) == 2 and drawn_here == (shares if fault == "cannot start" else shares[:1])
+    assert len(shares) == 2
+    if fault == "cannot start":         # no child at all: everything here, as one share
+        assert drawn_here == figures._shares(list(FIGURES), loops, 1)
+    elif fault == "dies":               # ended before the draw: the other child draws everything
+        assert drawn_here == []
+    else:                               # answers garbage: its share is drawn here
+        assert drawn_here == shares[:1]
     assert _reaped(procs)
 
 
@@ -263,8 +270,8 @@ def test_a_signal_during_figures_drawn_by_the_children_ends_the_run_130_and_reap
     procs = []
     real_init = FigureProcess.__init__
 
-    def spy(self):
-        real_init(self)
+    def spy(self, **kwargs):
+        real_init(self, **kwargs)
         procs.append(self._proc)
     monkeypatch.setattr(FigureProcess, "__init__", spy)
     monkeypatch.setattr(figures, "default_children", lambda: 2)     # whatever the machine's load
@@ -334,3 +341,22 @@ def test_two_children_only_with_a_core_to_spare(monkeypatch, cores, load, childr
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: cores, raising=False)
     monkeypatch.setattr(os, "getloadavg", lambda: load)
     assert figures.default_children() == children
+
+
+def test_on_a_busy_machine_the_helper_child_gives_up_and_the_first_draws_everything(tmp_path, monkeypatch):
+    """A helper child that cannot take the import lock in time ends; draw shares the figures among
+    the children left (here the first, which waited and went on), nothing is drawn in this process."""
+    import fcntl
+
+    columns, loops = _loops(1)
+    (tmp_path / "here").mkdir()
+    here = write_figures(tmp_path / "here", columns, loops)
+    with open(figures.__file__, "rb") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        drawer = FigureProcesses(2)
+        helper = drawer._children[1]._proc
+        helper.wait(timeout=30)                     # gave up after IMPORT_LOCK_WAIT_S
+    _drawn_here(monkeypatch, allowed=False)
+    (tmp_path / "children").mkdir()
+    _same(here, drawer.draw(tmp_path / "children", columns, loops))
+    assert helper.returncode == 0
