@@ -412,9 +412,12 @@ class _Loop:
             self.write_error = exc
             return True
         if k % 500 == 0 and self.bar is not None:
-            self.bar.n = k
-            self.bar.refresh()
+            self._progress(k)
         return stop
+
+    def _progress(self, k) -> None:
+        self.bar.n = k
+        self.bar.refresh()
 
     def every_row(self, k, t, vals):
         """:meth:`__call__` when every point is a row of numbers that holds every connected
@@ -436,8 +439,7 @@ class _Loop:
             self.write_error = exc
             return True
         if k % 500 == 0 and self.bar is not None:
-            self.bar.n = k
-            self.bar.refresh()
+            self._progress(k)
         return stop
 
     @property
