@@ -144,7 +144,23 @@ def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus):
     assert {p: p.stat().st_mtime_ns for p in others} == others
 
 
-def test_ctrl_c_stops_a_sweep_and_a_rerun_resumes(tmp_path, built_fmus):
+def _session_members(sid: int) -> list[int]:
+    """Live processes of session ``sid`` (Linux /proc), zombies excluded."""
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":
+            members.append(int(stat.parent.name))
+    return members
+
+
+@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the parent"])
+def test_ctrl_c_stops_a_sweep_and_a_rerun_resumes(tmp_path, built_fmus, how):
+    """Ctrl-C in a terminal (SIGINT to the whole group), or a SIGTERM to the sweep alone (a batch
+    system ending the job): exit 130, the finished points kept, no worker left, a rerun resumes."""
     import os
     import signal
     import subprocess
@@ -168,15 +184,24 @@ values = [1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7]
     proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--workers", "1", "--out",
                              str(out), "--quiet", "--no-figures"], stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
+
     def finished():     # points/<id>/, not a point's work folder (.<id>.<pid>.<tag>, renamed when complete)
         return [p for p in out.glob("points/*/summary.json") if not p.parent.name.startswith(".")]
 
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(finished()) < 2:
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGINT)                    # as Ctrl-C in a terminal: the whole group
+    assert len(_session_members(proc.pid)) >= 2           # the sweep and its worker: the check sees them
+    if how == "SIGINT to the group":
+        os.killpg(proc.pid, signal.SIGINT)                # as Ctrl-C in a terminal: the whole group
+    else:
+        os.kill(proc.pid, signal.SIGTERM)                 # the sweep alone: it must stop its workers
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    deadline = time.monotonic() + 10
+    while _session_members(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert _session_members(proc.pid) == []                # no worker left running
     summaries = [json.loads(p.read_text()) for p in out.glob("points/*/summary.json")]
     assert len(summaries) == len(finished())               # no work folder left behind
     assert 2 <= len(summaries) < 12                        # stopped early, finished points kept
