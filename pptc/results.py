@@ -5,8 +5,9 @@
   that reads back exactly), or, when every column is a number, a chunk at a time by
   :func:`pptc.rowformat.format_rows`, which gives the same bytes.
 - Complete lines are collected in memory and written with one ``os.write`` per flush, at least
-  every :data:`FLUSH_ROWS` rows and every :data:`FLUSH_SECONDS` of wall time: a process that
-  dies loses at most that much, and the file always ends with a complete row.
+  every :data:`FLUSH_ROWS` rows and every :data:`FLUSH_SECONDS` of wall time, the latter also
+  from a thread of its own while the run waits in an FMU call (:meth:`ResultsWriter.start_flushing`):
+  a process that dies loses at most that much, and the file always ends with a complete row.
 - A failed write (a full disk, an I/O error) truncates the file back to its last complete row
   and raises :class:`ResultsWriteError` with one line.
 - The file is opened without following a symbolic link.
@@ -91,22 +92,50 @@ class ResultsWriter:
         self.flush()
 
     def add(self, row) -> None:
-        """Append one row; flushed by count and by wall time."""
-        numbers = self._numbers
-        if numbers is not None:
-            numbers.append(row if type(row) is tuple else tuple(row))
-            waiting = len(numbers)
-        else:
-            self._format(row)
-            waiting = len(self._pending)
-        self.rows += 1
-        if waiting >= FLUSH_ROWS or time.monotonic() - self._last >= FLUSH_SECONDS:
-            self.flush()
+        """Append one row; flushed by count and by wall time (under the lock: the flush thread,
+        :meth:`start_flushing`, may write at the same time)."""
+        with self._lock:
+            if self.error is not None:          # the flush thread met it: the run stops here
+                raise self.error
+            numbers = self._numbers
+            if numbers is not None:
+                numbers.append(row if type(row) is tuple else tuple(row))
+                waiting = len(numbers)
+            else:
+                self._format(row)
+                waiting = len(self._pending)
+            self.rows += 1
+            if waiting >= FLUSH_ROWS or time.monotonic() - self._last >= FLUSH_SECONDS:
+                self.flush()
+
+    def start_flushing(self) -> None:
+        """Write waiting rows every :data:`FLUSH_SECONDS` from a thread of its own, until
+        :meth:`stop_flushing`: rows computed just before an FMU call that never returns reach the
+        file even if the process is then killed with SIGKILL (the loop's own flushes wait for its
+        next row). A write error is kept and raised by the next :meth:`add`."""
+        self._stop_flushing = threading.Event()
+
+        def flush_waiting():
+            while not self._stop_flushing.wait(FLUSH_SECONDS):
+                try:
+                    self.poll()
+                except ResultsWriteError:
+                    return                      # self.error holds it
+        self._flusher = threading.Thread(target=flush_waiting, name="pptc-results-flush", daemon=True)
+        self._flusher.start()
+
+    def stop_flushing(self) -> None:
+        flusher = getattr(self, "_flusher", None)
+        if flusher is not None:
+            self._stop_flushing.set()
+            flusher.join()
+            self._flusher = None
 
     def poll(self) -> None:
         """Flush if rows have waited :data:`FLUSH_SECONDS` (called between rows)."""
-        if (self._pending or self._numbers) and time.monotonic() - self._last >= FLUSH_SECONDS:
-            self.flush()
+        with self._lock:
+            if (self._pending or self._numbers) and time.monotonic() - self._last >= FLUSH_SECONDS:
+                self.flush()
 
     def flush(self) -> None:
         """Write the pending rows (raises :class:`ResultsWriteError`, keeping the file whole)."""

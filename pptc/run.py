@@ -522,6 +522,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     failure = None
     with _Stop(grace, time_limit, hard_stop) as stop:
         loop = state["loop"] = _Loop(prepared, writer, stop, n_steps, bar)
+        writer.start_flushing()             # rows before a hung FMU call reach the file
         try:
             try:
                 with sim:                   # instances are terminated and freed when this block is left
@@ -534,11 +535,15 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
                 stop.reason, stop.status = stop.reason or "SIGINT", stop.status or "interrupted"
             stop.done()
             wall = time.perf_counter() - wall0
+            writer.stop_flushing()
             try:
                 writer.flush()
             except ResultsWriteError as exc:
                 loop.write_error = exc
+            if writer.error is not None and loop.write_error is None:
+                loop.write_error = writer.error     # met by the flush thread after the last row
         finally:
+            writer.stop_flushing()
             writer.close()
             if bar is not None:
                 bar.close()

@@ -114,6 +114,24 @@ def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, third_party_fmus, 
     assert not _leftovers(proc.pid)
 
 
+@pytest.mark.parametrize("mode", [3, 4], ids=["sleeps", "busy-loops"])
+def test_rows_computed_before_an_fmu_hangs_survive_kill_9(tmp_path, third_party_fmus, mode):
+    """The rows of t = 0..0.2 s are computed in milliseconds, then the FMU hangs: they wait for no
+    500th row and no next row; the run's flush thread writes them within FLUSH_SECONDS, so a
+    kill -9 of the hung process loses none of them."""
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, third_party_fmus, mode, stop=100.0), out)
+    deadline = time.monotonic() + 60
+    while not (out / "results.csv").is_file():
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    time.sleep(1.5)                         # hung from t = 0.2 s on
+    proc.kill()
+    proc.communicate(timeout=30)
+    rows = _rows_complete(out / "results.csv")
+    assert [float(r[0]) for r in rows[1:]] == pytest.approx([0.01 * k for k in range(21)])
+
+
 def test_the_time_limit_ends_a_hung_run(tmp_path, third_party_fmus):
     out = tmp_path / "run"
     proc = _start(_scenario(tmp_path, third_party_fmus, 3, stop=100.0), out, "--time-limit", "1")
@@ -298,3 +316,28 @@ def test_waiting_for_removals_keeps_to_its_timeout(monkeypatch, tmp_path):
     t0 = time.monotonic()
     archive.finish_removals(timeout=0.5)
     assert time.monotonic() - t0 < 1.5
+
+
+def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypatch):
+    """ResultsWriter's flush thread meets the error (a full disk): the next add raises it, and a
+    run that had written its last row already still ends write_failed, not ok."""
+    from pptc import results
+
+    w = results.ResultsWriter(tmp_path, ["a"], numeric=True)
+    real_write = os.write
+
+    def full(fd, data):
+        if fd == w._fd:
+            raise OSError(28, "No space left on device")
+        return real_write(fd, data)
+    monkeypatch.setattr(results.os, "write", full)
+    monkeypatch.setattr(results, "FLUSH_SECONDS", 0.05)
+    w.start_flushing()
+    w.add((0.0, 1.0))
+    deadline = time.monotonic() + 10
+    while w.error is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    w.stop_flushing()
+    assert w.error is not None and "No space left" in str(w.error)
+    with pytest.raises(results.ResultsWriteError):
+        w.add((0.1, 2.0))
