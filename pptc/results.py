@@ -74,7 +74,6 @@ class ResultsWriter:
         self._kept_names = kept if self._numbers is not None else None
         self._kept_index = [header.index(n) for n in kept]
         self._kept_parts: dict = {n: [] for n in kept} if self._kept_names is not None else {}
-        self._kept_values = 0
         self._lock = threading.RLock()
         self._good = 0                    # bytes of complete rows on disk
         self._last = time.monotonic()
@@ -178,8 +177,7 @@ class ResultsWriter:
         :data:`KEEP_VALUES` values or :data:`READBACK_ROWS` rows (beyond which the file is read back
         thinned: the kept columns must be what :func:`read_columns` would give)."""
         width = len(chunk[0])
-        self._kept_values += len(chunk) * len(self._kept_index)
-        if self._kept_values > KEEP_VALUES or self.rows > READBACK_ROWS:
+        if self.rows * len(self._kept_index) > KEEP_VALUES or self.rows > READBACK_ROWS:
             self._kept_names, self._kept_parts = None, {}
             return
         block = np.fromiter(itertools.chain.from_iterable(chunk), float, len(chunk) * width).reshape(-1, width)

@@ -108,14 +108,14 @@ class _Access:
 
     def get(self):
         """Read the variables; returns the ctypes array (index it, do not keep it)."""
-        status = self.func(self.component, self.vrs, self.n, self.values)
+        status = self.func(*self.arguments())
         if status > 1:
             self.owner.failed(self.name, status)
         return self.values
 
     def set(self, values) -> None:
         self.values[:] = values
-        status = self.func(self.component, self.vrs, self.n, self.values)
+        status = self.func(*self.arguments())
         if status > 1:
             self.owner.failed(self.name, status)
 
@@ -168,11 +168,12 @@ class _Access:
         return write
 
 
-class _StringAccess(_Access):
+class _Strings:
     """Strings: read as ``str`` (decoded at once: the FMU's buffer is only valid until its next
-    call), written from ``str``; the encoded bytes are kept alive until the next set."""
+    call), written from ``str``; the encoded bytes are kept alive until the next set. Mixed in
+    before :class:`_Access` (FMI 2.0) or :class:`_Access3` (FMI 3.0)."""
 
-    __slots__ = ("_keep",)
+    __slots__ = ()
     CONVERTS = True
 
     def get(self):
@@ -181,6 +182,12 @@ class _StringAccess(_Access):
     def set(self, values) -> None:
         self._keep = [str(v).encode("utf-8") for v in values]
         super().set(self._keep)
+
+
+class _StringAccess(_Strings, _Access):
+    """:class:`_Strings` through fmi2GetString/fmi2SetString."""
+
+    __slots__ = ("_keep",)
 
 
 class FmuInstance:
@@ -373,18 +380,6 @@ class _Access3(_Access):
     def arguments(self) -> tuple:
         return self.component, self.vrs, self.n, self.values, self.n
 
-    def get(self):
-        status = self.func(self.component, self.vrs, self.n, self.values, self.n)
-        if status > 1:
-            self.owner.failed(self.name, status)
-        return self.values
-
-    def set(self, values) -> None:
-        self.values[:] = values
-        status = self.func(self.component, self.vrs, self.n, self.values, self.n)
-        if status > 1:
-            self.owner.failed(self.name, status)
-
 
 class _BooleanAccess3(_Access3):
     """fmi3Boolean is a C bool: read as 0/1, as FMI 2.0 Booleans are."""
@@ -396,18 +391,10 @@ class _BooleanAccess3(_Access3):
         return [int(b) for b in super().get()]
 
 
-class _StringAccess3(_Access3):
-    """As :class:`_StringAccess`, through fmi3GetString/fmi3SetString."""
+class _StringAccess3(_Strings, _Access3):
+    """:class:`_Strings` through fmi3GetString/fmi3SetString."""
 
     __slots__ = ("_keep",)
-    CONVERTS = True
-
-    def get(self):
-        return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
-
-    def set(self, values) -> None:
-        self._keep = [str(v).encode("utf-8") for v in values]
-        super().set(self._keep)
 
 
 _ACCESS3 = {"Boolean": _BooleanAccess3, "String": _StringAccess3}
