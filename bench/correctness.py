@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _run(name, out, **overrides):
     from pptc.build import VARIANTS
-    from pptc.run import run_scenario
-    from pptc.scenario import load_scenario
+    from pptc.runner.execute import run_scenario
+    from pptc.config.scenario import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / f"{name}.toml", [v.name for v in VARIANTS]).with_overrides(**overrides)
     out.mkdir(parents=True)

@@ -35,8 +35,8 @@ def main(argv=None) -> None:
 
     from pptc.build import VARIANTS
     from pptc.master import Experiment
-    from pptc.run import prepare_run
-    from pptc.scenario import load_scenario
+    from pptc.runner.execute import prepare_run
+    from pptc.config.scenario import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / "example1.toml", [v.name for v in VARIANTS])
     sc = sc.with_overrides(step=args.step, stop=args.stop)

@@ -1,4 +1,4 @@
-"""The figure phase of ``pptc run`` (the time in ``pptc.run._figures``, after the loop and the
+"""The figure phase of ``pptc run`` (the time in ``pptc.runner.execute._figures``, after the loop and the
 read-back of the columns): the figures drawn by one child process against two, measured side by
 side (interleaved runs, the order turned each round), medians of N.
 
@@ -40,13 +40,13 @@ ROOT = Path(__file__).resolve().parent.parent
 CHILD = r"""
 import json, sys, time
 from pathlib import Path
-import pptc.run as R
+import pptc.runner.execute as R
 from pptc.build import VARIANTS
-from pptc.scenario import load_scenario
+from pptc.config.scenario import load_scenario
 
 children, scenario, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
 if children:
-    from pptc.figures import FigureProcesses
+    from pptc.figures.children import FigureProcesses
     R._figure_process = lambda: FigureProcesses(children)
 timing = {}
 figures = R._figures
@@ -131,7 +131,7 @@ def main(argv=None) -> None:
         assert pngs == sorted(p.name for p in folder.glob("*.png")), name
         for png in pngs:
             assert filecmp.cmp(first / png, folder / png, shallow=False), (name, png)
-    print(f"figure phase of pptc run {scenario.name} (time in pptc.run._figures), medians of {args.repeat} "
+    print(f"figure phase of pptc run {scenario.name} (time in pptc.runner.execute._figures), medians of {args.repeat} "
           f"interleaved runs, {os.cpu_count()} cores")
     print(f"{'':14} {'median s':>9} {'min-max s':>13}")
     for name, vals in times.items():

@@ -19,7 +19,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from plant import BacklashHysteresis, HystereticPlant, make_model  # noqa: E402
+from pptc.plant import BacklashHysteresis, HystereticPlant, make_model  # noqa: E402
 
 
 class _Unrolled:

@@ -110,8 +110,8 @@ def _profile() -> None:
     import pstats
 
     from pptc.build import VARIANTS
-    from pptc.run import run_scenario
-    from pptc.scenario import load_scenario
+    from pptc.runner.execute import run_scenario
+    from pptc.config.scenario import load_scenario
 
     sc = load_scenario(ROOT / "scenarios" / "example1.toml", [v.name for v in VARIANTS]).with_overrides(stop=10.0)
     out = Path(tempfile.mkdtemp(prefix="pptc_prof_"))

@@ -10,7 +10,7 @@ each part, medians of N interleaved runs, each part measured in a subprocess wit
 - ``controller maths`` - the in-process sampled loop (``pptc.oracle.simulate_sampled``: the same
   plant and controller objects, no FMI) minus the plant's share, measured by replaying the run's v
   through the plant alone (``plant maths``: RK4 with the hysteresis);
-- ``rows`` - formatting the 19 recorded values (csv module, or the tree's ``pptc.rowformat``);
+- ``rows`` - formatting the 19 recorded values (csv module, or the tree's ``pptc.results.rowformat``);
 - ``FMI calls and the master's loop`` - the same run with two trivial pythonfmu FMUs (``bench/floor/``:
   the same variables, connections, recorded values and calls per step, doing no work) through the
   tree's master, minus its rows;
@@ -38,8 +38,8 @@ import csv, io, json, sys, tempfile, time
 from pathlib import Path
 stop = float(sys.argv[1]); root = Path(sys.argv[2])
 from pptc.build import VARIANTS
-from pptc.scenario import load_scenario
-from pptc.run import run_scenario, prepare_run
+from pptc.config.scenario import load_scenario
+from pptc.runner.execute import run_scenario, prepare_run
 from pptc.oracle import make_case, simulate_sampled
 sc = load_scenario(root / "scenarios" / "example1.toml", [v.name for v in VARIANTS]).with_overrides(stop=stop)
 prepare_run(sc, lambda *_: None)                       # builds what is missing, outside the timing
@@ -52,11 +52,11 @@ def read_rows(path):
         r = csv.reader(f); header = next(r)
         return header, [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
 try:
-    import pptc.rowformat
+    import pptc.results.rowformat
     # an editable install resolves a module the tree lacks from the installed project: not the tree's
-    if not Path(pptc.rowformat.__file__).resolve().is_relative_to(root.resolve()):
-        raise ImportError("the tree has no pptc.rowformat")
-    from pptc.rowformat import format_rows
+    if not Path(pptc.results.rowformat.__file__).resolve().is_relative_to(root.resolve()):
+        raise ImportError("the tree has no pptc.results.rowformat")
+    from pptc.results.rowformat import format_rows
     def fmt(rows):
         for i in range(0, len(rows), 500): format_rows(rows[i:i + 500])
 except ImportError:

@@ -58,7 +58,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--stop", type=float, default=10.0)
     args = ap.parse_args(argv)
-    from pptc import dropin
+    from pptc.export import dropin
     from pptc.cli import main as pptc
 
     tmp = Path(tempfile.mkdtemp(prefix="pptc_tools_"))

@@ -1,10 +1,12 @@
-"""Thin pythonfmu adapters over :mod:`plant` and :mod:`controller`, and the built FMUs.
+"""Thin FMU adapters over :mod:`pptc.plant`, :mod:`pptc.controller` and :mod:`pptc.reference`.
 
-- :mod:`fmus.plant_fmu` - plant FMU (one per plant model);
-- :mod:`fmus.controller_fmu` - MTN-PPTC controller FMU (one per order n);
-- :mod:`fmus.support` - what both adapters share (units, model structure, failure reporting).
+- :mod:`fmus.plant_fmu`, :mod:`fmus.controller_fmu`, :mod:`fmus.reference_fmu` - the adapters:
+  each names its variables once (:mod:`fmus.core`), without an FMI version;
+- :mod:`fmus.core` - the interface description, the failure policy, what both FMI layers share;
+- :mod:`fmus.fmi2_layer` and :mod:`fmus.fmi2_script` - the FMI 2.0 layer (pythonfmu) and the
+  script an FMI 2.0 FMU ships; :mod:`fmus.fmi3_layer`, :mod:`fmus.fmi3_script` for FMI 3.0.
 
-The FMUs are built by ``pptc build`` (:mod:`pptc.build`): each ships its adapter,
-its numerical package and the support module under names unique to their
-content, so that FMUs in one Python interpreter never run each other's code.
+Installed as ``pptc.fmus``. The FMUs are built by ``pptc build`` (:mod:`pptc.build`): each ships
+its adapter, its model package, the core and its layer under names unique to their content, so
+that FMUs in one Python interpreter never run each other's code.
 """

@@ -2,8 +2,8 @@
 
 Thin adapter over :class:`controller.SampledController` and
 :class:`controller.evaluation.Evaluator`; no mathematics here and no FMI version: its interface
-(:meth:`ControllerAdapter.interface`) is registered by the FMI 2.0 layer (:mod:`fmus.fmi2`) or
-the FMI 3.0 layer (:mod:`fmus.fmi3`).
+(:meth:`ControllerAdapter.interface`) is registered by the FMI 2.0 layer (:mod:`fmus.fmi2_script`) or
+the FMI 3.0 layer (:mod:`fmus.fmi3_script`).
 
 Variables (value references in this order, stable across builds):
 
@@ -45,10 +45,16 @@ import importlib
 import json
 from pathlib import Path
 
-# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported
-_DEFAULTS = {"fmu": "PptcControllerN3", "order": 3, "core": "controller", "fmucore": "fmus.core"}
+# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported;
+# imported as pptc.fmus.controller_fmu (in-process, in tests) the adapter wraps the package's own modules
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
-_VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
+if _VARIANT_PATH.is_file():
+    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
+elif __package__:
+    _VARIANT = {"fmu": "PptcControllerN3", "order": 3, "core": __package__.rpartition(".")[0] + ".controller",
+                "fmucore": __package__ + ".core"}
+else:
+    raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
 _core = importlib.import_module(_VARIANT["core"])
 _evaluation = importlib.import_module(_VARIANT["core"] + ".evaluation")
 _fmu = importlib.import_module(_VARIANT["fmucore"])

@@ -2,8 +2,8 @@
 
 - :class:`Variable`, :class:`Interface` - the one description of an FMU's interface
   (names, causality, variability, type, unit, description, start, initial, output
-  dependencies) that both adapter layers register from: :mod:`fmus.support`
-  (FMI 2.0, pythonfmu) and :mod:`fmus.support3` (FMI 3.0, pythonfmu3);
+  dependencies) that both adapter layers register from: :mod:`fmus.fmi2_layer`
+  (FMI 2.0, pythonfmu) and :mod:`fmus.fmi3_layer` (FMI 3.0, pythonfmu3);
 - :class:`Adapter` - the batched Real and Integer accessors both layers route to;
 - the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
   :func:`step_reporting`, :func:`first_non_finite`.
@@ -24,8 +24,8 @@ pythonfmu3 0.3.4's source for FMI 3.0, not yet tested):
   with logging off even errors are dropped.
 
 An adapter (a model class of :mod:`fmus.plant_fmu`, :mod:`fmus.controller_fmu`,
-:mod:`fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`fmus.fmi2`,
-:mod:`fmus.fmi3`) combines it with the pythonfmu base class and provides
+:mod:`fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`fmus.fmi2_script`,
+:mod:`fmus.fmi3_script`) combines it with the pythonfmu base class and provides
 ``log_error(message)``; the adapter provides ``interface()`` and ``accessors()``.
 """
 
@@ -119,6 +119,34 @@ class Interface:
     def value_reference(self, name: str) -> int:
         return self.variables.index(self.by_name[name])
 
+    def add_unit_definitions(self, root) -> None:
+        """Insert ``UnitDefinitions`` (each unit used, with its SI base units) after the
+        ``CoSimulation`` element of a model description, where FMI 2.0 and 3.0 both place it."""
+        from xml.etree.ElementTree import Element, SubElement
+
+        units = self.units()
+        if not units or root.find("UnitDefinitions") is not None:
+            return
+        node = Element("UnitDefinitions")
+        for name, exponents in units.items():
+            unit = SubElement(node, "Unit", name=name)
+            if exponents:
+                SubElement(unit, "BaseUnit", exponents)
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, node)
+
+    def set_output_dependencies(self, unknowns: dict, reference) -> None:
+        """Write each output's ``dependencies`` (and ``dependenciesKind``) on its ModelStructure node.
+
+        ``unknowns``: the nodes by a variable's key; ``reference(name)``: that key (FMI 2.0: the
+        1-based index; FMI 3.0: the value reference). ``dependencies=""`` declares none."""
+        for v in self.variables:
+            if v.depends_on is None:
+                continue
+            node = unknowns[reference(v.name)]
+            node.set("dependencies", " ".join(str(reference(i)) for i in v.depends_on))
+            if v.depends_on:
+                node.set("dependenciesKind", " ".join("dependent" for _ in v.depends_on))
+
 
 class FmuFailure(RuntimeError):
     """A failure whose reason has already been logged through the FMU logger."""
@@ -186,8 +214,8 @@ class Adapter:
         """Register every variable of ``interface`` with the FMI layer in the class's MRO.
 
         ``accessors``: name -> (getter, setter); a name without accessors gets pythonfmu's default
-        (the adapter's attribute of that name). The layer (``fmus.support.Fmi2Layer``,
-        ``fmus.support3.Fmi3Layer``) supplies its library's enumerations (``CAUSALITY``,
+        (the adapter's attribute of that name). The layer (``fmus.fmi2_layer.Fmi2Layer``,
+        ``fmus.fmi3_layer.Fmi3Layer``) supplies its library's enumerations (``CAUSALITY``,
         ``VARIABILITY``, ``INITIAL``), variable classes by type (``VARIABLE_CLASSES``; Real ones
         take a ``unit``) and ``DEFAULT_EXPERIMENT`` class: the registration itself is written once."""
         self.interface_description = interface

@@ -3,7 +3,7 @@
 Thin adapter over :class:`plant.HystereticPlant` for any plant description
 (:mod:`plant.description`, embedded in the FMU's variant file); no mathematics here and no FMI
 version: its interface (:func:`plant_interface`) is registered by the FMI 2.0 layer
-(:mod:`fmus.fmi2`) or the FMI 3.0 layer (:mod:`fmus.fmi3`).
+(:mod:`fmus.fmi2_script`) or the FMI 3.0 layer (:mod:`fmus.fmi3_script`).
 
 Variables (value references in this order, stable across builds):
 
@@ -34,10 +34,16 @@ import json
 import math
 from pathlib import Path
 
-# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported
-_DEFAULTS = {"fmu": "PptcPlantExample1", "core": "plant", "fmucore": "fmus.core"}
+# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported;
+# imported as pptc.fmus.plant_fmu (in-process, in tests) the adapter wraps the package's own modules
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
-_VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
+if _VARIANT_PATH.is_file():
+    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
+elif __package__:
+    _VARIANT = {"fmu": "PptcPlantExample1", "core": __package__.rpartition(".")[0] + ".plant",
+                "fmucore": __package__ + ".core"}
+else:
+    raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
 _core = importlib.import_module(_VARIANT["core"])
 _fmu = importlib.import_module(_VARIANT["fmucore"])
 Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting

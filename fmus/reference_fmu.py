@@ -2,7 +2,7 @@
 
 Thin adapter over :class:`reference.ReferenceGenerator`; no mathematics here (equations:
 ``reference/README.md``) and no FMI version: its interface (:func:`reference_interface`) is
-registered by the FMI 2.0 layer (:mod:`fmus.fmi2`) or the FMI 3.0 layer (:mod:`fmus.fmi3`). Connect ``yr`` to the controller's ``yr_in`` and set the
+registered by the FMI 2.0 layer (:mod:`fmus.fmi2_script`) or the FMI 3.0 layer (:mod:`fmus.fmi3_script`). Connect ``yr`` to the controller's ``yr_in`` and set the
 controller's ``yr_from_input = true``.
 
 Variables (value references in this order, stable across builds):
@@ -39,10 +39,16 @@ import json
 import math
 from pathlib import Path
 
-# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported
-_DEFAULTS = {"fmu": "PptcReference", "core": "reference", "fmucore": "fmus.core"}
+# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported;
+# imported as pptc.fmus.reference_fmu (in-process, in tests) the adapter wraps the package's own modules
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
-_VARIANT = {**_DEFAULTS, **(json.loads(_VARIANT_PATH.read_text("utf-8")) if _VARIANT_PATH.is_file() else {})}
+if _VARIANT_PATH.is_file():
+    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
+elif __package__:
+    _VARIANT = {"fmu": "PptcReference", "core": __package__.rpartition(".")[0] + ".reference",
+                "fmucore": __package__ + ".core"}
+else:
+    raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
 _core = importlib.import_module(_VARIANT["core"])
 _fmu = importlib.import_module(_VARIANT["fmucore"])
 Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting

@@ -1,52 +1,33 @@
 """pptc-fmu: co-simulation of the MTN-PPTC controller and a hysteretic plant.
 
-- :func:`pptc.run` - run a scenario in this process and get its results as numpy arrays
-  (:func:`pptc.api.run`; ``pptc.run`` is also the module :mod:`pptc.run`, which it calls);
-- :func:`pptc.load_run` - a run folder written before, as the same result object.
+- :func:`pptc.run` - run a scenario in this process and get its results as numpy arrays;
+- :func:`pptc.load_run` - a run folder written before, as the same :class:`RunResult`;
+- :class:`PptcError` - the base of every error pptc reports in one line (:mod:`pptc.errors`).
 
-Subpackages:
+Sub-packages, from the bottom up: the models (:mod:`pptc.plant`, :mod:`pptc.controller`,
+:mod:`pptc.reference`) and their FMU adapters (:mod:`pptc.fmus`); :mod:`pptc.master` (FMI only)
+and :mod:`pptc.oracle`; :mod:`pptc.config` (scenario and study files) and :mod:`pptc.build`;
+:mod:`pptc.results` and :mod:`pptc.figures`; :mod:`pptc.runner`; :mod:`pptc.studies` and
+:mod:`pptc.export`; the API (:mod:`pptc.api`); and the command line (:mod:`pptc.cli`).
 
-- :mod:`pptc.oracle` - in-process reference simulators (continuous-time ODE and
-  sampled-data loop) built directly on :mod:`plant` and :mod:`controller`.
+Linux and other POSIX systems only (file locks, ``/proc``, signals): elsewhere :func:`run` and the
+command line refuse to start, in one line (:func:`pptc.errors.check_platform`).
 """
 
-import sys as _sys
-import types as _types
-
 __version__ = "0.1.0"
+__all__ = ["run", "load_run", "RunResult", "PptcError", "__version__"]
+
+from .errors import PptcError  # noqa: E402
 
 
-class _CallableModule(_types.ModuleType):
-    """The module :mod:`pptc.run`, callable as :func:`pptc.api.run`."""
+def __getattr__(name):
+    # the API imports numpy and the run machinery: only when it is asked for (``import pptc`` stays light)
+    if name in ("run", "load_run", "RunResult"):
+        from . import api
 
-    def __call__(self, *args, **kwargs):
-        from .api import run
-
-        return run(*args, **kwargs)
-
-
-class _Package(_types.ModuleType):
-    # ``pptc.run`` names both the module pptc/run.py and the API function. A data descriptor on
-    # the package's class wins over the attribute the import system sets when the submodule is
-    # loaded, and importing the module only when it is first asked for keeps ``import pptc`` light.
-    @property
-    def run(self):
-        import importlib
-
-        module = importlib.import_module(".run", __name__)
-        if not isinstance(module, _CallableModule):
-            module.__class__ = _CallableModule
-        return module
-
-    @run.setter
-    def run(self, module):          # the import system's setattr(pptc, "run", <module pptc.run>)
-        pass
-
-    @property
-    def load_run(self):
-        from .api import load_run
-
-        return load_run
+        return getattr(api, name)
+    raise AttributeError(f"module 'pptc' has no attribute {name!r}")
 
 
-_sys.modules[__name__].__class__ = _Package
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -109,7 +109,7 @@ class ReferenceGenerator:
 
     Examples
     --------
-    >>> from reference import ReferenceGenerator, Step
+    >>> from pptc.reference import ReferenceGenerator, Step
     >>> g = ReferenceGenerator(Step(1.0, 0.0), wn=2.0, zeta=1.0)
     >>> g.yr, g.yr_raw
     (1.0, 1.0)

@@ -101,7 +101,7 @@ class Instance:
 def paper_design(case: str) -> dict:
     """The controller FMU parameters of a paper example's design (Table 1): the start values that turn the
     generic controller FMU into that example's controller, from the in-process preset."""
-    from controller import preset
+    from pptc.controller import preset
 
     p = preset(case)
     values = {"m": p.m, "iota_c": p.iota_c, "yr_amplitude": p.yr_amplitude}

@@ -1,4 +1,4 @@
-"""pptc.run: the Python API, two runs in one process with different parameters."""
+"""pptc.runner.execute: the Python API, two runs in one process with different parameters."""
 
 import csv
 import subprocess
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pptc
-from pptc.api import PptcError
+from pptc.errors import PptcError
 from pptc.cli import main
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"

@@ -6,7 +6,8 @@ import zipfile
 import pytest
 
 from pptc.cli import main
-from pptc.master.archive import UnsafeFmuError, check_fmu_archive
+from pptc.errors import UnsafeFmuError
+from pptc.master.archive import check_fmu_archive
 
 
 def _copy(src, dst, drop=(), add=(), replace=None):

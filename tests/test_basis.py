@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from controller import MTNBasis, RBFBasis, mtn_size
+from pptc.controller import MTNBasis, RBFBasis, mtn_size
 
 
 def _expected_exponents(d, m):

@@ -148,7 +148,7 @@ def test_asymmetric_band_admits_an_initial_error_outside_the_symmetric_one():
     """e1(0) = 0.3 > omega(0)/2 = 0.175: refused by the symmetric band, kept by (-delta, 1) omega."""
     from dataclasses import replace
 
-    from controller import InitialErrorOutsideBand
+    from pptc.controller import InitialErrorOutsideBand
 
     with pytest.raises(InitialErrorOutsideBand):
         simulate_sampled(replace(make_case("example2"), x0=(0.3, 0.0)), 1e-3, 1.0)

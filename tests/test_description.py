@@ -7,8 +7,8 @@ import operator
 import numpy as np
 import pytest
 
-from plant import DescriptionError, StrictFeedbackModel, load_description, parse_description
-from plant.expressions import FUNCTIONS, ExpressionError, parse_expression
+from pptc.plant import DescriptionError, StrictFeedbackModel, load_description, parse_description
+from pptc.plant.expressions import FUNCTIONS, ExpressionError, parse_expression
 
 GOOD = {"name": "MyPlant4", "f": ["0", "0.1*sin(x2)", "-a*x3", "0.5*cos(x1) - x4"],
         "tau": ["0", "0", "0", "0.1*sin(t)"], "parameters": {"a": 1.5}}
@@ -208,7 +208,7 @@ def test_parameters_are_bound_and_checked():
                                   "2**-(x1 + 1)", "sin(-x1)**2 - cos(x2)*-1", "x1*-x2", "+x1 - +x2"])
 def test_printed_source_has_the_same_tree(text):
     """The printer adds only the parentheses the tree needs: re-parsing its output gives the same tree."""
-    from plant.expressions import Emitter
+    from pptc.plant.expressions import Emitter
 
     expr = parse_expression(text, {"x1", "x2", "a"})
     printed = Emitter({"x1": "x1", "x2": "x2", "a": "a"}).emit(expr.tree)
@@ -244,7 +244,7 @@ def test_long_sums_and_products_compile():
      "tau": ["cos(t)", "0", "sin(2*t) + sin(2*t)", "0", "b"], "parameters": {"b": 0.3}},
 ])
 def test_generated_rk4_is_the_generic_rk4_to_the_bit(data):
-    from plant.integrate import rk4_advance, rk4_advance_generic
+    from pptc.plant.integrate import rk4_advance, rk4_advance_generic
 
     model = StrictFeedbackModel(parse_description({"name": "P", **data}))
     rng = np.random.default_rng(7)

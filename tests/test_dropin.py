@@ -17,7 +17,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 
-from pptc import dropin
+from pptc.export import dropin
 from pptc.cli import main
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -108,7 +108,7 @@ def test_fmpy_simulate_ssp(ssp, jacobi, jacobi_defaults, modified_scenario):
     """fmpy runs the archive but ignores the SSD's parameter bindings (a known limit): parameters
     must be passed as its parameter_set argument, named component.parameter."""
     from pptc.build import VARIANTS
-    from pptc.scenario import load_scenario
+    from pptc.config.scenario import load_scenario
 
     n = int(round(STOP / 1e-3))
     # fmpy labels a row with the start of the step but records the connectors after it

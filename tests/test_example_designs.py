@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from controller import generic_parameters, preset
+from pptc.controller import generic_parameters, preset
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

@@ -12,10 +12,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pptc import figures
+from pptc.figures import children as figures
 from pptc.build import VARIANTS
-from pptc.figures import FIGURES, FigureProcess, FigureProcesses, write_figures
-from pptc.scenario import load_scenario
+from pptc.figures.children import FigureProcess, FigureProcesses
+from pptc.figures.run_figures import FIGURES, write_figures
+from pptc.config.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]
@@ -231,9 +232,9 @@ def test_the_children_ignore_sigint_and_end_on_close_or_when_their_stdin_closes(
 
 
 def test_a_run_draws_the_in_process_bytes(tmp_path, built_fmus):
-    """example3 (two loops and errors_compared) through pptc.run, against write_figures here."""
-    from pptc.results import read_columns
-    from pptc.run import _analysis_names, run_scenario
+    """example3 (two loops and errors_compared) through pptc.runner.execute, against write_figures here."""
+    from pptc.results.writer import read_columns
+    from pptc.runner.execute import _analysis_names, run_scenario
 
     scenario = load_scenario(SCENARIOS / "example3.toml", BUILTIN).with_overrides(stop=1.0)
     out = tmp_path / "run"
@@ -291,7 +292,7 @@ def test_children_import_matplotlib_one_at_a_time(tmp_path):
     with open(figures.__file__, "rb") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         child = FigureProcess()
-        time.sleep(1.5)                 # ample for numpy and pptc.figures, not past the lock
+        time.sleep(1.5)                 # ample for numpy and pptc.figures.run_figures, not past the lock
         maps = Path(f"/proc/{child._proc.pid}/maps").read_text()
         assert "numpy" in maps and "ft2font" not in maps
     (tmp_path / "here").mkdir()

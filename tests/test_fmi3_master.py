@@ -12,7 +12,8 @@ import pytest
 
 import pptc
 from pptc.cli import main
-from pptc.master.archive import UnsafeFmuError, check_fmu_archive
+from pptc.errors import UnsafeFmuError
+from pptc.master.archive import check_fmu_archive
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -139,7 +140,7 @@ def _copy(src, dst, drop=(), add=()):
 def test_fmi3_archives_pass_the_same_checks(tmp_path, built_fmus):
     from pptc.build import build_all
 
-    (path,) = build_all(tmp_path, names=["fmi3/PptcPlantExample2"], log=lambda *_: None)
+    (path,) = build_all(tmp_path, names=["PptcPlantExample2"], log=lambda *_: None, fmi=3)
     assert check_fmu_archive(path).fmiVersion == "3.0"
     with pytest.raises(UnsafeFmuError, match="outside the archive"):
         check_fmu_archive(_copy(path, tmp_path / "a.fmu", add=[("resources/../../evil.txt", b"x")]))

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from controller import SampledController, preset
+from pptc.controller import SampledController, preset
 from fmu_harness import Instance, closed_loop, paper_design
-from plant import BacklashHysteresis, HystereticPlant, make_model
+from pptc.plant import BacklashHysteresis, HystereticPlant, make_model
 from pptc.oracle import make_case, simulate_sampled
 
 H = 1e-3
@@ -90,7 +90,7 @@ def test_two_instances_of_each_fmu_in_one_process(built_fmus):
     for pstart, cstart in variants:
         case = make_case("example1", **({"k": (30.0, 10.0, 25.0)} if pstart else {}))
         if pstart:
-            from plant import HysteresisParameters
+            from pptc.plant import HysteresisParameters
             case = type(case)(**{**case.__dict__, "hysteresis": HysteresisParameters(1.0, 2.0, 0.5)})
         refs.append(simulate_sampled(case, H, 1.0))
     insts = []
@@ -146,7 +146,7 @@ def _each_alone(vrs, get):
 @pytest.mark.parametrize("plant_name, ctrl_name, case, n", [("PptcPlantExample1", "PptcControllerN3", "example1", 3),
                                                             ("PptcPlantExample2", "PptcControllerN2", "example2", 2)])
 def test_every_request_shape_reads_what_single_reads_do(built_fmus, plant_name, ctrl_name, case, n):
-    """The adapters compile each distinct request once (fmus.core.Adapter): a block of outputs in any
+    """The adapters compile each distinct request once (pptc.fmus.core.Adapter): a block of outputs in any
     order, with or without the weight norms, mixed with inputs or parameters, reads the values that
     one-variable reads give, and a new read after new inputs or a step is not a stale one."""
     with Instance(built_fmus[plant_name], "plant") as p, Instance(built_fmus[ctrl_name], "ctrl", paper_design(case)) as c:
@@ -180,11 +180,11 @@ def test_requests_of_the_wrong_type_are_refused():
 
     from pythonfmu import Fmi2Slave
 
-    from fmus import support
+    from pptc.fmus import fmi2_layer
 
-    for module in ("fmus.controller_fmu", "fmus.plant_fmu"):
+    for module in ("pptc.fmus.controller_fmu", "pptc.fmus.plant_fmu"):
         adapter = importlib.import_module(module).Adapter
-        cls = type("Probe", (adapter, support.Fmi2Layer, Fmi2Slave), {})
+        cls = type("Probe", (adapter, fmi2_layer.Fmi2Layer, Fmi2Slave), {})
         fmu = cls(instance_name="probe", resources=".", logger=None, visible=False)
         names = {v.name: vr for vr, v in enumerate(fmu.interface_description.variables)}
         integer = names.get("m")

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 
+from pptc.errors import ResultsWriteError
+
 from pptc.cli import main
 
 
@@ -63,8 +65,8 @@ def _leftovers(pid):
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
 def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, capsys, monkeypatch, mode, word,
                                                         observer):
-    """Both observers of pptc.run._Loop: every_row (this scenario records every output) and __call__."""
-    from pptc.run import _Loop
+    """Both observers of pptc.runner.execute._Loop: every_row (this scenario records every output) and __call__."""
+    from pptc.runner.execute import _Loop
 
     chosen = []
     real = _Loop.observer.fget
@@ -252,13 +254,13 @@ def test_stdout_that_cannot_be_written_keeps_the_exit_code(tmp_path, third_party
 
 # -- 12. signals outside the loop -----------------------------------------------------------------
 def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_fmus, monkeypatch):
-    import pptc.run
+    import pptc.runner.execute
 
     def slow_figures(*args):
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(5)
         return []
-    monkeypatch.setattr(pptc.run, "_figures", slow_figures)
+    monkeypatch.setattr(pptc.runner.execute, "_figures", slow_figures)
     out = tmp_path / "r"
     scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example1.toml"
     code = main(["run", str(scenario), "--out", str(out), "--quiet", "--stop", "0.5"])
@@ -321,7 +323,7 @@ def test_waiting_for_removals_keeps_to_its_timeout(monkeypatch, tmp_path):
 def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypatch):
     """ResultsWriter's flush thread meets the error (a full disk): the next add raises it, and a
     run that had written its last row already still ends write_failed, not ok."""
-    from pptc import results
+    from pptc.results import writer as results
 
     w = results.ResultsWriter(tmp_path, ["a"], numeric=True)
     real_write = os.write
@@ -339,5 +341,5 @@ def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypat
         time.sleep(0.02)
     w.stop_flushing()
     assert w.error is not None and "No space left" in str(w.error)
-    with pytest.raises(results.ResultsWriteError):
+    with pytest.raises(ResultsWriteError):
         w.add((0.1, 2.0))

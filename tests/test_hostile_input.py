@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 from pptc.cli import main
-from pptc.master.archive import UnsafeFmuError, check_fmu_archive
+from pptc.errors import UnsafeFmuError
+from pptc.master.archive import check_fmu_archive
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -86,7 +87,7 @@ def test_study_name_is_a_plain_file_name(tmp_path, capsys, monkeypatch, name):
 @pytest.mark.parametrize("stem", ["my study", "a,b", "x'y"])
 def test_a_file_name_that_is_not_plain_is_mapped(tmp_path, stem):
     from pptc.build import VARIANTS
-    from pptc.scenario import load_scenario
+    from pptc.config.scenario import load_scenario
 
     path = tmp_path / f"{stem}.toml"
     path.write_text(scenario_text(head=""))
@@ -185,7 +186,7 @@ def test_an_fmu_path_that_is_not_a_file(tmp_path, capsys, monkeypatch, kind):
 
 def test_a_utf8_bom_is_accepted(tmp_path):
     from pptc.build import VARIANTS
-    from pptc.scenario import load_scenario
+    from pptc.config.scenario import load_scenario
 
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + scenario_text().encode())
@@ -207,7 +208,7 @@ def test_instance_names_that_would_break_the_csv_are_refused(tmp_path, capsys, m
 def test_variable_names_with_commas_quotes_and_newlines_are_quoted(tmp_path):
     import csv
 
-    from pptc.results import ResultsWriter
+    from pptc.results.writer import ResultsWriter
 
     names = ["p.x[1,2]", 'p."q"', "p.a\nb", "p.plain"]
     w = ResultsWriter(tmp_path, names)

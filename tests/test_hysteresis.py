@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from plant import BacklashHysteresis, HysteresisParameters, backlash_move
+from pptc.plant import BacklashHysteresis, HysteresisParameters, backlash_move
 
 P = HysteresisParameters()  # hbar = 1, iota = 3.1635, Lambda = 0.345 (Figure 1)
 

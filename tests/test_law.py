@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from controller import (Band, BoundViolation, ControllerParameters, PPTCLaw, SampledController,
+from pptc.controller import (Band, BoundViolation, ControllerParameters, PPTCLaw, SampledController,
                         preset)
 
 

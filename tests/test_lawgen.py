@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from controller import Band, BoundViolation, ControllerParameters, PPTCLaw, preset
-from controller.lawgen import compile_law, compile_theta_step
+from pptc.controller import Band, BoundViolation, ControllerParameters, PPTCLaw, preset
+from pptc.controller.lawgen import compile_law, compile_theta_step
 
 
 def _same(a, b):

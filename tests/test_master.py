@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from pptc.master import (ConfigurationError, Connection, CoSimulation, Experiment, FmuCallError, InstanceSpec,
-                         System)
+from pptc.errors import ConfigurationError, FmuCallError
+from pptc.master import Connection, CoSimulation, Experiment, InstanceSpec, System
 from pptc.master.archive import finish_removals
 
 TAU, SLOPE, GAIN, H = 0.5, 1.0, 2.0, 0.01

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from pptc.cli import main
-from pptc.master import ConfigurationError, Connection, CoSimulation, Experiment, InstanceSpec, System
+from pptc.errors import ConfigurationError
+from pptc.master import Connection, CoSimulation, Experiment, InstanceSpec, System
 
 from toml_writer import dumps
 
@@ -238,8 +239,8 @@ def test_a_discard_with_an_error_message_stays_a_failure(third_party_fmus, tmp_p
 def test_ssp_parameters_of_every_type(third_party_fmus, tmp_path):
     from xml.etree import ElementTree as ET
 
-    from pptc.scenario import load_scenario
-    from pptc.ssp import build_ssd
+    from pptc.config.scenario import load_scenario
+    from pptc.export.ssp import build_ssd
 
     path = _scenario(tmp_path, {"t": {"fmu": str(third_party_fmus["types"]),
                                       "parameters": {"label": LABEL, "mode_par": "fast", "flag_par": True,

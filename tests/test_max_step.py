@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from pptc.build import VARIANTS
 from pptc.cli import main
-from pptc.study import load_study
-from pptc.sweep import find_max_step, max_step_grid, refinement_steps, scan_max_step
+from pptc.config.study import load_study
+from pptc.studies.engine import find_max_step, max_step_grid, refinement_steps, scan_max_step
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]

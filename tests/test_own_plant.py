@@ -9,8 +9,8 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from controller import generic_parameters
-from plant import BacklashHysteresis, HystereticPlant, StrictFeedbackModel, load_description, parse_description
+from pptc.controller import generic_parameters
+from pptc.plant import BacklashHysteresis, HystereticPlant, StrictFeedbackModel, load_description, parse_description
 from pptc.cli import main
 from pptc.oracle import simulate_sampled
 from pptc.oracle.cases import Case

@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from controller import Band, InitialErrorOutsideBand, PerformanceFunction, SampledController, preset, resolve_band
+from pptc.controller import Band, InitialErrorOutsideBand, PerformanceFunction, SampledController, preset, resolve_band
 
 
 def test_omega():

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from plant import (BacklashHysteresis, HystereticPlant, StrictFeedbackModel, make_model, parse_description,
+from pptc.plant import (BacklashHysteresis, HystereticPlant, StrictFeedbackModel, make_model, parse_description,
                    rk4_advance, substeps_for)
-from plant.integrate import rk4_advance_generic
+from pptc.plant.integrate import rk4_advance_generic
 
 
 def Example1Model(disturbance=None):

@@ -50,10 +50,10 @@ def test_provenance_of_the_console_command(tmp_path, built_fmus):
 
 
 def test_the_platform_string_is_platform_platforms():
-    """pptc.provenance._platform skips platform.platform()'s binary search but gives its text."""
+    """pptc.results.provenance._platform skips platform.platform()'s binary search but gives its text."""
     import platform
 
-    from pptc.provenance import _platform
+    from pptc.results.provenance import _platform
 
     assert _platform() == platform.platform()
 
@@ -65,7 +65,7 @@ def test_a_bundled_pythonfmu_is_not_taken_for_the_installed_one(monkeypatch):
     import types
     from importlib import metadata
 
-    from pptc import provenance
+    from pptc.results import provenance
 
     fake = types.ModuleType("pythonfmu")
     fake.__file__ = "/tmp/pptc-fmu-123-abc/resources/pythonfmu/__init__.py"

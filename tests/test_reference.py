@@ -13,7 +13,7 @@ from fmpy.validation import validate_fmu
 from fmu_harness import Instance
 from pptc.build import build_reference_table
 from pptc.cli import main
-from reference import (Prefilter, Ramp, ReferenceGenerator, Sine, Square, Step, Table, TableError, make_signal,
+from pptc.reference import (Prefilter, Ramp, ReferenceGenerator, Sine, Square, Step, Table, TableError, make_signal,
                        read_table_csv)
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"

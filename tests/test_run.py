@@ -10,8 +10,8 @@ import pytest
 from oracle_runs import continuous, sampled
 from pptc.build import VARIANTS
 from pptc.cli import main
-from pptc.run import run_scenario
-from pptc.scenario import load_scenario
+from pptc.runner.execute import run_scenario
+from pptc.config.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]
@@ -202,7 +202,7 @@ def test_shipped_scenarios_are_valid(path):
 
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("study-*.toml")), ids=lambda p: p.name)
 def test_shipped_studies_are_valid(path):
-    from pptc.study import load_study
+    from pptc.config.study import load_study
 
     study = load_study(path, BUILTIN)
     assert study.blocks and study.stop == 50.0

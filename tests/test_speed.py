@@ -12,15 +12,15 @@ from hypothesis import strategies as st
 
 from pptc.build import VARIANTS
 from pptc.master import algorithm
-from pptc.results import ResultsWriter
-from pptc.rowformat import format_rows
-from pptc.run import prepare_run, run_scenario
-from pptc.scenario import load_scenario
+from pptc.results.writer import ResultsWriter
+from pptc.results.rowformat import format_rows
+from pptc.runner.execute import prepare_run, run_scenario
+from pptc.config.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]
 
-# the edges of the notation rules of pptc.rowformat: [1e-5, 1e-4) and one-digit negative exponents
+# the edges of the notation rules of pptc.results.rowformat: [1e-5, 1e-4) and one-digit negative exponents
 # are where orjson's text is rewritten; 10.00001 holds "0.0000" inside another number
 edges = st.sampled_from([0.0, -0.0, 1e-5, -1e-5, 1.2345e-05, 9.999999999999999e-05, 1e-4, 9.99e-06, 1.5e-07, 1e-09,
                          1e-10, 1e15, 1e16, 123456789012345678.0, 5e-324, 10.00001, -100.0001, 1.7976931348623157e308])
@@ -46,7 +46,7 @@ def test_chunked_rows_are_the_csv_modules_bytes(rows):
 
 def test_rows_go_through_orjson_here():
     """The fast path is the one tested below (the import-time check passed with this orjson)."""
-    from pptc import rowformat
+    from pptc.results import rowformat
 
     assert rowformat.FAST
 
@@ -55,7 +55,7 @@ def test_rows_go_through_orjson_here():
 @given(st.lists(st.tuples(numbers, numbers, numbers, numbers), min_size=1, max_size=30))
 def test_orjson_rows_rewritten_are_the_csv_modules_bytes(rows):
     """Finite numbers only: every chunk takes orjson's path (none falls back to repr)."""
-    from pptc import rowformat
+    from pptc.results import rowformat
 
     text = rowformat._orjson_rows(rows)
     assert text is not None
@@ -64,7 +64,7 @@ def test_orjson_rows_rewritten_are_the_csv_modules_bytes(rows):
 
 @pytest.mark.parametrize("row", [(1.0, float("nan")), (float("-inf"), 2.0), (True, 1.0), (2**70, 1.0)])
 def test_what_orjson_would_write_otherwise_goes_through_repr(row):
-    from pptc import rowformat
+    from pptc.results import rowformat
 
     assert rowformat._orjson_rows([row]) is None
     assert rowformat._orjson_rows([(1.0, np.float64(0.5))]) is None     # a type it does not take
@@ -73,7 +73,7 @@ def test_what_orjson_would_write_otherwise_goes_through_repr(row):
 
 def test_an_orjson_that_formats_otherwise_is_not_used(monkeypatch):
     """The import-time check: an orjson writing other digits fails it, and rows then go through repr."""
-    from pptc import rowformat
+    from pptc.results import rowformat
 
     real = rowformat.orjson.dumps
     monkeypatch.setattr(rowformat.orjson, "dumps", lambda obj: real(obj).replace(b"e+16", b"e16"))
@@ -102,7 +102,7 @@ def test_the_numeric_writer_writes_the_csv_writers_bytes(tmp_path_factory, rows)
 @given(st.lists(st.tuples(values, values, values), max_size=1300))
 def test_kept_columns_are_what_the_file_reads_back(tmp_path_factory, rows):
     """ResultsWriter's columns in memory (figures, spectrum) equal read_columns of the file it wrote."""
-    import pptc.results as results
+    import pptc.results.writer as results
 
     out = tmp_path_factory.mktemp("k")
     w = ResultsWriter(out, ["a", "b"], numeric=True, keep=["b", "a", "b"])
@@ -121,7 +121,7 @@ def test_kept_columns_are_what_the_file_reads_back(tmp_path_factory, rows):
 
 
 def test_a_writer_over_its_memory_budget_keeps_no_columns(tmp_path, monkeypatch):
-    import pptc.results as results
+    import pptc.results.writer as results
 
     monkeypatch.setattr(results, "KEEP_VALUES", 1000)
     w = ResultsWriter(tmp_path, ["a"], numeric=True, keep=["a"])
@@ -139,13 +139,13 @@ def test_a_writer_over_its_memory_budget_keeps_no_columns(tmp_path, monkeypatch)
 
 def test_a_run_over_the_memory_budget_gives_the_same_summary_and_figures(tmp_path, built_fmus, monkeypatch):
     """Example 2 over 3 s with its columns kept, and with the budget too small (read back from the file)."""
-    import pptc.results as results
+    import pptc.results.writer as results
 
     scenario = load_scenario(SCENARIOS / "example2.toml", BUILTIN).with_overrides(stop=3.0)
     (tmp_path / "kept").mkdir()
     (tmp_path / "back").mkdir()
     reads = []
-    monkeypatch.setattr("pptc.run.read_columns", lambda *a: reads.append(a) or results.read_columns(*a))
+    monkeypatch.setattr("pptc.runner.execute.read_columns", lambda *a: reads.append(a) or results.read_columns(*a))
     kept = run_scenario(scenario, tmp_path / "kept", quiet=True)
     assert reads == []                          # figures and spectrum from memory
     monkeypatch.setattr(results, "KEEP_VALUES", 10)
@@ -176,8 +176,8 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
         (tmp_path / folder).mkdir()
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
     monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
-    monkeypatch.setattr("pptc.run._Loop.observer", property(lambda loop: loop))     # not every_row
-    monkeypatch.setattr("pptc.run.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
+    monkeypatch.setattr("pptc.runner.execute._Loop.observer", property(lambda loop: loop))     # not every_row
+    monkeypatch.setattr("pptc.runner.execute.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
     assert fast.summary["loops"] == plain.summary["loops"]
@@ -187,7 +187,8 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
 def test_figures_from_the_child_process_are_the_same_bytes(tmp_path):
     from types import SimpleNamespace
 
-    from pptc.figures import FigureProcess, write_figures
+    from pptc.figures.children import FigureProcess
+    from pptc.figures.run_figures import write_figures
 
     t = np.linspace(0.0, 4.0, 401)
     columns = {"time": t, "p.y": np.sin(t), "c.yr": np.sin(t) + 0.01, "c.v": np.cos(3 * t), "p.aleph": np.tanh(t)}
@@ -205,7 +206,7 @@ def test_a_worker_runs_points_like_subprocesses_and_is_replaced_after_a_failure(
     import subprocess
     import sys
 
-    from pptc.sweep_worker import Worker
+    from pptc.studies.worker import Worker
 
     scenario = str(SCENARIOS / "example2.toml")
     argv = lambda out, *extra: ["run", scenario, "--out", str(tmp_path / out), "--quiet", "--no-figures",  # noqa
@@ -232,7 +233,7 @@ def test_a_worker_runs_points_like_subprocesses_and_is_replaced_after_a_failure(
 @given(st.lists(st.tuples(values, values, values), max_size=300))
 def test_numpy_readback_equals_the_csv_readback(tmp_path_factory, rows):
     """read_columns' numpy path (pptc.results._read_numeric_columns) gives the csv module path's arrays."""
-    import pptc.results as results
+    import pptc.results.writer as results
 
     out = tmp_path_factory.mktemp("r")
     w = ResultsWriter(out, ["a", "b"], numeric=True)

@@ -8,7 +8,7 @@ import pytest
 
 from pptc.build import VARIANTS
 from pptc.cli import main
-from pptc.study import load_study
+from pptc.config.study import load_study
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]
@@ -70,7 +70,7 @@ def test_points_of_a_study(study_file):
 
 
 def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, built_fmus, capsys, monkeypatch):
-    import pptc.sweep_worker as sweep_worker
+    import pptc.studies.worker as sweep_worker
 
     out = tmp_path / "out"
     reaped = []

@@ -1,14 +1,15 @@
-"""A general FMI 2.0 co-simulation master on fmpy.
+"""A general FMI 2.0 and 3.0 co-simulation master on fmpy.
 
-It knows FMI and nothing of the controller or the plant: FMUs, instances,
-variables by name, connections, a fixed communication step.
+It knows FMI and nothing of the controller or the plant: FMUs, instances, variables by name,
+connections, a fixed communication step. Its errors are those of :mod:`pptc.errors`
+(:class:`~pptc.errors.ConfigurationError`, :class:`~pptc.errors.FmuCallError`).
 """
 
 from .algorithm import CoSimulation, validate_system
-from .errors import ConfigurationError, FmuCallError, FmuTerminated, MasterError
 from .fmilog import FmuLog, LogRecord
 from .schedule import make_plan
 from .system import ORDERS, Connection, Experiment, InstanceSpec, System
+from .termination import FmuTerminated
 
-__all__ = ["CoSimulation", "validate_system", "ConfigurationError", "FmuCallError", "FmuTerminated", "MasterError", "FmuLog",
-           "LogRecord", "make_plan", "ORDERS", "Connection", "Experiment", "InstanceSpec", "System"]
+__all__ = ["CoSimulation", "validate_system", "FmuTerminated", "FmuLog", "LogRecord", "make_plan", "ORDERS",
+           "Connection", "Experiment", "InstanceSpec", "System"]

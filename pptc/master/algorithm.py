@@ -21,14 +21,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .errors import ConfigurationError, FmuCallError, FmuTerminated
+from ..errors import ConfigurationError, FmuCallError
 from .fmilog import FmuLog
 from .fmu import FmuInstance, instance_class, load_model_description
 from .names import hint as closest_hint
 from .schedule import Stage, make_plan
 from .system import ORDERS, Experiment, System, split_name
+from .termination import FmuTerminated
 
-__all__ = ["CoSimulation", "validate_system"]
+__all__ = ["CoSimulation", "validate_system", "fmi_value", "settable_before_initialization"]
 
 
 def _qualified(name: str, where: str):
@@ -162,7 +163,7 @@ def _check_value_type(name, variable, value, where):
                                      f"its items ({listed})", where)
 
 
-def _fmi_value(variable, value):
+def fmi_value(variable, value):
     """The value as the FMI call takes it (an Enumeration item's name becomes its value)."""
     if variable.type == "Enumeration" and isinstance(value, str):
         return _enum_items(variable)[value]
@@ -241,6 +242,10 @@ class CoSimulation:
         self.termination: FmuTerminated | None = None
         self.initialized = False
 
+    def model_description(self, instance: str):
+        """The (fmpy) model description of ``instance``."""
+        return self._descriptions[instance].md
+
     def slot(self, qualified: str) -> int:
         """Index in the observer's ``values`` of a connected or recorded variable."""
         return self.plan.slots[split_name(qualified)]
@@ -304,7 +309,7 @@ class CoSimulation:
         for spec in self.system.instances:
             inst = self.instances[spec.name]
             inst.setup(experiment.start, experiment.stop)
-            values = {name: _fmi_value(inst.variables[name], value)
+            values = {name: fmi_value(inst.variables[name], value)
                       for name, value in {**spec.parameters, **spec.start}.items()}
             # initial approx may only be set before initialization mode (FMI 2.0, state Instantiated)
             early = {n: v for n, v in values.items() if inst.variables[n].initial == "approx"}
@@ -315,7 +320,7 @@ class CoSimulation:
             for op in self._compile(self._init_plan):
                 op()
         except FmuCallError as exc:
-            raise FmuCallError(exc.instance, exc.function, exc.status, experiment.start, exc.messages) from None
+            raise exc.at_time(experiment.start) from None
         for inst in self.instances.values():
             inst.exit_initialization()
         self.initialized = True
@@ -328,8 +333,7 @@ class CoSimulation:
         try:
             inst.set_values(values)
         except FmuCallError as exc:
-            raise FmuCallError(exc.instance, f"{exc.function} ({', '.join(values)})", exc.status, exc.time,
-                               exc.messages) from None
+            raise exc.at_time(exc.time, f"{exc.function} ({', '.join(values)})") from None
 
     def run(self, experiment: Experiment, observer=None) -> int:
         """Step from start to stop; returns the number of steps done.
@@ -371,7 +375,7 @@ class CoSimulation:
         except FmuTerminated as stop:
             self._terminated(stop, insts, k, t, h, observer)
         except FmuCallError as exc:
-            raise FmuCallError(exc.instance, exc.function, exc.status, t, exc.messages) from None
+            raise exc.at_time(t) from None
         return self.steps_done
 
     def _terminated(self, stop: FmuTerminated, insts, k, t, h, observer) -> None:
@@ -385,7 +389,7 @@ class CoSimulation:
             for op in self._compile(self.plan, no_set=stop.instance):
                 op()
         except FmuCallError as exc:
-            raise FmuCallError(exc.instance, exc.function, exc.status, t, exc.messages) from None
+            raise exc.at_time(t) from None
         if observer is not None:
             observer(k + 1, stop.last_successful_time, self.values)
 

@@ -41,9 +41,9 @@ import time
 import zipfile
 from pathlib import Path, PurePosixPath
 
-from .errors import ConfigurationError
+from ..errors import UnsafeFmuError
 
-__all__ = ["UnsafeFmuError", "check_fmu_archive", "extract_fmu", "clean_stale_extractions", "remove_extraction",
+__all__ = ["check_fmu_archive", "extract_fmu", "clean_stale_extractions", "remove_extraction",
            "finish_removals", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
 
 _METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
@@ -55,10 +55,6 @@ MAX_UNCOMPRESSED_BYTES = 1 << 30
 """1 GiB: far above any FMU of this project (about 1.6 MB each)."""
 
 MAX_ENTRIES = 100_000
-
-
-class UnsafeFmuError(ConfigurationError):
-    """The archive was refused before extraction."""
 
 
 def _platform(fmi_version: str = "2.0") -> tuple[str, str]:

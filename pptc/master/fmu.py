@@ -29,9 +29,10 @@ from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
 from . import fmpy_internals
 from .archive import check_fmu_archive, extract_fmu, remove_extraction
-from .errors import ConfigurationError, FmuCallError, FmuTerminated
+from ..errors import ConfigurationError, FmuCallError
 from .names import hint as closest_hint
 from .fmilog import FmuLog
+from .termination import FmuTerminated
 
 __all__ = ["FmuInstance", "Fmu3Instance", "instance_class", "load_model_description", "start_time_problem"]
 

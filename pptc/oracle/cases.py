@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from controller import ControllerParameters, preset
-from plant import BacklashHysteresis, HysteresisParameters, HystereticPlant, PlantDescription, StrictFeedbackModel, make_model
+from ..controller import ControllerParameters, preset
+from ..plant import BacklashHysteresis, HysteresisParameters, HystereticPlant, PlantDescription, StrictFeedbackModel, make_model
 
 __all__ = ["Case", "CASES", "make_case"]
 

@@ -19,8 +19,8 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from controller import PPTCLaw, resolve_band
-from plant import backlash_move, backlash_rate
+from ..controller import PPTCLaw, resolve_band
+from ..plant import backlash_move, backlash_rate
 
 from .cases import Case
 from .result import SimulationResult

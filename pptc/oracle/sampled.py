@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from controller import BoundViolation, SampledController
+from ..controller import BoundViolation, SampledController
 
 from .cases import Case
 from .result import SimulationResult

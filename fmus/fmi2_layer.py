@@ -1,0 +1,81 @@
+"""The FMI 2.0 layer (pythonfmu): registers an adapter's :class:`~fmus.core.Interface`; no mathematics here.
+
+:class:`Fmi2Layer` is mixed in between an adapter and ``pythonfmu.Fmi2Slave`` (see
+:mod:`fmus.fmi2_script`). It provides what the adapter needs from FMI 2.0:
+
+- the pythonfmu classes and enumerations with which :meth:`fmus.core.Adapter.register_interface`
+  makes one variable per :class:`~fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``,
+  ``Boolean``), value references in the interface's order;
+- ``to_xml`` - pythonfmu's model description plus the ``UnitDefinitions``, the output
+  dependencies (direct feedthrough) and the ``InitialUnknowns`` that pythonfmu does not
+  write;
+- ``log_error(message)`` - a message at fmi2Error through the FMU logger.
+
+The failure policy is in :mod:`fmus.core`.
+"""
+
+from __future__ import annotations
+
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+__all__ = ["Fmi2Layer", "UnitReal", "finish_model_description"]
+
+
+class UnitReal(Real):
+    """A Real variable with a ``unit`` attribute."""
+
+    def __init__(self, name: str, unit: str = "1", **kwargs):
+        super().__init__(name, **kwargs)
+        self.unit = unit
+
+    def to_xml(self) -> Element:
+        node = super().to_xml()
+        node.find("Real").set("unit", self.unit)
+        return node
+
+
+class Fmi2Layer:
+    """FMI 2.0 half of a project FMU (between the adapter and ``Fmi2Slave`` in the MRO): what
+    :meth:`fmus.core.Adapter.register_interface` registers the interface with."""
+
+    CAUSALITY, VARIABILITY, INITIAL = Fmi2Causality, Fmi2Variability, Fmi2Initial
+    VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean}
+    DEFAULT_EXPERIMENT = DefaultExperiment
+
+    def log_error(self, message: str) -> None:
+        """Log ``message`` at level error through the FMU logger."""
+        self.log(message, Fmi2Status.error)
+
+    def to_xml(self, model_options=dict()):
+        return finish_model_description(super().to_xml(model_options), self.interface_description)
+
+
+def finish_model_description(root: Element, interface) -> Element:
+    """Add UnitDefinitions, output dependencies and InitialUnknowns to pythonfmu's model description.
+
+    Parameters
+    ----------
+    root : Element
+        ``fmiModelDescription`` as produced by ``Fmi2Slave.to_xml``.
+    interface : fmus.core.Interface
+        The registered interface (value reference = position).
+    """
+    variables = interface.variables
+    interface.add_unit_definitions(root)
+    index = {v.name: i + 1 for i, v in enumerate(variables)}
+    outputs = root.find("ModelStructure/Outputs")
+    if outputs is not None:
+        interface.set_output_dependencies({int(u.get("index")): u for u in outputs.findall("Unknown")},
+                                          index.__getitem__)
+    # the outputs with initial="calculated", as FMI 2.0 requires (pythonfmu writes none); no
+    # dependencies attribute: each may depend on every input and parameter
+    structure = root.find("ModelStructure")
+    calculated = [v for v in variables if v.causality == "output" and v.initial == "calculated"]
+    if structure is not None and calculated and structure.find("InitialUnknowns") is None:
+        unknowns = SubElement(structure, "InitialUnknowns")
+        for v in calculated:
+            SubElement(unknowns, "Unknown", index=str(index[v.name]))
+    return root

@@ -1,0 +1,49 @@
+"""The FMI 3.0 layer (pythonfmu3): registers an adapter's :class:`~fmus.core.Interface`; no mathematics here.
+
+:class:`Fmi3Layer` is mixed in between an adapter and ``pythonfmu3.Fmi3Slave`` (see
+:mod:`fmus.fmi3_script`); it is the FMI 3.0 counterpart of :class:`fmus.fmi2_layer.Fmi2Layer` and
+registers the same interface: the same names, value references, units, descriptions and
+start values, with the FMI 3.0 types (Real -> Float64, Integer -> Int32, Boolean ->
+Boolean). ``to_xml`` adds what pythonfmu3 0.3.4 does not write:
+
+- the output dependencies (``ModelStructure/Output`` ``dependencies`` by value reference;
+  ``dependencies=""``: none at the same communication point);
+- ``UnitDefinitions`` (units are written from the interface, with their SI base units);
+- the independent variable ``time`` (FMI 3.0 requires one), after every other variable so
+  that the value references stay those of the FMI 2.0 FMU.
+"""
+
+from __future__ import annotations
+
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu3 import Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability, Float64, Int32
+
+__all__ = ["Fmi3Layer", "finish_model_description"]
+
+class Fmi3Layer:
+    """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO): what
+    :meth:`fmus.core.Adapter.register_interface` registers the interface with."""
+
+    CAUSALITY, VARIABILITY, INITIAL = Fmi3Causality, Fmi3Variability, Fmi3Initial
+    VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}
+    DEFAULT_EXPERIMENT = DefaultExperiment
+
+    def log_error(self, message: str) -> None:
+        """Log ``message`` at level error through the FMU logger."""
+        self.log(message, Fmi3Status.error)
+
+    def to_xml(self, model_options=dict()):
+        return finish_model_description(super().to_xml(model_options), self.interface_description)
+
+
+def finish_model_description(root: Element, interface) -> Element:
+    """Add UnitDefinitions, output dependencies and the independent ``time`` to pythonfmu3's model description."""
+    variables = interface.variables
+    interface.add_unit_definitions(root)
+    SubElement(root.find("ModelVariables"), "Float64", name="time", valueReference=str(len(variables)),
+               causality="independent", variability="continuous", description="simulation time")
+    vr = {v.name: i for i, v in enumerate(variables)}
+    outputs = root.find("ModelStructure").findall("Output")
+    interface.set_output_dependencies({int(u.get("valueReference")): u for u in outputs}, vr.__getitem__)
+    return root

@@ -1,0 +1,42 @@
+"""The FMI 3.0 co-simulation FMU of an adapter (pythonfmu3): the script ``pptc build --fmi 3`` ships.
+
+The FMI 3.0 twin of :mod:`fmus.fmi2_script`: ``pptc_variant.json`` beside it names the adapter module
+and the FMI 3.0 layer (:mod:`fmus.fmi3_layer`); the FMU class is the adapter, then the layer,
+then pythonfmu3's ``Fmi3Slave``. The adapter's ``do_step`` returns a bool, which pythonfmu3
+maps as pythonfmu does (False: fmi3Discard), so the failure policy is the same.
+"""
+
+import importlib
+import json
+from pathlib import Path
+
+from pythonfmu3 import Fmi3Slave
+
+# which adapter this FMU is: read at import time, since the class below derives from it (kept when the
+# host runs this file again in the same namespace: the first extraction folder may be gone by then)
+_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
+if "_VARIANT" not in globals():
+    if not _VARIANT_PATH.is_file():
+        raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
+    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
+_adapter = importlib.import_module(_VARIANT["adapter"]).Adapter
+_layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
+
+# No guard like fmus/fmi2_script.py's _REFERENCES_FOR_PYTHONFMU: pythonfmu3 0.3.4's binary imports this
+# script with PyImport_ImportModule (a new reference, released once) instead of re-executing it in
+# a borrowed namespace, so instantiating does not drain the module's references
+# (tests/test_fmi3_fmus.py instantiates 300 times). It does insert the resources folder into
+# sys.path once per instantiation (a harmless growth of sys.path).
+#
+# pythonfmu3 0.3.4's fmi3EnterInitializationMode ignores its startTime (setup_experiment is never
+# called): the adapter's time starts at 0. The master refuses an FMI 3.0 pythonfmu3 FMU in a
+# scenario whose experiment.start is not 0 (pptc/master/fmu.py).
+
+
+class PptcFmu3(_adapter, _layer, Fmi3Slave):
+    """The adapter's FMU for FMI 3.0; batched Float64 access and Int32 reads go straight to the adapter's
+    compiled requests (:class:`fmus.core.Adapter`)."""
+
+    get_float64 = _adapter.get_floats
+    set_float64 = _adapter.set_floats
+    get_int32 = _adapter.get_integers

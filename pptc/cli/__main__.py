@@ -1,0 +1,5 @@
+"""``python -m pptc.cli``: the ``pptc`` command."""
+
+from .main import entry
+
+entry()

@@ -1,0 +1,61 @@
+"""What several commands share: the scenario with its overrides, ``--set`` values, FMU logs."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from ..errors import InputError
+from ..master.system import ORDERS
+
+__all__ = ["scenario_from_args", "parse_set", "positive_seconds", "add_experiment_options", "log_for", "RAW"]
+
+RAW = argparse.RawDescriptionHelpFormatter
+
+
+def log_for(args):
+    """Where build messages go: stdout, or nowhere with ``--quiet``."""
+    return (lambda *_: None) if getattr(args, "quiet", False) else print
+
+
+def add_experiment_options(parser, order_help: str = "master algorithm (overrides the scenario)") -> None:
+    parser.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML)")
+    parser.add_argument("--step", type=float, metavar="H", help="communication step in s (overrides the scenario)")
+    parser.add_argument("--stop", type=float, metavar="T", help="stop time in s (overrides the scenario)")
+    parser.add_argument("--order", choices=ORDERS, help=order_help)
+
+
+def positive_seconds(value, option: str):
+    """``value`` if it is a positive finite number of seconds (or None)."""
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise InputError(f"{option} {value}: must be a positive number of seconds")
+    return value
+
+
+def parse_set(text: str):
+    """``instance.parameter=value`` -> (name, value): int, float or true/false."""
+    name, sep, raw = text.partition("=")
+    if not sep or not name.strip():
+        raise InputError(f"--set {text}: expected instance.parameter=value")
+    raw = raw.strip()
+    if raw.lower() in ("true", "false"):
+        return name.strip(), raw.lower() == "true"
+    for kind in (int, float):
+        try:
+            return name.strip(), kind(raw)
+        except ValueError:
+            pass
+    raise InputError(f"--set {text}: {raw!r} is not a number or true/false")
+
+
+def scenario_from_args(args):
+    """The scenario file with the command line's overrides, validated after they are applied."""
+    from ..build import BUILTIN_NAMES
+    from ..config.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, BUILTIN_NAMES)
+    scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order,
+                                       decimation=getattr(args, "decimation", None))
+    if getattr(args, "set", None):
+        scenario = scenario.with_parameters(dict(parse_set(s) for s in args.set))
+    return scenario

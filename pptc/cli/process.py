@@ -1,0 +1,70 @@
+"""What the ``pptc`` command does to its process, and the library never does.
+
+:func:`as_command` makes stdout and stderr safe to write to (a closed pipe loses the text, not the
+exit code), runs the command, turns a Ctrl-C outside a run into exit code 130, and leaves with
+``os._exit`` once everything is flushed and the extracted FMU folders are removed: pythonfmu
+0.7.0's binary tears its interpreter state down from a shared-library destructor at process exit,
+which can abort a process whose results are all written (docs/interop.md, "Process exit").
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+from ..errors import PptcError, check_platform
+
+__all__ = ["as_command", "SafeStream"]
+
+
+class SafeStream:
+    """stdout/stderr that never raise: a closed pipe (``pptc run ... | head -1``) or a full
+    device loses the text, not the exit code."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except (OSError, ValueError):
+            return len(text)
+
+    def flush(self):
+        try:
+            self._stream.flush()
+        except (OSError, ValueError):
+            pass
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _terminated(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def as_command(main, interrupted: int = 130) -> None:
+    """Run ``main()`` as the process's command and exit with the code it returns.
+
+    SIGTERM is made to stop the command as Ctrl-C does (a batch system ending the job)."""
+    from ..master.archive import finish_removals
+
+    signal.signal(signal.SIGTERM, _terminated)
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is not None:
+            setattr(sys, name, SafeStream(getattr(sys, name)))
+    try:
+        check_platform()
+        code = main()
+    except PptcError as exc:
+        print(f"pptc: error: {exc}", file=sys.stderr)
+        code = exc.exit_code
+    except KeyboardInterrupt:       # Ctrl-C outside a run (a run handles it itself: exit 130 with a summary)
+        print("pptc: interrupted", file=sys.stderr)
+        code = interrupted
+    finish_removals()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

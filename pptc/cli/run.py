@@ -1,0 +1,59 @@
+"""``pptc run``: co-simulate a scenario into a run folder."""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import exit_codes_help
+from .common import RAW, add_experiment_options, log_for, positive_seconds, scenario_from_args
+
+__all__ = ["register", "command"]
+
+
+def register(sub) -> None:
+    r = sub.add_parser("run", help="co-simulate a scenario: results.csv, summary.json, figures",
+                       description="Co-simulate a scenario with the fmpy master. Builds missing built-in FMUs, "
+                                   "writes results.csv (as the run goes), summary.json and PNG figures into the "
+                                   "run folder. " + exit_codes_help(),
+                       epilog="examples:\n  pptc run scenarios/example1.toml\n"
+                              "  pptc run scenarios/example2.toml --step 0.01 --stop 100\n"
+                              "  pptc run scenarios/example1.toml --order jacobi --out runs/ex1-jacobi --force",
+                       formatter_class=RAW)
+    add_experiment_options(r)
+    r.add_argument("--out", metavar="DIR", help="run folder (default runs/<scenario name>/, or a new "
+                                                "runs/<name>-N/ if that one holds a run)")
+    r.add_argument("--force", action="store_true", help="replace the results in an existing --out folder")
+    r.add_argument("--set", metavar="INST.PARAM=VALUE", action="append",
+                   help="set a parameter (repeatable), e.g. --set plant.iota=2.5")
+    r.add_argument("--decimation", type=int, metavar="N", help="record every N-th point (overrides the scenario)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--time-limit", type=float, metavar="SECONDS",
+                   help="end the run after this much wall time (status timed_out, exit code 6; rows kept)")
+    r.set_defaults(func=command)
+
+
+def command(args) -> int:
+    from ..runner import choose_out_dir, prepare_run, release, run_scenario
+    from ..results.summary import text_summary
+
+    positive_seconds(args.time_limit, "--time-limit")
+    scenario = scenario_from_args(args)
+    prepared = prepare_run(scenario, log_for(args))
+    out_dir = choose_out_dir(scenario, args.out, args.force)
+    try:
+        outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures, prepared=prepared,
+                               time_limit=args.time_limit, command=["pptc", *args.argv])
+    finally:
+        release(out_dir)
+    s = outcome.summary
+    if outcome.status == "write_failed":
+        print(f"pptc run {scenario.name}: write_failed: {s.get('write_error') or s['message']}", file=sys.stderr)
+    elif s.get("failed_at_initialization"):
+        print(f"pptc run: error: {scenario.source}: instances.{s['failed_instance']}: "
+              f"{' '.join(s['message'].split())} (summary in {out_dir}/summary.json)", file=sys.stderr)
+    elif not args.quiet:
+        print(text_summary(s, out_dir))
+    elif outcome.status != "ok":
+        print(f"pptc run {scenario.name}: {outcome.status}: {s['message']}", file=sys.stderr)
+    return outcome.exit_code

@@ -1,0 +1,322 @@
+"""Study files: a base scenario and the parameters to vary, as TOML data.
+
+::
+
+    name = "robustness-example1"
+    scenario = "example1.toml"          # the base scenario, relative to this file
+
+    [run]                               # optional; applied to every point
+    stop = 50.0                         # s (the scenario's by default)
+    step = 1e-3                         # s
+    order = "gauss-seidel"
+    decimation = 10                     # rows kept in each point's results (metrics see every step)
+    keep_results = false                # keep each point's results.csv (default: only summary.json)
+
+    [[sweep]]                           # a grid: the Cartesian product of its axes
+    name = "iota"
+    [[sweep.axis]]
+    parameter = "plant.iota"            # instance.parameter, a list of them (set together), or "step"
+    values = [0.5, 1.0, 1.5]            # or from = ..., to = ..., num = ..., spacing = "linear" | "log"
+    relative = true                     # factors of the nominal value (scenario, else the FMU's start)
+
+    [[montecarlo]]                      # random draws, reproducible from the seed
+    name = "mc"
+    samples = 64
+    seed = 1
+    [[montecarlo.axis]]
+    parameter = "plant.iota"
+    low = 0.5
+    high = 1.5
+    relative = true
+    distribution = "uniform"            # or "loguniform"
+
+    [find_max_step]                     # for pptc sweep --find-max-step (see pptc.sweep.find_max_step)
+    low = 1e-4                          # s: the geometric grid starts here ...
+    high = 5e-2                         # s: ... and ends here
+    ratio = 1.25                        # grid density: each grid step is 1.25 x the one below
+    resolution = 0.01                   # refinement: tried steps at most 1 % apart near the boundary
+
+The points of a study are the union of its sweeps' and Monte-Carlo blocks' points.
+Unknown keys are errors (:class:`pptc.scenario.ScenarioError`, ``file: key.path: problem``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ScenarioError
+from . import tomlfile
+from .scenario import load_scenario, stem_name
+from .tomlfile import number as _number
+from .tomlfile import string as _string
+from .tomlfile import table as _table
+
+__all__ = ["Study", "Point", "load_study"]
+
+
+@dataclass(frozen=True)
+class Axis:
+    parameters: tuple[str, ...]        # ("step",) for the communication step
+    values: tuple[float, ...] = ()     # grid values (sweep)
+    low: float | None = None           # Monte-Carlo bounds
+    high: float | None = None
+    distribution: str = "uniform"
+    relative: bool = False
+    log: bool = False                  # log spacing or log-uniform draws: figures use a log axis
+
+    @property
+    def label(self) -> str:
+        return "+".join(self.parameters) + (" (x nominal)" if self.relative else "")
+
+
+@dataclass(frozen=True)
+class Block:
+    kind: str                          # "sweep" or "montecarlo"
+    name: str
+    axes: tuple[Axis, ...]
+    samples: int = 0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Point:
+    """One co-simulation of a study."""
+
+    block: str
+    coordinates: dict                  # axis label -> the drawn or grid value (factor if relative)
+    parameters: dict                   # "instance.parameter" -> value
+    step: float
+    id: str = ""
+
+
+@dataclass(frozen=True)
+class Study:
+    source: Path
+    name: str
+    description: str
+    scenario_path: Path
+    stop: float
+    step: float
+    order: str
+    decimation: int
+    keep_results: bool
+    blocks: tuple[Block, ...]
+    max_step: dict = field(default_factory=dict)
+    time_limit: float | None = None    # s of wall time per point (None: no limit)
+
+    def points(self, nominal) -> list[Point]:
+        """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
+        out = []
+        for block in self.blocks:
+            if block.kind == "sweep":
+                grids = [a.values for a in block.axes]
+                combos = [dict(zip(block.axes, vals)) for vals in _product(grids)]
+            else:
+                rng = np.random.default_rng(block.seed)
+                combos = []
+                for _ in range(block.samples):
+                    combo = {}
+                    for a in block.axes:
+                        if a.distribution == "loguniform":
+                            combo[a] = float(math.exp(rng.uniform(math.log(a.low), math.log(a.high))))
+                        else:
+                            combo[a] = float(rng.uniform(a.low, a.high))
+                    combos.append(combo)
+            for combo in combos:
+                params, step, coords = {}, self.step, {}
+                for axis, value in combo.items():
+                    coords[axis.label] = value
+                    for p in axis.parameters:
+                        actual = value * nominal(p) if axis.relative else value
+                        if p == "step":
+                            step = actual
+                        else:
+                            params[p] = actual
+                point = Point(block.name, coords, params, step)
+                out.append(Point(block.name, coords, params, step, self.point_id(point)))
+        return out
+
+    def point_id(self, point: Point) -> str:
+        key = json.dumps({"scenario": str(self.scenario_path), "stop": self.stop, "order": self.order,
+                          "decimation": self.decimation, "step": repr(point.step),
+                          "parameters": {k: repr(v) for k, v in sorted(point.parameters.items())}}, sort_keys=True)
+        return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+def _product(grids):
+    return list(itertools.product(*grids))
+
+
+def _axis(source, where, a, kind):
+    allowed = ("parameter", "relative") + (("values", "from", "to", "num", "spacing") if kind == "sweep"
+                                           else ("low", "high", "distribution"))
+    _table(source, where, a, allowed, ("parameter",))
+    params = a["parameter"]
+    params = (params,) if isinstance(params, str) else tuple(params) if isinstance(params, list) else None
+    if not params or not all(isinstance(p, str) and (p == "step" or "." in p) for p in params):
+        raise ScenarioError(source, f"{where}.parameter", "must be instance.parameter, a list of them, or \"step\"")
+    relative = a.get("relative", False)
+    if not isinstance(relative, bool):
+        raise ScenarioError(source, f"{where}.relative", "must be true or false")
+    if kind == "sweep":
+        if "values" in a:
+            if any(k in a for k in ("from", "to", "num", "spacing")):
+                raise ScenarioError(source, where, "give either values or from/to/num, not both")
+            vals = a["values"]
+            if not isinstance(vals, list) or not vals:
+                raise ScenarioError(source, f"{where}.values", "must be a non-empty array of numbers")
+            values = tuple(v if isinstance(v, int) and not isinstance(v, bool) and -2**63 <= v < 2**63  # Integers stay int
+                           else _number(source, f"{where}.values[{i}]", v) for i, v in enumerate(vals))
+        else:
+            for k in ("from", "to", "num"):
+                if k not in a:
+                    raise ScenarioError(source, f"{where}.{k}", "is required (or give values)")
+            lo, hi = _number(source, f"{where}.from", a["from"]), _number(source, f"{where}.to", a["to"])
+            num = a["num"]
+            tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_POINTS)
+            spacing = a.get("spacing", "linear")
+            if spacing == "log":
+                if lo <= 0 or hi <= 0:
+                    raise ScenarioError(source, f"{where}.spacing", "log spacing needs from > 0 and to > 0")
+                values = tuple(float(v) for v in np.geomspace(lo, hi, num))
+            elif spacing == "linear":
+                values = tuple(float(v) for v in np.linspace(lo, hi, num))
+            else:
+                raise ScenarioError(source, f"{where}.spacing", f"must be linear or log, got {spacing!r}")
+        return Axis(params, values, relative=relative, log=a.get("spacing") == "log" or "step" in params)
+    for k in ("low", "high"):
+        if k not in a:
+            raise ScenarioError(source, f"{where}.{k}", "is required")
+    lo, hi = _number(source, f"{where}.low", a["low"]), _number(source, f"{where}.high", a["high"])
+    if not hi > lo:
+        raise ScenarioError(source, f"{where}.high", f"must be greater than low = {lo}")
+    dist = a.get("distribution", "uniform")
+    if dist not in ("uniform", "loguniform"):
+        raise ScenarioError(source, f"{where}.distribution", f"must be uniform or loguniform, got {dist!r}")
+    if dist == "loguniform" and lo <= 0:
+        raise ScenarioError(source, f"{where}.low", "loguniform needs low > 0")
+    return Axis(params, low=lo, high=hi, distribution=dist, relative=relative,
+                log=dist == "loguniform" or "step" in params)
+
+
+#: at most this many points in one study (the grids' products and the samples, summed)
+MAX_POINTS = 100_000
+
+#: at most this many grid (or refinement) steps in one --find-max-step scan
+MAX_STEP_GRID_LIMIT = 200
+
+
+def _max_step(source, ms) -> dict:
+    """The ``[find_max_step]`` table: low, high, ratio and resolution, validated.
+
+    Parameters
+    ----------
+    source : str
+        The study file, for error messages.
+    ms : dict
+        The table as read from TOML.
+
+    Returns
+    -------
+    dict
+        ``{"low": s, "high": s, "ratio": r, "resolution": q}`` (floats).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key at fault.
+    """
+    if isinstance(ms, dict) and "digits" in ms:
+        raise ScenarioError(source, "find_max_step.digits", "is no longer used: the scan's density is "
+                            "find_max_step.ratio (grid) and find_max_step.resolution (refinement)")
+    _table(source, "find_max_step", ms, ("low", "high", "ratio", "resolution"))
+    out = {k: _number(source, f"find_max_step.{k}", ms.get(k, default))
+           for k, default in (("low", 1e-4), ("high", 5e-2), ("ratio", 1.25), ("resolution", 0.01))}
+    if not out["low"] > 0:
+        raise ScenarioError(source, "find_max_step.low", f"must be > 0, got {out['low']!r}")
+    if not out["high"] > out["low"]:
+        raise ScenarioError(source, "find_max_step.high", f"must be greater than low = {out['low']!r}")
+    if not 1.0 < out["ratio"] <= 10.0:
+        raise ScenarioError(source, "find_max_step.ratio", f"must be in (1, 10], got {out['ratio']!r}")
+    if not 0.002 <= out["resolution"] <= 0.5:
+        raise ScenarioError(source, "find_max_step.resolution",
+                            f"must be in [0.002, 0.5] (steps are tried at 4 significant digits), "
+                            f"got {out['resolution']!r}")
+    grid = math.log(out["high"] / out["low"]) / math.log(out["ratio"])
+    if grid > MAX_STEP_GRID_LIMIT:
+        raise ScenarioError(source, "find_max_step.ratio", f"{out['ratio']!r} makes {grid:.0f} grid steps "
+                            f"from low to high (at most {MAX_STEP_GRID_LIMIT}); make it larger")
+    fine = math.log(out["ratio"]) / math.log(1.0 + out["resolution"])
+    if fine > MAX_STEP_GRID_LIMIT:
+        raise ScenarioError(source, "find_max_step.resolution", f"{out['resolution']!r} makes {fine:.0f} "
+                            f"refinement steps per grid interval (at most {MAX_STEP_GRID_LIMIT}); "
+                            f"make it larger")
+    return out
+
+
+def load_study(path, builtin_fmus=()) -> Study:
+    """Read and validate a study file (the base scenario is loaded and validated too)."""
+    path = Path(path)
+    source = str(path)
+    data = tomlfile.read_toml(path)
+    _table(source, "", data, ("name", "description", "scenario", "run", "sweep", "montecarlo", "find_max_step"),
+           ("scenario",))
+    scenario_path = (path.parent / _string(source, "scenario", data["scenario"])).resolve()
+    base = load_scenario(scenario_path, builtin_fmus)
+    run = _table(source, "run", data.get("run", {}), ("stop", "step", "order", "decimation", "keep_results",
+                                                      "time_limit"))
+    stop = _number(source, "run.stop", run.get("stop", base.stop))
+    step = _number(source, "run.step", run.get("step", base.step))
+    order = run.get("order", base.order)
+    base.with_overrides(step=step, stop=stop, order=order, label=source)
+    decimation = tomlfile.check_decimation(source, "run.decimation", run.get("decimation", base.decimation))
+    keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
+    time_limit = run.get("time_limit")
+    if time_limit is not None and not _number(source, "run.time_limit", time_limit) > 0:
+        raise ScenarioError(source, "run.time_limit", f"must be > 0 (seconds of wall time per point), "
+                                                      f"got {time_limit!r}")
+    blocks = []
+    for kind in ("sweep", "montecarlo"):
+        entries = data.get(kind, [])
+        if not isinstance(entries, list):
+            raise ScenarioError(source, kind, f"must be an array of tables ([[{kind}]])")
+        for i, b in enumerate(entries):
+            where = f"{kind}[{i}]"
+            allowed = ("name", "axis") + (("samples", "seed") if kind == "montecarlo" else ())
+            _table(source, where, b, allowed, ("axis",) + (("samples",) if kind == "montecarlo" else ()))
+            axes = b["axis"]
+            if not isinstance(axes, list) or not axes:
+                raise ScenarioError(source, f"{where}.axis", f"needs at least one [[{kind}.axis]]")
+            name = tomlfile.plain_name(source, f"{where}.name", b.get("name", f"{kind}{i + 1}"), "block name")
+            samples, seed = 0, 0
+            if kind == "montecarlo":
+                samples, seed = b["samples"], b.get("seed", 0)
+                tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_POINTS)
+                if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+                    raise ScenarioError(source, f"{where}.seed", f"must be an integer in 0..2**63-1, got "
+                                                                 f"{tomlfile.short(seed)}")
+            blocks.append(Block(kind, name, tuple(_axis(source, f"{where}.axis[{j}]", a, kind)
+                                                  for j, a in enumerate(axes)), samples, seed))
+    names = [b.name for b in blocks]
+    if len(set(names)) != len(names):
+        raise ScenarioError(source, "sweep", "two blocks have the same name")
+    total = 0
+    for i, block in enumerate(blocks):
+        total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
+        if total > MAX_POINTS:
+            raise ScenarioError(source, f"{block.kind}", f"{total if block.kind == 'montecarlo' else 'the grids'} "
+                                f"make more than {MAX_POINTS} points (block {block.name!r}); split the study")
+    max_step = _max_step(source, data.get("find_max_step", {}))
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(source, "description", "must be a string")
+    name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else stem_name(path)
+    return Study(path, name, description, scenario_path, stop, step, order, decimation, keep, tuple(blocks),
+                 max_step, time_limit)

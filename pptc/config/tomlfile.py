@@ -1,0 +1,196 @@
+"""One set of helpers for the project's TOML files (scenarios, studies): reading and validating.
+
+Every problem is a :class:`ScenarioError` (``file: key.path: problem``), reported by the command
+line in one line with exit code 2. Reading checks what the path is before opening it (a FIFO or
+a device would block or never end), reads at most :data:`MAX_FILE_BYTES`, accepts a UTF-8 byte
+order mark, and turns a TOML nesting too deep for the parser into a one-line error.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import stat
+import tomllib
+from pathlib import Path
+
+from ..errors import ScenarioError
+from ..master.names import hint as _hint
+from ..master.system import ORDERS, experiment_problem
+
+__all__ = ["read_toml", "read_data_file", "table", "number", "string", "positive_int",
+           "boolean", "plain_name", "qualified", "check_experiment", "check_decimation", "ORDERS",
+           "MAX_FILE_BYTES", "short"]
+
+MAX_FILE_BYTES = 4 << 20
+"""4 MiB: a scenario or study is a few kB; anything larger is not one."""
+
+_PLAIN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*\Z")
+
+
+def read_data_file(path, source: str | None = None, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes; anything else is a ScenarioError."""
+    path = Path(path)
+    source = str(path) if source is None else source
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise ScenarioError(source, "", "no such file") from None
+    except OSError as exc:
+        raise ScenarioError(source, "", f"cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ScenarioError(source, "", "is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise ScenarioError(source, "", "is not a regular file (a FIFO, socket or device)")
+    if st.st_size > limit:
+        raise ScenarioError(source, "", f"is {st.st_size} bytes, more than the limit of {limit}")
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        try:
+            with os.fdopen(fd, "rb") as f:
+                fd = None
+                data = f.read(limit + 1)
+        finally:
+            if fd is not None:
+                os.close(fd)
+    except OSError as exc:
+        raise ScenarioError(source, "", f"cannot read: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise ScenarioError(source, "", f"is larger than the limit of {limit} bytes")
+    return data
+
+
+def read_toml(path, source: str | None = None) -> dict:
+    """Read a TOML file (see the module docstring)."""
+    source = str(path) if source is None else source
+    data = read_data_file(path, source)
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(source, "", f"not UTF-8 text (byte {exc.start}): not a TOML file") from None
+    if "\0" in text:
+        raise ScenarioError(source, "", "contains a NUL character: not a TOML file")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(source, "", "not valid TOML here: arrays or tables nested too deeply") from None
+
+
+def _depth_ok(value, depth=0, limit=32) -> bool:
+    if depth > limit:
+        return False
+    if isinstance(value, dict):
+        return all(_depth_ok(v, depth + 1, limit) for v in value.values())
+    if isinstance(value, list):
+        return all(_depth_ok(v, depth + 1, limit) for v in value)
+    return True
+
+
+def unknown(source, where, key, allowed):
+    hint = _hint(key, list(allowed), f"; allowed: {', '.join(allowed)}")
+    raise ScenarioError(source, f"{where}.{key}" if where else key, f"unknown key{hint}")
+
+
+def table(source, where, value, allowed=None, required=()):
+    """A table with only ``allowed`` keys (any when None) and every ``required`` one."""
+    if not isinstance(value, dict):
+        raise ScenarioError(source, where, f"must be a table, got {type(value).__name__}")
+    if where == "" and not _depth_ok(value):
+        raise ScenarioError(source, "", "arrays or tables nested more than 32 deep")
+    if allowed is not None:
+        for key in value:
+            if key not in allowed:
+                unknown(source, where, key, allowed)
+    for key in required:
+        if key not in value:
+            raise ScenarioError(source, f"{where}.{key}" if where else key, "is required")
+    return value
+
+
+def number(source, where, value):
+    """A finite number, as float (an integer too large for a float is refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(source, where, f"must be a finite number, got {short(value)}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ScenarioError(source, where, f"must be a finite number, got an integer of {len(str(value))} "
+                                           f"digits") from None
+    if not math.isfinite(out):
+        raise ScenarioError(source, where, f"must be a finite number, got {value!r}")
+    return out
+
+
+def positive_int(source, where, value, limit=None):
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ScenarioError(source, where, f"must be a positive integer, got {short(value)}")
+    if limit is not None and value > limit:
+        raise ScenarioError(source, where, f"must be at most {limit}, got {short(value)}")
+    return value
+
+
+def check_decimation(source, where, value):
+    """``output.decimation``, ``run.decimation`` and ``--decimation``: a positive integer."""
+    return positive_int(source, where, value, limit=2**62)
+
+
+def boolean(source, where, value):
+    if not isinstance(value, bool):
+        raise ScenarioError(source, where, f"must be true or false, got {short(value)}")
+    return value
+
+
+def string(source, where, value):
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(source, where, f"must be a non-empty string, got {short(value)}")
+    return value
+
+
+def plain_name(source, where, value, what="name"):
+    """A name used as a file or folder name: letters, digits, ``_ . + -``, not starting with
+    ``.`` or ``-``, at most 100 characters (no path separators, no ``..``)."""
+    string(source, where, value)
+    if len(value) > 100 or not _PLAIN.match(value):
+        raise ScenarioError(source, where, f"{short(value)} is not a plain {what}: use letters, digits and "
+                                           f"_ . + - (not first), at most 100 characters; it names a folder")
+    return value
+
+
+def qualified(source, where, value, instances):
+    string(source, where, value)
+    inst, sep, var = value.partition(".")
+    if not sep or not inst or not var:
+        raise ScenarioError(source, where, f"{short(value)} is not of the form instance.variable")
+    if inst not in instances:
+        hint = _hint(inst, list(instances), f"; instances: {', '.join(instances)}")
+        raise ScenarioError(source, where, f"unknown instance {short(inst)}{hint}")
+    return value
+
+
+def check_experiment(source, start, stop, step, order, names):
+    """start, stop, step and order of a fixed-step experiment; ``names`` maps each to its key."""
+    for key, value in (("start", start), ("stop", stop), ("step", step)):
+        number(source, names[key], value)
+    if not math.isfinite(stop - start):
+        raise ScenarioError(source, names["stop"], f"the horizon stop - start = {stop} - {start} overflows")
+    problem = experiment_problem(start, stop, step)
+    if problem is not None:
+        raise ScenarioError(source, names[problem[0]], problem[1])
+    if (stop - start) / step > 1e15:
+        raise ScenarioError(source, names["step"], f"{(stop - start) / step:.3g} steps: at most 1e15")
+    if order not in ORDERS:
+        hint = _hint(str(order), ORDERS)
+        raise ScenarioError(source, names["order"], f"must be one of {', '.join(ORDERS)}, got {short(order)}{hint}")
+
+
+def short(value, limit=60) -> str:
+    """``repr`` cut to ``limit`` characters (a 400-digit number or a long string stays one line)."""
+    try:
+        text = repr(value)
+    except ValueError:          # int too large to convert
+        return f"an integer of more than {limit} digits"
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."

@@ -1,0 +1,109 @@
+"""``pptc export-container``: the scenario's closed loop as one FMU, through fmpy's container FMU.
+
+fmpy (``fmpy.container_fmu``) packs the component FMUs into ``resources/`` and adds its own
+binary, which instantiates them and steps them with a fixed internal step. The container
+exposes, as an FMI 2.0 co-simulation FMU:
+
+- every output of every component as an output ``instance.variable``;
+- every parameter the scenario sets as a parameter ``instance.parameter`` (start value = the
+  scenario's value), mapped onto the component.
+
+The internal step is the scenario's communication step. Like libcosim, the container exchanges
+values after the components have stepped, so its result is that of ``pptc run --order jacobi``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+from ..config.scenario import Scenario
+from ..master.fmu import load_model_description
+
+__all__ = ["export_container"]
+
+
+def export_container(scenario: Scenario, paths: dict, target: Path) -> Path:
+    from fmpy.container_fmu.cli import create_container_fmu
+    from fmpy.container_fmu.config import Component, Configuration, Connection
+    from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
+
+    components, variables = {}, {}
+    for inst in scenario.instances:
+        md = load_model_description(paths[inst.name])
+        components[inst.name] = Component(name=inst.name, filename=Path(paths[inst.name]), modelDescription=md)
+        variables[inst.name] = {v.name: v for v in md.modelVariables}
+    container_vars = [ModelVariable(type="Real", variability="continuous", causality="independent", name="time")]
+    mappings = {}
+    for inst in scenario.instances:
+        for name, value in inst.parameters.items():
+            v = variables[inst.name][name]
+            cv = ModelVariable(type=v.type, variability="fixed", causality="parameter", initial="exact",
+                               name=f"{inst.name}.{name}", start=_literal(value, v.type),
+                               description=v.description)
+            container_vars.append(cv)
+            mappings[cv] = [(components[inst.name], v)]
+    for inst in scenario.instances:
+        for v in variables[inst.name].values():
+            if v.causality == "output":
+                cv = ModelVariable(type=v.type, variability=v.variability, causality="output",
+                                   initial="calculated", name=f"{inst.name}.{v.name}", description=v.description)
+                container_vars.append(cv)
+                mappings[cv] = [(components[inst.name], v)]
+    connections = []
+    for src, dst in scenario.connections:
+        si, _, sv = src.partition(".")
+        di, _, dv = dst.partition(".")
+        connections.append(Connection(components[si], [variables[si][sv]], components[di], [variables[di][dv]]))
+    md = ModelDescription(
+        fmiVersion="2.0", modelName=f"{scenario.name}_container", instantiationToken="",
+        description=f"{scenario.description or scenario.name} (container of {len(components)} FMUs)",
+        defaultExperiment=DefaultExperiment(startTime=repr(scenario.start), stopTime=repr(scenario.stop),
+                                            stepSize=repr(scenario.step)),
+        coSimulation=CoSimulation(fixedInternalStepSize=scenario.step),
+        modelVariables=container_vars)
+    outputs = [v for v in container_vars if v.causality == "output"]
+    md.outputs = [Unknown(index=container_vars.index(v) + 1, variable=v) for v in outputs]
+    md.initialUnknowns = [Unknown(index=container_vars.index(v) + 1, variable=v) for v in outputs]
+    config = Configuration(parallelDoStep=False, modelDescription=md, components=list(components.values()),
+                           connections=connections, variableMappings=mappings)
+    target = Path(target)
+    work = Path(tempfile.mkdtemp(prefix="pptc_container_"))
+    try:
+        tmp = work / "container.fmu"
+        (work / "unzipped").mkdir()            # fmpy removes and re-creates it
+        create_container_fmu(config, work / "unzipped", tmp)
+        _fix_connection_types(tmp)
+        shutil.move(str(tmp), target)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return target
+
+
+def _fix_connection_types(fmu: Path) -> None:
+    """fmpy 0.3.32 writes FMI 2 type names ("Real") for connections into container.json, which its
+    container binary rejects (it expects "Float64", "Int32"); rewrite them."""
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as z:
+        items = {i: z.read(i.filename) for i in z.infolist()}
+    names = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int32"}
+    for info in items:
+        if info.filename == "resources/container.json":
+            config = json.loads(items[info])
+            for c in config["connections"]:
+                c["variableType"] = names.get(c["variableType"], c["variableType"])
+            items[info] = json.dumps(config, indent=1).encode()
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in items.items():
+            z.writestr(info, data)
+
+
+def _literal(value, kind):
+    if kind == "Boolean":
+        return "true" if value else "false"
+    if kind == "Integer":
+        return str(int(value))
+    return repr(float(value))
