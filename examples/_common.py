@@ -18,13 +18,3 @@ def scenario_parameters(path=SCENARIO):
     data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     return {f"{inst}.{name}": value for inst, spec in data["instances"].items()
             for name, value in spec.get("parameters", {}).items()}
-
-
-def leave(code=0):
-    """Flush and leave at once: skips pythonfmu 0.7.0's library destructor at process exit, which
-    can abort the process after everything was written (README, "Process exit with pythonfmu")."""
-    import os
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)

@@ -11,7 +11,7 @@ import sys
 from fmpy import simulate_fmu
 from fmpy.util import write_csv
 
-from _common import SCENARIO, leave, pptc
+from _common import SCENARIO, pptc
 
 stop = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
 pptc("export-container", SCENARIO, "-o", "loop.fmu", "--stop", stop)
@@ -21,4 +21,3 @@ result = simulate_fmu("loop.fmu", stop_time=stop, step_size=1e-3, output_interva
 write_csv("container.csv", result)
 print(f"container: {len(result)} rows to t = {result['time'][-1]:g} s, "
       f"max |e1| = {abs(result['controller.e1']).max():.4g}; written container.csv")
-leave()

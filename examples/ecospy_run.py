@@ -15,7 +15,7 @@ ctypes.CDLL(str(Path(sys.prefix) / "lib" / "libtbb.so.12"), mode=ctypes.RTLD_GLO
 
 from ecospy import EcosLib, EcosSimulation  # noqa: E402
 
-from _common import SCENARIO, leave, pptc  # noqa: E402
+from _common import SCENARIO, pptc  # noqa: E402
 
 stop, step = (float(sys.argv[1]) if len(sys.argv) > 1 else 10.0), 1e-3
 pptc("export-ssp", SCENARIO, "-o", "example1.ssp", "--stop", stop)
@@ -35,4 +35,3 @@ with open("ecospy.csv", "w", newline="") as f:
     writer.writerows(rows)
 print(f"ecospy: {len(rows)} rows to t = {rows[-1][0]:g} s, max |e1| = {max(abs(r[2]) for r in rows):.4g}; "
       f"written ecospy.csv")
-leave()

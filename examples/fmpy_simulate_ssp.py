@@ -13,7 +13,7 @@ import sys
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet
 
-from _common import SCENARIO, leave, pptc, scenario_parameters
+from _common import SCENARIO, pptc, scenario_parameters
 
 stop = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
 pptc("export-ssp", SCENARIO, "-o", "example1.ssp", "--stop", stop)
@@ -29,4 +29,3 @@ with open("fmpy_ssp.csv", "w", newline="") as f:
     writer.writerows(result.tolist())
 print(f"fmpy simulate_ssp: {len(result)} rows, x1(end) = {result['plant.x1'][-1]:.6g}, "
       f"max |v| = {abs(result['plant.v']).max():.4g}; written fmpy_ssp.csv")
-leave()

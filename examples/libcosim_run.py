@@ -18,7 +18,7 @@ from libcosimpy.CosimEnums import CosimVariableType  # noqa: E402
 from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from _common import SCENARIO, leave, pptc  # noqa: E402
+from _common import SCENARIO, pptc  # noqa: E402
 
 stop, step = (float(sys.argv[1]) if len(sys.argv) > 1 else 10.0), 1e-3
 pptc("export-ssp", SCENARIO, "-o", "example1.ssp", "--stop", stop)
@@ -50,4 +50,3 @@ with open("libcosim.csv", "w", newline="") as f:
 e1 = columns["controller.e1"]
 print(f"libcosim: {len(e1)} samples to t = {columns['time'][-1]:g} s, max |e1| = {max(map(abs, e1)):.4g}; "
       f"written libcosim.csv")
-leave()

@@ -6,6 +6,7 @@ layer (:mod:`fmus.fmi2_layer`); the FMU class is the adapter, then the layer, th
 ``Fmi2Slave``. No mathematics and no variables here: they are the adapter's interface.
 """
 
+import ctypes
 import importlib
 import json
 from pathlib import Path
@@ -13,7 +14,7 @@ from pathlib import Path
 from pythonfmu import Fmi2Slave
 
 # which adapter this FMU is: read at import time, since the class below derives from it (kept when the
-# host runs this file again in the same namespace: the first extraction folder may be gone by then)
+# host runs this file again with this namespace as its globals: the first extraction folder may be gone)
 _VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
 if "_VARIANT" not in globals():
     if not _VARIANT_PATH.is_file():
@@ -23,13 +24,14 @@ _adapter = importlib.import_module(_VARIANT["adapter"]).Adapter
 _layer = importlib.import_module(_VARIANT["layer"]).Fmi2Layer
 
 
-# pythonfmu 0.7.0's binary re-executes this file in this module's namespace at every instantiation
-# and then releases a reference to that namespace it never took (Py_DECREF of PyModule_GetDict's
-# borrowed dict in its findClass): every instantiation costs the dict one reference, and once they
-# are used up the interpreter crashes at the next instantiation. Functions defined in a module hold
-# such references; this script defines almost none, so it holds them here (enough for 65,536
-# instantiations of this FMU in one process).
-_REFERENCES_FOR_PYTHONFMU = [globals()] * 65536
+# pythonfmu 0.7.0's binary, at every instantiation (its findClass), imports this module, runs this
+# file once more with the module's namespace as globals and a new dict as locals, and then
+# Py_DECREFs that namespace, which it got from PyModule_GetDict as a borrowed reference. That run is
+# the only one whose locals are not its globals (an import runs a module with locals() is globals()),
+# so it gives the namespace the one reference the binary takes back: the count stays exact, for any
+# number of instances.
+if locals() is not globals():
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 
 
 class PptcFmu2(_adapter, _layer, Fmi2Slave):

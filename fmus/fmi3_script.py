@@ -22,7 +22,7 @@ if "_VARIANT" not in globals():
 _adapter = importlib.import_module(_VARIANT["adapter"]).Adapter
 _layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
 
-# No guard like fmus/fmi2_script.py's _REFERENCES_FOR_PYTHONFMU: pythonfmu3 0.3.4's binary imports this
+# No reference given back as in fmus/fmi2_script.py: pythonfmu3 0.3.4's binary imports this
 # script with PyImport_ImportModule (a new reference, released once) instead of re-executing it in
 # a borrowed namespace, so instantiating does not drain the module's references
 # (tests/test_fmi3_fmus.py instantiates 300 times). It does insert the resources folder into

@@ -17,7 +17,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from .errors import InputError, check_platform
+from .errors import InputError, RunInterrupted, check_platform
 from .results.runfolder import RunResult, load_run
 
 __all__ = ["run", "load_run", "RunResult"]
@@ -31,7 +31,7 @@ def _number(name: str, value):
     return float(value)
 
 
-def _check_arguments(scenario, stop, step, order, set, decimation, out, figures, log) -> dict:
+def _check_arguments(scenario, stop, step, order, set, decimation, out, figures, log, time_limit) -> dict:
     """The keyword arguments of :func:`run`, checked: one :class:`~pptc.errors.InputError` naming the
     argument at fault."""
     from .config.scenario import Scenario
@@ -50,11 +50,15 @@ def _check_arguments(scenario, stop, step, order, set, decimation, out, figures,
         raise InputError(f"must be True, False or None, got {figures!r}", key="figures")
     if log is not None and not callable(log):
         raise InputError(f"must be callable, got {type(log).__name__}", key="log")
-    return {"stop": _number("stop", stop), "step": _number("step", step)}
+    numbers = {"stop": _number("stop", stop), "step": _number("step", step),
+               "time_limit": _number("time_limit", time_limit)}
+    if numbers["time_limit"] is not None and numbers["time_limit"] <= 0:
+        raise InputError(f"must be a positive number of seconds, got {time_limit!r}", key="time_limit")
+    return numbers
 
 
 def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force=False, figures=None,
-        decimation=None, log=None) -> RunResult:
+        decimation=None, time_limit=None, log=None) -> RunResult:
     """Co-simulate a scenario in this process and return its results.
 
     Parameters
@@ -72,6 +76,9 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
         Draw the PNG figures (default: only when ``out`` is given).
     decimation : int, optional
         As ``--decimation``.
+    time_limit : float, optional
+        Seconds of wall time, as ``--time-limit``: the run stops there and the result says
+        ``timed_out`` (an FMU call that does not return is left after 3 more seconds).
     log : callable, optional
         Receives build messages (default: none).
 
@@ -85,13 +92,16 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
     pptc.errors.InputError
         For bad input (a scenario, an argument, the output folder), with the message ``pptc run``
         would print.
+    pptc.errors.RunInterrupted
+        A ``KeyboardInterrupt``: Ctrl-C during the run, raised once the rows are flushed and the
+        summary says ``interrupted``; its ``result`` holds what was computed.
     """
     from .build import BUILTIN_NAMES
     from .config.scenario import Scenario, load_scenario
     from .runner import choose_out_dir, prepare_run, release, run_scenario
 
     check_platform()
-    numbers = _check_arguments(scenario, stop, step, order, set, decimation, out, figures, log)
+    numbers = _check_arguments(scenario, stop, step, order, set, decimation, out, figures, log, time_limit)
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, BUILTIN_NAMES)
     sc = sc.with_overrides(step=numbers["step"], stop=numbers["stop"], order=order, label="pptc.run",
                            decimation=decimation, decimation_key="decimation")
@@ -102,11 +112,12 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
     out_dir = Path(tempfile.mkdtemp(prefix=f"pptc-{sc.name}-")) if temporary else choose_out_dir(sc, str(out), force)
     args = ", ".join([repr(str(scenario)) if not isinstance(scenario, Scenario) else "<Scenario>"]
                      + [f"{k}={v!r}" for k, v in (("stop", stop), ("step", step), ("order", order), ("set", set),
-                                                 ("out", out), ("decimation", decimation)) if v is not None])
+                                                 ("out", out), ("decimation", decimation),
+                                                 ("time_limit", time_limit)) if v is not None])
     try:
         outcome = run_scenario(sc, out_dir, quiet=True, progress=False,
                                figures=(not temporary) if figures is None else figures, prepared=prepared,
-                               command=f"pptc.run({args})")
+                               time_limit=numbers["time_limit"], command=f"pptc.run({args})")
         result = load_run(out_dir)
         result.status, result.exit_code, result.summary = outcome.status, outcome.exit_code, outcome.summary
     finally:
@@ -116,4 +127,6 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
             release(out_dir)        # the folder's lock (pptc.runner.choose_out_dir): the next run may take it
     if temporary:
         result.out_dir = None
+    if outcome.interrupted is not None:
+        raise RunInterrupted(result) from None
     return result

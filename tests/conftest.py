@@ -28,6 +28,8 @@ def third_party_fmus(tmp_path_factory):
 
     from pythonfmu import FmuBuilder
 
+    from pptc.build.unload_hook import disable_unload_hook
+
     out = tmp_path_factory.mktemp("third_party_fmus")
     here = Path(__file__).parent / "fmus_for_tests"
     saved = list(sys.path)
@@ -35,6 +37,7 @@ def third_party_fmus(tmp_path_factory):
     try:
         for script in sorted(here.glob("pptc_test_*.py")):
             path = FmuBuilder.build_FMU(script, dest=out, needsExecutionTool=False)
+            disable_unload_hook(Path(path))     # as pptc build does: no double free at process exit
             fmus[script.stem.removeprefix("pptc_test_")] = Path(path)
     finally:
         sys.path[:] = saved

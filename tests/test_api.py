@@ -67,20 +67,14 @@ def test_dataframe_when_pandas_is_installed(built_fmus):
 
 
 def test_a_script_leaves_cleanly_without_os_exit(tmp_path, built_fmus):
-    """Two runs and a normal interpreter exit (README, Process exit): every result is there, and the
-    exit code is 0 - or, rarely, the documented abort of pythonfmu's binary after Python's own
-    finalization (SIGABRT, glibc's heap message; seen once in about ten such processes under CI's
-    load), which comes after everything was written. At most one of three runs may end so."""
+    """Two runs and a normal interpreter exit: every result is there and the exit code is 0, three
+    times out of three (the FMUs' exit-time double free is disabled at build time:
+    pptc.build.unload_hook; tests/test_process_exit.py runs many more such processes)."""
     script = tmp_path / "two_runs.py"
     script.write_text(f"import pptc\n"
                       f"a = pptc.run({str(SCENARIOS / 'example1.toml')!r}, stop=0.3)\n"
                       f"b = pptc.run({str(SCENARIOS / 'example2.toml')!r}, stop=0.3, set={{'plant.iota': 2.5}})\n"
                       f"print(a.status, b.status, flush=True)\n")
-    aborted = 0
     for _ in range(3):
         done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
-        assert done.stdout.split() == ["ok", "ok"], done.stderr[-2000:]
-        if done.returncode != 0:
-            assert done.returncode == -6 and "corrupted" in done.stderr, done.stderr[-2000:]
-            aborted += 1
-    assert aborted <= 1
+        assert done.stdout.split() == ["ok", "ok"] and done.returncode == 0, done.stderr[-2000:]

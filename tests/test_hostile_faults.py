@@ -61,24 +61,18 @@ def _leftovers(pid):
 
 
 # -- 14. NaN and infinity ---------------------------------------------------------------------------
-@pytest.mark.parametrize("observer", ["every_row", "general"])
+@pytest.mark.parametrize("decimation", [1, 3], ids=["every point a row", "every third point"])
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
-def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, capsys, monkeypatch, mode, word,
-                                                        observer):
-    """Both observers of pptc.runner.execute._Loop: every_row (this scenario records every output) and __call__."""
-    from pptc.runner.execute import _Loop
-
-    chosen = []
-    real = _Loop.observer.fget
-    monkeypatch.setattr(_Loop, "observer", property(lambda loop: chosen.append(real(loop)) or (
-        chosen[-1] if observer == "every_row" else loop)))
+def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, mode, word, decimation):
+    """Every point a row of every output (one sum checks the row and the connections) or not (the
+    connected values are checked at every point on their own): the same status, message and flag."""
     out = tmp_path / "run"
-    code = main(["run", str(_scenario(tmp_path, third_party_fmus, mode)), "--out", str(out), "--quiet", "--no-figures"])
+    code = main(["run", str(_scenario(tmp_path, third_party_fmus, mode)), "--out", str(out), "--quiet", "--no-figures",
+                 "--decimation", str(decimation)])
     s = json.loads((out / "summary.json").read_text())
     assert code == 4 and s["status"] == "error"
     assert "bad.y" in s["message"] and word in s["message"] and "t = 0.2" in s["message"]
     assert "bad.y" in s["non_finite"]
-    assert chosen[0].__name__ == "every_row"
 
 
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
@@ -260,7 +254,7 @@ def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_f
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(5)
         return []
-    monkeypatch.setattr(pptc.runner.execute, "_figures", slow_figures)
+    monkeypatch.setattr(pptc.runner.execute, "_draw", slow_figures)
     out = tmp_path / "r"
     scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example1.toml"
     code = main(["run", str(scenario), "--out", str(out), "--quiet", "--stop", "0.5"])

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from pptc.build import VARIANTS
 from pptc.cli import main
 from pptc.config.study import load_study
-from pptc.studies.engine import find_max_step, max_step_grid, refinement_steps, scan_max_step
+from pptc.studies.max_step import find_max_step, max_step_grid, refinement_steps, scan_max_step
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]

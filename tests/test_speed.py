@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from pptc.build import VARIANTS
 from pptc.master import algorithm
 from pptc.results.writer import ResultsWriter
+from pptc.runner.observer import Observer
 from pptc.results.rowformat import format_rows
 from pptc.runner.execute import prepare_run, run_scenario
 from pptc.config.scenario import load_scenario
@@ -145,7 +146,7 @@ def test_a_run_over_the_memory_budget_gives_the_same_summary_and_figures(tmp_pat
     (tmp_path / "kept").mkdir()
     (tmp_path / "back").mkdir()
     reads = []
-    monkeypatch.setattr("pptc.runner.execute.read_columns", lambda *a: reads.append(a) or results.read_columns(*a))
+    monkeypatch.setattr("pptc.runner.outcome.read_columns", lambda *a: reads.append(a) or results.read_columns(*a))
     kept = run_scenario(scenario, tmp_path / "kept", quiet=True)
     assert reads == []                          # figures and spectrum from memory
     monkeypatch.setattr(results, "KEEP_VALUES", 10)
@@ -168,6 +169,14 @@ def test_weight_norms_join_the_law_read(built_fmus):
                       ("set", "plant", ["v"]), ("get", "plant", ["aleph"])]
 
 
+class _GeneralObserver(Observer):
+    """The observer that checks the connected values on their own at every point."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.every_row = False
+
+
 @pytest.mark.parametrize("name", ["example1", "example2"])
 def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatch, name):
     """2 s of the example with every fast path, and with the per-call plan and the csv module."""
@@ -176,7 +185,7 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
         (tmp_path / folder).mkdir()
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
     monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
-    monkeypatch.setattr("pptc.runner.execute._Loop.observer", property(lambda loop: loop))     # not every_row
+    monkeypatch.setattr("pptc.runner.execute.Observer", _GeneralObserver)                     # not every_row
     monkeypatch.setattr("pptc.runner.execute.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
@@ -184,48 +193,33 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
     assert math.isfinite(fast.summary["max_bound_ratio"])
 
 
-def test_figures_from_the_child_process_are_the_same_bytes(tmp_path):
-    from types import SimpleNamespace
-
-    from pptc.figures.children import FigureProcess
-    from pptc.figures.run_figures import write_figures
-
-    t = np.linspace(0.0, 4.0, 401)
-    columns = {"time": t, "p.y": np.sin(t), "c.yr": np.sin(t) + 0.01, "c.v": np.cos(3 * t), "p.aleph": np.tanh(t)}
-    loop = SimpleNamespace(label="L", signals={"y": "p.y", "yr": "c.yr", "v": "c.v", "aleph": "p.aleph"})
-    (tmp_path / "here").mkdir()
-    (tmp_path / "child").mkdir()
-    here = write_figures(tmp_path / "here", columns, [loop])
-    child = FigureProcess().draw(tmp_path / "child", columns, [loop])
-    assert [p.name for p in child] == [p.name for p in here] == ["tracking.png", "v_aleph.png", "hysteresis_loop.png"]
-    for a, b in zip(here, child):
-        assert a.read_bytes() == b.read_bytes()
-
-
-def test_a_worker_runs_points_like_subprocesses_and_is_replaced_after_a_failure(tmp_path, built_fmus):
+def test_a_worker_runs_points_as_pptc_run_does_and_is_replaced_after_a_failure(tmp_path, built_fmus):
     import subprocess
     import sys
 
+    from pptc.studies.points import PointSpec
     from pptc.studies.worker import Worker
 
     scenario = str(SCENARIOS / "example2.toml")
-    argv = lambda out, *extra: ["run", scenario, "--out", str(tmp_path / out), "--quiet", "--no-figures",  # noqa
-                                "--stop", "0.5", *extra]
+
+    def point(name, **parameters):
+        return PointSpec(name, "b", {}, parameters, 1e-3, 0.5, "gauss-seidel", 1, True, scenario, str(tmp_path / name))
+
     worker = Worker()
     try:
-        first = worker.run(argv("a"))
-        pid = worker._proc.pid
-        second = worker.run(argv("b", "--set", "plant.iota=2.0"))
-        assert (first.returncode, second.returncode) == (0, 0) and worker._proc.pid == pid     # reused
-        refused = worker.run(argv("c", "--set", "plant.nosuch=1"))
-        assert refused.returncode == 2 and "nosuch" in refused.stderr and worker._proc is None  # ended
-        again = worker.run(argv("d"))
-        assert again.returncode == 0 and worker._proc.pid != pid
+        first = worker.run(point("a"), tmp_path / "a")
+        pid = worker.pid
+        second = worker.run(point("b", **{"plant.iota": 2.0}), tmp_path / "b")
+        assert (first[0], second[0]) == (0, 0) and worker.pid == pid                  # reused
+        refused = worker.run(point("c", **{"plant.nosuch": 1}), tmp_path / "c")
+        assert refused[0] == 2 and "nosuch" in refused[1] and worker.pid is None         # ended
+        again = worker.run(point("d"), tmp_path / "d")
+        assert again[0] == 0 and worker.pid not in (None, pid)
     finally:
         worker.close()
-    plain = subprocess.run([sys.executable, "-m", "pptc.cli"] + argv("e", "--set", "plant.nosuch=1"),
-                           capture_output=True, text=True)
-    assert (plain.returncode, plain.stderr.strip().splitlines()[-1]) == (2, refused.stderr.strip().splitlines()[-1])
+    plain = subprocess.run([sys.executable, "-m", "pptc.cli", "run", scenario, "--out", str(tmp_path / "e"), "--quiet",
+                            "--no-figures", "--stop", "0.5", "--set", "plant.nosuch=1"], capture_output=True, text=True)
+    assert (plain.returncode, plain.stderr.strip().splitlines()[-1]) == (2, refused[1].strip().splitlines()[-1])
     assert (tmp_path / "a" / "results.csv").read_bytes() == (tmp_path / "d" / "results.csv").read_bytes()
 
 

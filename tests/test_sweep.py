@@ -2,6 +2,7 @@
 
 import csv
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -70,16 +71,10 @@ def test_points_of_a_study(study_file):
 
 
 def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, built_fmus, capsys, monkeypatch):
-    import pptc.studies.worker as sweep_worker
-
     out = tmp_path / "out"
-    reaped = []
-    real_reap = sweep_worker.reap
-    monkeypatch.setattr(sweep_worker, "reap", lambda procs: reaped.extend(procs) or real_reap(procs))
     assert main(["sweep", str(study_file), "--workers", "2", "--out", str(out)]) == 0
-    # the workers (two, plus one started again after the failed point) were told to end without
-    # waiting, and reaped once the table and figures were written: none is left running
-    assert len(reaped) >= 2 and all(p is None or p.returncode is not None for p in reaped)
+    # the workers (two, plus one started again after the failed point) have ended: none is left running
+    assert not _children_running(os.getpid(), "pptc.cli.worker")
     rows = _table(out / "points.csv")
     assert len(rows) == 9
     bad = rows[0]
@@ -142,6 +137,20 @@ def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus):
     assert main(["sweep", str(study_file), "--out", str(out), "--quiet", "--no-figures"]) == 0
     assert json.loads(victim.read_text())["status"] in ("ok", "bound_violated", "error")
     assert {p: p.stat().st_mtime_ns for p in others} == others
+
+
+def _children_running(pid: int, program: str) -> list[int]:
+    """Live child processes of ``pid`` whose command line names ``program`` (Linux /proc), zombies excluded."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmdline = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z" and program in cmdline:
+            found.append(int(stat.parent.name))
+    return found
 
 
 def _session_members(sid: int) -> list[int]:

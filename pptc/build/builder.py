@@ -32,6 +32,7 @@ from pathlib import Path
 from ..errors import OutputError
 from .bytecode import add_bytecode
 from .fmudir import ensure_folder, source_folder
+from .unload_hook import disable_unload_hook
 from .variants import FmuVariant, check_fmi
 
 __all__ = ["build_fmu", "source_hash", "VARIANT_FILE"]
@@ -129,6 +130,7 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
                                                                                            "layer")]
         try:
             _run_builder(stage / f"{modules['script']}.py", stage, partial, project, fmi)
+            disable_unload_hook(partial)
             add_bytecode(partial)
             partial.replace(target)
         finally:

@@ -82,7 +82,7 @@ def command(args) -> int:
 
 
 def _find_max_step(args, study, out: Path) -> None:
-    from ..studies.engine import find_max_step
+    from ..studies.max_step import find_max_step
 
     ms = study.max_step
     if not args.quiet:
@@ -106,7 +106,7 @@ def _find_max_step(args, study, out: Path) -> None:
 
 def _run_study(args, study, out: Path) -> None:
     from ..build import BUILTIN_NAMES
-    from ..studies.engine import run_study
+    from ..studies.sweep import run_study
 
     rows = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
                      builtin_fmus=BUILTIN_NAMES, figures=not args.no_figures)

@@ -4,10 +4,10 @@
   holds a comma, a quote or a line break; floats are written with ``repr``, the shortest form
   that reads back exactly), or, when every column is a number, a chunk at a time by
   :func:`pptc.results.rowformat.format_rows`, which gives the same bytes.
-- Complete lines are collected in memory and written with one ``os.write`` per flush, at least
-  every :data:`FLUSH_ROWS` rows and every :data:`FLUSH_SECONDS` of wall time, the latter also
-  from a thread of its own while the run waits in an FMU call (:meth:`ResultsWriter.start_flushing`):
-  a process that dies loses at most that much, and the file always ends with a complete row.
+- Complete lines are collected in memory and written with one ``os.write`` per flush, every
+  :data:`FLUSH_ROWS` rows, and every :data:`FLUSH_SECONDS` of wall time by a thread of its own,
+  also while the run waits in an FMU call (:meth:`ResultsWriter.start_flushing`): a process
+  that dies loses at most that much, and the file always ends with a complete row.
 - A failed write (a full disk, an I/O error) truncates the file back to its last complete row
   and raises :class:`ResultsWriteError` with one line.
 - The file is opened without following a symbolic link.
@@ -88,8 +88,8 @@ class ResultsWriter:
         self.flush()
 
     def add(self, row) -> None:
-        """Append one row; flushed by count and by wall time (under the lock: the flush thread,
-        :meth:`start_flushing`, may write at the same time)."""
+        """Append one row; written every :data:`FLUSH_ROWS` rows here, and every :data:`FLUSH_SECONDS`
+        by the flush thread (:meth:`start_flushing`), which may write at the same time (the lock)."""
         with self._lock:
             if self.error is not None:          # the flush thread met it: the run stops here
                 raise self.error
@@ -101,7 +101,7 @@ class ResultsWriter:
                 self._format(row)
                 waiting = len(self._pending)
             self.rows += 1
-            if waiting >= FLUSH_ROWS or time.monotonic() - self._last >= FLUSH_SECONDS:
+            if waiting >= FLUSH_ROWS:
                 self.flush()
 
     def start_flushing(self) -> None:
@@ -128,7 +128,7 @@ class ResultsWriter:
             self._flusher = None
 
     def poll(self) -> None:
-        """Flush if rows have waited :data:`FLUSH_SECONDS` (called between rows)."""
+        """Flush if rows have waited :data:`FLUSH_SECONDS` (the flush thread's check)."""
         with self._lock:
             if (self._pending or self._numbers) and time.monotonic() - self._last >= FLUSH_SECONDS:
                 self.flush()

@@ -1,6 +1,8 @@
 """Design studies (``pptc sweep``): many independent co-simulations of a base scenario.
 
-- :mod:`pptc.studies.engine` - the points of a study run by a local pool of worker processes
-  or on a Dask cluster; the table and figures; the safe-step scan (``--find-max-step``);
-- :mod:`pptc.studies.worker` - a worker process that runs many points one after the other.
+- :mod:`pptc.studies.sweep` - :func:`run_study`: every point of a study, its table and figures;
+- :mod:`pptc.studies.max_step` - :func:`find_max_step`: the safe communication step, by a scan;
+- :mod:`pptc.studies.points` - a point's typed description, running it, its table row;
+- :mod:`pptc.studies.pool` - where the points run: a local pool of workers, or a Dask cluster;
+- :mod:`pptc.studies.worker` - the worker processes (their program: ``python -m pptc.cli.worker``).
 """

@@ -1,36 +1,39 @@
-"""A worker process that runs many study points, one after the other, each as ``pptc run`` would.
+"""Worker processes that run study points (:func:`pptc.studies.points.run_point_here`).
 
-A study's points used to start a new ``python -m pptc.cli run`` each (start-up, imports, the
-build check's imports, about 200 ms beyond the point's loop). A :class:`Worker` keeps one such
-process: it reads a command line (JSON, one per line) on stdin, runs it with
-``pptc.cli.main`` in-process - new FMU instances, extracted afresh, for every point - and answers
-``{"returncode": ..., "stderr": ...}`` on stdout: what :func:`subprocess.run` would have given.
+pythonfmu runs every FMU of a process in its one interpreter, so each point runs in a process
+that runs no other co-simulation at the same time. A :class:`Worker` keeps one such process for
+many points, one after the other (fresh FMU instances for each): it reads a
+:class:`~pptc.studies.points.PointSpec` (JSON, one per line) on stdin, runs it, and answers
+``{"returncode": ..., "stderr": ...}`` on stdout. After a point that did not end with an exit code
+in :data:`~pptc.studies.points.REUSE_AFTER` the process ends; the next point starts a new one, so
+no point runs after a failed FMU in the same interpreter. A worker that dies (a crash) or does not
+answer within a point's time limit plus :data:`~pptc.studies.points.KILL_MARGIN_S` is reported
+as a subprocess would be (a negative exit code).
 
-A point that did not end with exit code 0 or 3 (an FMU error, a refused point, an interruption)
-ends the process after answering; the next point starts a new one, so no point runs after a
-failed FMU in the same interpreter. A worker that dies (a crash) answers with its negative exit
-code and the end of its stderr, as a subprocess would.
+:func:`serve` is the worker's side; its program is ``python -m pptc.cli.worker``
+(:mod:`pptc.cli.worker`, which makes SIGTERM stop a point as Ctrl-C does, as ``pptc`` does);
+with ``--once`` it runs the one point given on stdin and exits with its code (a Dask worker's point).
 """
 
 from __future__ import annotations
 
-import io
 import json
+import select
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 import traceback
-from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
 
-__all__ = ["Worker", "REUSE_AFTER", "reap"]
+from .points import KILL_MARGIN_S, REUSE_AFTER, PointSpec, run_point_here
 
-REUSE_AFTER = (0, 3)
-"""Exit codes after which the worker process runs the next point."""
+__all__ = ["Worker", "reap", "run_in_subprocess", "serve"]
 
 
-class _Completed:
-    def __init__(self, returncode: int, stderr: str) -> None:
-        self.returncode, self.stderr, self.stdout = returncode, stderr, ""
+def _command(once: bool = False) -> list[str]:
+    return [sys.executable, "-m", "pptc.cli.worker"] + (["--once"] if once else [])
 
 
 class Worker:
@@ -38,30 +41,53 @@ class Worker:
 
     def __init__(self) -> None:
         self._proc = None
+        self._err = None
 
-    def run(self, argv: list[str]) -> _Completed:
-        """``argv`` as for ``python -m pptc.cli`` (``["run", scenario, ...]``)."""
+    @property
+    def pid(self) -> int | None:
+        """The worker process's id, or None when none runs."""
+        return None if self._proc is None or self._proc.poll() is not None else self._proc.pid
+
+    def _start(self) -> subprocess.Popen:
         if self._proc is None or self._proc.poll() is not None:
             self._err = tempfile.TemporaryFile("w+")      # a file: what the FMUs write never blocks
-            self._proc = subprocess.Popen([sys.executable, "-m", "pptc.studies.worker"], stdin=subprocess.PIPE,
-                                          stdout=subprocess.PIPE, stderr=self._err, text=True, bufsize=1)
-        proc = self._proc
+            self._proc = subprocess.Popen(_command(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                          stderr=self._err, text=True, bufsize=1)
+        return self._proc
+
+    def run(self, spec: PointSpec, work: Path) -> tuple[int, str, bool]:
+        """Run ``spec`` into ``work`` in the worker process: (exit code, message, killed after its time limit)."""
+        proc = self._start()
+        timeout = None if spec.time_limit is None else spec.time_limit + KILL_MARGIN_S
         try:
-            proc.stdin.write(json.dumps(argv) + "\n")
+            proc.stdin.write(json.dumps({"spec": json.loads(spec.to_json()), "work": str(work)}) + "\n")
             proc.stdin.flush()
-            line = proc.stdout.readline()
+            line = _read_line(proc, timeout)
         except (BrokenPipeError, OSError):
             line = ""
-        if not line:                        # the process died: report it as subprocess.run would
+        killed = line is None
+        if killed:
+            proc.kill()
+        if not line:                        # the process died or was killed: report it as subprocess.run would
             code = proc.wait()
             self._err.seek(0)
             err = self._err.read()
             self._proc = None
-            return _Completed(code if code != 0 else 1, err)
+            return (code if code != 0 else 1), err, killed
         answer = json.loads(line)
         if answer["returncode"] not in REUSE_AFTER:
             self.close()
-        return _Completed(answer["returncode"], answer["stderr"])
+        return answer["returncode"], answer["stderr"], False
+
+    def terminate(self) -> None:
+        """Ask the point it runs to stop (SIGTERM, which the worker's program takes as Ctrl-C): it
+        ends at its next communication point."""
+        proc = self._proc
+        if proc is not None and proc.poll() is None:
+            try:
+                proc.send_signal(signal.SIGTERM)
+            except OSError:
+                pass
 
     def close(self, wait: bool = True):
         """End the process: its stdin closes and it exits after the point it runs.
@@ -80,6 +106,19 @@ class Worker:
         return proc
 
 
+def _read_line(proc, timeout: float | None):
+    """The next line of the worker's answer; "" when it ended, None when ``timeout`` passed first."""
+    if timeout is not None:
+        deadline = time.monotonic() + timeout
+        while True:
+            ready, _, _ = select.select([proc.stdout], [], [], max(0.0, min(1.0, deadline - time.monotonic())))
+            if ready:
+                break
+            if time.monotonic() >= deadline:
+                return None
+    return proc.stdout.readline()
+
+
 def reap(procs, timeout: float = 30) -> None:
     """Wait for worker processes told to end (:meth:`Worker.close`); kill those that do not."""
     for proc in procs:
@@ -92,30 +131,46 @@ def reap(procs, timeout: float = 30) -> None:
             proc.wait()
 
 
-def _serve() -> None:
-    from pptc.cli.main import main
+def run_in_subprocess(spec: PointSpec, work: Path) -> tuple[int, str, bool]:
+    """Run ``spec`` into ``work`` in a process of its own (a Dask worker's point): as :meth:`Worker.run`."""
+    timeout = None if spec.time_limit is None else spec.time_limit + KILL_MARGIN_S
+    message = json.dumps({"spec": json.loads(spec.to_json()), "work": str(work)}) + "\n"
+    proc = subprocess.Popen(_command(once=True), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = proc.communicate(message, timeout=timeout)
+        killed = False
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        killed = True
+    if killed or not out.strip():
+        return proc.returncode, err, killed
+    answer = json.loads(out.strip().splitlines()[-1])
+    return answer["returncode"], answer["stderr"], False
 
+
+def _answer(line: str) -> dict:
+    request = json.loads(line)
+    try:
+        code, message = run_point_here(PointSpec(**request["spec"]), Path(request["work"]))
+    except KeyboardInterrupt:
+        code, message = 130, "interrupted"
+    except BaseException:  # noqa: BLE001 - as an uncaught exception ends ``pptc run``
+        code, message = 1, traceback.format_exc()
+    return {"returncode": code, "stderr": message}
+
+
+def serve(once: bool = False) -> int:
+    """The worker's side: answer points read on stdin until it closes (or one, with ``once``);
+    returns the last point's exit code."""
+    code = 0
     for line in sys.stdin:
-        argv = json.loads(line)
-        err = io.StringIO()
-        try:
-            with redirect_stderr(err), redirect_stdout(io.StringIO()):
-                code = main(argv)
-        except SystemExit as exc:           # argparse and friends
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-            if not isinstance(exc.code, (int, type(None))):
-                err.write(f"{exc.code}\n")
-        except KeyboardInterrupt:
-            err.write("KeyboardInterrupt\n")
-            code = 130
-        except BaseException:  # noqa: BLE001 - as an uncaught exception ends ``python -m pptc.cli``
-            err.write(traceback.format_exc())
-            code = 1
-        sys.stdout.write(json.dumps({"returncode": code, "stderr": err.getvalue()}) + "\n")
+        answer = _answer(line)
+        sys.stdout.write(json.dumps(answer) + "\n")
         sys.stdout.flush()
-        if code not in REUSE_AFTER:
-            return
+        code = answer["returncode"]
+        if once or code not in REUSE_AFTER:
+            break
+    return code
 
-
-if __name__ == "__main__":
-    _serve()

@@ -1,0 +1,111 @@
+"""A scenario made ready to run: its FMUs built (or found up to date) and checked against it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..build import build_builtin, build_description
+from ..config.scenario import Scenario
+from ..errors import BuildError, ConfigurationError
+from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
+from ..master.fmu import load_model_description, start_time_problem
+
+__all__ = ["PreparedRun", "prepare_run", "resolve_fmus"]
+
+
+def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
+    """FMU file per instance; built-in FMUs and plant descriptions are built (or found up to date) in fmus/.
+
+    Raises
+    ------
+    pptc.errors.ConfigurationError
+        For a mistake in a plant description (``where`` names the instance's ``fmu`` key).
+    """
+    paths, built = {}, {}
+    for inst in scenario.instances:
+        if inst.builtin:
+            key = (inst.builtin, inst.fmi)
+            if key not in built:
+                built[key] = build_builtin(inst.builtin, inst.fmi, log)
+            paths[inst.name] = built[key]
+        elif inst.description is not None:
+            try:
+                paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi)
+            except BuildError as exc:
+                raise ConfigurationError(str(exc), f"instances.{inst.name}.fmu") from None
+        else:
+            paths[inst.name] = inst.fmu_path
+    return paths
+
+
+def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
+    """The recorded variables, and for each one not listed in ``output.record`` the scenario key
+    that asked for it (``analysis[0].e1`` ...), for error messages."""
+    origin = {}
+    if scenario.record is not None:
+        record = list(scenario.record)
+    else:
+        record = []
+        for inst in scenario.instances:
+            md = load_model_description(paths[inst.name])
+            record += [f"{inst.name}.{v.name}" for v in md.modelVariables if v.causality == "output"]
+    for i, loop in enumerate(scenario.analysis):
+        for key, value in loop.signals.items():
+            names = value if isinstance(value, list) else [value]
+            for j, name in enumerate(names):
+                if name not in record:
+                    origin[len(record)] = f"analysis[{i}].{key}" + (f"[{j}]" if isinstance(value, list) else "")
+                    record.append(name)
+    return record, origin
+
+
+@dataclass
+class PreparedRun:
+    """A scenario checked against its FMUs, ready to run (nothing written yet)."""
+
+    scenario: Scenario
+    paths: dict
+    record: list
+    sim: CoSimulation
+    log: FmuLog
+
+
+def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
+    """Build missing built-in FMUs and validate the scenario against the model descriptions.
+
+    Raises
+    ------
+    pptc.errors.ConfigurationError
+        Naming the scenario file and the key at fault.
+    """
+    try:
+        return _prepare(scenario, log)
+    except ConfigurationError as exc:
+        raise exc.at(file=scenario.source)
+
+
+def _prepare(scenario: Scenario, log) -> PreparedRun:
+    paths = resolve_fmus(scenario, log)
+    record, origin = _record_list(scenario, paths)
+    system = System(
+        instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start, i.no_feedthrough)
+                        for i in scenario.instances),
+        connections=tuple(Connection(a, b) for a, b in scenario.connections),
+        record=tuple(record),
+    )
+    fmu_log = FmuLog()
+    try:
+        sim = CoSimulation(system, scenario.order, fmu_log)
+    except ConfigurationError as exc:
+        where = exc.where or ""
+        if where.startswith("output.record[") and where.endswith("]"):
+            index = where[len("output.record["):-1]
+            if index.isdigit() and int(index) in origin:
+                exc.key = origin[int(index)]
+        raise
+    for inst in scenario.instances:     # pythonfmu3's FMI 3.0 FMUs start at t = 0 (pptc.master.fmu)
+        problem = start_time_problem(inst.name, paths[inst.name], sim.model_description(inst.name), scenario.start)
+        if problem:
+            raise ConfigurationError(problem, "experiment.start")
+    return PreparedRun(scenario, paths, record, sim, fmu_log)

@@ -1,0 +1,187 @@
+"""A study point: its typed description, running it as ``pptc run`` would, and its table row.
+
+A point runs into a work folder of its own, renamed to ``points/<id>`` when it is complete, so
+that two runs of one point (a scheduler may start a task twice) never mix their files: the first
+complete one is kept. An interrupted point is run again next time; a point whose
+``points/<id>/summary.json`` exists otherwise is not.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import uuid
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from ..results.summary import sweep_values
+
+__all__ = ["PointSpec", "point_spec", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
+           "table_row", "KILL_MARGIN_S", "REUSE_AFTER"]
+
+KILL_MARGIN_S = 30.0
+"""Seconds beyond a point's time limit before its process is killed (its own limit ends it first)."""
+
+REUSE_AFTER = (0, 3)
+"""Exit codes after which a worker process runs the next point (ok, bound violated): after any
+other (an FMU error, a refused point, an interruption) its interpreter is not trusted with another."""
+
+
+@dataclass(frozen=True)
+class PointSpec:
+    """Everything a worker needs to run one point (plain data: JSON and pickle travel)."""
+
+    id: str
+    block: str
+    coordinates: dict
+    parameters: dict
+    step: float
+    stop: float
+    order: str
+    decimation: int
+    keep_results: bool
+    scenario: str
+    out_dir: str
+    time_limit: float | None = None
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self))
+
+    @classmethod
+    def from_json(cls, text: str) -> "PointSpec":
+        return cls(**json.loads(text))
+
+
+def point_spec(study, point, out_dir: Path) -> PointSpec:
+    """The :class:`PointSpec` of ``point`` of ``study`` in the study folder ``out_dir``."""
+    return PointSpec(point.id, point.block, dict(point.coordinates), dict(point.parameters), point.step, study.stop,
+                     study.order, study.decimation, study.keep_results, str(study.scenario_path),
+                     str(Path(out_dir) / "points" / point.id), study.time_limit)
+
+
+def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
+    """Run ``spec`` into the folder ``work`` in this process, as ``pptc run --quiet --no-figures``
+    would; returns (exit code, the one line ``pptc run`` would print on stderr, or "")."""
+    from ..build import BUILTIN_NAMES
+    from ..config.scenario import load_scenario
+    from ..errors import PptcError
+    from ..runner import choose_out_dir, prepare_run, release, run_scenario
+
+    try:
+        scenario = load_scenario(spec.scenario, BUILTIN_NAMES).with_overrides(
+            step=spec.step, stop=spec.stop, order=spec.order, decimation=spec.decimation)
+        scenario = scenario.with_parameters(spec.parameters)
+        prepared = prepare_run(scenario, lambda *_: None)
+        out_dir = choose_out_dir(scenario, str(work), False)
+    except PptcError as exc:
+        return exc.exit_code, f"pptc run: error: {exc}"
+    try:
+        outcome = run_scenario(scenario, out_dir, quiet=True, figures=False, prepared=prepared,
+                               time_limit=spec.time_limit, command=f"pptc sweep point {spec.id}")
+    except PptcError as exc:
+        return exc.exit_code, f"pptc run: error: {exc}"
+    finally:
+        release(out_dir)
+    s = outcome.summary
+    return outcome.exit_code, "" if outcome.status == "ok" else f"pptc run {scenario.name}: {outcome.status}: " \
+                                                               f"{s.get('message', '')}"
+
+
+def read_summary(folder: Path):
+    """A point's summary.json, or None when it is missing, truncated or not a summary."""
+    try:
+        data = json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and isinstance(data.get("status"), str) else None
+
+
+def finished(folder: Path) -> bool:
+    """Done, and not to be run again: a readable summary of a run that was not interrupted (a
+    truncated or unreadable one, left by a process that died, means: run it again)."""
+    summary = read_summary(folder)
+    return summary is not None and summary.get("status") != "interrupted"
+
+
+def clean_stale(points_dir: Path) -> int:
+    """Remove the work folders (``.<id>.<pid>.<tag>``) of processes no longer alive."""
+    removed = 0
+    try:
+        entries = list(Path(points_dir).iterdir())
+    except OSError:
+        return 0
+    for entry in entries:
+        parts = entry.name.split(".")
+        if len(parts) == 4 and parts[0] == "" and parts[2].isdigit() and entry.is_dir():
+            try:
+                os.kill(int(parts[2]), 0)
+                continue                    # alive (or not ours to ask)
+            except ProcessLookupError:
+                pass
+            except OSError:
+                continue
+            shutil.rmtree(entry, ignore_errors=True)
+            removed += 1
+    return removed
+
+
+def table_row(spec: PointSpec, summary: dict) -> dict:
+    """The table row of a point: its varied values and the summary's metrics."""
+    row = {"point": spec.id, "block": spec.block, **spec.coordinates,
+           **{f"set {k}": v for k, v in spec.parameters.items()}, "step": spec.step}
+    row.update(sweep_values(summary))
+    ratio = row.get("max_bound_ratio")
+    row["funnel_held"] = row["status"] == "ok" and ratio is not None and ratio < 1.0
+    return row
+
+
+def _interrupted(code: int) -> bool:
+    return code in (130, -signal.SIGINT, -signal.SIGTERM)
+
+
+def _record(spec: PointSpec, work: Path, code: int, message: str, killed: bool) -> None:
+    """Write the point's summary.json into ``work``: the run's own, with its exit code, or why it has none."""
+    work.mkdir(parents=True, exist_ok=True)
+    done = work / "summary.json"
+    if done.is_file():
+        summary = json.loads(done.read_text(encoding="utf-8"))
+    else:                       # refused before running: record why, so that it is not run again
+        summary = {"status": "error", "message": message or f"exit code {code}"}
+    summary["exit_code"] = code
+    if code < 0:                # killed by a signal: keep what it said, for the record
+        summary["stderr_tail"] = message[-2000:]
+    if killed:
+        summary.update(status="timed_out", message=f"killed: still running {KILL_MARGIN_S:g} s after its time "
+                                                   f"limit of {spec.time_limit:g} s")
+    done.write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    if not spec.keep_results:
+        (work / "results.csv").unlink(missing_ok=True)
+
+
+def run_point(spec: PointSpec, execute) -> dict:
+    """Run one point (unless done) with ``execute(spec, work) -> (exit code, message, killed)`` and
+    return its table row (see the module docstring)."""
+    out = Path(spec.out_dir)
+    if not finished(out):
+        work = out.with_name(f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}")
+        try:
+            code, message, killed = execute(spec, work)
+            if _interrupted(code):      # record nothing: the point runs again next time
+                return table_row(spec, {"status": "interrupted", "message": "interrupted", "exit_code": code})
+            _record(spec, work, code, message, killed)
+            if not finished(out):
+                if out.exists():
+                    shutil.rmtree(out)  # an interrupted earlier run
+                try:
+                    work.rename(out)
+                except OSError:         # another run of this point finished first: keep that one
+                    pass
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    summary = read_summary(out)
+    if summary is None:
+        summary = {"status": "error", "message": f"{out}/summary.json: unreadable"}
+    return table_row(spec, summary)

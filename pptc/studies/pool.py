@@ -1,0 +1,82 @@
+"""Where a study's points run: a local pool of worker processes, or a Dask cluster.
+
+Both run the same :func:`pptc.studies.points.run_point`; locally a thread per worker keeps one
+:class:`~pptc.studies.worker.Worker` process for its points, on Dask each point runs in a process
+of its own (:func:`~pptc.studies.worker.run_in_subprocess`; the function is shipped to the
+workers, which need this project installed and the study's files at the same paths). On Ctrl-C
+or SIGTERM the points not started are dropped and the running ones stop at their next
+communication point (recorded as interrupted: they run again next time). A Ctrl-C in a terminal
+reaches the workers itself (the whole process group gets it); a SIGTERM to ``pptc sweep`` alone
+is passed on to them.
+"""
+
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor, as_completed
+
+from ..errors import InputError
+from .points import run_point
+from .worker import Worker, run_in_subprocess
+
+__all__ = ["execute", "run_point_on_dask"]
+
+
+def run_point_on_dask(spec) -> dict:
+    """The point function shipped to Dask workers."""
+    return run_point(spec, run_in_subprocess)
+
+
+def _on_dask(specs, scheduler: str, progress):
+    from dask.distributed import Client
+    from dask.distributed import as_completed as dask_completed
+
+    try:
+        client = Client(scheduler, timeout=10)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+    with client:
+        futures = client.map(run_point_on_dask, specs, pure=False)
+        for fut in dask_completed(futures):
+            progress()
+            yield fut.result()
+
+
+def execute(specs, workers: int, scheduler: str | None, progress, ending: list | None = None):
+    """Yield table rows as points finish, with the local pool or a Dask cluster.
+
+    ``ending``: a list to which the local worker processes are added when they are told to end,
+    without waiting for them (the caller reaps them: :func:`pptc.studies.worker.reap`); without
+    it they are waited for here."""
+    if scheduler:
+        yield from _on_dask(specs, scheduler, progress)
+        return
+    local, started = threading.local(), []
+
+    def start_worker():
+        local.worker = Worker()
+        started.append(local.worker)
+
+    def run_here(spec):
+        return run_point(spec, local.worker.run)
+
+    pool = ThreadPoolExecutor(max_workers=max(1, workers), initializer=start_worker)
+    futures = []
+    try:
+        futures = [pool.submit(run_here, s) for s in specs]
+        for fut in as_completed(futures):
+            progress()
+            yield fut.result()
+    except BaseException as exc:
+        for fut in futures:             # the points not started are dropped
+            fut.cancel()
+        if isinstance(exc, KeyboardInterrupt) and str(exc) == "SIGTERM":
+            for worker in started:      # sent to this process alone: the running points are told too
+                worker.terminate()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for worker in started:
+            proc = worker.close(wait=ending is None)
+            if ending is not None:
+                ending.append(proc)
