@@ -1,11 +1,22 @@
 """Shared fixtures: the FMUs are built once per test worker into a temporary folder.
 
 ``PPTC_FMU_DIR`` points there too, so that ``pptc run`` in the tests uses (and, if
-needed, builds) the built-in FMUs in that folder, never in the working tree.
+needed, builds) the built-in FMUs in that folder, never in the working tree; ``PPTC_EXTRACT_DIR``
+points the extraction cache at a folder of the session's.
 """
 
 
 import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def extraction_cache(tmp_path_factory):
+    """The extracted FMUs of this test session go to a folder of its own (``PPTC_EXTRACT_DIR``, seen
+    by the processes the tests start too), not to the user's cache."""
+    folder = tmp_path_factory.mktemp("extracted")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("PPTC_EXTRACT_DIR", str(folder))
+        yield folder
 
 
 @pytest.fixture(scope="session")

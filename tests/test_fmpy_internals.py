@@ -34,8 +34,7 @@ def test_fmpy_still_has_what_the_master_uses(built_fmus):
         assert not problems, "fmpy changed what pptc's master relies on: " + "; ".join(problems)
         assert callable(fmpy_internals.prepared(slave, "fmi2DoStep"))
         assert fmpy_internals.raw(slave, "fmi2DoStep") is not fmpy_internals.prepared(slave, "fmi2DoStep")
-        # the same library's function called with the GIL held (a ctypes.PyDLL function)
-        assert fmpy_internals.raw(slave, "fmi2DoStep", keep_gil=True)._flags_ & ctypes._FUNCFLAG_PYTHONAPI
+        # called releasing the GIL (a CDLL function, not a PyDLL one): an FMU's own threads may call into Python
         assert not fmpy_internals.raw(slave, "fmi2DoStep")._flags_ & ctypes._FUNCFLAG_PYTHONAPI
         slave.freeLibrary()
     finally:

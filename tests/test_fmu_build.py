@@ -149,37 +149,3 @@ def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.count(" 51") == len(built_fmus), out.stdout
-
-
-def test_each_fmu_ships_checked_bytecode_of_its_sources(built_fmus):
-    """Every Python file has a checked-hash pyc for this interpreter beside it (PEP 552: flags 0b11,
-    the source's hash), so a fresh extraction compiles nothing and an edited source is recompiled."""
-    import importlib.util
-
-    tag = sys.implementation.cache_tag
-    for name, path in built_fmus.items():
-        with zipfile.ZipFile(path) as z:
-            files = set(z.namelist())
-            sources = [f for f in files if f.startswith("resources/") and f.endswith(".py")]
-            assert sources, name
-            for src in sources:
-                folder, base = src.rsplit("/", 1)
-                pyc = f"{folder}/__pycache__/{base[:-3]}.{tag}.pyc"
-                assert pyc in files, (name, src)
-                data = z.read(pyc)
-                assert data[:4] == importlib.util.MAGIC_NUMBER
-                assert int.from_bytes(data[4:8], "little") == 0b11          # hash-based, checked
-                assert data[8:16] == importlib.util.source_hash(z.read(src)), (name, src)
-
-
-def test_shipped_bytecode_is_unoptimized_whatever_the_builder_runs_with(tmp_path):
-    """A build under python -OO still ships the plain bytecode (docstrings kept) under the plain name."""
-    import marshal
-
-    out = tmp_path / "fmus"
-    subprocess.run([sys.executable, "-OO", "-m", "pptc.cli", "build", "--only", "PptcPlantExample2", "--out",
-                    str(out), "--force", "--quiet"], check=True, capture_output=True)
-    with zipfile.ZipFile(out / "PptcPlantExample2.fmu") as z:
-        name = next(n for n in z.namelist() if n.endswith(".pyc") and "/pptcfmu_plant_fmu_" in n)
-        code = marshal.loads(z.read(name)[16:])
-    assert isinstance(code.co_consts[0], str) and "Plant FMU" in code.co_consts[0]

@@ -57,7 +57,10 @@ def _rows_complete(path: Path):
 
 
 def _leftovers(pid):
-    return list(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{pid}-*"))
+    """Extraction folders process ``pid`` left half made (in the extraction cache) or temporary ones."""
+    from pptc.master.extraction import cache_root
+
+    return list(cache_root().glob(f".tmp-{pid}-*")) + list(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{pid}-*"))
 
 
 # -- 14. NaN and infinity ---------------------------------------------------------------------------
@@ -275,43 +278,6 @@ def test_a_truncated_point_summary_is_run_again(tmp_path, third_party_fmus):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads((point / "summary.json").read_text())["status"] == "ok"
-
-
-def test_a_finished_run_leaves_no_extraction_folder(tmp_path, built_fmus):
-    """The extracted FMUs are removed in the background (pptc.master.archive.remove_extraction),
-    and the process waits for that before it exits: none is left behind."""
-    scenarios = Path(__file__).resolve().parent.parent / "scenarios"
-    proc = _start(scenarios / "example2.toml", tmp_path / "run", "--stop", "0.2")
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
-    assert _leftovers(proc.pid) == []
-
-
-def test_background_removals_are_waited_for(tmp_path):
-    from pptc.master.archive import finish_removals, remove_extraction
-
-    folders = []
-    for i in range(5):
-        folder = tmp_path / f"pptc-fmu-x-{i}" / "resources"
-        folder.mkdir(parents=True)
-        for j in range(50):
-            (folder / f"{j}.py").write_text("x = 1\n")
-        folders.append(folder.parent)
-        remove_extraction(folder.parent)
-    finish_removals()
-    assert not any(f.exists() for f in folders)
-
-
-def test_waiting_for_removals_keeps_to_its_timeout(monkeypatch, tmp_path):
-    """finish_removals(timeout) waits that long in all, not per folder (a hung temporary file system)."""
-    from pptc.master import archive
-
-    monkeypatch.setattr(archive.shutil, "rmtree", lambda *a, **k: time.sleep(3))
-    for i in range(4):
-        archive.remove_extraction(tmp_path / f"x{i}")
-    t0 = time.monotonic()
-    archive.finish_removals(timeout=0.5)
-    assert time.monotonic() - t0 < 1.5
 
 
 def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypatch):

@@ -344,18 +344,16 @@ def test_malformed_archives_are_refused_in_one_line(tmp_path, third_party_fmus, 
 
 @pytest.mark.parametrize("how", ARCHIVE_CASES)
 def test_malformed_archives_in_a_run_leave_nothing(tmp_path, capsys, monkeypatch, third_party_fmus, how):
-    import tempfile
+    """Refused before anything is extracted: the extraction cache gains nothing, not even half a folder."""
+    from pptc.master.extraction import cache_root
 
-    from pptc.master.archive import finish_removals
-
-    finish_removals()           # folders of earlier tests in this process still being removed
     bad = tmp_path / f"bad-{how}.fmu"
     _corrupt(third_party_fmus["source"], bad, how)
     path = tmp_path / "s.toml"
     path.write_text(f'[experiment]\nstop = 0.1\nstep = 0.01\n[instances.src]\nfmu = "{bad}"\n')
-    before = set(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{os.getpid()}-*"))
+    before = set(cache_root().iterdir()) if cache_root().is_dir() else set()
     refused(capsys, tmp_path, monkeypatch, ["run", str(path), "--no-figures"], str(bad))
-    assert set(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{os.getpid()}-*")) == before
+    assert (set(cache_root().iterdir()) if cache_root().is_dir() else set()) == before
 
 
 def test_the_good_archive_passes(third_party_fmus):

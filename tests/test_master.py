@@ -8,7 +8,6 @@ import pytest
 
 from pptc.errors import ConfigurationError, FmuCallError
 from pptc.master import Connection, CoSimulation, Experiment, InstanceSpec, System
-from pptc.master.archive import finish_removals
 
 TAU, SLOPE, GAIN, H = 0.5, 1.0, 2.0, 0.01
 
@@ -29,8 +28,7 @@ def _run(system, order, experiment):
         sim.initialize(experiment)
         sim.run(experiment, lambda k, t, vals: rows.append([t] + [vals[s] for s in slots]))
         dirs = [inst.dir for inst in sim.instances.values()]
-    finish_removals()                                       # they are removed in the background
-    assert not any(os.path.exists(d) for d in dirs)        # extracted folders removed
+    assert all(os.path.isdir(d) for d in dirs)             # extracted once, kept for the next run
     return np.array(rows)
 
 
@@ -51,31 +49,6 @@ def test_source_gain_lag_matches_closed_form(third_party_fmus, order):
     # and the continuous answer x = 2s(t - tau) + 2s tau exp(-t/tau), to within the hold's O(h)
     cont = GAIN * SLOPE * (t - TAU + TAU * np.exp(-t / TAU))
     assert np.max(np.abs(rows[:, 1] - cont)) <= 2 * GAIN * SLOPE * H
-
-
-def test_calls_with_and_without_the_gil_give_the_same_run(third_party_fmus, monkeypatch):
-    """pythonfmu FMUs are called keeping the GIL; any other FMU releasing it (fmpy's way): the same rows."""
-    import ctypes
-
-    from pptc.master import fmu
-
-    exp = Experiment(0.0, 0.5, H)
-    flags = []
-    original = fmu.fmpy_internals.raw
-
-    def raw(slave, name, keep_gil=False):
-        func = original(slave, name, keep_gil)
-        flags.append(bool(func._flags_ & ctypes._FUNCFLAG_PYTHONAPI))
-        return func
-
-    monkeypatch.setattr(fmu.fmpy_internals, "raw", raw)
-    kept = _run(_chain(third_party_fmus), "gauss-seidel", exp)
-    assert flags and all(flags)
-    flags.clear()
-    monkeypatch.setattr(fmu, "PYTHONFMU", "not a generation tool")    # as if made by another tool
-    released = _run(_chain(third_party_fmus), "gauss-seidel", exp)
-    assert flags and not any(flags)
-    assert np.array_equal(kept, released)
 
 
 def test_gauss_seidel_stages_follow_the_dependencies(third_party_fmus):

@@ -30,7 +30,6 @@ import zipfile
 from pathlib import Path
 
 from ..errors import OutputError
-from .bytecode import add_bytecode
 from .fmudir import ensure_folder, source_folder
 from .unload_hook import disable_unload_hook
 from .variants import FmuVariant, check_fmi
@@ -131,7 +130,6 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
         try:
             _run_builder(stage / f"{modules['script']}.py", stage, partial, project, fmi)
             disable_unload_hook(partial)
-            add_bytecode(partial)
             partial.replace(target)
         finally:
             partial.unlink(missing_ok=True)

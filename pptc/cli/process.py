@@ -1,10 +1,10 @@
 """What the ``pptc`` command does to its process, and the library never does.
 
 :func:`as_command` makes stdout and stderr safe to write to (a closed pipe loses the text, not the
-exit code), runs the command, turns a Ctrl-C outside a run into exit code 130, and leaves with
-``os._exit`` once everything is flushed and the extracted FMU folders are removed: pythonfmu
-0.7.0's binary tears its interpreter state down from a shared-library destructor at process exit,
-which can abort a process whose results are all written (docs/interop.md, "Process exit").
+exit code), makes SIGTERM stop the command as Ctrl-C does, runs the command, turns a Ctrl-C
+outside a run into exit code 130, and leaves with ``os._exit`` once stdout and stderr are
+flushed: a run abandoned in a hung FMU call leaves a thread in it, and an FMU built by another
+pythonfmu build than ours may still free memory twice at process exit (docs/interop.md).
 """
 
 from __future__ import annotations
@@ -49,8 +49,6 @@ def as_command(main, interrupted: int = 130) -> None:
     """Run ``main()`` as the process's command and exit with the code it returns.
 
     SIGTERM is made to stop the command as Ctrl-C does (a batch system ending the job)."""
-    from ..master.archive import finish_removals
-
     signal.signal(signal.SIGTERM, _terminated)
     for name in ("stdout", "stderr"):
         if getattr(sys, name) is not None:
@@ -64,7 +62,6 @@ def as_command(main, interrupted: int = 130) -> None:
     except KeyboardInterrupt:       # Ctrl-C outside a run (a run handles it itself: exit 130 with a summary)
         print("pptc: interrupted", file=sys.stderr)
         code = interrupted
-    finish_removals()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

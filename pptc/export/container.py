@@ -19,7 +19,7 @@ import tempfile
 from pathlib import Path
 
 from ..config.scenario import Scenario
-from ..master.fmu import load_model_description
+from ..master.modeldesc import load_model_description
 
 __all__ = ["export_container"]
 

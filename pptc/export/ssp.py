@@ -26,7 +26,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..config.scenario import Scenario
-from ..master.fmu import load_model_description
+from ..master.modeldesc import load_model_description
 
 __all__ = ["export_ssp", "build_ssd", "PARAMETER_SET"]
 

@@ -23,7 +23,8 @@ from pathlib import Path
 
 from ..errors import ConfigurationError, FmuCallError
 from .fmilog import FmuLog
-from .fmu import FmuInstance, instance_class, load_model_description
+from .instances import FmuInstance, instance_class
+from .modeldesc import load_model_description
 from .names import hint as closest_hint
 from .schedule import Stage, make_plan
 from .system import ORDERS, Experiment, System, split_name
@@ -262,7 +263,7 @@ class CoSimulation:
     def __enter__(self):
         try:
             for spec in self.system.instances:
-                md = self._descriptions[spec.name].md       # FMI 2.0 or 3.0 (fmu.instance_class)
+                md = self._descriptions[spec.name].md       # FMI 2.0 or 3.0 (instances.instance_class)
                 self.instances[spec.name] = instance_class(md)(spec.name, Path(spec.fmu), self.log, md)
         except BaseException:
             self.close()

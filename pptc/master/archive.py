@@ -20,36 +20,23 @@ Refused, each with a one-line reason:
 - an entry whose data does not match its CRC or whose real size differs from the declared one
   (every entry is read through once, bounded by its declared size).
 
-:func:`extract_fmu` extracts a checked archive into a folder named ``pptc-fmu-<pid>-...`` in the
-temporary directory, removed again if extraction fails; :func:`clean_stale_extractions` removes
-such folders left by processes that died. :func:`remove_extraction` removes a folder that is done
-with in a background thread: on a file system mounted with ``discard`` (this machine's ext4)
-removing one FMU's files takes 30 ms, which a run (or a study point) need not wait for. The
-process waits for those removals when it exits (:func:`finish_removals`, registered with
-``atexit``); a process that dies first leaves them to :func:`clean_stale_extractions`.
+A checked archive is extracted by :mod:`pptc.master.extraction`.
 """
 
 from __future__ import annotations
 
-import atexit
 import os
-import shutil
 import stat
-import tempfile
-import threading
-import time
 import zipfile
 from pathlib import Path, PurePosixPath
 
 from ..errors import UnsafeFmuError
 
-__all__ = ["check_fmu_archive", "extract_fmu", "clean_stale_extractions", "remove_extraction",
-           "finish_removals", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
+__all__ = ["check_fmu_archive", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
 
 _METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
 _MAGIC = {".so": (b"\x7fELF",), ".dll": (b"MZ",),
           ".dylib": (b"\xcf\xfa\xed\xfe", b"\xce\xfa\xed\xfe", b"\xca\xfe\xba\xbe", b"\xfe\xed\xfa\xcf")}
-_PREFIX = "pptc-fmu-"
 
 MAX_UNCOMPRESSED_BYTES = 1 << 30
 """1 GiB: far above any FMU of this project (about 1.6 MB each)."""
@@ -196,67 +183,3 @@ def _read_through(archive, info, name):
     if size != info.file_size:
         raise UnsafeFmuError(f"{name}: entry {info.filename!r} holds {'more' if size > info.file_size else size} "
                              f"bytes, not the {info.file_size} it declares")
-
-
-def extract_fmu(path: Path) -> str:
-    """Extract a checked archive into a new ``pptc-fmu-<pid>-*`` folder; removed if this fails."""
-    folder = tempfile.mkdtemp(prefix=f"{_PREFIX}{os.getpid()}-")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            archive.extractall(folder)
-    except BaseException as exc:
-        shutil.rmtree(folder, ignore_errors=True)
-        if isinstance(exc, Exception):
-            raise UnsafeFmuError(f"{path}: cannot extract: {exc}") from None
-        raise
-    return folder
-
-
-_REMOVALS: list = []
-_REMOVALS_LOCK = threading.Lock()
-
-
-def remove_extraction(folder) -> None:
-    """Remove an extraction folder (of an instance freed) in a background thread; see the module
-    docstring. The process waits for it at exit."""
-    thread = threading.Thread(target=shutil.rmtree, args=(folder,), kwargs={"ignore_errors": True},
-                              name="pptc-remove-extraction", daemon=True)
-    with _REMOVALS_LOCK:
-        if not _REMOVALS:
-            atexit.unregister(finish_removals)
-            atexit.register(finish_removals)
-        _REMOVALS[:] = [t for t in _REMOVALS if t.is_alive()] + [thread]
-    thread.start()
-
-
-def finish_removals(timeout: float = 30.0) -> None:
-    """Wait (at most ``timeout`` seconds in all) for the removals :func:`remove_extraction` started."""
-    with _REMOVALS_LOCK:
-        threads, _REMOVALS[:] = list(_REMOVALS), []
-    deadline = time.monotonic() + timeout
-    for thread in threads:
-        thread.join(max(0.0, deadline - time.monotonic()))
-
-
-def clean_stale_extractions() -> int:
-    """Remove the extraction folders of processes that no longer run; returns how many."""
-    removed = 0
-    root = Path(tempfile.gettempdir())
-    try:
-        entries = list(root.glob(f"{_PREFIX}*-*"))
-    except OSError:
-        return 0
-    for entry in entries:
-        pid = entry.name[len(_PREFIX):].split("-", 1)[0]
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            os.kill(int(pid), 0)
-            continue
-        except ProcessLookupError:
-            pass
-        except OSError:
-            continue
-        shutil.rmtree(entry, ignore_errors=True)
-        removed += 1
-    return removed

@@ -1,14 +1,12 @@
 """The one place the master reaches past fmpy's public API, and the check that it still can.
 
-The hot path calls FMI functions without fmpy's per-call wrappers (see :mod:`pptc.master.fmu`).
+The hot path calls FMI functions without fmpy's per-call wrappers (see :mod:`pptc.master.access`).
 That uses two things fmpy does not document:
 
 - ``FMU2Slave._functions`` / ``FMU3Slave._functions``: fmpy's prepared ctypes function
   objects (with ``argtypes``), by FMI function name;
 - ``slave.dll``: the loaded shared library (a :class:`ctypes.CDLL`), from which a fresh function
-  pointer without ``argtypes`` is taken (``dll[name]`` does not cache); its ``_handle`` and
-  ``_name`` (documented attributes of ctypes' library objects) wrap the same loaded library as a
-  :class:`ctypes.PyDLL` for the functions called with the GIL held (:func:`raw`).
+  pointer without ``argtypes`` is taken (``dll[name]`` does not cache).
 
 Both are checked by :func:`check` against an instance (``tests/test_fmpy_internals.py`` fails
 loudly, naming what changed, when an fmpy release moves them), and ``pyproject.toml`` bounds fmpy
@@ -17,7 +15,7 @@ to the tested range :data:`TESTED`.
 
 from __future__ import annotations
 
-from ctypes import PyDLL, c_int
+from ctypes import c_int
 
 __all__ = ["TESTED", "prepared", "raw", "check"]
 
@@ -30,18 +28,12 @@ def prepared(slave, name: str):
     return slave._functions[name]
 
 
-def raw(slave, name: str, keep_gil: bool = False):
+def raw(slave, name: str):
     """``name`` from the FMU's shared library as a new function pointer without ``argtypes``;
     call it only with ctypes objects of exactly the FMI types (nothing is converted). Returns an
-    ``int`` status (fmi2Status / fmi3Status).
-
-    ``keep_gil``: the call does not release the GIL (as a :class:`ctypes.PyDLL` function), for an
-    FMU whose functions run Python code of this interpreter and take the GIL themselves in the
-    calling thread (pythonfmu's): releasing it only for them to take it back costs two GIL hand-overs
-    per call. Never for other FMUs: one that runs threads of its own which call back into Python
-    (the logger) while the call waits for them would deadlock."""
-    dll = slave.dll
-    func = (PyDLL(dll._name, handle=dll._handle) if keep_gil else dll)[name]
+    ``int`` status (fmi2Status / fmi3Status). The call releases the GIL, as every ctypes call of a
+    :class:`ctypes.CDLL` does: an FMU may run threads of its own that call back into Python."""
+    func = slave.dll[name]
     func.restype = c_int
     return func
 
@@ -63,7 +55,4 @@ def check(slave, names=("fmi2DoStep",)) -> list[str]:
                 dll[name]
             except (AttributeError, KeyError, TypeError) as exc:
                 problems.append(f"{type(slave).__name__}.dll[{name!r}] fails: {exc}")
-        for attr in ("_handle", "_name"):
-            if not hasattr(dll, attr):
-                problems.append(f"{type(slave).__name__}.dll has no {attr} (to call with the GIL held)")
     return problems

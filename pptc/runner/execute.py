@@ -36,7 +36,6 @@ from pathlib import Path
 from ..config.scenario import Scenario
 from ..errors import FmuCallError, ResultsWriteError
 from ..master import Experiment
-from ..master.archive import clean_stale_extractions
 from ..results.provenance import write_provenance
 from ..results.summary import RunSummary
 from ..results.writer import ResultsWriter
@@ -160,7 +159,6 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     """
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
-    clean_stale_extractions()           # what runs that died left behind
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     summary = RunSummary(scenario.name, str(scenario.source),
                          {"start": scenario.start, "stop": scenario.stop, "step": scenario.step,

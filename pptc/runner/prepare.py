@@ -9,7 +9,7 @@ from ..build import build_builtin, build_description
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
-from ..master.fmu import load_model_description, start_time_problem
+from ..master.modeldesc import load_model_description, start_time_problem
 
 __all__ = ["PreparedRun", "prepare_run", "resolve_fmus"]
 
@@ -104,7 +104,7 @@ def _prepare(scenario: Scenario, log) -> PreparedRun:
             if index.isdigit() and int(index) in origin:
                 exc.key = origin[int(index)]
         raise
-    for inst in scenario.instances:     # pythonfmu3's FMI 3.0 FMUs start at t = 0 (pptc.master.fmu)
+    for inst in scenario.instances:     # pythonfmu3's FMI 3.0 FMUs start at t = 0 (pptc.master.modeldesc)
         problem = start_time_problem(inst.name, paths[inst.name], sim.model_description(inst.name), scenario.start)
         if problem:
             raise ConfigurationError(problem, "experiment.start")

@@ -36,7 +36,7 @@ METRICS = SWEEP_COLUMNS         # the columns taken from each point's summary.js
 def nominal_values(study: Study, builtin_fmus=()):
     """``nominal(parameter)``: the base scenario's value, else the FMU's start value; the step for "step"."""
     from ..config.scenario import load_scenario
-    from ..master.fmu import load_model_description
+    from ..master.modeldesc import load_model_description
     from ..runner import resolve_fmus
 
     scenario = load_scenario(study.scenario_path, builtin_fmus)

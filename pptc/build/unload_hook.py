@@ -1,0 +1,69 @@
+"""The exit-time double free in pythonfmu's binary, disabled in the FMUs it ships.
+
+pythonfmu's Linux binary (0.7.0; pythonfmu3 0.3.4's for FMI 3.0 alike) keeps its interpreter
+state in a namespace-scope std::shared_ptr, whose destructor the C++ runtime registers with
+__cxa_atexit, and also resets that pointer (``pyState = nullptr``) from a function marked
+``__attribute__((destructor))``, onLibraryUnload. On a dlclose that unloads the library, that
+function runs first and the C++ destructor then finds the pointer empty. But glibc never unloads
+the first such library of a process (it defines GNU-unique symbols), so at process exit the
+__cxa_atexit destructor runs first, deleting the state and its 128-byte control block, and
+onLibraryUnload then releases that block again: a decrement of 4 bytes in freed memory, which
+corrupts the heap whenever that chunk heads one of glibc's free lists (SIGABRT with "free():
+corrupted unsorted chunks" or "corrupted double-linked list" at the next free). onLibraryUnload
+does nothing the C++ destructor does not do on both paths, so the shipped library's returns at once.
+"""
+
+from __future__ import annotations
+
+import struct
+import zipfile
+from pathlib import Path
+
+from ..errors import BuildError
+
+__all__ = ["disable_unload_hook", "without_unload_hook"]
+
+_UNLOAD_HOOK = b"_ZN12_GLOBAL__N_115onLibraryUnloadEv\0"      # (anonymous namespace)::onLibraryUnload()
+_ENDBR64 = b"\xf3\x0f\x1e\xfa"
+
+
+def without_unload_hook(lib: bytes) -> bytes:
+    """``lib``, an x86-64 ELF shared library, with pythonfmu's onLibraryUnload made a bare ``ret``
+    (its body is a tail call ``[endbr64] jmp finalizePythonInterpreter``); ``lib`` itself if it has
+    no such function."""
+    if lib[:6] != b"\x7fELF\x02\x01":         # 64-bit little-endian ELF
+        return lib
+    (shoff,), (shentsize, shnum) = struct.unpack_from("<Q", lib, 0x28), struct.unpack_from("<HH", lib, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", lib, shoff + i * shentsize) for i in range(shnum)]
+    for _, kind, _, _, offset, size, link, _, _, entsize in sections:
+        if kind != 2:                           # SHT_SYMTAB
+            continue
+        strings = sections[link][4]
+        for entry in range(offset, offset + size, entsize):
+            name, _, _, shndx, value, _ = struct.unpack_from("<IBBHQQ", lib, entry)
+            if lib[strings + name:strings + name + len(_UNLOAD_HOOK)] != _UNLOAD_HOOK:
+                continue
+            at = value - sections[shndx][3] + sections[shndx][4]        # address -> file offset
+            at += len(_ENDBR64) if lib[at:at + len(_ENDBR64)] == _ENDBR64 else 0
+            if lib[at] == 0xC3:
+                return lib
+            if lib[at] != 0xE9:                 # jmp rel32
+                raise BuildError("pythonfmu's onLibraryUnload is not the tail call this build knows how to disable "
+                                 "(a pythonfmu release other than the tested ones?)")
+            return lib[:at] + b"\xc3" + lib[at + 1:]
+    return lib
+
+
+def disable_unload_hook(fmu: Path) -> None:
+    """Rewrite the FMU with :func:`_without_unload_hook` applied to its ``binaries/*/*.so``."""
+    with zipfile.ZipFile(fmu) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    patched = [(info, without_unload_hook(data) if info.filename.startswith("binaries/")
+                and info.filename.endswith(".so") else data) for info, data in members]
+    if all(new is old for (_, new), (_, old) in zip(patched, members)):
+        return
+    rewritten = fmu.with_name(fmu.name + ".rewrite")
+    with zipfile.ZipFile(rewritten, "w") as z:
+        for info, data in patched:
+            z.writestr(info, data)              # name, date, mode and compression as built
+    rewritten.replace(fmu)

@@ -1,0 +1,121 @@
+"""What an FMU instance is to the master, whatever its FMI version: :class:`FmuInstance`.
+
+The instance is extracted (:mod:`pptc.master.extraction`), instantiated with logging on (pythonfmu
+FMUs log nothing otherwise), called, and closed: terminated and freed, except after a fatal
+status, when FMI forbids any further call. :class:`pptc.master.instance2.Fmi2Instance` and
+:class:`pptc.master.instance3.Fmi3Instance` add the calls of their FMI version.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ConfigurationError, FmuCallError
+from . import extraction
+from .fmilog import FmuLog
+from .modeldesc import load_model_description
+from .names import hint as closest_hint
+
+__all__ = ["FmuInstance", "DISCARD", "FATAL"]
+
+DISCARD, FATAL = 2, 4
+
+
+class FmuInstance:
+    """An extracted, instantiated FMU (see the module docstring).
+
+    Subclasses provide ``CLEANUP`` (the names of the terminate and free functions), ``_instantiate``,
+    ``access`` and the lifecycle and step calls."""
+
+    CLEANUP = ("terminate", "freeInstance")
+
+    def __init__(self, name: str, path: Path, log: FmuLog, model_description=None) -> None:
+        self.name, self.path, self.log = name, Path(path), log
+        self.md = model_description or load_model_description(self.path)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.fatal = False
+        self.time = None
+        self._instantiated = False
+        self._log_mark = 0
+        self.dir, self._temporary = extraction.extract(self.path)
+        try:
+            self._instantiate()
+            self._instantiated = True
+        except BaseException:
+            extraction.release(self.dir, self._temporary)
+            raise
+
+    def _instantiate(self) -> None:
+        raise NotImplementedError
+
+    # -- errors ---------------------------------------------------------------------------
+    def failed(self, function: str, status: int):
+        if status >= FATAL:
+            self.fatal = True
+        raise FmuCallError(self.name, function, status, self.time, [r.message for r in self.log.errors(self.name)])
+
+    def _call(self, function: str, call):
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return call()
+        except FMICallException as exc:
+            self.failed(function, exc.status)
+        except Exception as exc:  # fmpy raises plain exceptions when instantiation returns NULL
+            self.fatal = True
+            msgs = [r.message for r in self.log.errors(self.name)]
+            raise FmuCallError(self.name, function, FATAL, self.time, msgs or [str(exc)]) from None
+
+    def mark_log(self) -> None:
+        """Remember where the log stands (at the start of a run, see :meth:`errors_since_mark`)."""
+        self._log_mark = len(self.log.records)
+
+    def errors_since_mark(self) -> bool:
+        """Has this instance logged at level error or fatal since :meth:`mark_log`? (A discarded
+        step after such a message is a failure, never a request to end the run.)"""
+        return any(r.status >= 3 and r.instance == self.name for r in self.log.records[self._log_mark:])
+
+    # -- variables ------------------------------------------------------------------------
+    def variable(self, name: str):
+        try:
+            return self.variables[name]
+        except KeyError:
+            hint = closest_hint(name, list(self.variables))
+            raise ConfigurationError(f"instance {self.name} ({self.path.name}) has no variable {name!r}{hint}") \
+                from None
+
+    def _by_type(self, names: list[str], supported) -> dict:
+        """Value references of ``names`` per variable type, in first-seen type order."""
+        by_type: dict[str, list[int]] = {}
+        for n in names:
+            v = self.variable(n)
+            if v.type not in supported or v.causality == "independent":
+                raise ConfigurationError(f"{self.name}.{n}: variables of type {v.type}"
+                                         f"{' (the independent variable)' if v.causality == 'independent' else ''}"
+                                         f" are not supported")
+            by_type.setdefault(v.type, []).append(v.valueReference)
+        return by_type
+
+    def set_values(self, values: dict) -> None:
+        """Set variables by name (any supported type), one batched call per type."""
+        by_type: dict[str, list] = {}
+        for name in values:
+            by_type.setdefault(self.variable(name).type, []).append(name)
+        for names in by_type.values():
+            (acc,) = self.access("set", names)
+            acc.set([values[n] for n in names])
+
+    def close(self) -> list[str]:
+        """Terminate and free (not after a fatal status) and release the extracted folder.
+        Returns problems met, never raises."""
+        problems = []
+        try:
+            if self._instantiated and not self.fatal:
+                for fname, call in zip(self.CLEANUP, (self.fmu.terminate, self.fmu.freeInstance)):
+                    try:
+                        call()
+                    except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
+                        problems.append(f"{self.name}: {fname}: {exc}")
+        finally:
+            extraction.release(self.dir, self._temporary)
+        return problems
