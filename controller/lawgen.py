@@ -32,15 +32,6 @@ from .law import LawOutput, PPTCLaw
 __all__ = ["law_source", "compile_law", "theta_step_source", "compile_theta_step"]
 
 
-def _monomials(n: int, m: int):
-    """Every monomial of degree 1..m in n variables as (combo, parent combo, variable)."""
-    out = []
-    for degree in range(1, m + 1):
-        for combo in itertools.combinations_with_replacement(range(n), degree):
-            out.append((combo, combo[:-1] if degree > 1 else None, combo[-1]))
-    return out
-
-
 def _basis_combos(d: int, m: int):
     """The combos of network with ``d`` inputs, in :class:`MTNBasis` order (degree, then lexicographic)."""
     return [c for degree in range(1, m + 1) for c in itertools.combinations_with_replacement(range(d), degree)]
@@ -73,48 +64,52 @@ def law_source(n: int, m: int) -> str:
         "        ybar = 1.0 / (a * omega * c * c)",
         f"        {', '.join(f'th{i}' for i in range(n))}, = thetas",
     ]
-    done = set()
-    s_names = ["zeta1"] + [f"z{i}" for i in range(1, n)]
-    g_names, alphas = [], []
+    state = {"done": set(), "g": [], "alphas": [], "name": name, "mono": mono}
     for i in range(n):
-        d = i + 1
-        combos = _basis_combos(d, m)
-        if i > 0:
-            lines.append(f"        z{i} = x{i} - alpha")
-        for combo in combos:          # the monomials this network needs that are not computed yet
-            if combo in done:
-                continue
-            done.add(combo)
-            if len(combo) == 1:
-                lines.append(f"        {mono(combo)} = {s_names[combo[0]]}")
-            else:
-                lines.append(f"        {mono(combo)} = {mono(combo[:-1])} * {s_names[combo[-1]]}")
-        weights = [f"a{i}_{j}" for j in range(len(combos))]
-        lines.append(f"        {', '.join(weights)}, = th{i}")
-        dot = "0.0 + " + " + ".join(f"{w} * {mono(c)}" for w, c in zip(weights, combos))
-        lines.append(f"        dot = {dot}")
-        gain = "zeta1" if i == 0 else f"z{i}"
-        lines.append(f"        cg = r{i} * {gain}")
-        lines.append(f"        g{i} = [{', '.join(f'cg * {mono(c)}' for c in combos)}]")
-        g_names.append(f"g{i}")
-        if i == 0:
-            # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
-            lines.append("        alpha = -(k0 * zeta1 + dot) / ybar + (-w1 * w3 * ex / omega) * e1")
-            lines.append("        alpha1 = alpha")
-            alphas.append("alpha1")
-        else:
-            lines.append(f"        u = -k{i} * z{i} - dot")
-            if i < n - 1:
-                lines.append("        alpha = u")
-                lines.append(f"        alpha{i + 1} = u")
-                alphas.append(f"alpha{i + 1}")
-            else:
-                lines.append("        v = u / iota_c")
+        lines += _network_lines(i, n, m, state)
+    g_names, alphas = state["g"], state["alphas"]
     z_list = ", ".join(["e1"] + [f"z{i}" for i in range(1, n)])
     lines.append(f"        return _LawOutput(v, yr, e1, zeta1, omega, [{z_list}], [{', '.join(alphas)}], "
                  f"[{', '.join(g_names)}], ratio)")
     lines.append("    return evaluate")
     return "\n".join(lines) + "\n"
+
+
+def _network_lines(i: int, n: int, m: int, state: dict) -> list[str]:
+    """The lines of network ``i`` of the law (eqs. 23-69): z_i, the monomials not computed yet, the
+    weights' dot product, the regressor of the theta update, and alpha_{i+1} (or v for the last)."""
+    mono, done = state["mono"], state["done"]
+    s_names = ["zeta1"] + [f"z{j}" for j in range(1, n)]
+    combos = _basis_combos(i + 1, m)
+    lines = [f"        z{i} = x{i} - alpha"] if i > 0 else []
+    for combo in combos:          # the monomials this network needs that are not computed yet
+        if combo in done:
+            continue
+        done.add(combo)
+        if len(combo) == 1:
+            lines.append(f"        {mono(combo)} = {s_names[combo[0]]}")
+        else:
+            lines.append(f"        {mono(combo)} = {mono(combo[:-1])} * {s_names[combo[-1]]}")
+    weights = [f"a{i}_{j}" for j in range(len(combos))]
+    lines.append(f"        {', '.join(weights)}, = th{i}")
+    lines.append(f"        dot = 0.0 + {' + '.join(f'{w} * {mono(c)}' for w, c in zip(weights, combos))}")
+    lines.append(f"        cg = r{i} * {'zeta1' if i == 0 else f'z{i}'}")
+    lines.append(f"        g{i} = [{', '.join(f'cg * {mono(c)}' for c in combos)}]")
+    state["g"].append(f"g{i}")
+    if i == 0:
+        # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
+        lines.append("        alpha = -(k0 * zeta1 + dot) / ybar + (-w1 * w3 * ex / omega) * e1")
+        lines.append("        alpha1 = alpha")
+        state["alphas"].append("alpha1")
+    elif i < n - 1:
+        lines.append(f"        u = -k{i} * z{i} - dot")
+        lines.append("        alpha = u")
+        lines.append(f"        alpha{i + 1} = u")
+        state["alphas"].append(f"alpha{i + 1}")
+    else:
+        lines.append(f"        u = -k{i} * z{i} - dot")
+        lines.append("        v = u / iota_c")
+    return lines
 
 
 def compile_law(law: PPTCLaw):

@@ -154,11 +154,7 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
     """
     if not isinstance(data, dict):
         raise DescriptionError(source, "", f"must be a table, got {type(data).__name__}")
-    for key in data:
-        if key not in KEYS:
-            near = closest(key, KEYS)
-            raise DescriptionError(source, key, "unknown key" + (f"; did you mean {near!r}?" if near else "")
-                                   + f" (allowed: {', '.join(KEYS)})")
+    _known(source, "", data, KEYS)
     name = data.get("name", Path(source).stem if source != "<description>" else None)
     if not isinstance(name, str) or not _IDENTIFIER.match(name):
         raise DescriptionError(source, "name", f"must be an identifier (a letter, then letters, digits or _; at "
@@ -166,7 +162,37 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise DescriptionError(source, "description", "must be a string")
+    f_raw, tau_raw = _right_hand_sides(source, data)
+    n = len(f_raw)
+    states = {f"x{i}" for i in range(1, n + 1)}
+    parameters = _parameters(source, data.get("parameters", {}))
+    f = _expressions(source, "f", f_raw, lambda i: states | set(parameters))
+    _strict_feedback(source, f, states)
+    tau = _expressions(source, "tau", tau_raw, lambda i: set(parameters) | {"t"})
+    x0_raw = data.get("x0", [0.0] * n)
+    if not isinstance(x0_raw, list) or len(x0_raw) != n:
+        raise DescriptionError(source, "x0", f"must be an array of {n} numbers (one per state)")
+    x0 = tuple(_finite(source, f"x0[{i}]", v) for i, v in enumerate(x0_raw))
+    max_substep = _finite(source, "max_substep", data.get("max_substep", DEFAULT_MAX_SUBSTEP))
+    if not max_substep > 0:
+        raise DescriptionError(source, "max_substep", f"must be > 0, got {max_substep}")
+    desc = PlantDescription(name, description, tuple(e.text for e in f), tuple(e.text for e in tau), x0,
+                            max_substep, parameters, _hysteresis(source, data.get("hysteresis", {})), source)
+    _attach_code(source, desc, f, tau, list(parameters))
+    return desc
 
+
+def _known(source, where, table: dict, allowed) -> None:
+    """Every key of ``table`` is one of ``allowed`` (else: the closest one named)."""
+    for key in table:
+        if key not in allowed:
+            near = closest(key, allowed)
+            raise DescriptionError(source, f"{where}.{key}" if where else key, "unknown key" +
+                                   (f"; did you mean {near!r}?" if near else "") + f" (allowed: {', '.join(allowed)})")
+
+
+def _right_hand_sides(source, data) -> tuple[list, list]:
+    """The raw ``f`` (required, 1..MAX_ORDER entries) and ``tau`` (padded with "0" to the same length)."""
     if "f" not in data:
         raise DescriptionError(source, "f", "is required (the list f_1..f_n; n = its length)")
     f_raw = data["f"]
@@ -178,12 +204,12 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
     tau_raw = data.get("tau", ["0"] * n)
     if not isinstance(tau_raw, list) or len(tau_raw) > n:
         raise DescriptionError(source, "tau", f"must be an array of at most {n} expressions (one per state)")
-    tau_raw = list(tau_raw) + ["0"] * (n - len(tau_raw))
+    return f_raw, list(tau_raw) + ["0"] * (n - len(tau_raw))
 
-    params_raw = data.get("parameters", {})
+
+def _parameters(source, params_raw) -> dict:
     if not isinstance(params_raw, dict):
         raise DescriptionError(source, "parameters", "must be a table of name = number")
-    states = {f"x{i}" for i in range(1, n + 1)}
     parameters = {}
     for key, value in params_raw.items():
         where = f"parameters.{key}"
@@ -194,46 +220,35 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
             raise DescriptionError(source, where, f"{key!r} is reserved (a state, time, function, constant or "
                                                   f"hysteresis parameter); choose another name")
         parameters[key] = _finite(source, where, value)
+    return parameters
 
-    def expressions(key, raw, allowed_for):
-        out = []
-        for i, text in enumerate(raw):
-            where = f"{key}[{i}] ({key}_{i + 1})"
-            allowed = allowed_for(i)
-            try:
-                expr = parse_expression(text, allowed)
-            except ExpressionError as exc:
-                raise DescriptionError(source, where, str(exc)) from None
-            out.append(expr)
-        return out
 
-    f = expressions("f", f_raw, lambda i: states | set(parameters))
+def _expressions(source, key, raw, allowed_for) -> list:
+    """Each expression of ``raw`` parsed with the names ``allowed_for(i)``."""
+    out = []
+    for i, text in enumerate(raw):
+        try:
+            out.append(parse_expression(text, allowed_for(i)))
+        except ExpressionError as exc:
+            raise DescriptionError(source, f"{key}[{i}] ({key}_{i + 1})", str(exc)) from None
+    return out
+
+
+def _strict_feedback(source, f: list, states: set) -> None:
+    """f_i may depend on x1..x_i only (eq. 1); f_n on every state."""
     for i, expr in enumerate(f[:-1]):
         beyond = sorted((expr.names & states) - {f"x{j}" for j in range(1, i + 2)}, key=lambda s: int(s[1:]))
         if beyond:
             raise DescriptionError(source, f"f[{i}] (f_{i + 1})",
                                    f"uses {', '.join(beyond)}: f_{i + 1} may depend on x1..x{i + 1} only "
                                    f"(strict-feedback form, eq. 1)")
-    tau = expressions("tau", tau_raw, lambda i: set(parameters) | {"t"})
 
-    x0_raw = data.get("x0", [0.0] * n)
-    if not isinstance(x0_raw, list) or len(x0_raw) != n:
-        raise DescriptionError(source, "x0", f"must be an array of {n} numbers (one per state)")
-    x0 = tuple(_finite(source, f"x0[{i}]", v) for i, v in enumerate(x0_raw))
 
-    max_substep = _finite(source, "max_substep", data.get("max_substep", DEFAULT_MAX_SUBSTEP))
-    if not max_substep > 0:
-        raise DescriptionError(source, "max_substep", f"must be > 0, got {max_substep}")
-
-    hyst_raw = data.get("hysteresis", {})
+def _hysteresis(source, hyst_raw) -> dict:
+    """The ``[hysteresis]`` table over the defaults, checked as :class:`HysteresisParameters` checks it."""
     if not isinstance(hyst_raw, dict):
         raise DescriptionError(source, "hysteresis", "must be a table")
-    for key in hyst_raw:
-        if key not in HYSTERESIS_KEYS:
-            near = closest(key, HYSTERESIS_KEYS)
-            raise DescriptionError(source, f"hysteresis.{key}", "unknown key" + (f"; did you mean {near!r}?"
-                                                                                   if near else "")
-                                   + f" (allowed: {', '.join(HYSTERESIS_KEYS)})")
+    _known(source, "hysteresis", hyst_raw, HYSTERESIS_KEYS)
     defaults = HysteresisParameters()
     hysteresis = {"hbar": defaults.hbar, "iota": defaults.iota, "Lambda": defaults.Lambda, "aleph0": 0.0}
     for key, value in hyst_raw.items():
@@ -242,19 +257,20 @@ def parse_description(data, source: str = "<description>") -> PlantDescription:
         HysteresisParameters(hysteresis["hbar"], hysteresis["iota"], hysteresis["Lambda"])
     except ValueError as exc:
         raise DescriptionError(source, "hysteresis", str(exc)) from None
+    return hysteresis
 
-    desc = PlantDescription(name, description, tuple(e.text for e in f), tuple(e.text for e in tau), x0,
-                            max_substep, parameters, hysteresis, source)
+
+def _attach_code(source, desc: PlantDescription, f, tau, parameters: list) -> None:
+    """The generated right-hand side and RK4 step, compiled once here (too deep an expression fails now)."""
     try:
-        source_code = rhs_source(f, tau, list(parameters))
-        advance_code = advance_source(f, tau, list(parameters))
+        source_code = rhs_source(f, tau, parameters)
+        advance_code = advance_source(f, tau, parameters)
         compile(source_code, "<plant description>", "exec")
         compile(advance_code, "<plant description>", "exec")
     except (SyntaxError, RecursionError, MemoryError):
         raise DescriptionError(source, "f", "the expressions are too deeply nested to compile") from None
     object.__setattr__(desc, "_source", source_code)
     object.__setattr__(desc, "_advance_source", advance_code)
-    return desc
 
 
 def load_description(path) -> PlantDescription:

@@ -67,11 +67,6 @@ class Expression:
     tree: ast.expr
     names: frozenset
 
-    @property
-    def is_zero(self) -> bool:
-        """True for a literal 0 (the term is dropped from the generated code)."""
-        return isinstance(self.tree, ast.Constant) and float(self.tree.value) == 0.0
-
 
 def parse_expression(text, allowed_names) -> Expression:
     """Parse and check one expression.

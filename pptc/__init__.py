@@ -14,7 +14,7 @@ Linux and other POSIX systems only (file locks, ``/proc``, signals): elsewhere :
 command line refuse to start, in one line (:func:`pptc.errors.check_platform`).
 """
 
-__version__ = "0.1.0"
+from .version import __version__  # noqa: E402,F401
 __all__ = ["run", "load_run", "RunResult", "PptcError", "__version__"]
 
 from .errors import PptcError  # noqa: E402

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .errors import InputError, RunInterrupted, check_platform
 from .results.runfolder import RunResult, load_run
+from .runner import run_in_folder
 
 __all__ = ["run", "load_run", "RunResult"]
 
@@ -96,37 +97,40 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
         A ``KeyboardInterrupt``: Ctrl-C during the run, raised once the rows are flushed and the
         summary says ``interrupted``; its ``result`` holds what was computed.
     """
-    from .build import BUILTIN_NAMES
-    from .config.scenario import Scenario, load_scenario
-    from .runner import choose_out_dir, prepare_run, release, run_scenario
-
     check_platform()
     numbers = _check_arguments(scenario, stop, step, order, set, decimation, out, figures, log, time_limit)
-    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, BUILTIN_NAMES)
-    sc = sc.with_overrides(step=numbers["step"], stop=numbers["stop"], order=order, label="pptc.run",
-                           decimation=decimation, decimation_key="decimation")
-    if set:
-        sc = sc.with_parameters(dict(set), label="set")
-    prepared = prepare_run(sc, log or (lambda *_: None))
+    sc = _scenario(scenario, numbers, order, decimation, set)
     temporary = out is None
-    out_dir = Path(tempfile.mkdtemp(prefix=f"pptc-{sc.name}-")) if temporary else choose_out_dir(sc, str(out), force)
-    args = ", ".join([repr(str(scenario)) if not isinstance(scenario, Scenario) else "<Scenario>"]
-                     + [f"{k}={v!r}" for k, v in (("stop", stop), ("step", step), ("order", order), ("set", set),
-                                                 ("out", out), ("decimation", decimation),
-                                                 ("time_limit", time_limit)) if v is not None])
+    folder = Path(tempfile.mkdtemp(prefix=f"pptc-{sc.name}-")) if temporary else out
     try:
-        outcome = run_scenario(sc, out_dir, quiet=True, progress=False,
-                               figures=(not temporary) if figures is None else figures, prepared=prepared,
-                               time_limit=numbers["time_limit"], command=f"pptc.run({args})")
-        result = load_run(out_dir)
+        outcome = run_in_folder(sc, folder, force, log=log, quiet=True, progress=False,
+                                figures=(not temporary) if figures is None else figures,
+                                time_limit=numbers["time_limit"], command=_call_text(scenario, stop=stop, step=step,
+                                order=order, set=set, out=out, decimation=decimation, time_limit=time_limit))
+        result = load_run(outcome.out_dir)
         result.status, result.exit_code, result.summary = outcome.status, outcome.exit_code, outcome.summary
     finally:
         if temporary:
-            shutil.rmtree(out_dir, ignore_errors=True)
-        else:
-            release(out_dir)        # the folder's lock (pptc.runner.choose_out_dir): the next run may take it
+            shutil.rmtree(folder, ignore_errors=True)
     if temporary:
         result.out_dir = None
     if outcome.interrupted is not None:
         raise RunInterrupted(result) from None
     return result
+
+
+def _scenario(scenario, numbers: dict, order, decimation, values):
+    """The scenario to run: loaded (unless given loaded), with the overrides applied and checked."""
+    from .build import BUILTIN_NAMES
+    from .config.scenario import Scenario, load_scenario
+
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, BUILTIN_NAMES)
+    sc = sc.with_overrides(step=numbers["step"], stop=numbers["stop"], order=order, label="pptc.run",
+                           decimation=decimation, decimation_key="decimation")
+    return sc.with_parameters(dict(values), label="set") if values else sc
+
+
+def _call_text(scenario, **kwargs) -> str:
+    """The call, as provenance.json records it."""
+    first = "<Scenario>" if not isinstance(scenario, (str, os.PathLike)) else repr(str(scenario))
+    return f"pptc.run({', '.join([first] + [f'{k}={v!r}' for k, v in kwargs.items() if v is not None])})"

@@ -49,7 +49,7 @@ def test_rows_go_through_orjson_here():
     """The fast path is the one tested below (the import-time check passed with this orjson)."""
     from pptc.results import rowformat
 
-    assert rowformat.FAST
+    assert rowformat.ORJSON_MATCHES_REPR
 
 
 @settings(max_examples=400, deadline=None)
@@ -79,7 +79,7 @@ def test_an_orjson_that_formats_otherwise_is_not_used(monkeypatch):
     real = rowformat.orjson.dumps
     monkeypatch.setattr(rowformat.orjson, "dumps", lambda obj: real(obj).replace(b"e+16", b"e16"))
     assert not rowformat._self_check()
-    monkeypatch.setattr(rowformat, "FAST", False)
+    monkeypatch.setattr(rowformat, "ORJSON_MATCHES_REPR", False)
     assert format_rows([(1e16, 1.0)]) == b"1e+16,1.0\n"
 
 
@@ -174,7 +174,7 @@ class _GeneralObserver(Observer):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self.every_row = False
+        self.row_holds_connections = False
 
 
 @pytest.mark.parametrize("name", ["example1", "example2"])
@@ -185,7 +185,7 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
         (tmp_path / folder).mkdir()
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
     monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
-    monkeypatch.setattr("pptc.runner.execute.Observer", _GeneralObserver)                     # not every_row
+    monkeypatch.setattr("pptc.runner.execute.Observer", _GeneralObserver)                     # the connections checked on their own
     monkeypatch.setattr("pptc.runner.execute.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()

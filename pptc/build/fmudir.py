@@ -54,7 +54,7 @@ def default_fmu_dir() -> Path:
         return root / "fmus"
     import platformdirs
 
-    from .. import __version__
+    from ..version import __version__
 
     return Path(platformdirs.user_cache_dir("pptc-fmu", version=__version__)) / "fmus"
 

@@ -34,18 +34,14 @@ def register(sub) -> None:
 
 
 def command(args) -> int:
-    from ..runner import choose_out_dir, prepare_run, release, run_scenario
     from ..results.summary import text_summary
+    from ..runner import run_in_folder
 
     positive_seconds(args.time_limit, "--time-limit")
     scenario = scenario_from_args(args)
-    prepared = prepare_run(scenario, log_for(args))
-    out_dir = choose_out_dir(scenario, args.out, args.force)
-    try:
-        outcome = run_scenario(scenario, out_dir, quiet=args.quiet, figures=not args.no_figures, prepared=prepared,
-                               time_limit=args.time_limit, command=["pptc", *args.argv])
-    finally:
-        release(out_dir)
+    outcome = run_in_folder(scenario, args.out, args.force, log=log_for(args), quiet=args.quiet,
+                            figures=not args.no_figures, time_limit=args.time_limit, command=["pptc", *args.argv])
+    out_dir = outcome.out_dir
     s = outcome.summary
     if outcome.status == "write_failed":
         print(f"pptc run {scenario.name}: write_failed: {s.get('write_error') or s['message']}", file=sys.stderr)

@@ -51,7 +51,7 @@ def _parameter_value(variable, value) -> tuple[str, str]:
     """``(ssv element, value text)`` of a parameter. An Enumeration goes as ssv:Integer with the
     item's value (FMI sets enumerations through fmi2SetInteger; libcosim 0.0.6 aborts on
     ssv:Enumeration)."""
-    from ..master.algorithm import fmi_value
+    from ..master.validation import fmi_value
 
     kind = variable.type
     if kind == "Boolean":

@@ -50,8 +50,22 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
     runs = [load_for_figures(d) for d in run_dirs]
     labels = _labels(run_dirs)
     loops = [(analysis_of(Path(d), r) or (None,))[0] for d, r in zip(run_dirs, runs)]
+    rows = [["metric", *labels]] + _metric_rows(runs, loops) + _parameter_rows(runs)
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with open(out_dir / "compare.csv", "w", encoding="utf-8", newline="") as f:
+            csv.writer(f, lineterminator="\n").writerows(rows)
+    except OSError as exc:
+        raise OutputError(f"cannot write: {exc.strerror or exc}", out_dir) from None
+    figure = out_dir / f"compare.{fmt}"
+    _draw(runs, loops, labels, figure)
+    return rows, [out_dir / "compare.csv", figure]
 
-    rows = [["metric", *labels]]
+
+def _metric_rows(runs, loops) -> list[list[str]]:
+    """One row per :data:`METRICS` entry (loop metrics from each run's first loop)."""
+    rows = []
     for key, label in METRICS:
         values = []
         for run, loop in zip(runs, loops):
@@ -68,49 +82,31 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
             if max(windows) < 10.0:
                 label = f"RMS e1, last {max(windows):g} s" if len(windows) == 1 else "RMS e1, whole run (< 10 s)"
         rows.append([label, *[_fmt(v) for v in values]])
+    return rows
+
+
+def _parameter_rows(runs) -> list[list[str]]:
+    """One row per parameter whose value differs between the runs (from their provenance)."""
     params = [r.provenance.get("parameters", {}) for r in runs]
-    names = sorted({f"{i}.{p}" for ps in params for i, vs in ps.items() for p in vs})
-    for name in names:
+    rows = []
+    for name in sorted({f"{i}.{p}" for ps in params for i, vs in ps.items() for p in vs}):
         inst, _, p = name.partition(".")
         values = [ps.get(inst, {}).get(p) for ps in params]
         if len({json.dumps(v) for v in values}) > 1:
             rows.append([name, *[_fmt(v) for v in values]])
+    return rows
 
-    out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        with open(out_dir / "compare.csv", "w", encoding="utf-8", newline="") as f:
-            csv.writer(f, lineterminator="\n").writerows(rows)
-    except OSError as exc:
-        raise OutputError(f"cannot write: {exc.strerror or exc}", out_dir) from None
 
+def _draw(runs, loops, labels, figure: Path) -> None:
+    """The three overlays: e1 in its band, v, y against y_r."""
     from . import mpl
 
     fig, (ax_e, ax_v, ax_y) = mpl.subplots(3, 1, figsize=(8, 8.4), sharex=True)
     colours = mpl.colour_cycle()
     units = runs[0].provenance.get("units", {})
     for k, (run, loop, label) in enumerate(zip(runs, loops, labels)):
-        if loop is None:
-            continue
-        c = colours[k % len(colours)]
-        sig, t = loop.signals, run.time
-
-        def col(key, run=run, sig=sig):
-            name = sig.get(key)
-            return run.variables.get(name) if name else None
-
-        e1, lo, hi = col("e1"), col("band_lower"), col("band_upper")
-        if e1 is not None:
-            ax_e.plot(*thin(t, e1), color=c, lw=0.7, label=label)
-        if lo is not None and hi is not None:
-            ax_e.plot(*thin(t, hi), color=c, lw=0.8, ls="--")
-            ax_e.plot(*thin(t, lo), color=c, lw=0.8, ls="--")
-        if col("v") is not None:
-            ax_v.plot(*thin(t, col("v")), color=c, lw=0.6, label=label)
-        if col("y") is not None:
-            ax_y.plot(*thin(t, col("y")), color=c, lw=0.9, label=f"y, {label}")
-        if col("yr") is not None:
-            ax_y.plot(*thin(t, col("yr")), color=c, lw=1.0, ls=":", label=f"$y_r$, {label}")
+        if loop is not None:
+            _overlay(run, loop.signals, label, colours[k % len(colours)], ax_e, ax_v, ax_y)
     sig0 = loops[0].signals if loops[0] is not None else {}
     ax_e.set_ylabel(with_unit("$e_1$", units.get(sig0.get("e1"))))
     ax_e.set_title("e1 in its band (dashed: band edges)", loc="left")
@@ -121,9 +117,28 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
     ax_y.set_title("Output y against the reference $y_r$ (dotted)", loc="left")
     ax_y.set_xlabel("time (s)")
     fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.07, hspace=0.3)
-    figure = out_dir / f"compare.{fmt}"
     fig.savefig(figure, dpi=110)
-    return rows, [out_dir / "compare.csv", figure]
+
+
+def _overlay(run, sig, label, c, ax_e, ax_v, ax_y) -> None:
+    t = run.time
+
+    def col(key):
+        name = sig.get(key)
+        return run.variables.get(name) if name else None
+
+    e1, lo, hi, v, y, yr = col("e1"), col("band_lower"), col("band_upper"), col("v"), col("y"), col("yr")
+    if e1 is not None:
+        ax_e.plot(*thin(t, e1), color=c, lw=0.7, label=label)
+    if lo is not None and hi is not None:
+        ax_e.plot(*thin(t, hi), color=c, lw=0.8, ls="--")
+        ax_e.plot(*thin(t, lo), color=c, lw=0.8, ls="--")
+    if v is not None:
+        ax_v.plot(*thin(t, v), color=c, lw=0.6, label=label)
+    if y is not None:
+        ax_y.plot(*thin(t, y), color=c, lw=0.9, label=f"y, {label}")
+    if yr is not None:
+        ax_y.plot(*thin(t, yr), color=c, lw=1.0, ls=":", label=f"$y_r$, {label}")
 
 
 def format_table(rows) -> str:

@@ -63,6 +63,142 @@ def thin(*arrays):
     return [a[::stride] for a in arrays]
 
 
+class _Page:
+    """What every figure of one call of :func:`write_figures` shares: the folder, the columns, the
+    units, the format, the violation mark, and the list of files written."""
+
+    def __init__(self, out_dir: Path, columns: dict, units: dict, fmt: str, violation_time) -> None:
+        self.out_dir, self.columns, self.units, self.fmt = out_dir, columns, units, fmt
+        self.violation_time, self.t, self.written = violation_time, columns["time"], []
+
+    def unit(self, name, label):
+        return with_unit(label, self.units.get(name) if name else None)
+
+    def col(self, name):
+        return None if name is None else self.columns.get(name)
+
+    def mark(self, ax):
+        if self.violation_time is not None:
+            ax.axvline(self.violation_time, color="red", lw=0.8, ls=":",
+                       label=f"bound violated, t = {self.violation_time:.4g} s")
+
+    def save(self, fig, name):
+        path = self.out_dir / f"{name}.{self.fmt}"
+        # fixed margins: tight_layout took a third of the figures' time and these layouts are simple
+        fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
+        fig.savefig(path, dpi=110)
+        self.written.append(path)
+
+
+def _tracking(page, sig, suffix, title, mpl):
+    y, yr = page.col(sig.get("y")), page.col(sig.get("yr"))
+    if y is None and yr is None:
+        return
+    fig, ax = mpl.subplots(figsize=(7, 3.6))
+    if yr is not None:
+        ax.plot(*thin(page.t, yr), "r--", lw=1.2, label="$y_r$")
+    if y is not None:
+        ax.plot(*thin(page.t, y), "b-", lw=0.9, label="$y$")
+    page.mark(ax)
+    ax.set(xlabel="time (s)", ylabel=page.unit(sig.get("y") or sig.get("yr"), "output y, reference $y_r$"))
+    ax.set_title(f"Desired trajectory and output{title}", loc="left")
+    legend_above(ax)
+    page.save(fig, f"tracking{suffix}")
+
+
+def _error_funnel(page, sig, suffix, title, mpl):
+    e1 = page.col(sig.get("e1"))
+    if e1 is None:
+        return
+    fig, ax = mpl.subplots(figsize=(7, 3.6))
+    lo, hi = page.col(sig.get("band_lower")), page.col(sig.get("band_upper"))
+    if lo is not None and hi is not None:
+        ax.plot(*thin(page.t, hi), "r--", lw=1.0, label="band edges")
+        ax.plot(*thin(page.t, lo), "r--", lw=1.0)
+    ax.plot(*thin(page.t, e1), "b-", lw=0.7, label="$e_1$")
+    page.mark(ax)
+    ax.set(xlabel="time (s)", ylabel=page.unit(sig.get("e1"), "tracking error $e_1$"))
+    ax.set_title(f"Tracking error inside the prescribed band{title}", loc="left")
+    legend_above(ax)
+    page.save(fig, f"error_funnel{suffix}")
+
+
+def _states(page, sig, suffix, title, mpl):
+    states = [page.col(s) for s in sig.get("states", [])]
+    if not states or any(s is None for s in states):
+        return
+    fig, axes = mpl.subplots(len(states), 1, figsize=(7, 1.9 * len(states) + 0.6), sharex=True)
+    axes = np.atleast_1d(axes)
+    for i, (ax, s) in enumerate(zip(axes, states), start=1):
+        ax.plot(*thin(page.t, s), lw=0.7)
+        ax.set_ylabel(page.unit(sig["states"][i - 1], f"$x_{i}$"))
+    axes[0].set_title(f"States{title}", loc="left")
+    axes[-1].set_xlabel("time (s)")
+    page.save(fig, f"states{suffix}")
+
+
+def _v_aleph(page, sig, suffix, title, mpl):
+    v, aleph = page.col(sig.get("v")), page.col(sig.get("aleph"))
+    if v is None or aleph is None:
+        return
+    fig, (a1, a2) = mpl.subplots(2, 1, figsize=(7, 4.6), sharex=True)
+    a1.plot(*thin(page.t, aleph), "b-", lw=0.6)
+    a1.set_ylabel(page.unit(sig.get("aleph"), "aleph"))
+    a1.set_title(f"Hysteresis output $\\aleph$ and input $v${title}", loc="left")
+    a2.plot(*thin(page.t, v), "g-", lw=0.6)
+    a2.set(ylabel=page.unit(sig.get("v"), "$v$"), xlabel="time (s)")
+    page.save(fig, f"v_aleph{suffix}")
+
+
+def _hysteresis_loop(page, sig, suffix, title, mpl):
+    v, aleph, t = page.col(sig.get("v")), page.col(sig.get("aleph")), page.t
+    if v is None or aleph is None:
+        return
+    half = t >= t[0] + 0.5 * (t[-1] - t[0])     # the steady oscillation, past the start-up transient
+    fig, ax = mpl.subplots(figsize=(5.2, 4.4))
+    ax.plot(*thin(v[half], aleph[half]), "b-", lw=0.4)
+    ax.set(xlabel=page.unit(sig.get("v"), "input $v$"), ylabel=page.unit(sig.get("aleph"), "output aleph"))
+    ax.set_title(f"Hysteresis loop, t >= {t[half][0]:.3g} s{title}", loc="left")
+    page.save(fig, f"hysteresis_loop{suffix}")
+
+
+def _theta_norms(page, sig, suffix, title, mpl):
+    norms = [page.col(s) for s in sig.get("theta_norms", [])]
+    if not norms or any(s is None for s in norms):
+        return
+    fig, ax = mpl.subplots(figsize=(7, 3.6))
+    for i, s in enumerate(norms, start=1):
+        ax.plot(*thin(page.t, s), lw=0.9, label=f"$\\|\\hat\\theta_{i}\\|$")
+    ax.set(xlabel="time (s)", ylabel=page.unit(sig["theta_norms"][0], "norm"))
+    ax.set_title(f"Weight estimates{title}", loc="left")
+    legend_above(ax)
+    page.save(fig, f"theta_norms{suffix}")
+
+
+def _errors_compared(page, analysis, mpl):
+    loops = [(a.label, page.col(a.signals.get("e1")), page.col(a.signals.get("band_lower")),
+              page.col(a.signals.get("band_upper"))) for a in analysis]
+    loops = [lp for lp in loops if lp[1] is not None]
+    if len(loops) < 2:
+        return
+    fig, ax = mpl.subplots(figsize=(7, 3.6))
+    for label, e1, _, _ in loops:
+        ax.plot(*thin(page.t, e1), lw=0.8, label=f"$e_1$, {label}")
+    lo, hi = loops[0][2], loops[0][3]
+    if lo is not None and hi is not None:
+        ax.plot(*thin(page.t, hi), "k--", lw=0.8, label="band edges")
+        ax.plot(*thin(page.t, lo), "k--", lw=0.8)
+    ax.set(xlabel="time (s)", ylabel=page.unit(analysis[0].signals.get("e1"), "tracking error $e_1$"))
+    ax.set_title("Tracking errors compared", loc="left")
+    legend_above(ax, ncol=2)
+    page.save(fig, "errors_compared")
+
+
+_PER_LOOP = (("tracking", _tracking), ("error_funnel", _error_funnel), ("states", _states), ("v_aleph", _v_aleph),
+             ("hysteresis_loop", _hysteresis_loop), ("theta_norms", _theta_norms))
+"""The figures of one loop, in the order they are drawn (:data:`FIGURES` without errors_compared)."""
+
+
 def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, units=None, fmt="png",
                   only=None) -> list[Path]:
     """Write the figures; ``columns`` maps ``time`` and ``instance.variable`` to arrays.
@@ -72,107 +208,14 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
     from . import mpl
 
     out_dir = Path(out_dir)
-    written = []
-    t = columns["time"]
-    units = units_of(out_dir) if units is None else units
+    page = _Page(out_dir, columns, units_of(out_dir) if units is None else units, fmt, violation_time)
     wanted = set(FIGURES if only is None else only)
-
-    def unit(name, label):
-        return with_unit(label, units.get(name) if name else None)
-
-    def save(fig, name):
-        path = out_dir / f"{name.removesuffix('.png')}.{fmt}"
-        # fixed margins: tight_layout took a third of the figures' time and these layouts are simple
-        fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
-        fig.savefig(path, dpi=110)
-        written.append(path)
-
-    def col(name):
-        return None if name is None else columns.get(name)
-
-    def mark(ax):
-        if violation_time is not None:
-            ax.axvline(violation_time, color="red", lw=0.8, ls=":", label=f"bound violated, t = {violation_time:.4g} s")
-
     many = len(analysis) > 1
     for loop in analysis:
-        sig = loop.signals
-        suffix = f"_{loop.label}" if many else ""
-        title = f" ({loop.label})" if many else ""
-        y, yr = col(sig.get("y")), col(sig.get("yr"))
-        if (y is not None or yr is not None) and "tracking" in wanted:
-            fig, ax = mpl.subplots(figsize=(7, 3.6))
-            if yr is not None:
-                ax.plot(*thin(t, yr), "r--", lw=1.2, label="$y_r$")
-            if y is not None:
-                ax.plot(*thin(t, y), "b-", lw=0.9, label="$y$")
-            mark(ax)
-            ax.set(xlabel="time (s)", ylabel=unit(sig.get("y") or sig.get("yr"), "output y, reference $y_r$"))
-            ax.set_title(f"Desired trajectory and output{title}", loc="left")
-            legend_above(ax)
-            save(fig, f"tracking{suffix}.png")
-        e1 = col(sig.get("e1"))
-        if e1 is not None and "error_funnel" in wanted:
-            fig, ax = mpl.subplots(figsize=(7, 3.6))
-            lo, hi = col(sig.get("band_lower")), col(sig.get("band_upper"))
-            if lo is not None and hi is not None:
-                ax.plot(*thin(t, hi), "r--", lw=1.0, label="band edges")
-                ax.plot(*thin(t, lo), "r--", lw=1.0)
-            ax.plot(*thin(t, e1), "b-", lw=0.7, label="$e_1$")
-            mark(ax)
-            ax.set(xlabel="time (s)", ylabel=unit(sig.get("e1"), "tracking error $e_1$"))
-            ax.set_title(f"Tracking error inside the prescribed band{title}", loc="left")
-            legend_above(ax)
-            save(fig, f"error_funnel{suffix}.png")
-        states = [col(s) for s in sig.get("states", [])]
-        if states and all(s is not None for s in states) and "states" in wanted:
-            fig, axes = mpl.subplots(len(states), 1, figsize=(7, 1.9 * len(states) + 0.6), sharex=True)
-            axes = np.atleast_1d(axes)
-            for i, (ax, s) in enumerate(zip(axes, states), start=1):
-                ax.plot(*thin(t, s), lw=0.7)
-                ax.set_ylabel(unit(sig["states"][i - 1], f"$x_{i}$"))
-            axes[0].set_title(f"States{title}", loc="left")
-            axes[-1].set_xlabel("time (s)")
-            save(fig, f"states{suffix}.png")
-        v, aleph = col(sig.get("v")), col(sig.get("aleph"))
-        if v is not None and aleph is not None and "v_aleph" in wanted:
-            fig, (a1, a2) = mpl.subplots(2, 1, figsize=(7, 4.6), sharex=True)
-            a1.plot(*thin(t, aleph), "b-", lw=0.6)
-            a1.set_ylabel(unit(sig.get("aleph"), "aleph"))
-            a1.set_title(f"Hysteresis output $\\aleph$ and input $v${title}", loc="left")
-            a2.plot(*thin(t, v), "g-", lw=0.6)
-            a2.set(ylabel=unit(sig.get("v"), "$v$"), xlabel="time (s)")
-            save(fig, f"v_aleph{suffix}.png")
-        if v is not None and aleph is not None and "hysteresis_loop" in wanted:
-            half = t >= t[0] + 0.5 * (t[-1] - t[0])     # the steady oscillation, past the start-up transient
-            fig, ax = mpl.subplots(figsize=(5.2, 4.4))
-            ax.plot(*thin(v[half], aleph[half]), "b-", lw=0.4)
-            ax.set(xlabel=unit(sig.get("v"), "input $v$"), ylabel=unit(sig.get("aleph"), "output aleph"))
-            ax.set_title(f"Hysteresis loop, t >= {t[half][0]:.3g} s{title}", loc="left")
-            save(fig, f"hysteresis_loop{suffix}.png")
-        norms = [col(s) for s in sig.get("theta_norms", [])]
-        if norms and all(s is not None for s in norms) and "theta_norms" in wanted:
-            fig, ax = mpl.subplots(figsize=(7, 3.6))
-            for i, s in enumerate(norms, start=1):
-                ax.plot(*thin(t, s), lw=0.9, label=f"$\\|\\hat\\theta_{i}\\|$")
-            ax.set(xlabel="time (s)", ylabel=unit(sig["theta_norms"][0], "norm"))
-            ax.set_title(f"Weight estimates{title}", loc="left")
-            legend_above(ax)
-            save(fig, f"theta_norms{suffix}.png")
+        suffix, title = (f"_{loop.label}", f" ({loop.label})") if many else ("", "")
+        for name, draw in _PER_LOOP:
+            if name in wanted:
+                draw(page, loop.signals, suffix, title, mpl)
     if many and "errors_compared" in wanted:
-        loops = [(a.label, col(a.signals.get("e1")), col(a.signals.get("band_lower")), col(a.signals.get("band_upper")))
-                 for a in analysis]
-        loops = [lp for lp in loops if lp[1] is not None]
-        if len(loops) > 1:
-            fig, ax = mpl.subplots(figsize=(7, 3.6))
-            for label, e1, _, _ in loops:
-                ax.plot(*thin(t, e1), lw=0.8, label=f"$e_1$, {label}")
-            lo, hi = loops[0][2], loops[0][3]
-            if lo is not None and hi is not None:
-                ax.plot(*thin(t, hi), "k--", lw=0.8, label="band edges")
-                ax.plot(*thin(t, lo), "k--", lw=0.8)
-            ax.set(xlabel="time (s)", ylabel=unit(analysis[0].signals.get("e1"), "tracking error $e_1$"))
-            ax.set_title("Tracking errors compared", loc="left")
-            legend_above(ax, ncol=2)
-            save(fig, "errors_compared.png")
-    return written
+        _errors_compared(page, analysis, mpl)
+    return page.written

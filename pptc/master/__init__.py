@@ -5,11 +5,12 @@ connections, a fixed communication step. Its errors are those of :mod:`pptc.erro
 (:class:`~pptc.errors.ConfigurationError`, :class:`~pptc.errors.FmuCallError`).
 """
 
-from .algorithm import CoSimulation, validate_system
+from .algorithm import CoSimulation
 from .fmilog import FmuLog, LogRecord
 from .schedule import make_plan
 from .system import ORDERS, Connection, Experiment, InstanceSpec, System
 from .termination import FmuTerminated
+from .validation import validate_system
 
 __all__ = ["CoSimulation", "validate_system", "FmuTerminated", "FmuLog", "LogRecord", "make_plan", "ORDERS",
            "Connection", "Experiment", "InstanceSpec", "System"]

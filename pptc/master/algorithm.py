@@ -25,162 +25,12 @@ from ..errors import ConfigurationError, FmuCallError
 from .fmilog import FmuLog
 from .instances import FmuInstance, instance_class
 from .modeldesc import load_model_description
-from .names import hint as closest_hint
 from .schedule import Stage, make_plan
 from .system import ORDERS, Experiment, System, split_name
 from .termination import FmuTerminated
+from .validation import fmi_value, no_feedthrough, validate_system
 
-__all__ = ["CoSimulation", "validate_system", "fmi_value", "settable_before_initialization"]
-
-
-def _qualified(name: str, where: str):
-    try:
-        return split_name(name)
-    except ValueError as exc:
-        raise ConfigurationError(str(exc), where) from None
-
-
-def validate_system(system: System, descriptions: dict) -> list:
-    """Check connections and start values against the model descriptions.
-
-    Parameters
-    ----------
-    descriptions : dict
-        instance name -> object with ``variables`` (name -> fmpy ModelVariable).
-
-    Returns
-    -------
-    list of ((src_inst, src_var), (dst_inst, dst_var))
-
-    Raises
-    ------
-    ConfigurationError
-        Naming the item at fault in ``where`` (``connections[i].from`` ...).
-    """
-
-    def lookup(name, where):
-        inst, var = _qualified(name, where)
-        if inst not in descriptions:
-            hint = closest_hint(inst, list(descriptions))
-            raise ConfigurationError(f"unknown instance {inst!r} in {name!r}{hint}", where)
-        try:
-            return inst, var, descriptions[inst].variable(var)
-        except ConfigurationError as exc:
-            raise ConfigurationError(str(exc), where) from None
-
-    pairs, fed = [], {}
-    for i, c in enumerate(system.connections):
-        si, sv, src = lookup(c.source, f"connections[{i}].from")
-        di, dv, dst = lookup(c.target, f"connections[{i}].to")
-        if src.causality != "output":
-            raise ConfigurationError(f"{c.source} is not an output (causality {src.causality}); a connection "
-                                     f"goes from an output to an input", f"connections[{i}].from")
-        if dst.causality != "input":
-            raise ConfigurationError(f"{c.target} is not an input (causality {dst.causality}); a connection "
-                                     f"goes from an output to an input", f"connections[{i}].to")
-        if src.type != dst.type:
-            raise ConfigurationError(f"{c.source} ({src.type}) and {c.target} ({dst.type}) have different types",
-                                     f"connections[{i}]")
-        if src.type == "Enumeration" and _enum_name(src) != _enum_name(dst):
-            raise ConfigurationError(f"{c.source} (Enumeration {_enum_name(src)}) and {c.target} (Enumeration "
-                                     f"{_enum_name(dst)}) are enumerations of different types", f"connections[{i}]")
-        if (di, dv) in fed:
-            raise ConfigurationError(f"{c.target} has two sources: {fed[(di, dv)]} and {c.source}",
-                                     f"connections[{i}].to")
-        fed[(di, dv)] = c.source
-        pairs.append(((si, sv), (di, dv)))
-    for spec in system.instances:
-        d = descriptions[spec.name]
-        for table, values in (("parameters", spec.parameters), ("start", spec.start)):
-            for name, value in values.items():
-                where = f"instances.{spec.name}.{table}.{name}"
-                v = d.variable(name) if name in d.variables else None
-                if v is None and table == "parameters":
-                    raise ConfigurationError(_unknown_parameter(spec, d, name), where)
-                if v is None:
-                    lookup(f"{spec.name}.{name}", where)
-                elif table == "parameters" and v.causality != "parameter":
-                    raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})",
-                                             where)
-                elif table == "start" and v.causality == "parameter":
-                    raise ConfigurationError(f"{spec.name}.{name} is a parameter; set it under parameters", where)
-                elif table == "start" and not settable_before_initialization(v):
-                    raise ConfigurationError(f"{spec.name}.{name} cannot be given a start value (causality "
-                                             f"{v.causality}, variability {v.variability}, initial {v.initial}): "
-                                             f"FMI 2.0 lets a master set inputs and variables with initial exact or "
-                                             f"approx, not constant", where)
-                _check_value_type(f"{spec.name}.{name}", v, value, where)
-    for i, name in enumerate(system.record):
-        lookup(name, f"output.record[{i}]")
-    return pairs
-
-
-def _unknown_parameter(spec, desc, name) -> str:
-    """'has no parameter' with the closest parameter (never an output) and where to list them."""
-    params = [v.name for v in desc.md.modelVariables if v.causality == "parameter"]
-    return (f"{Path(spec.fmu).name} has no parameter {name!r}{closest_hint(name, params)} (list them with: "
-            f"pptc inspect {spec.fmu} --causality parameter)")
-
-
-def settable_before_initialization(variable) -> bool:
-    """What FMI 2.0 lets a master set before fmi2ExitInitializationMode: inputs, and variables that
-    are not constant and have initial exact or approx (parameters among them)."""
-    return variable.causality == "input" or (variable.variability != "constant"
-                                             and variable.initial in ("exact", "approx"))
-
-
-def _enum_name(variable) -> str | None:
-    return getattr(variable.declaredType, "name", None)
-
-
-def _enum_items(variable) -> dict:
-    """Item name -> value of an Enumeration variable's declared type."""
-    items = getattr(variable.declaredType, "items", None) or []
-    return {item.name: int(item.value) for item in items}
-
-
-def _check_value_type(name, variable, value, where):
-    """A value that fits the variable's type: Real takes numbers, Integer integers, Boolean
-    booleans, String strings, Enumeration an item's name or value."""
-    kind = variable.type
-    ok = {"Real": isinstance(value, (int, float)) and not isinstance(value, bool),
-          "Integer": isinstance(value, int) and not isinstance(value, bool),
-          "Boolean": isinstance(value, bool),
-          "String": isinstance(value, str),
-          "Enumeration": isinstance(value, (int, str)) and not isinstance(value, bool)}.get(kind)
-    if ok is None:
-        raise ConfigurationError(f"{name} is of type {kind}, which cannot be set", where)
-    if not ok:
-        raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", where)
-    if kind == "Integer" and not -2**31 <= value < 2**31:
-        raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", where)
-    if kind == "String" and "\0" in value:
-        raise ConfigurationError(f"{name}: a String cannot contain a NUL character", where)
-    if kind == "Enumeration":
-        items = _enum_items(variable)
-        if (value not in items) if isinstance(value, str) else (items and value not in items.values()):
-            listed = ", ".join(f"{k} = {v}" for k, v in items.items())
-            raise ConfigurationError(f"{name} is an Enumeration of {_enum_name(variable)}; {value!r} is not one of "
-                                     f"its items ({listed})", where)
-
-
-def fmi_value(variable, value):
-    """The value as the FMI call takes it (an Enumeration item's name becomes its value)."""
-    if variable.type == "Enumeration" and isinstance(value, str):
-        return _enum_items(variable)[value]
-    return value
-
-
-def _no_feedthrough(spec, desc) -> frozenset:
-    """The outputs of ``spec`` stated in the scenario to have no direct feedthrough."""
-    outputs = [v.name for v in desc.md.modelVariables if v.causality == "output"]
-    if spec.no_feedthrough is True:
-        return frozenset(outputs)
-    for i, name in enumerate(spec.no_feedthrough or ()):
-        if name not in outputs:
-            raise ConfigurationError(f"{name!r} is not an output of {Path(spec.fmu).name}{closest_hint(name, outputs)}",
-                                     f"instances.{spec.name}.no_feedthrough[{i}]")
-    return frozenset(spec.no_feedthrough or ())
+__all__ = ["CoSimulation"]
 
 
 def _fewer_reads(stages: list) -> list:
@@ -230,7 +80,7 @@ class CoSimulation:
             if not Path(spec.fmu).is_file():
                 raise ConfigurationError(f"FMU file {spec.fmu} does not exist", f"instances.{spec.name}.fmu")
             descriptions[spec.name] = _Description(spec.name, Path(spec.fmu))
-            descriptions[spec.name].no_feedthrough = _no_feedthrough(spec, descriptions[spec.name])
+            descriptions[spec.name].no_feedthrough = no_feedthrough(spec, descriptions[spec.name])
         self.connections = validate_system(system, descriptions)
         record = [split_name(r) for r in system.record]
         self.plan = make_plan(descriptions, self.connections, record, order)

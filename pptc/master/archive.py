@@ -99,27 +99,7 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
         raise UnsafeFmuError(f"{name}: not an FMU (not a zip archive: {exc})") from None
     with archive:
         infos = archive.infolist()
-        if len(infos) > MAX_ENTRIES:
-            raise UnsafeFmuError(f"{name}: {len(infos)} entries, more than the limit of {MAX_ENTRIES}")
-        total = 0
-        for info in infos:
-            entry = info.filename
-            p = PurePosixPath(entry.replace("\\", "/"))
-            if p.is_absolute() or entry.startswith(("/", "\\")) or (len(entry) > 1 and entry[1] == ":"):
-                raise UnsafeFmuError(f"{name}: entry {entry!r} has an absolute path")
-            if ".." in p.parts:
-                raise UnsafeFmuError(f"{name}: entry {entry!r} points outside the archive ('..')")
-            mode = info.external_attr >> 16
-            if stat.S_ISLNK(mode):
-                raise UnsafeFmuError(f"{name}: entry {entry!r} is a symbolic link")
-            if info.flag_bits & 0x1:
-                raise UnsafeFmuError(f"{name}: entry {entry!r} is encrypted")
-            if info.compress_type not in _METHODS:
-                raise UnsafeFmuError(f"{name}: entry {entry!r} uses compression method {info.compress_type}, "
-                                     f"which is not supported")
-            total += info.file_size
-            if total > max_bytes:
-                raise UnsafeFmuError(f"{name}: uncompressed size exceeds the limit of {max_bytes} bytes")
+        _check_entries(infos, name, max_bytes)
         identity = _identity(archive.fp)          # the file opened, not whatever the path names now
         if identity is None or identity not in _READ_THROUGH:
             for info in infos:
@@ -127,16 +107,7 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
             if identity is not None:
                 _READ_THROUGH.add(identity)
         names = {i.filename for i in infos}
-        if "modelDescription.xml" not in names:
-            raise UnsafeFmuError(f"{name}: no modelDescription.xml at the top of the archive")
-        try:
-            from xml.etree import ElementTree
-
-            version = ElementTree.fromstring(archive.read("modelDescription.xml")).get("fmiVersion")
-        except ElementTree.ParseError as exc:
-            raise UnsafeFmuError(f"{name}: unreadable modelDescription.xml: {exc}") from None
-    if version not in FMI_VERSIONS:
-        raise UnsafeFmuError(f"{name}: FMI version {version} is not supported (FMI 2.0 and 3.0 only)")
+        _check_version(archive, names, name)
     try:
         md = read_model_description(name, validate=False)
     except Exception as exc:  # noqa: BLE001 - any parse failure is a bad archive
@@ -145,6 +116,50 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
         raise UnsafeFmuError(f"{name}: FMI version {md.fmiVersion} is not supported (FMI 2.0 and 3.0 only)")
     if md.coSimulation is None:
         raise UnsafeFmuError(f"{name}: not a co-simulation FMU (no CoSimulation element)")
+    _check_binary(path, md, names, name)
+    return md
+
+
+def _check_entries(infos, name: str, max_bytes: int) -> None:
+    """Every entry inside the archive, not a link, not encrypted, of a known method; the sizes bounded."""
+    if len(infos) > MAX_ENTRIES:
+        raise UnsafeFmuError(f"{name}: {len(infos)} entries, more than the limit of {MAX_ENTRIES}")
+    total = 0
+    for info in infos:
+        entry = info.filename
+        p = PurePosixPath(entry.replace("\\", "/"))
+        if p.is_absolute() or entry.startswith(("/", "\\")) or (len(entry) > 1 and entry[1] == ":"):
+            raise UnsafeFmuError(f"{name}: entry {entry!r} has an absolute path")
+        if ".." in p.parts:
+            raise UnsafeFmuError(f"{name}: entry {entry!r} points outside the archive ('..')")
+        if stat.S_ISLNK(info.external_attr >> 16):
+            raise UnsafeFmuError(f"{name}: entry {entry!r} is a symbolic link")
+        if info.flag_bits & 0x1:
+            raise UnsafeFmuError(f"{name}: entry {entry!r} is encrypted")
+        if info.compress_type not in _METHODS:
+            raise UnsafeFmuError(f"{name}: entry {entry!r} uses compression method {info.compress_type}, "
+                                 f"which is not supported")
+        total += info.file_size
+        if total > max_bytes:
+            raise UnsafeFmuError(f"{name}: uncompressed size exceeds the limit of {max_bytes} bytes")
+
+
+def _check_version(archive, names: set, name: str) -> None:
+    """A modelDescription.xml at the top, of an FMI version the master runs."""
+    from xml.etree import ElementTree
+
+    if "modelDescription.xml" not in names:
+        raise UnsafeFmuError(f"{name}: no modelDescription.xml at the top of the archive")
+    try:
+        version = ElementTree.fromstring(archive.read("modelDescription.xml")).get("fmiVersion")
+    except ElementTree.ParseError as exc:
+        raise UnsafeFmuError(f"{name}: unreadable modelDescription.xml: {exc}") from None
+    if version not in FMI_VERSIONS:
+        raise UnsafeFmuError(f"{name}: FMI version {version} is not supported (FMI 2.0 and 3.0 only)")
+
+
+def _check_binary(path: Path, md, names: set, name: str) -> None:
+    """A binary for this platform, not empty, a shared library by its magic number."""
     platform, ext = _platform(md.fmiVersion)
     binary = f"binaries/{platform}/{md.coSimulation.modelIdentifier}{ext}"
     if binary not in names:
@@ -157,7 +172,6 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
         raise UnsafeFmuError(f"{name}: {binary} is empty")
     if ext in _MAGIC and not head.startswith(_MAGIC[ext]):
         raise UnsafeFmuError(f"{name}: {binary} is not a shared library for this platform")
-    return md
 
 
 def _read_through(archive, info, name):

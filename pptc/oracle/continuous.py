@@ -121,9 +121,12 @@ def simulate_continuous(
                     rtol=rtol, atol=atol, events=event)
     if sol.status == -1:
         raise RuntimeError(f"continuous reference: solver failed at t = {sol.t[-1] if sol.t.size else t0}: {sol.message}")
+    return _result(ode, sol)
+
+
+def _result(ode: "ClosedLoopODE", sol) -> SimulationResult:
+    """The solver's solution as a :class:`SimulationResult`, the law evaluated at every output time."""
     n = ode.n
-    x = sol.y[:n].T
-    aleph = sol.y[n]
     v, e1, omega, ratio, norms = [], [], [], [], []
     for j, t in enumerate(sol.t):
         xj, _, thetas = ode.unpack(sol.y[:, j])
@@ -137,12 +140,11 @@ def simulate_continuous(
     if sol.status == 1 and sol.t_events[0].size:
         vt = float(sol.t_events[0][0])
         ye = sol.y_events[0][0]
-        omega_e = ode.law.perf.omega(vt)
-        vr = ode.law.band.ratio(ye[0] - ode.law.ref(vt), omega_e)
+        vr = ode.law.band.ratio(ye[0] - ode.law.ref(vt), ode.law.perf.omega(vt))
         status = "bound_violated"
         message = f"prescribed performance bound violated at t = {vt:.9g} s (|e1|/edge = {vr:.6g})"
     return SimulationResult(
-        time=sol.t, x=x, v=np.array(v), aleph=aleph, e1=np.array(e1), omega=np.array(omega),
+        time=sol.t, x=sol.y[:n].T, v=np.array(v), aleph=sol.y[n], e1=np.array(e1), omega=np.array(omega),
         ratio=np.array(ratio), theta_norms=np.array(norms).reshape(len(sol.t), n), status=status,
         message=message, violation_time=vt, violation_ratio=vr, extra={"nfev": sol.nfev},
     )

@@ -67,7 +67,7 @@ def _versions() -> dict:
         except metadata.PackageNotFoundError:
             return None
 
-    from .. import __version__
+    from ..version import __version__
 
     return {"pptc": __version__, "python": platform.python_version(), "fmpy": version("fmpy"),
             "pythonfmu": version("pythonfmu"), "numpy": version("numpy"),

@@ -16,7 +16,7 @@ Anything orjson would write differently or cannot write (NaN and infinities, whi
 ``null``; booleans; integers beyond 64 bits; types that are not ``float`` or ``int``) makes the
 chunk go through ``repr`` instead: ``repr`` of a list of tuples is the csv text with ``"("``,
 ``", "`` and ``")"`` around the values. So does an orjson whose output fails the check made at
-import (:data:`FAST`: a set of values at the edges of every rule above, compared with ``repr``),
+import (:data:`ORJSON_MATCHES_REPR`: a set of values at the edges of every rule above, compared with ``repr``),
 so a future orjson that formats otherwise costs speed, never bytes. ``tests/test_speed.py``
 compares both paths with the csv module on random rows (hypothesis); the rules were also checked on
 50 million random doubles of every exponent.
@@ -34,7 +34,7 @@ try:
 except ImportError:     # a core dependency; without it the rows are still right, only slower
     orjson = None
 
-__all__ = ["format_rows", "FAST"]
+__all__ = ["format_rows", "ORJSON_MATCHES_REPR"]
 
 _ONE_DIGIT_EXPONENT = re.compile(rb"e-(\d)\b")
 _LEADING_DIGITS = re.compile(rb"\d+")
@@ -96,7 +96,7 @@ def _self_check() -> bool:
         return False
 
 
-FAST = _self_check()
+ORJSON_MATCHES_REPR = _self_check()
 """True when rows go through orjson (installed, and its output passed the import-time check)."""
 
 
@@ -104,7 +104,7 @@ def format_rows(rows: list) -> bytes:
     """``rows`` (tuples of two or more floats or ints) as csv lines, each ending in ``"\\n"``."""
     if not rows:
         return b""
-    if FAST:
+    if ORJSON_MATCHES_REPR:
         text = _orjson_rows(rows)
         if text is not None:
             return text

@@ -9,11 +9,11 @@
 - :mod:`pptc.runner.outcome` - the status, the summary, summary.json.
 """
 
-from .execute import run_scenario
+from .execute import run_in_folder, run_scenario
 from .outcome import RunOutcome
 from .outdir import choose_out_dir, release
 from .prepare import PreparedRun, prepare_run, resolve_fmus
 from .stopping import GRACE_S
 
-__all__ = ["run_scenario", "RunOutcome", "choose_out_dir", "release", "PreparedRun", "prepare_run", "resolve_fmus",
+__all__ = ["run_scenario", "run_in_folder", "RunOutcome", "choose_out_dir", "release", "PreparedRun", "prepare_run", "resolve_fmus",
            "GRACE_S"]

@@ -41,10 +41,11 @@ from ..results.summary import RunSummary
 from ..results.writer import ResultsWriter
 from .observer import Observer
 from .outcome import RunOutcome, analysis_columns, analysis_names, finish_summary, write_summary
+from .outdir import choose_out_dir, release
 from .prepare import PreparedRun, prepare_run
 from .stopping import GRACE_S, LoopThread, StopToken
 
-__all__ = ["run_scenario"]
+__all__ = ["run_scenario", "run_in_folder"]
 
 NO_FIGURES = ("interrupted", "write_failed", "timed_out")
 """Statuses after which no figures are drawn."""
@@ -160,12 +161,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
-    summary = RunSummary(scenario.name, str(scenario.source),
-                         {"start": scenario.start, "stop": scenario.stop, "step": scenario.step,
-                          "order": scenario.order, "decimation": scenario.decimation},
-                         fmus={name: str(p) for name, p in prepared.paths.items()})
-    if time_limit is not None:
-        summary.extra["time_limit_s"] = time_limit
+    summary = _new_summary(scenario, prepared, time_limit)
     numeric = all(prepared.sim.variable_type(r) != "String" for r in prepared.record)
     try:
         writer = ResultsWriter(out_dir, prepared.record, numeric=numeric, keep=analysis_names(scenario))
@@ -173,20 +169,12 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         summary.status, summary.message = "write_failed", str(exc)
         return write_summary(summary, out_dir)
     drawer = _start_drawing() if figures else None
-    bar = _progress_bar(scenario, experiment.steps, quiet, progress)
-    token, state = StopToken(), {"failure": None}
-    observer = Observer(prepared, writer, token, experiment.steps, bar)
-    loop = LoopThread(_cosimulation(prepared, experiment, observer, out_dir, command, state), token)
-    wall0 = time.perf_counter()
-    writer.start_flushing()             # rows before a hung FMU call reach the file
     try:
-        loop.start().wait(time_limit, grace)
-    finally:
-        wall = time.perf_counter() - wall0
-        _close_writer(writer, observer)
-        if bar is not None:
-            bar.close()
-    try:
+        token, state = StopToken(), {"failure": None}
+        observer = Observer(prepared, writer, token, experiment.steps, _progress_bar(scenario, experiment.steps,
+                                                                                    quiet, progress))
+        loop = LoopThread(_cosimulation(prepared, experiment, observer, out_dir, command, state), token)
+        wall = _step_all(loop, writer, observer, time_limit, grace)
         loop.result()                   # what went wrong that is not an FMU's failure (an archive refused ...)
         finish_summary(summary, observer, prepared, token, time_limit, wall, state["failure"],
                        spectrum=not loop.abandoned)
@@ -195,7 +183,50 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         outcome = write_summary(summary, out_dir, loop.interrupted)
         if figures and summary.rows > 1 and summary.status not in NO_FIGURES and outcome.exit_code != 5:
             outcome = _figures(summary, outcome, writer, scenario, out_dir, drawer, token)
+        return outcome
     finally:
         if drawer is not None:
             drawer.close()
-    return outcome
+
+
+def _new_summary(scenario: Scenario, prepared: PreparedRun, time_limit) -> RunSummary:
+    summary = RunSummary(scenario.name, str(scenario.source),
+                         {"start": scenario.start, "stop": scenario.stop, "step": scenario.step,
+                          "order": scenario.order, "decimation": scenario.decimation},
+                         fmus={name: str(p) for name, p in prepared.paths.items()})
+    if time_limit is not None:
+        summary.extra["time_limit_s"] = time_limit
+    return summary
+
+
+def _step_all(loop: LoopThread, writer: ResultsWriter, observer: Observer, time_limit, grace) -> float:
+    """Start the loop, wait for it (:meth:`LoopThread.wait`), close results.csv; the wall time."""
+    wall0 = time.perf_counter()
+    writer.start_flushing()             # rows before a hung FMU call reach the file
+    try:
+        loop.start().wait(time_limit, grace)
+    finally:
+        wall = time.perf_counter() - wall0
+        _close_writer(writer, observer)
+        if observer.bar is not None:
+            observer.bar.close()
+    return wall
+
+
+def run_in_folder(scenario: Scenario, out=None, force: bool = False, log=None, **options) -> RunOutcome:
+    """Prepare ``scenario`` (nothing is made before it checks), take its run folder
+    (:func:`~pptc.runner.outdir.choose_out_dir`: ``out``, or a new ``runs/<name>``) and run it
+    there (:func:`run_scenario` with ``options``); what ``pptc run``, :func:`pptc.run` and a study
+    point do.
+
+    Raises
+    ------
+    pptc.errors.InputError
+        The scenario against its FMUs, or the folder.
+    """
+    prepared = prepare_run(scenario, log or (lambda *_: None))
+    out_dir = choose_out_dir(scenario, None if out is None else str(out), force)
+    try:
+        return run_scenario(scenario, out_dir, prepared=prepared, **options)
+    finally:
+        release(out_dir)        # the folder's lock: the next run may take it

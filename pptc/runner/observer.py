@@ -41,7 +41,8 @@ class Observer:
         self.connected_values = _picker([s for _, s in self.connected]) if self.connected else None
         self.all_numbers = all(sim.variable_type(r) in ("Real", "Integer", "Boolean", "Enumeration") for r in record)
         self.dec, self.n_steps = scenario.decimation, n_steps
-        self.every_row = self.dec == 1 and self.all_numbers and all(s in set(slots) for _, s in self.connected)
+        recorded = set(slots)
+        self.row_holds_connections = self.dec == 1 and self.all_numbers and all(s in recorded for _, s in self.connected)
         self.t, self.k = None, -1
         self.non_finite: dict = {}
         self.bad_connection = None        # (variable, value, t)
@@ -52,16 +53,16 @@ class Observer:
             update(vals)
         self.t, self.k = t, k
         stop = self.token.reason is not None
-        every_row = self.every_row
-        if not every_row and self.connected_values is not None:
+        row_holds = self.row_holds_connections
+        if not row_holds and self.connected_values is not None:
             total = sum(self.connected_values(vals))
             if total - total != 0.0 and self._connected_check(vals, t):
                 stop = True
-        if every_row or k % self.dec == 0 or k == self.n_steps or self.sim.termination is not None or stop:
+        if row_holds or k % self.dec == 0 or k == self.n_steps or self.sim.termination is not None or stop:
             row = (t,) + self.pick(vals)
             total = sum(row) if self.all_numbers else self._real_sum(row)
             if total - total != 0.0:
-                if every_row and self.connected_values is not None and self._connected_check(vals, t):
+                if row_holds and self.connected_values is not None and self._connected_check(vals, t):
                     stop = True
                 self._flag(row, t)
             try:

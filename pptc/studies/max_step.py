@@ -123,6 +123,11 @@ def scan_max_step(evaluate, low: float, high: float, ratio: float = 1.25, resolu
     first_fail = next((i for i, h in enumerate(grid) if not rows[h]["funnel_held"]), None)
     if first_fail:                              # not None, not the lowest step
         run(refinement_steps(grid[first_fail - 1], grid[first_fail], resolution), "refine")
+    return _verdict(rows, low, high)
+
+
+def _verdict(rows: dict, low: float, high: float) -> dict:
+    """:func:`scan_max_step`'s result from the rows of the steps tried."""
     tried = sorted(rows)
     safe = failing = None
     for h in tried:
@@ -179,41 +184,51 @@ def find_max_step(study: Study, out_dir: Path, quiet: bool = False, log=print, w
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     ms = study.max_step
-    reused = 0
-
-    def report(row):
-        if not quiet:
-            ratio, when = row.get("max_bound_ratio"), row.get("violation_time")
-            log(f"  step {row['step']:.4g}: {row.get('status')}, max |e1|/edge "
-                f"{'-' if ratio is None else f'{ratio:.3g}'}" + (f" (left at t = {when:g} s)" if when else ""))
-
-    def run_points(steps):
-        nonlocal reused
-        specs = []
-        for step in steps:
-            point = Point("max_step", {"step": step}, {}, step)
-            specs.append(point_spec(study, Point(point.block, point.coordinates, {}, step,
-                                                 study.point_id(point)), out_dir))
-        reused += sum(finished(Path(s.out_dir)) for s in specs)
-        rows = []
-        for row in execute(specs, workers or os.cpu_count() or 1, scheduler, lambda: None):
-            if row["status"] == "interrupted":
-                raise KeyboardInterrupt
-            report(row)
-            rows.append(row)
-        return rows
-
-    def injected(steps):
-        rows = evaluate(steps)
-        for row in rows:
-            report(row)
-        return rows
-
-    scan = scan_max_step(injected if evaluate else run_points, ms["low"], ms["high"], ms["ratio"], ms["resolution"])
+    points = _StepPoints(study, out_dir, workers, scheduler, None if quiet else log)
+    scan = scan_max_step(points.injected(evaluate) if evaluate else points.run, ms["low"], ms["high"], ms["ratio"],
+                         ms["resolution"])
     keep = ("step", "phase", "status", "max_bound_ratio", "violation_time", "funnel_held")
     result = {"study": study.name, "scenario": str(study.scenario_path), "stop": study.stop, **ms,
-              **{k: v for k, v in scan.items() if k != "evaluations"}, "reused": reused,
+              **{k: v for k, v in scan.items() if k != "evaluations"}, "reused": points.reused,
               "evaluations": [{k: r.get(k) for k in keep} for r in scan["evaluations"]]}
     (out_dir / "max_step.json").write_text(json.dumps(result, indent=2))
     write_table(out_dir, scan["evaluations"])
     return result
+
+
+class _StepPoints:
+    """The steps of a scan run as points of the study (each with an id from its step), reported one
+    line each, counting the points found already done."""
+
+    def __init__(self, study: Study, out_dir: Path, workers, scheduler, log) -> None:
+        self.study, self.out_dir, self.workers, self.scheduler, self.log = study, out_dir, workers, scheduler, log
+        self.reused = 0
+
+    def report(self, row) -> None:
+        if self.log is not None:
+            ratio, when = row.get("max_bound_ratio"), row.get("violation_time")
+            self.log(f"  step {row['step']:.4g}: {row.get('status')}, max |e1|/edge "
+                     f"{'-' if ratio is None else f'{ratio:.3g}'}" + (f" (left at t = {when:g} s)" if when else ""))
+
+    def run(self, steps) -> list[dict]:
+        specs = []
+        for step in steps:
+            point = Point("max_step", {"step": step}, {}, step)
+            specs.append(point_spec(self.study, Point(point.block, point.coordinates, {}, step,
+                                                      self.study.point_id(point)), self.out_dir))
+        self.reused += sum(finished(Path(s.out_dir)) for s in specs)
+        rows = []
+        for row in execute(specs, self.workers or os.cpu_count() or 1, self.scheduler, lambda: None):
+            if row["status"] == "interrupted":
+                raise KeyboardInterrupt
+            self.report(row)
+            rows.append(row)
+        return rows
+
+    def injected(self, evaluate):
+        def run(steps):
+            rows = evaluate(steps)
+            for row in rows:
+                self.report(row)
+            return rows
+        return run

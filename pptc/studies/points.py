@@ -68,26 +68,19 @@ def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
     from ..build import BUILTIN_NAMES
     from ..config.scenario import load_scenario
     from ..errors import PptcError
-    from ..runner import choose_out_dir, prepare_run, release, run_scenario
+    from ..runner import run_in_folder
 
     try:
         scenario = load_scenario(spec.scenario, BUILTIN_NAMES).with_overrides(
             step=spec.step, stop=spec.stop, order=spec.order, decimation=spec.decimation)
         scenario = scenario.with_parameters(spec.parameters)
-        prepared = prepare_run(scenario, lambda *_: None)
-        out_dir = choose_out_dir(scenario, str(work), False)
+        outcome = run_in_folder(scenario, work, quiet=True, figures=False, time_limit=spec.time_limit,
+                                command=f"pptc sweep point {spec.id}")
     except PptcError as exc:
         return exc.exit_code, f"pptc run: error: {exc}"
-    try:
-        outcome = run_scenario(scenario, out_dir, quiet=True, figures=False, prepared=prepared,
-                               time_limit=spec.time_limit, command=f"pptc sweep point {spec.id}")
-    except PptcError as exc:
-        return exc.exit_code, f"pptc run: error: {exc}"
-    finally:
-        release(out_dir)
-    s = outcome.summary
-    return outcome.exit_code, "" if outcome.status == "ok" else f"pptc run {scenario.name}: {outcome.status}: " \
-                                                               f"{s.get('message', '')}"
+    if outcome.status == "ok":
+        return outcome.exit_code, ""
+    return outcome.exit_code, f"pptc run {scenario.name}: {outcome.status}: {outcome.summary.get('message', '')}"
 
 
 def read_summary(folder: Path):

@@ -1,0 +1,177 @@
+"""Checking a system against its FMUs' model descriptions: connections, parameters, start values.
+
+Every problem is a :class:`pptc.errors.ConfigurationError` naming the scenario key at fault
+(``connections[2].to``, ``instances.plant.parameters.iota`` ...).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import ConfigurationError
+from .names import hint as closest_hint
+from .system import System, split_name
+
+__all__ = ["validate_system", "fmi_value", "settable_before_initialization", "no_feedthrough"]
+
+
+def _qualified(name: str, where: str):
+    try:
+        return split_name(name)
+    except ValueError as exc:
+        raise ConfigurationError(str(exc), where) from None
+
+
+def validate_system(system: System, descriptions: dict) -> list:
+    """Check connections and start values against the model descriptions.
+
+    Parameters
+    ----------
+    descriptions : dict
+        instance name -> object with ``variables`` (name -> fmpy ModelVariable).
+
+    Returns
+    -------
+    list of ((src_inst, src_var), (dst_inst, dst_var))
+
+    Raises
+    ------
+    ConfigurationError
+        Naming the item at fault in ``where`` (``connections[i].from`` ...).
+    """
+    pairs = _connections(system, descriptions)
+    for spec in system.instances:
+        _values(spec, descriptions)
+    for i, name in enumerate(system.record):
+        _lookup(descriptions, name, f"output.record[{i}]")
+    return pairs
+
+
+def _lookup(descriptions: dict, name: str, where: str):
+    """(instance, variable, its description) of ``instance.variable``; a ConfigurationError at ``where``."""
+    inst, var = _qualified(name, where)
+    if inst not in descriptions:
+        hint = closest_hint(inst, list(descriptions))
+        raise ConfigurationError(f"unknown instance {inst!r} in {name!r}{hint}", where)
+    try:
+        return inst, var, descriptions[inst].variable(var)
+    except ConfigurationError as exc:
+        raise exc.at(key=where)
+
+
+def _connections(system: System, descriptions: dict) -> list:
+    """The connections as ((src_inst, src_var), (dst_inst, dst_var)): output to input, of one type,
+    one source for each input."""
+    pairs, fed = [], {}
+    for i, c in enumerate(system.connections):
+        si, sv, src = _lookup(descriptions, c.source, f"connections[{i}].from")
+        di, dv, dst = _lookup(descriptions, c.target, f"connections[{i}].to")
+        if src.causality != "output":
+            raise ConfigurationError(f"{c.source} is not an output (causality {src.causality}); a connection "
+                                     f"goes from an output to an input", f"connections[{i}].from")
+        if dst.causality != "input":
+            raise ConfigurationError(f"{c.target} is not an input (causality {dst.causality}); a connection "
+                                     f"goes from an output to an input", f"connections[{i}].to")
+        if src.type != dst.type:
+            raise ConfigurationError(f"{c.source} ({src.type}) and {c.target} ({dst.type}) have different types",
+                                     f"connections[{i}]")
+        if src.type == "Enumeration" and _enum_name(src) != _enum_name(dst):
+            raise ConfigurationError(f"{c.source} (Enumeration {_enum_name(src)}) and {c.target} (Enumeration "
+                                     f"{_enum_name(dst)}) are enumerations of different types", f"connections[{i}]")
+        if (di, dv) in fed:
+            raise ConfigurationError(f"{c.target} has two sources: {fed[(di, dv)]} and {c.source}",
+                                     f"connections[{i}].to")
+        fed[(di, dv)] = c.source
+        pairs.append(((si, sv), (di, dv)))
+    return pairs
+
+
+def _values(spec, descriptions: dict) -> None:
+    """An instance's parameters and start values: each a variable of the right kind and type."""
+    d = descriptions[spec.name]
+    for table, values in (("parameters", spec.parameters), ("start", spec.start)):
+        for name, value in values.items():
+            where = f"instances.{spec.name}.{table}.{name}"
+            v = d.variable(name) if name in d.variables else None
+            if v is None and table == "parameters":
+                raise ConfigurationError(_unknown_parameter(spec, d, name), where)
+            if v is None:
+                _lookup(descriptions, f"{spec.name}.{name}", where)
+            elif table == "parameters" and v.causality != "parameter":
+                raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})", where)
+            elif table == "start" and v.causality == "parameter":
+                raise ConfigurationError(f"{spec.name}.{name} is a parameter; set it under parameters", where)
+            elif table == "start" and not settable_before_initialization(v):
+                raise ConfigurationError(f"{spec.name}.{name} cannot be given a start value (causality "
+                                         f"{v.causality}, variability {v.variability}, initial {v.initial}): "
+                                         f"FMI 2.0 lets a master set inputs and variables with initial exact or "
+                                         f"approx, not constant", where)
+            _check_value_type(f"{spec.name}.{name}", v, value, where)
+
+
+def _unknown_parameter(spec, desc, name) -> str:
+    """'has no parameter' with the closest parameter (never an output) and where to list them."""
+    params = [v.name for v in desc.md.modelVariables if v.causality == "parameter"]
+    return (f"{Path(spec.fmu).name} has no parameter {name!r}{closest_hint(name, params)} (list them with: "
+            f"pptc inspect {spec.fmu} --causality parameter)")
+
+
+def settable_before_initialization(variable) -> bool:
+    """What FMI 2.0 lets a master set before fmi2ExitInitializationMode: inputs, and variables that
+    are not constant and have initial exact or approx (parameters among them)."""
+    return variable.causality == "input" or (variable.variability != "constant"
+                                             and variable.initial in ("exact", "approx"))
+
+
+def _enum_name(variable) -> str | None:
+    return getattr(variable.declaredType, "name", None)
+
+
+def _enum_items(variable) -> dict:
+    """Item name -> value of an Enumeration variable's declared type."""
+    items = getattr(variable.declaredType, "items", None) or []
+    return {item.name: int(item.value) for item in items}
+
+
+def _check_value_type(name, variable, value, where):
+    """A value that fits the variable's type: Real takes numbers, Integer integers, Boolean
+    booleans, String strings, Enumeration an item's name or value."""
+    kind = variable.type
+    ok = {"Real": isinstance(value, (int, float)) and not isinstance(value, bool),
+          "Integer": isinstance(value, int) and not isinstance(value, bool),
+          "Boolean": isinstance(value, bool),
+          "String": isinstance(value, str),
+          "Enumeration": isinstance(value, (int, str)) and not isinstance(value, bool)}.get(kind)
+    if ok is None:
+        raise ConfigurationError(f"{name} is of type {kind}, which cannot be set", where)
+    if not ok:
+        raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", where)
+    if kind == "Integer" and not -2**31 <= value < 2**31:
+        raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", where)
+    if kind == "String" and "\0" in value:
+        raise ConfigurationError(f"{name}: a String cannot contain a NUL character", where)
+    if kind == "Enumeration":
+        items = _enum_items(variable)
+        if (value not in items) if isinstance(value, str) else (items and value not in items.values()):
+            listed = ", ".join(f"{k} = {v}" for k, v in items.items())
+            raise ConfigurationError(f"{name} is an Enumeration of {_enum_name(variable)}; {value!r} is not one of "
+                                     f"its items ({listed})", where)
+
+
+def fmi_value(variable, value):
+    """The value as the FMI call takes it (an Enumeration item's name becomes its value)."""
+    if variable.type == "Enumeration" and isinstance(value, str):
+        return _enum_items(variable)[value]
+    return value
+
+
+def no_feedthrough(spec, desc) -> frozenset:
+    """The outputs of ``spec`` stated in the scenario to have no direct feedthrough."""
+    outputs = [v.name for v in desc.md.modelVariables if v.causality == "output"]
+    if spec.no_feedthrough is True:
+        return frozenset(outputs)
+    for i, name in enumerate(spec.no_feedthrough or ()):
+        if name not in outputs:
+            raise ConfigurationError(f"{name!r} is not an output of {Path(spec.fmu).name}{closest_hint(name, outputs)}",
+                                     f"instances.{spec.name}.no_feedthrough[{i}]")
+    return frozenset(spec.no_feedthrough or ())
