@@ -104,11 +104,11 @@ def test_a_child_that_fails_has_its_figures_drawn_here(tmp_path, monkeypatch, fa
         monkeypatch.setattr(drawing_child.subprocess, "Popen", no_process)
     child = DrawingChild()
     if fault == "dies":
-        os.kill(child._proc.pid, signal.SIGKILL) if child.running else None
+        os.kill(child.pid, signal.SIGKILL) if child.running else None
         time.sleep(0.2)
     elif fault == "hangs":
         monkeypatch.setattr(drawing_child, "DRAW_TIMEOUT_S", 1.0)
-        os.kill(child._proc.pid, signal.SIGSTOP)
+        os.kill(child.pid, signal.SIGSTOP)
     (tmp_path / "child").mkdir()
     started = time.monotonic()
     _same(here, child.draw(tmp_path / "child", columns, analysis))
@@ -130,7 +130,7 @@ def test_the_child_ignores_sigint_and_leaves_nothing_behind_on_close(tmp_path, n
     """In a session of its own, a terminal's Ctrl-C never reaches the child; one sent to it is ignored."""
     columns, analysis = _loops(1)
     child = DrawingChild()
-    session = child._proc.pid
+    session = child.pid
     assert os.getsid(session) == session != os.getsid(0)
     time.sleep(1.0)                         # past its first line (SIGINT ignored)
     os.kill(session, signal.SIGINT)
@@ -139,7 +139,7 @@ def test_the_child_ignores_sigint_and_leaves_nothing_behind_on_close(tmp_path, n
     (tmp_path / "child").mkdir()
     assert len(child.draw(tmp_path / "child", columns, analysis)) == 6
     idle = DrawingChild()
-    session = idle._proc.pid
+    session = idle.pid
     idle.close()
     assert not idle.running and not _members(session)
 
@@ -148,7 +148,7 @@ def test_a_ctrl_c_while_the_child_draws_ends_it_and_its_fork(tmp_path, monkeypat
     columns, analysis = _loops(2)
     monkeypatch.setattr(drawing_child, "drawing_processes", lambda: 2)
     child = DrawingChild()
-    session = child._proc.pid
+    session = child.pid
     threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
     with pytest.raises(KeyboardInterrupt):
         child.draw(tmp_path, columns, analysis)
@@ -174,20 +174,17 @@ def test_a_run_draws_the_in_process_bytes(tmp_path, built_fmus):
 
 
 def test_a_signal_while_the_child_draws_ends_the_run_130_and_the_child(tmp_path, built_fmus, monkeypatch):
+    """The child is stopped (SIGSTOP) so that the run waits for its figures; a Ctrl-C then ends the
+    run as interrupted and kills the child's whole process group."""
     sessions = []
     real = DrawingChild.__init__
 
     def spy(self):
         real(self)
-        sessions.append(self._proc.pid)
+        sessions.append(self.pid)
+        os.kill(self.pid, signal.SIGSTOP)
         threading.Timer(4.0, os.kill, (os.getpid(), signal.SIGINT)).start()     # the run itself takes ~1 s
     monkeypatch.setattr(DrawingChild, "__init__", spy)
-    slow = DrawingChild._exchange
-
-    def slowly(self, message):
-        time.sleep(10)
-        return slow(self, message)
-    monkeypatch.setattr(DrawingChild, "_exchange", slowly)
     out = tmp_path / "r"
     code = main(["run", str(SCENARIOS / "example1.toml"), "--out", str(out), "--quiet", "--stop", "0.5"])
     s = json.loads((out / "summary.json").read_text())

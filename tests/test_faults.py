@@ -13,6 +13,8 @@ import pytest
 
 from pptc.cli import main
 
+pytestmark = pytest.mark.faults   # fault injection: signals, kills, full disks, hung FMUs
+
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 

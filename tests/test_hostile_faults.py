@@ -19,6 +19,8 @@ from pptc.errors import ResultsWriteError
 
 from pptc.cli import main
 
+pytestmark = pytest.mark.faults   # fault injection: signals, kills, full disks, hung FMUs
+
 
 def _scenario(tmp_path, third_party_fmus, mode=0, at=0.2, stop=1.0, step=0.01, connect=True, name="s"):
     conn = ('connections = [ { from = "src.u", to = "bad.u" }, { from = "bad.y", to = "lag.u" } ]' if connect

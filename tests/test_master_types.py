@@ -248,8 +248,12 @@ def test_ssp_parameters_of_every_type(third_party_fmus, tmp_path):
     sc = load_scenario(path)
     tree, _ = build_ssd(sc, {"t": third_party_fmus["types"]})
     ns = {"ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
-    got = {p.get("name"): (p[0].tag.split("}")[1], p[0].get("value"))
-           for p in tree.getroot().iter("{%s}Parameter" % ns["ssv"])}
-    assert got == {"label": ("String", LABEL), "mode_par": ("Integer", "2"), "flag_par": ("Boolean", "true"),
-                   "n_par": ("Integer", "4")}
-    assert ET.fromstring(ET.tostring(tree.getroot())) is not None
+
+    def parameters(root):
+        return {p.get("name"): (p[0].tag.split("}")[1], p[0].get("value")) for p in root.iter("{%s}Parameter" % ns["ssv"])}
+
+    want = {"label": ("String", LABEL), "mode_par": ("Integer", "2"), "flag_par": ("Boolean", "true"),
+            "n_par": ("Integer", "4")}
+    assert parameters(tree.getroot()) == want
+    # the bytes written into the archive parse back to the same values (the String's quotes and markup escaped)
+    assert parameters(ET.fromstring(ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True))) == want

@@ -87,6 +87,11 @@ class DrawingChild:
             self._proc = None
 
     @property
+    def pid(self) -> int | None:
+        """The child's process id (it leads a process group of its own), or None."""
+        return None if self._proc is None else self._proc.pid
+
+    @property
     def running(self) -> bool:
         """Whether the child is there, waiting to draw."""
         return self._proc is not None and self._proc.poll() is None

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import ConfigurationError
+
 __all__ = ["InstanceSpec", "Connection", "Experiment", "System", "ORDERS", "split_name", "experiment_problem"]
 
 ORDERS = ("gauss-seidel", "jacobi")
@@ -15,7 +17,7 @@ def split_name(qualified: str) -> tuple[str, str]:
     """``"instance.variable"`` -> ``("instance", "variable")``; the variable may contain dots."""
     inst, sep, var = qualified.partition(".")
     if not sep or not inst or not var:
-        raise ValueError(f"{qualified!r} is not of the form instance.variable")
+        raise ConfigurationError(f"{qualified!r} is not of the form instance.variable")
     return inst, var
 
 
@@ -73,10 +75,10 @@ class Experiment:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value \
                     or value in (float("inf"), float("-inf")):
-                raise ValueError(f"experiment {name} must be a finite number, got {value!r}")
+                raise ConfigurationError(f"must be a finite number, got {value!r}", f"experiment.{name}")
         problem = experiment_problem(self.start, self.stop, self.step)
         if problem is not None:
-            raise ValueError(f"experiment {problem[0]} {problem[1]}")
+            raise ConfigurationError(problem[1], f"experiment.{problem[0]}")
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ __all__ = ["validate_system", "fmi_value", "settable_before_initialization", "no
 def _qualified(name: str, where: str):
     try:
         return split_name(name)
-    except ValueError as exc:
-        raise ConfigurationError(str(exc), where) from None
+    except ConfigurationError as exc:
+        raise exc.at(key=where)
 
 
 def validate_system(system: System, descriptions: dict) -> list:

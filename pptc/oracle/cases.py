@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 from ..controller import ControllerParameters, preset
+from ..errors import InputError
 from ..plant import BacklashHysteresis, HysteresisParameters, HystereticPlant, PlantDescription, StrictFeedbackModel, make_model
 
 __all__ = ["Case", "CASES", "make_case"]
@@ -49,7 +50,7 @@ class Case:
         else:
             model = make_model(self.model, self.disturbance)
         if model.order != self.controller.order:
-            raise ValueError(
+            raise InputError(
                 f"controller order {self.controller.order} does not match plant {model.name} of order {model.order}"
             )
         h = self.hysteresis
@@ -68,5 +69,5 @@ def make_case(name: str, approximator: str = "mtn", **controller_overrides) -> C
     (2.0, 2.0)
     """
     if name not in CASES:
-        raise ValueError(f"unknown case {name!r}; known cases: {', '.join(CASES)}")
+        raise InputError(f"unknown case {name!r}; known cases: {', '.join(CASES)}")
     return Case(model=name, controller=preset(name, approximator=approximator, **controller_overrides))

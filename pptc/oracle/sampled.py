@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from ..controller import BoundViolation, SampledController
+from ..errors import InputError
 
 from .cases import Case
 from .result import SimulationResult
@@ -43,9 +44,9 @@ def simulate_sampled(case: Case, h: float, t_stop: float, t0: float = 0.0) -> Si
         ``bound_violated``; the samples before it are kept.
     """
     if not h > 0:
-        raise ValueError(f"step h must be > 0, got {h}")
+        raise InputError(f"step h must be > 0, got {h}")
     if not t_stop > t0:
-        raise ValueError(f"t_stop must be > t0, got t_stop={t_stop}, t0={t0}")
+        raise InputError(f"t_stop must be > t0, got t_stop={t_stop}, t0={t0}")
     n_steps = int(round((t_stop - t0) / h))
     plant = case.make_plant(t0)
     ctrl = SampledController(case.controller, t0, plant.x[0])
