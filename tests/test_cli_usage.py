@@ -41,3 +41,38 @@ def test_summary_of_a_short_run(tmp_path, built_fmus):
     assert done.returncode == 0
     assert "RMS e1 last 0.02 s" in done.stdout and "last 10 s" not in done.stdout
     assert "- Hz" not in done.stdout and "no dominant frequency" in done.stdout
+
+
+def test_the_run_help_names_every_exit_code(capsys):
+    from pptc.errors import EXIT_CODES, EXIT_USAGE
+
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for code in sorted(set(EXIT_CODES.values()) | {EXIT_USAGE}):
+        assert f"{code} " in out, code
+
+
+def test_elsewhere_than_posix_the_command_and_the_api_refuse_in_one_line():
+    from pptc.errors import InputError, check_platform
+
+    with pytest.raises(InputError, match="POSIX") as info:
+        check_platform("nt")
+    assert "\n" not in str(info.value)
+    code = ("import os, sys; import pptc.cli.app as m; os.name = 'nt'; sys.argv = ['pptc', '--version']; m.entry()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "POSIX" in done.stderr and not done.stdout
+
+
+def test_in_process_commands_change_no_signal_handler(tmp_path, built_fmus):
+    """main() is the command without its process: the handlers are entry()'s (pptc.cli.process)."""
+    import signal
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    study = tmp_path / "s.toml"
+    study.write_text(f'scenario = "{SCENARIOS / "example2.toml"}"\n[run]\nstop = 0.2\n[[sweep]]\n[[sweep.axis]]\n'
+                     f'parameter = "plant.iota"\nvalues = [3.0]\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o"), "--quiet", "--no-figures", "--workers", "1"]) == 0
+    assert main(["run", str(SCENARIOS / "example2.toml"), "--stop", "0.1", "--out", str(tmp_path / "r"),
+                 "--quiet", "--no-figures"]) == 0
+    assert {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} == before

@@ -1,5 +1,5 @@
 """``python -m pptc.cli``: the ``pptc`` command."""
 
-from .main import entry
+from .app import entry
 
 entry()

@@ -44,13 +44,8 @@ def tbb_library() -> Path:
     return Path(sys.prefix) / "lib" / "libtbb.so.12"
 
 
-# Every helper script ends like the pptc command: flushed, then os._exit, which skips pythonfmu's
-# library destructor that can corrupt the heap at process exit (see pptc.cli.main.entry).
-_EXIT = "\nimport os, sys\nsys.stdout.flush()\nsys.stderr.flush()\nos._exit(0)\n"
-
-
 def _python(script: str, timeout: float = 600) -> dict:
-    out = subprocess.run([sys.executable, "-c", textwrap.dedent(script) + _EXIT], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(script)], capture_output=True, text=True,
                          timeout=timeout)
     if out.returncode != 0:
         raise RuntimeError(f"tool run failed ({out.returncode}): {out.stderr[-2000:]}")
