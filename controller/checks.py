@@ -1,9 +1,9 @@
 """The parameter rules of the controller, written once.
 
-:class:`~controller.parameters.ControllerParameters` is the boundary that checks a whole design;
-the pieces it is built from (:class:`~controller.performance.PerformanceFunction`,
-:class:`~controller.performance.Band`, :class:`~controller.trajectory.SineTrajectory`,
-:class:`~controller.basis.MTNBasis`) can be made on their own too, and apply the same rules
+:class:`~pptc.controller.parameters.ControllerParameters` is the boundary that checks a whole design;
+the pieces it is built from (:class:`~pptc.controller.performance.PerformanceFunction`,
+:class:`~pptc.controller.performance.Band`, :class:`~pptc.controller.trajectory.SineTrajectory`,
+:class:`~pptc.controller.basis.MTNBasis`) can be made on their own too, and apply the same rules
 through these functions, so that a rule and its message exist in one place. Each raises
 ``ValueError`` naming the parameter.
 """

@@ -5,7 +5,7 @@ evaluation, and the resolved band. Per communication point t_k (docs/equations.m
 
 1. :meth:`SampledController.output` reads x(t_k) and returns v_k (direct
    feedthrough) together with all diagnostics; it raises
-   :class:`~controller.errors.BoundViolation` if |e1| has reached the
+   :class:`~pptc.controller.errors.BoundViolation` if |e1| has reached the
    detection fraction of the band edge;
 2. :meth:`SampledController.advance` moves theta over [t_k, t_k + h] with the
    regressors of step 1 held (exact update).
@@ -101,7 +101,7 @@ class SampledController:
         return self.params.order
 
     def _bind_law(self) -> None:
-        """The law as straight-line code for this configuration (:mod:`controller.lawgen`, bit-identical to
+        """The law as straight-line code for this configuration (:mod:`pptc.controller.lawgen`, bit-identical to
         :meth:`PPTCLaw.evaluate`); the generic law where none is generated (the RBF approximator)."""
         self._evaluate = compile_law(self.law)
         self._step = compile_theta_step(self.law.sizes)

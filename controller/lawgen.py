@@ -1,13 +1,13 @@
 """Straight-line code for the MTN-PPTC law of one configuration, generated from the generic law.
 
-:meth:`controller.law.PPTCLaw.evaluate` loops over the n networks, builds each MTN basis
+:meth:`pptc.controller.law.PPTCLaw.evaluate` loops over the n networks, builds each MTN basis
 P_m(s^(i)) (eq. 6) as a list and takes ``sum(map(mul, theta, P))``; per communication point
 that bookkeeping costs more than the arithmetic. For one configuration (order n, MTN order m,
 band, reference, gains) this module prints the same computation as one function without loops
 and compiles it once:
 
 - every monomial of eq. 6 is computed once for all networks, by the same parent-times-variable
-  chain as :class:`controller.basis.MTNBasis` (a monomial's parent does not depend on the
+  chain as :class:`pptc.controller.basis.MTNBasis` (a monomial's parent does not depend on the
   network's dimension, so the values are the same floats);
 - each ``theta^T P`` is written ``0.0 + t0*p0 + t1*p1 + ...``, which is what ``sum`` computes
   (it starts from the integer 0 and adds left to right);
@@ -116,7 +116,7 @@ def compile_law(law: PPTCLaw):
     """``evaluate(t, x, thetas, yr=None) -> LawOutput``: :meth:`PPTCLaw.evaluate` (real arguments,
     ``check=True``) as straight-line code, or None when the law uses the RBF approximator.
 
-    Raises :class:`~controller.errors.BoundViolation` exactly where the generic law does.
+    Raises :class:`~pptc.controller.errors.BoundViolation` exactly where the generic law does.
     """
     p = law.params
     if p.approximator != "mtn":

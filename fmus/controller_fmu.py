@@ -1,9 +1,9 @@
 """Controller FMU: the MTN-PPTC controller of order n (docs/equations.md, sections 3-6, 8).
 
-Thin adapter over :class:`controller.SampledController` and
-:class:`controller.evaluation.Evaluator`; no mathematics here and no FMI version: its interface
-(:meth:`ControllerAdapter.interface`) is registered by the FMI 2.0 layer (:mod:`fmus.fmi2_script`) or
-the FMI 3.0 layer (:mod:`fmus.fmi3_script`).
+Thin adapter over :class:`pptc.controller.SampledController` and
+:class:`pptc.controller.evaluation.Evaluator`; no mathematics here and no FMI version: its interface
+(:meth:`ControllerAdapter.interface`) is registered by the FMI 2.0 layer (:mod:`pptc.fmus.fmi2_script`) or
+the FMI 3.0 layer (:mod:`pptc.fmus.fmi3_script`).
 
 Variables (value references in this order, stable across builds):
 

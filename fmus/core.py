@@ -2,8 +2,8 @@
 
 - :class:`Variable`, :class:`Interface` - the one description of an FMU's interface
   (names, causality, variability, type, unit, description, start, initial, output
-  dependencies) that both adapter layers register from: :mod:`fmus.fmi2_layer`
-  (FMI 2.0, pythonfmu) and :mod:`fmus.fmi3_layer` (FMI 3.0, pythonfmu3);
+  dependencies) that both adapter layers register from: :mod:`pptc.fmus.fmi2_layer`
+  (FMI 2.0, pythonfmu) and :mod:`pptc.fmus.fmi3_layer` (FMI 3.0, pythonfmu3);
 - :class:`Adapter` - the batched Real and Integer accessors both layers route to;
 - the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
   :func:`step_reporting`, :func:`first_non_finite`.
@@ -23,9 +23,9 @@ pythonfmu3 0.3.4's source for FMI 3.0, not yet tested):
 - Log messages are delivered only when the importer instantiates with logging on;
   with logging off even errors are dropped.
 
-An adapter (a model class of :mod:`fmus.plant_fmu`, :mod:`fmus.controller_fmu`,
-:mod:`fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`fmus.fmi2_script`,
-:mod:`fmus.fmi3_script`) combines it with the pythonfmu base class and provides
+An adapter (a model class of :mod:`pptc.fmus.plant_fmu`, :mod:`pptc.fmus.controller_fmu`,
+:mod:`pptc.fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`pptc.fmus.fmi2_script`,
+:mod:`pptc.fmus.fmi3_script`) combines it with the pythonfmu base class and provides
 ``log_error(message)``; the adapter provides ``interface()`` and ``accessors()``.
 """
 

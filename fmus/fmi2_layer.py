@@ -1,17 +1,17 @@
-"""The FMI 2.0 layer (pythonfmu): registers an adapter's :class:`~fmus.core.Interface`; no mathematics here.
+"""The FMI 2.0 layer (pythonfmu): registers an adapter's :class:`~pptc.fmus.core.Interface`; no mathematics here.
 
 :class:`Fmi2Layer` is mixed in between an adapter and ``pythonfmu.Fmi2Slave`` (see
-:mod:`fmus.fmi2_script`). It provides what the adapter needs from FMI 2.0:
+:mod:`pptc.fmus.fmi2_script`). It provides what the adapter needs from FMI 2.0:
 
-- the pythonfmu classes and enumerations with which :meth:`fmus.core.Adapter.register_interface`
-  makes one variable per :class:`~fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``,
+- the pythonfmu classes and enumerations with which :meth:`pptc.fmus.core.Adapter.register_interface`
+  makes one variable per :class:`~pptc.fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``,
   ``Boolean``), value references in the interface's order;
 - ``to_xml`` - pythonfmu's model description plus the ``UnitDefinitions``, the output
   dependencies (direct feedthrough) and the ``InitialUnknowns`` that pythonfmu does not
   write;
 - ``log_error(message)`` - a message at fmi2Error through the FMU logger.
 
-The failure policy is in :mod:`fmus.core`.
+The failure policy is in :mod:`pptc.fmus.core`.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ class UnitReal(Real):
 
 class Fmi2Layer:
     """FMI 2.0 half of a project FMU (between the adapter and ``Fmi2Slave`` in the MRO): what
-    :meth:`fmus.core.Adapter.register_interface` registers the interface with."""
+    :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
 
     CAUSALITY, VARIABILITY, INITIAL = Fmi2Causality, Fmi2Variability, Fmi2Initial
     VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean}

@@ -1,8 +1,8 @@
 """The FMI 2.0 co-simulation FMU of an adapter (pythonfmu): the script ``pptc build`` ships.
 
-``pptc_variant.json`` beside it names the adapter module (:mod:`fmus.plant_fmu`,
-:mod:`fmus.controller_fmu` or :mod:`fmus.reference_fmu`, renamed in the FMU) and the FMI 2.0
-layer (:mod:`fmus.fmi2_layer`); the FMU class is the adapter, then the layer, then pythonfmu's
+``pptc_variant.json`` beside it names the adapter module (:mod:`pptc.fmus.plant_fmu`,
+:mod:`pptc.fmus.controller_fmu` or :mod:`pptc.fmus.reference_fmu`, renamed in the FMU) and the FMI 2.0
+layer (:mod:`pptc.fmus.fmi2_layer`); the FMU class is the adapter, then the layer, then pythonfmu's
 ``Fmi2Slave``. No mathematics and no variables here: they are the adapter's interface.
 """
 
@@ -36,7 +36,7 @@ if locals() is not globals():
 
 class PptcFmu2(_adapter, _layer, Fmi2Slave):
     """The adapter's FMU for FMI 2.0; batched Real access and Integer reads go straight to the adapter's
-    compiled requests (:class:`fmus.core.Adapter`)."""
+    compiled requests (:class:`pptc.fmus.core.Adapter`)."""
 
     get_real = _adapter.get_floats
     set_real = _adapter.set_floats

@@ -1,7 +1,7 @@
-"""The FMI 3.0 layer (pythonfmu3): registers an adapter's :class:`~fmus.core.Interface`; no mathematics here.
+"""The FMI 3.0 layer (pythonfmu3): registers an adapter's :class:`~pptc.fmus.core.Interface`; no mathematics here.
 
 :class:`Fmi3Layer` is mixed in between an adapter and ``pythonfmu3.Fmi3Slave`` (see
-:mod:`fmus.fmi3_script`); it is the FMI 3.0 counterpart of :class:`fmus.fmi2_layer.Fmi2Layer` and
+:mod:`pptc.fmus.fmi3_script`); it is the FMI 3.0 counterpart of :class:`pptc.fmus.fmi2_layer.Fmi2Layer` and
 registers the same interface: the same names, value references, units, descriptions and
 start values, with the FMI 3.0 types (Real -> Float64, Integer -> Int32, Boolean ->
 Boolean). ``to_xml`` adds what pythonfmu3 0.3.4 does not write:
@@ -23,7 +23,7 @@ __all__ = ["Fmi3Layer", "finish_model_description"]
 
 class Fmi3Layer:
     """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO): what
-    :meth:`fmus.core.Adapter.register_interface` registers the interface with."""
+    :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
 
     CAUSALITY, VARIABILITY, INITIAL = Fmi3Causality, Fmi3Variability, Fmi3Initial
     VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}

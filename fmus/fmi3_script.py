@@ -1,7 +1,7 @@
 """The FMI 3.0 co-simulation FMU of an adapter (pythonfmu3): the script ``pptc build --fmi 3`` ships.
 
-The FMI 3.0 twin of :mod:`fmus.fmi2_script`: ``pptc_variant.json`` beside it names the adapter module
-and the FMI 3.0 layer (:mod:`fmus.fmi3_layer`); the FMU class is the adapter, then the layer,
+The FMI 3.0 twin of :mod:`pptc.fmus.fmi2_script`: ``pptc_variant.json`` beside it names the adapter module
+and the FMI 3.0 layer (:mod:`pptc.fmus.fmi3_layer`); the FMU class is the adapter, then the layer,
 then pythonfmu3's ``Fmi3Slave``. The adapter's ``do_step`` returns a bool, which pythonfmu3
 maps as pythonfmu does (False: fmi3Discard), so the failure policy is the same.
 """
@@ -35,7 +35,7 @@ _layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
 
 class PptcFmu3(_adapter, _layer, Fmi3Slave):
     """The adapter's FMU for FMI 3.0; batched Float64 access and Int32 reads go straight to the adapter's
-    compiled requests (:class:`fmus.core.Adapter`)."""
+    compiled requests (:class:`pptc.fmus.core.Adapter`)."""
 
     get_float64 = _adapter.get_floats
     set_float64 = _adapter.set_floats

@@ -1,9 +1,9 @@
 """Plant FMU: a strict-feedback plant with backlash-like hysteresis (paper eqs. 1-2).
 
-Thin adapter over :class:`plant.HystereticPlant` for any plant description
-(:mod:`plant.description`, embedded in the FMU's variant file); no mathematics here and no FMI
+Thin adapter over :class:`pptc.plant.HystereticPlant` for any plant description
+(:mod:`pptc.plant.description`, embedded in the FMU's variant file); no mathematics here and no FMI
 version: its interface (:func:`plant_interface`) is registered by the FMI 2.0 layer
-(:mod:`fmus.fmi2_script`) or the FMI 3.0 layer (:mod:`fmus.fmi3_script`).
+(:mod:`pptc.fmus.fmi2_script`) or the FMI 3.0 layer (:mod:`pptc.fmus.fmi3_script`).
 
 Variables (value references in this order, stable across builds):
 
@@ -59,7 +59,7 @@ _PARAMETER_DOCS = {
 
 
 def plant_interface(desc):
-    """The plant FMU's variables for a :class:`plant.PlantDescription`, in value-reference order."""
+    """The plant FMU's variables for a :class:`pptc.plant.PlantDescription`, in value-reference order."""
     n = desc.order
     par = lambda name, unit, text: Variable(name, "parameter", "fixed", "Real", text, unit=unit)  # noqa: E731
     v = [Variable("v", "input", "continuous", "Real", "actuator command v, held over the step", start=0.0)]

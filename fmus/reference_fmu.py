@@ -1,8 +1,8 @@
 """Reference FMU: a reference signal y_r(t) with an optional smoothing prefilter.
 
-Thin adapter over :class:`reference.ReferenceGenerator`; no mathematics here (equations:
+Thin adapter over :class:`pptc.reference.ReferenceGenerator`; no mathematics here (equations:
 ``reference/README.md``) and no FMI version: its interface (:func:`reference_interface`) is
-registered by the FMI 2.0 layer (:mod:`fmus.fmi2_script`) or the FMI 3.0 layer (:mod:`fmus.fmi3_script`). Connect ``yr`` to the controller's ``yr_in`` and set the
+registered by the FMI 2.0 layer (:mod:`pptc.fmus.fmi2_script`) or the FMI 3.0 layer (:mod:`pptc.fmus.fmi3_script`). Connect ``yr`` to the controller's ``yr_in`` and set the
 controller's ``yr_from_input = true``.
 
 Variables (value references in this order, stable across builds):

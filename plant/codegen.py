@@ -4,8 +4,8 @@ For a plant of order n the generated function is, in the notation of eq. (1)::
 
     rhs(t, x, aleph) = [x2 + f1 + tau1, ..., xn + f_{n-1} + tau_{n-1}, aleph + fn + taun]
 
-The source is printed by :class:`plant.expressions.Emitter` from trees that
-:func:`plant.expressions.parse_expression` has checked against its whitelist;
+The source is printed by :class:`pptc.plant.expressions.Emitter` from trees that
+:func:`pptc.plant.expressions.parse_expression` has checked against its whitelist;
 the user's text itself is never executed. Each top-level sum in f_i and tau_i
 is appended term by term (``x2 - 1.5*x1 + d1*sin(t)``), which is the same
 arithmetic in the same order as a hand-written line, and a function call that
@@ -81,7 +81,7 @@ def _derivatives(f, tau, parameters, state, time):
 def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: Sequence[str]) -> str:
     """Python source of ``_make(p_<name>, ...)`` returning ``advance(t0, x, aleph, h, substeps)``.
 
-    :func:`plant.integrate.rk4_advance` with this right-hand side written into it: the same four
+    :func:`pptc.plant.integrate.rk4_advance` with this right-hand side written into it: the same four
     stages on the same equal substeps, the same arithmetic in the same order (stage states
     ``x + half k1``, ``x + half k2``, ``x + hs k3``; the update ``x + hs/6 (k1 + 2 (k2 + k3) + k4)``),
     without a function call per stage. Bit-identical to the generic RK4 (tested).

@@ -21,7 +21,7 @@ y = x1. f_i may use x1..x_i for i < n (the strict-feedback form; f_n may use eve
 state) and the parameters; tau_i may use ``t`` and the parameters. Every mistake is a
 :class:`DescriptionError` naming the file, the key (with its index) and the offending
 name with the closest valid one. The expressions' whitelist is in
-:mod:`plant.expressions`.
+:mod:`pptc.plant.expressions`.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ class PlantDescription:
                 "hysteresis": dict(self.hysteresis)}
 
     def rhs_source(self) -> str:
-        """Python source of the generated right-hand side (see :mod:`plant.codegen`)."""
+        """Python source of the generated right-hand side (see :mod:`pptc.plant.codegen`)."""
         return self._source
 
     def make_rhs(self, parameter_values: dict | None = None):
@@ -130,7 +130,7 @@ class PlantDescription:
 
     def make_advance(self, parameter_values: dict | None = None):
         """``advance(t0, x, aleph, h, substeps)``: RK4 over one step with the right-hand side written in
-        (:func:`plant.codegen.advance_source`; bit-identical to :func:`plant.integrate.rk4_advance`)."""
+        (:func:`pptc.plant.codegen.advance_source`; bit-identical to :func:`pptc.plant.integrate.rk4_advance`)."""
         return make_rhs(self._advance_source, self._values(parameter_values))
 
     def _values(self, parameter_values):

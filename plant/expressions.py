@@ -12,7 +12,7 @@ lambdas, comprehensions, comparisons, keyword arguments, strings - is refused wi
 :class:`ExpressionError` that names the construct. Nothing the user wrote is ever
 evaluated as Python: :func:`emit` prints Python source from the *checked* tree with its
 own printer (every literal re-printed as ``repr(float)``, every name mapped to a local
-of the generated function), and only that source is compiled (:mod:`plant.codegen`).
+of the generated function), and only that source is compiled (:mod:`pptc.plant.codegen`).
 """
 
 from __future__ import annotations

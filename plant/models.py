@@ -7,7 +7,7 @@ A model of order n is the vector field, with aleph the hysteresis output::
     y    = x_1
 
 Every model, the paper's two included, comes from a description
-(:mod:`plant.description`): the paper's plants are the files ``example1.toml`` and
+(:mod:`pptc.plant.description`): the paper's plants are the files ``example1.toml`` and
 ``example2.toml`` in ``plant/examples/``. There is no hand-written model class.
 """
 
@@ -41,7 +41,7 @@ class StrictFeedbackModel:
     -----
     :meth:`rhs` takes and returns plain Python floats and lists: the plant is advanced
     tens of thousands of times per run and numpy's per-call cost would dominate for
-    small n. It is generated code (:mod:`plant.codegen`).
+    small n. It is generated code (:mod:`pptc.plant.codegen`).
     """
 
     def __init__(self, description: PlantDescription, parameters: dict | None = None) -> None:

@@ -22,7 +22,7 @@ def _number(text: str):
 
 
 def read_table_csv(path) -> Table:
-    """Read ``time,value`` rows from ``path`` into a :class:`~reference.signals.Table`.
+    """Read ``time,value`` rows from ``path`` into a :class:`~pptc.reference.signals.Table`.
 
     Parameters
     ----------

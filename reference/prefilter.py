@@ -97,7 +97,7 @@ class ReferenceGenerator:
     Parameters
     ----------
     signal : object
-        A signal of :mod:`reference.signals` (``value(t)``, ``derivative(t)``).
+        A signal of :mod:`pptc.reference.signals` (``value(t)``, ``derivative(t)``).
     wn : float
         Prefilter natural frequency in rad/s (>= 0); 0 means no filter.
     zeta : float
@@ -135,7 +135,7 @@ class ReferenceGenerator:
     @classmethod
     def from_parameters(cls, signal: int, t0: float = 0.0, table=None, wn: float = 0.0, zeta: float = 1.0,
                         max_substep: float = DEFAULT_MAX_SUBSTEP, **signal_parameters):
-        """Build from the FMU's parameters: ``signal`` is an index into :data:`~reference.signals.SIGNALS`."""
+        """Build from the FMU's parameters: ``signal`` is an index into :data:`~pptc.reference.signals.SIGNALS`."""
         if isinstance(signal, bool) or signal not in range(len(SIGNALS)):
             options = ", ".join(f"{i} = {name}" for i, name in enumerate(SIGNALS))
             raise ValueError(f"parameter signal must be one of {options}; got {signal!r}")

@@ -30,14 +30,14 @@
     relative = true
     distribution = "uniform"            # or "loguniform"
 
-    [find_max_step]                     # for pptc sweep --find-max-step (see pptc.sweep.find_max_step)
+    [find_max_step]                     # for pptc sweep --find-max-step (see pptc.studies.max_step.find_max_step)
     low = 1e-4                          # s: the geometric grid starts here ...
     high = 5e-2                         # s: ... and ends here
     ratio = 1.25                        # grid density: each grid step is 1.25 x the one below
     resolution = 0.01                   # refinement: tried steps at most 1 % apart near the boundary
 
 The points of a study are the union of its sweeps' and Monte-Carlo blocks' points.
-Unknown keys are errors (:class:`pptc.scenario.ScenarioError`, ``file: key.path: problem``).
+Unknown keys are errors (:class:`pptc.errors.ScenarioError`, ``file: key.path: problem``).
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ class Case:
     Parameters
     ----------
     model : str or PlantDescription
-        A paper example (``"example1"``, ``"example2"``: :data:`plant.EXAMPLES`) or any plant description.
+        A paper example (``"example1"``, ``"example2"``: :data:`pptc.plant.EXAMPLES`) or any plant description.
     controller : ControllerParameters
     hysteresis : HysteresisParameters
         The *true* hysteresis of the plant (the controller only knows iota_c).

@@ -1,7 +1,7 @@
 """Sampled-data closed loop with zero-order hold on v (docs/equations.md, section 6).
 
 The loop is the Gauss-Seidel co-simulation in miniature, using the same
-:class:`plant.HystereticPlant` and :class:`controller.SampledController` that
+:class:`pptc.plant.HystereticPlant` and :class:`pptc.controller.SampledController` that
 the FMUs wrap. At each point t_k = t0 + k h (integer counter)::
 
     v_k = controller.output(t_k, x(t_k))     # direct feedthrough

@@ -1,7 +1,7 @@
 """The summary of a run: what ``summary.json`` holds, the terminal summary and the sweep's columns.
 
 One definition for all three: :data:`LOOP_METRICS` are the per-loop metrics (computed by
-:class:`pptc.metrics.LoopMetrics`; the first loop's are repeated at the top level),
+:class:`pptc.results.metrics.LoopMetrics`; the first loop's are repeated at the top level),
 :class:`RunSummary` is summary.json (:meth:`RunSummary.as_dict`) and the terminal summary
 (:meth:`RunSummary.text`), and :data:`SWEEP_COLUMNS` are the columns ``pptc sweep`` takes from
 each point's summary.json. :data:`pptc.errors.EXIT_CODES` maps each status to the exit code of ``pptc run``.
@@ -24,7 +24,7 @@ STATUSES = tuple(EXIT_CODES)
 
 STREAMED_METRICS = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "v_total_variation_per_s",
                     "v_dominant_frequency_hz")
-"""The metrics :class:`pptc.metrics.LoopMetrics` computes."""
+"""The metrics :class:`pptc.results.metrics.LoopMetrics` computes."""
 
 LOOP_METRICS = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "violation_time",
                 "v_total_variation_per_s", "v_dominant_frequency_hz")
