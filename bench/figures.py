@@ -1,25 +1,29 @@
-"""The figure phase of ``pptc run`` (the time in ``pptc.runner.execute._figures``, after the loop and the
-read-back of the columns): the figures drawn by one child process against two, measured side by
-side (interleaved runs, the order turned each round), medians of N.
+"""The figure phase of ``pptc run`` (the time in ``pptc.runner.execute._figures``, after the loop): the
+figures drawn in the run's process, by the drawing child without its fork (one process draws them
+all), and by the drawing child as ``pptc run`` uses it (it forks once given two cores, two processes
+draw half each), measured side by side (interleaved runs, the order turned each round), medians of N.
 
 Usage: python bench/figures.py [--repeat N] [--scenario FILE.toml] [--before DIR] [--wait-idle S]
 
 Each measurement is a whole run of the scenario (default ``scenarios/example1.toml``, 50,000
-steps) in a fresh process, so that the children import matplotlib during the loop as in
+steps) in a fresh process, so that the child imports matplotlib during the loop as in
 ``pptc run``. Rows:
 
-- one child - :class:`pptc.figures.FigureProcesses` with 1 child (all the figures in one child);
-- two children - with 2 children (what ``pptc run`` uses);
-- before - with ``--before DIR``: the same run with the pptc of another source tree (e.g.
-  ``git archive <commit> | tar -x -C DIR``), its own figure process; FMUs from this tree's
-  ``fmus/``.
+- in process - no drawing child (``pptc.runner.execute._start_drawing`` returns None): matplotlib
+  imported and the figures drawn after the loop, in the run's process;
+- one process - :class:`pptc.figures.drawing_child.DrawingChild` told to draw with one process
+  (``drawing_processes`` returns 1: no fork);
+- child + fork - the drawing child as ``pptc run`` uses it (``drawing_processes()``: 2 on two cores);
+- before - with ``--before DIR``: the same run with the pptc of another source tree of the current
+  layout (e.g. ``git archive <commit> | tar -x -C DIR``), its own figure machinery.
 
-Every row's PNG files are compared with the first row's, byte for byte.
+FMUs from ``$PPTC_FMU_DIR`` (default: a temporary folder, built first). Every row's PNG files are
+compared with the first row's, byte for byte.
 
-Two children only help when a second core is free after the loop: on a shared machine, another
-job on a core makes them share one and the phase takes as long as with one child (the times
-come out in two clusters). ``--wait-idle S`` waits up to S seconds before each run for a second
-in which the machine is at least 90 % idle (the runs that started without one are counted).
+The fork only helps when a second core is free after the loop: on a shared machine, another job on
+a core makes the two processes share one and the phase takes as long as with one. ``--wait-idle S``
+waits up to S seconds before each run for a second in which the machine is at least 90 % idle (the
+runs that started without one are counted).
 """
 
 from __future__ import annotations
@@ -44,10 +48,12 @@ import pptc.runner.execute as R
 from pptc.build import VARIANTS
 from pptc.config.scenario import load_scenario
 
-children, scenario, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
-if children:
-    from pptc.figures.children import FigureProcesses
-    R._figure_process = lambda: FigureProcesses(children)
+processes, scenario, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
+if processes == 0:
+    R._start_drawing = lambda: None                  # drawn in this process
+elif processes == 1:
+    import pptc.figures.drawing_child as D
+    D.drawing_processes = lambda: 1                  # the child draws everything itself, no fork
 timing = {}
 figures = R._figures
 
@@ -64,12 +70,12 @@ print(json.dumps({"status": outcome.status, "figures": outcome.summary["figures"
 """
 
 
-def _run(tree: Path, children: int, scenario: Path, out: Path) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(tree), "PPTC_FMU_DIR": str(ROOT / "fmus")}
+def _run(tree: Path, processes: int, scenario: Path, out: Path, fmu_dir: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree), "PPTC_FMU_DIR": str(fmu_dir)}
     out.mkdir(parents=True, exist_ok=True)
     for f in out.iterdir():
         f.unlink()
-    done = subprocess.run([sys.executable, "-c", CHILD, str(children), str(scenario), str(out)], env=env,
+    done = subprocess.run([sys.executable, "-c", CHILD, str(processes), str(scenario), str(out)], env=env,
                           cwd=out, check=True, capture_output=True, text=True)
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert result["status"] == "ok" and result["figures"], result
@@ -108,21 +114,22 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     from pptc.build import build_all
 
-    build_all(log=lambda *_: None)
-    scenario = args.scenario.resolve()
-    rows = {"one child": (ROOT, 1), "two children": (ROOT, 2)}
-    if args.before:
-        rows["before"] = (args.before.resolve(), 0)
     tmp = Path(tempfile.mkdtemp(prefix="pptc_bench_figures_"))
+    fmu_dir = Path(os.environ.get("PPTC_FMU_DIR") or tmp / "fmus")
+    build_all(fmu_dir, log=lambda *_: None)
+    scenario = args.scenario.resolve()
+    rows = {"in process": (ROOT, 0), "one process": (ROOT, 1), "child + fork": (ROOT, 2)}
+    if args.before:
+        rows["before"] = (args.before.resolve(), 2)
     times: dict[str, list[float]] = {name: [] for name in rows}
     names = list(rows)
     busy = 0
     for i in range(args.repeat):
         for name in names[i % len(names):] + names[:i % len(names)]:
-            tree, children = rows[name]
+            tree, processes = rows[name]
             if args.wait_idle > 0 and not _wait_idle(args.wait_idle):
                 busy += 1
-            result = _run(tree, children, scenario, tmp / name.replace(" ", "_"))
+            result = _run(tree, processes, scenario, tmp / name.replace(" ", "_"), fmu_dir)
             times[name].append(result["figures_s"])
     first = tmp / names[0].replace(" ", "_")
     for name in names[1:]:
@@ -136,8 +143,9 @@ def main(argv=None) -> None:
     print(f"{'':14} {'median s':>9} {'min-max s':>13}")
     for name, vals in times.items():
         print(f"{name:14} {statistics.median(vals):9.3f} {min(vals):6.3f}-{max(vals):<6.3f}")
-    base = statistics.median(times["one child"])
-    print(f"\ntwo children / one child = {statistics.median(times['two children']) / base:.2f}; "
+    one = statistics.median(times["one process"])
+    print(f"\nchild + fork / one process = {statistics.median(times['child + fork']) / one:.2f}, "
+          f"one process / in process = {one / statistics.median(times['in process']):.2f}; "
           f"PNG files identical in every row ({len(list(first.glob('*.png')))} files)")
     if args.wait_idle > 0:
         print(f"{busy} of {args.repeat * len(names)} runs started without an idle second")

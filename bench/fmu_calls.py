@@ -79,7 +79,7 @@ def _measure(path: Path, calls: int, fmi: int) -> dict[str, float]:
         fmu.setFloat64([variables[k].valueReference for k in params], list(params.values()))
         set_, get = fmu.setFloat64, fmu.getFloat64
     fmu.exitInitializationMode()
-    # the raw C function with preallocated arguments, as pptc/master/fmu.py calls it
+    # the raw C function with preallocated arguments, as pptc/master/instance2.py calls it
     if fmi == 2:
         raw, component = fmu._functions["fmi2DoStep"], fmu.component
 

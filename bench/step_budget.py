@@ -1,6 +1,6 @@
 """Per-step budget of Example 1's loop (50,000 steps), this tree against another, side by side.
 
-Usage: python bench/step_budget.py [--repeat N] [--stop T] [--baseline SRC]
+Usage: python bench/step_budget.py [--repeat N] [--stop T] [--tree SPEC] [--baseline SPEC]
 
 CPU time (``time.process_time``: the machine's load matters less than for wall time) per step of
 each part, medians of N interleaved runs, each part measured in a subprocess with the tree first on
@@ -16,8 +16,11 @@ each part, medians of N interleaved runs, each part measured in a subprocess wit
   tree's master, minus its rows;
 - ``adapters, observer, metrics`` - what is left of the loop.
 
-``--baseline SRC``: a source tree (``git archive <commit> | tar -x -C SRC``); its FMUs are built
-into a folder of their own. Whole-command wall time: ``bench/run_example1.py``.
+SPEC: a source folder or a git revision (``git archive REV | tar -x -C tmpdir``, ``bench/trees.py``);
+``--tree`` defaults to ``HEAD``, ``--baseline`` to none. Each tree's FMUs are built into a folder of
+their own (a first, untimed probe of 1 s); each probe runs with ``PYTHONPATH`` = its tree and the
+tree's layout's module names (``pptc.runner.execute`` ..., or ``pptc.run`` ... before ab25b3d).
+Whole-command wall time: ``bench/run_example1.py``, ``bench/before_after.py``.
 """
 
 from __future__ import annotations
@@ -31,16 +34,23 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from trees import ROOT, make_tree, new_layout, tree_env  # noqa: E402
 
 PROBE = r"""
 import csv, io, json, sys, tempfile, time
 from pathlib import Path
 stop = float(sys.argv[1]); root = Path(sys.argv[2])
 from pptc.build import VARIANTS
-from pptc.config.scenario import load_scenario
-from pptc.runner.execute import run_scenario, prepare_run
 from pptc.oracle import make_case, simulate_sampled
+if sys.argv[4] == "new":            # the layout since ab25b3d
+    from pptc.config.scenario import load_scenario
+    from pptc.runner.execute import run_scenario, prepare_run
+    ROWFORMAT = "pptc.results.rowformat"
+else:                               # never try one and fall back: the editable install would lend ours
+    from pptc.scenario import load_scenario
+    from pptc.run import run_scenario, prepare_run
+    ROWFORMAT = "pptc.rowformat"
 sc = load_scenario(root / "scenarios" / "example1.toml", [v.name for v in VARIANTS]).with_overrides(stop=stop)
 prepare_run(sc, lambda *_: None)                       # builds what is missing, outside the timing
 out = Path(tempfile.mkdtemp())
@@ -52,11 +62,12 @@ def read_rows(path):
         r = csv.reader(f); header = next(r)
         return header, [tuple(float(x) if any(ch in x for ch in ".en") else int(x) for x in row) for row in r]
 try:
-    import pptc.results.rowformat
+    import importlib
+    rowformat = importlib.import_module(ROWFORMAT)
     # an editable install resolves a module the tree lacks from the installed project: not the tree's
-    if not Path(pptc.results.rowformat.__file__).resolve().is_relative_to(root.resolve()):
-        raise ImportError("the tree has no pptc.results.rowformat")
-    from pptc.results.rowformat import format_rows
+    if not Path(rowformat.__file__).resolve().is_relative_to(root.resolve()):
+        raise ImportError("the tree has no " + ROWFORMAT)
+    format_rows = rowformat.format_rows
     def fmt(rows):
         for i in range(0, len(rows), 500): format_rows(rows[i:i + 500])
 except ImportError:
@@ -87,11 +98,10 @@ print(json.dumps({"loop": us(loop), "controller maths": us(models - plant_s), "p
 """
 
 
-def _probe(src: Path | None, fmu_dir: Path, stop: float, floor: Path) -> dict:
-    env = {**os.environ, "PPTC_FMU_DIR": str(fmu_dir)}
-    if src is not None:
-        env["PYTHONPATH"] = str(src)
-    out = subprocess.run([sys.executable, "-c", PROBE, repr(stop), str(src or ROOT), str(floor)], env=env,
+def _probe(src: Path, fmu_dir: Path, stop: float, floor: Path) -> dict:
+    env = tree_env(src, fmu_dir, fmu_dir.with_name(fmu_dir.name + "-extract"))
+    out = subprocess.run([sys.executable, "-c", PROBE, repr(stop), str(src), str(floor),
+                          "new" if new_layout(src) else "old"], env=env,
                          check=True, capture_output=True, text=True, cwd=tempfile.gettempdir()).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -100,14 +110,17 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--stop", type=float, default=50.0)
-    ap.add_argument("--baseline", type=Path)
+    ap.add_argument("--tree", default="HEAD", help="the tree measured: a folder or git revision (default HEAD)")
+    ap.add_argument("--baseline", help="another source folder or git revision")
     args = ap.parse_args(argv)
-    trees = {"this tree": None} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
     with tempfile.TemporaryDirectory() as tmp:
-        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        specs = {"this tree": args.tree} | ({"baseline": args.baseline} if args.baseline else {})
+        trees = {name: make_tree(spec, Path(tmp), f"tree-{name[:4]}")[0] for name, spec in specs.items()}
         from run_example1 import _build_floor
 
         floor = _build_floor(Path(tmp))
+        for name, src in trees.items():       # warm-up, not counted: builds the FMUs, fills the caches
+            _probe(src, Path(tmp) / f"fmus-{name[:4]}", 1.0, floor)
         got = {name: [] for name in trees}
         for _ in range(args.repeat):
             for name, src in trees.items():

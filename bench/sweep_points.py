@@ -1,32 +1,34 @@
 """A study's cost per point beyond the points' own loop time, this tree against another, side by side.
 
-Usage: python bench/sweep_points.py [--repeat N] [--baseline SRC]
+Usage: python bench/sweep_points.py [--repeat N] [--tree SPEC] [--baseline SPEC]
+
+SPEC: a source folder or a git revision (``git archive REV | tar -x -C tmpdir``, ``bench/trees.py``);
+``--tree`` defaults to ``HEAD``. Each tree runs with ``cwd`` and ``PYTHONPATH`` = the tree, its own
+``PPTC_FMU_DIR`` and ``PPTC_EXTRACT_DIR``; its FMUs are built first, outside the timing.
 
 16 points of Example 2 over 0..10 s (the disturbance scale over 16 values) on one worker:
-``pptc sweep --workers 1`` in a subprocess. Per point: (the sweep's wall time - the sum of the
-points' ``wall_s``) / 16, and the sweep's CPU time (its processes') per point. That share holds
-the study's fixed costs too (start-up, the first worker's start, the figures); the same study with
-4 points, run alongside, separates them: the marginal cost of a point beyond its loop is the
-slope between the two, (beyond16 - beyond4) / 12, and the fixed cost what is left. ``--baseline SRC``
-(a source tree, e.g. ``git archive <commit> | tar -x -C SRC``) runs the same study with that
-tree first on ``PYTHONPATH``, interleaved; its FMUs are built into a folder of their own.
-Medians of N (default 3).
+``pptc sweep --workers 1`` in a subprocess, study figures included. Per point: (the sweep's wall
+time - the sum of the points' ``wall_s``) / 16, and the sweep's CPU time (its processes', from
+``os.wait4``) per point. That share holds the study's fixed costs too (start-up, the first worker's
+start, the figures); the same study with 4 points, run alongside, separates them: the marginal cost
+of a point is the slope between the two, in all (wall16 - wall4) / 12 and beyond its loop
+(beyond16 - beyond4) / 12, and the fixed cost what is left. One untimed round first, then N
+rounds (default 3), both trees in each; medians. ``bench/mechanisms.py`` uses :func:`studies` and
+:func:`sweep` for the per-point mechanisms.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import os
-import resource
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from trees import ROOT, build, check_tree, make_tree, timed, tree_env  # noqa: E402
+
 STUDY = """name = "bench-points"
 scenario = "{scenario}"
 [run]
@@ -39,62 +41,75 @@ parameter = ["plant.d1", "plant.d2"]
 values = {values}
 relative = true
 """
+N, FEW = 16, 4
 
 
-def _sweep(study: Path, out: Path, src: Path | None, fmu_dir: Path) -> tuple[float, float, float]:
-    env = {**os.environ, "PPTC_FMU_DIR": str(fmu_dir)}
-    if src is not None:
-        env["PYTHONPATH"] = str(src)
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--workers", "1", "--out", str(out),
-                    "--quiet"], check=True, env=env, cwd=src or ROOT, stdout=subprocess.DEVNULL)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+def studies(tmp: Path) -> tuple[Path, Path]:
+    """The two study files (16 and 4 points) in ``tmp``."""
+    out = []
+    for n in (N, FEW):
+        path = tmp / f"study{n}.toml"
+        path.write_text(STUDY.format(scenario=ROOT / "scenarios" / "example2.toml",
+                                     values=[round(0.2 * i, 3) for i in range(n)]))
+        out.append(path)
+    return out[0], out[1]
+
+
+def sweep(study: Path, out: Path, tree: Path, env: dict) -> dict:
+    """One ``pptc sweep --workers 1`` of ``study``: wall s, CPU s, the sum of its points' ``wall_s``."""
+    import shutil
+
+    shutil.rmtree(out, ignore_errors=True)
+    wall, cpu = timed([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--workers", "1", "--out", str(out),
+                       "--quiet"], tree, env)
     with open(out / "points.csv") as f:
         loops = sum(float(r["wall_s"]) for r in csv.DictReader(f))
-    return wall, loops, cpu
+    return {"wall": wall, "cpu": cpu, "loops": loops}
+
+
+def point_costs(big: dict, small: dict) -> dict:
+    """From one 16-point and one 4-point run: a point's marginal cost in all and beyond its loop, the
+    fixed cost, the share beyond the loop per point of the 16-point study (seconds)."""
+    all_in = (big["wall"] - small["wall"]) / (N - FEW)
+    beyond = ((big["wall"] - big["loops"]) - (small["wall"] - small["loops"])) / (N - FEW)
+    return {"point": all_in, "beyond": beyond, "fixed": small["wall"] - small["loops"] - FEW * beyond,
+            "share16": (big["wall"] - big["loops"]) / N, "loop": big["loops"] / N, "cpu16": big["cpu"] / N,
+            "study4": small["wall"]}
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--baseline", type=Path, help="another source tree to compare with")
+    ap.add_argument("--tree", default="HEAD", help="the tree measured (default HEAD)")
+    ap.add_argument("--baseline", help="another source folder or git revision to compare with")
     args = ap.parse_args(argv)
-    n, few = 16, 4
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        study, small = tmp / "study.toml", tmp / "small.toml"
-        study.write_text(STUDY.format(scenario=ROOT / "scenarios" / "example2.toml",
-                                      values=[round(0.2 * i, 3) for i in range(n)]))
-        small.write_text(STUDY.format(scenario=ROOT / "scenarios" / "example2.toml",
-                                      values=[round(0.2 * i, 3) for i in range(few)]))
-        trees = {"this tree": None} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
-        got = {name: [] for name in trees}
-        fixed = {name: [] for name in trees}
-        for r in range(args.repeat + 1):            # the first round builds the FMUs and is not counted
-            for name, src in trees.items():
-                tag = name.replace(" ", "-")
-                res = _sweep(study, tmp / f"out-{tag}-{r}", src, tmp / f"fmus-{name[:4]}")
-                res4 = _sweep(small, tmp / f"out4-{tag}-{r}", src, tmp / f"fmus-{name[:4]}")
-                if r:
-                    got[name].append(res)
-                    fixed[name].append((res, res4))
-        for name, runs in got.items():
-            beyond = statistics.median((w - lp) / n for w, lp, _ in runs)
-            loop = statistics.median(lp / n for _, lp, _ in runs)
-            cpu = statistics.median(c / n for _, _, c in runs)
-            slope = statistics.median(((w - lp) - (w4 - lp4)) / (n - few) for (w, lp, _), (w4, lp4, _) in fixed[name])
-            base = statistics.median((w4 - lp4) - few * (((w - lp) - (w4 - lp4)) / (n - few))
-                                     for (w, lp, _), (w4, lp4, _) in fixed[name])
-            print(f"{name:10s}: {1e3 * beyond:6.0f} ms per point beyond its loop (loop {1e3 * loop:.0f} ms), "
-                  f"CPU {1e3 * cpu:.0f} ms per point; marginal {1e3 * slope:.0f} ms per point beyond its loop, "
-                  f"fixed {base:.2f} s per study")
-        if args.baseline:
-            ratio = statistics.median((w - lp) for w, lp, _ in got["this tree"]) / \
-                statistics.median((w - lp) for w, lp, _ in got["baseline"])
-            print(f"beyond-loop cost, this tree / baseline: {ratio:.2f}")
+    tmp = Path(tempfile.mkdtemp(prefix="pptc-sweep-points-"))
+    study, small = studies(tmp)
+    specs = {"this tree": args.tree} | ({"baseline": args.baseline} if args.baseline else {})
+    trees, envs = {}, {}
+    for name, spec in specs.items():
+        tag = name.replace(" ", "-")
+        trees[name], _ = make_tree(spec, tmp, f"tree-{tag}")
+        envs[name] = tree_env(trees[name], tmp / f"fmus-{tag}", tmp / f"extract-{tag}")
+        check_tree(trees[name], envs[name])
+        build(trees[name], envs[name])
+    got = {name: [] for name in specs}
+    for r in range(args.repeat + 1):            # the first round warms the caches and is not counted
+        for name in specs:
+            tag = name.replace(" ", "-")
+            big = sweep(study, tmp / f"out-{tag}", trees[name], envs[name])
+            few = sweep(small, tmp / f"out4-{tag}", trees[name], envs[name])
+            if r:
+                got[name].append(point_costs(big, few))
+    for name, runs in got.items():
+        med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+        print(f"{name:10s}: {1e3 * med['share16']:6.0f} ms per point beyond its loop in the 16-point study "
+              f"(loop {1e3 * med['loop']:.0f} ms), CPU {1e3 * med['cpu16']:.0f} ms per point; marginal "
+              f"{1e3 * med['point']:.0f} ms per point in all, {1e3 * med['beyond']:.0f} ms beyond its loop; "
+              f"fixed {med['fixed']:.2f} s per study")
+    if args.baseline:
+        ratio = statistics.median(a["beyond"] / b["beyond"] for a, b in zip(got["this tree"], got["baseline"]))
+        print(f"marginal beyond-loop cost, this tree / baseline (median of run-by-run ratios): {ratio:.2f}")
 
 
 if __name__ == "__main__":

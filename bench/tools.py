@@ -46,7 +46,7 @@ res = simulate_fmu({str(fmu)!r}, stop_time={stop!r}, step_size=1e-3, output_inte
 print(json.dumps({{"wall_s": time.perf_counter() - t0, "e1": res["controller.e1"].tolist()}}))
 import os, sys
 sys.stdout.flush()
-os._exit(0)      # skip pythonfmu's exit-time destructor (see pptc.cli.entry)
+os._exit(0)      # skip pythonfmu's exit-time destructor (see pptc.cli.process)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     data = json.loads(out.stdout.strip().splitlines()[-1])
