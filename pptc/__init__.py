@@ -20,12 +20,20 @@ __all__ = ["run", "load_run", "RunResult", "PptcError", "__version__"]
 from .errors import PptcError  # noqa: E402
 
 
+_SUBPACKAGES = ("api", "build", "cli", "config", "controller", "export", "figures", "fmus", "master", "oracle", "plant",
+                "reference", "results", "runner", "studies")
+
+
 def __getattr__(name):
     # the API imports numpy and the run machinery: only when it is asked for (``import pptc`` stays light)
     if name in ("run", "load_run", "RunResult"):
         from . import api
 
         return getattr(api, name)
+    if name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'pptc' has no attribute {name!r}")
 
 

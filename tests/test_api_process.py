@@ -146,5 +146,6 @@ def test_an_fmu_folder_that_cannot_be_written_is_an_input_error(tmp_path, monkey
 def test_the_package_face(monkeypatch):
     assert set(pptc.__all__) == {"run", "load_run", "RunResult", "PptcError", "__version__"}
     assert callable(pptc.run) and pptc.run.__module__ == "pptc.api" and not hasattr(pptc.api, "exit")
+    assert pptc.studies.__name__ == "pptc.studies" and pptc.errors.PptcError is pptc.PptcError  # sub-packages on demand
     for name in pptc.__all__:
         assert getattr(pptc, name) is not None
