@@ -105,6 +105,12 @@ class FmuInstance:
             (acc,) = self.access("set", names)
             acc.set([values[n] for n in names])
 
+    def abandon(self) -> None:
+        """Give the instance up without calling it again (an FMU call that does not return): its
+        folder is released (a temporary one removed); the FMU's memory stays where it is."""
+        self.fatal = True
+        extraction.release(self.dir, self._temporary)
+
     def close(self) -> list[str]:
         """Terminate and free (not after a fatal status) and release the extracted folder.
         Returns problems met, never raises."""

@@ -103,14 +103,12 @@ def _close_writer(writer: ResultsWriter, observer: Observer) -> None:
 
 
 def _abandon(prepared: PreparedRun, summary: RunSummary, grace: float) -> None:
-    """An FMU call did not return: say so; the hung instances' extracted folders go (the loop thread
-    stays in the FMU, which is never called again)."""
-    import shutil
-
+    """An FMU call did not return: say so, and give the instances up (the loop thread stays in the
+    FMU, which is never called again)."""
     summary.message += (f"; an FMU call did not return within {grace:g} s: ended without terminating "
                         f"the instances")
     for inst in list(prepared.sim.instances.values()):
-        shutil.rmtree(getattr(inst, "dir", ""), ignore_errors=True)
+        inst.abandon()
 
 
 def _figures(summary: RunSummary, outcome: RunOutcome, writer, scenario, out_dir, drawer, token) -> RunOutcome:
