@@ -1,7 +1,7 @@
 """What each speed mechanism buys: the time with it and without it, measured side by side.
 
 Usage: python bench/mechanisms.py [--rounds N] [--only NAME,...] [--scope command|point|study] [--tree SPEC]
-                                  [--keep DIR] [--stop T]
+                                  [--keep DIR] [--stop T] [--json FILE]
        python bench/mechanisms.py --list
 
 The tree measured (``--tree``, default ``HEAD``: ``git archive`` of the committed tree, see
@@ -25,10 +25,14 @@ Scopes, by what the mechanism acts on:
   all (loop included) and beyond its loop;
 - ``study`` - the whole 4-point study's wall time.
 
+``--only "GIL kept in FMI calls"`` measures a mechanism that the code no longer has (the patch puts
+it back; not in the default set): what it would buy back.
+
 Each round runs, for every mechanism, the tree with it and the copy without it one after the other
 (the order turned each round); N rounds (default 7). Printed per mechanism: the medians with and
 without, and the gain (without - with) as the median of the run-by-run differences, in seconds
-(ms for a point) and in per cent of what it acts on, with the min-max of those differences; and
+(ms for a point) and in per cent of what it acts on, with the min-max of those differences (command
+scope: also the difference between the best runs, which a busy machine disturbs least); and
 whether the last runs' results.csv (command scope: and PNGs) are byte-identical with and without.
 """
 
@@ -56,6 +60,7 @@ class Mechanism:
     scope: str
     patches: list = field(default_factory=list)     # (file, find, replace)
     no_extraction_cache: bool = False
+    restores: bool = False      # a mechanism no longer in the code: the patch puts it back (not in the default set)
 
 
 _GENERIC_THETA = ("lambda thetas, g, E, F: [[e * tj + f * gj for tj, gj in zip(th, gi)] "
@@ -159,6 +164,12 @@ MECHANISMS = [
               [("pptc/studies/sweep.py",
                 "(lambda: bar.update(1)) if bar is not None else (lambda: None), ending):",
                 "(lambda: bar.update(1)) if bar is not None else (lambda: None), None):")]),
+    Mechanism("GIL kept in FMI calls", "pptc/master/fmpy_internals.py raw (PyDLL until 565c453, removed in e707746)",
+              "a pythonfmu FMU's functions called without releasing the GIL (it takes it back at once in the "
+              "same thread)", "command",
+              [("pptc/master/fmpy_internals.py", "    func = slave.dll[name]\n",
+                "    from ctypes import PyDLL\n    func = PyDLL(slave.dll._name, handle=slave.dll._handle)[name]\n")],
+              restores=True),
 ]
 
 
@@ -221,21 +232,27 @@ def _ms(x: float) -> str:
 
 
 def report(m: Mechanism, on: list, off: list, identical: bool) -> None:
+    sign = -1 if m.restores else 1      # a restored mechanism: what putting it back buys
+
     def diffs(q):
-        return [b[q] - a[q] for a, b in zip(on, off)]
+        return [sign * (b[q] - a[q]) for a, b in zip(on, off)]
 
     def pct(q, base):
-        return [100 * (b[q] - a[q]) / a[base] for a, b in zip(on, off)]
+        return [100 * sign * (b[q] - a[q]) / a[base] for a, b in zip(on, off)]
 
     def cell(values, fmt=lambda v: f"{v:.3f}", unit=""):
         return f"{fmt(statistics.median(values))}{unit} ({fmt(min(values))}..{fmt(max(values))})"
 
     med = lambda runs, q: statistics.median(r[q] for r in runs)  # noqa: E731
     print(f"\n{m.name} - {m.where}\n  {m.what}")
+    if m.restores:
+        print("  NOT in the code: 'without' below is the tree with it put back, the gain what putting it back buys")
     if m.scope == "command":
         for q, title in (("wall", "whole command wall"), ("cpu", "whole command CPU"), ("loop", "loop wall_s")):
+            best = sign * (min(r[q] for r in off) - min(r[q] for r in on))
             print(f"  {title:20} with {med(on, q):6.3f} s, without {med(off, q):6.3f} s; gain "
-                  f"{cell(diffs(q), unit=' s')}, {cell(pct(q, q), lambda v: f'{v:.1f}', ' %')} of the {title}")
+                  f"{cell(diffs(q), unit=' s')}, {cell(pct(q, q), lambda v: f'{v:.1f}', ' %')} of the {title}; "
+                  f"best runs: gain {best:.3f} s")
     elif m.scope == "point":
         print(f"  a point in all (loop included): with {_ms(med(on, 'point'))} ms, without {_ms(med(off, 'point'))} ms;"
               f" beyond its loop: with {_ms(med(on, 'beyond'))} ms, without {_ms(med(off, 'beyond'))} ms")
@@ -258,8 +275,9 @@ def main(argv=None) -> None:
     ap.add_argument("--list", action="store_true", help="list the mechanisms and check that every patch applies")
     ap.add_argument("--keep", type=Path, help="make the trees and run folders here (default: a temporary folder)")
     ap.add_argument("--stop", type=float, help="a shorter Example 1 (a quick check of the patches, not a measurement)")
+    ap.add_argument("--json", type=Path, help="also write every run's numbers here (before the report)")
     args = ap.parse_args(argv)
-    chosen = [m for m in MECHANISMS if (not args.only or m.name in args.only.split(","))
+    chosen = [m for m in MECHANISMS if (m.name in args.only.split(",") if args.only else not m.restores)
               and (not args.scope or m.scope == args.scope)]
     if args.only and len(chosen) != len(args.only.split(",")):
         raise SystemExit(f"unknown mechanism in --only; known: {', '.join(m.name for m in MECHANISMS)}")
@@ -283,6 +301,12 @@ def main(argv=None) -> None:
             for side in order:
                 got[m.name][side].append(bench.measure("with" if side == 0 else m.name, m.scope))
         print(f"round {r + 1} of {args.rounds} done", file=sys.stderr, flush=True)
+    if args.json:
+        import json
+
+        args.json.write_text(json.dumps({"tree": bench.label, "rounds": args.rounds,
+                                         "runs": {k: {"with": on, "without": off} for k, (on, off) in got.items()}},
+                                        indent=1))
     print(f"{bench.label}: {args.rounds} interleaved rounds; medians, (min..max) of the run-by-run differences")
     for m in chosen:
         on, off = got[m.name]
