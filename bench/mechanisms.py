@@ -22,7 +22,8 @@ Scopes, by what the mechanism acts on:
   ``wall_s``;
 - ``point`` - a study point: ``pptc sweep --workers 1`` of Example 2 over 0..10 s with 16 points
   and with 4 (``bench/sweep_points.py``); a point's marginal cost is the slope between the two, in
-  all (loop included) and beyond its loop;
+  all (loop included) and beyond its loop; the gain is the difference of the beyond-loop slopes
+  (these mechanisms act outside the loop; the slopes in all carry the loops' own noise);
 - ``study`` - the whole 4-point study's wall time.
 
 ``--only "GIL kept in FMI calls"`` measures a mechanism that the code no longer has (the patch puts
@@ -256,8 +257,10 @@ def report(m: Mechanism, on: list, off: list, identical: bool) -> None:
     elif m.scope == "point":
         print(f"  a point in all (loop included): with {_ms(med(on, 'point'))} ms, without {_ms(med(off, 'point'))} ms;"
               f" beyond its loop: with {_ms(med(on, 'beyond'))} ms, without {_ms(med(off, 'beyond'))} ms")
-        print(f"  gain per point {cell(diffs('point'), _ms, ' ms')}, {cell(pct('point', 'point'), lambda v: f'{v:.1f}', ' %')}"
-              f" of a point in all, {cell(pct('point', 'beyond'), lambda v: f'{v:.0f}', ' %')} of its cost beyond "
+        # the mechanisms act beyond the loop: the gain is the difference of the beyond-loop slopes (the
+        # slopes in all carry the points' own loop times, whose noise would swamp it)
+        print(f"  gain per point {cell(diffs('beyond'), _ms, ' ms')}, {cell(pct('beyond', 'point'), lambda v: f'{v:.1f}', ' %')}"
+              f" of a point in all, {cell(pct('beyond', 'beyond'), lambda v: f'{v:.0f}', ' %')} of its cost beyond "
               f"its loop")
         print(f"  fixed cost of a study: with {med(on, 'fixed'):.2f} s, without {med(off, 'fixed'):.2f} s")
     else:
