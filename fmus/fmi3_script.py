@@ -30,7 +30,7 @@ _layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
 #
 # pythonfmu3 0.3.4's fmi3EnterInitializationMode ignores its startTime (setup_experiment is never
 # called): the adapter's time starts at 0. The master refuses an FMI 3.0 pythonfmu3 FMU in a
-# scenario whose experiment.start is not 0 (pptc/master/fmu.py).
+# scenario whose experiment.start is not 0 (pptc/master/instance3.py).
 
 
 class PptcFmu3(_adapter, _layer, Fmi3Slave):

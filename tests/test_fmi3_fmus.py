@@ -202,7 +202,7 @@ def test_bound_violation_discards_without_terminate(fmus3):
 
 def test_instantiating_many_times_keeps_the_module_alive(fmus3):
     """pythonfmu 0.7.0 drops a reference to its script's module at each instantiation (the guard in
-    fmus/fmi2.py); pythonfmu3 0.3.4 imports the script with PyImport_ImportModule and releases only
+    fmus/fmi2_script.py); pythonfmu3 0.3.4 imports the script with PyImport_ImportModule and releases only
     what it took: the module dict's reference count does not fall over many instantiations."""
     path = fmus3["PptcReference"][1]
     first = Slave3(path, "r0").init()

@@ -30,7 +30,7 @@ DRAW_TIMEOUT_S = 120.0
 _PROGRAM = ("import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); "
             "from pptc.figures.drawing_child import serve; serve(); import os; os._exit(0)")
 # the child's program: SIGINT ignored before anything is imported; once its answer is flushed, it
-# ends without the interpreter's teardown (a tenth of a second with matplotlib loaded)
+# ends without the interpreter's teardown (slow with matplotlib loaded; docs/performance.md)
 
 
 def drawing_processes() -> int:

@@ -48,7 +48,7 @@ def versions() -> dict:
 def _versions() -> dict:
     """:func:`versions`, looked up once per process (a worker runs many study points). Each
     library's own ``__version__`` (they are imported for the run anyway); ``importlib.metadata``
-    only for one that has none: it scans every installed distribution (15 ms with its imports)."""
+    only for one that has none: it scans every installed distribution."""
     import importlib
 
     def version(dist):
@@ -75,7 +75,7 @@ def _versions() -> dict:
 
 
 def _platform() -> str:
-    """``platform.platform()``, without its 10 ms search of the interpreter's binary for the C
+    """``platform.platform()``, without its search of the interpreter's binary for the C
     library's version on Linux (glibc reports its version itself)."""
     try:
         name, version = os.confstr("CS_GNU_LIBC_VERSION").split()

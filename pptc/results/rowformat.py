@@ -2,10 +2,10 @@
 
 ``csv.writer(f, lineterminator="\\n").writerow(row)`` writes a float with ``repr`` (the shortest
 form that reads back exactly), an int with ``str``, and quotes nothing in a row of numbers.
-Producing those digits is what costs: ``repr`` takes about 0.5 us a float, 10 us for one of
-Example 1's rows of 19 values, a fifth of its co-simulation step. So a chunk of rows goes through
+Producing those digits is what costs (``repr`` of every float of a row; what it costs and what
+this module saves are measured in ``docs/performance.md``). So a chunk of rows goes through
 orjson, which writes the same shortest round-trip digits in compiled code, and two differences of
-notation are rewritten in the result (:func:`_as_repr`): about 2 us a row of Example 1 in all.
+notation are rewritten in the result (:func:`_as_repr`).
 
 - orjson writes a negative exponent with one digit (``1.5e-7``); ``repr`` pads it to two
   (``1.5e-07``);

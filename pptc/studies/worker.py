@@ -93,7 +93,7 @@ class Worker:
         """End the process: its stdin closes and it exits after the point it runs.
 
         ``wait=False`` returns at once with the process (or None), for :func:`reap` later: an
-        interpreter that loaded FMUs takes a tenth of a second or more to exit, which a study
+        interpreter that loaded FMUs is slow to exit (docs/performance.md), which a study
         need not wait for before writing its table and figures."""
         proc, self._proc = self._proc, None
         if proc is not None:
