@@ -64,6 +64,26 @@ def test_jacobi_reads_everything_first(third_party_fmus):
     assert kinds == ["get", "get", "get", "set", "set"]
 
 
+@pytest.mark.parametrize("order, first_row", [("gauss-seidel", [1.0, 2.0, 4.0]), ("jacobi", [1.0, 2.0, 0.0])])
+def test_the_exchange_at_the_start_follows_the_order(third_party_fmus, order, first_row):
+    """source -> gain -> gain2 from t = 1 (u = 1): Gauss-Seidel's exchanges in initialization mode
+    and at t_0 go along the dependencies (gain2.y = 2 * 2 * u); Jacobi's are Jacobi exchanges
+    (outputs, then inputs), each carrying a value one connection further: after the one in
+    initialization mode and the one at t_0, gain2.y is still computed from its start input 0.
+    docs/interop.md, "Master algorithms", says the same."""
+    system = System(
+        instances=(InstanceSpec("source", third_party_fmus["source"], {"slope": SLOPE}),
+                   InstanceSpec("gain", third_party_fmus["gain"], {"gain": GAIN}),
+                   InstanceSpec("gain2", third_party_fmus["gain"], {"gain": GAIN})),
+        connections=(Connection("source.u", "gain.u"), Connection("gain.y", "gain2.u")),
+        record=("source.u", "gain.y", "gain2.y"))
+    rows = _run(system, order, Experiment(1.0, 1.0 + 3 * H, H))
+    assert rows[0, 1:].tolist() == first_row
+    if order == "jacobi":       # a step of delay per connection: gain2.y(t_k) = 2 * 2 * u(t_{k-2}) from t_2 on
+        assert rows[1, 3] == GAIN * GAIN * SLOPE * rows[0, 0]
+        assert rows[2:, 3].tolist() == pytest.approx((GAIN * GAIN * SLOPE * rows[:-2, 0]).tolist(), abs=1e-12)
+
+
 def test_algebraic_loop_is_refused_in_gauss_seidel_only(third_party_fmus):
     system = System(
         instances=(InstanceSpec("a", third_party_fmus["gain"]), InstanceSpec("b", third_party_fmus["gain"])),

@@ -49,15 +49,6 @@ def test_provenance_of_the_console_command(tmp_path, built_fmus):
     assert prov["parameters"]["plant"]["iota"] > prov["parameters"]["plant"]["Lambda"]
 
 
-def test_the_platform_string_is_platform_platforms():
-    """pptc.results.provenance._platform skips platform.platform()'s binary search but gives its text."""
-    import platform
-
-    from pptc.results.provenance import _platform
-
-    assert _platform() == platform.platform()
-
-
 def test_a_bundled_pythonfmu_is_not_taken_for_the_installed_one(monkeypatch):
     """pythonfmu's binary may import the copy an FMU bundles (resources/pythonfmu): its
     __version__ is not the installed distribution's."""

@@ -91,6 +91,27 @@ def test_jacobi_keeps_the_funnel(tmp_path, built_fmus, name):
     assert outcome.status == "ok" and outcome.summary["max_bound_ratio"] < 1.0
 
 
+@pytest.mark.xdist_group("example1")
+def test_both_orders_report_a_bound_violation_alike(tmp_path, built_fmus):
+    """Under Jacobi the violating sample is evaluated in the controller's doStep, after the row of
+    t_k was read; the master reads the outputs once more after the discarded step, so the status,
+    the violation time and max_bound_ratio (which includes the violating sample) mean the same in
+    both orders (issue 25.3)."""
+    got = {}
+    for order in ("gauss-seidel", "jacobi"):
+        out = tmp_path / order
+        code = main(["run", str(SCENARIOS / "example1.toml"), "--set", "plant.x1_0=0.05", "--order", order,
+                     "--stop", "1", "--out", str(out), "--no-figures", "--quiet"])
+        got[order] = (code, json.loads((out / "summary.json").read_text()))
+    for order, (code, s) in got.items():
+        assert code == 3 and s["status"] == "bound_violated", (order, s["status"], s["message"])
+        assert s["violation_time"] is not None and s["violation_time"] == s["t_end"], order
+        assert s["max_bound_ratio"] >= 1.0, order        # the violating sample, not the last row's ratio
+        assert s["failed_instance"] == "controller", order
+    gs, ja = got["gauss-seidel"][1], got["jacobi"][1]
+    assert abs(gs["violation_time"] - ja["violation_time"]) <= 0.01     # the orders differ by O(h)
+
+
 @pytest.mark.xdist_group("example2")
 def test_example2_coarse_step_is_a_bound_violation(tmp_path, built_fmus, capsys):
     out = tmp_path / "coarse"

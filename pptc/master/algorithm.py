@@ -25,7 +25,7 @@ from ..errors import ConfigurationError, FmuCallError
 from .fmilog import FmuLog
 from .instances import FmuInstance, instance_class
 from .modeldesc import load_model_description
-from .schedule import Stage, make_plan
+from .schedule import Plan, Stage, make_plan
 from .system import ORDERS, Experiment, System, split_name
 from .termination import FmuTerminated
 from .validation import fmi_value, no_feedthrough, validate_system
@@ -91,6 +91,7 @@ class CoSimulation:
         self.values = [0.0] * self.plan.n_slots
         self.steps_done = 0
         self.termination: FmuTerminated | None = None
+        self.values_after_failure: list | None = None     # set by run() when a call fails (_read_again)
         self.initialized = False
 
     def model_description(self, instance: str):
@@ -132,12 +133,13 @@ class CoSimulation:
         self.instances = {}
         return problems
 
-    def _compile(self, plan, no_set=None):
-        """The plan as a list of closures over prepared accessors (without writes to ``no_set``)."""
-        ops, vals = [], self.values
+    def _compile(self, plan, no_set=None, into=None):
+        """The plan as a list of closures over prepared accessors (without writes to ``no_set``); with
+        ``into`` (a list like :attr:`values`), only the reads, into that list."""
+        ops, vals = [], self.values if into is None else into
         stages = _fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" else plan.stages
         for stage in stages:
-            if stage.kind == "set" and stage.instance == no_set:
+            if stage.kind == "set" and (stage.instance == no_set or into is not None):
                 continue
             inst = self.instances[stage.instance]
             accessors = inst.access(stage.kind, stage.variables)
@@ -226,8 +228,28 @@ class CoSimulation:
         except FmuTerminated as stop:
             self._terminated(stop, insts, k, t, h, observer)
         except FmuCallError as exc:
+            self.values_after_failure = self._read_again()
             raise exc.at_time(t) from None
         return self.steps_done
+
+    def _read_again(self) -> list:
+        """Every output read once more after a failed call of the loop, into a copy of :attr:`values`.
+
+        What the failing FMU reports about its failure (a status output, the offending sample) is
+        then known in both orders: under Jacobi the outputs of t_k were read before the inputs of t_k
+        were written, so a failure that those inputs cause in the step is not in :attr:`values`.
+        FMI allows the get functions after a discard or an error status, not after a fatal one: an
+        instance that is fatal, or whose read fails, keeps the values read before.
+        """
+        vals = list(self.values)
+        live = {name: inst for name, inst in self.instances.items() if not inst.fatal}
+        plan = Plan([s for s in self.plan.stages if s.instance in live], self.plan.slots, self.plan.n_slots)
+        for op in self._compile(plan, into=vals):
+            try:
+                op()
+            except FmuCallError:
+                continue
+        return vals
 
     def _terminated(self, stop: FmuTerminated, insts, k, t, h, observer) -> None:
         """The rest of the step in which ``stop.instance`` asked to terminate, and the last row."""

@@ -25,7 +25,6 @@ A checked archive is extracted by :mod:`pptc.master.extraction`.
 
 from __future__ import annotations
 
-import os
 import stat
 import zipfile
 from pathlib import Path, PurePosixPath
@@ -54,30 +53,11 @@ FMI_VERSIONS = ("2.0", "3.0")
 """The model description versions accepted (co-simulation only)."""
 
 
-_READ_THROUGH: set = set()
-"""Identities (:func:`_identity`) of the files whose every entry has been read through and matched
-its CRC and size in this process."""
-
-
-def _identity(handle):
-    """(device, inode, size, modification time in ns, change time in ns) of an open file, or None.
-
-    A file with the same identity holds the same bytes unless it was rewritten in place within the
-    file system's time resolution and kept its size; the read-through is a check for damaged
-    archives, not a defence against someone rewriting them while we read."""
-    try:
-        st = os.fstat(handle.fileno())
-    except (OSError, AttributeError, ValueError):
-        return None
-    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
-
-
 def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
     """Check ``path`` and return its parsed model description.
 
-    The read-through of every entry (CRC and size) is done once per file and process: a worker
-    running many study points checks each FMU once (:data:`_READ_THROUGH`); the other checks run
-    every time.
+    Every entry is read through (CRC and size) each time: a damaged archive is refused before
+    anything of it is extracted or loaded.
 
     Raises
     ------
@@ -100,12 +80,8 @@ def check_fmu_archive(path: Path, max_bytes: int = MAX_UNCOMPRESSED_BYTES):
     with archive:
         infos = archive.infolist()
         _check_entries(infos, name, max_bytes)
-        identity = _identity(archive.fp)          # the file opened, not whatever the path names now
-        if identity is None or identity not in _READ_THROUGH:
-            for info in infos:
-                _read_through(archive, info, name)
-            if identity is not None:
-                _READ_THROUGH.add(identity)
+        for info in infos:
+            _read_through(archive, info, name)
         names = {i.filename for i in infos}
         _check_version(archive, names, name)
     try:

@@ -44,6 +44,12 @@ class LoopMetrics:
         self.ring = [0.0] * self.window
         self.count = 0
 
+    def include_failure_sample(self, vals) -> None:
+        """Count the band ratio of the sample that made the run fail (read after the failed call)
+        in ``max_bound_ratio``; the other metrics are of the recorded points only."""
+        if self.ratio is not None and vals[self.ratio] > self.max_ratio:
+            self.max_ratio = vals[self.ratio]
+
     def update(self, vals) -> None:
         if self.ratio is not None:
             r = vals[self.ratio]

@@ -46,7 +46,7 @@ def versions() -> dict:
 
 @functools.lru_cache(maxsize=1)
 def _versions() -> dict:
-    """:func:`versions`, looked up once per process (a worker runs many study points). Each
+    """:func:`versions`, looked up once per process (a run asks twice). Each
     library's own ``__version__`` (they are imported for the run anyway); ``importlib.metadata``
     only for one that has none: it scans every installed distribution."""
     import importlib
@@ -71,20 +71,7 @@ def _versions() -> dict:
 
     return {"pptc": __version__, "python": platform.python_version(), "fmpy": version("fmpy"),
             "pythonfmu": version("pythonfmu"), "numpy": version("numpy"),
-            "platform": _platform(), "python_executable": sys.executable}
-
-
-def _platform() -> str:
-    """``platform.platform()``, without its search of the interpreter's binary for the C
-    library's version on Linux (glibc reports its version itself)."""
-    try:
-        name, version = os.confstr("CS_GNU_LIBC_VERSION").split()
-        u = platform.uname()
-        if u.system == "Linux" and name == "glibc" and u.release and u.machine:
-            return f"{u.system}-{u.release}-{u.machine}-with-glibc{version}"
-    except (AttributeError, ValueError, OSError):
-        pass
-    return platform.platform()
+            "platform": platform.platform(), "python_executable": sys.executable}
 
 
 # -- TOML ------------------------------------------------------------------------------------

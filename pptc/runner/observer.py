@@ -20,9 +20,7 @@ class Observer:
     """Called by the master at every communication point (:meth:`__call__`); returns True to stop.
 
     One sum checks a row for NaN and infinities (a non-finite value makes the sum non-finite; only
-    then is each value looked at). When every point is a row of numbers that holds every connected
-    variable, that sum covers the connections too; otherwise the connected values get a sum of
-    their own at every point.
+    then is each value looked at), and one the connected values at every point.
     """
 
     def __init__(self, prepared, writer, token, n_steps: int, bar) -> None:
@@ -41,8 +39,6 @@ class Observer:
         self.connected_values = _picker([s for _, s in self.connected]) if self.connected else None
         self.all_numbers = all(sim.variable_type(r) in ("Real", "Integer", "Boolean", "Enumeration") for r in record)
         self.dec, self.n_steps = scenario.decimation, n_steps
-        recorded = set(slots)
-        self.row_holds_connections = self.dec == 1 and self.all_numbers and all(s in recorded for _, s in self.connected)
         self.t, self.k = None, -1
         self.non_finite: dict = {}
         self.bad_connection = None        # (variable, value, t)
@@ -53,17 +49,14 @@ class Observer:
             update(vals)
         self.t, self.k = t, k
         stop = self.token.reason is not None
-        row_holds = self.row_holds_connections
-        if not row_holds and self.connected_values is not None:
+        if self.connected_values is not None:
             total = sum(self.connected_values(vals))
             if total - total != 0.0 and self._connected_check(vals, t):
                 stop = True
-        if row_holds or k % self.dec == 0 or k == self.n_steps or self.sim.termination is not None or stop:
+        if k % self.dec == 0 or k == self.n_steps or self.sim.termination is not None or stop:
             row = (t,) + self.pick(vals)
             total = sum(row) if self.all_numbers else self._real_sum(row)
             if total - total != 0.0:
-                if row_holds and self.connected_values is not None and self._connected_check(vals, t):
-                    stop = True
                 self._flag(row, t)
             try:
                 self.writer.add(row)

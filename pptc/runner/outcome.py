@@ -28,8 +28,11 @@ class RunOutcome:
 
 
 def _loop_violated(sim, spec) -> bool:
+    """Does the loop's status output say 1 (bound violated), as read after a failed call when it
+    was (:meth:`pptc.master.CoSimulation.run`: the same in both orders), else at the last point?"""
     name = spec.signals.get("status")
-    return name is not None and sim.values[sim.slot(name)] == 1
+    values = sim.values_after_failure if sim.values_after_failure is not None else sim.values
+    return name is not None and values[sim.slot(name)] == 1
 
 
 def _status(observer, sim, scenario, token, time_limit, failure) -> tuple[str, str]:
@@ -80,6 +83,8 @@ def finish_summary(summary: RunSummary, observer, prepared, token, time_limit, w
         except OSError:
             columns, stride = {}, 1
     for metrics, spec in zip(observer.loops, scenario.analysis):
+        if failure is not None and sim.values_after_failure is not None:
+            metrics.include_failure_sample(sim.values_after_failure)
         v = columns.get(spec.signals.get("v"))
         s = metrics.summary(duration, v, scenario.step * scenario.decimation * stride, spec.min_frequency_hz)
         s["violation_time"] = t_end if status == "bound_violated" and _loop_violated(sim, spec) else None
