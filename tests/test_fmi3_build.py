@@ -1,5 +1,5 @@
-"""``pptc build --fmi 3``: the FMI 3.0 versions into the fmi3/ subfolder, with --plant,
---controller-order and --reference-table."""
+"""``pptc build --fmi 3``: the FMI 3.0 versions into the fmi3/ subfolder of the FMU folder, or into
+``--out DIR`` itself, with --plant, --controller-order and --reference-table."""
 
 from __future__ import annotations
 
@@ -22,38 +22,38 @@ def _fmi(path) -> str:
 def test_build_fmi3_defaults_and_controller_order(tmp_path, capsys):
     assert main(["build", "--fmi", "3", "--out", str(tmp_path), "--controller-order", "4"]) == 0
     out = capsys.readouterr().out
-    assert out.count("built: ") == 1 and str(tmp_path / "fmi3" / "PptcControllerN4.fmu") in out
-    assert [p.name for p in tmp_path.iterdir()] == ["fmi3"]         # nothing FMI 2.0 beside it
-    path = tmp_path / "fmi3" / "PptcControllerN4.fmu"
+    assert out.count("built: ") == 1 and str(tmp_path / "PptcControllerN4.fmu") in out
+    assert [p.name for p in tmp_path.iterdir()] == ["PptcControllerN4.fmu"]     # --out names the folder (issue 25.8)
+    path = tmp_path / "PptcControllerN4.fmu"
     assert _fmi(path) == "3.0" and validate_fmu(str(path)) == []
     names = {v.name for v in read_model_description(str(path)).modelVariables}
     assert {"x4", "k4", "theta4_norm", "time"} <= names and "x5" not in names
     assert main(["build", "--fmi", "3", "--out", str(tmp_path), "--controller-order", "4"]) == 0
     assert "up to date" in capsys.readouterr().out
     assert main(["build", "--fmi", "3", "--out", str(tmp_path), "--quiet"]) == 0
-    assert sorted(p.stem for p in (tmp_path / "fmi3").glob("*.fmu")) == sorted(
+    assert sorted(p.stem for p in tmp_path.glob("*.fmu")) == sorted(
         ["PptcControllerN2", "PptcControllerN3", "PptcControllerN4", "PptcPlantExample1", "PptcPlantExample2",
          "PptcReference"])
-    assert all(_fmi(p) == "3.0" for p in (tmp_path / "fmi3").glob("*.fmu"))
+    assert all(_fmi(p) == "3.0" for p in tmp_path.glob("*.fmu"))
 
 
 def test_build_fmi3_plant_description_and_reference_table(tmp_path, capsys):
     plant = ROOT / "scenarios" / "plants" / "example4.toml"
     assert main(["build", "--fmi", "3", "--out", str(tmp_path), "--plant", str(plant)]) == 0
-    built = list((tmp_path / "fmi3").glob("*.fmu"))
+    built = list(tmp_path.glob("*.fmu"))
     assert len(built) == 1 and _fmi(built[0]) == "3.0" and validate_fmu(str(built[0])) == []
     csv = tmp_path / "profile.csv"
     csv.write_text("time,value\n0,0\n1,1\n2,0.5\n")
     assert main(["build", "--fmi", "3", "--out", str(tmp_path), "--reference-table", str(csv),
                  "--name", "Profile3"]) == 0
-    path = tmp_path / "fmi3" / "Profile3.fmu"
+    path = tmp_path / "Profile3.fmu"
     assert _fmi(path) == "3.0" and validate_fmu(str(path)) == []
     start = {v.name: v.start for v in read_model_description(str(path)).modelVariables}
     assert start["signal"] == "4"
     capsys.readouterr()
-    # the FMI 2.0 build of the same table is a different file in DIR itself
-    assert main(["build", "--out", str(tmp_path), "--reference-table", str(csv), "--name", "Profile3"]) == 0
-    assert _fmi(tmp_path / "Profile3.fmu") == "2.0"
+    # the FMI 2.0 build of the same table into another folder
+    assert main(["build", "--out", str(tmp_path / "two"), "--reference-table", str(csv), "--name", "Profile3"]) == 0
+    assert _fmi(tmp_path / "two" / "Profile3.fmu") == "2.0" and _fmi(path) == "3.0"
 
 
 def test_build_fmi_errors_are_one_line(tmp_path, capsys):

@@ -22,7 +22,7 @@ pytestmark = pytest.mark.xdist_group("fmi3")
 def fmus3(built_fmus):
     """``{name: (fmi2 path, fmi3 path)}`` of every built-in FMU."""
     fmi2_dir = next(iter(built_fmus.values())).parent
-    paths = build_all(fmi2_dir, names=[v.name for v in VARIANTS], log=lambda *_: None, fmi=3)
+    paths = build_all(fmi2_dir / "fmi3", names=[v.name for v in VARIANTS], log=lambda *_: None, fmi=3)
     return {p.stem: (built_fmus[p.stem], p) for p in paths}
 
 

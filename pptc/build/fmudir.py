@@ -9,8 +9,9 @@
    ``platformdirs.user_cache_dir("pptc-fmu", version=pptc.__version__)/fmus`` (on Linux
    ``~/.cache/pptc-fmu/<version>/fmus``).
 
-``pptc build --out DIR`` writes into DIR instead. FMI 3.0 FMUs go into the ``fmi3/``
-subfolder of the folder (:func:`fmu_folder`). The first build into a folder that did not exist
+``pptc build --out DIR`` writes into DIR instead, FMI 3.0 FMUs too. In the default folder the FMI
+3.0 FMUs go into its ``fmi3/`` subfolder (:func:`fmu_folder`), beside the FMI 2.0 ones of the same
+names. The first build into a folder that did not exist
 says where in one line (:func:`ensure_folder`).
 """
 
@@ -60,9 +61,12 @@ def default_fmu_dir() -> Path:
 
 
 def fmu_folder(out_dir=None, fmi: int = 2) -> Path:
-    """The folder of the FMUs of FMI version ``fmi`` in ``out_dir`` (default :func:`default_fmu_dir`):
-    FMI 3.0 FMUs are in its ``fmi3/`` subfolder."""
-    base = Path(out_dir) if out_dir is not None else default_fmu_dir()
+    """The folder of the FMUs of FMI version ``fmi``: ``out_dir`` when given (``--out`` names the
+    folder the FMUs go to), else :func:`default_fmu_dir`, whose FMI 3.0 FMUs are in its ``fmi3/``
+    subfolder."""
+    if out_dir is not None:
+        return Path(out_dir)
+    base = default_fmu_dir()
     return base / "fmi3" if fmi == 3 else base
 
 

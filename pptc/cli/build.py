@@ -34,7 +34,7 @@ def register(sub) -> None:
     b.add_argument("--all", action="store_true", help="build every built-in FMU (all controller orders)")
     b.add_argument("--fmi", type=int, default=2, choices=(2, 3),
                    help="FMI version (default 2); 3 builds the FMI 3.0 versions (pythonfmu3) into the fmi3/ "
-                        "subfolder of the FMU folder (DIR/fmi3 with --out DIR)")
+                        "subfolder of the FMU folder (into DIR itself with --out DIR)")
     b.add_argument("--reference-table", metavar="FILE.csv",
                    help="build a reference FMU from a CSV of time,value (with --name; linear, held at the ends)")
     b.add_argument("--name", metavar="NAME", help="with --reference-table: the FMU's name (DIR/NAME.fmu)")
