@@ -174,6 +174,10 @@ def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi,
     target = tmp_path / "loop.fmu"
     assert main(["export-container", str(modified_scenario), "-o", str(target), "--stop", str(STOP)]) == 0
     assert validate_fmu(str(target)) == []
+    import zipfile
+
+    with zipfile.ZipFile(target) as z:        # a clean archive: every entry whole, no copy of itself inside
+        assert z.testzip() is None and not [n for n in z.namelist() if n.lower().endswith(".zip")]
     res = simulate_fmu(str(target), stop_time=STOP, step_size=1e-3, output_interval=1e-3,
                        output=["plant.x1", "controller.e1", "controller.v", "plant.aleph"])
     out = tmp_path / "gs"

@@ -74,21 +74,26 @@ def export_container(scenario: Scenario, paths: dict, target: Path) -> Path:
         tmp = work / "container.fmu"
         (work / "unzipped").mkdir()            # fmpy removes and re-creates it
         create_container_fmu(config, work / "unzipped", tmp)
-        _fix_connection_types(tmp)
+        _finish_archive(tmp)
         shutil.move(str(tmp), target)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return target
 
 
-def _fix_connection_types(fmu: Path) -> None:
-    """fmpy 0.3.32 writes FMI 2 type names ("Real") for connections into container.json, which its
-    container binary rejects (it expects "Float64", "Int32"); rewrite them."""
+def _finish_archive(fmu: Path) -> None:
+    """Two repairs of fmpy 0.3.32's container archive, rewritten in place.
+
+    - It writes FMI 2 type names ("Real") for connections into container.json, which its container
+      binary rejects (it expects "Float64", "Int32"): rewritten.
+    - It zips the folder into an archive inside that same folder, so the archive holds a stray,
+      truncated copy of itself (``Container.zip``, no central directory): left out.
+    """
     import json
     import zipfile
 
     with zipfile.ZipFile(fmu) as z:
-        items = {i: z.read(i.filename) for i in z.infolist()}
+        items = {i: z.read(i.filename) for i in z.infolist() if i.filename != "Container.zip"}
     names = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int32"}
     for info in items:
         if info.filename == "resources/container.json":
