@@ -54,13 +54,27 @@ def _script(tmp_path, body: str) -> Path:
     return script
 
 
-def _ctrl_c_after(seconds: float) -> str:
-    return f"threading.Timer({seconds}, os.kill, (os.getpid(), signal.SIGINT)).start()\n"
+def _ctrl_c_when_rows(results: Path, rows: int) -> str:
+    """Script text: SIGINT to itself once ``results`` holds ``rows`` rows (the loop is running: on a
+    busy machine the imports alone may take longer than any fixed delay)."""
+    return f"""
+def _interrupt():
+    while True:
+        try:
+            with open({str(results)!r}) as fh:
+                if fh.read().count("\\n") > {rows}:
+                    break
+        except OSError:
+            pass
+        time.sleep(0.02)
+    os.kill(os.getpid(), signal.SIGINT)
+threading.Thread(target=_interrupt, daemon=True).start()
+"""
 
 
 def test_ctrl_c_in_a_run_raises_keyboard_interrupt_after_the_rows_and_the_summary(tmp_path, built_fmus):
     out = tmp_path / "run"
-    script = _script(tmp_path, _ctrl_c_after(1.5) + f"""
+    script = _script(tmp_path, _ctrl_c_when_rows(out / "results.csv", 100) + f"""
 try:
     pptc.run({str(SCENARIOS / 'example1.toml')!r}, out={str(out)!r}, figures=False)
     print("finished")
@@ -101,7 +115,7 @@ fmu = "{third_party_fmus['lag']}"
 
 def test_ctrl_c_with_a_hung_fmu_leaves_the_fmu_and_the_process_goes_on(tmp_path, third_party_fmus):
     out = tmp_path / "run"
-    script = _script(tmp_path, _ctrl_c_after(1.5) + f"""
+    script = _script(tmp_path, _ctrl_c_when_rows(out / "results.csv", 20) + f"""
 started = time.monotonic()
 try:
     pptc.run({str(_hung(tmp_path, third_party_fmus))!r}, out={str(out)!r})

@@ -305,3 +305,40 @@ def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypat
     assert w.error is not None and "No space left" in str(w.error)
     with pytest.raises(ResultsWriteError):
         w.add((0.1, 2.0))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_command_loads_is_exit_130_in_one_line(tmp_path, third_party_fmus, sig):
+    """A signal that arrives while ``pptc``'s modules load (issue 24.2: a traceback from inside an
+    import, or SIGTERM's silent 143) is held back and delivered once the command handles it: exit
+    130, one line, no run folder. The child starts with the signal blocked and gets it at once, so
+    the signal is certainly pending before the command's own code runs."""
+    scenario = _scenario(tmp_path, third_party_fmus)
+    out = tmp_path / "never"
+    proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "run", str(scenario), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.pthread_sigmask(signal.SIG_BLOCK, {sig}))
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert stderr == "pptc: interrupted\n" and stdout == ""
+    assert not out.exists()
+
+
+def test_the_command_runs_with_no_signal_blocked(tmp_path, third_party_fmus):
+    """What :func:`pptc.cli.process.command` blocks while loading it unblocks: a run's Ctrl-C still
+    stops the run with its summary (the worker and drawing processes it starts inherit the mask)."""
+    scenario = _scenario(tmp_path, third_party_fmus, mode=0, stop=2000.0, step=0.001)
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "run", str(scenario), "--out", str(out), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "results.csv").is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    status = Path(f"/proc/{proc.pid}/status").read_text()
+    blocked = int(next(line for line in status.splitlines() if line.startswith("SigBlk:")).split()[1], 16)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    assert blocked & (1 << (signal.SIGINT - 1)) == 0 and blocked & (1 << (signal.SIGTERM - 1)) == 0
+    assert proc.returncode == 130
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"

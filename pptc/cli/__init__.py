@@ -5,9 +5,20 @@
   :mod:`~pptc.cli.sweep`, :mod:`~pptc.cli.build`, :mod:`~pptc.cli.inspect`,
   :mod:`~pptc.cli.plot` (``plot`` and ``compare``), :mod:`~pptc.cli.export` (``export-ssp``,
   ``export-container``);
-- :mod:`pptc.cli.process` - what the command does to its process (exit, streams).
+- :mod:`pptc.cli.process` - what the command does to its process (signals, streams, exit) and the
+  console script :func:`pptc.cli.process.command`, which holds SIGINT and SIGTERM back while the
+  commands' modules load.
+
+``main`` and ``entry`` are loaded on first use, so that importing :mod:`pptc.cli.process` loads
+nothing else.
 """
 
-from .app import entry, main
-
 __all__ = ["main", "entry"]
+
+
+def __getattr__(name):
+    if name in __all__:
+        from . import app
+
+        return getattr(app, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

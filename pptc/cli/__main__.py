@@ -1,5 +1,5 @@
 """``python -m pptc.cli``: the ``pptc`` command."""
 
-from .app import entry
+from .process import command
 
-entry()
+command()

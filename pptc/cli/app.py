@@ -98,8 +98,9 @@ def main(argv=None) -> int:
 
 
 def entry() -> None:
-    """Console entry point (``pptc``, ``python -m pptc.cli``): :func:`main` in a process set up for it
-    (:func:`pptc.cli.process.as_command`), then exit with its code."""
+    """:func:`main` in a process set up for it (:func:`pptc.cli.process.as_command`), then exit with
+    its code. The console script is :func:`pptc.cli.process.command`, which also holds signals back
+    while this module loads."""
     from .process import as_command
 
     as_command(main, interrupted=EXIT_INTERRUPTED)

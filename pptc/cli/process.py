@@ -45,15 +45,42 @@ def _terminated(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def as_command(main, interrupted: int = 130) -> None:
+HELD = (signal.SIGINT, signal.SIGTERM)
+"""The signals :func:`command` holds back while the command's modules load."""
+
+
+def command() -> None:
+    """The ``pptc`` console script (and ``python -m pptc.cli``).
+
+    SIGINT and SIGTERM are blocked while the commands' modules load (numpy, fmpy, ...: a large share
+    of a short command), and unblocked inside :func:`as_command`'s handling: one that arrived during
+    the imports is delivered there and ends the command with exit code 130 and one line, not with
+    a traceback from the middle of an import. (Only the interpreter's own start, before this
+    function runs, is not covered.)"""
+    signal.signal(signal.SIGTERM, _terminated)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+    try:
+        from .app import main
+    except BaseException:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+        raise
+    as_command(main, unblock=True)
+
+
+def as_command(main, interrupted: int = 130, unblock: bool = False) -> None:
     """Run ``main()`` as the process's command and exit with the code it returns.
 
-    SIGTERM is made to stop the command as Ctrl-C does (a batch system ending the job)."""
+    SIGTERM is made to stop the command as Ctrl-C does (a batch system ending the job); with
+    ``unblock``, the signals :func:`command` held back are let through first, inside the handling
+    of Ctrl-C."""
     signal.signal(signal.SIGTERM, _terminated)
     for name in ("stdout", "stderr"):
         if getattr(sys, name) is not None:
             setattr(sys, name, SafeStream(getattr(sys, name)))
     try:
+        if unblock and hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)     # a pending signal is raised here
         check_platform()
         code = main()
     except PptcError as exc:

@@ -161,17 +161,20 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     summary = _new_summary(scenario, prepared, time_limit)
     numeric = all(prepared.sim.variable_type(r) != "String" for r in prepared.record)
+    writer = drawer = None
     try:
         writer = ResultsWriter(out_dir, prepared.record, numeric=numeric, keep=analysis_names(scenario))
-    except ResultsWriteError as exc:
-        summary.status, summary.message = "write_failed", str(exc)
-        return write_summary(summary, out_dir)
-    drawer = _start_drawing() if figures else None
-    try:
+        drawer = _start_drawing() if figures else None
         token, state = StopToken(), {"failure": None}
         observer = Observer(prepared, writer, token, experiment.steps, _progress_bar(scenario, experiment.steps,
                                                                                     quiet, progress))
         loop = LoopThread(_cosimulation(prepared, experiment, observer, out_dir, command, state), token)
+    except ResultsWriteError as exc:
+        summary.status, summary.message = "write_failed", str(exc)
+        return write_summary(summary, out_dir)
+    except KeyboardInterrupt as exc:        # before the loop: the run folder still gets its summary
+        return _interrupted_before_start(summary, writer, drawer, out_dir, exc)
+    try:
         wall = _step_all(loop, writer, observer, time_limit, grace)
         loop.result()                   # what went wrong that is not an FMU's failure (an archive refused ...)
         finish_summary(summary, observer, prepared, token, time_limit, wall, state["failure"],
@@ -185,6 +188,18 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     finally:
         if drawer is not None:
             drawer.close()
+
+
+def _interrupted_before_start(summary: RunSummary, writer, drawer, out_dir: Path, exc: KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) after the run folder was taken and before the loop started: results.csv
+    closed with its header, summary.json with status ``interrupted``."""
+    if drawer is not None:
+        drawer.close()
+    if writer is not None:
+        writer.close()
+    summary.status = "interrupted"
+    summary.message = f"{str(exc) or 'SIGINT'} before the first communication point"
+    return write_summary(summary, out_dir, exc)
 
 
 def _new_summary(scenario: Scenario, prepared: PreparedRun, time_limit) -> RunSummary:
@@ -202,7 +217,7 @@ def _step_all(loop: LoopThread, writer: ResultsWriter, observer: Observer, time_
     wall0 = time.perf_counter()
     writer.start_flushing()             # rows before a hung FMU call reach the file
     try:
-        loop.start().wait(time_limit, grace)
+        loop.wait(time_limit, grace)
     finally:
         wall = time.perf_counter() - wall0
         _close_writer(writer, observer)

@@ -69,10 +69,6 @@ class LoopThread:
 
         self._thread = threading.Thread(target=run, name="pptc-cosimulation", daemon=True)
 
-    def start(self) -> "LoopThread":
-        self._thread.start()
-        return self
-
     def _wait_until(self, deadline: float | None) -> bool:
         """Wait for the thread until ``deadline`` (monotonic; None: no limit); True when it ended."""
         while not self._done.is_set():
@@ -83,15 +79,20 @@ class LoopThread:
         return True
 
     def wait(self, time_limit: float | None = None, grace: float = GRACE_S) -> None:
-        """Wait for the loop; on Ctrl-C or at the time limit ask it to stop and wait ``grace`` more
-        seconds for it (a second Ctrl-C ends that wait at once)."""
+        """Start the loop (unless started) and wait for it; on Ctrl-C or at the time limit ask it to
+        stop and wait ``grace`` more seconds for it (a second Ctrl-C ends that wait at once). A
+        Ctrl-C while the thread is being started is a stop request like any other."""
         try:
+            if self._thread.ident is None:
+                self._thread.start()
             if self._wait_until(None if time_limit is None else time.monotonic() + time_limit):
                 return
             self.token.request("time limit", "timed_out")
         except KeyboardInterrupt as exc:
             self.interrupted = exc
             self.token.request(str(exc) or "SIGINT", "interrupted")
+            if self._thread.ident is None:      # interrupted before the thread began: nothing to wait for
+                self._done.set()
         try:
             self.abandoned = not self._wait_until(time.monotonic() + grace)
         except KeyboardInterrupt:
