@@ -137,10 +137,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     scenario : pptc.config.Scenario
     out_dir : Path
         The run folder (:func:`pptc.runner.choose_out_dir`).
-    quiet, progress : bool, optional
-        No build messages; a progress bar (default: when stderr is a terminal and not ``quiet``).
-    figures : bool, optional
-        Draw the figures after the run.
+    quiet, progress, figures : bool, optional
+        No build messages; a progress bar (default: when stderr is a terminal and not ``quiet``);
+        the figures after the run.
     prepared : PreparedRun, optional
         :func:`prepare_run` of ``scenario`` done already.
     time_limit : float, optional
