@@ -257,3 +257,44 @@ def test_ssp_parameters_of_every_type(third_party_fmus, tmp_path):
     assert parameters(tree.getroot()) == want
     # the bytes written into the archive parse back to the same values (the String's quotes and markup escaped)
     assert parameters(ET.fromstring(ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True))) == want
+
+
+def test_export_container_takes_string_and_enumeration_parameters(third_party_fmus, tmp_path):
+    """A String parameter and an Enumeration given by item name (both valid in scenarios) gave
+    "could not convert string to float" (issue 24.7); the container now runs them as pptc run does."""
+    from fmpy import simulate_fmu
+
+    params = {"label": LABEL, "mode_par": "fast", "flag_par": True, "n_par": 3}
+    path = _scenario(tmp_path, {"t": {"fmu": str(third_party_fmus["types"]), "parameters": params}})
+    target = tmp_path / "types.fmu"
+    assert main(["export-container", str(path), "-o", str(target)]) == 0
+    res = simulate_fmu(str(target), stop_time=0.5, step_size=0.1, output=["t.mode_out", "t.i_out"])
+    assert list(res["t.mode_out"]) == [2] * len(res)                 # "fast" = 2 reached the component
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-figures"]) == 0
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["t.i_out"]) for r in rows] == [int(v) for v in res["t.i_out"]]
+
+
+def test_export_ssp_refuses_what_xml_cannot_hold_and_keeps_the_rest(third_party_fmus, tmp_path, capsys):
+    """A control character in a String parameter gave exit 0 and an SSD that is not well-formed XML
+    (issue 24.7): one line naming the key, exit 2, no archive. A line break and quotes are XML
+    and round-trip."""
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    bad = _scenario(tmp_path, {"t": {"fmu": str(third_party_fmus["types"]), "parameters": {"label": "a\x01b"}}},
+                    name="bad")
+    target = tmp_path / "bad.ssp"
+    assert main(["export-ssp", str(bad), "-o", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert "instances.t.parameters.label" in err and "U+0001" in err and len(err.strip().splitlines()) == 1
+    assert not target.exists()
+    good = _scenario(tmp_path, {"t": {"fmu": str(third_party_fmus["types"]), "parameters": {"label": LABEL}}},
+                     name="good")
+    assert main(["export-ssp", str(good), "-o", str(tmp_path / "good.ssp")]) == 0
+    with zipfile.ZipFile(tmp_path / "good.ssp") as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    values = [e.get("value") for e in root.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}String")]
+    assert values == [LABEL]

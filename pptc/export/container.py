@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ..config.scenario import Scenario
 from ..master.modeldesc import load_model_description
+from ..master.validation import fmi_value
 
 __all__ = ["export_container"]
 
@@ -39,15 +40,15 @@ def export_container(scenario: Scenario, paths: dict, target: Path) -> Path:
     for inst in scenario.instances:
         for name, value in inst.parameters.items():
             v = variables[inst.name][name]
-            cv = ModelVariable(type=v.type, variability="fixed", causality="parameter", initial="exact",
-                               name=f"{inst.name}.{name}", start=_literal(value, v.type),
+            cv = ModelVariable(type=_container_type(v), variability="fixed", causality="parameter", initial="exact",
+                               name=f"{inst.name}.{name}", start=_literal(v, value),
                                description=v.description)
             container_vars.append(cv)
             mappings[cv] = [(components[inst.name], v)]
     for inst in scenario.instances:
         for v in variables[inst.name].values():
             if v.causality == "output":
-                cv = ModelVariable(type=v.type, variability=v.variability, causality="output",
+                cv = ModelVariable(type=_container_type(v), variability=v.variability, causality="output",
                                    initial="calculated", name=f"{inst.name}.{v.name}", description=v.description)
                 container_vars.append(cv)
                 mappings[cv] = [(components[inst.name], v)]
@@ -106,9 +107,20 @@ def _finish_archive(fmu: Path) -> None:
             z.writestr(info, data)
 
 
-def _literal(value, kind):
+def _container_type(variable) -> str:
+    """The container's type of a component variable: an Enumeration is an Integer there (FMI 2.0
+    sets and gets enumerations through the Integer functions; the container declares no types)."""
+    return "Integer" if variable.type == "Enumeration" else variable.type
+
+
+def _literal(variable, value) -> str:
+    """The start value text of a container parameter: an Enumeration item's name becomes its value,
+    a String stays as it is."""
+    kind = variable.type
     if kind == "Boolean":
         return "true" if value else "false"
-    if kind == "Integer":
-        return str(int(value))
+    if kind in ("Integer", "Enumeration"):
+        return str(int(fmi_value(variable, value)))
+    if kind == "String":
+        return str(value)
     return repr(float(value))

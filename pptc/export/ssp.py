@@ -21,11 +21,13 @@ OSP annotation when no step is passed; ecospy and ``ecos`` still need it passed 
 
 from __future__ import annotations
 
+import re
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..config.scenario import Scenario
+from ..errors import ConfigurationError
 from ..master.modeldesc import load_model_description
 
 __all__ = ["export_ssp", "build_ssd", "PARAMETER_SET"]
@@ -63,6 +65,19 @@ def _parameter_value(variable, value) -> tuple[str, str]:
     return kind, repr(float(value))
 
 
+_NOT_IN_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff\ud800-\udfff]")
+"""Characters XML 1.0 cannot hold, escaped or not."""
+
+
+def _xml_text(text: str, where: str) -> str:
+    """``text`` if XML 1.0 can hold it; else a one-line :class:`ConfigurationError` naming ``where``."""
+    bad = _NOT_IN_XML.search(text)
+    if bad:
+        raise ConfigurationError(f"holds the character U+{ord(bad.group()):04X} at position {bad.start()}, which an "
+                                 f"SSP file (XML 1.0) cannot hold", where)
+    return text
+
+
 def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
     """The SystemStructure.ssd tree and ``{archive name: FMU path}``."""
     root = ET.Element(_q(SSD, "SystemStructureDescription"), {"name": scenario.name, "version": "1.0"})
@@ -97,7 +112,7 @@ def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
             for name, value in inst.parameters.items():
                 p = ET.SubElement(params, _q(SSV, "Parameter"), {"name": name})
                 kind, text = _parameter_value(variables[inst.name][name], value)
-                ET.SubElement(p, _q(SSV, kind), {"value": text})
+                ET.SubElement(p, _q(SSV, kind), {"value": _xml_text(text, f"instances.{inst.name}.parameters.{name}")})
     conns = ET.SubElement(system, _q(SSD, "Connections"))
     for src, dst in scenario.connections:
         si, _, sv = src.partition(".")
