@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import layout
+
 __all__ = ["write_figures", "MAX_POINTS", "FIGURES", "FORMATS", "with_unit", "legend_above", "thin", "units_of"]
 
 MAX_POINTS = 20000
@@ -70,6 +72,7 @@ class _Page:
     def __init__(self, out_dir: Path, columns: dict, units: dict, fmt: str, violation_time) -> None:
         self.out_dir, self.columns, self.units, self.fmt = out_dir, columns, units, fmt
         self.violation_time, self.t, self.written = violation_time, columns["time"], []
+        self.headings = []          # (axes, title, legend) of the figure being drawn
 
     def unit(self, name, label):
         return with_unit(label, self.units.get(name) if name else None)
@@ -82,10 +85,20 @@ class _Page:
             ax.axvline(self.violation_time, color="red", lw=0.8, ls=":",
                        label=f"bound violated, t = {self.violation_time:.4g} s")
 
+    def heading(self, ax, title, ncol=None):
+        """The title at the left, the legend above the plot at the right; :meth:`save` raises the
+        title over the legend if they would run into each other."""
+        text = ax.set_title(title, loc="left")
+        legend_above(ax, ncol)
+        self.headings.append((ax, text, ax.get_legend()))
+
     def save(self, fig, name):
         path = self.out_dir / f"{name}.{self.fmt}"
-        # fixed margins: tight_layout took a third of the figures' time and these layouts are simple
+        # fixed margins: tight_layout took a third of the figures' time and these layouts are simple;
+        # layout.fit moves them only where a title meets its legend or a y label leaves the figure
         fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
+        layout.fit(fig, [h for h in self.headings if h[0].figure is fig])
+        self.headings = [h for h in self.headings if h[0].figure is not fig]
         fig.savefig(path, dpi=110)
         self.written.append(path)
 
@@ -101,8 +114,7 @@ def _tracking(page, sig, suffix, title, mpl):
         ax.plot(*thin(page.t, y), "b-", lw=0.9, label="$y$")
     page.mark(ax)
     ax.set(xlabel="time (s)", ylabel=page.unit(sig.get("y") or sig.get("yr"), "output y, reference $y_r$"))
-    ax.set_title(f"Desired trajectory and output{title}", loc="left")
-    legend_above(ax)
+    page.heading(ax, f"Desired trajectory and output{title}")
     page.save(fig, f"tracking{suffix}")
 
 
@@ -118,8 +130,7 @@ def _error_funnel(page, sig, suffix, title, mpl):
     ax.plot(*thin(page.t, e1), "b-", lw=0.7, label="$e_1$")
     page.mark(ax)
     ax.set(xlabel="time (s)", ylabel=page.unit(sig.get("e1"), "tracking error $e_1$"))
-    ax.set_title(f"Tracking error inside the prescribed band{title}", loc="left")
-    legend_above(ax)
+    page.heading(ax, f"Tracking error inside the prescribed band{title}")
     page.save(fig, f"error_funnel{suffix}")
 
 
@@ -170,8 +181,7 @@ def _theta_norms(page, sig, suffix, title, mpl):
     for i, s in enumerate(norms, start=1):
         ax.plot(*thin(page.t, s), lw=0.9, label=f"$\\|\\hat\\theta_{i}\\|$")
     ax.set(xlabel="time (s)", ylabel=page.unit(sig["theta_norms"][0], "norm"))
-    ax.set_title(f"Weight estimates{title}", loc="left")
-    legend_above(ax)
+    page.heading(ax, f"Weight estimates{title}")
     page.save(fig, f"theta_norms{suffix}")
 
 
@@ -189,8 +199,7 @@ def _errors_compared(page, analysis, mpl):
         ax.plot(*thin(page.t, hi), "k--", lw=0.8, label="band edges")
         ax.plot(*thin(page.t, lo), "k--", lw=0.8)
     ax.set(xlabel="time (s)", ylabel=page.unit(analysis[0].signals.get("e1"), "tracking error $e_1$"))
-    ax.set_title("Tracking errors compared", loc="left")
-    legend_above(ax, ncol=2)
+    page.heading(ax, "Tracking errors compared", ncol=2)
     page.save(fig, "errors_compared")
 
 
