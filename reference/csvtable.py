@@ -21,6 +21,19 @@ def _number(text: str):
         return None
 
 
+SEPARATORS = {";": "';' (semicolon)", "\t": "a tab", "|": "'|'"}
+"""Separators a table file may use instead of the comma, named in the error for a row that is not two cells."""
+
+
+def _separator_hint(cells) -> str:
+    """``: the file seems to use ';' ...`` when the cells of a row hold another separator, else ''."""
+    for sep, name in SEPARATORS.items():
+        if any(sep in c for c in cells):
+            return (f": the file seems to use {name} as its separator; the separator expected is ',' (comma), "
+                    f"with '.' as the decimal point")
+    return ""
+
+
 def read_table_csv(path) -> Table:
     """Read ``time,value`` rows from ``path`` into a :class:`~pptc.reference.signals.Table`.
 
@@ -60,7 +73,8 @@ def read_table_csv(path) -> Table:
             continue
         first = False
         if len(cells) != 2:
-            raise TableError(f"{path}: row {line}: expected 2 cells (time,value), got {len(cells)}")
+            raise TableError(f"{path}: row {line}: expected 2 cells (time,value), got {len(cells)}"
+                             f"{_separator_hint(cells)}")
         parsed = []
         for column, (label, cell) in enumerate(zip(("time", "value"), cells), start=1):
             number = _number(cell)
