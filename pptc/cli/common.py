@@ -57,5 +57,9 @@ def scenario_from_args(args):
     scenario = scenario.with_overrides(step=args.step, stop=args.stop, order=args.order,
                                        decimation=getattr(args, "decimation", None))
     if getattr(args, "set", None):
-        scenario = scenario.with_parameters(dict(parse_set(s) for s in args.set))
+        values, texts = {}, {}
+        for text in args.set:
+            name, values[name] = parse_set(text)
+            texts[name] = f"--set {text}"
+        scenario = scenario.with_parameters(values, texts=texts)
     return scenario

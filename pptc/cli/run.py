@@ -33,21 +33,38 @@ def register(sub) -> None:
     r.set_defaults(func=command)
 
 
+def _refused_where(scenario, s: dict) -> str:
+    """Who is at fault when an instance refused its initialization: the ``--set`` option of a
+    parameter the FMU's message names, else the scenario file's instance."""
+    import re
+
+    prefix = f"instances.{s['failed_instance']}.parameters."
+    for key, origin in scenario.set_from.items():
+        if key.startswith(prefix) and re.search(rf"\b{re.escape(key[len(prefix):])}\b", s["message"]):
+            return f"{origin} (instances.{s['failed_instance']})"
+    return f"{scenario.source}: instances.{s['failed_instance']}"
+
+
+def _warn(line: str) -> None:
+    """A warning of the prepared run (an input left unconnected), on stderr before the run starts."""
+    print(f"pptc run: warning: {line}", file=sys.stderr)
+
+
 def command(args) -> int:
     from ..results.summary import text_summary
     from ..runner import run_in_folder
 
     positive_seconds(args.time_limit, "--time-limit")
     scenario = scenario_from_args(args)
-    outcome = run_in_folder(scenario, args.out, args.force, log=log_for(args), quiet=args.quiet,
+    outcome = run_in_folder(scenario, args.out, args.force, log=log_for(args), warn=_warn, quiet=args.quiet,
                             figures=not args.no_figures, time_limit=args.time_limit, command=["pptc", *args.argv])
     out_dir = outcome.out_dir
     s = outcome.summary
     if outcome.status == "write_failed":
         print(f"pptc run {scenario.name}: write_failed: {s.get('write_error') or s['message']}", file=sys.stderr)
     elif s.get("failed_at_initialization"):
-        print(f"pptc run: error: {scenario.source}: instances.{s['failed_instance']}: "
-              f"{' '.join(s['message'].split())} (summary in {out_dir}/summary.json)", file=sys.stderr)
+        print(f"pptc run: error: {_refused_where(scenario, s)}: {' '.join(s['message'].split())} (summary in "
+              f"{out_dir}/summary.json)", file=sys.stderr)
     elif not args.quiet:
         print(text_summary(s, out_dir))
     elif outcome.status != "ok":

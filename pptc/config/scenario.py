@@ -14,14 +14,17 @@ A scenario (see ``scenarios/example1.toml``)::
                                        # as FMI 3.0 (pythonfmu3; start must then be 0)
 
     [instances.plant]
-    fmu = "PptcPlantExample1"          # a built-in FMU (built on demand) or a path to an .fmu,
-                                       # relative to this file; "fmi3/PptcPlantExample1": the FMI
-                                       # 3.0 version of a built-in FMU, whatever experiment.fmi says
+    fmu = "PptcPlantExample1"          # a built-in FMU (built on demand), the name of an FMU in the
+                                       # FMU folder ("MyProfile": MyProfile.fmu), or a path to an
+                                       # .fmu, relative to this file; "fmi3/PptcPlantExample1": the
+                                       # FMI 3.0 version, whatever experiment.fmi says
     parameters = { iota = 3.1635 }     # optional: values of causality-parameter variables
     start = {}                         # optional: start values of inputs and of variables with
                                        # initial exact or approx (FMI 2.0), e.g. initial states
     no_feedthrough = true              # optional: these outputs (true: all) do not depend directly on
                                        # the inputs, for an FMU that declares no dependencies
+    unconnected = ["yr_in"]            # optional: inputs left unconnected on purpose (true: all); any
+                                       # other input neither connected nor given a start value warns
 
     [instances.myplant]
     fmu = "plants/myplant.toml"        # a plant description, relative to this file (built on demand)
@@ -77,8 +80,8 @@ class Analysis:
 
 @dataclass(frozen=True)
 class InstanceEntry:
-    """One instance: what its ``fmu`` names (one of ``builtin``, ``description``, ``fmu_path``) and
-    the values set before initialization."""
+    """One instance: what its ``fmu`` names (one of ``builtin``, ``description``, ``fmu_path``,
+    ``named``) and the values set before initialization."""
 
     name: str
     fmu: str                            # as written
@@ -89,6 +92,8 @@ class InstanceEntry:
     description: Path | None = None     # a plant description file (built on demand)
     no_feedthrough: tuple | bool = ()   # outputs stated free of direct feedthrough (True: all)
     fmi: int = 2                        # the FMI version to build a built-in FMU or a description as
+    named: str | None = None            # an FMU of the FMU folder, by name (found when the run is prepared)
+    unconnected: tuple | bool = ()      # inputs declared unconnected on purpose (True: all)
 
 
 @dataclass(frozen=True)
@@ -108,23 +113,35 @@ class Scenario:
     decimation: int
     analysis: tuple[Analysis, ...]
     fmi: int = 2                        # FMI version of the built-in FMUs and plant descriptions
+    set_from: dict = field(default_factory=dict)
+    """``instances.<i>.parameters.<p>`` -> the option that set it (``--set controller.k1=50``), so
+    that a mistake in it is reported as that option's, not the file's."""
 
-    def with_parameters(self, values: dict, label: str = "--set") -> "Scenario":
+    def with_parameters(self, values: dict, label: str = "--set", texts=None) -> "Scenario":
         """A copy with ``{"instance.parameter": value}`` added to the instances' parameters.
 
-        Unknown instances are refused here; unknown parameters when the FMUs are checked.
+        Unknown instances are refused here; unknown parameters when the FMUs are checked, both
+        reported as the mistake of the option that set them: ``texts`` maps a name to the option
+        as written (default ``f"{label} {name}={value}"``).
         """
         names = [i.name for i in self.instances]
         changed = {i.name: dict(i.parameters) for i in self.instances}
+        set_from = dict(self.set_from)
         for qualified, value in values.items():
-            _qualified(label, qualified, qualified, names)
+            origin = (texts or {}).get(qualified) or f"{label} {qualified}={value!r}"
+            try:
+                _qualified(label, qualified, qualified, names)
+                if not isinstance(value, bool):
+                    if not isinstance(value, (int, float)):
+                        raise ScenarioError(label, qualified, f"must be a finite number or a boolean, got {value!r}")
+                    tomlfile.number(label, qualified, value)
+            except ScenarioError as exc:
+                raise ScenarioError(None, origin, exc.problem) from None
             inst, _, var = qualified.partition(".")
-            if not isinstance(value, bool):
-                if not isinstance(value, (int, float)):
-                    raise ScenarioError(label, qualified, f"must be a finite number or a boolean, got {value!r}")
-                tomlfile.number(label, qualified, value)
             changed[inst][var] = value
-        return replace(self, instances=tuple(replace(i, parameters=changed[i.name]) for i in self.instances))
+            set_from[f"instances.{inst}.parameters.{var}"] = origin
+        return replace(self, instances=tuple(replace(i, parameters=changed[i.name]) for i in self.instances),
+                       set_from=set_from)
 
     def with_overrides(self, step=None, stop=None, order=None, label="command line", decimation=None,
                        decimation_key="--decimation") -> "Scenario":
@@ -173,12 +190,17 @@ def _values(source, where, value):
     return out
 
 
-def _no_feedthrough(source, where, value):
+def _names_or_all(source, where, value, what="output"):
+    """``no_feedthrough`` and ``unconnected``: true, false, or an array of variable names."""
     if value is True or value is False:
         return bool(value)
     if not isinstance(value, (list, tuple)):
-        raise ScenarioError(source, where, f"must be true, false or an array of output names, got {value!r}")
-    return tuple(_string(source, f"{where}[{i}]", v) for i, v in enumerate(value))
+        raise ScenarioError(source, where, f"must be true, false or an array of {what} names, got {value!r}")
+    names = tuple(_string(source, f"{where}[{i}]", v) for i, v in enumerate(value))
+    twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+    if twice is not None:
+        raise ScenarioError(source, where, f"{twice!r} is listed twice")
+    return names
 
 
 # -- loading ---------------------------------------------------------------------------------
@@ -258,12 +280,23 @@ FMI3_PREFIX = "fmi3/"
 """``fmu = "fmi3/<built-in name>"``: the FMI 3.0 version of that built-in FMU, whatever ``experiment.fmi`` says."""
 
 
+#: a name that may be an FMU of the FMU folder (``NAME.fmu`` there): no path, no suffix
+_FMU_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_+-]*\Z")
+
+
 def _fmu_entry(source, where, path: Path, fmu: str, builtin_fmus: tuple, fmi: int) -> dict:
-    """What an instance's ``fmu`` names: a built-in FMU, a plant description or an FMU file."""
+    """What an instance's ``fmu`` names: a built-in FMU, a plant description, an FMU file, or an
+    FMU of the FMU folder by name (whether it is there is checked when the run is prepared:
+    :func:`pptc.runner.resolve_fmus`)."""
     if fmu in builtin_fmus:
         return {"builtin": fmu, "fmi": fmi}
-    if fmu.startswith(FMI3_PREFIX) and fmu[len(FMI3_PREFIX):] in builtin_fmus:
-        return {"builtin": fmu[len(FMI3_PREFIX):], "fmi": 3}
+    bare = fmu[len(FMI3_PREFIX):] if fmu.startswith(FMI3_PREFIX) else None
+    if bare in builtin_fmus:
+        return {"builtin": bare, "fmi": 3}
+    if bare is not None and _FMU_NAME.match(bare):
+        return {"named": bare, "fmi": 3}
+    if _FMU_NAME.match(fmu):
+        return {"named": fmu, "fmi": fmi}
     if fmu.endswith(".toml"):
         description = (path.parent / fmu).resolve()
         _check_file(source, where, "plant description", description)
@@ -273,7 +306,8 @@ def _fmu_entry(source, where, path: Path, fmu: str, builtin_fmus: tuple, fmi: in
         _check_file(source, where, "FMU file", fmu_path)
         return {"fmu_path": fmu_path}
     hint = _hint(fmu, builtin_fmus, f"; built-in FMUs: {', '.join(builtin_fmus)}")
-    raise ScenarioError(source, where, f"{fmu!r} is neither a built-in FMU nor a path to an .fmu file{hint}")
+    raise ScenarioError(source, where, f"{fmu!r} is neither a built-in FMU, the name of an FMU in the FMU folder "
+                                       f"(letters, digits, _ + -) nor a path to an .fmu file{hint}")
 
 
 def _instances(source, path: Path, value, builtin_fmus: tuple, fmi: int) -> tuple:
@@ -288,12 +322,13 @@ def _instances(source, path: Path, value, builtin_fmus: tuple, fmi: int) -> tupl
         if not _INSTANCE.match(iname) or len(iname) > 100:
             raise ScenarioError(source, where, f"{tomlfile.short(iname)} is not a valid instance name: a letter or "
                                                f"_, then letters, digits, _ or - (at most 100; it heads CSV columns)")
-        _table(source, where, spec, ("fmu", "parameters", "start", "no_feedthrough"), ("fmu",))
+        _table(source, where, spec, ("fmu", "parameters", "start", "no_feedthrough", "unconnected"), ("fmu",))
         fmu = _string(source, f"{where}.fmu", spec["fmu"])
         instances.append(InstanceEntry(
             iname, fmu, parameters=_values(source, f"{where}.parameters", spec.get("parameters", {})),
             start=_values(source, f"{where}.start", spec.get("start", {})),
-            no_feedthrough=_no_feedthrough(source, f"{where}.no_feedthrough", spec.get("no_feedthrough", ())),
+            no_feedthrough=_names_or_all(source, f"{where}.no_feedthrough", spec.get("no_feedthrough", ())),
+            unconnected=_names_or_all(source, f"{where}.unconnected", spec.get("unconnected", ()), "input"),
             **_fmu_entry(source, f"{where}.fmu", path, fmu, builtin_fmus, fmi)))
     return tuple(instances)
 

@@ -130,6 +130,8 @@ def scenario_toml(scenario) -> str:
             fmu = f"fmi3/{inst.builtin}" if inst.fmi == 3 else inst.builtin
         elif inst.description is not None:
             fmu = str(Path(inst.description).resolve())
+        elif getattr(inst, "named", None):
+            fmu = f"fmi3/{inst.named}" if inst.fmi == 3 else inst.named
         else:
             fmu = str(Path(inst.fmu_path).resolve())
         lines += ["", f"[instances.{_toml_key(inst.name)}]", f"fmu = {_toml_value(fmu)}"]
@@ -140,6 +142,9 @@ def scenario_toml(scenario) -> str:
         if inst.no_feedthrough:
             nf = inst.no_feedthrough
             lines.append(f"no_feedthrough = {_toml_value(nf if isinstance(nf, bool) else list(nf))}")
+        if getattr(inst, "unconnected", ()):
+            nc = inst.unconnected
+            lines.append(f"unconnected = {_toml_value(nc if isinstance(nc, bool) else list(nc))}")
     for a, b in scenario.connections:
         lines += ["", "[[connections]]", f"from = {_toml_value(a)}", f"to = {_toml_value(b)}"]
     lines += ["", "[output]"]

@@ -59,6 +59,7 @@ class RunSummary:
     rows: int = 0
     figures: list = field(default_factory=list)
     non_finite: dict = field(default_factory=dict)     # recorded variable -> first time it was NaN or inf
+    warnings: list = field(default_factory=list)       # lines: inputs left unconnected (pptc.runner.checks)
     extra: dict = field(default_factory=dict)          # figures_error, write_error, time_limit_s ...
 
     @property
@@ -81,7 +82,8 @@ class RunSummary:
         out.update({"loops": self.loops, "experiment": self.experiment, "failed_instance": self.failed_instance,
                     "failed_call": self.failed_call, "failed_at_initialization": self.failed_at_initialization,
                     "fmu_messages": self.fmu_messages, "fmus": self.fmus, "results": "results.csv",
-                    "rows": self.rows, "figures": self.figures, "non_finite": self.non_finite})
+                    "rows": self.rows, "figures": self.figures, "non_finite": self.non_finite,
+                    "warnings": self.warnings})
         out.update(self.extra)
         return out
 
@@ -101,7 +103,8 @@ def text_summary(s: dict, out_dir) -> str:
              f"  ({s['steps']} steps, t = {e['start']:g}..{s['t_end'] if s['t_end'] is not None else e['start']:g} s,"
              f" h = {e['step']:g}, {e['order']}, {s['wall_s']:.2f} s)"]
     if s["message"]:
-        lines.append(f"  {' '.join(s['message'].split())}")
+        message, _, hint = " ".join(s["message"].split()).partition("; hint: ")
+        lines += [f"  {message}"] + ([f"  hint: {hint}"] if hint else [])
 
     def fmt(v, spec):
         return "-" if v is None else format(v, spec)

@@ -75,8 +75,9 @@ def _draw(out_dir, columns, scenario, violation_time, drawer):
     return write_figures(out_dir, columns, scenario.analysis, violation_time)
 
 
-def _cosimulation(prepared: PreparedRun, experiment, observer, out_dir, command, state: dict):
-    """What the loop thread runs: the instances' whole life, from instantiation to freeing."""
+def _cosimulation(prepared: PreparedRun, experiment, observer, out_dir, command, state: dict, warn=None):
+    """What the loop thread runs: the instances' whole life, from instantiation to freeing; the
+    warnings go to ``warn`` once the FMUs are initialized (a run refused there says only why)."""
     sim, scenario = prepared.sim, prepared.scenario
 
     def cosimulate():
@@ -84,6 +85,8 @@ def _cosimulation(prepared: PreparedRun, experiment, observer, out_dir, command,
             with sim:                   # instances are terminated and freed when this block is left
                 sim.initialize(experiment)
                 write_provenance(out_dir, scenario, sim, command)    # scenario as run, parameters, versions
+                for line in prepared.warnings if warn is not None else ():
+                    warn(line)
                 sim.run(experiment, observer)
         except FmuCallError as exc:
             state["failure"] = exc
@@ -129,7 +132,7 @@ def _figures(summary: RunSummary, outcome: RunOutcome, writer, scenario, out_dir
 
 def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progress: bool | None = None,
                  figures: bool = True, echo=print, prepared: PreparedRun | None = None,
-                 time_limit: float | None = None, grace: float = GRACE_S, command=None) -> RunOutcome:
+                 time_limit: float | None = None, grace: float = GRACE_S, command=None, warn=None) -> RunOutcome:
     """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring).
 
     Parameters
@@ -149,6 +152,10 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         Seconds an FMU call may take after a stop request before the run ends without it.
     command : list of str or str, optional
         What started the run, for provenance.json (default ``sys.argv``).
+    warn : callable, optional
+        Receives each warning line of the prepared run (an input left unconnected:
+        :mod:`pptc.runner.checks`) once the FMUs are initialized, before the first step;
+        summary.json lists them under ``warnings`` whether or not ``warn`` is given.
 
     Returns
     -------
@@ -171,7 +178,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         token, state = StopToken(), {"failure": None}
         observer = Observer(prepared, writer, token, experiment.steps, _progress_bar(scenario, experiment.steps,
                                                                                     quiet, progress))
-        loop = LoopThread(_cosimulation(prepared, experiment, observer, out_dir, command, state), token)
+        loop = LoopThread(_cosimulation(prepared, experiment, observer, out_dir, command, state, warn), token)
         wall = _step_all(loop, writer, observer, time_limit, grace)
         loop.result()                   # what went wrong that is not an FMU's failure (an archive refused ...)
         finish_summary(summary, observer, prepared, token, time_limit, wall, state["failure"],
@@ -191,7 +198,8 @@ def _new_summary(scenario: Scenario, prepared: PreparedRun, time_limit) -> RunSu
     summary = RunSummary(scenario.name, str(scenario.source),
                          {"start": scenario.start, "stop": scenario.stop, "step": scenario.step,
                           "order": scenario.order, "decimation": scenario.decimation},
-                         fmus={name: str(p) for name, p in prepared.paths.items()})
+                         fmus={name: str(p) for name, p in prepared.paths.items()},
+                         warnings=list(prepared.warnings))
     if time_limit is not None:
         summary.extra["time_limit_s"] = time_limit
     return summary

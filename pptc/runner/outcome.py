@@ -84,6 +84,8 @@ def finish_summary(summary: RunSummary, observer, prepared, token, time_limit, w
         s = metrics.summary(duration, v, scenario.step * scenario.decimation * stride, spec.min_frequency_hz)
         s["violation_time"] = t_end if status == "bound_violated" and _loop_violated(sim, spec) else None
         summary.set_loop(metrics.label, s)
+    if status == "bound_violated" and prepared.hint:
+        message = f"{message}; {prepared.hint}"
     summary.status, summary.message = status, message
     summary.t_end, summary.steps, summary.wall_s = t_end, sim.steps_done, wall
     summary.failed_instance = failure.instance if failure else (observer.bad_connection[0].partition(".")[0]

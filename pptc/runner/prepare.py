@@ -2,25 +2,29 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..build import build_builtin, build_description
+from ..build import BUILTIN_NAMES, build_builtin, build_description, fmu_folder
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
 from ..master.modeldesc import load_model_description, start_time_problem
+from ..master.names import hint
+from . import checks
 
 __all__ = ["PreparedRun", "prepare_run", "resolve_fmus"]
 
 
 def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
-    """FMU file per instance; built-in FMUs and plant descriptions are built (or found up to date) in fmus/.
+    """FMU file per instance; built-in FMUs and plant descriptions are built (or found up to date) in
+    the FMU folder, FMUs named by name are looked up there (``NAME.fmu``; FMI 3.0: its ``fmi3/``).
 
     Raises
     ------
     pptc.errors.ConfigurationError
-        For a mistake in a plant description (``where`` names the instance's ``fmu`` key).
+        For a mistake in a plant description, or a name with no FMU in the folder (``where``
+        names the instance's ``fmu`` key; the scenario file is named).
     """
     paths, built = {}, {}
     for inst in scenario.instances:
@@ -34,9 +38,28 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
                 paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi)
             except BuildError as exc:
                 raise ConfigurationError(str(exc), f"instances.{inst.name}.fmu") from None
+        elif inst.named is not None:
+            paths[inst.name] = _named_fmu(scenario, inst)
         else:
             paths[inst.name] = inst.fmu_path
     return paths
+
+
+def _named_fmu(scenario: Scenario, inst) -> Path:
+    """The FMU ``NAME.fmu`` of the FMU folder that ``fmu = "NAME"`` names (``pptc build --reference-table
+    ... --name NAME`` put it there, or a description's build did)."""
+    folder = fmu_folder(None, inst.fmi)
+    path = folder / f"{inst.named}.fmu"
+    if path.is_file():
+        return path
+    try:
+        present = sorted(p.stem for p in folder.glob("*.fmu") if p.stem not in BUILTIN_NAMES)
+    except OSError:
+        present = []
+    listed = f"; FMUs there: {', '.join(present)}" if present else ""
+    raise ConfigurationError(f"{inst.fmu!r} is neither a built-in FMU nor an FMU in the FMU folder {folder} (no "
+                             f"{path.name}){hint(inst.named, list(BUILTIN_NAMES) + present)}{listed}; built-in FMUs: "
+                             f"{', '.join(BUILTIN_NAMES)}", f"instances.{inst.name}.fmu", file=scenario.source)
 
 
 def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
@@ -62,13 +85,17 @@ def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
 
 @dataclass
 class PreparedRun:
-    """A scenario checked against its FMUs, ready to run (nothing written yet)."""
+    """A scenario checked against its FMUs, ready to run (nothing written yet): ``warnings``, one
+    line each, for summary.json and the start of the run; ``hint`` is added to the message of a
+    violated run (:mod:`pptc.runner.checks`)."""
 
     scenario: Scenario
     paths: dict
     record: list
     sim: CoSimulation
     log: FmuLog
+    warnings: list = field(default_factory=list)
+    hint: str | None = None
 
 
 def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
@@ -77,11 +104,16 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
     Raises
     ------
     pptc.errors.ConfigurationError
-        Naming the scenario file and the key at fault.
+        Naming the scenario file and the key at fault, or the ``--set`` option that set a
+        parameter the FMU refuses (``--set controller.k_1=50: ...``, no file).
     """
     try:
         return _prepare(scenario, log)
     except ConfigurationError as exc:
+        origin = scenario.set_from.get(exc.key) if exc.file is None else None
+        if origin is not None:
+            exc.key = origin
+            raise
         raise exc.at(file=scenario.source)
 
 
@@ -108,4 +140,8 @@ def _prepare(scenario: Scenario, log) -> PreparedRun:
         problem = start_time_problem(inst.name, paths[inst.name], sim.model_description(inst.name), scenario.start)
         if problem:
             raise ConfigurationError(problem, "experiment.start")
-    return PreparedRun(scenario, paths, record, sim, fmu_log)
+    roles = checks.project_fmus(scenario, paths)
+    checks.check_controller_orders(scenario, sim, roles)
+    checks.check_unconnected_declared(scenario, sim)
+    return PreparedRun(scenario, paths, record, sim, fmu_log, checks.unconnected_warnings(scenario, sim, roles),
+                       checks.prefilter_hint(scenario, sim, roles))

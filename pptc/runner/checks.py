@@ -1,0 +1,162 @@
+"""What a run is checked for once its FMUs are known, before the loop: the traps a new user falls into.
+
+- Every FMU input is connected, given a start value (``instances.<i>.start``) or declared
+  unconnected on purpose (``instances.<i>.unconnected``); any other input is a warning
+  (:func:`unconnected_warnings`: it keeps its start value all run, silently). The project's
+  controller reads ``yr_in`` only when ``yr_from_input`` is true, so its ``yr_in`` counts only then.
+- A name in ``unconnected`` that is not an input of the FMU, or is connected, is an error
+  (:func:`check_unconnected_declared`).
+- The project's controller (``PptcControllerN<k>``) connected to the project's plant (a built-in
+  plant or a plant description) must have the plant's number of states as its order
+  (:func:`check_controller_orders`). Which FMUs are the project's is read from the FMU files
+  (:func:`pptc.build.identity.project_fmu`), whatever the scenario calls them.
+- A raw step or square reference (the project's reference FMU with ``wn`` = 0) feeding the loop
+  gives a hint for a violated run (:func:`prefilter_hint`).
+
+The checks belong here, where a scenario meets its FMUs, not in the master (which knows FMI only).
+"""
+
+from __future__ import annotations
+
+import re
+
+from ..build import CONTROLLER_ORDERS
+from ..build.identity import project_fmu
+from ..errors import ConfigurationError
+from ..master.names import hint as _hint
+
+__all__ = ["project_fmus", "unconnected_warnings", "check_unconnected_declared", "check_controller_orders",
+           "prefilter_hint", "JUMPING_SIGNALS"]
+
+JUMPING_SIGNALS = {1: "step", 2: "square wave"}
+"""Values of the reference FMU's ``signal`` whose r(t) jumps."""
+
+_STATE = re.compile(r"x([1-9][0-9]*)\Z")
+
+
+def project_fmus(scenario, paths: dict) -> dict:
+    """Instance name -> :class:`pptc.build.identity.ProjectFmu` (None for an FMU the project did not build)."""
+    return {i.name: project_fmu(paths[i.name]) for i in scenario.instances}
+
+
+def _inputs(sim, name: str) -> list:
+    return [v for v in sim.model_description(name).modelVariables if v.causality == "input"]
+
+
+def _value(inst, md, name: str):
+    """The value of variable ``name`` of an instance: the scenario's, else the FMU's start value."""
+    if name in inst.parameters:
+        return inst.parameters[name]
+    for v in md.modelVariables:
+        if v.name == name:
+            return v.start
+    return None
+
+
+def _true(value) -> bool:
+    return value is True or (isinstance(value, str) and value.strip().lower() in ("true", "1"))
+
+
+def _number(value) -> float | None:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def check_unconnected_declared(scenario, sim) -> None:
+    """Each name in an instance's ``unconnected`` is one of its FMU's inputs and is not connected.
+
+    Raises
+    ------
+    pptc.errors.ConfigurationError
+        At ``instances.<i>.unconnected[j]``.
+    """
+    targets = {b: j for j, (_, b) in enumerate(scenario.connections)}
+    for inst in scenario.instances:
+        if isinstance(inst.unconnected, bool):
+            continue
+        names = [v.name for v in _inputs(sim, inst.name)]
+        for j, name in enumerate(inst.unconnected):
+            where = f"instances.{inst.name}.unconnected[{j}]"
+            if name not in names:
+                listed = f"; its inputs: {', '.join(names)}" if names else "; it has no inputs"
+                raise ConfigurationError(f"{name!r} is not an input of {inst.name} "
+                                         f"({sim.model_description(inst.name).modelName}){_hint(name, names)}"
+                                         f"{listed}", where)
+            if f"{inst.name}.{name}" in targets:
+                raise ConfigurationError(f"{inst.name}.{name} is connected (connections[{targets[inst.name + '.' + name]}"
+                                         f"]): remove it from this list", where)
+
+
+def unconnected_warnings(scenario, sim, roles: dict) -> list[str]:
+    """One line per input that is neither connected, nor given a start value, nor declared unconnected."""
+    source, targets = scenario.source, {b for _, b in scenario.connections}
+    lines = []
+    for inst in scenario.instances:
+        if inst.unconnected is True:
+            continue
+        md, role = sim.model_description(inst.name), roles.get(inst.name)
+        for v in _inputs(sim, inst.name):
+            if f"{inst.name}.{v.name}" in targets or v.name in inst.start or v.name in inst.unconnected:
+                continue
+            if role is not None and role.package == "controller" and v.name == "yr_in" \
+                    and not _true(_value(inst, md, "yr_from_input")):
+                continue        # the controller reads yr_in only with yr_from_input = true
+            start = "its default" if v.start is None else f"{v.start}"
+            lines.append(f"{source}: instances.{inst.name}: input {v.name} is neither connected nor given a start "
+                         f"value: it stays at {start} all run (connect it, give it in instances.{inst.name}.start, "
+                         f"or list it in instances.{inst.name}.unconnected)")
+    return lines
+
+
+def _states(md) -> int:
+    """The number of states of a plant FMU: its outputs x1, x2 ... without a gap."""
+    found = {int(m.group(1)) for v in md.modelVariables if v.causality == "output" for m in [_STATE.match(v.name)]
+             if m}
+    n = 0
+    while n + 1 in found:
+        n += 1
+    return n
+
+
+def check_controller_orders(scenario, sim, roles: dict) -> None:
+    """The order of each project controller connected to a project plant is the plant's number of states.
+
+    Raises
+    ------
+    pptc.errors.ConfigurationError
+        At ``instances.<controller>.fmu``, naming the controller FMU, its order and the plant's states.
+    """
+    pairs = {}
+    for a, b in scenario.connections:
+        src, dst = a.partition(".")[0], b.partition(".")[0]
+        for plant, ctrl in ((src, dst), (dst, src)):
+            if getattr(roles.get(plant), "package", None) == "plant" \
+                    and getattr(roles.get(ctrl), "package", None) == "controller":
+                pairs.setdefault((plant, ctrl), None)
+    for plant, ctrl in pairs:
+        n, order = _states(sim.model_description(plant)), roles[ctrl].order
+        if n and order != n:
+            fix = (f"use PptcControllerN{n}" if n in CONTROLLER_ORDERS else
+                   f"no built-in controller has order {n} (orders {CONTROLLER_ORDERS.start}.."
+                   f"{CONTROLLER_ORDERS.stop - 1})")
+            raise ConfigurationError(f"{roles[ctrl].name} is a controller of order {order}, but plant {plant} "
+                                     f"({roles[plant].name}) has {n} states (x1..x{n}): {fix}",
+                                     f"instances.{ctrl}.fmu")
+
+
+def prefilter_hint(scenario, sim, roles: dict) -> str | None:
+    """A hint for a violated run when a project reference FMU with jumps and no prefilter feeds an input."""
+    sources = {a.partition(".")[0] for a, _ in scenario.connections}
+    for inst in scenario.instances:
+        if getattr(roles.get(inst.name), "package", None) != "reference" or inst.name not in sources:
+            continue
+        md = sim.model_description(inst.name)
+        signal, wn = _number(_value(inst, md, "signal")), _number(_value(inst, md, "wn"))
+        if signal in JUMPING_SIGNALS and wn == 0:
+            return (f"hint: {inst.name} ({roles[inst.name].name}) gives a raw {JUMPING_SIGNALS[int(signal)]} "
+                    f"(wn = 0): each jump of "
+                    f"y_r is a jump of e1 that the band cannot take; smooth it with the prefilter, e.g. --set "
+                    f"{inst.name}.wn=2 (docs/reference-signals.md)")
+    return None
