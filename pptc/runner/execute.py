@@ -153,9 +153,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     command : list of str or str, optional
         What started the run, for provenance.json (default ``sys.argv``).
     warn : callable, optional
-        Receives each warning line of the prepared run (an input left unconnected:
-        :mod:`pptc.runner.checks`) once the FMUs are initialized, before the first step;
-        summary.json lists them under ``warnings`` whether or not ``warn`` is given.
+        Gets each warning line once the FMUs are initialized (summary.json's ``warnings`` anyway).
 
     Returns
     -------
