@@ -154,6 +154,17 @@ def test_a_set_mistake_is_reported_as_the_options(tmp_path, built_fmus, capsys, 
     assert str(path) not in err
 
 
+def test_a_value_refused_at_initialization_names_the_set_option_it_came_from(tmp_path, built_fmus, capsys):
+    path = _write(tmp_path, BASE)
+    assert _run(tmp_path, path, "--set", "controller.k1=-2") == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pptc run: error: --set controller.k1=-2 (instances.controller): ") and "k1 must be" in err
+    bad = _write(tmp_path, BASE.replace("iota = 3.1635", "iota = 0.1"), "bad.toml")      # the file's own mistake
+    assert _run(tmp_path, bad, "--set", "controller.k1=3") == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"pptc run: error: {bad}: instances.plant: ") and "iota must be > Lambda" in err
+
+
 @pytest.mark.xdist_group("example2")
 def test_a_raw_square_that_breaks_the_funnel_hints_at_the_prefilter(tmp_path, built_fmus, capsys):
     assert main(["run", str(SCENARIOS / "example2-square.toml"), "--out", str(tmp_path / "out"), "--force",
