@@ -14,9 +14,11 @@ Long runs are thinned to at most ``MAX_POINTS`` points per line (every k-th samp
 no averaging, so oscillations keep their amplitude).
 
 Axes carry the unit each FMU declares for the variable (``units``; by default read from the run
-folder's ``provenance.json``): ``time (s)``, and ``(dimensionless)`` for unit ``1``. Legends sit
-above the plot area, right of the title, never on the curves. Axis labels spell ``aleph``: the
-Hebrew glyph rotated on a y axis reads like a per-cent sign.
+folder's ``provenance.json``): ``time (s)``, ``(dimensionless)`` for unit ``1``, nothing for a
+variable without one. Legends sit above the plot area, right of the title, never on the curves;
+a title that would run into its legend goes above it, a y label pushed out of the figure moves in
+(:func:`pptc.figures.layout.fit`). Axis labels spell ``aleph``: the Hebrew glyph rotated on a y
+axis reads like a per-cent sign.
 
 ``pptc run`` draws them in child processes started at the beginning of the run
 (:mod:`pptc.figures.children`), with this same :func:`write_figures` (the same bytes).
