@@ -181,6 +181,18 @@ def test_a_raw_square_that_breaks_the_funnel_hints_at_the_prefilter(tmp_path, bu
     assert "hint" not in _summary(tmp_path)["message"]
 
 
+def test_the_dataframe_prints_v_at_t_0_as_0_and_keeps_the_values(built_fmus):
+    pytest.importorskip("pandas")
+    import pptc
+
+    r = pptc.run(SCENARIOS / "example2.toml", stop=0.005)
+    assert np.signbit(r["controller.v"][0]) and r["controller.v"][0] == 0      # v(0) = -0.0, as results.csv has it
+    df = r.to_dataframe()
+    assert "-0.000000" not in df.to_string() and not np.signbit(df["controller.v"].iloc[0])
+    for name in r.names:
+        assert np.array_equal(df[name].to_numpy(), r[name]), name
+
+
 # -- item 9: figures whose parts fit ----------------------------------------------------------------
 @pytest.fixture
 def drawn(monkeypatch):

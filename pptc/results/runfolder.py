@@ -66,12 +66,17 @@ class RunResult:
         return name == "time" or name in self.variables
 
     def to_dataframe(self):
-        """A pandas DataFrame indexed by time, one column per recorded variable (needs pandas)."""
+        """A pandas DataFrame indexed by time, one column per recorded variable (needs pandas).
+
+        Negative zeros become 0 (``x + 0.0``, equal to ``x`` and exact for every other value):
+        pandas prints -0.0 as ``-0.000000``, which v is at t = 0 (the arrays of :attr:`variables`
+        keep the sign, as results.csv does)."""
         try:
             import pandas as pd
         except ImportError:
             raise ImportError("to_dataframe() needs pandas: pip install pandas") from None
-        return pd.DataFrame(self.variables, index=pd.Index(self.time, name="time"))
+        columns = {k: v + 0.0 if v.dtype.kind == "f" else v for k, v in self.variables.items()}
+        return pd.DataFrame(columns, index=pd.Index(self.time + 0.0, name="time"))
 
     @property
     def df(self):
