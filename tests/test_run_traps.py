@@ -56,6 +56,15 @@ def test_an_input_declared_given_or_not_read_gives_no_warning(tmp_path, built_fm
     assert _summary(tmp_path)["warnings"] == []
 
 
+def test_the_scenario_as_run_keeps_the_declaration(tmp_path, built_fmus, capsys):
+    text = FROM_INPUT.replace("yr_from_input = true }", "yr_from_input = true }\nunconnected = [\"yr_in\"]")
+    assert _run(tmp_path, _write(tmp_path, text)) == 0
+    again = tmp_path / "again.toml"
+    shutil.copy(tmp_path / "out" / "scenario.toml", again)
+    assert 'unconnected = ["yr_in"]' in again.read_text()
+    assert _run(tmp_path, again) == 0 and capsys.readouterr().err == "" and _summary(tmp_path)["warnings"] == []
+
+
 @pytest.mark.parametrize("declared, message", [
     ('["yr_inn"]', "instances.controller.unconnected[0]: 'yr_inn' is not an input of controller "
                    "(PptcControllerN2); did you mean 'yr_in'?; its inputs: x1, x2, yr_in"),
@@ -126,6 +135,16 @@ def test_a_table_fmu_is_found_by_name_in_the_fmu_folder(tmp_path, built_fmus, ca
     assert err.count("\n") == 1 and f"typo.toml: instances.reference.fmu: 'Sys2Trajj' is neither a built-in FMU " \
                                    f"nor an FMU in the FMU folder {fmu_folder()}" in err
     assert "did you mean 'Sys2Traj'?" in err
+
+
+def test_a_name_that_is_no_built_in_fmu_is_looked_up_in_the_fmu_folder_of_its_fmi_version(tmp_path):
+    from pptc.build import BUILTIN_NAMES
+    from pptc.config.scenario import load_scenario
+
+    text = BASE.replace('fmu = "PptcControllerN2"', 'fmu = "fmi3/Sys2Traj"')
+    (plant, ctrl) = load_scenario(_write(tmp_path, text), BUILTIN_NAMES).instances
+    assert (ctrl.named, ctrl.fmi, ctrl.builtin, ctrl.fmu_path) == ("Sys2Traj", 3, None, None)
+    assert (plant.named, plant.builtin) == (None, "PptcPlantExample2")
 
 
 @pytest.mark.parametrize("sep, name", [(";", "';' (semicolon)"), ("\t", "a tab")])
