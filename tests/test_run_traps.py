@@ -313,3 +313,36 @@ def test_axes_carry_the_unit_the_fmu_declares_and_none_where_it_declares_none(tm
     labels = [[ax.get_ylabel() for ax in fig.axes] for fig in drawn]
     assert labels == [["output y, reference $y_r$ (rad)"], ["tracking error $e_1$ (dimensionless)"],
                       ["$x_1$ (rad)", "$x_2$"]]          # tracking, error_funnel, states: in the order drawn
+
+
+def _fmi3_with_units(src: Path, dest: Path) -> Path:
+    """An FMI 3.0 controller with e1 in rad (through a declaredType) and v without a unit."""
+    with zipfile.ZipFile(src) as z:
+        members = {i.filename: z.read(i) for i in z.infolist()}
+    xml = members["modelDescription.xml"].decode()
+    xml = xml.replace("</UnitDefinitions>", '</UnitDefinitions>\n\t<TypeDefinitions>\n\t\t<Float64Type name="Angle" '
+                                            'unit="rad"/>\n\t</TypeDefinitions>', 1)
+    for name, change in (("e1", lambda e: e.replace('unit="1"', 'declaredType="Angle"')),
+                         ("v", lambda e: e.replace(' unit="1"', ""))):
+        element = re.search(rf'<Float64 name="{name}" [^>]*/>', xml).group(0)
+        xml = xml.replace(element, change(element), 1)
+    members["modelDescription.xml"] = xml.encode()
+    with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return dest
+
+
+def test_fmi3_axes_carry_the_declared_unit_too(tmp_path, built_fmus, drawn):
+    from pptc.build import build_all
+
+    (built,) = build_all(tmp_path / "built", names=["PptcControllerN2"], fmi=3, log=lambda *_: None)
+    fmu = _fmi3_with_units(built, tmp_path / "Controller3.fmu")
+    text = BASE.replace('fmu = "PptcControllerN2"', f'fmu = "{fmu}"').replace(
+        'v = "controller.v"', 'v = "controller.v"\naleph = "plant.aleph"')
+    assert _run(tmp_path, _write(tmp_path, text)) == 0
+    units = json.loads((tmp_path / "out" / "provenance.json").read_text())["units"]
+    assert units["controller.e1"] == "rad" and "controller.v" not in units
+    assert main(["plot", str(tmp_path / "out"), "--only", "error_funnel,v_aleph"]) == 0
+    labels = [[ax.get_ylabel() for ax in fig.axes] for fig in drawn]
+    assert labels == [["tracking error $e_1$ (rad)"], ["aleph (dimensionless)", "$v$"]]
