@@ -12,6 +12,12 @@
     decimation = 10                     # rows kept in each point's results (metrics see every step)
     keep_results = false                # keep each point's results.csv (default: only summary.json)
 
+    [run.parameters]                    # optional: parameter values of every point, as pptc run --set
+    controller.k1 = 45.0                # instance.parameter = value (the base of relative axes)
+
+    [criteria]                          # optional: upper bounds on every loop's metrics (pptc.config.criteria)
+    max_abs_v = 10.0                    # a point meets them (criteria_held) when its run ends ok within all
+
     [[sweep]]                           # a grid: the Cartesian product of its axes
     name = "iota"
     [[sweep.axis]]
@@ -53,6 +59,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from . import tomlfile
+from .criteria import parse_criteria
 from .scenario import load_scenario, stem_name
 from .tomlfile import number as _number
 from .tomlfile import string as _string
@@ -70,6 +77,7 @@ class Axis:
     distribution: str = "uniform"
     relative: bool = False
     log: bool = False                  # log spacing or log-uniform draws: figures use a log axis
+    where: str = field(default="", compare=False)   # its key in the study file: sweep[0].axis[1]
 
     @property
     def label(self) -> str:
@@ -110,6 +118,19 @@ class Study:
     blocks: tuple[Block, ...]
     max_step: dict = field(default_factory=dict)
     time_limit: float | None = None    # s of wall time per point (None: no limit)
+    parameters: dict = field(default_factory=dict)  # [run.parameters]: "instance.parameter" -> value
+    criteria: dict = field(default_factory=dict)    # [criteria]: metric -> upper bound
+
+    def parameter_keys(self) -> list[tuple[str, str, bool]]:
+        """Every parameter the study names, with its key in the study file and whether it needs a
+        nominal value: (``instance.parameter``, key, relative), ``run.parameters`` first."""
+        named = [(p, f"run.parameters.{p}", False) for p in self.parameters]
+        for block in self.blocks:
+            for axis in block.axes:
+                many = len(axis.parameters) > 1
+                named += [(p, f"{axis.where}.parameter" + (f"[{i}]" if many else ""), axis.relative)
+                          for i, p in enumerate(axis.parameters) if p != "step"]
+        return named
 
     def points(self, nominal) -> list[Point]:
         """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
@@ -144,9 +165,12 @@ class Study:
         return out
 
     def point_id(self, point: Point) -> str:
-        key = json.dumps({"scenario": str(self.scenario_path), "stop": self.stop, "order": self.order,
-                          "decimation": self.decimation, "step": repr(point.step),
-                          "parameters": {k: repr(v) for k, v in sorted(point.parameters.items())}}, sort_keys=True)
+        fields = {"scenario": str(self.scenario_path), "stop": self.stop, "order": self.order,
+                  "decimation": self.decimation, "step": repr(point.step),
+                  "parameters": {k: repr(v) for k, v in sorted(point.parameters.items())}}
+        if self.parameters:         # (without [run.parameters] the ids are those of before it existed)
+            fields["run_parameters"] = {k: repr(v) for k, v in sorted(self.parameters.items())}
+        key = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(key.encode()).hexdigest()[:16]
 
 
@@ -190,7 +214,8 @@ def _axis(source, where, a, kind):
                 values = tuple(float(v) for v in np.linspace(lo, hi, num))
             else:
                 raise ScenarioError(source, f"{where}.spacing", f"must be linear or log, got {spacing!r}")
-        return Axis(params, values, relative=relative, log=a.get("spacing") == "log" or "step" in params)
+        return Axis(params, values, relative=relative, log=a.get("spacing") == "log" or "step" in params,
+                    where=where)
     for k in ("low", "high"):
         if k not in a:
             raise ScenarioError(source, f"{where}.{k}", "is required")
@@ -203,7 +228,7 @@ def _axis(source, where, a, kind):
     if dist == "loguniform" and lo <= 0:
         raise ScenarioError(source, f"{where}.low", "loguniform needs low > 0")
     return Axis(params, low=lo, high=hi, distribution=dist, relative=relative,
-                log=dist == "loguniform" or "step" in params)
+                log=dist == "loguniform" or "step" in params, where=where)
 
 
 #: at most this many points in one study (the grids' products and the samples, summed)
@@ -261,17 +286,29 @@ def _max_step(source, ms) -> dict:
     return out
 
 
-def load_study(path, builtin_fmus=()) -> Study:
-    """Read and validate a study file (the base scenario is loaded and validated too)."""
-    path = Path(path)
-    source = str(path)
-    data = tomlfile.read_toml(path)
-    _table(source, "", data, ("name", "description", "scenario", "run", "sweep", "montecarlo", "find_max_step"),
-           ("scenario",))
-    scenario_path = (path.parent / _string(source, "scenario", data["scenario"])).resolve()
-    base = load_scenario(scenario_path, builtin_fmus)
+def _run_parameters(source, base, value) -> dict:
+    """``[run.parameters]``: ``instance.parameter = value`` (TOML dotted keys, or quoted), applied to
+    the base scenario as ``pptc run --set`` applies its values (:meth:`Scenario.with_parameters`)."""
+    tomlfile.table(source, "run.parameters", value)
+    flat = {}
+    for inst, params in value.items():
+        if isinstance(params, dict):
+            tomlfile.table(source, f"run.parameters.{inst}", params)
+            flat.update({f"{inst}.{name}": v for name, v in params.items()})
+        else:
+            flat[inst] = params
+    for name, v in flat.items():
+        try:
+            base.with_parameters({name: v}, label=source)
+        except ScenarioError as exc:
+            raise ScenarioError(source, f"run.parameters.{name}", exc.problem) from None
+    return flat
+
+
+def _run(source, base, data) -> dict:
+    """The ``[run]`` table, validated against the base scenario: the keyword arguments of :class:`Study`."""
     run = _table(source, "run", data.get("run", {}), ("stop", "step", "order", "decimation", "keep_results",
-                                                      "time_limit"))
+                                                      "time_limit", "parameters"))
     stop = _number(source, "run.stop", run.get("stop", base.stop))
     step = _number(source, "run.step", run.get("step", base.step))
     order = run.get("order", base.order)
@@ -282,6 +319,12 @@ def load_study(path, builtin_fmus=()) -> Study:
     if time_limit is not None and not _number(source, "run.time_limit", time_limit) > 0:
         raise ScenarioError(source, "run.time_limit", f"must be > 0 (seconds of wall time per point), "
                                                       f"got {time_limit!r}")
+    return {"stop": stop, "step": step, "order": order, "decimation": decimation, "keep_results": keep,
+            "time_limit": time_limit, "parameters": _run_parameters(source, base, run.get("parameters", {}))}
+
+
+def _blocks(source, data) -> tuple:
+    """The ``[[sweep]]`` and ``[[montecarlo]]`` blocks, validated (at most :data:`MAX_POINTS` points)."""
     blocks = []
     for kind in ("sweep", "montecarlo"):
         entries = data.get(kind, [])
@@ -308,15 +351,34 @@ def load_study(path, builtin_fmus=()) -> Study:
     if len(set(names)) != len(names):
         raise ScenarioError(source, "sweep", "two blocks have the same name")
     total = 0
-    for i, block in enumerate(blocks):
+    for block in blocks:
         total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
         if total > MAX_POINTS:
             raise ScenarioError(source, f"{block.kind}", f"{total if block.kind == 'montecarlo' else 'the grids'} "
                                 f"make more than {MAX_POINTS} points (block {block.name!r}); split the study")
+    return tuple(blocks)
+
+
+def load_study(path, builtin_fmus=()) -> Study:
+    """Read and validate a study file (the base scenario is loaded and validated too).
+
+    The parameters it names are checked against the FMUs later, before any point runs
+    (:func:`pptc.studies.check.check_parameters`): reading a study builds nothing.
+    """
+    path = Path(path)
+    source = str(path)
+    data = tomlfile.read_toml(path)
+    _table(source, "", data, ("name", "description", "scenario", "run", "sweep", "montecarlo", "find_max_step",
+                              "criteria"), ("scenario",))
+    scenario_path = (path.parent / _string(source, "scenario", data["scenario"])).resolve()
+    base = load_scenario(scenario_path, builtin_fmus)
+    run = _run(source, base, data)
+    blocks = _blocks(source, data)
     max_step = _max_step(source, data.get("find_max_step", {}))
+    criteria = parse_criteria(source, data.get("criteria", {}))
     description = data.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError(source, "description", "must be a string")
     name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else stem_name(path)
-    return Study(path, name, description, scenario_path, stop, step, order, decimation, keep, tuple(blocks),
-                 max_step, time_limit)
+    return Study(path, name, description, scenario_path, run["stop"], run["step"], run["order"], run["decimation"],
+                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria)
