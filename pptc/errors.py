@@ -11,6 +11,7 @@
     |   +-- OutputError          a run, study or FMU folder that cannot be used
     |   +-- RunFolderError       a run folder that cannot be read, plotted or compared
     +-- FmuCallError             an FMU returned discard, error or fatal during a run     exit 4
+    +-- StudyFailedError         every point of a study failed (none gave a result)       exit 4
     +-- ResultsWriteError        results.csv or summary.json could not be written         exit 5
 
 :data:`EXIT_CODES` maps a run's status to the exit code of ``pptc run``; the command line maps
@@ -27,7 +28,8 @@ into :class:`BuildError` where it reads a description or a table.
 from __future__ import annotations
 
 __all__ = ["PptcError", "InputError", "ScenarioError", "ConfigurationError", "UnsafeFmuError", "BuildError",
-           "OutputError", "RunFolderError", "FmuCallError", "ResultsWriteError", "RunInterrupted", "EXIT_CODES",
+           "OutputError", "RunFolderError", "FmuCallError", "StudyFailedError", "ResultsWriteError", "RunInterrupted",
+           "EXIT_CODES",
            "EXIT_OK", "EXIT_USAGE", "EXIT_BOUND_VIOLATED", "EXIT_FMU_FAILED", "EXIT_WRITE_FAILED",
            "EXIT_TIMED_OUT", "EXIT_INTERRUPTED", "exit_codes_help", "check_platform"]
 
@@ -188,6 +190,13 @@ class FmuCallError(PptcError):
     @property
     def status_name(self) -> str:
         return self.STATUS.get(self.status, str(self.status))
+
+
+class StudyFailedError(PptcError):
+    """Every point of a study (or every step of a scan) failed: error, timed_out or write_failed,
+    none with a result (exit code 4); raised once the table is written."""
+
+    exit_code = EXIT_FMU_FAILED
 
 
 class ResultsWriteError(PptcError, OSError):

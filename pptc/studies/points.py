@@ -16,6 +16,7 @@ import uuid
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from ..config.criteria import unmet_criteria
 from ..results.summary import sweep_values
 
 __all__ = ["PointSpec", "point_spec", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
@@ -46,6 +47,8 @@ class PointSpec:
     out_dir: str
     time_limit: float | None = None
     extra: dict = field(default_factory=dict)
+    run_parameters: dict = field(default_factory=dict)  # the study's [run.parameters], under the point's own
+    criteria: dict = field(default_factory=dict)        # the study's [criteria], judged on the point's summary
 
     def to_json(self) -> str:
         return json.dumps(asdict(self))
@@ -59,7 +62,8 @@ def point_spec(study, point, out_dir: Path) -> PointSpec:
     """The :class:`PointSpec` of ``point`` of ``study`` in the study folder ``out_dir``."""
     return PointSpec(point.id, point.block, dict(point.coordinates), dict(point.parameters), point.step, study.stop,
                      study.order, study.decimation, study.keep_results, str(study.scenario_path),
-                     str(Path(out_dir) / "points" / point.id), study.time_limit)
+                     str(Path(out_dir) / "points" / point.id), study.time_limit,
+                     run_parameters=dict(study.parameters), criteria=dict(study.criteria))
 
 
 def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
@@ -73,7 +77,7 @@ def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
     try:
         scenario = load_scenario(spec.scenario, BUILTIN_NAMES).with_overrides(
             step=spec.step, stop=spec.stop, order=spec.order, decimation=spec.decimation)
-        scenario = scenario.with_parameters(spec.parameters)
+        scenario = scenario.with_parameters({**spec.run_parameters, **spec.parameters})
         outcome = run_in_folder(scenario, work, quiet=True, figures=False, time_limit=spec.time_limit,
                                 command=f"pptc sweep point {spec.id}")
     except PptcError as exc:
@@ -122,12 +126,18 @@ def clean_stale(points_dir: Path) -> int:
 
 
 def table_row(spec: PointSpec, summary: dict) -> dict:
-    """The table row of a point: its varied values and the summary's metrics."""
+    """The table row of a point: its varied values and the summary's metrics, whether the funnel
+    held and, for a study with ``[criteria]``, whether they held and which did not
+    (:func:`pptc.config.criteria.unmet_criteria`, joined with ``"; "``)."""
     row = {"point": spec.id, "block": spec.block, **spec.coordinates,
            **{f"set {k}": v for k, v in spec.parameters.items()}, "step": spec.step}
     row.update(sweep_values(summary))
     ratio = row.get("max_bound_ratio")
     row["funnel_held"] = row["status"] == "ok" and ratio is not None and ratio < 1.0
+    if spec.criteria:
+        unmet = unmet_criteria(spec.criteria, summary)
+        row["criteria_held"] = not unmet
+        row["criteria_failed"] = "; ".join(unmet)
     return row
 
 
@@ -144,6 +154,7 @@ def _record(spec: PointSpec, work: Path, code: int, message: str, killed: bool) 
     else:                       # refused before running: record why, so that it is not run again
         summary = {"status": "error", "message": message or f"exit code {code}"}
     summary["exit_code"] = code
+    summary["study_point"] = {"id": spec.id, "block": spec.block}      # whose folder it is (sweep.clean_failed)
     if code < 0:                # killed by a signal: keep what it said, for the record
         summary["stderr_tail"] = message[-2000:]
     if killed:

@@ -2,15 +2,18 @@
 
 Every point is a co-simulation in a worker process (:mod:`pptc.studies.pool`,
 :mod:`pptc.studies.worker`), run as ``pptc run`` would from its typed description
-(:class:`pptc.studies.points.PointSpec`). A point that fails is recorded with its message; the
-study goes on. A point whose ``points/<id>/summary.json`` exists is not run again, unless it was
-interrupted.
+(:class:`pptc.studies.points.PointSpec`), once the parameters the study names are checked against
+the FMUs (:func:`pptc.studies.check.check_parameters`). A point that fails is recorded with its
+message; the study goes on. A point whose ``points/<id>/summary.json`` exists is not run again,
+unless it was interrupted; the folders of failed points that are no longer points of the study (a
+study changed since) are removed (:func:`clean_failed`).
 
 Outputs in the study folder (``runs/<study name>/`` by default): ``points.csv`` (and
 ``points.parquet`` when pyarrow is installed) with the varied values and every summary
-metric per point; ``funnel_<block>.png`` (a strip over one varied parameter, a map over two);
-``max_bound_ratio_distribution.png``; ``points/<id>/`` with each point's summary.json. With
-``--find-max-step`` (:func:`pptc.studies.max_step.find_max_step`): ``max_step.json`` and
+metric per point (with ``criteria_held`` and ``criteria_failed`` when the study has
+``[criteria]``); the figures of :func:`pptc.figures.study_figures.write_sweep_figures`;
+``points/<id>/`` with each point's summary.json. With ``--find-max-step``
+(:func:`pptc.studies.max_step.find_max_step`): ``max_step.json``, ``max_step.png`` and
 ``points.csv`` of the steps tried.
 """
 
@@ -18,61 +21,86 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config.study import Study
-from ..errors import InputError
 from ..results.summary import SWEEP_COLUMNS
-from .points import clean_stale, point_spec
+from .check import check_parameters
+from .points import clean_stale, point_spec, read_summary
 from .pool import execute
 from .worker import reap
 
-__all__ = ["run_study", "write_table", "nominal_values", "METRICS"]
+__all__ = ["run_study", "StudyRun", "write_table", "nominal_values", "clean_failed", "FAILED", "METRICS"]
 
 METRICS = SWEEP_COLUMNS         # the columns taken from each point's summary.json (pptc.results.summary)
 
+FAILED = ("error", "timed_out", "write_failed")
+"""The statuses of a point that failed (no result: the funnel neither held nor was violated)."""
+
+
+@dataclass
+class StudyRun:
+    """What :func:`run_study` did: the rows (in the study's order) and the files it wrote."""
+
+    rows: list
+    written: list = field(default_factory=list)     # Paths: points.csv, points.parquet, the figures
+    removed: int = 0                                # folders of failed points no longer in the study
+
+    @property
+    def all_failed(self) -> bool:
+        """Every point failed (none ended with a result)."""
+        return bool(self.rows) and all(r["status"] in FAILED for r in self.rows)
+
 
 def nominal_values(study: Study, builtin_fmus=()):
-    """``nominal(parameter)``: the base scenario's value, else the FMU's start value; the step for "step"."""
-    from ..config.scenario import load_scenario
-    from ..master.modeldesc import load_model_description
-    from ..runner import resolve_fmus
+    """``nominal(parameter)``: :meth:`pptc.studies.check.StudyParameters.nominal`, once every
+    parameter the study names is checked (:func:`pptc.studies.check.check_parameters`)."""
+    return check_parameters(study, builtin_fmus).nominal
 
-    scenario = load_scenario(study.scenario_path, builtin_fmus)
-    paths = resolve_fmus(scenario, log=lambda *_: None)
-    by_name = {i.name: i for i in scenario.instances}
-    cache = {}
 
-    def nominal(parameter: str) -> float:
-        if parameter == "step":
-            return study.step
-        inst, _, var = parameter.partition(".")
-        if inst not in by_name:
-            raise InputError(f"unknown instance {inst!r} in {parameter!r}", study.source)
-        if var in by_name[inst].parameters:
-            return by_name[inst].parameters[var]
-        if inst not in cache:
-            cache[inst] = {v.name: v for v in load_model_description(paths[inst]).modelVariables}
-        v = cache[inst].get(var)
-        if v is None or v.start is None:
-            raise InputError(f"{parameter}: no such parameter with a start value, so no nominal value", study.source)
-        return float(v.start)
-
-    return nominal
+def clean_failed(points_dir: Path, keep) -> int:
+    """Remove ``points/<id>`` folders of failed points (:data:`FAILED`) whose id is not in ``keep``,
+    other than the steps of a ``--find-max-step`` scan; returns how many. Points with a result are
+    kept (they are reused if the study names them again)."""
+    removed = 0
+    try:
+        entries = [e for e in Path(points_dir).iterdir() if e.is_dir() and not e.name.startswith(".")]
+    except OSError:
+        return 0
+    for entry in entries:
+        summary = read_summary(entry)
+        if entry.name in keep or summary is None or summary.get("status") not in FAILED:
+            continue
+        if (summary.get("study_point") or {}).get("block") == "max_step":
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
+        removed += 1
+    return removed
 
 
 def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler: str | None = None,
-              quiet: bool = False, builtin_fmus=(), figures: bool = True) -> list[dict]:
-    """Run every point (skipping those done) and write the table and figures; returns the rows."""
+              quiet: bool = False, builtin_fmus=(), figures: bool = True, known=None) -> StudyRun:
+    """Check the study's parameters, run every point (skipping those done), write the table and figures.
+
+    ``known``: the study's parameters checked already (:func:`pptc.studies.check.check_parameters`).
+
+    Raises
+    ------
+    pptc.errors.ScenarioError
+        A parameter the study names that its FMU does not have: before anything is run or written.
+    """
+    points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     clean_stale(out_dir / "points")
+    done = StudyRun([], removed=clean_failed(out_dir / "points", {p.id for p in points}))
     if figures:
         from ..figures.mpl import preload
 
         preload()           # matplotlib is imported while the points run
-    points = study.points(nominal_values(study, builtin_fmus))
     specs = [point_spec(study, p, out_dir) for p in points]
     bar = None
     if not quiet and sys.stderr.isatty():
@@ -83,30 +111,30 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     try:
         try:
             for row in execute(specs, workers or os.cpu_count() or 1, scheduler,
-                                (lambda: bar.update(1)) if bar is not None else (lambda: None), ending):
+                               (lambda: bar.update(1)) if bar is not None else (lambda: None), ending):
                 rows[row["point"]] = row
         finally:
             if bar is not None:
                 bar.close()
-        ordered = [rows[s.id] for s in specs if s.id in rows]
-        write_table(out_dir, ordered)
+        done.rows = [rows[s.id] for s in specs if s.id in rows]
+        done.written = write_table(out_dir, done.rows)
         if figures:
             from ..figures.study_figures import write_sweep_figures
 
-            write_sweep_figures(out_dir, study, ordered)
+            done.written += write_sweep_figures(out_dir, study, done.rows)
     finally:
         reap(ending)        # the workers exited while the table and figures were written
-    return ordered
+    return done
 
 
-def write_table(out_dir: Path, rows: list[dict]) -> None:
-    """points.csv (and points.parquet if pyarrow is installed)."""
+def write_table(out_dir: Path, rows: list[dict]) -> list[Path]:
+    """points.csv (and points.parquet if pyarrow is installed); returns the files written."""
     keys: list[str] = []
     for row in rows:
         for k in row:
             if k not in keys:
                 keys.append(k)
-    tail = [k for k in ("step",) + METRICS + ("funnel_held",) if k in keys]
+    tail = [k for k in ("step",) + METRICS + ("funnel_held", "criteria_held", "criteria_failed") if k in keys]
     varied = [k for k in keys if k not in ("point", "block") and k not in tail]
     columns = ["point", "block"] + [k for k in varied if not k.startswith("set ")] + \
         [k for k in varied if k.startswith("set ")] + tail
@@ -119,6 +147,7 @@ def write_table(out_dir: Path, rows: list[dict]) -> None:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        return
+        return [out_dir / "points.csv"]
     table = pa.table({c: [row.get(c) for row in rows] for c in columns})
     pq.write_table(table, out_dir / "points.parquet")
+    return [out_dir / "points.csv", out_dir / "points.parquet"]

@@ -1,0 +1,102 @@
+"""A study's parameters checked against its FMUs once, before any point runs.
+
+Every parameter a study names (``[run.parameters]``, each axis's ``parameter``) must be a
+causality-parameter variable of its instance's FMU, and an axis with ``relative = true`` needs a
+nominal value: ``[run.parameters]``'s, else the base scenario's, else the FMU's start value. A
+mistake is one :class:`pptc.errors.ScenarioError` naming the study file, the key and the closest
+parameter (case aside: ``lambda`` suggests ``Lambda``), before anything is run or written.
+"""
+
+from __future__ import annotations
+
+from ..config.scenario import load_scenario
+from ..config.study import Study
+from ..errors import ScenarioError
+from ..master.modeldesc import load_model_description
+from ..master.names import hint
+from ..runner import resolve_fmus
+
+__all__ = ["StudyParameters", "check_parameters"]
+
+
+class StudyParameters:
+    """The base scenario's instances and their FMUs' parameters, read once (missing FMUs are built).
+
+    Parameters
+    ----------
+    study : Study
+    builtin_fmus : iterable of str
+        Names accepted as built-in FMUs (:data:`pptc.build.BUILTIN_NAMES`).
+    """
+
+    def __init__(self, study: Study, builtin_fmus=()) -> None:
+        self.study = study
+        scenario = load_scenario(study.scenario_path, builtin_fmus)
+        self.instances = {i.name: i for i in scenario.instances}
+        paths = resolve_fmus(scenario, log=lambda *_: None)
+        self.fmus = {name: paths[name] for name in self.instances}
+        self._variables: dict = {}
+
+    def variables(self, inst: str) -> dict:
+        """Name -> fmpy ModelVariable of instance ``inst``'s FMU."""
+        if inst not in self._variables:
+            md = load_model_description(self.fmus[inst])
+            self._variables[inst] = {v.name: v for v in md.modelVariables}
+        return self._variables[inst]
+
+    def check(self, parameter: str, key: str, relative: bool = False) -> None:
+        """Raise a ScenarioError at ``key`` of the study unless ``parameter`` is a parameter of its
+        instance's FMU (and, when ``relative``, has a nominal value)."""
+        inst, _, var = parameter.partition(".")
+        if inst not in self.instances:
+            raise ScenarioError(self.study.source, key, f"unknown instance {inst!r} in {parameter!r}"
+                                f"{hint(inst, list(self.instances), '; instances: ' + ', '.join(self.instances))}")
+        variables = self.variables(inst)
+        v = variables.get(var)
+        if v is None or v.causality != "parameter":
+            params = [n for n, x in variables.items() if x.causality == "parameter"]
+            what = "no parameter" if v is None else f"no parameter (causality {v.causality}):"
+            raise ScenarioError(self.study.source, key, f"{self.fmus[inst].name} has {what} {var!r}"
+                                f"{hint(var, params)} (list them with: pptc inspect "
+                                f"{self.instances[inst].fmu} --causality parameter)")
+        if relative and self.nominal(parameter) is None:
+            raise ScenarioError(self.study.source, key, f"relative = true needs a nominal value of {parameter}, "
+                                f"and neither the study, the scenario nor the FMU gives one (set it in "
+                                f"[run.parameters])")
+
+    def nominal(self, parameter: str):
+        """The nominal value of ``parameter`` (``[run.parameters]``, the scenario, the FMU's start
+        value; the study's step for ``"step"``), or None when none is given."""
+        if parameter == "step":
+            return self.study.step
+        if parameter in self.study.parameters:
+            return self.study.parameters[parameter]
+        inst, _, var = parameter.partition(".")
+        if var in self.instances[inst].parameters:
+            return self.instances[inst].parameters[var]
+        v = self.variables(inst).get(var)
+        if v is None or v.start is None:
+            return None
+        try:
+            return float(v.start)
+        except (TypeError, ValueError):
+            return None
+
+
+def check_parameters(study: Study, builtin_fmus=()) -> StudyParameters:
+    """Check every parameter the study names (:meth:`Study.parameter_keys`) against its FMUs.
+
+    Returns
+    -------
+    StudyParameters
+        Whose :meth:`~StudyParameters.nominal` gives the nominal values for the study's points.
+
+    Raises
+    ------
+    ScenarioError
+        At the first parameter at fault, naming the study file and its key.
+    """
+    known = StudyParameters(study, builtin_fmus)
+    for parameter, key, relative in study.parameter_keys():
+        known.check(parameter, key, relative)
+    return known
