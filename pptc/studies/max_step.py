@@ -1,8 +1,9 @@
 """``pptc sweep --find-max-step``: the safe communication step, found by a scan (not a bisection).
 
-Keeping the funnel is not monotone in the step near the boundary (the sampled loop is chaotic
-there), so every step of a geometric grid is tried, then every step between the last grid step
-that keeps the funnel and the first that does not (:func:`scan_max_step`).
+A step is safe where its run keeps the funnel and, for a study with ``[criteria]``, meets them
+(:func:`step_failures`). That is not monotone in the step near the boundary (the sampled loop is
+chaotic there), so every step of a geometric grid is tried, then every step between the last grid
+step that holds and the first that does not (:func:`scan_max_step`).
 """
 
 from __future__ import annotations
@@ -13,11 +14,34 @@ import os
 from pathlib import Path
 
 from ..config.study import Point, Study
+from .check import check_parameters
 from .points import finished, point_spec
 from .pool import execute
 from .sweep import write_table
 
-__all__ = ["find_max_step", "scan_max_step", "max_step_grid", "refinement_steps"]
+__all__ = ["find_max_step", "scan_max_step", "max_step_grid", "refinement_steps", "step_failures", "held"]
+
+
+def step_failures(row: dict) -> list[str]:
+    """Why a step's row is not safe; empty for a safe step.
+
+    ``"funnel"`` when the run ended ok or bound_violated without keeping the funnel,
+    ``"run <status>"`` when it failed (error, timed_out ...), then the criteria not met (its
+    ``criteria_failed``, without the run's status said already)."""
+    status = row.get("status")
+    if row["funnel_held"]:
+        failed = []
+    else:
+        failed = ["funnel"] if status in ("ok", "bound_violated") else [f"run {status}"]
+    if row.get("criteria_held", True) is False:
+        unmet = str(row.get("criteria_failed") or "criteria").split("; ")
+        failed += [c for c in unmet if c and not (failed and c.startswith("run "))]
+    return failed
+
+
+def held(row: dict) -> bool:
+    """A step's row is safe: the funnel held and so did the criteria (when the study has any)."""
+    return bool(row["funnel_held"]) and row.get("criteria_held", True) is not False
 
 
 def _tried(step: float) -> float:
@@ -90,8 +114,9 @@ def scan_max_step(evaluate, low: float, high: float, ratio: float = 1.25, resolu
     ----------
     evaluate : callable
         ``evaluate(steps) -> rows``: runs the given steps (a list of floats) and returns one row
-        (dict) per step, with at least ``"step"`` (the float given) and ``"funnel_held"`` (bool);
-        the row is kept in the result's evaluations. May run the steps in any order or in parallel.
+        (dict) per step, with at least ``"step"`` (the float given) and ``"funnel_held"`` (bool),
+        and ``"criteria_held"`` (bool) for a study with criteria (:func:`held`); the row is kept
+        in the result's evaluations. May run the steps in any order or in parallel.
     low, high : float
         The scan's range (s), ``0 < low < high``.
     ratio : float, optional
@@ -120,7 +145,7 @@ def scan_max_step(evaluate, low: float, high: float, ratio: float = 1.25, resolu
 
     grid = max_step_grid(low, high, ratio)
     run(grid, "grid")
-    first_fail = next((i for i, h in enumerate(grid) if not rows[h]["funnel_held"]), None)
+    first_fail = next((i for i, h in enumerate(grid) if not held(rows[h])), None)
     if first_fail:                              # not None, not the lowest step
         run(refinement_steps(grid[first_fail - 1], grid[first_fail], resolution), "refine")
     return _verdict(rows, low, high)
@@ -131,15 +156,16 @@ def _verdict(rows: dict, low: float, high: float) -> dict:
     tried = sorted(rows)
     safe = failing = None
     for h in tried:
-        if not rows[h]["funnel_held"]:
+        if not held(rows[h]):
             failing = h
             break
         safe = h
-    band = [h for h in tried if failing is not None and h > failing and rows[h]["funnel_held"]]
+    band = [h for h in tried if failing is not None and h > failing and held(rows[h])]
     if safe is None:
-        note = f"the funnel breaks even at the lowest step tried, {low:g} s: lower find_max_step.low"
+        note = f"even the lowest step tried, {low:g} s, fails ({', '.join(step_failures(rows[tried[0]]))}): " \
+               f"lower find_max_step.low"
     elif failing is None:
-        note = f"the funnel holds at every step tried, up to find_max_step.high = {high:g} s"
+        note = f"every step tried holds, up to find_max_step.high = {high:g} s"
     else:
         note = ""
     return {"safe_step": safe, "smallest_failing_step": failing, "chaotic_band": band,
@@ -148,52 +174,74 @@ def _verdict(rows: dict, low: float, high: float) -> dict:
 
 
 def find_max_step(study: Study, out_dir: Path, quiet: bool = False, log=print, workers: int | None = None,
-                  scheduler: str | None = None, evaluate=None) -> dict:
-    """The largest communication step that keeps the funnel, checked: :func:`scan_max_step`.
+                  scheduler: str | None = None, evaluate=None, figures: bool = True, builtin_fmus=(),
+                  known=None) -> dict:
+    """The largest communication step that keeps the funnel and meets the criteria, checked:
+    :func:`scan_max_step` with :func:`held`.
 
-    A step "keeps the funnel" when the run over the study's horizon ends ``ok`` with
-    max_bound_ratio < 1. Each step tried is a point of the study (its id from the step), run by
-    :func:`run_point` on the local pool (``workers``) or a Dask cluster (``scheduler``); a
-    point already done in ``out_dir`` is not run again. Writes ``max_step.json`` (the result and
-    every evaluation) and ``points.csv`` (the evaluations' rows).
+    Each step tried is a point of the study (its id from the step), run by :func:`run_point` on the
+    local pool (``workers``) or a Dask cluster (``scheduler``), once the study's parameters are
+    checked (:func:`pptc.studies.check.check_parameters`, unless ``known`` holds them checked); a
+    point already done in ``out_dir`` is not run again. Writes ``max_step.json`` (the result, every
+    evaluation with what failed), ``points.csv`` and, with ``figures``, ``max_step.png``
+    (:func:`pptc.figures.scan_figure.write_scan_figure`).
 
     Parameters
     ----------
     study : Study
-        Its ``max_step`` (``[find_max_step]``: low, high, ratio, resolution) sets the scan.
+        Its ``max_step`` (``[find_max_step]``) sets the scan, its ``criteria`` what holds.
     out_dir : Path
         The study folder.
-    quiet : bool, optional
-        No line per evaluation.
-    log : callable, optional
-        Where the lines go.
-    workers : int, optional
-        Local worker processes (default: the number of cores).
-    scheduler : str, optional
-        A Dask scheduler's address, instead of the local pool.
+    quiet, log : bool, callable, optional
+        No line per evaluation; where the lines go.
+    workers, scheduler : int, str, optional
+        Local worker processes (default: the number of cores), or a Dask scheduler's address.
     evaluate : callable, optional
-        ``evaluate(steps) -> rows``, instead of running the points (for tests; see
-        :func:`scan_max_step`).
+        ``evaluate(steps) -> rows`` instead of running points (for tests; nothing is checked).
+    figures, builtin_fmus, known : optional
+        Write the figure; the built-in FMU names and the checked parameters, for the check.
 
     Returns
     -------
     dict
-        What :func:`scan_max_step` returns, with the study, the scan's settings and ``reused``
-        (the points found already done).
+        What :func:`scan_max_step` returns, with the study, the scan's settings, ``criteria``,
+        ``failed_at_smallest_failing_step`` (:func:`step_failures`), ``reused`` (the points done
+        already) and ``written`` (file names).
     """
+    if evaluate is None and known is None:
+        check_parameters(study, builtin_fmus)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     ms = study.max_step
     points = _StepPoints(study, out_dir, workers, scheduler, None if quiet else log)
     scan = scan_max_step(points.injected(evaluate) if evaluate else points.run, ms["low"], ms["high"], ms["ratio"],
                          ms["resolution"])
-    keep = ("step", "phase", "status", "max_bound_ratio", "violation_time", "funnel_held")
+    by_step = {r["step"]: r for r in scan["evaluations"]}
+    failing = scan["smallest_failing_step"]
     result = {"study": study.name, "scenario": str(study.scenario_path), "stop": study.stop, **ms,
-              **{k: v for k, v in scan.items() if k != "evaluations"}, "reused": points.reused,
-              "evaluations": [{k: r.get(k) for k in keep} for r in scan["evaluations"]]}
+              "criteria": dict(study.criteria), **{k: v for k, v in scan.items() if k != "evaluations"},
+              "failed_at_smallest_failing_step": None if failing is None else step_failures(by_step[failing]),
+              "reused": points.reused, "evaluations": [_evaluation(r, study.criteria) for r in scan["evaluations"]]}
+    written = write_table(out_dir, scan["evaluations"])
+    if figures:
+        from ..figures.scan_figure import write_scan_figure
+
+        written.append(write_scan_figure(out_dir / "max_step.png", result))
+    result["written"] = ["max_step.json"] + [Path(w).name for w in written]
     (out_dir / "max_step.json").write_text(json.dumps(result, indent=2))
-    write_table(out_dir, scan["evaluations"])
     return result
+
+
+def _evaluation(row: dict, criteria: dict) -> dict:
+    """A step's entry in max_step.json: its outcome, the metrics bounded (and the effort, max |v|
+    and max |aleph|), and what failed (:func:`step_failures`)."""
+    keep = ("step", "phase", "status", "max_bound_ratio", "violation_time", "max_abs_v", "max_abs_aleph",
+            *[c for c in criteria if c not in ("max_bound_ratio", "max_abs_v", "max_abs_aleph")], "funnel_held")
+    entry = {k: row.get(k) for k in keep}
+    if criteria:
+        entry["criteria_held"] = row.get("criteria_held")
+    entry["failed"] = step_failures(row)
+    return entry
 
 
 class _StepPoints:
@@ -207,8 +255,10 @@ class _StepPoints:
     def report(self, row) -> None:
         if self.log is not None:
             ratio, when = row.get("max_bound_ratio"), row.get("violation_time")
+            failed = [f for f in step_failures(row) if f != "funnel" and not f.startswith("run ")]
             self.log(f"  step {row['step']:.4g}: {row.get('status')}, max |e1|/edge "
-                     f"{'-' if ratio is None else f'{ratio:.3g}'}" + (f" (left at t = {when:g} s)" if when else ""))
+                     f"{'-' if ratio is None else f'{ratio:.3g}'}" + (f" (left at t = {when:g} s)" if when else "")
+                     + (f"; criteria not met: {', '.join(failed)}" if failed else ""))
 
     def run(self, steps) -> list[dict]:
         specs = []
