@@ -23,14 +23,17 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="print nothing")
     p.set_defaults(func=plot)
     c = sub.add_parser("compare", help="overlay several runs and print their metrics side by side",
-                       description="Overlay e1 in its band, v, and y against y_r of several runs (the first loop "
-                                   "of each) in compare.<format>, print their metrics side by side, with every "
-                                   "parameter whose value differs between them, and write the table as compare.csv.",
-                       epilog="example:\n  pptc run scenarios/example1.toml --out runs/h1e-3\n"
+                       description="Overlay e1 in its band, v, and y against y_r of several runs (every analysis "
+                                   "loop of each: a column per run and loop) in compare.<format>, print their "
+                                   "metrics side by side, with every parameter whose value differs between them, "
+                                   "and write the table as compare.csv. One run with several loops compares its "
+                                   "loops.",
+                       epilog="examples:\n  pptc run scenarios/example1.toml --out runs/h1e-3\n"
                               "  pptc run scenarios/example1.toml --step 5e-3 --out runs/h5e-3\n"
-                              "  pptc compare runs/h1e-3 runs/h5e-3 --out runs/compare-h",
+                              "  pptc compare runs/h1e-3 runs/h5e-3 --out runs/compare-h\n"
+                              "  pptc run scenarios/example3.toml && pptc compare runs/example3   # MTN against RBF",
                        formatter_class=RAW)
-    c.add_argument("run_dirs", metavar="RUN_DIR", nargs="+", help="run folders (two or more)")
+    c.add_argument("run_dirs", metavar="RUN_DIR", nargs="+", help="run folders (two or more, or one with several analysis loops)")
     c.add_argument("--out", metavar="DIR", default="runs/compare",
                    help="where compare.csv and the figure go (default runs/compare)")
     c.add_argument("--format", choices=FORMATS, default="png", help="figure format (default png)")

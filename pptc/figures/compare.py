@@ -1,4 +1,9 @@
-"""``pptc compare``: several runs overlaid (e1 in its band, v, y against y_r), their metrics side by side."""
+"""``pptc compare``: several runs overlaid (e1 in its band, v, y against y_r), their metrics side by side.
+
+Every analysis loop of every run is compared: a column (and a curve) per run and loop, named after
+the run folder, after the loop when one run is given (``pptc compare runs/example3``: MTN against
+RBF), or ``<run>: <loop>`` when runs of several loops are given.
+"""
 
 from __future__ import annotations
 
@@ -29,6 +34,22 @@ def _labels(dirs) -> list[str]:
     return [str(d) for d in dirs]
 
 
+def _columns(run_dirs, runs):
+    """(run, loop or None, label) per column: every analysis loop of every run."""
+    names = _labels(run_dirs)
+    loops = [analysis_of(Path(d), r) or (None,) for d, r in zip(run_dirs, runs)]
+    several = any(len(ls) > 1 for ls in loops)
+    columns = []
+    for run, name, run_loops in zip(runs, names, loops):
+        for loop in run_loops:
+            if loop is None or not several:
+                label = name
+            else:
+                label = loop.label if len(runs) == 1 else f"{name}: {loop.label}"
+            columns.append((run, loop, label))
+    return columns
+
+
 def _fmt(value) -> str:
     if value is None:
         return "-"
@@ -38,18 +59,21 @@ def _fmt(value) -> str:
 
 
 def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
-    """Overlay e1 in its band, v, and y against y_r of several runs; their metrics side by side.
+    """Overlay e1 in its band, v, and y against y_r of every loop of several runs (or of one run
+    with several loops); their metrics side by side.
 
-    Writes ``compare.csv`` (a row per metric, a column per run; loop metrics of the first loop,
-    then every parameter whose value differs between the runs) and ``compare.<fmt>`` into
-    ``out_dir``. Returns (rows, files); the first row is the header."""
+    Writes ``compare.csv`` (a row per metric, a column per run and loop (see the module
+    docstring), then every parameter whose value differs between the runs) and
+    ``compare.<fmt>`` into ``out_dir``. Returns (rows, files); the first row is the header."""
     if fmt not in FORMATS:
         raise RunFolderError(f"--format {fmt}: choose one of {', '.join(FORMATS)}")
-    if len(run_dirs) < 2:
-        raise RunFolderError("give two run folders or more")
+    if not run_dirs:
+        raise RunFolderError("give two run folders or more, or one with several analysis loops")
     runs = [load_for_figures(d) for d in run_dirs]
-    labels = _labels(run_dirs)
-    loops = [(analysis_of(Path(d), r) or (None,))[0] for d, r in zip(run_dirs, runs)]
+    columns = _columns(run_dirs, runs)
+    if len(columns) < 2:
+        raise RunFolderError("give two run folders or more, or one with several analysis loops")
+    runs, loops, labels = (list(c) for c in zip(*columns))
     rows = [["metric", *labels]] + _metric_rows(runs, loops) + _parameter_rows(runs)
     out_dir = Path(out_dir)
     try:
@@ -64,7 +88,7 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
 
 
 def _metric_rows(runs, loops) -> list[list[str]]:
-    """One row per :data:`METRICS` entry (loop metrics from each run's first loop)."""
+    """One row per :data:`METRICS` entry (loop metrics from each column's loop)."""
     rows = []
     for key, label in METRICS:
         values = []
