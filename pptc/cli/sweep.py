@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import InputError, OutputError
+from ..errors import EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError, OutputError, StudyFailedError
 from .common import RAW, positive_seconds
 
 __all__ = ["register", "command"]
@@ -15,8 +15,11 @@ def register(sub) -> None:
     w = sub.add_parser("sweep", help="run a study: many independent co-simulations",
                        description="Run the points of a study (a base scenario and the parameters to vary) as "
                                    "independent co-simulations, each in its own process, locally or on a Dask "
-                                   "cluster. Points already done are skipped. Exit codes: 0 done (points that "
-                                   "failed are recorded in the table), 2 bad input, 130 interrupted.",
+                                   "cluster. Every parameter the study names is checked against the FMUs before "
+                                   "any point runs. Points already done are skipped. Exit codes: "
+                                   f"{EXIT_OK} done (points that failed are recorded in the table), {EXIT_USAGE} "
+                                   f"bad input (nothing run), {EXIT_FMU_FAILED} every point failed (the table is "
+                                   f"written), {EXIT_INTERRUPTED} interrupted.",
                        epilog="examples:\n  pptc sweep scenarios/study-robustness-example1.toml --workers 2\n"
                               "  pptc sweep scenarios/study-robustness-example2.toml --find-max-step\n"
                               "  pptc sweep STUDY.toml --scheduler tcp://10.0.0.5:8786",
@@ -27,7 +30,8 @@ def register(sub) -> None:
     w.add_argument("--out", metavar="DIR", help="study folder (default runs/<study name>/)")
     w.add_argument("--find-max-step", action="store_true",
                    help="find the safe communication step: the largest one such that every step tried up to "
-                        "it keeps the funnel (a geometric grid, then a refinement)")
+                        "it keeps the funnel and meets the study's [criteria] (a geometric grid, then a "
+                        "refinement)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     w.add_argument("--no-figures", action="store_true", help="skip the figures")
     w.add_argument("--time-limit", type=float, metavar="SECONDS",
@@ -67,53 +71,84 @@ def _study_folder(args, study) -> Path:
 
 
 def command(args) -> int:
+    from ..build import BUILTIN_NAMES
+    from ..studies.check import check_parameters
+
     study = _study(args)
+    known = check_parameters(study, BUILTIN_NAMES)      # before any folder is made or point run
     out = _study_folder(args, study)
     try:
         if args.find_max_step:
-            _find_max_step(args, study, out)
+            _find_max_step(args, study, out, known)
         else:
-            _run_study(args, study, out)
+            _run_study(args, study, out, known)
     except KeyboardInterrupt:
         print(f"pptc sweep {study.name}: interrupted; the points done are kept in {out}/points, "
               f"run the same command again to go on", file=sys.stderr)
-        return 130
-    return 0
+        return EXIT_INTERRUPTED
+    return EXIT_OK
 
 
-def _find_max_step(args, study, out: Path) -> None:
+def _all_failed(study, rows, what: str):
+    """A StudyFailedError when every row failed (none gave a result), naming the first message."""
+    from ..studies.sweep import FAILED
+
+    if rows and all(r["status"] in FAILED for r in rows):
+        first = " ".join(str(rows[0].get("message") or rows[0]["status"]).split())
+        return StudyFailedError(f"all {len(rows)} {what} failed, none gave a result (the first: {first})",
+                                study.source)
+    return None
+
+
+def _find_max_step(args, study, out: Path, known) -> None:
     from ..studies.max_step import find_max_step
 
     ms = study.max_step
     if not args.quiet:
         print(f"pptc sweep {study.name}: scan of the communication step from {ms['low']:g} to "
               f"{ms['high']:g} s (grid ratio {ms['ratio']:g}, then refined to {ms['resolution']:.3g})")
-    result = find_max_step(study, out, quiet=args.quiet, workers=args.workers, scheduler=args.scheduler)
-    if args.quiet:
-        return
+    result = find_max_step(study, out, quiet=args.quiet, workers=args.workers, scheduler=args.scheduler,
+                           figures=not args.no_figures, known=known)
+    failure = _all_failed(study, result["evaluations"], "steps tried")
+    if not args.quiet:
+        _print_scan(result, study, out)
+    if failure is not None:
+        raise failure
+
+
+def _print_scan(result: dict, study, out: Path) -> None:
     safe, failing, band = result["safe_step"], result["smallest_failing_step"], result["chaotic_band"]
-    print(f"safe step (every step tried up to it keeps the funnel): "
+    keeps = "keeps the funnel and meets the criteria" if study.criteria else "keeps the funnel"
+    why = f" ({', '.join(result['failed_at_smallest_failing_step'])})" if failing is not None else ""
+    print(f"safe step (every step tried up to it {keeps}): "
           f"{'-' if safe is None else f'{safe:g} s'}; smallest failing step: "
-          f"{'-' if failing is None else f'{failing:g} s'}; "
+          f"{'-' if failing is None else f'{failing:g} s'}{why}; "
           f"{result['runs']} runs ({result['reused']} already done)")
     if band:
-        print(f"chaotic band: above {failing:g} s these steps kept the funnel too, but are not "
+        print(f"chaotic band: above {failing:g} s these steps held too, but are not "
               f"safe: {', '.join(f'{h:g}' for h in band)}")
     if result["note"]:
         print(result["note"])
-    print(f"written to {out}/: max_step.json, points.csv")
+    print(f"written to {out}/: {', '.join(result['written'])}")
 
 
-def _run_study(args, study, out: Path) -> None:
-    from ..build import BUILTIN_NAMES
-    from ..studies.sweep import run_study
+def _run_study(args, study, out: Path, known) -> None:
+    from ..studies.sweep import FAILED, run_study
 
-    rows = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
-                     builtin_fmus=BUILTIN_NAMES, figures=not args.no_figures)
-    if args.quiet:
-        return
-    held = sum(1 for r in rows if r["funnel_held"])
-    failed = sum(1 for r in rows if r["status"] in ("error", "timed_out", "write_failed"))
-    print(f"pptc sweep {study.name}: {len(rows)} points, funnel held in {held}, violated in "
-          f"{len(rows) - held - failed}, failed {failed}")
-    print(f"written to {out}/: points.csv, figures, points/<id>/summary.json")
+    done = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
+                     figures=not args.no_figures, known=known)
+    rows = done.rows
+    failure = _all_failed(study, rows, "points")
+    if not args.quiet:
+        held = sum(1 for r in rows if r["funnel_held"])
+        failed = sum(1 for r in rows if r["status"] in FAILED)
+        criteria = (f"; criteria held in {sum(1 for r in rows if r.get('criteria_held'))}"
+                    if study.criteria else "")
+        print(f"pptc sweep {study.name}: {len(rows)} points, funnel held in {held}, violated in "
+              f"{len(rows) - held - failed}, failed {failed}{criteria}")
+        if done.removed:
+            print(f"removed the folders of {done.removed} failed points that are no longer points of the study")
+        names = [p.name for p in done.written] + (["points/<id>/summary.json"] if rows else [])
+        print(f"written to {out}/: {', '.join(names) or 'nothing'}")
+    if failure is not None:
+        raise failure
