@@ -202,3 +202,55 @@ def test_bad_find_max_step_tables_are_one_line_errors(tmp_path, capsys, table, k
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert key in err and words in err, err
+
+
+class EffortOracle:
+    """The funnel holds up to 0.03 s; max |v| grows with the step; criteria_held as a study bounding
+    max |v| by ``bound`` would judge it (None: a study without criteria, no such key)."""
+
+    def __init__(self, bound=None):
+        self.bound = bound
+
+    def __call__(self, steps):
+        rows = []
+        for h in steps:
+            row = {"step": h, "status": "ok" if h < 0.03 else "bound_violated", "funnel_held": h < 0.03,
+                   "max_bound_ratio": 0.3 + 20 * h, "max_abs_v": 4.0 + 1e4 * h * h, "max_abs_aleph": 2.0 + 100 * h}
+            if self.bound is not None:
+                row["criteria_held"] = row["status"] == "ok" and row["max_abs_v"] <= self.bound
+                row["criteria_failed"] = "; ".join(([] if row["status"] == "ok" else [f"run {row['status']}"])
+                                                   + (["max_abs_v"] if row["max_abs_v"] > self.bound else []))
+            rows.append(row)
+        return rows
+
+
+def test_a_tight_criterion_lowers_the_safe_step():
+    loose = scan_max_step(EffortOracle(), 1e-4, 5e-2)
+    tight = scan_max_step(EffortOracle(bound=5.0), 1e-4, 5e-2)      # max |v| <= 5: h <= 0.01
+    assert loose["safe_step"] < 0.03 <= loose["smallest_failing_step"]
+    assert tight["safe_step"] < 0.0101 and tight["smallest_failing_step"] > 0.0099 and tight["gap"] <= 0.01
+    assert tight["safe_step"] < loose["safe_step"]
+    by_step = {e["step"]: e for e in tight["evaluations"]}
+    assert by_step[tight["smallest_failing_step"]]["funnel_held"]        # failed on the criterion alone
+
+
+def test_max_step_json_says_what_failed_and_the_scan_figure_is_written(tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text(f'scenario = "{SCENARIOS / "example2.toml"}"\n[criteria]\nmax_abs_v = 5.0\n'
+                     "[find_max_step]\nlow = 1e-3\nhigh = 5e-2\nratio = 1.5\nresolution = 0.02\n")
+    out = tmp_path / "out"
+    result = find_max_step(load_study(study, BUILTIN), out, quiet=True, evaluate=EffortOracle(bound=5.0))
+    written = json.loads((out / "max_step.json").read_text())
+    assert written["criteria"] == {"max_abs_v": 5.0}
+    assert written["failed_at_smallest_failing_step"] == ["max_abs_v"]
+    for e in written["evaluations"]:
+        expected = ([] if e["step"] < 0.03 else ["funnel"]) + (["max_abs_v"] if e["max_abs_v"] > 5.0 else [])
+        assert e["failed"] == expected, e
+        assert e["criteria_held"] == (e["step"] < 0.03 and e["max_abs_v"] <= 5.0)
+    assert result["safe_step"] < 0.0101
+    assert written["written"] == ["max_step.json", "points.csv"] + (["points.parquet"] if (out / "points.parquet")
+                                                                     .exists() else []) + ["max_step.png"]
+    assert (out / "max_step.png").stat().st_size > 20000
+    with open(out / "points.csv") as f:
+        header = f.readline().strip().split(",")
+    assert header[-3:] == ["funnel_held", "criteria_held", "criteria_failed"]
