@@ -60,3 +60,27 @@ def test_compare_prints_and_writes_the_metrics_side_by_side(two_runs, tmp_path, 
     assert not any(r[0].startswith("controller.") for r in rows)
     assert (out / "compare.png").stat().st_size > 10000
     assert main(["compare", str(two_runs[0])]) == 2
+
+
+def test_compare_takes_every_loop_of_a_run_with_several(tmp_path, built_fmus, capsys):
+    """Example 3 runs MTN and RBF side by side: one run compares its two loops, two runs all four."""
+    runs = []
+    for step in ("1e-3", "2e-3"):
+        out = tmp_path / f"ex3-h{step}"
+        assert main(["run", str(SCENARIOS / "example3.toml"), "--stop", "1", "--step", step, "--out", str(out),
+                     "--quiet", "--no-figures"]) == 0
+        runs.append(out)
+    assert main(["compare", str(runs[0]), "--out", str(tmp_path / "one")]) == 0
+    with open(tmp_path / "one" / "compare.csv") as f:
+        table = {r[0]: r[1:] for r in csv.reader(f)}
+    assert table["metric"] == ["MTN", "RBF"]
+    import json
+    loops = json.loads((runs[0] / "summary.json").read_text())["loops"]
+    assert [float(v) for v in table["max |v|"]] == pytest.approx([loops["MTN"]["max_abs_v"],
+                                                                  loops["RBF"]["max_abs_v"]], rel=1e-3)
+    assert table["max |v|"][0] != table["max |v|"][1]
+    assert main(["compare", *map(str, runs), "--out", str(tmp_path / "two")]) == 0
+    with open(tmp_path / "two" / "compare.csv") as f:
+        header = next(csv.reader(f))
+    assert header == ["metric", "ex3-h1e-3: MTN", "ex3-h1e-3: RBF", "ex3-h2e-3: MTN", "ex3-h2e-3: RBF"]
+    assert (tmp_path / "two" / "compare.png").stat().st_size > 10000
