@@ -4,7 +4,8 @@
 - :mod:`pptc.figures.drawing_child` - the child process that draws them while the run goes on;
 - :mod:`pptc.figures.replot` - ``pptc plot``: a run folder's figures again;
 - :mod:`pptc.figures.compare` - ``pptc compare``: several runs overlaid, their metrics side by side;
-- :mod:`pptc.figures.study_figures` - a study's funnel maps and the ratio distribution;
+- :mod:`pptc.figures.study_figures` - a study's funnel maps, the ratio distribution, the Monte-Carlo scatter;
+- :mod:`pptc.figures.scan_figure` - a ``--find-max-step`` scan: each step against its ratio and effort;
 - :mod:`pptc.figures.mpl` - matplotlib figures without pyplot (no process-wide backend switch).
 """
 
