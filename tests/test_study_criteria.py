@@ -258,3 +258,30 @@ relative = true
     written = capsys.readouterr().out.splitlines()[-1]
     assert "scatter_hyst.png" in written and "funnel_hyst.png" in written
     assert (out / "scatter_hyst.png").stat().st_size > 20000
+
+
+def test_the_shipped_criteria_study_runs_and_judges_its_points(tmp_path, built_fmus):
+    """scenarios/study-criteria-example1.toml as shipped, on a 1 s horizon with 3 draws."""
+    import tomllib
+
+    shipped = SCENARIOS / "study-criteria-example1.toml"
+    study = load_study(shipped, BUILTIN)
+    assert set(study.criteria) == {"max_abs_v", "max_abs_aleph"} and study.max_step["ratio"] == 1.25
+    data = tomllib.loads(shipped.read_text())
+    lines = [f'scenario = "{SCENARIOS / data["scenario"]}"', "[run]", "stop = 1.0", "decimation = 10", "[criteria]"]
+    lines += [f"{k} = {v}" for k, v in data["criteria"].items()]
+    block = data["montecarlo"][0]
+    lines += ["[[montecarlo]]", f'name = "{block["name"]}"', "samples = 3", f"seed = {block['seed']}"]
+    for axis in block["axis"]:
+        lines += ["[[montecarlo.axis]]", f'parameter = "{axis["parameter"]}"', f"low = {axis['low']}",
+                  f"high = {axis['high']}", "relative = true"]
+    short = _write(tmp_path, "\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["sweep", str(short), "--out", str(out), "--quiet", "--workers", "2"]) == 0
+    rows = _table(out / "points.csv")
+    assert len(rows) == 3
+    for r in rows:
+        loops = _summary(out, r)["loops"].values()
+        meets = r["status"] == "ok" and all(m[k] <= b for m in loops for k, b in study.criteria.items())
+        assert (r["criteria_held"] == "True") == meets, r
+    assert (out / "scatter_hysteresis.png").is_file()
