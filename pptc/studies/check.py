@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from ..config.scenario import load_scenario
 from ..config.study import Study
-from ..errors import ScenarioError
+from ..errors import PptcError, ScenarioError
 from ..master.modeldesc import load_model_description
 from ..master.names import hint
 from ..runner import resolve_fmus
@@ -33,7 +33,10 @@ class StudyParameters:
         self.study = study
         scenario = load_scenario(study.scenario_path, builtin_fmus)
         self.instances = {i.name: i for i in scenario.instances}
-        paths = resolve_fmus(scenario, log=lambda *_: None)
+        try:
+            paths = resolve_fmus(scenario, log=lambda *_: None)
+        except PptcError as exc:            # a plant description that does not build: the scenario's key
+            raise exc.at(file=study.scenario_path) from None
         self.fmus = {name: paths[name] for name in self.instances}
         self._variables: dict = {}
 
