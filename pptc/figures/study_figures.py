@@ -58,7 +58,8 @@ def write_scatter_figure(path: Path, study, block, rows: list[dict]) -> Path | N
         return None
     held = np.array([_held(r) for r in rows])
     fig, axes = mpl.subplots(len(metrics), len(labels), figsize=(3.4 * len(labels) + 1.6, 2.2 * len(metrics)),
-                             squeeze=False, layout="constrained")
+                             squeeze=False)
+    fig.set_layout_engine("constrained")        # room for the legend outside the panels
     for j, (label, axis) in enumerate(zip(labels, block.axes)):
         x = np.array([_number(r, label) for r in rows])
         for i, metric in enumerate(metrics):
