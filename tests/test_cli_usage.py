@@ -59,13 +59,13 @@ def test_elsewhere_than_posix_the_command_and_the_api_refuse_in_one_line():
     with pytest.raises(InputError, match="POSIX") as info:
         check_platform("nt")
     assert "\n" not in str(info.value)
-    code = ("import os, sys; import pptc.cli.app as m; os.name = 'nt'; sys.argv = ['pptc', '--version']; m.entry()")
+    code = ("import os, sys; import pptc.cli.process as m; os.name = 'nt'; sys.argv = ['pptc', '--version']; m.command()")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "POSIX" in done.stderr and not done.stdout
 
 
 def test_in_process_commands_change_no_signal_handler(tmp_path, built_fmus):
-    """main() is the command without its process: the handlers are entry()'s (pptc.cli.process)."""
+    """main() is the command without its process: the handlers are the console script's (pptc.cli.process.command)."""
     import signal
 
     before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}

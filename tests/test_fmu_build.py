@@ -143,7 +143,7 @@ def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):
             print(path, len(res))
         import os
         sys.stdout.flush()
-        os._exit(0)      # skip pythonfmu's exit-time destructor (see pptc.cli.entry)
+        os._exit(0)      # skip pythonfmu's exit-time destructor (see pptc.cli.process)
     """))
     out = subprocess.run([sys.executable, str(script), *map(str, built_fmus.values())], capture_output=True, text=True,
                          timeout=120)

@@ -1,6 +1,6 @@
 """The ``pptc`` command line (a leaf: nothing in pptc imports it).
 
-- :mod:`pptc.cli.app` - the parser, :func:`main` (one command in this process) and :func:`entry`;
+- :mod:`pptc.cli.app` - the parser and :func:`main` (one command in this process);
 - one module per command, each with ``register(subparsers)``: :mod:`~pptc.cli.run`,
   :mod:`~pptc.cli.sweep`, :mod:`~pptc.cli.build`, :mod:`~pptc.cli.inspect`,
   :mod:`~pptc.cli.plot` (``plot`` and ``compare``), :mod:`~pptc.cli.export` (``export-ssp``,
@@ -9,16 +9,15 @@
   console script :func:`pptc.cli.process.command`, which holds SIGINT and SIGTERM back while the
   commands' modules load.
 
-``main`` and ``entry`` are loaded on first use, so that importing :mod:`pptc.cli.process` loads
-nothing else.
+``main`` is loaded on first use, so that importing :mod:`pptc.cli.process` loads nothing else.
 """
 
-__all__ = ["main", "entry"]
+__all__ = ["main"]
 
 
 def __getattr__(name):
-    if name in __all__:
-        from . import app
+    if name == "main":
+        from .app import main
 
-        return getattr(app, name)
+        return main
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

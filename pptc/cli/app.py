@@ -1,9 +1,9 @@
-"""The ``pptc`` command line: the parser, :func:`main` and the process entry point :func:`entry`.
+"""The ``pptc`` command line: the parser and :func:`main`.
 
 Every command is a module of this package with a ``register(subparsers)``; :func:`main` runs one
 in this process and returns its exit code, mapping errors to exit codes in one place
 (:attr:`pptc.errors.PptcError.exit_code`). What belongs to the process - signal handlers,
-streams that never raise, the exit itself - is :func:`entry`'s (:mod:`pptc.cli.process`).
+streams that never raise, the exit itself - is the console script's (:func:`pptc.cli.process.command`).
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import EXIT_INTERRUPTED, EXIT_USAGE, PptcError
+from ..errors import EXIT_USAGE, PptcError
 from . import build, export, inspect, plot, run, sweep
 
-__all__ = ["main", "entry", "make_parser"]
+__all__ = ["main", "make_parser"]
 
 COMMANDS = (run, sweep, build, inspect, plot, export)
 """The command modules, in the order of the help text."""
@@ -95,12 +95,3 @@ def main(argv=None) -> int:
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"pptc {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
-
-
-def entry() -> None:
-    """:func:`main` in a process set up for it (:func:`pptc.cli.process.as_command`), then exit with
-    its code. The console script is :func:`pptc.cli.process.command`, which also holds signals back
-    while this module loads."""
-    from .process import as_command
-
-    as_command(main, interrupted=EXIT_INTERRUPTED)

@@ -13,9 +13,9 @@ import os
 import signal
 import sys
 
-from ..errors import PptcError, check_platform
+from ..errors import EXIT_INTERRUPTED, PptcError, check_platform
 
-__all__ = ["as_command", "SafeStream"]
+__all__ = ["command", "as_command", "SafeStream", "HELD"]
 
 
 class SafeStream:
@@ -49,6 +49,11 @@ HELD = (signal.SIGINT, signal.SIGTERM)
 """The signals :func:`command` holds back while the command's modules load."""
 
 
+def _mask(how: str) -> None:
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(getattr(signal, how), HELD)
+
+
 def command() -> None:
     """The ``pptc`` console script (and ``python -m pptc.cli``).
 
@@ -58,17 +63,21 @@ def command() -> None:
     a traceback from the middle of an import. (Only the interpreter's own start, before this
     function runs, is not covered.)"""
     signal.signal(signal.SIGTERM, _terminated)
-    if hasattr(signal, "pthread_sigmask"):
-        signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+    _mask("SIG_BLOCK")
     try:
+        check_platform()        # before the imports, which may fail elsewhere than on POSIX
         from .app import main
+    except PptcError as exc:
+        print(f"pptc: error: {exc}", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(exc.exit_code)
     except BaseException:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+        _mask("SIG_UNBLOCK")
         raise
     as_command(main, unblock=True)
 
 
-def as_command(main, interrupted: int = 130, unblock: bool = False) -> None:
+def as_command(main, interrupted: int = EXIT_INTERRUPTED, unblock: bool = False) -> None:
     """Run ``main()`` as the process's command and exit with the code it returns.
 
     SIGTERM is made to stop the command as Ctrl-C does (a batch system ending the job); with
@@ -79,8 +88,8 @@ def as_command(main, interrupted: int = 130, unblock: bool = False) -> None:
         if getattr(sys, name) is not None:
             setattr(sys, name, SafeStream(getattr(sys, name)))
     try:
-        if unblock and hasattr(signal, "pthread_sigmask"):
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)     # a pending signal is raised here
+        if unblock:
+            _mask("SIG_UNBLOCK")        # a signal held back is raised here
         check_platform()
         code = main()
     except PptcError as exc:

@@ -145,14 +145,12 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         the figures after the run.
     prepared : PreparedRun, optional
         :func:`prepare_run` of ``scenario`` done already.
-    time_limit : float, optional
-        Seconds of wall time, after which the run stops (status ``timed_out``).
-    grace : float, optional
-        Seconds an FMU call may take after a stop request before the run ends without it.
-    command : list of str or str, optional
-        What started the run, for provenance.json (default ``sys.argv``).
-    warn : callable, optional
-        Gets each warning line once the FMUs are initialized (summary.json's ``warnings`` anyway).
+    time_limit, grace : float, optional
+        Seconds of wall time after which the run stops (status ``timed_out``); seconds an FMU call
+        may take after a stop request before the run ends without it.
+    command, warn : optional
+        What started the run, for provenance.json (default ``sys.argv``); a callable that gets each
+        warning line once the FMUs are initialized (summary.json's ``warnings`` anyway).
 
     Returns
     -------
