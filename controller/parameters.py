@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -110,10 +111,17 @@ class ControllerParameters:
         set_(self, "rbf_centres", centres)
         set_(self, "rbf_half_widths", _positive_tuple(
             "rbf_half_width", (1.0,) * n if self.rbf_half_widths is None else self.rbf_half_widths, n))
+        _bounded_basis(self, n)
         if self.theta0 is not None:
             if len(self.theta0) != n:
                 raise ValueError(f"controller parameter theta0 must have {n} vectors, got {len(self.theta0)}")
             set_(self, "theta0", tuple(tuple(float(v) for v in th) for th in self.theta0))
+
+    @property
+    def weights(self) -> int:
+        """Number of adaptive weights over the n subsystems: sum of C(i + m, m) - 1 (MTN, eq. 6, on
+        x1..xi) or of centres_i ** i (RBF grid), i = 1..n."""
+        return _weights(self, self.order)
 
     @property
     def order(self) -> int:
@@ -180,3 +188,26 @@ def preset(name: str, **overrides: Any) -> ControllerParameters:
         if key not in known:
             raise TypeError(f"unknown controller parameter {key!r}")
     return ControllerParameters(**{**base, **overrides})
+
+
+MAX_WEIGHTS = 20_000
+"""Most adaptive weights a controller may have in all: each is evaluated and updated at every
+step, so the basis size sets a step's work and memory (issue 24.1: ``m = 200`` reached 5.7 GB
+before a MemoryError). Order 8 with m = 3 has 486; the bound leaves room for m = 5 at n = 8
+(2,994) and RBF grids up to 5 centres at n = 6 (19,530)."""
+
+
+def _weights(p: "ControllerParameters", n: int) -> int:
+    if p.approximator == "rbf":
+        return sum(p.rbf_centres[i - 1] ** i for i in range(1, n + 1))
+    return sum(math.comb(i + p.m, p.m) - 1 for i in range(1, n + 1))
+
+
+def _bounded_basis(p: "ControllerParameters", n: int) -> None:
+    """The weights of ``p`` are at most :data:`MAX_WEIGHTS` (checked before anything is built)."""
+    count = _weights(p, n)
+    if count > MAX_WEIGHTS:
+        what = (f"rbf_centres = {list(p.rbf_centres)}" if p.approximator == "rbf" else f"m (MTN order) = {p.m}")
+        raise ValueError(f"controller parameter {what} gives {count} adaptive weights for order {n}; at most "
+                         f"{MAX_WEIGHTS} (each is evaluated at every step)")
+
