@@ -85,23 +85,29 @@ class Variable:
                 raise ValueError(f"variable {self.name}: {attr} {getattr(self, attr)!r} is not one of {allowed}")
         if self.type == "Real" and self.unit is None:
             object.__setattr__(self, "unit", "1")
-        if self.unit is not None and self.unit not in UNITS:
-            raise ValueError(f"variable {self.name}: unit {self.unit!r} is not defined in fmus.core.UNITS")
         if self.depends_on is not None and self.causality != "output":
             raise ValueError(f"variable {self.name}: only outputs have dependencies")
 
 
 @dataclass(frozen=True)
 class Interface:
-    """An FMU's variables in value-reference order (value reference = position, from 0)."""
+    """An FMU's variables in value-reference order (value reference = position, from 0).
+
+    ``extra_units``: unit names a variable may have besides those of :data:`UNITS` (the units of a
+    plant description's ``[units]`` table); they are written without base units."""
 
     variables: tuple[Variable, ...]
+    extra_units: tuple[str, ...] = ()
     by_name: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "by_name", {v.name: v for v in self.variables})
         if len(self.by_name) != len(self.variables):
             raise ValueError("interface: variable names are not unique")
+        for v in self.variables:
+            if v.unit is not None and v.unit not in UNITS and v.unit not in self.extra_units:
+                raise ValueError(f"variable {v.name}: unit {v.unit!r} is not defined in fmus.core.UNITS "
+                                 f"nor in the interface's extra_units")
         inputs = {v.name for v in self.variables if v.causality == "input"}
         for v in self.variables:
             unknown = set(v.depends_on or ()) - inputs
@@ -109,8 +115,9 @@ class Interface:
                 raise ValueError(f"variable {v.name}: depends on {sorted(unknown)}, which are not inputs")
 
     def units(self) -> dict:
-        """The units used, sorted by name: name -> SI base-unit exponents."""
-        return {name: UNITS[name] for name in sorted({v.unit for v in self.variables} - {None})}
+        """The units used, sorted by name: name -> SI base-unit exponents (empty for an extra unit, one
+        a plant description declares: a name only)."""
+        return {name: UNITS.get(name, {}) for name in sorted({v.unit for v in self.variables} - {None})}
 
     def names(self, causality: str | None = None) -> list[str]:
         """Variable names in value-reference order (of one causality)."""

@@ -8,10 +8,13 @@ version: its interface (:func:`plant_interface`) is registered by the FMI 2.0 la
 Variables (value references in this order, stable across builds):
 
 - input ``v`` - actuator command, held over each step;
-- outputs ``x1``..``xn``, ``y`` (= x1), ``aleph`` (hysteresis output);
+- outputs ``x1``..``xn``, ``y`` (= x1), ``aleph`` (hysteresis output), with actuator limits
+  also ``v_applied`` (v after the limits);
 - parameters ``hbar``, ``iota``, ``Lambda``, ``aleph0``, ``v0``, ``x1_0``..``xn_0``,
   the description's ``[parameters]`` in file order (``d1``..``dn``, the disturbance
-  amplitudes, for the paper's plants), ``max_substep``.
+  amplitudes, for the paper's plants), ``max_substep``, then the actuator limits the
+  description gives (``v_min``, ``v_max``, ``v_rate_max``). A description without limits
+  has none of these variables; its ``[units]`` table sets the variables' units.
 
 Semantics per communication step (docs/equations.md, section 6): ``aleph`` is direct
 feedthrough of ``v`` - reading it after setting ``v`` returns the value after
@@ -19,14 +22,17 @@ the hysteresis jump, previewed from the memory without committing it, so setting
 ``v`` twice at one point is harmless. ``do_step`` commits the jump, then
 integrates x over the step with aleph held.
 
-Failures (see ``fmus/core.py`` for why): invalid parameters are logged and
-fail ``fmi2ExitInitializationMode`` (fmi2Fatal; FMI 3.0: fmi3Error); a NaN or infinite ``v`` or a
-state that became non-finite is logged and discards the step (``do_step``
+Failures (see ``fmus/core.py`` for why): invalid parameters (also v_min >= v_max, v_rate_max <= 0,
+an input gain that is 0 at the start) are logged and fail ``fmi2ExitInitializationMode`` (fmi2Fatal;
+FMI 3.0: fmi3Error); a NaN or infinite ``v``, a state that became non-finite or an input gain
+that reached 0 or changed sign (a controllability loss, :mod:`pptc.plant.gains`: the message
+names the gain, the time and the state) is logged and discards the step (``do_step``
 returns fmi2Discard or fmi3Discard; ``aleph`` keeps its last committed value). After a
 discarded step the state is undefined: restore a saved FMU state to go on.
 
-FMU state: parameters, input, time and the whole plant state (x and the
-hysteresis memory); serialized as JSON (exact for floats).
+FMU state: parameters, input, time and the whole plant state (x, the hysteresis memory, the
+actuator limiter's memory, the input gains' signs at the start); serialized as JSON (exact for
+floats).
 """
 
 import importlib
@@ -58,21 +64,36 @@ _PARAMETER_DOCS = {
 }
 
 
+_LIMIT_DOCS = {
+    "v_min": "actuator limit: smallest v applied (v is clipped to [v_min, v_max] before the hysteresis)",
+    "v_max": "actuator limit: largest v applied (v is clipped to [v_min, v_max] before the hysteresis)",
+    "v_rate_max": "actuator limit: largest rate of change of the applied v between communication points, per s",
+}
+
+
 def plant_interface(desc):
     """The plant FMU's variables for a :class:`pptc.plant.PlantDescription`, in value-reference order."""
-    n = desc.order
-    par = lambda name, unit, text: Variable(name, "parameter", "fixed", "Real", text, unit=unit)  # noqa: E731
-    v = [Variable("v", "input", "continuous", "Real", "actuator command v, held over the step", start=0.0)]
-    v += [Variable(f"x{i}", "output", "continuous", "Real", f"plant state x{i} (a start value sets x{i}(0), as "
-                   f"x{i}_0 does)", initial="exact", depends_on=()) for i in range(1, n + 1)]
-    v.append(Variable("y", "output", "continuous", "Real", "plant output y = x1", initial="calculated", depends_on=()))
-    v.append(Variable("aleph", "output", "continuous", "Real", "hysteresis output aleph for the current v (direct "
-                      "feedthrough)", initial="calculated", depends_on=("v",)))
+    n, units = desc.order, desc.variable_units()
+    par = lambda name, unit, text: Variable(name, "parameter", "fixed", "Real", text,  # noqa: E731
+                                            unit=units.get(name, unit))
+    out = lambda name, text, **kw: Variable(name, "output", "continuous", "Real", text,  # noqa: E731
+                                            unit=units.get(name, "1"), **kw)
+    v = [Variable("v", "input", "continuous", "Real", "actuator command v, held over the step", start=0.0,
+                  unit=units.get("v", "1"))]
+    v += [out(f"x{i}", f"plant state x{i} (a start value sets x{i}(0), as x{i}_0 does)", initial="exact",
+              depends_on=()) for i in range(1, n + 1)]
+    v.append(out("y", "plant output y = x1", initial="calculated", depends_on=()))
+    v.append(out("aleph", "hysteresis output aleph for the current v (direct feedthrough)", initial="calculated",
+                 depends_on=("v",)))
+    if desc.limits:
+        v.append(out("v_applied", "v after the actuator limits, as the hysteresis gets it (direct feedthrough)",
+                     initial="calculated", depends_on=("v",)))
     v += [par(name, *_PARAMETER_DOCS[name]) for name in ("hbar", "iota", "Lambda", "aleph0", "v0")]
     v += [par(f"x{i}_0", "1", f"initial state x{i}(0)") for i in range(1, n + 1)]
     v += [par(name, "1", f"parameter {name} of the plant description") for name in desc.parameters]
     v.append(par("max_substep", *_PARAMETER_DOCS["max_substep"]))
-    return _fmu.Interface(tuple(v))
+    v += [par(name, "1", _LIMIT_DOCS[name]) for name in desc.limits]
+    return _fmu.Interface(tuple(v), extra_units=tuple(sorted(set(units.values()))))
 
 
 class PlantAdapter(_fmu.Adapter):
@@ -91,6 +112,7 @@ class PlantAdapter(_fmu.Adapter):
                        "v0": 0.0, "max_substep": desc.max_substep}
         self.params.update({f"x{i}_0": x for i, x in enumerate(desc.x0, start=1)})
         self.params.update(desc.parameters)
+        self.params.update(desc.limits)
         self.v = 0.0
         self.time = 0.0
         self.plant = self._make_plant()
@@ -107,6 +129,8 @@ class PlantAdapter(_fmu.Adapter):
         acc = {f"x{i + 1}": (self._state_getter(i), self._initial_state_setter(i)) for i in range(self.order)}
         acc["y"] = (self._state_getter(0), None)
         acc["aleph"] = (self._get_aleph, None)
+        if self.plant_description.limits:
+            acc["v_applied"] = (self._get_v_applied, None)
         acc.update({name: self._parameter(name) for name in interface.names("parameter")})
         return acc
 
@@ -128,6 +152,11 @@ class PlantAdapter(_fmu.Adapter):
             return self.plant.aleph   # the step that uses this v will be discarded
         return self.plant.aleph_for(self.v)
 
+    def _get_v_applied(self):
+        if not math.isfinite(self.v):
+            return self.plant.hysteresis.v   # the last value applied (the step that uses this v is discarded)
+        return self.plant.applied_for(self.v)
+
     # -- compiled requests (fmus.core.Adapter) ------------------------------------------------
     def float_reader(self, vrs):
         """States and y (the master's read of x1..xn) come from the plant's state in one read (floats
@@ -148,13 +177,15 @@ class PlantAdapter(_fmu.Adapter):
         return super().float_reader(vrs)
 
     # -- model ------------------------------------------------------------------------------
-    def _make_plant(self):
-        p, n = self.params, self.order
+    def _make_plant(self, signs=None):
+        """The plant for the current parameters (``signs``: the input gains' signs at the start, when
+        restoring a state; otherwise those at the current time and x0)."""
+        p, n, desc = self.params, self.order, self.plant_description
         hyst = _core.BacklashHysteresis(p["hbar"], p["iota"], p["Lambda"], p["aleph0"], p["v0"])
-        model = _core.StrictFeedbackModel(self.plant_description,
-                                          {name: p[name] for name in self.plant_description.parameters})
+        model = _core.StrictFeedbackModel(desc, {name: p[name] for name in desc.parameters})
+        limiter = _core.ActuatorLimiter(**{name: p[name] for name in desc.limits}) if desc.limits else None
         return _core.HystereticPlant(model, hyst, [p[f"x{i}_0"] for i in range(1, n + 1)], self.time,
-                                     p["max_substep"])
+                                     p["max_substep"], limiter, signs)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = float(start_time)
@@ -172,8 +203,12 @@ class PlantAdapter(_fmu.Adapter):
             self.log_error(f"input v = {self.v} is not finite at "
                            f"t = {current_time:.9g} s; step discarded")
             return False
-        self.plant.set_input(self.v)
-        x = self.plant.step(current_time, step_size)
+        self.plant.set_input(self.v, current_time)
+        try:
+            x = self.plant.step(current_time, step_size)
+        except _core.ControllabilityLoss as exc:
+            self.log_error(f"{exc}; step from t = {current_time:.9g} s discarded")
+            return False
         self.time = current_time + step_size
         if not math.isfinite(sum(x)):     # any NaN or inf makes the sum non-finite
             self.log_error(f"plant state became non-finite over the step from "
@@ -190,7 +225,7 @@ class PlantAdapter(_fmu.Adapter):
     def _set_fmu_state(self, state):
         self.params = dict(state["params"])
         self.v, self.time = state["v"], state["time"]
-        self.plant = self._make_plant()
+        self.plant = self._make_plant(state["plant"].get("gain_signs"))
         self.plant.set_state(state["plant"])
 
 

@@ -9,6 +9,8 @@ from .hysteresis import BacklashHysteresis, HysteresisParameters, backlash_move,
 from .integrate import rk4_advance, substeps_for
 from .description import DescriptionError, PlantDescription, load_description, parse_description
 from .expressions import ExpressionError
+from .gains import ControllabilityLoss
+from .limits import LIMIT_KEYS, ActuatorLimiter
 from .models import EXAMPLES, StrictFeedbackModel, example_description, make_model
 from .plant import HystereticPlant
 
@@ -24,6 +26,9 @@ __all__ = [
     "load_description",
     "parse_description",
     "ExpressionError",
+    "ControllabilityLoss",
+    "LIMIT_KEYS",
+    "ActuatorLimiter",
     "EXAMPLES",
     "StrictFeedbackModel",
     "example_description",

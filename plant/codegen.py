@@ -2,9 +2,11 @@
 
 For a plant of order n the generated function is, in the notation of eq. (1)::
 
-    rhs(t, x, aleph) = [x2 + f1 + tau1, ..., xn + f_{n-1} + tau_{n-1}, aleph + fn + taun]
+    rhs(t, x, aleph) = [g1 x2 + f1 + tau1, ..., g_{n-1} xn + f_{n-1} + tau_{n-1}, gn aleph + fn + taun]
 
-The source is printed by :class:`pptc.plant.expressions.Emitter` from trees that
+A g_i that is the number 1 (the default) is not written at all: the row is ``x_{i+1} + f_i +
+tau_i``, the code of a plant without gains, so such plants give the same bits as before gains
+existed. The source is printed by :class:`pptc.plant.expressions.Emitter` from trees that
 :func:`pptc.plant.expressions.parse_expression` has checked against its whitelist;
 the user's text itself is never executed. Each top-level sum in f_i and tau_i
 is appended term by term (``x2 - 1.5*x1 + d1*sin(t)``), which is the same
@@ -20,20 +22,50 @@ import math
 from typing import Callable, Sequence
 
 from .expressions import FUNCTIONS, Emitter, Expression, additive_terms
+from .gains import controllability_lost
+from .rows import is_unit_gain
 
-__all__ = ["rhs_source", "make_rhs", "advance_source"]
+__all__ = ["rhs_source", "make_rhs", "advance_source", "gains_source"]
 
 _FUNCTION_OBJECTS = {name: (abs if name == "abs" else getattr(math, name)) for name in FUNCTIONS}
 
 
-def _locals(order: int, parameters: Sequence[str]) -> dict[str, str]:
-    names = {f"x{i}": f"x{i}" for i in range(1, order + 1)}
-    names["t"] = "t"
-    names.update({p: f"p_{p}" for p in parameters})
-    return names
+def _gained(g, n: int) -> list:
+    """The g_i trees that are not the number 1 (None where g_i is 1), n entries."""
+    if g is None:
+        return [None] * n
+    return [None if is_unit_gain(expr) else expr.tree for expr in g]
 
 
-def rhs_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: Sequence[str]) -> str:
+def _any_gain(gains) -> bool:
+    """True if any g_i (of :func:`_gained`'s list) is not the number 1."""
+    return any(tree is not None for tree in gains)
+
+
+def _emitter(names: dict, trees) -> Emitter:
+    emitter = Emitter(names)
+    for tree in trees:
+        if tree is not None:
+            emitter.count(tree)
+    return emitter
+
+
+def _rows(emitter, f, tau, gains, state: Sequence[str], held=None) -> list[str]:
+    """Row i: ``[g_i *] x_{i+1} + f_i + tau_i`` (``aleph`` last), term by term; ``held[i]``: a local
+    already holding g_i."""
+    n = len(f)
+    rows = []
+    for i in range(n):
+        first = state[i + 1] if i < n - 1 else "aleph"
+        if gains[i] is not None:
+            factor = held[i] if held else emitter.emit_factor(gains[i])
+            first = f"{factor} * {first}"
+        rows.append(emitter.emit_sum(first, additive_terms(f[i].tree) + additive_terms(tau[i].tree)))
+    return rows
+
+
+def rhs_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: Sequence[str],
+               g: Sequence[Expression] | None = None) -> str:
     """Python source of ``_make(p_<name>, ...)`` returning ``rhs(t, x, aleph)``.
 
     Parameters
@@ -42,54 +74,76 @@ def rhs_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: S
         Checked f_1..f_n and tau_1..tau_n.
     parameters : sequence of str
         Parameter names, in the order ``_make`` takes them.
+    g : sequence of Expression, optional
+        Checked input gains g_1..g_n (None: all 1).
     """
     n = len(f)
-    emitter = Emitter(_locals(n, parameters))
-    for expr in list(f) + list(tau):
-        emitter.count(expr.tree)
-    lines = []
-    for i in range(n):
-        first = f"x{i + 2}" if i < n - 1 else "aleph"
-        lines.append(emitter.emit_sum(first, additive_terms(f[i].tree) + additive_terms(tau[i].tree)))
+    gains = _gained(g, n)
+    xs = [f"x{i}" for i in range(1, n + 1)]
+    emitter = _emitter(_names(xs, "t", parameters), [e.tree for e in list(f) + list(tau)] + gains)
+    lines = _rows(emitter, f, tau, gains, xs)
     args = ", ".join(f"p_{p}" for p in parameters)
-    unpack = ", ".join(f"x{i}" for i in range(1, n + 1))
     body = [f"def _make({args}):",
             "    def rhs(t, x, aleph):",
-            f"        {unpack}, = x"]
+            f"        {', '.join(xs)}, = x"]
     body += [f"        {a}" for a in emitter.assignments]
     body.append("        return [" + ", ".join(lines) + "]")
     body.append("    return rhs")
     return "\n".join(body) + "\n"
 
 
-def _derivatives(f, tau, parameters, state, time):
-    """(assignments, expressions) of dx/dt at stage variables ``state`` and time ``time``."""
-    n = len(f)
-    names = {f"x{i + 1}": state[i] for i in range(n)}
+def gains_source(g: Sequence[Expression], parameters: Sequence[str]) -> str:
+    """Python source of ``_make(p_<name>, ...)`` returning ``gains(t, x) -> [g_1, ..., g_n]``."""
+    xs = [f"x{i}" for i in range(1, len(g) + 1)]
+    emitter = _emitter(_names(xs, "t", parameters), [e.tree for e in g])
+    values = [emitter.emit(e.tree) for e in g]
+    body = [f"def _make({', '.join(f'p_{p}' for p in parameters)}):",
+            "    def gains(t, x):",
+            f"        {', '.join(xs)}, = x"]
+    body += [f"        {a}" for a in emitter.assignments]
+    body += ["        return [" + ", ".join(values) + "]", "    return gains"]
+    return "\n".join(body) + "\n"
+
+
+def _names(state: Sequence[str], time: str, parameters) -> dict:
+    names = {f"x{i + 1}": s for i, s in enumerate(state)}
     names["t"] = time
     names.update({p: f"p_{p}" for p in parameters})
-    emitter = Emitter(names)
-    for expr in list(f) + list(tau):
-        emitter.count(expr.tree)
-    rows = []
-    for i in range(n):
-        first = state[i + 1] if i < n - 1 else "aleph"
-        rows.append(emitter.emit_sum(first, additive_terms(f[i].tree) + additive_terms(tau[i].tree)))
-    return emitter.assignments, rows
+    return names
 
 
-def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: Sequence[str]) -> str:
+def _stage(f, tau, gains, parameters, k: str, state, time, check: bool) -> list[str]:
+    """The lines of one RK4 stage: ``k_i = dx_i/dt`` at ``state``, ``time``; with ``check``, each g_i
+    (not 1) held in ``_g<i>`` and compared with its sign at the start (:mod:`pptc.plant.gains`)."""
+    n = len(f)
+    emitter = _emitter(_names(state, time, parameters), [e.tree for e in list(f) + list(tau)] + gains)
+    held, checks = None, []
+    if check and _any_gain(gains):
+        held = [None if tree is None else f"_g{i + 1}" for i, tree in enumerate(gains)]
+        for i, tree in enumerate(gains):
+            if tree is not None:
+                checks += [f"_g{i + 1} = {emitter.emit(tree)}", f"if _g{i + 1} * _s{i + 1} <= 0.0:",
+                           f"    _lost({i + 1}, _g{i + 1}, {time}, ({', '.join(state)},))"]
+    rows = _rows(emitter, f, tau, gains, state, held)
+    return emitter.assignments + checks + [f"{k}_{i + 1} = {row}" for i, row in enumerate(rows)]
+
+
+def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: Sequence[str],
+                   g: Sequence[Expression] | None = None) -> str:
     """Python source of ``_make(p_<name>, ...)`` returning ``advance(t0, x, aleph, h, substeps)``.
 
     :func:`pptc.plant.integrate.rk4_advance` with this right-hand side written into it: the same four
     stages on the same equal substeps, the same arithmetic in the same order (stage states
     ``x + half k1``, ``x + half k2``, ``x + hs k3``; the update ``x + hs/6 (k1 + 2 (k2 + k3) + k4)``),
-    without a function call per stage. Bit-identical to the generic RK4 (tested).
+    without a function call per stage. Bit-identical to the generic RK4 (tested). With input gains
+    (a g_i other than 1), ``_make`` takes the signs ``_s1..._sn`` of the gains at the start after the
+    parameters, and each substep checks the gains first (:mod:`pptc.plant.gains`).
     """
     n = len(f)
+    gains = _gained(g, n)
     xs = [f"x{i}" for i in range(1, n + 1)]
-    args = ", ".join(f"p_{p}" for p in parameters)
-    body = [f"def _make({args}):",
+    args = [f"p_{p}" for p in parameters] + ([f"_s{i}" for i in range(1, n + 1)] if _any_gain(gains) else [])
+    body = [f"def _make({', '.join(args)}):",
             "    def advance(t0, x, aleph, h, substeps):",
             "        hs = h / substeps",
             "        half = 0.5 * hs",
@@ -102,17 +156,13 @@ def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameter
               ("k3", [f"b{i}" for i in range(1, n + 1)], "ta", "half", "k2"),
               ("k4", [f"c{i}" for i in range(1, n + 1)], "tb", "hs", "k3")]
     for k, state, time, step, previous in stages:
-        if time == "ta" and k == "k2":
+        if k == "k2":
             body.append("            ta = t + half")
-        if time == "tb":
+        if k == "k4":
             body.append("            tb = t + hs")
         if previous is not None:
-            for i in range(n):
-                body.append(f"            {state[i]} = {xs[i]} + {step} * {previous}_{i + 1}")
-        assignments, rows = _derivatives(f, tau, parameters, state, time)
-        body += [f"            {a}" for a in assignments]
-        for i, row in enumerate(rows):
-            body.append(f"            {k}_{i + 1} = {row}")
+            body += [f"            {state[i]} = {xs[i]} + {step} * {previous}_{i + 1}" for i in range(n)]
+        body += [f"            {line}" for line in _stage(f, tau, gains, parameters, k, state, time, k == "k1")]
     for i in range(n):
         j = i + 1
         body.append(f"            {xs[i]} = {xs[i]} + sixth * (k1_{j} + 2.0 * (k2_{j} + k3_{j}) + k4_{j})")
@@ -122,12 +172,13 @@ def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameter
 
 
 def make_rhs(source: str, parameter_values: Sequence[float]) -> Callable:
-    """Compile :func:`rhs_source`'s (or :func:`advance_source`'s) output and bind the parameter values.
+    """Compile :func:`rhs_source`'s (or :func:`advance_source`'s, :func:`gains_source`'s) output and bind
+    the parameter values (and, for an advance with gains, the gains' signs after them).
 
-    The namespace holds only the whitelisted functions (and ``range`` for the substep loop): no other
-    built-ins.
+    The namespace holds only the whitelisted functions (and ``range`` for the substep loop, and the
+    controllability report of :mod:`pptc.plant.gains`): no other built-ins.
     """
-    namespace = {"__builtins__": {}, "_range": range}
+    namespace = {"__builtins__": {}, "_range": range, "_lost": controllability_lost}
     namespace.update({f"_f_{name}": fn for name, fn in _FUNCTION_OBJECTS.items()})
     exec(compile(source, "<plant description>", "exec"), namespace)  # noqa: S102 - our own printed source
     return namespace["_make"](*[float(v) for v in parameter_values])

@@ -258,6 +258,11 @@ class Emitter:
             return local, 5
         raise AssertionError(f"unchecked node {type(node).__name__}")   # parse_expression refuses these
 
+    def emit_factor(self, node) -> str:
+        """Source of ``node`` as the left factor of a product (``g * x``): parenthesized only if a sum."""
+        text, prec = self._emit(node)
+        return text if prec >= 2 else f"({text})"
+
     def emit_sum(self, first: str, terms) -> str:
         """``first`` followed by the signed terms, left to right (a left-associated sum)."""
         out = first

@@ -2,9 +2,11 @@
 
 A model of order n is the vector field, with aleph the hysteresis output::
 
-    x_i' = x_{i+1} + f_i(x_1..x_i) + tau_i(t)      i = 1..n-1
-    x_n' = aleph  + f_n(x)         + tau_n(t)
+    x_i' = f_i(x_1..x_i) + g_i(t, x_1..x_i) x_{i+1} + tau_i(t)      i = 1..n-1
+    x_n' = f_n(x)        + g_n(t, x) aleph           + tau_n(t)
     y    = x_1
+
+with the input gains g_i = 1 (the paper's eq. 1) unless the description gives ``g``.
 
 Every model, the paper's two included, comes from a description
 (:mod:`pptc.plant.description`): the paper's plants are the files ``example1.toml`` and
@@ -53,8 +55,18 @@ class StrictFeedbackModel:
         self.parameters = {**description.parameters, **{k: float(v) for k, v in (parameters or {}).items()}}
         self.rhs = description.make_rhs(self.parameters)
         """``rhs(t, x, aleph) -> list``: dx/dt of eq. (1) for hysteresis output ``aleph``."""
-        self.advance = description.make_advance(self.parameters)
-        """``advance(t0, x, aleph, h, substeps) -> list``: one RK4 step with :attr:`rhs` written in."""
+        self.limits = dict(description.limits)
+        """The description's actuator limits (:mod:`pptc.plant.limits`), the default of a plant's limiter."""
+        self.gains = description.make_gains(self.parameters)
+        """``gains(t, x) -> list`` of g_1..g_n, or None when every g_i is 1."""
+        self.advance = None if self.gains is not None else description.make_advance(self.parameters)
+        """``advance(t0, x, aleph, h, substeps) -> list``: one RK4 step with :attr:`rhs` written in (None
+        with input gains: :meth:`checked_advance` makes it for the gains' signs at the start)."""
+
+    def checked_advance(self, gain_signs):
+        """:attr:`advance` for a plant with input gains: each RK4 substep checks every g_i against its
+        sign at the start, ``gain_signs`` (:mod:`pptc.plant.gains`)."""
+        return self.description.make_advance(self.parameters, gain_signs)
 
 
 def example_description(name: str) -> PlantDescription:

@@ -73,7 +73,7 @@ def test_whitelist_accepts_every_function_and_operator():
     (_with(f=[]), "f", "non-empty array"),
     (_with(f="x1"), "f", "non-empty array"),
     (_with(f=["0", "x3", "0", "0"]), "f[1] (f_2)", "may depend on x1..x2 only"),
-    (_with(f=["x2", "0", "0", "0"]), "f[0] (f_1)", "may depend on x1..x1 only"),
+    (_with(f=["x2", "0", "0", "0"]), "f[0] (f_1)", "may depend on x1 only ("),
     (_with(f=["0", "b*x2", "0", "0"]), "f[1] (f_2)", "unknown name 'b'"),
     (_with(f=["0", "0", "0", "t"]), "f[3] (f_4)", "unknown name 't'"),
     (_with(f=["0", "0", "0", "x1.imag"]), "f[3] (f_4)", "attribute access"),

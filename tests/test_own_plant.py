@@ -125,7 +125,7 @@ def test_a_bad_description_in_a_scenario_is_one_line(built_fmus, tmp_path, capsy
     plant.write_text('name = "Chain2"\nf = ["x2", "0"]\n')
     assert main(["run", str(scenario), "--out", str(tmp_path / "r"), "--no-figures", "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and "instances.plant.fmu" in err and "f[0] (f_1)" in err and "x1..x1 only" in err
+    assert "\n" not in err and "instances.plant.fmu" in err and "f[0] (f_1)" in err and "may depend on x1 only" in err and "x1..x1" not in err
     assert not (tmp_path / "r").exists()
 
 
