@@ -203,7 +203,7 @@ class PlantAdapter(_fmu.Adapter):
             self.log_error(f"input v = {self.v} is not finite at "
                            f"t = {current_time:.9g} s; step discarded")
             return False
-        self.plant.set_input(self.v, current_time)
+        self.plant.set_input(self.v)
         try:
             x = self.plant.step(current_time, step_size)
         except _core.ControllabilityLoss as exc:

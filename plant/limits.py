@@ -8,7 +8,10 @@ no limit of that kind). At each communication point t_k the value applied to the
 
 with a_{k-1} the value applied at the previous point t_{k-1}; at the first point only the range
 applies (a_0 = clip(v(t_0), v_min, v_max)). The limiter's memory (a_{k-1}, t_{k-1}) is explicit
-state (:attr:`ActuatorLimiter.memory`), saved and restored with the plant's.
+state (:attr:`ActuatorLimiter.memory`), saved and restored with the plant's. t_k is the plant's
+own time at the point (:class:`pptc.plant.HystereticPlant`: the start, then ``t + h`` of the step
+before), for the preview (the FMU's output ``v_applied``) and the move alike, so the value
+shown is the value applied.
 """
 
 from __future__ import annotations

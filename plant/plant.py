@@ -106,11 +106,15 @@ class HystereticPlant:
         h = self.hysteresis
         return backlash_move(h.v, h.aleph, self.applied_for(v), h.params)
 
-    def set_input(self, v: float, t: float | None = None) -> float:
-        """Hold a new input ``v`` at time ``t`` (default: the plant's): after the actuator limits, if any,
-        aleph jumps by the exact update. Returns aleph."""
+    def set_input(self, v: float) -> float:
+        """Hold a new input ``v``: after the actuator limits, if any, aleph jumps by the exact update.
+        Returns aleph.
+
+        The limits take the plant's time :attr:`t` as the point's time t_k (the start, then ``t + h``
+        of the step before), as :meth:`applied_for` and :meth:`aleph_for` do: what they preview is
+        what is applied."""
         if self.limiter is not None:
-            v = self.limiter.apply(v, self.t if t is None else t)
+            v = self.limiter.apply(v, self.t)
         return self.hysteresis.move(v)
 
     def step(self, t: float, h: float) -> list[float]:
