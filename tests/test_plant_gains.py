@@ -211,3 +211,43 @@ def test_scenario_plants_with_gains_load():
     gains3 = load_description(plants / "gains3.toml")
     g = gains3.make_gains()
     assert g(0.0, [0.0, 0.0, 0.0]) == [1.0, 1.5, 2.0] and g(0.0, [math.pi, -math.pi / 2, 0.0]) == [1.0, 0.5, 1.0]
+
+
+def _hand_written_arm(tmp_path):
+    """The fixture tests/fmus_by_hand/pptc_hand_arm.py built with pythonfmu into ``tmp_path``."""
+    import sys
+    from pathlib import Path
+
+    from pythonfmu import FmuBuilder
+
+    from pptc.build.unload_hook import disable_unload_hook
+
+    saved = list(sys.path)
+    try:
+        path = Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmus_by_hand" / "pptc_hand_arm.py", dest=tmp_path,
+                                         needsExecutionTool=False))
+    finally:
+        sys.path[:] = saved
+    disable_unload_hook(path)
+    return path
+
+
+def test_the_arm_from_its_description_is_the_arm_written_by_hand(tmp_path):
+    """scenarios/plants/arm_limited.toml (gain 1/(m l^2), units, limits) against the same model written by
+    hand with pythonfmu, in closed loop with the order-2 controller FMU: x to 1e-12."""
+    from pathlib import Path
+
+    from fmu_harness import closed_loop
+
+    arm = Path(__file__).resolve().parent.parent / "scenarios" / "plants" / "arm_limited.toml"
+    out = tmp_path / "fmus"
+    assert main(["build", "--plant", str(arm), "--only", "PptcControllerN2", "--out", str(out), "--quiet"]) == 0
+    design = {"k1": 2.0, "k2": 2.0, "r1": 1.0, "r2": 1.2, "iota_c": 12.654, "yr_amplitude": 0.5}
+    runs = []
+    for plant_fmu in (out / "ArmPlantLimited.fmu", _hand_written_arm(tmp_path)):
+        with Instance(plant_fmu, "arm") as plant, Instance(out / "PptcControllerN2.fmu", "ctrl", design) as ctrl:
+            runs.append(np.array(closed_loop(plant, ctrl, 2, H, 3000)))
+    ours, hand = runs
+    assert np.max(np.abs(ours[:, 1:3] - hand[:, 1:3])) <= 1e-12     # x1, x2
+    assert np.max(np.abs(ours[:, 3] - hand[:, 3])) <= 1e-9          # v (the controller's, from those x)
+    assert np.max(np.abs(ours[:, 3])) > 3.0 and np.max(np.abs(ours[:, 1])) > 0.1   # the limits were reached
