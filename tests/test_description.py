@@ -1,12 +1,11 @@
 """Plant description files: the whitelist parser, every error class, and the generated right-hand side."""
 
 import ast
-import math
-import operator
 
 import numpy as np
 import pytest
 
+from tree_walk import walk
 from pptc.plant import DescriptionError, StrictFeedbackModel, load_description, parse_description
 from pptc.plant.expressions import FUNCTIONS, ExpressionError, parse_expression
 
@@ -137,25 +136,6 @@ def test_description_files_are_checked_before_parsing(tmp_path):
 
 
 # -- the generated right-hand side against an independent tree walker ---------------------------------
-_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-        ast.Pow: operator.pow}
-
-
-def _walk(node, env):
-    """Evaluate a checked tree by walking it: a second, independent reading of the same expression."""
-    if isinstance(node, ast.Constant):
-        return float(node.value)
-    if isinstance(node, ast.Name):
-        return math.pi if node.id == "pi" else env[node.id]
-    if isinstance(node, ast.BinOp):
-        return _OPS[type(node.op)](_walk(node.left, env), _walk(node.right, env))
-    if isinstance(node, ast.UnaryOp):
-        value = _walk(node.operand, env)
-        return -value if isinstance(node.op, ast.USub) else value
-    if isinstance(node, ast.Call):
-        fn = abs if node.func.id == "abs" else getattr(math, node.func.id)
-        return fn(_walk(node.args[0], env))
-    raise AssertionError(node)
 
 
 @pytest.mark.parametrize("data", [
@@ -177,7 +157,7 @@ def test_generated_rhs_equals_equation_1(data):
         x = list(rng.normal(scale=2.0, size=n))
         t, aleph = float(rng.uniform(0, 50)), float(rng.normal(scale=30))
         env = {**desc.parameters, **{f"x{i + 1}": xi for i, xi in enumerate(x)}, "t": t}
-        want = [(x[i + 1] if i < n - 1 else aleph) + _walk(f[i], env) + _walk(tau[i], env) for i in range(n)]
+        want = [(x[i + 1] if i < n - 1 else aleph) + walk(f[i], env) + walk(tau[i], env) for i in range(n)]
         assert model.rhs(t, x, aleph) == pytest.approx(want, rel=1e-13, abs=1e-13)
 
 

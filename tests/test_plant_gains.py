@@ -2,16 +2,14 @@
 x_n' = f_n + g_n aleph + tau_n; without g (or with every g_i = 1) today's code; a g_i that reaches 0
 or changes sign during a run is a controllability loss naming the gain, the time and the state."""
 
-import ast
 import math
-import operator
-import textwrap
 
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
 from fmu_harness import Instance
+from tree_walk import walk
 from pptc.cli import main
 from pptc.plant import (ControllabilityLoss, DescriptionError, HystereticPlant, StrictFeedbackModel, load_description,
                         parse_description)
@@ -84,23 +82,6 @@ def test_unit_gains_are_todays_code(data):
                 == StrictFeedbackModel(without).advance(0.3, [0.1] * n, 2.0, H, 3))
 
 
-_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-        ast.Pow: operator.pow}
-
-
-def _walk(node, env):
-    """Evaluate a checked tree by walking it (an independent reading of the expression)."""
-    if isinstance(node, ast.Constant):
-        return float(node.value)
-    if isinstance(node, ast.Name):
-        return math.pi if node.id == "pi" else env[node.id]
-    if isinstance(node, ast.BinOp):
-        return _OPS[type(node.op)](_walk(node.left, env), _walk(node.right, env))
-    if isinstance(node, ast.UnaryOp):
-        value = _walk(node.operand, env)
-        return -value if isinstance(node.op, ast.USub) else value
-    fn = abs if node.func.id == "abs" else getattr(math, node.func.id)
-    return fn(_walk(node.args[0], env))
 
 
 @pytest.mark.parametrize("data", [
@@ -121,9 +102,9 @@ def test_generated_code_with_gains_is_equation_1(data):
         t, aleph = float(rng.uniform(0, 50)), float(rng.normal(scale=30))
         env = {**desc.parameters, **{f"x{i + 1}": xi for i, xi in enumerate(x)}, "t": t}
         nxt = x[1:] + [aleph]
-        want = [_walk(f[i], env) + _walk(g[i], env) * nxt[i] + _walk(tau[i], env) for i in range(n)]
+        want = [walk(f[i], env) + walk(g[i], env) * nxt[i] + walk(tau[i], env) for i in range(n)]
         assert model.rhs(t, x, aleph) == pytest.approx(want, rel=1e-13, abs=1e-13)
-        assert model.gains(t, x) == pytest.approx([_walk(gi, env) for gi in g], rel=1e-15)
+        assert model.gains(t, x) == pytest.approx([walk(gi, env) for gi in g], rel=1e-15)
         signs = [math.copysign(1.0, v) for v in model.gains(t, x)]
         h, substeps = float(rng.choice([1e-3, 2.5e-4])), int(rng.integers(1, 4))
         assert model.checked_advance(signs)(t, x, aleph, h, substeps) == rk4_advance_generic(model.rhs, t, x, aleph,
