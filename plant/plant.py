@@ -104,7 +104,9 @@ class HystereticPlant:
     def aleph_for(self, v: float) -> float:
         """aleph that holding ``v`` would give, without committing the move."""
         h = self.hysteresis
-        return backlash_move(h.v, h.aleph, self.applied_for(v), h.params)
+        if self.limiter is not None:
+            v = self.limiter.preview(v, self.t)
+        return backlash_move(h.v, h.aleph, v, h.params)
 
     def set_input(self, v: float) -> float:
         """Hold a new input ``v``: after the actuator limits, if any, aleph jumps by the exact update.

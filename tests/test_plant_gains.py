@@ -155,11 +155,14 @@ def _build(tmp_path, data: dict, fmi=2):
 
 
 def test_the_fmu_reports_a_controllability_loss_and_discards_the_step(tmp_path):
+    """One RK4 substep per step: the loss is found at the start of the first step whose start has
+    g_2 = 1 - x1 <= 0; the message names g_2, that time and that x; the step is discarded."""
     fmu = _build(tmp_path, {**CROSSING, "parameters": {}})
     with Instance(fmu, "crossing") as plant:
         plant.set({"v": 1.0 / 3.1635})
-        status = None
+        status, history = None, []
         for k in range(20000):
+            history.append(plant.get(["x1", "x2"]))
             try:
                 plant.fmu.doStep(k * H, H)
             except FMICallException as exc:
@@ -168,9 +171,11 @@ def test_the_fmu_reports_a_controllability_loss_and_discards_the_step(tmp_path):
         assert status == 2     # fmi2Discard
         errors = [r.message for r in plant.log.records if r.status >= 3]
         assert len(errors) == 1, errors
-        x1, x2 = plant.get(["x1", "x2"])
-        assert "controllability lost: input gain g_2 = " in errors[0] and f"x1 = {x1:.9g}" not in errors[0]
-        assert f"step from t = {k * H:.9g} s discarded" in errors[0] and 1.0 - x1 > 0.0   # the step's start state
+        x1, x2 = history[-1]
+        assert 1.0 - x1 <= 0.0 < 1.0 - history[-2][0]
+        assert errors[0].startswith("controllability lost: input gain g_2 = ")
+        assert f"at t = {k * H:.9g} s (x1 = {x1:.9g}, x2 = {x2:.9g})" in errors[0]
+        assert errors[0].endswith(f"step from t = {k * H:.9g} s discarded")
 
 
 def test_the_fmu_refuses_a_zero_gain_at_initialization(tmp_path):
