@@ -75,7 +75,7 @@ MECHANISMS = [
                 f"        self._evaluate = None\n        self._step = {_GENERIC_THETA}\n")]),
     Mechanism("plant codegen", "plant/codegen.py advance_source (plant/models.py, plant/plant.py)",
               "the plant's RK4 with the right-hand side written in", "command",
-              [("plant/plant.py", '        advance = getattr(self.model, "advance", None)\n',
+              [("plant/plant.py", '        advance = self._advance\n',
                 "        advance = None\n")]),
     Mechanism("rows through orjson", "pptc/results/rowformat.py ORJSON_MATCHES_REPR",
               "result rows formatted by orjson (repr's digits in compiled code), not repr", "command",
