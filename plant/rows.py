@@ -64,7 +64,8 @@ def strict_feedback(source, key: str, rows: list, states: set) -> None:
         beyond = sorted((expr.names & states) - {f"x{j}" for j in range(1, k + 1)}, key=lambda s: int(s[1:]))
         if beyond:
             also = " and t" if key == "g" else ""
-            gain = (f"; a gain on x{k + 1} goes in the key g (g_{k}, default 1)" if key == "f" else "")
+            gain = (f"; a gain on x{k + 1} goes in the key g (g_{k}, default 1)"
+                    if key == "f" and f"x{k + 1}" in beyond else "")
             raise DescriptionError(source, f"{key}[{i}] ({key}_{k})",
                                    f"uses {', '.join(beyond)}: {key}_{k} may depend on {states_up_to(k)}{also} "
                                    f"(row {k} of {n} is x{k}' = f_{k} + g_{k}*x{k + 1} + tau_{k}, eq. 1){gain}")
@@ -85,7 +86,7 @@ def check_start_gains(source, gains, t0: float, x0) -> None:
                                             f"parameters ({exc})") from None
     for i, value in enumerate(values):
         if not value == value or value == 0.0 or abs(value) == float("inf"):
-            raise DescriptionError(source, f"g[{i}] ({'g'}_{i + 1})",
+            raise DescriptionError(source, f"g[{i}] (g_{i + 1})",
                                    f"is {value} at t = {t0:g} with x0 and the default parameters: every input "
                                    f"gain must be non-zero (and finite) at the start, or the plant is not "
                                    f"controllable there")
