@@ -229,8 +229,8 @@ def _limits(source, data) -> dict:
     try:
         check_limits(limits)
     except ValueError as exc:
-        key = next((k for k in reversed(LIMIT_KEYS) if f"parameter {k} " in str(exc)), "")
-        raise DescriptionError(source, key, str(exc).removeprefix(f"parameter {key} ")) from None
+        key = next((k for k in reversed(LIMIT_KEYS) if f"actuator limit {k} " in str(exc)), "")
+        raise DescriptionError(source, key, str(exc).removeprefix(f"actuator limit {key} ")) from None
     return limits
 
 

@@ -36,12 +36,12 @@ def check_limits(limits: dict) -> None:
         if key not in LIMIT_KEYS:
             raise ValueError(f"unknown actuator limit {key!r} (known: {', '.join(LIMIT_KEYS)})")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"parameter {key} must be a finite number, got {value!r}")
+            raise ValueError(f"actuator limit {key} must be a finite number, got {value!r}")
     if "v_min" in limits and "v_max" in limits and not limits["v_min"] < limits["v_max"]:
-        raise ValueError(f"parameter v_max must be > v_min, got v_min = {limits['v_min']}, "
+        raise ValueError(f"actuator limit v_max must be > v_min, got v_min = {limits['v_min']}, "
                          f"v_max = {limits['v_max']}")
     if "v_rate_max" in limits and not limits["v_rate_max"] > 0:
-        raise ValueError(f"parameter v_rate_max must be > 0, got {limits['v_rate_max']}")
+        raise ValueError(f"actuator limit v_rate_max must be > 0, got {limits['v_rate_max']}")
 
 
 class ActuatorLimiter:

@@ -199,8 +199,10 @@ def test_scenario_plants_with_gains_load():
     assert g(0.0, [0.0, 0.0, 0.0]) == [1.0, 1.5, 2.0] and g(0.0, [math.pi, -math.pi / 2, 0.0]) == [1.0, 0.5, 1.0]
 
 
-def _hand_written_arm(tmp_path):
-    """The fixture tests/fmus_by_hand/pptc_hand_arm.py built with pythonfmu into ``tmp_path``."""
+@pytest.fixture(scope="module")
+def arm_fmus(tmp_path_factory):
+    """scenarios/plants/arm_limited.toml (gain 1/(m l^2), units, limits) built by pptc, the same model written by
+    hand with pythonfmu (tests/fmus_by_hand/pptc_hand_arm.py), and the order-2 controller FMU."""
     import sys
     from pathlib import Path
 
@@ -208,32 +210,49 @@ def _hand_written_arm(tmp_path):
 
     from pptc.build.unload_hook import disable_unload_hook
 
+    out = tmp_path_factory.mktemp("arm_fmus")
+    arm = Path(__file__).resolve().parent.parent / "scenarios" / "plants" / "arm_limited.toml"
+    assert main(["build", "--plant", str(arm), "--only", "PptcControllerN2", "--out", str(out), "--quiet"]) == 0
     saved = list(sys.path)
     try:
-        path = Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmus_by_hand" / "pptc_hand_arm.py", dest=tmp_path,
+        hand = Path(FmuBuilder.build_FMU(Path(__file__).parent / "fmus_by_hand" / "pptc_hand_arm.py", dest=out,
                                          needsExecutionTool=False))
     finally:
         sys.path[:] = saved
-    disable_unload_hook(path)
-    return path
+    disable_unload_hook(hand)
+    return {"ours": out / "ArmPlantLimited.fmu", "hand": hand, "controller": out / "PptcControllerN2.fmu"}
 
 
-def test_the_arm_from_its_description_is_the_arm_written_by_hand(tmp_path):
-    """scenarios/plants/arm_limited.toml (gain 1/(m l^2), units, limits) against the same model written by
-    hand with pythonfmu, in closed loop with the order-2 controller FMU: x to 1e-12."""
-    from pathlib import Path
+def test_the_arm_from_its_description_is_the_arm_written_by_hand(arm_fmus):
+    """Open loop, a command that hits both ends of the range and the rate limit: x to 1e-12."""
+    t = H * np.arange(6000)
+    v = 2.5 * np.sin(2.0 * t) + 0.8 * np.sign(np.sin(9.0 * t))
+    runs = []
+    for name in ("ours", "hand"):
+        with Instance(arm_fmus[name], name) as plant:
+            vr_v, vr = plant.vr(["v"]), plant.vr(["x1", "x2", "v_applied"])
+            rows = []
+            for k, vk in enumerate(v):
+                plant.fmu.setReal(vr_v, [float(vk)])
+                plant.fmu.doStep(k * H, H)
+                rows.append(plant.fmu.getReal(vr))
+        runs.append(np.array(rows))
+    ours, hand = runs
+    assert np.max(np.abs(ours[:, :2] - hand[:, :2])) <= 1e-12 and np.max(np.abs(ours[:, 0])) > 0.1
+    applied = hand[:, 2]    # after each step the hand-written FMU shows the value it applied
+    assert np.sum(applied == 1.5) > 100 and np.sum(applied == -1.5) > 100
+    assert np.sum(np.isclose(np.abs(np.diff(applied)), 50.0 * H, rtol=1e-9, atol=0.0)) > 100
 
+
+def test_the_arm_in_closed_loop_is_the_arm_written_by_hand(arm_fmus):
+    """Closed loop with the order-2 controller FMU (the design of scenarios/arm-limited.toml): x to 1e-12."""
     from fmu_harness import closed_loop
 
-    arm = Path(__file__).resolve().parent.parent / "scenarios" / "plants" / "arm_limited.toml"
-    out = tmp_path / "fmus"
-    assert main(["build", "--plant", str(arm), "--only", "PptcControllerN2", "--out", str(out), "--quiet"]) == 0
-    design = {"k1": 2.0, "k2": 2.0, "r1": 1.0, "r2": 1.2, "iota_c": 12.654, "yr_amplitude": 0.5}
+    design = {"k1": 20.0, "k2": 80.0, "r1": 5.0, "r2": 5.0, "iota_c": 12.654, "yr_amplitude": 0.5}
     runs = []
-    for plant_fmu in (out / "ArmPlantLimited.fmu", _hand_written_arm(tmp_path)):
-        with Instance(plant_fmu, "arm") as plant, Instance(out / "PptcControllerN2.fmu", "ctrl", design) as ctrl:
-            runs.append(np.array(closed_loop(plant, ctrl, 2, H, 3000)))
+    for name in ("ours", "hand"):
+        with Instance(arm_fmus[name], name) as plant, Instance(arm_fmus["controller"], "ctrl", design) as ctrl:
+            runs.append(np.array(closed_loop(plant, ctrl, 2, H, 5000)))
     ours, hand = runs
-    assert np.max(np.abs(ours[:, 1:3] - hand[:, 1:3])) <= 1e-12     # x1, x2
+    assert np.max(np.abs(ours[:, 1:3] - hand[:, 1:3])) <= 1e-12 and np.max(np.abs(ours[:, 1])) > 0.4   # x1, x2
     assert np.max(np.abs(ours[:, 3] - hand[:, 3])) <= 1e-9          # v (the controller's, from those x)
-    assert np.max(np.abs(ours[:, 3])) > 3.0 and np.max(np.abs(ours[:, 1])) > 0.1   # the limits were reached

@@ -91,6 +91,7 @@ def test_limit_errors_at_build_name_the_key(changes, where, message):
 
 
 def _build(tmp_path, fmi=2, name="Limited2", extra=""):
+    tmp_path.mkdir(parents=True, exist_ok=True)
     path = tmp_path / f"{name}.toml"
     path.write_text(f'name = "{name}"\nf = ["0", "-x1 - x2"]\nv_min = -2.0\nv_max = 3.0\nv_rate_max = 50.0\n{extra}')
     assert main(["build", "--plant", str(path), "--out", str(tmp_path / "fmus"), "--quiet", "--fmi", str(fmi)]) == 0
@@ -157,7 +158,7 @@ def test_limits_are_checked_at_initialization(tmp_path, start, named):
         with pytest.raises(FMICallException):
             inst.initialize(start)
         errors = [r.message for r in inst.log.records if r.status >= 3]
-        assert len(errors) == 1 and f"parameter {named} must" in errors[0] and "\n" not in errors[0], errors
+        assert errors[0].startswith(f"invalid parameter: actuator limit {named} must") and "\n" not in errors[0], errors
 
 
 def test_a_plant_without_limits_has_no_limit_variables(tmp_path):
@@ -171,13 +172,13 @@ def test_a_plant_without_limits_has_no_limit_variables(tmp_path):
 def test_the_fmi3_fmu_limits_as_the_fmi2_one(tmp_path):
     from fmpy import simulate_fmu
 
-    t = H * np.arange(801)
+    t = H * np.arange(2501)
     signal = np.array(list(zip(t, _command(t))), dtype=[("time", np.float64), ("v", np.float64)])
     results = []
     for fmi in (2, 3):
         fmu = _build(tmp_path / f"fmi{fmi}", fmi)
         assert validate_fmu(str(fmu)) == []
-        res = simulate_fmu(str(fmu), stop_time=0.8, step_size=H, output_interval=H, input=signal,
+        res = simulate_fmu(str(fmu), stop_time=2.5, step_size=H, output_interval=H, input=signal,
                            output=["v_applied", "x1", "x2"])
         results.append(np.column_stack([res[c] for c in ("v_applied", "x1", "x2")]))
     assert np.array_equal(results[0], results[1]) and math.isfinite(results[0].sum())

@@ -73,7 +73,9 @@ def test_inspect_shows_the_units(tmp_path, monkeypatch, capsys):
     assert {v["name"]: v["unit"] for v in info["variables"]} == WANT
     assert main(["inspect", str(ARM), "--causality", "output"]) == 0
     table = capsys.readouterr().out
-    header, rows = table.split("-\n")[0].splitlines()[-1], table.split("-\n")[-1].splitlines()[:-1]
-    at = header.index("unit")
+    lines = table.splitlines()
+    rule = next(i for i, line in enumerate(lines) if line and set(line) == {"-"})
+    header, rows = lines[rule - 1], lines[rule + 1:-1]
+    at = header.index(" unit ") + 1
     units = {row.split()[0]: row[at:].split()[0] for row in rows}
     assert units == {"x1": "rad", "x2": "rad/s", "y": "rad", "aleph": "N.m", "v_applied": "N.m"}

@@ -18,7 +18,7 @@ class PptcHandArm(Fmi2Slave):
         self.x1 = self.x2 = self.aleph = self.v_applied = 0.0
         self.m, self.l, self.b, self.grav = 1.0, 0.5, 0.1, 9.81
         self.hbar, self.iota, self.Lambda = 1.0, 3.1635, 0.345
-        self.v_min, self.v_max, self.v_rate_max = -3.0, 3.0, 100.0
+        self.v_min, self.v_max, self.v_rate_max = -1.5, 1.5, 50.0
         self.max_substep = 1e-3
         self.previous = None           # (applied, t) of the previous communication point
         self.memory_v = 0.0            # the hysteresis' last input
