@@ -68,7 +68,8 @@ def strict_feedback(source, key: str, rows: list, states: set) -> None:
                     if key == "f" and f"x{k + 1}" in beyond else "")
             raise DescriptionError(source, f"{key}[{i}] ({key}_{k})",
                                    f"uses {', '.join(beyond)}: {key}_{k} may depend on {states_up_to(k)}{also} "
-                                   f"(row {k} of {n} is x{k}' = f_{k} + g_{k}*x{k + 1} + tau_{k}, eq. 1){gain}")
+                                   f"(row {k} of {n} of the strict-feedback form, eq. 1: x{k}' = f_{k} + g_{k}*x{k + 1} + "
+                                   f"tau_{k}){gain}")
 
 
 def is_unit_gain(expr) -> bool:

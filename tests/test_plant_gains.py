@@ -54,13 +54,16 @@ def test_gain_errors_name_the_key(data, where, message):
     (["0", "0.5*cos(x1)*x3", "0"], "f[1] (f_2)", "uses x3", "f_2 may depend on x1..x2 only ("),
 ])
 def test_a_state_beyond_the_row_points_to_the_gains(f, where, used, allowed):
-    """A term in x_(i+1) in f_i is what g_i is for: the message says so, and does not call the plant
-    "not strict-feedback" (it is one, with a gain); "x1..x1" is "x1 only"."""
+    """A term in x_(i+1) in f_i is what g_i is for: the message says so and shows the row of the
+    strict-feedback form with its gain (the plant is one), rather than only "strict-feedback form";
+    "x1..x1" is "x1 only"."""
     with pytest.raises(DescriptionError) as info:
         parse_description(_with(f=f), "my.toml")
     err = info.value
     assert err.where == where and used in err.problem and allowed in err.problem, str(err)
-    assert "key g" in err.problem and "strict-feedback" not in err.problem and "x1..x1" not in err.problem
+    k = int(where[-2])
+    assert f"the strict-feedback form, eq. 1: x{k}' = f_{k} + g_{k}*x{k + 1} + tau_{k})" in err.problem
+    assert f"a gain on x{k + 1} goes in the key g (g_{k}, default 1)" in err.problem and "x1..x1" not in err.problem
 
 
 @pytest.mark.parametrize("data", [
