@@ -44,7 +44,11 @@ def gain_signs(gains, t0: float, x0) -> tuple[float, ...]:
     ValueError
         If a g_i is 0 or not finite there (naming it, the time and the state).
     """
-    values = gains(t0, list(x0))
+    try:
+        values = gains(t0, list(x0))
+    except (ArithmeticError, ValueError) as exc:    # a division by zero, a math domain error
+        raise ValueError(f"input gains cannot be evaluated at the start t = {t0:.9g} s (x = {list(x0)}): "
+                         f"{type(exc).__name__}: {exc}") from None
     for i, value in enumerate(values, start=1):
         if not (value > 0.0 or value < 0.0) or abs(value) == float("inf"):
             states = ", ".join(f"x{j} = {xj:.9g}" for j, xj in enumerate(x0, start=1))

@@ -82,7 +82,7 @@ def check_start_gains(source, gains, t0: float, x0) -> None:
     """Each g_i at (``t0``, ``x0``) must be a non-zero finite number (``gains(t, x) -> list``)."""
     try:
         values = gains(t0, list(x0))
-    except (ValueError, ZeroDivisionError, OverflowError) as exc:
+    except (ArithmeticError, ValueError) as exc:    # a division by zero, a math domain error
         raise DescriptionError(source, "g", f"cannot be evaluated at t = {t0:g} with x0 and the default "
                                             f"parameters ({exc})") from None
     for i, value in enumerate(values):

@@ -259,3 +259,13 @@ def test_the_arm_in_closed_loop_is_the_arm_written_by_hand(arm_fmus):
     ours, hand = runs
     assert np.max(np.abs(ours[:, 1:3] - hand[:, 1:3])) <= 1e-12 and np.max(np.abs(ours[:, 1])) > 0.4   # x1, x2
     assert np.max(np.abs(ours[:, 3] - hand[:, 3])) <= 1e-9          # v (the controller's, from those x)
+
+
+def test_a_gain_that_cannot_be_evaluated_at_the_start_is_named():
+    desc = parse_description({"name": "Arm", "f": ["0", "-x2"], "g": ["1", "1/(m*l**2)"],
+                              "parameters": {"m": 1.0, "l": 0.5}})
+    with pytest.raises(ValueError, match=r"input gains cannot be evaluated at the start t = 0 s .*ZeroDivisionError"):
+        HystereticPlant(StrictFeedbackModel(desc, {"m": 0.0}))
+    with pytest.raises(DescriptionError, match=r"g: cannot be evaluated at t = 0 .*division by zero"):
+        parse_description({"name": "Arm", "f": ["0", "-x2"], "g": ["1", "1/(m*l**2)"],
+                           "parameters": {"m": 0.0, "l": 0.5}})
