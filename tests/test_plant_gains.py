@@ -269,3 +269,29 @@ def test_a_gain_that_cannot_be_evaluated_at_the_start_is_named():
     with pytest.raises(DescriptionError, match=r"g: cannot be evaluated at t = 0 .*division by zero"):
         parse_description({"name": "Arm", "f": ["0", "-x2"], "g": ["1", "1/(m*l**2)"],
                            "parameters": {"m": 0.0, "l": 0.5}})
+
+
+@pytest.mark.parametrize("scenario", ["arm.toml", "gains3.toml"])
+def test_the_gain_scenarios_run_in_closed_loop_in_fmi2_and_fmi3(tmp_path, monkeypatch, scenario):
+    """pptc run (the fmpy-based master) of the shipped scenarios with input gains, 3 s, FMI 2.0 and 3.0: status
+    ok, the funnel held, the same numbers."""
+    import csv
+    import json
+    from pathlib import Path
+
+    monkeypatch.setenv("PPTC_FMU_DIR", str(tmp_path / "fmus"))
+    source = Path(__file__).resolve().parent.parent / "scenarios" / scenario
+    text = source.read_text().replace('fmu = "plants/', f'fmu = "{source.parent}/plants/')
+    tables = {}
+    for fmi in (2, 3):
+        path = tmp_path / f"fmi{fmi}.toml"
+        path.write_text(text.replace("[experiment]\n", f"[experiment]\nfmi = {fmi}\n"))
+        out = tmp_path / f"run{fmi}"
+        assert main(["run", str(path), "--stop", "3", "--out", str(out), "--quiet", "--no-figures"]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["status"] == "ok" and summary["max_bound_ratio"] < 0.999
+        assert ("/fmi3/" in summary["fmus"]["plant"]) == (fmi == 3)
+        with open(out / "results.csv") as fh:
+            tables[fmi] = list(csv.DictReader(fh))
+    assert tables[2] == tables[3] and len(tables[2]) == 3001
+    assert max(abs(float(r["plant.x1"])) for r in tables[2]) > 0.2
