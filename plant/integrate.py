@@ -44,8 +44,9 @@ def rk4_advance(
     """Advance ``x' = rhs(t, x, aleph)`` from ``t0`` to ``t0 + h`` with aleph held.
 
     Dispatches to a hand-unrolled version for n = 2 and n = 3 (the same arithmetic in
-    the same order as :func:`rk4_advance_generic`, so bit-identical results, about 1.8x
-    faster) and to the generic one otherwise.
+    the same order as :func:`rk4_advance_generic`, so bit-identical results) and to the
+    generic one otherwise. The FMUs advance a description's plant by its generated RK4
+    (:func:`pptc.plant.codegen.advance_source`); this serves the in-process oracles.
     """
     n = len(x0)
     if n == 3:
