@@ -211,7 +211,7 @@ def test_instantiating_many_times_keeps_the_module_alive(fmus3):
 
     with zipfile.ZipFile(path) as z:
         tag = json.loads(z.read("resources/pptc_variant.json"))["source_hash"][:12]
-    module = sys.modules[f"pptcfmu_pptcreference_{tag}"]
+    module = sys.modules[f"pptcfmu_script_pptcreference_{tag}"]
     refs = sys.getrefcount(module.__dict__)
     for i in range(300):
         s = Slave3(path, f"r{i + 1}").init()

@@ -37,8 +37,8 @@ mode, paths, count = sys.argv[1], sys.argv[2].split(","), int(sys.argv[3])
 
 def unowned_refs(md):
     # references counted on the FMU script's namespace but held by no object (0 when exact); its
-    # module is pptcfmu_<model identifier lowercase>_<tag>
-    prefix = "pptcfmu_" + md.coSimulation.modelIdentifier.lower() + "_"
+    # module is pptcfmu_script_<model identifier lowercase>_<tag>
+    prefix = "pptcfmu_script_" + md.coSimulation.modelIdentifier.lower() + "_"
     (module,) = [m for n, m in sys.modules.items() if n.startswith(prefix)]
     held = sum(1 for r in gc.get_referrers(module.__dict__) for x in gc.get_referents(r) if x is module.__dict__)
     return sys.getrefcount(module.__dict__) - 1 - held

@@ -1,7 +1,8 @@
 """Build one FMU with pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0) from its variant.
 
 Each FMU ships, in its ``resources/``, every module under a name unique to the FMU's
-content (``pptcfmu_<module>_<hash>``; the hash covers the FMI version):
+content (``pptcfmu_<module>_<hash>``, the script ``pptcfmu_script_<name>_<hash>``; the hash covers the
+FMI version):
 
 - the script: ``fmus/fmi2_script.py`` (FMI 2.0, pythonfmu) or ``fmus/fmi3_script.py`` (FMI 3.0,
   pythonfmu3), which defines the FMU class from the next three;
@@ -108,7 +109,9 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
     tag = digest[:12]
     core = f"pptcfmu_{variant.package}_{tag}"
     modules = {role: f"pptcfmu_{src.stem}_{tag}" for role, src in _shipped_modules(variant, fmi).items()}
-    modules["script"] = f"pptcfmu_{variant.name.lower()}_{tag}"
+    # the script's own prefix: no FMU name (a description called "core" or "plant") can take the
+    # name of a module it ships (issue 24.4)
+    modules["script"] = f"pptcfmu_script_{variant.name.lower()}_{tag}"
     with tempfile.TemporaryDirectory(prefix="pptc_build_") as tmp:
         stage = Path(tmp)
         for role, src in _shipped_modules(variant, fmi).items():

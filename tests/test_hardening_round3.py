@@ -1,4 +1,4 @@
-"""Parameters that set the work or memory of a step are bounded before the run starts (issue 24.1)."""
+"""Hardening, round 3 (issue 24): bounded work before a run, FMU names that are the names of shipped modules."""
 
 from pathlib import Path
 
@@ -35,3 +35,29 @@ def test_pptc_run_with_a_huge_mtn_order_is_one_line_and_exit_2(tmp_path, built_f
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "m (MTN order) = 200" in err and f"at most {MAX_WEIGHTS}" in err
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmu_names_that_are_the_names_of_shipped_modules_build_working_fmus(tmp_path, fmi):
+    """A description named like a module the FMU ships (``core``, ``plant``, ``plant_fmu``; issue
+    24.4: "No child class of Fmi2Slave found") and a reference table named ``reference`` or ``core``
+    build, validate and run through fmpy."""
+    from fmpy import simulate_fmu
+    from fmpy.validation import validate_fmu
+
+    from pptc.build import build_description, build_reference_table
+
+    out = tmp_path / "fmus"
+    for name in ("core", "plant", "Plant", "plant_fmu"):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(f'name = "{name}"\nf = ["0", "-x2"]\nx0 = [0, 1]\n')
+        fmu = build_description(path, out, log=lambda *_: None, fmi=fmi)
+        assert validate_fmu(str(fmu)) == []
+        res = simulate_fmu(str(fmu), stop_time=0.1, step_size=1e-3)
+        assert res["x2"][-1] == pytest.approx(2.718281828459045 ** -0.1, rel=1e-9), name
+    table = tmp_path / "t.csv"
+    table.write_text("time,value\n0,0\n1,1\n")
+    for name in ("reference", "core"):
+        fmu, _ = build_reference_table(table, name, tmp_path / f"ref-{name}", fmi=fmi)
+        res = simulate_fmu(str(fmu), stop_time=0.5, step_size=1e-2)
+        assert res["yr"][-1] == pytest.approx(0.5), name
