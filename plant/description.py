@@ -62,10 +62,11 @@ HYSTERESIS_KEYS = ("hbar", "iota", "Lambda", "aleph0")
 _IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}\Z")
 _PARAMETER = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,63}\Z")
 
-RESERVED_NAMES = frozenset({"t", "aleph", "v", "y", "max_substep", *HYSTERESIS_KEYS, "v0", *LIMIT_KEYS, "v_applied",
+RESERVED_NAMES = frozenset({"t", "time", "aleph", "v", "y", "max_substep", *HYSTERESIS_KEYS, "v0", *LIMIT_KEYS, "v_applied",
                             *FUNCTIONS, *CONSTANTS})
 """Names a ``[parameters]`` entry cannot take (besides ``x<i>`` and ``x<i>_0``): they are
-variables, functions or FMU parameters of their own."""
+variables, functions or FMU parameters of their own (``time``: the FMI 3.0 FMU's independent
+variable)."""
 
 
 @dataclass(frozen=True)

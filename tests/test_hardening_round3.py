@@ -61,3 +61,13 @@ def test_fmu_names_that_are_the_names_of_shipped_modules_build_working_fmus(tmp_
         fmu, _ = build_reference_table(table, name, tmp_path / f"ref-{name}", fmi=fmi)
         res = simulate_fmu(str(fmu), stop_time=0.5, step_size=1e-2)
         assert res["yr"][-1] == pytest.approx(0.5), name
+
+
+def test_a_plant_parameter_named_time_is_refused_at_the_description(tmp_path):
+    """An FMI 3.0 FMU has its own variable ``time``: a parameter of that name gave two variables
+    called time (fmpy's validation: "not unique"; issue 24.5)."""
+    from pptc.plant import DescriptionError, parse_description
+
+    with pytest.raises(DescriptionError) as info:
+        parse_description({"name": "P", "f": ["0", "-time*x2"], "parameters": {"time": 1.0}}, "p.toml")
+    assert info.value.where == "parameters.time" and "reserved" in str(info.value)
