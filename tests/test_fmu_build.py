@@ -123,8 +123,8 @@ def test_cli_build_and_errors(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
     assert main(["build", "--out", str(tmp_path / "file")]) == 2
     capsys.readouterr()
-    assert main(["build", "--out", str(tmp_path), "--fmi", "3", "--only", "PptcPlantExample2"]) == 0
-    assert (tmp_path / "fmi3" / "PptcPlantExample2.fmu").is_file()      # more in tests/test_fmi3_build.py
+    assert main(["build", "--out", str(tmp_path / "three"), "--fmi", "3", "--only", "PptcPlantExample2"]) == 0
+    assert (tmp_path / "three" / "PptcPlantExample2.fmu").is_file()      # more in tests/test_fmi3_build.py
 
 
 def test_fmus_need_nothing_from_the_project(built_fmus, tmp_path):

@@ -152,9 +152,9 @@ def _build(tmp_path, data: dict, fmi=2):
         lines += [f"{k} = {v!r}".replace("'", '"') for k, v in data[table].items()]
     path = tmp_path / f"{data['name']}.toml"
     path.write_text("\n".join(lines) + "\n")
-    out = tmp_path / "fmus"
+    out = tmp_path / f"fmus{fmi}"           # --out names the folder, FMI 3.0 too
     assert main(["build", "--plant", str(path), "--out", str(out), "--quiet", "--fmi", str(fmi)]) == 0
-    return (out / f"{data['name']}.fmu") if fmi == 2 else (out / "fmi3" / f"{data['name']}.fmu")
+    return out / f"{data['name']}.fmu"
 
 
 def test_the_fmu_reports_a_controllability_loss_and_discards_the_step(tmp_path):

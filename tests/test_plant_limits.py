@@ -95,7 +95,7 @@ def _build(tmp_path, fmi=2, name="Limited2", extra=""):
     path = tmp_path / f"{name}.toml"
     path.write_text(f'name = "{name}"\nf = ["0", "-x1 - x2"]\nv_min = -2.0\nv_max = 3.0\nv_rate_max = 50.0\n{extra}')
     assert main(["build", "--plant", str(path), "--out", str(tmp_path / "fmus"), "--quiet", "--fmi", str(fmi)]) == 0
-    return tmp_path / "fmus" / ("fmi3" if fmi == 3 else "") / f"{name}.fmu"
+    return tmp_path / "fmus" / f"{name}.fmu"        # --out names the folder, FMI 3.0 too
 
 
 def _drive(inst, v, k0=0):

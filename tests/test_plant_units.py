@@ -53,7 +53,7 @@ def test_units_follow_their_variables():
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_units_are_in_the_model_description(tmp_path, fmi):
     assert main(["build", "--plant", str(ARM), "--out", str(tmp_path), "--quiet", "--fmi", str(fmi)]) == 0
-    fmu = tmp_path / ("fmi3" if fmi == 3 else "") / "ArmPlantLimited.fmu"
+    fmu = tmp_path / "ArmPlantLimited.fmu"          # --out names the folder, FMI 3.0 too
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(str(fmu))
     got = {v.name: v.unit for v in md.modelVariables if v.name != "time"}

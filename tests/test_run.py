@@ -226,6 +226,9 @@ def test_shipped_studies_are_valid(path):
     from pptc.config.study import load_study
 
     study = load_study(path, BUILTIN)
+    if path.name == "study-arm-max-step.toml":      # a step scan only (--find-max-step), over 20 s
+        assert not study.blocks and study.stop == 20.0 and study.criteria
+        return
     assert study.blocks and study.stop == 50.0
     expected = {"study-example4-gains.toml": 27}.get(path.name, 20)   # points as the file's axes give them
     assert len(study.points(lambda p: 1.0)) == expected
