@@ -10,9 +10,9 @@ process (``time.process_time``), with and without it, interleaved, medians of N 
 - **kept columns** (``pptc.results.writer.ResultsWriter(keep=...)``): writing Example 1's 50,001
   rows while keeping the analysis columns, against writing them without and reading the same
   columns back from results.csv (``read_columns``) as a run without the mechanism does;
-- **observer one sum** (``pptc.runner.observer.Observer.row_holds_connections``): the second sum
-  over the connected values at every point that the flag saves (Example 1: 4 connected values),
-  50,001 times;
+- **observer one sum** (``Observer.row_holds_connections``, removed in b6a1abf for what this
+  measured): the second sum over the connected values at every point that the flag saved
+  (Example 1: 4 connected values), 50,001 times;
 - **plant codegen** (``plant/codegen.advance_source``): Example 1's plant advanced 50,000 steps of
   1 ms by its generated RK4, against the generic ``rk4_advance`` with the generated right-hand side.
 
