@@ -71,3 +71,36 @@ def test_a_plant_parameter_named_time_is_refused_at_the_description(tmp_path):
     with pytest.raises(DescriptionError) as info:
         parse_description({"name": "P", "f": ["0", "-time*x2"], "parameters": {"time": 1.0}}, "p.toml")
     assert info.value.where == "parameters.time" and "reserved" in str(info.value)
+
+
+def test_no_file_of_a_run_a_plot_or_a_compare_is_written_through_a_link(tmp_path, built_fmus):
+    """Links planted in the folders (issue 24.3: the run overwrote a link's target outside its folder,
+    without --force; plot and compare wrote their PNGs and compare.csv through links): each file
+    replaces the link, and no target outside changes."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+
+    def plant(folder, names):
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in names:
+            target = outside / f"{folder.name}-{name.lstrip('.')}"
+            target.write_text("keep")
+            (folder / name).symlink_to(target)
+
+    run = tmp_path / "run"
+    plant(run, ["scenario.toml", "provenance.json", ".provenance.json.tmp"])
+    assert main(["run", str(SCENARIOS / "example2.toml"), "--stop", "0.3", "--out", str(run), "--quiet"]) == 0
+    assert main(["run", str(SCENARIOS / "example2.toml"), "--stop", "0.3", "--out", str(tmp_path / "run2"),
+                 "--quiet", "--no-figures"]) == 0
+    for p in run.glob("*.png"):                     # plot writes into the run folder
+        p.unlink()
+    plant(run, ["tracking.png", "error_funnel.png"])
+    assert main(["plot", str(run)]) == 0
+    compare = tmp_path / "compare"
+    plant(compare, ["compare.csv", "compare.png"])
+    assert main(["compare", str(run), str(tmp_path / "run2"), "--out", str(compare)]) == 0
+    assert sorted(p.read_text() for p in outside.iterdir()) == ["keep"] * 7
+    for folder, name in [(run, "scenario.toml"), (run, "provenance.json"), (run, "tracking.png"),
+                         (run, "error_funnel.png"), (compare, "compare.csv"), (compare, "compare.png")]:
+        assert (folder / name).is_file() and not (folder / name).is_symlink(), name
+    assert (run / "provenance.json").read_text().startswith("{")

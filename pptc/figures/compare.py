@@ -8,10 +8,12 @@ RBF), or ``<run>: <loop>`` when runs of several loops are given.
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
 from ..errors import OutputError, RunFolderError
+from ..results.files import save_figure, write_file
 from .replot import analysis_of, load_for_figures
 from .run_figures import FORMATS, legend_above, thin, with_unit
 
@@ -78,8 +80,9 @@ def compare(run_dirs, out_dir, fmt="png") -> tuple[list[list[str]], list[Path]]:
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        with open(out_dir / "compare.csv", "w", encoding="utf-8", newline="") as f:
-            csv.writer(f, lineterminator="\n").writerows(rows)
+        text = io.StringIO()
+        csv.writer(text, lineterminator="\n").writerows(rows)
+        write_file(out_dir / "compare.csv", text.getvalue())
     except OSError as exc:
         raise OutputError(f"cannot write: {exc.strerror or exc}", out_dir) from None
     figure = out_dir / f"compare.{fmt}"
@@ -141,7 +144,7 @@ def _draw(runs, loops, labels, figure: Path) -> None:
     ax_y.set_title("Output y against the reference $y_r$ (dotted)", loc="left")
     ax_y.set_xlabel("time (s)")
     fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.07, hspace=0.3)
-    fig.savefig(figure, dpi=110)
+    save_figure(fig, figure, dpi=110)
 
 
 def _overlay(run, sig, label, c, ax_e, ax_v, ax_y) -> None:

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import layout
+from ..results.files import save_figure
 
 __all__ = ["write_figures", "MAX_POINTS", "FIGURES", "FORMATS", "with_unit", "legend_above", "thin", "units_of"]
 
@@ -101,7 +102,7 @@ class _Page:
         fig.subplots_adjust(left=0.13, right=0.97, top=0.91, bottom=0.12, hspace=0.12)
         layout.fit(fig, [h for h in self.headings if h[0].figure is fig])
         self.headings = [h for h in self.headings if h[0].figure is not fig]
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, self.fmt, dpi=110)
         self.written.append(path)
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from ..results.files import save_figure
+
 __all__ = ["write_scan_figure", "SCAN_LABELS"]
 
 SCAN_LABELS = {"max_bound_ratio": "max |e1| / band edge", "max_abs_v": "max |v|", "max_abs_aleph": "max |aleph|",
@@ -81,5 +83,5 @@ def write_scan_figure(path: Path, result: dict) -> Path:
                fontsize="small", frameon=False)           # outside the plot area: off the data
     axes[-1, 0].set_xlabel("communication step (s)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return Path(path)

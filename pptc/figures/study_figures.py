@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..results.files import save_figure
+
 __all__ = ["write_sweep_figures", "write_scatter_figure", "correlation", "SCATTER_METRICS"]
 
 SCATTER_METRICS = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "v_total_variation_per_s",
@@ -83,7 +85,7 @@ def write_scatter_figure(path: Path, study, block, rows: list[dict]) -> Path | N
     fig.legend(list(handles.values()), list(handles), loc="outside upper right", ncols=3, fontsize="small",
                frameon=False)
     fig.suptitle(f"{study.name}: {block.name}, {len(rows)} draws", x=0.02, ha="left", fontsize="medium")
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return Path(path)
 
 
@@ -138,7 +140,7 @@ def _distribution(path: Path, study, rows) -> Path | None:
            title=f"{study.name}: distribution over {ratios.size} points")
     ax.legend(loc="best")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return Path(path)
 
 
@@ -163,7 +165,7 @@ def write_sweep_figures(out_dir: Path, study, rows: list[dict]) -> list[Path]:
         ax.legend(loc="best", fontsize=8)
         fig.tight_layout()
         path = Path(out_dir) / f"funnel_{block.name}.png"
-        fig.savefig(path, dpi=110)
+        save_figure(fig, path, dpi=110)
         written.append(path)
     written.append(_distribution(Path(out_dir) / "max_bound_ratio_distribution.png", study, rows))
     return [p for p in written if p is not None]

@@ -26,6 +26,8 @@ import platform
 import sys
 from pathlib import Path
 
+from .files import write_file
+
 __all__ = ["write_provenance", "scenario_toml", "versions", "sha256", "PROVENANCE_FILES"]
 
 PROVENANCE_FILES = ("scenario.toml", "provenance.json")
@@ -218,7 +220,5 @@ def write_provenance(out_dir, scenario, sim, command=None) -> None:
         "analysis": [{"label": a.label, "min_frequency_hz": a.min_frequency_hz, "signals": dict(a.signals)}
                      for a in scenario.analysis],
     }
-    (out_dir / "scenario.toml").write_text(scenario_toml(scenario), encoding="utf-8")
-    tmp = out_dir / ".provenance.json.tmp"
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, out_dir / "provenance.json")
+    write_file(out_dir / "scenario.toml", scenario_toml(scenario))
+    write_file(out_dir / "provenance.json", json.dumps(data, indent=1, allow_nan=False) + "\n")

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import EXIT_CODES, EXIT_USAGE
+from .files import write_file
 
 __all__ = ["RunSummary", "LOOP_METRICS", "STREAMED_METRICS", "SWEEP_COLUMNS", "STATUSES", "write_json_atomic",
            "text_summary", "sweep_values"]
@@ -132,18 +132,9 @@ def sweep_values(summary: dict) -> dict:
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
-    """Write JSON to a temporary file beside ``path``, then rename it over ``path``."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n")
-        os.replace(tmp, path)
-    finally:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+    """Write JSON as a new file renamed over ``path`` (:func:`pptc.results.files.write_file`: never
+    through a link)."""
+    write_file(Path(path), json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n")
 
 
 def _json_default(value):

@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 from ..config.study import Point, Study
+from ..results.files import write_file
 from .check import check_parameters
 from .points import finished, point_spec
 from .pool import execute
@@ -228,7 +229,7 @@ def find_max_step(study: Study, out_dir: Path, quiet: bool = False, log=print, w
 
         written.append(write_scan_figure(out_dir / "max_step.png", result))
     result["written"] = ["max_step.json"] + [Path(w).name for w in written]
-    (out_dir / "max_step.json").write_text(json.dumps(result, indent=2))
+    write_file(out_dir / "max_step.json", json.dumps(result, indent=2))
     return result
 
 

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ..config.criteria import unmet_criteria
+from ..results.files import write_file
 from ..results.summary import sweep_values
 
 __all__ = ["PointSpec", "point_spec", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
@@ -160,7 +161,7 @@ def _record(spec: PointSpec, work: Path, code: int, message: str, killed: bool) 
     if killed:
         summary.update(status="timed_out", message=f"killed: still running {KILL_MARGIN_S:g} s after its time "
                                                    f"limit of {spec.time_limit:g} s")
-    done.write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    write_file(done, json.dumps(summary, indent=2))
     if not spec.keep_results:
         (work / "results.csv").unlink(missing_ok=True)
 

@@ -20,6 +20,7 @@ metric per point (with ``criteria_held`` and ``criteria_failed`` when the study 
 from __future__ import annotations
 
 import csv
+import io
 import os
 import shutil
 import sys
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config.study import Study
+from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
 from .check import check_parameters
 from .points import clean_stale, point_spec, read_summary
@@ -138,11 +140,12 @@ def write_table(out_dir: Path, rows: list[dict]) -> list[Path]:
     varied = [k for k in keys if k not in ("point", "block") and k not in tail]
     columns = ["point", "block"] + [k for k in varied if not k.startswith("set ")] + \
         [k for k in varied if k.startswith("set ")] + tail
-    with open(out_dir / "points.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for row in rows:
-            w.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
+    text = io.StringIO(newline="")
+    w = csv.writer(text)
+    w.writerow(columns)
+    for row in rows:
+        w.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
+    write_file(out_dir / "points.csv", text.getvalue())
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
