@@ -1,5 +1,6 @@
-"""Hardening, round 3 (issue 24): bounded work before a run, FMU names that are the names of shipped modules."""
+"""Hardening, round 3 (issue 24): bounded work, FMU names of shipped modules, reserved names, links, closed streams."""
 
+import os
 from pathlib import Path
 
 import pytest
@@ -104,3 +105,15 @@ def test_no_file_of_a_run_a_plot_or_a_compare_is_written_through_a_link(tmp_path
                          (run, "error_funnel.png"), (compare, "compare.csv"), (compare, "compare.png")]:
         assert (folder / name).is_file() and not (folder / name).is_symlink(), name
     assert (run / "provenance.json").read_text().startswith("{")
+
+
+def test_a_command_started_with_stdout_closed_keeps_its_exit_code(tmp_path, built_fmus):
+    """``pptc run ... >&-`` gave an AttributeError traceback at the exit (issue 24.14)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "pptc.cli", "run", str(SCENARIOS / "example2.toml"), "--stop", "0.1",
+                           "--out", str(tmp_path / "r"), "--quiet", "--no-figures"],
+                          stderr=subprocess.PIPE, text=True, timeout=300, preexec_fn=lambda: os.close(1))
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert (tmp_path / "r" / "summary.json").is_file()

@@ -69,7 +69,8 @@ def command() -> None:
         from .app import main
     except PptcError as exc:
         print(f"pptc: error: {exc}", file=sys.stderr)
-        sys.stderr.flush()
+        if sys.stderr is not None:
+            sys.stderr.flush()
         os._exit(exc.exit_code)
     except BaseException:
         _mask("SIG_UNBLOCK")
@@ -98,6 +99,7 @@ def as_command(main, interrupted: int = EXIT_INTERRUPTED, unblock: bool = False)
     except KeyboardInterrupt:       # Ctrl-C outside a run (a run handles it itself: exit 130 with a summary)
         print("pptc: interrupted", file=sys.stderr)
         code = interrupted
-    sys.stdout.flush()
-    sys.stderr.flush()
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:          # None: the command was started with that descriptor closed
+            stream.flush()
     os._exit(code)
