@@ -117,3 +117,33 @@ def test_a_command_started_with_stdout_closed_keeps_its_exit_code(tmp_path, buil
                           stderr=subprocess.PIPE, text=True, timeout=300, preexec_fn=lambda: os.close(1))
     assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
     assert (tmp_path / "r" / "summary.json").is_file()
+
+
+def test_a_rerun_with_a_rebuilt_fmu_says_so(tmp_path, built_fmus, capsys):
+    """``pptc run RUN/scenario.toml`` after an FMU it names was rebuilt exited 0 with a different
+    results.csv and no word (issue 24.12): a warning line naming the instance and summary.json's
+    ``warnings``; the same FMUs give no warning."""
+    import json
+    import shutil
+
+    fmu = tmp_path / "Plant2.fmu"
+    shutil.copy(built_fmus["PptcPlantExample2"], fmu)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text((SCENARIOS / "example2.toml").read_text().replace('fmu = "PptcPlantExample2"',
+                                                                          f'fmu = "{fmu}"'))
+    first = tmp_path / "first"
+    assert main(["run", str(scenario), "--stop", "0.1", "--out", str(first), "--quiet", "--no-figures"]) == 0
+    capsys.readouterr()
+    again = tmp_path / "again"
+    assert main(["run", str(first / "scenario.toml"), "--out", str(again), "--quiet", "--no-figures"]) == 0
+    assert "is not the FMU" not in capsys.readouterr().err
+    assert json.loads((again / "summary.json").read_text())["warnings"] == []
+    import zipfile
+
+    with zipfile.ZipFile(fmu, "a") as z:          # "rebuilt": other bytes under that name
+        z.writestr("documentation/rebuilt.txt", "rebuilt")
+    third = tmp_path / "third"
+    main(["run", str(first / "scenario.toml"), "--out", str(third), "--quiet", "--no-figures"])
+    err = capsys.readouterr().err
+    assert "instances.plant: Plant2.fmu is not the FMU the run in" in err
+    assert any("is not the FMU" in w for w in json.loads((third / "summary.json").read_text())["warnings"])

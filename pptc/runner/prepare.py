@@ -12,6 +12,7 @@ from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
 from ..master.modeldesc import load_model_description, start_time_problem
 from ..master.names import hint
 from . import checks
+from .rerun import changed_fmu_warnings
 
 __all__ = ["PreparedRun", "prepare_run", "resolve_fmus"]
 
@@ -143,5 +144,5 @@ def _prepare(scenario: Scenario, log) -> PreparedRun:
     roles = checks.project_fmus(scenario, paths)
     checks.check_controller_orders(scenario, sim, roles)
     checks.check_unconnected_declared(scenario, sim)
-    return PreparedRun(scenario, paths, record, sim, fmu_log, checks.unconnected_warnings(scenario, sim, roles),
-                       checks.prefilter_hint(scenario, sim, roles))
+    warnings = checks.unconnected_warnings(scenario, sim, roles) + changed_fmu_warnings(scenario, paths)
+    return PreparedRun(scenario, paths, record, sim, fmu_log, warnings, checks.prefilter_hint(scenario, sim, roles))
