@@ -17,6 +17,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from .config.tomlfile import time_limit_problem
 from .errors import InputError, RunInterrupted, check_platform
 from .results.runfolder import RunResult, load_run
 from .runner import run_in_folder
@@ -53,8 +54,8 @@ def _check_arguments(scenario, stop, step, order, set, decimation, out, figures,
         raise InputError(f"must be callable, got {type(log).__name__}", key="log")
     numbers = {"stop": _number("stop", stop), "step": _number("step", step),
                "time_limit": _number("time_limit", time_limit)}
-    if numbers["time_limit"] is not None and numbers["time_limit"] <= 0:
-        raise InputError(f"must be a positive number of seconds, got {time_limit!r}", key="time_limit")
+    if numbers["time_limit"] is not None and time_limit_problem(numbers["time_limit"]):
+        raise InputError(time_limit_problem(numbers["time_limit"]), key="time_limit")
     return numbers
 
 

@@ -147,3 +147,25 @@ def test_a_rerun_with_a_rebuilt_fmu_says_so(tmp_path, built_fmus, capsys):
     err = capsys.readouterr().err
     assert "instances.plant: Plant2.fmu is not the FMU the run in" in err
     assert any("is not the FMU" in w for w in json.loads((third / "summary.json").read_text())["warnings"])
+
+
+@pytest.mark.parametrize("args", [["run", str(SCENARIOS / "example2.toml"), "--stop", "0.1"],
+                                  ["sweep", str(SCENARIOS / "study-robustness-example2.toml")]],
+                         ids=["run", "sweep"])
+def test_a_time_limit_beyond_what_a_wait_takes_is_one_line(tmp_path, capsys, args):
+    """``--time-limit 1e300`` gave an OverflowError traceback (and hidden work folders) in a study,
+    and ``pptc run --time-limit 1e10`` an "Exception in thread" (issue 24.9, 24.10)."""
+    out = tmp_path / "out"
+    assert main(args + ["--time-limit", "1e300", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--time-limit 1e+300: must be at most 1e+09 seconds" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_study_time_limit_beyond_the_bound_names_the_key(tmp_path, capsys):
+    study = tmp_path / "s.toml"
+    study.write_text(f'scenario = "{SCENARIOS / "example2.toml"}"\n[run]\ntime_limit = 1e300\n[[sweep]]\n'
+                     f'[[sweep.axis]]\nparameter = "plant.iota"\nvalues = [3.0]\n')
+    assert main(["sweep", str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "run.time_limit" in err and "at most 1e+09 seconds" in err

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from ..errors import InputError
 from ..master.system import ORDERS
@@ -26,9 +25,12 @@ def add_experiment_options(parser, order_help: str = "master algorithm (override
 
 
 def positive_seconds(value, option: str):
-    """``value`` if it is a positive finite number of seconds (or None)."""
-    if value is not None and not (value > 0 and math.isfinite(value)):
-        raise InputError(f"{option} {value}: must be a positive number of seconds")
+    """``value`` if it is a time limit (seconds, at most :data:`pptc.config.tomlfile.MAX_TIME_LIMIT_S`), or None."""
+    from ..config.tomlfile import time_limit_problem
+
+    problem = None if value is None else time_limit_problem(value)
+    if problem:
+        raise InputError(f"{option} {value}: {problem}")
     return value
 
 

@@ -316,9 +316,9 @@ def _run(source, base, data) -> dict:
     decimation = tomlfile.check_decimation(source, "run.decimation", run.get("decimation", base.decimation))
     keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
     time_limit = run.get("time_limit")
-    if time_limit is not None and not _number(source, "run.time_limit", time_limit) > 0:
-        raise ScenarioError(source, "run.time_limit", f"must be > 0 (seconds of wall time per point), "
-                                                      f"got {time_limit!r}")
+    if time_limit is not None and tomlfile.time_limit_problem(_number(source, "run.time_limit", time_limit)):
+        raise ScenarioError(source, "run.time_limit", tomlfile.time_limit_problem(time_limit) +
+                            " (seconds of wall time per point)")
     return {"stop": stop, "step": step, "order": order, "decimation": decimation, "keep_results": keep,
             "time_limit": time_limit, "parameters": _run_parameters(source, base, run.get("parameters", {}))}
 

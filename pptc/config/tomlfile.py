@@ -194,3 +194,20 @@ def short(value, limit=60) -> str:
         return f"an integer of more than {limit} digits"
     text = " ".join(text.split())
     return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+MAX_TIME_LIMIT_S = 1e9
+"""Longest time limit taken, in seconds (about 31 years): the waits that enforce a limit take at
+most ``threading.TIMEOUT_MAX`` (about 9.2e9 s on Linux); beyond, Python raises OverflowError."""
+
+
+def time_limit_problem(value) -> str | None:
+    """Why ``value`` is not a time limit (a number of seconds in (0, :data:`MAX_TIME_LIMIT_S`]), or None."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"must be a number of seconds, got {value!r}"
+    if not (value > 0 and math.isfinite(value)):
+        return f"must be a positive number of seconds, got {value!r}"
+    if value > MAX_TIME_LIMIT_S:
+        return f"must be at most {MAX_TIME_LIMIT_S:g} seconds, got {value!r}"
+    return None
+
