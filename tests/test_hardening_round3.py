@@ -169,3 +169,29 @@ def test_a_study_time_limit_beyond_the_bound_names_the_key(tmp_path, capsys):
     assert main(["sweep", str(study), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "run.time_limit" in err and "at most 1e+09 seconds" in err
+
+
+def test_what_a_killed_build_left_is_removed_by_the_next_one(tmp_path):
+    """SIGKILL during ``pptc build --plant`` left ``.Name.<pid>.partial.fmu`` in the FMU folder and
+    ``pptc_build_*`` in the temporary folder, never removed (issue 24.11)."""
+    import subprocess
+    import sys
+    import tempfile
+
+    from pptc.build import build_description
+
+    desc = tmp_path / "Killed.toml"
+    desc.write_text('name = "Killed"\nf = ["0", "-x2"]\n')
+    out = tmp_path / "fmus"
+    out.mkdir()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()                                          # a pid that is certainly gone
+    partial = out / f".Killed.{dead.pid}.partial.fmu"
+    partial.write_bytes(b"not a zip")
+    staged = Path(tempfile.gettempdir()) / f"pptc_build_{dead.pid}_leftover"
+    staged.mkdir(exist_ok=True)
+    alive = out / f".Killed.{os.getppid()}.partial.fmu"     # a live process's (this one's parent): kept
+    alive.write_bytes(b"")
+    build_description(desc, out, log=lambda *_: None)
+    assert not partial.exists() and not staged.exists() and alive.exists()
+    assert (out / "Killed.fmu").is_file()

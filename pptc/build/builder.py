@@ -97,12 +97,36 @@ def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int 
     digest = source_hash(variant, fmi)
     if not force and target.is_file() and _recorded_hash(target) == digest:
         return target, False
+    _remove_leftovers(out_dir, variant.name)
     try:
         _build(variant, out_dir, target, digest, fmi)
     except OSError as exc:
         where = exc.filename if getattr(exc, "filename", None) else out_dir
         raise OutputError(f"cannot write the FMUs to {where}: {exc.strerror or exc}") from None
     return target, True
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True         # another user's process (or a number that is no pid): leave its files
+    return True
+
+
+def _remove_leftovers(out_dir: Path, name: str) -> None:
+    """What a build killed before its cleanup (SIGKILL) left: ``.<name>.<pid>.partial.fmu`` in the FMU
+    folder and ``pptc_build_<pid>_*`` in the temporary folder, of processes that are gone."""
+    leftovers = [(p, p.name.split(".")[-3]) for p in out_dir.glob(f".{name}.*.partial.fmu")]
+    leftovers += [(p, p.name.split("_")[2]) for p in Path(tempfile.gettempdir()).glob("pptc_build_*_*")]
+    for path, pid in leftovers:
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
 
 
 def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: int) -> None:
@@ -112,7 +136,7 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
     # the script's own prefix: no FMU name (a description called "core" or "plant") can take the
     # name of a module it ships (issue 24.4)
     modules["script"] = f"pptcfmu_script_{variant.name.lower()}_{tag}"
-    with tempfile.TemporaryDirectory(prefix="pptc_build_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=f"pptc_build_{os.getpid()}_") as tmp:
         stage = Path(tmp)
         for role, src in _shipped_modules(variant, fmi).items():
             shutil.copy2(src, stage / f"{modules[role]}.py")
