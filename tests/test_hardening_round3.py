@@ -195,3 +195,53 @@ def test_what_a_killed_build_left_is_removed_by_the_next_one(tmp_path):
     build_description(desc, out, log=lambda *_: None)
     assert not partial.exists() and not staged.exists() and alive.exists()
     assert (out / "Killed.fmu").is_file()
+
+
+def test_a_newline_in_the_scenario_path_keeps_the_rerun_working(tmp_path, built_fmus):
+    """A newline in the scenario's path broke the ``# from`` comment of RUN/scenario.toml, so the
+    rerun failed (issue 24.6); the comment now quotes such a path, and the rerun gives the same bytes."""
+    import shutil
+
+    scenario = tmp_path / "new\nline.toml"
+    shutil.copy(SCENARIOS / "example2.toml", scenario)
+    first, again = tmp_path / "first", tmp_path / "again"
+    assert main(["run", str(scenario), "--stop", "0.1", "--out", str(first), "--quiet", "--no-figures"]) == 0
+    assert (first / "scenario.toml").read_text().splitlines()[1] == f"# from {json_string(str(scenario))}"
+    assert main(["run", str(first / "scenario.toml"), "--out", str(again), "--quiet", "--no-figures"]) == 0
+    assert (first / "results.csv").read_bytes() == (again / "results.csv").read_bytes()
+
+
+def json_string(text):
+    import json
+
+    return json.dumps(text, ensure_ascii=False)
+
+
+def test_a_path_that_is_not_utf8_is_refused_before_a_folder_is_made(tmp_path, built_fmus, capsys):
+    """A non-UTF-8 byte in the scenario's path gave a UnicodeEncodeError traceback and a half-written
+    run folder (issue 24.6)."""
+    import shutil
+
+    scenario = Path(os.fsdecode(bytes(tmp_path) + b"/bad\xff.toml"))
+    shutil.copy(SCENARIOS / "example2.toml", scenario)
+    out = tmp_path / "r"
+    assert main(["run", str(scenario), "--stop", "0.1", "--out", str(out), "--quiet", "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "not UTF-8 text" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_deleted_working_folder_is_one_line_before_a_folder_is_made(tmp_path, built_fmus):
+    """A deleted working folder with an absolute --out said "No such file or directory", naming
+    nothing, and left a header-only results.csv (issue 24.6)."""
+    import subprocess
+    import sys
+
+    gone, out = tmp_path / "gone", tmp_path / "r"
+    gone.mkdir()
+    code = (f"import os, sys; os.chdir({str(gone)!r}); os.rmdir({str(gone)!r}); "
+            f"sys.argv = ['pptc', 'run', {str(SCENARIOS / 'example2.toml')!r}, '--stop', '0.1', '--out', {str(out)!r}, "
+            f"'--quiet', '--no-figures']; from pptc.cli.process import command; command()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 2 and "working folder" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not out.exists()

@@ -102,10 +102,18 @@ def _toml_key(key: str) -> str:
     return key if bare else json.dumps(key)
 
 
+def _comment_text(text: str) -> str:
+    """``text`` for a TOML comment line: as it is, or as a quoted string with its escapes when it
+    holds a line break or another control character (a path with a newline must not end the comment)."""
+    if any(ord(c) < 0x20 or ord(c) == 0x7F for c in text):
+        return json.dumps(text, ensure_ascii=False)
+    return text
+
+
 def scenario_toml(scenario) -> str:
     """The scenario as TOML that :func:`pptc.config.scenario.load_scenario` reads back to the same run."""
     lines = [f"# The scenario as run (overrides applied), written by pptc {versions()['pptc']}",
-             f"# from {scenario.source}",
+             f"# from {_comment_text(str(scenario.source))}",
              f"name = {_toml_value(scenario.name)}"]
     if scenario.description:
         lines.append(f"description = {_toml_value(scenario.description)}")

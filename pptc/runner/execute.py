@@ -29,14 +29,15 @@ results.csv after the run.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
 
 from ..config.scenario import Scenario
-from ..errors import FmuCallError, ResultsWriteError
+from ..errors import FmuCallError, InputError, ResultsWriteError
 from ..master import Experiment
-from ..results.provenance import write_provenance
+from ..results.provenance import scenario_toml, write_provenance
 from ..results.summary import RunSummary
 from ..results.writer import ResultsWriter
 from .observer import Observer
@@ -229,6 +230,28 @@ def _step_all(loop: LoopThread, writer: ResultsWriter, observer: Observer, time_
     return wall
 
 
+def _check_working_folder() -> None:
+    """fmpy loads an FMU's library from its folder and changes back to the working folder: one that
+    was deleted (a shell left in it) fails every instantiation; refused before anything is made."""
+    try:
+        os.getcwd()
+    except OSError as exc:
+        raise InputError(f"the working folder cannot be used ({exc.strerror or exc}; deleted?): fmpy needs it to "
+                         f"load an FMU; change to a folder that exists") from None
+
+
+def _check_recordable(scenario: Scenario) -> None:
+    """The run's ``scenario.toml`` can name the scenario's files: a path that is not UTF-8 text (a
+    byte the file system allows, which TOML cannot hold) is refused before any folder is made."""
+    try:
+        scenario_toml(scenario).encode("utf-8")
+    except UnicodeEncodeError as exc:
+        line = exc.object[:exc.start].rpartition("\n")[2] + exc.object[exc.start:].partition("\n")[0]
+        shown = line.encode("utf-8", "backslashreplace").decode("utf-8")
+        raise InputError(f"a path that is not UTF-8 text cannot be recorded in the run's scenario.toml "
+                         f"({shown}); rename the file") from None
+
+
 def run_in_folder(scenario: Scenario, out=None, force: bool = False, log=None, **options) -> RunOutcome:
     """Prepare ``scenario`` (nothing is made before it checks), take its run folder
     (:func:`~pptc.runner.outdir.choose_out_dir`: ``out``, or a new ``runs/<name>``) and run it
@@ -240,7 +263,9 @@ def run_in_folder(scenario: Scenario, out=None, force: bool = False, log=None, *
     pptc.errors.InputError
         The scenario against its FMUs, or the folder.
     """
+    _check_working_folder()
     prepared = prepare_run(scenario, log or (lambda *_: None))
+    _check_recordable(scenario)
     out_dir = choose_out_dir(scenario, None if out is None else str(out), force)
     try:
         return run_scenario(scenario, out_dir, prepared=prepared, **options)
