@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Sequence
 
-__all__ = ["substeps_for", "rk4_advance", "rk4_advance_generic"]
+__all__ = ["substeps_for", "rk4_advance", "rk4_advance_generic", "MAX_SUBSTEPS"]
 
 Rhs = Callable[[float, Sequence[float], float], list]
 
@@ -35,7 +35,16 @@ def substeps_for(h: float, max_substep: float) -> int:
         raise ValueError(f"communication step h must be > 0, got {h}")
     if not max_substep > 0:
         raise ValueError(f"parameter max_substep must be > 0, got {max_substep}")
-    return max(1, math.ceil(h / max_substep * (1.0 - 1e-9)))
+    n = h / max_substep * (1.0 - 1e-9)
+    if not n <= MAX_SUBSTEPS:
+        raise ValueError(f"parameter max_substep = {max_substep!r} gives {n:.3g} RK4 substeps per step of {h!r} s; "
+                         f"at most {MAX_SUBSTEPS} (max_substep >= {h / MAX_SUBSTEPS:.3g} s for this step)")
+    return max(1, math.ceil(n))
+
+
+MAX_SUBSTEPS = 10_000
+"""Most RK4 substeps in one communication step: the substep sets a step's work, so a tiny
+``max_substep`` (1e-300) would never return (issue 24.1)."""
 
 
 def rk4_advance(

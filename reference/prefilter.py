@@ -36,7 +36,16 @@ def substeps_for(h: float, hmax: float) -> int:
     """Number of equal substeps of length <= ``hmax`` covering ``h`` (1e-9 relative slack)."""
     if not h > 0:
         raise ValueError(f"communication step h must be > 0, got {h}")
-    return max(1, math.ceil(h / hmax * (1.0 - 1e-9)))
+    n = h / hmax * (1.0 - 1e-9)
+    if not n <= MAX_SUBSTEPS:
+        raise ValueError(f"prefilter substep {hmax!r} s (min of max_substep and 0.05 / wn) gives {n:.3g} RK4 substeps "
+                         f"per step of {h!r} s; at most {MAX_SUBSTEPS}: raise max_substep or lower wn")
+    return max(1, math.ceil(n))
+
+
+MAX_SUBSTEPS = 10_000
+"""Most RK4 substeps of the prefilter in one communication step: ``wn = 1e9`` or ``max_substep =
+1e-300`` would never return otherwise (issue 24.1)."""
 
 
 class Prefilter:

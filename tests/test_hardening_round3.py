@@ -245,3 +245,18 @@ def test_a_deleted_working_folder_is_one_line_before_a_folder_is_made(tmp_path, 
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 2 and "working folder" in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("scenario, setting, words", [
+    ("example2.toml", "plant.max_substep=1e-300", ["max_substep = 1e-300", "at most 10000"]),
+    ("example2-square.toml", "reference.wn=1e9", ["prefilter substep", "at most 10000", "lower wn"]),
+    ("example2-square.toml", "reference.max_substep=1e-300", ["prefilter substep", "at most 10000"]),
+])
+def test_a_substep_that_would_never_return_ends_the_run_at_the_first_step(tmp_path, built_fmus, capsys, scenario,
+                                                                           setting, words):
+    """``--set plant.max_substep=1e-300``, ``reference.wn=1e9`` or ``reference.max_substep=1e-300``
+    never returned (issue 24.1): at most 10,000 RK4 substeps a step, one line naming the parameter."""
+    code = main(["run", str(SCENARIOS / scenario), "--set", setting, "--stop", "0.1", "--out", str(tmp_path / "r"),
+                 "--quiet", "--no-figures"])
+    err = capsys.readouterr().err
+    assert code == 4 and all(w in err for w in words) and len(err.strip().splitlines()) == 1, err
