@@ -260,3 +260,75 @@ def test_a_substep_that_would_never_return_ends_the_run_at_the_first_step(tmp_pa
                  "--quiet", "--no-figures"])
     err = capsys.readouterr().err
     assert code == 4 and all(w in err for w in words) and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.fixture(scope="module")
+def sound_run(tmp_path_factory, built_fmus):
+    out = tmp_path_factory.mktemp("sound") / "run"
+    assert main(["run", str(SCENARIOS / "example2.toml"), "--stop", "0.2", "--out", str(out), "--quiet",
+                 "--no-figures"]) == 0
+    return out
+
+
+def _ok_summary(run):
+    import json
+
+    return json.loads((run / "summary.json").read_text())
+
+
+DAMAGES = {
+    "summary a list": ("summary.json", "[1, 2, 3]"),
+    "summary null": ("summary.json", "null"),
+    "summary nested deeply": ("summary.json", "[" * 100000 + "]" * 100000),
+    "summary status a number": ("summary.json", lambda run: {**_ok_summary(run), "status": 5}),
+    "summary t_end a string": ("summary.json", lambda run: {**_ok_summary(run), "t_end": "late"}),
+    "summary ratio a list": ("summary.json", lambda run: {**_ok_summary(run), "max_bound_ratio": [1]}),
+    "provenance a list": ("provenance.json", "[]"),
+    "provenance analysis a number": ("provenance.json", '{"analysis": 5}'),
+    "results without time": ("results.csv", "x,y\n1,2\n3,4\n"),
+    "results truncated": ("results.csv", lambda run: (run / "results.csv").read_text()[:-7]),
+    "results empty": ("results.csv", ""),
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_a_damaged_run_folder_is_one_line_naming_the_file(tmp_path, sound_run, capsys, damage):
+    """plot, compare and load_run gave tracebacks on damaged run folders, or "cannot read the run:
+    list index out of range" (issue 24.8): one line naming the file, exit 2; load_run raises PptcError."""
+    import json
+    import shutil
+
+    import pptc
+
+    name, content = DAMAGES[damage]
+    run = tmp_path / "run"
+    shutil.copytree(sound_run, run)
+    content = content(run) if callable(content) else content
+    (run / name).write_text(content if isinstance(content, str) else json.dumps(content))
+    if name == "results.csv" and damage == "results truncated":
+        assert (run / "results.csv").read_text().splitlines()[-1].count(",") < \
+            (run / "results.csv").read_text().splitlines()[0].count(",")
+    with pytest.raises(pptc.PptcError) as info:
+        run_result = pptc.load_run(run)
+        if name == "provenance.json":       # read by the figures, not by load_run itself
+            from pptc.figures.replot import analysis_of
+
+            analysis_of(run, run_result)
+    assert name in str(info.value) and "\n" not in str(info.value)
+    for args in (["plot", str(run)], ["compare", str(run), str(sound_run), "--out", str(tmp_path / "c")]):
+        capsys.readouterr()
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert name in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+
+
+def test_a_results_file_with_a_bom_reads_as_without(tmp_path, sound_run):
+    import shutil
+
+    import pptc
+
+    run = tmp_path / "run"
+    shutil.copytree(sound_run, run)
+    (run / "results.csv").write_bytes(b"\xef\xbb\xbf" + (sound_run / "results.csv").read_bytes())
+    a, b = pptc.load_run(run), pptc.load_run(sound_run)
+    assert a.names == b.names and (a.time == b.time).all()

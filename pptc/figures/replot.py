@@ -22,7 +22,11 @@ def analysis_of(run_dir: Path, run) -> tuple:
 
     loops = run.provenance.get("analysis")
     if loops is not None:
-        return tuple(Analysis(a["label"], a["signals"], a.get("min_frequency_hz", 0.5)) for a in loops)
+        try:
+            return tuple(Analysis(a["label"], dict(a["signals"]), float(a.get("min_frequency_hz", 0.5))) for a in loops)
+        except (TypeError, KeyError, ValueError, AttributeError):
+            raise RunFolderError("its analysis is not what pptc writes (a list of loops with label and signals)",
+                                 run_dir / "provenance.json", "analysis") from None
     source = run.summary.get("source")
     try:
         return load_scenario(source, BUILTIN_NAMES).analysis

@@ -93,10 +93,21 @@ class RunResult:
 
 
 def read_results(path) -> dict:
-    """``results.csv`` as ``{column: numpy array}`` (floats exactly as written; str for String columns)."""
-    with open(path, encoding="utf-8", newline="") as f:
+    """``results.csv`` as ``{column: numpy array}`` (floats exactly as written; str for String columns).
+
+    Raises
+    ------
+    ValueError
+        An empty file, or a row whose number of cells is not the header's (naming the row).
+    """
+    with open(path, encoding="utf-8-sig", newline="") as f:      # a BOM (a spreadsheet's save) is dropped
         rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError("is empty (no header row)")
     header, body = rows[0], rows[1:]
+    for i, row in enumerate(body, start=2):
+        if len(row) != len(header):
+            raise ValueError(f"line {i} has {len(row)} cells, the header {len(header)} (a truncated or edited file)")
     columns = {}
     for j, name in enumerate(header):
         cells = [r[j] for r in body]
@@ -123,19 +134,37 @@ def load_run(run_dir) -> RunResult:
     provenance = _read_json(prov_file) if prov_file.is_file() else {}
     try:
         columns = read_results(run_dir / "results.csv")
-    except (OSError, ValueError, IndexError, csv.Error) as exc:
-        raise RunFolderError(f"cannot read the results: {exc}", run_dir / "results.csv") from None
+    except (OSError, ValueError, csv.Error) as exc:
+        raise RunFolderError(f"cannot read the results: {getattr(exc, 'strerror', None) or exc}",
+                             run_dir / "results.csv") from None
     if "time" not in columns:
         raise RunFolderError("has no time column", run_dir / "results.csv")
+    _check_summary(summary, run_dir / "summary.json")
     code = EXIT_USAGE if summary.get("failed_at_initialization") else EXIT_CODES.get(summary.get("status"), 4)
     return RunResult(summary.get("status"), code, summary, provenance, columns, run_dir)
+
+
+_SUMMARY_TYPES = {"status": str, "scenario": str, "source": str, "message": str, "t_end": (int, float),
+                  "max_bound_ratio": (int, float), "violation_time": (int, float), "rows": int, "steps": int,
+                  "failed_at_initialization": bool, "loops": dict, "warnings": list}
+"""What each summary.json key read back must be (or null) for :class:`RunResult` and the figures."""
+
+
+def _check_summary(summary: dict, path: Path) -> None:
+    for key, kind in _SUMMARY_TYPES.items():
+        value = summary.get(key)
+        if value is not None and (not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)
+                                                                  and key != "failed_at_initialization")):
+            raise RunFolderError(f"{key} is {type(value).__name__} {str(value)[:40]!r}, not what pptc writes", path,
+                                 key)
 
 
 def _read_json(path: Path) -> dict:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise RunFolderError(f"cannot read: {getattr(exc, 'strerror', None) or exc}", path) from None
+    except (OSError, ValueError, RecursionError) as exc:
+        problem = "nested too deeply" if isinstance(exc, RecursionError) else getattr(exc, "strerror", None) or exc
+        raise RunFolderError(f"cannot read: {problem}", path) from None
     if not isinstance(data, dict):
         raise RunFolderError("is not a JSON object", path)
     return data
