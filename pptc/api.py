@@ -126,9 +126,26 @@ def _scenario(scenario, numbers: dict, order, decimation, values):
     from .config.scenario import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, BUILTIN_NAMES)
+    if isinstance(scenario, Scenario):
+        _check_loaded(scenario)
     sc = sc.with_overrides(step=numbers["step"], stop=numbers["stop"], order=order, label="pptc.run",
                            decimation=decimation, decimation_key="decimation")
     return sc.with_parameters(dict(values), label="set") if values else sc
+
+
+def _check_loaded(sc) -> None:
+    """What a Scenario changed with ``dataclasses.replace`` may have lost: the checks the loader made
+    of its name (it names a folder), decimation and FMI versions (the experiment is checked again by
+    ``with_overrides``)."""
+    from .build import FMI_VERSIONS
+    from .config import tomlfile
+
+    tomlfile.plain_name("pptc.run", "scenario.name", sc.name)
+    tomlfile.check_decimation("pptc.run", "scenario.decimation", sc.decimation)
+    for where, fmi in [("scenario.fmi", sc.fmi)] + [(f"scenario.instances[{i}].fmi", inst.fmi)
+                                                     for i, inst in enumerate(sc.instances)]:
+        if isinstance(fmi, bool) or fmi not in FMI_VERSIONS:
+            raise InputError(f"must be one of {', '.join(map(str, FMI_VERSIONS))}, got {fmi!r}", key=where)
 
 
 def _call_text(scenario, **kwargs) -> str:

@@ -332,3 +332,23 @@ def test_a_results_file_with_a_bom_reads_as_without(tmp_path, sound_run):
     (run / "results.csv").write_bytes(b"\xef\xbb\xbf" + (sound_run / "results.csv").read_bytes())
     a, b = pptc.load_run(run), pptc.load_run(sound_run)
     assert a.names == b.names and (a.time == b.time).all()
+
+
+@pytest.mark.parametrize("change, key", [({"decimation": 0}, "scenario.decimation"),
+                                         ({"decimation": -3}, "scenario.decimation"),
+                                         ({"fmi": 7}, "scenario.fmi"),
+                                         ({"name": "x/../../esc"}, "scenario.name")])
+def test_a_scenario_changed_with_replace_is_checked_again(tmp_path, built_fmus, change, key):
+    """``dataclasses.replace`` skips the loader's checks: decimation = 0 was a ZeroDivisionError,
+    -3 and fmi = 7 ran, and a name with ``..`` wrote its temporary run outside the temp folder
+    (issue 24.13); pptc.run checks a given Scenario again."""
+    import dataclasses
+
+    import pptc
+    from pptc.build import BUILTIN_NAMES
+    from pptc.config.scenario import load_scenario
+
+    sc = dataclasses.replace(load_scenario(SCENARIOS / "example2.toml", BUILTIN_NAMES), **change)
+    with pytest.raises(pptc.errors.InputError) as info:
+        pptc.run(sc, stop=0.1)
+    assert key in str(info.value)
