@@ -352,3 +352,14 @@ def test_a_scenario_changed_with_replace_is_checked_again(tmp_path, built_fmus, 
     with pytest.raises(pptc.errors.InputError) as info:
         pptc.run(sc, stop=0.1)
     assert key in str(info.value)
+
+
+@pytest.mark.parametrize("address", ["ucx://host:1", "inproc://x", "notaurl"])
+def test_a_scheduler_address_dask_cannot_use_is_one_line(tmp_path, built_fmus, capsys, address):
+    """``--scheduler ucx://...`` gave a TypeError traceback, ``inproc://x`` was blamed on the study
+    file (issue 24.9)."""
+    pytest.importorskip("distributed")
+    code = main(["sweep", str(SCENARIOS / "study-robustness-example2.toml"), "--scheduler", address,
+                 "--out", str(tmp_path / "s"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--scheduler {address}" in err and len(err.strip().splitlines()) == 1, err

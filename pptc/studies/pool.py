@@ -35,6 +35,12 @@ def _on_dask(specs, scheduler: str, progress):
         client = Client(scheduler, timeout=10)
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
+    except Exception as exc:  # noqa: BLE001 - distributed's own errors for a scheme it cannot use (ucx://
+        # without ucx, tls:// without a security configuration, inproc:// of another process, a non-Dask
+        # answer): the address is the user's input
+        problem = " ".join(str(exc).split()) or type(exc).__name__
+        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address this process can use "
+                         f"({type(exc).__name__}: {problem}); give tcp://HOST:PORT of a running scheduler") from None
     with client:
         futures = client.map(run_point_on_dask, specs, pure=False)
         for fut in dask_completed(futures):
