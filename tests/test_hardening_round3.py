@@ -363,3 +363,29 @@ def test_a_scheduler_address_dask_cannot_use_is_one_line(tmp_path, built_fmus, c
                  "--out", str(tmp_path / "s"), "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and f"--scheduler {address}" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_resumed_study_takes_no_linked_or_nested_point(tmp_path, built_fmus):
+    """A resume took a ``points/<id>`` folder that is a link to another study's point, and a deeply
+    nested point summary gave a RecursionError (issue 24.9): both points run again, the link's
+    target untouched."""
+    import json
+    import shutil
+
+    study = tmp_path / "s.toml"
+    study.write_text(f'scenario = "{SCENARIOS / "example2.toml"}"\n[run]\nstop = 0.2\n[[sweep]]\n'
+                     f'[[sweep.axis]]\nparameter = "plant.iota"\nvalues = [3.0, 3.2]\n')
+    out = tmp_path / "study"
+    assert main(["sweep", str(study), "--out", str(out), "--quiet", "--no-figures", "--workers", "1"]) == 0
+    first, second = sorted((out / "points").iterdir())
+    elsewhere = tmp_path / "elsewhere"
+    shutil.copytree(first, elsewhere)
+    fake = {**json.loads((elsewhere / "summary.json").read_text()), "max_bound_ratio": 123.0}
+    (elsewhere / "summary.json").write_text(json.dumps(fake))
+    shutil.rmtree(first)
+    first.symlink_to(elsewhere)
+    (second / "summary.json").write_text("[" * 100000 + "]" * 100000)
+    assert main(["sweep", str(study), "--out", str(out), "--quiet", "--no-figures", "--workers", "1"]) == 0
+    assert not first.is_symlink() and json.loads((first / "summary.json").read_text())["max_bound_ratio"] < 1
+    assert json.loads((elsewhere / "summary.json").read_text())["max_bound_ratio"] == 123.0
+    assert json.loads((second / "summary.json").read_text())["status"] == "ok"

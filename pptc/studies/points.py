@@ -89,10 +89,14 @@ def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
 
 
 def read_summary(folder: Path):
-    """A point's summary.json, or None when it is missing, truncated or not a summary."""
+    """A point's summary.json, or None when it is missing, truncated, nested too deeply or not a
+    summary, or when the point's folder is a symbolic link (another study's point, perhaps: never
+    taken as this one's)."""
+    if Path(folder).is_symlink():
+        return None
     try:
         data = json.loads((Path(folder) / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     return data if isinstance(data, dict) and isinstance(data.get("status"), str) else None
 
@@ -178,7 +182,9 @@ def run_point(spec: PointSpec, execute) -> dict:
                 return table_row(spec, {"status": "interrupted", "message": "interrupted", "exit_code": code})
             _record(spec, work, code, message, killed)
             if not finished(out):
-                if out.exists():
+                if out.is_symlink():
+                    out.unlink()        # a link planted in its place: replaced, its target left alone
+                elif out.exists():
                     shutil.rmtree(out)  # an interrupted earlier run
                 try:
                     work.rename(out)
