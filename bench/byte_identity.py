@@ -13,13 +13,13 @@ Not a timing: run it when a change must keep the outputs (a refactoring, a speed
 from __future__ import annotations
 
 import argparse
-import filecmp
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from before_after import compare_outputs  # noqa: E402
 from trees import build, check_tree, make_tree, tree_env  # noqa: E402
 
 EXAMPLES = ("example1", "example2", "example3", "example4")
@@ -28,11 +28,6 @@ EXAMPLES = ("example1", "example2", "example3", "example4")
 def run(tree: Path, env: dict, example: str, out: Path) -> None:
     subprocess.run([sys.executable, "-m", "pptc.cli", "run", f"scenarios/{example}.toml", "--out", str(out),
                     "--force", "--quiet"], cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)
-
-
-def differences(a: Path, b: Path) -> list[str]:
-    names = ["results.csv"] + sorted({p.name for p in a.glob("*.png")} | {p.name for p in b.glob("*.png")})
-    return [n for n in names if not ((a / n).is_file() and (b / n).is_file() and filecmp.cmp(a / n, b / n, shallow=False))]
 
 
 def main(argv=None) -> int:
@@ -56,7 +51,7 @@ def main(argv=None) -> int:
         outs = {key: tmp / f"out-{key}" / example for key in trees}
         for key, (tree, env, _) in trees.items():
             run(tree, env, example, outs[key])
-        differ = differences(outs["before"], outs["after"])
+        differ = compare_outputs(outs["before"], outs["after"])
         n_png = len(list(outs["after"].glob("*.png")))
         print(f"{example}: results.csv and {n_png} PNGs " + ("byte-identical" if not differ else
                                                                f"DIFFER: {', '.join(differ)}"))
