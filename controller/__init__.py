@@ -10,6 +10,7 @@ from .errors import BoundViolation, InitialErrorOutsideBand
 from .law import LawOutput, PPTCLaw, make_bases
 from .parameters import APPROXIMATORS, BANDS, PRESETS, ControllerParameters, generic_parameters, preset
 from .performance import Band, PerformanceFunction
+from .settings import SCALAR_SETTINGS, controller_settings, parameters_from_settings
 from .trajectory import SineTrajectory
 
 __all__ = [
@@ -19,4 +20,5 @@ __all__ = [
     "LawOutput", "PPTCLaw", "make_bases",
     "APPROXIMATORS", "BANDS", "PRESETS", "ControllerParameters", "generic_parameters", "preset",
     "Band", "PerformanceFunction", "SineTrajectory",
+    "SCALAR_SETTINGS", "controller_settings", "parameters_from_settings",
 ]

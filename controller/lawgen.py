@@ -26,10 +26,12 @@ import functools
 import itertools
 import math
 
+import numpy as np
+
 from .errors import BoundViolation
 from .law import LawOutput, PPTCLaw
 
-__all__ = ["law_source", "compile_law", "theta_step_source", "compile_theta_step"]
+__all__ = ["law_source", "compile_law", "array_law_factory", "theta_step_source", "compile_theta_step"]
 
 
 def _basis_combos(d: int, m: int):
@@ -37,8 +39,14 @@ def _basis_combos(d: int, m: int):
     return [c for degree in range(1, m + 1) for c in itertools.combinations_with_replacement(range(d), degree)]
 
 
-def law_source(n: int, m: int) -> str:
-    """Python source of ``_make(constants) -> evaluate(t, x, thetas, yr=None)`` for order n, MTN order m."""
+def law_source(n: int, m: int, array: bool = False) -> str:
+    """Python source of ``_make(constants) -> evaluate(t, x, thetas, yr=None)`` for order n, MTN order m.
+
+    With ``array``, the same computation over a batch of points (:mod:`pptc.controller.batch`): every
+    value may be a numpy array with one entry per point, the band's side is chosen by ``_where``
+    instead of ``if``, and ``evaluate`` returns ``(LawOutput, bad)`` with ``bad`` the points at or past
+    the detection fraction of the edge instead of raising (their other outputs are not to be used).
+    Every arithmetic line is the scalar one, character for character."""
     name = {}
 
     def mono(combo):
@@ -55,9 +63,15 @@ def law_source(n: int, m: int) -> str:
         "            yr = amp * _sin(freq * t + phase) + offset",
         f"        {', '.join(f'x{i}' for i in range(n))}, = x",
         "        e1 = x0 - yr",
-        "        ratio = e1 / (hi * omega) if e1 >= 0.0 else e1 / (lo * omega)",
-        "        if ratio >= vf:",
-        "            raise _BoundViolation(float(t), float(e1), hi * omega if e1 >= 0 else lo * omega, ratio, vf)",
+    ]
+    if array:
+        lines += ["        ratio = _where(e1 >= 0.0, e1 / (hi * omega), e1 / (lo * omega))",
+                  "        bad = ratio >= vf"]
+    else:
+        lines += ["        ratio = e1 / (hi * omega) if e1 >= 0.0 else e1 / (lo * omega)",
+                  "        if ratio >= vf:",
+                  "            raise _BoundViolation(float(t), float(e1), hi * omega if e1 >= 0 else lo * omega, ratio, vf)"]
+    lines += [
         "        arg = (e1 / omega - b) / a",
         "        c = _cos(arg)",
         "        zeta1 = _tan(arg)",
@@ -70,7 +84,7 @@ def law_source(n: int, m: int) -> str:
     g_names, alphas = state["g"], state["alphas"]
     z_list = ", ".join(["e1"] + [f"z{i}" for i in range(1, n)])
     lines.append(f"        return _LawOutput(v, yr, e1, zeta1, omega, [{z_list}], [{', '.join(alphas)}], "
-                 f"[{', '.join(g_names)}], ratio)")
+                 f"[{', '.join(g_names)}], ratio){', bad' if array else ''}")
     lines.append("    return evaluate")
     return "\n".join(lines) + "\n"
 
@@ -133,6 +147,26 @@ def _law_factory(n: int, m: int):
     namespace = {"__builtins__": {"float": float}, "_exp": math.exp, "_sin": math.sin, "_cos": math.cos,
                  "_tan": math.tan, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
     exec(compile(law_source(n, m), f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
+    return namespace["_make"]
+
+
+def _either(scalar, array):
+    """``scalar`` (math's) for a float, ``array`` (numpy's) for an array: a value that is the same for
+    every point (omega(t), the internal y_r with the same settings) gets the scalar law's bits."""
+    def function(value):
+        return scalar(value) if value.__class__ is float else array(value)
+    return function
+
+
+@functools.lru_cache(maxsize=None)
+def array_law_factory(n: int, m: int):
+    """The compiled ``_make`` of :func:`law_source` with ``array=True`` (numpy's exp, sin, cos, tan and
+    where for arrays, math's for floats), compiled once per process: ``_make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf,
+    k, r, iota_c)`` takes floats or arrays with one entry per point."""
+    namespace = {"__builtins__": {}, "_exp": _either(math.exp, np.exp), "_sin": _either(math.sin, np.sin),
+                 "_cos": _either(math.cos, np.cos), "_tan": _either(math.tan, np.tan),
+                 "_where": np.where, "_LawOutput": LawOutput}
+    exec(compile(law_source(n, m, array=True), f"<array law n={n} m={m}>", "exec"), namespace)  # noqa: S102
     return namespace["_make"]
 
 

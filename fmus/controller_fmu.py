@@ -137,27 +137,10 @@ class ControllerAdapter(_fmu.Adapter):
 
     @staticmethod
     def _params_from(p):
-        d = {}
-        for name in ("k", "r", "sigma"):
-            d.update({f"{name}{i}": v for i, v in enumerate(getattr(p, name), start=1)})
-        d.update({name: getattr(p, name) for name in _SCALARS})
-        d.update({f"rbf_centres{i}": c for i, c in enumerate(p.rbf_centres, start=1)})
-        d.update({f"rbf_half_width{i}": w for i, w in enumerate(p.rbf_half_widths, start=1)})
-        d.update({"m": p.m, "approximator": _core.APPROXIMATORS.index(p.approximator),
-                  "band": _core.BANDS.index(p.band), "yr_from_input": False})
-        return d
+        return _core.controller_settings(p)
 
     def _controller_parameters(self):
-        p, n = self.params, self.order
-        for name, choices in (("approximator", _core.APPROXIMATORS), ("band", _core.BANDS)):
-            if p[name] not in range(len(choices)):
-                options = ", ".join(f"{i} = {c}" for i, c in enumerate(choices))
-                raise ValueError(f"parameter {name} must be one of {options}; got {p[name]}")
-        seq = lambda name: tuple(p[f"{name}{i}"] for i in range(1, n + 1))  # noqa: E731
-        return _core.ControllerParameters(
-            k=seq("k"), r=seq("r"), sigma=seq("sigma"), m=p["m"], approximator=_core.APPROXIMATORS[p["approximator"]],
-            rbf_centres=seq("rbf_centres"), rbf_half_widths=seq("rbf_half_width"), band=_core.BANDS[p["band"]],
-            **{name: p[name] for name in _SCALARS})
+        return _core.parameters_from_settings(self.params, self.order)
 
     # -- variables: name -> (getter, setter) ------------------------------------------------
     def accessors(self, interface):

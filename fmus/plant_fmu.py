@@ -107,12 +107,7 @@ class PlantAdapter(_fmu.Adapter):
         self.modelName = variant["fmu"]
         self.description = desc.title
         n = self.order = desc.order
-        hp = desc.hysteresis
-        self.params = {"hbar": hp["hbar"], "iota": hp["iota"], "Lambda": hp["Lambda"], "aleph0": hp["aleph0"],
-                       "v0": 0.0, "max_substep": desc.max_substep}
-        self.params.update({f"x{i}_0": x for i, x in enumerate(desc.x0, start=1)})
-        self.params.update(desc.parameters)
-        self.params.update(desc.limits)
+        self.params = _core.plant_settings(desc)
         self.v = 0.0
         self.time = 0.0
         self.plant = self._make_plant()
@@ -180,12 +175,7 @@ class PlantAdapter(_fmu.Adapter):
     def _make_plant(self, signs=None):
         """The plant for the current parameters (``signs``: the input gains' signs at the start, when
         restoring a state; otherwise those at the current time and x0)."""
-        p, n, desc = self.params, self.order, self.plant_description
-        hyst = _core.BacklashHysteresis(p["hbar"], p["iota"], p["Lambda"], p["aleph0"], p["v0"])
-        model = _core.StrictFeedbackModel(desc, {name: p[name] for name in desc.parameters})
-        limiter = _core.ActuatorLimiter(**{name: p[name] for name in desc.limits}) if desc.limits else None
-        return _core.HystereticPlant(model, hyst, [p[f"x{i}_0"] for i in range(1, n + 1)], self.time,
-                                     p["max_substep"], limiter, signs)
+        return _core.make_plant(self.plant_description, self.params, self.time, signs)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.time = float(start_time)

@@ -13,6 +13,7 @@ from .gains import ControllabilityLoss
 from .limits import LIMIT_KEYS, ActuatorLimiter
 from .models import EXAMPLES, StrictFeedbackModel, example_description, make_model
 from .plant import HystereticPlant
+from .settings import check_settings, make_plant, plant_settings
 
 __all__ = [
     "BacklashHysteresis",
@@ -34,4 +35,7 @@ __all__ = [
     "example_description",
     "make_model",
     "HystereticPlant",
+    "check_settings",
+    "make_plant",
+    "plant_settings",
 ]

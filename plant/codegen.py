@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from typing import Callable, Sequence
 
+import numpy as np
+
 from .expressions import FUNCTIONS, Emitter, Expression, additive_terms
 from .gains import controllability_lost
 from .rows import is_unit_gain
@@ -28,6 +30,17 @@ from .rows import is_unit_gain
 __all__ = ["rhs_source", "make_rhs", "advance_source", "gains_source"]
 
 _FUNCTION_OBJECTS = {name: (abs if name == "abs" else getattr(math, name)) for name in FUNCTIONS}
+
+
+def _either(scalar, array):
+    """``scalar`` for a float (a function of t alone: the scalar plant's bits), ``array`` for an array."""
+    def function(value):
+        return scalar(value) if value.__class__ is float else array(value)
+    return function
+
+
+_ARRAY_FUNCTIONS = {name: _either(_FUNCTION_OBJECTS[name], getattr(np, {"atan": "arctan"}.get(name, name)))
+                    for name in FUNCTIONS}
 
 
 def _gained(g, n: int) -> list:
@@ -112,16 +125,19 @@ def _names(state: Sequence[str], time: str, parameters) -> dict:
     return names
 
 
-def _stage(f, tau, gains, parameters, k: str, state, time, check: bool) -> list[str]:
+def _stage(f, tau, gains, parameters, k: str, state, time, check: bool, array: bool = False) -> list[str]:
     """The lines of one RK4 stage: ``k_i = dx_i/dt`` at ``state``, ``time``; with ``check``, each g_i
-    (not 1) held in ``_g<i>`` and compared with its sign at the start (:mod:`pptc.plant.gains`)."""
+    (not 1) held in ``_g<i>`` and compared with its sign at the start (:mod:`pptc.plant.gains`); with
+    ``array`` too, the points where one is lost are added to the mask ``_bad`` instead of raising."""
     n = len(f)
     emitter = _emitter(_names(state, time, parameters), [e.tree for e in list(f) + list(tau)] + gains)
     held, checks = None, []
     if check and _any_gain(gains):
         held = [None if tree is None else f"_g{i + 1}" for i, tree in enumerate(gains)]
         for i, tree in enumerate(gains):
-            if tree is not None:
+            if tree is not None and array:
+                checks += [f"_g{i + 1} = {emitter.emit(tree)}", f"_bad = _bad | (_g{i + 1} * _s{i + 1} <= 0.0)"]
+            elif tree is not None:
                 checks += [f"_g{i + 1} = {emitter.emit(tree)}", f"if _g{i + 1} * _s{i + 1} <= 0.0:",
                            f"    _lost({i + 1}, _g{i + 1}, {time}, ({', '.join(state)},))"]
     rows = _rows(emitter, f, tau, gains, state, held)
@@ -129,7 +145,7 @@ def _stage(f, tau, gains, parameters, k: str, state, time, check: bool) -> list[
 
 
 def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameters: Sequence[str],
-                   g: Sequence[Expression] | None = None) -> str:
+                   g: Sequence[Expression] | None = None, array: bool = False) -> str:
     """Python source of ``_make(p_<name>, ...)`` returning ``advance(t0, x, aleph, h, substeps)``.
 
     :func:`pptc.plant.integrate.rk4_advance` with this right-hand side written into it: the same four
@@ -138,6 +154,10 @@ def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameter
     without a function call per stage. Bit-identical to the generic RK4 (tested). With input gains
     (a g_i other than 1), ``_make`` takes the signs ``_s1..._sn`` of the gains at the start after the
     parameters, and each substep checks the gains first (:mod:`pptc.plant.gains`).
+
+    With ``array``, the same lines over a batch of points (:mod:`pptc.plant.batch`): states, aleph and
+    parameters may be numpy arrays with one entry per point, and ``advance`` returns ``(x, bad)``, with
+    ``bad`` the points whose gains were lost in a substep (False without gains) instead of raising.
     """
     n = len(f)
     gains = _gained(g, n)
@@ -151,6 +171,8 @@ def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameter
             f"        {', '.join(xs)}, = x",
             "        for j in _range(substeps):",
             "            t = t0 + j * hs"]
+    if array:
+        body.insert(-2, "        _bad = False")
     stages = [("k1", xs, "t", None, None),
               ("k2", [f"a{i}" for i in range(1, n + 1)], "ta", "half", "k1"),
               ("k3", [f"b{i}" for i in range(1, n + 1)], "ta", "half", "k2"),
@@ -162,23 +184,28 @@ def advance_source(f: Sequence[Expression], tau: Sequence[Expression], parameter
             body.append("            tb = t + hs")
         if previous is not None:
             body += [f"            {state[i]} = {xs[i]} + {step} * {previous}_{i + 1}" for i in range(n)]
-        body += [f"            {line}" for line in _stage(f, tau, gains, parameters, k, state, time, k == "k1")]
+        body += [f"            {line}" for line in _stage(f, tau, gains, parameters, k, state, time, k == "k1", array)]
     for i in range(n):
         j = i + 1
         body.append(f"            {xs[i]} = {xs[i]} + sixth * (k1_{j} + 2.0 * (k2_{j} + k3_{j}) + k4_{j})")
-    body.append(f"        return [{', '.join(xs)}]")
+    body.append(f"        return [{', '.join(xs)}]" + (", _bad" if array else ""))
     body.append("    return advance")
     return "\n".join(body) + "\n"
 
 
-def make_rhs(source: str, parameter_values: Sequence[float]) -> Callable:
+def make_rhs(source: str, parameter_values: Sequence[float], array: bool = False) -> Callable:
     """Compile :func:`rhs_source`'s (or :func:`advance_source`'s, :func:`gains_source`'s) output and bind
     the parameter values (and, for an advance with gains, the gains' signs after them).
 
     The namespace holds only the whitelisted functions (and ``range`` for the substep loop, and the
     controllability report of :mod:`pptc.plant.gains`): no other built-ins.
+
+    With ``array`` (an ``array=True`` source), the functions are numpy's and the values may be arrays
+    with one entry per point (floats stay floats).
     """
     namespace = {"__builtins__": {}, "_range": range, "_lost": controllability_lost}
-    namespace.update({f"_f_{name}": fn for name, fn in _FUNCTION_OBJECTS.items()})
+    namespace.update({f"_f_{name}": fn for name, fn in (_ARRAY_FUNCTIONS if array else _FUNCTION_OBJECTS).items()})
     exec(compile(source, "<plant description>", "exec"), namespace)  # noqa: S102 - our own printed source
+    if array:
+        return namespace["_make"](*[v if isinstance(v, np.ndarray) else float(v) for v in parameter_values])
     return namespace["_make"](*[float(v) for v in parameter_values])

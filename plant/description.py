@@ -156,6 +156,24 @@ class PlantDescription:
             values += [float(s) for s in gain_signs]
         return make_rhs(self._advance_source, values)
 
+    def make_array_advance(self, parameter_values: dict | None = None, gain_signs=None):
+        """:meth:`make_advance` over a batch of points (:mod:`pptc.plant.batch`): ``advance(t0, x, aleph, h,
+        substeps) -> (x, bad)``, the same generated lines with numpy's functions. ``parameter_values``
+        maps a parameter to a float or to an array with one (checked) value per point; with input gains,
+        ``gain_signs`` are n arrays of the signs at the start, and ``bad`` marks the points whose gains
+        were lost in the step."""
+        values = [(parameter_values or {}).get(p, default) for p, default in self.parameters.items()]
+        if self.has_gains:
+            if gain_signs is None or len(gain_signs) != self.order:
+                raise ValueError(f"plant {self.name} has input gains: make_array_advance needs their {self.order} signs")
+            values += list(gain_signs)
+        source = self.__dict__.get("_array_advance_source")
+        if source is None:      # printed on first use: an FMU never needs it
+            f, tau, gains, parameters = self._checked
+            source = advance_source(f, tau, parameters, gains, array=True)
+            object.__setattr__(self, "_array_advance_source", source)
+        return make_rhs(source, values, array=True)
+
     def make_gains(self, parameter_values: dict | None = None):
         """``gains(t, x) -> [g_1, ..., g_n]`` with the parameters bound, or None without input gains."""
         if not self.has_gains:
@@ -281,6 +299,7 @@ def _attach_code(source, desc: PlantDescription, f, tau, g, parameters: list) ->
         raise DescriptionError(source, "f", "the expressions are too deeply nested to compile") from None
     for attr, code in zip(("_source", "_advance_source", "_gains_source"), codes):
         object.__setattr__(desc, attr, code)
+    object.__setattr__(desc, "_checked", (tuple(f), tuple(tau), gains, tuple(parameters)))  # for make_array_advance
 
 
 def load_description(path) -> PlantDescription:

@@ -21,7 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["HysteresisParameters", "BacklashHysteresis", "backlash_move", "backlash_rate"]
+import numpy as np
+
+__all__ = ["HysteresisParameters", "BacklashHysteresis", "backlash_move", "backlash_move_array", "backlash_rate"]
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,23 @@ def backlash_move(v0: float, aleph0: float, v1: float, p: HysteresisParameters) 
     w0 = aleph0 - p.iota * v0
     w1 = c + (w0 - c) * math.exp(-p.hbar * abs(dv))
     return p.iota * v1 + w1
+
+
+def backlash_move_array(v0, aleph0, v1, hbar, iota, Lambda):
+    """:func:`backlash_move` over a batch of points: every argument a float or a numpy array with one
+    entry per point; the same operations in the same order (a point that does not move keeps aleph0).
+
+    >>> import numpy as np
+    >>> p = HysteresisParameters()
+    >>> moved = backlash_move_array(np.zeros(2), np.zeros(2), np.array([1.0, 0.0]), p.hbar, p.iota, p.Lambda)
+    >>> bool(moved[0] == backlash_move(0.0, 0.0, 1.0, p)), float(moved[1])
+    (True, 0.0)
+    """
+    dv = v1 - v0
+    c = np.copysign(1.0, dv) * (Lambda - iota) / hbar
+    w0 = aleph0 - iota * v0
+    w1 = c + (w0 - c) * np.exp(-hbar * np.abs(dv))
+    return np.where(dv == 0.0, aleph0, iota * v1 + w1)
 
 
 class BacklashHysteresis:

@@ -32,6 +32,10 @@ def register(sub) -> None:
                    help="find the safe communication step: the largest one such that every step tried up to "
                         "it keeps the funnel and meets the study's [criteria] (a geometric grid, then a "
                         "refinement)")
+    w.add_argument("--engine", choices=("fmu", "batch"),
+                   help="how the points run (overrides the study's run.engine): fmu, each a co-simulation of "
+                        "the FMUs (the reference; the default), or batch, many points at once as numpy arrays "
+                        "(the project's own plant and controller only; otherwise the FMU engine, saying why)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     w.add_argument("--no-figures", action="store_true", help="skip the figures")
     w.add_argument("--time-limit", type=float, metavar="SECONDS",
@@ -104,6 +108,9 @@ def _find_max_step(args, study, out: Path, known) -> None:
     from ..studies.max_step import find_max_step
 
     ms = study.max_step
+    if (args.engine or study.engine) == "batch" and not args.quiet:
+        print(f"pptc sweep {study.name}: --find-max-step runs on the FMU engine (each step tried is one point: "
+              f"nothing to batch)", file=sys.stderr)
     if not args.quiet:
         print(f"pptc sweep {study.name}: scan of the communication step from {ms['low']:g} to "
               f"{ms['high']:g} s (grid ratio {ms['ratio']:g}, then refined to {ms['resolution']:.3g})")
@@ -136,7 +143,8 @@ def _run_study(args, study, out: Path, known) -> None:
     from ..studies.sweep import FAILED, run_study
 
     done = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
-                     figures=not args.no_figures, known=known)
+                     figures=not args.no_figures, known=known, engine=args.engine,
+                     say=lambda line: print(f"pptc sweep {line}", file=sys.stderr))
     rows = done.rows
     failure = _all_failed(study, rows, "points")
     if not args.quiet:
@@ -144,11 +152,12 @@ def _run_study(args, study, out: Path, known) -> None:
         failed = sum(1 for r in rows if r["status"] in FAILED)
         criteria = (f"; criteria held in {sum(1 for r in rows if r.get('criteria_held'))}"
                     if study.criteria else "")
-        print(f"pptc sweep {study.name}: {len(rows)} points, funnel held in {held}, violated in "
-              f"{len(rows) - held - failed}, failed {failed}{criteria}")
+        print(f"pptc sweep {study.name}: {len(rows)} points ({done.engine} engine), funnel held in {held}, "
+              f"violated in {len(rows) - held - failed}, failed {failed}{criteria}")
         if done.removed:
             print(f"removed the folders of {done.removed} failed points that are no longer points of the study")
-        names = [p.name for p in done.written] + (["points/<id>/summary.json"] if rows else [])
+        names = [p.name for p in done.written] + (["points/<id>/summary.json"] if rows and done.engine == "fmu"
+                                                  else [])
         print(f"written to {out}/: {', '.join(names) or 'nothing'}")
     if failure is not None:
         raise failure

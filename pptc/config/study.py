@@ -11,6 +11,7 @@
     order = "gauss-seidel"
     decimation = 10                     # rows kept in each point's results (metrics see every step)
     keep_results = false                # keep each point's results.csv (default: only summary.json)
+    engine = "fmu"                      # or "batch": many points at once as arrays (pptc.batch)
 
     [run.parameters]                    # optional: parameter values of every point, as pptc run --set
     controller.k1 = 45.0                # instance.parameter = value (the base of relative axes)
@@ -65,7 +66,7 @@ from .tomlfile import number as _number
 from .tomlfile import string as _string
 from .tomlfile import table as _table
 
-__all__ = ["Study", "Point", "load_study"]
+__all__ = ["Study", "Point", "load_study", "ENGINES"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,7 @@ class Study:
     time_limit: float | None = None    # s of wall time per point (None: no limit)
     parameters: dict = field(default_factory=dict)  # [run.parameters]: "instance.parameter" -> value
     criteria: dict = field(default_factory=dict)    # [criteria]: metric -> upper bound
+    engine: str = "fmu"                             # [run] engine: "fmu" or "batch" (ENGINES)
 
     def parameter_keys(self) -> list[tuple[str, str, bool]]:
         """Every parameter the study names, with its key in the study file and whether it needs a
@@ -234,6 +236,10 @@ def _axis(source, where, a, kind):
 #: at most this many points in one study (the grids' products and the samples, summed)
 MAX_POINTS = 100_000
 
+ENGINES = ("fmu", "batch")
+"""How a study's points run: each a co-simulation of the FMUs (the reference), or many at once as
+numpy arrays (:mod:`pptc.batch`, the project's own plant and controller only)."""
+
 #: at most this many grid (or refinement) steps in one --find-max-step scan
 MAX_STEP_GRID_LIMIT = 200
 
@@ -308,7 +314,7 @@ def _run_parameters(source, base, value) -> dict:
 def _run(source, base, data) -> dict:
     """The ``[run]`` table, validated against the base scenario: the keyword arguments of :class:`Study`."""
     run = _table(source, "run", data.get("run", {}), ("stop", "step", "order", "decimation", "keep_results",
-                                                      "time_limit", "parameters"))
+                                                      "time_limit", "parameters", "engine"))
     stop = _number(source, "run.stop", run.get("stop", base.stop))
     step = _number(source, "run.step", run.get("step", base.step))
     order = run.get("order", base.order)
@@ -319,8 +325,13 @@ def _run(source, base, data) -> dict:
     if time_limit is not None and tomlfile.time_limit_problem(_number(source, "run.time_limit", time_limit)):
         raise ScenarioError(source, "run.time_limit", tomlfile.time_limit_problem(time_limit) +
                             " (seconds of wall time per point)")
+    engine = run.get("engine", "fmu")
+    if engine not in ENGINES:
+        raise ScenarioError(source, "run.engine", f"must be one of {', '.join(map(repr, ENGINES))}, got "
+                                                  f"{tomlfile.short(engine)}")
     return {"stop": stop, "step": step, "order": order, "decimation": decimation, "keep_results": keep,
-            "time_limit": time_limit, "parameters": _run_parameters(source, base, run.get("parameters", {}))}
+            "time_limit": time_limit, "parameters": _run_parameters(source, base, run.get("parameters", {})),
+            "engine": engine}
 
 
 def _blocks(source, data) -> tuple:
@@ -381,4 +392,4 @@ def load_study(path, builtin_fmus=()) -> Study:
         raise ScenarioError(source, "description", "must be a string")
     name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else stem_name(path)
     return Study(path, name, description, scenario_path, run["stop"], run["step"], run["order"], run["decimation"],
-                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria)
+                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria, run["engine"])

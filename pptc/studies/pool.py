@@ -19,7 +19,7 @@ from ..errors import InputError
 from .points import run_point
 from .worker import Worker, run_in_subprocess
 
-__all__ = ["execute", "run_point_on_dask"]
+__all__ = ["execute", "run_point_on_dask", "dask_client", "on_dask"]
 
 
 def run_point_on_dask(spec) -> dict:
@@ -27,12 +27,12 @@ def run_point_on_dask(spec) -> dict:
     return run_point(spec, run_in_subprocess)
 
 
-def _on_dask(specs, scheduler: str, progress):
+def dask_client(scheduler: str):
+    """A Dask client of the scheduler at ``scheduler``; an address it cannot use is one line naming --scheduler."""
     from dask.distributed import Client
-    from dask.distributed import as_completed as dask_completed
 
     try:
-        client = Client(scheduler, timeout=10)
+        return Client(scheduler, timeout=10)
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
     except Exception as exc:  # noqa: BLE001 - distributed's own errors for a scheme it cannot use (ucx://
@@ -41,11 +41,18 @@ def _on_dask(specs, scheduler: str, progress):
         problem = " ".join(str(exc).split()) or type(exc).__name__
         raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address this process can use "
                          f"({type(exc).__name__}: {problem}); give tcp://HOST:PORT of a running scheduler") from None
-    with client:
-        futures = client.map(run_point_on_dask, specs, pure=False)
+
+
+def on_dask(function, items, scheduler: str, progress):
+    """Yield ``function(item)`` for every item as the Dask cluster at ``scheduler`` finishes them."""
+    from dask.distributed import as_completed as dask_completed
+
+    with dask_client(scheduler) as client:
+        futures = client.map(function, items, pure=False)
         for fut in dask_completed(futures):
-            progress()
-            yield fut.result()
+            result = fut.result()
+            progress(result)
+            yield result
 
 
 def execute(specs, workers: int, scheduler: str | None, progress, ending: list | None = None):
@@ -55,7 +62,7 @@ def execute(specs, workers: int, scheduler: str | None, progress, ending: list |
     without waiting for them (the caller reaps them: :func:`pptc.studies.worker.reap`); without
     it they are waited for here."""
     if scheduler:
-        yield from _on_dask(specs, scheduler, progress)
+        yield from on_dask(run_point_on_dask, specs, scheduler, lambda row: progress())
         return
     local, started = threading.local(), []
 

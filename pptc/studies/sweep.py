@@ -27,6 +27,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..build import BUILTIN_NAMES
 from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
@@ -50,6 +51,7 @@ class StudyRun:
     rows: list
     written: list = field(default_factory=list)     # Paths: points.csv, points.parquet, the figures
     removed: int = 0                                # folders of failed points no longer in the study
+    engine: str = "fmu"                             # the engine the points ran on
 
     @property
     def all_failed(self) -> bool:
@@ -84,10 +86,13 @@ def clean_failed(points_dir: Path, keep) -> int:
 
 
 def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler: str | None = None,
-              quiet: bool = False, builtin_fmus=(), figures: bool = True, known=None) -> StudyRun:
+              quiet: bool = False, builtin_fmus=(), figures: bool = True, known=None, engine: str | None = None,
+              say=None) -> StudyRun:
     """Check the study's parameters, run every point (skipping those done), write the table and figures.
 
     ``known``: the study's parameters checked already (:func:`pptc.studies.check.check_parameters`).
+    ``engine``: ``"fmu"`` or ``"batch"`` (default: the study's ``run.engine``); a study the batch engine
+    cannot run goes on the FMU engine, and ``say`` (a function of one line) is told why.
 
     Raises
     ------
@@ -97,13 +102,16 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    clean_stale(out_dir / "points")
-    done = StudyRun([], removed=clean_failed(out_dir / "points", {p.id for p in points}))
-    if figures:
+    specs = [point_spec(study, p, out_dir) for p in points]
+    batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None))
+    if batch is None:
+        clean_stale(out_dir / "points")
+    done = StudyRun([], removed=0 if batch is not None else clean_failed(out_dir / "points", {p.id for p in points}),
+                    engine="fmu" if batch is None else "batch")
+    if figures and batch is None:
         from ..figures.mpl import preload
 
-        preload()           # matplotlib is imported while the points run
-    specs = [point_spec(study, p, out_dir) for p in points]
+        preload()           # matplotlib is imported while the points run (not with forked batch workers)
     bar = None
     if not quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -112,13 +120,19 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     rows, ending = {}, []
     try:
         try:
-            for row in execute(specs, workers or os.cpu_count() or 1, scheduler,
-                               (lambda: bar.update(1)) if bar is not None else (lambda: None), ending):
+            if batch is not None:
+                results = batch(lambda n: bar.update(n) if bar is not None else None)
+            else:
+                results = execute(specs, workers or os.cpu_count() or 1, scheduler,
+                                  (lambda: bar.update(1)) if bar is not None else (lambda: None), ending)
+            for row in results:
                 rows[row["point"]] = row
         finally:
             if bar is not None:
                 bar.close()
-        done.rows = [rows[s.id] for s in specs if s.id in rows]
+            done.rows = [rows[s.id] for s in specs if s.id in rows]
+            if batch is not None and len(done.rows) < len(specs):     # interrupted: what is done is kept
+                done.written = write_table(out_dir, done.rows)
         done.written = write_table(out_dir, done.rows)
         if figures:
             from ..figures.study_figures import write_sweep_figures
@@ -127,6 +141,27 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     finally:
         reap(ending)        # the workers exited while the table and figures were written
     return done
+
+
+def _batch_rows(study: Study, specs, engine: str, workers, scheduler, builtin_fmus, say):
+    """``rows(progress)`` yielding the points' rows from the batch engine, or None: the FMU engine
+    (asked for, or the batch engine cannot run this study: ``say`` is told why in one line)."""
+    if engine != "batch":
+        return None
+    from ..config.scenario import load_scenario
+    from .batch_points import batch_reason, batch_setup
+    from .batch_run import batch_rows
+
+    scenario = load_scenario(study.scenario_path, builtin_fmus or BUILTIN_NAMES).with_overrides(order=study.order)
+    reason = batch_reason(scenario)
+    rows = None if reason is not None else batch_rows(batch_setup(scenario), scenario, specs,
+                                                      workers or os.cpu_count() or 1, scheduler)
+    if isinstance(rows, str):
+        reason = rows
+    if reason is not None:
+        say(f"{study.name}: runs on the FMU engine: {reason}")
+        return None
+    return rows
 
 
 def write_table(out_dir: Path, rows: list[dict]) -> list[Path]:

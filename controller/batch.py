@@ -1,0 +1,105 @@
+"""The sampled-data MTN-PPTC controller over a batch of study points, every state an array per point.
+
+What :class:`pptc.controller.SampledController` and :class:`pptc.controller.evaluation.Evaluator` do
+for one point, for many at once: at t_k the law (eqs. 23-69, the straight-line code of
+:func:`pptc.controller.lawgen.law_source` printed with ``array=True``) gives v_k and the regressors;
+a point at or past the detection fraction of its band edge (eq. 14) or whose command is not finite
+holds its last valid v (as the controller FMU does) and is reported; over the step the weights take
+the exact update ``theta <- E theta + F g`` (docs/equations.md, section 6) with E_i = exp(-sigma_i h),
+F_i = (1 - E_i) / sigma_i computed per point as the scalar controller computes them.
+
+Order n and MTN order m are the batch's; every other parameter, and the resolved band, may differ
+from point to point. The RBF approximator is not batched (its basis is not generated code).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .basis import mtn_size
+from .lawgen import array_law_factory, compile_theta_step
+
+__all__ = ["BatchController", "LAW_CONSTANTS"]
+
+LAW_CONSTANTS = ("w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "lo", "hi", "a", "b",
+                 "violation_fraction")
+"""The scalar constants of the generated law, in ``_make``'s order (then k, r and iota_c)."""
+
+
+def _value(values):
+    """One float when every point has the same value (cheaper arithmetic), else an array."""
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 0:
+        return float(arr)
+    return float(arr[0]) if arr.size and np.all(arr == arr[0]) else arr
+
+
+class BatchController:
+    """The MTN controller of order ``n``, MTN order ``m``, for ``size`` points.
+
+    Parameters
+    ----------
+    n, m : int
+    columns : dict
+        Per point (a sequence, or one float for all): ``k1..kn``, ``r1..rn``, ``sigma1..sigman``,
+        ``iota_c`` and :data:`LAW_CONSTANTS` (``lo``, ``hi``, ``a``, ``b``: the resolved band,
+        :class:`pptc.controller.Band`). Checked already (:func:`pptc.controller.resolve_band` per point).
+    size : int
+    h : float
+        Communication step.
+    """
+
+    def __init__(self, n: int, m: int, columns: dict, size: int, h: float) -> None:
+        self.n, self.m, self.h = n, m, h
+        self.sizes = [mtn_size(i, m) for i in range(1, n + 1)]
+        self._columns = {k: np.broadcast_to(np.asarray(v, dtype=float), (size,)).copy() for k, v in columns.items()}
+        self.thetas = [[np.zeros(size) for _ in range(s)] for s in self.sizes]
+        self.v_held = np.zeros(size)
+        self._step = compile_theta_step(self.sizes)
+        self._bind()
+
+    def _bind(self) -> None:
+        c, n, h = self._columns, self.n, self.h
+        make = array_law_factory(self.n, self.m)
+        constants = [_value(c[name]) for name in LAW_CONSTANTS]
+        k = tuple(_value(c[f"k{i}"]) for i in range(1, n + 1))
+        r = tuple(_value(c[f"r{i}"]) for i in range(1, n + 1))
+        self._evaluate = make(*constants, k, r, _value(c["iota_c"]))
+        E, F = [], []
+        for i in range(1, n + 1):       # per point, with math as the scalar controller (PPTCLaw.step_coefficients)
+            sigma = c[f"sigma{i}"]
+            E.append(_value([math.exp(-s * h) for s in sigma.tolist()]))
+            F.append(_value([-math.expm1(-s * h) / s for s in sigma.tolist()]))
+        self._E, self._F = E, F
+
+    def output(self, t: float, x, yr=None):
+        """The law at ``t`` for the states ``x`` (n arrays): ``(v, out, violated, invalid)``.
+
+        ``v`` is the command each point's FMU outputs (its last valid one where the sample failed),
+        ``out`` the law's :class:`~pptc.controller.law.LawOutput` (e1, the ratio |e1|/edge and the
+        regressors ``g``), ``violated`` the points at or past the detection fraction of the edge,
+        ``invalid`` those whose command is not finite.
+        """
+        out, violated = self._evaluate(t, x, self.thetas, yr)
+        finite = np.isfinite(out.v)
+        good = finite & ~violated
+        v = np.where(good, out.v, self.v_held)
+        self.v_held = v
+        return v, out, violated, ~finite & ~violated
+
+    def advance(self, g) -> None:
+        """The exact weight update over the step with the regressors ``g`` of the last :meth:`output`."""
+        self.thetas = self._step(self.thetas, g, self._E, self._F)
+
+    def take(self, keep: np.ndarray) -> None:
+        """Keep only the points ``keep`` (an index array), in that order."""
+        self._columns = {k: v[keep] for k, v in self._columns.items()}
+        self.thetas = [[w[keep] for w in th] for th in self.thetas]
+        self.v_held = self.v_held[keep]
+        self._bind()
+
+    def theta_norms(self) -> list:
+        """Euclidean norm of each theta_i, per point."""
+        return [np.sqrt(sum(w * w for w in th)) for th in self.thetas]

@@ -1,0 +1,125 @@
+"""The sampled-data plant over a batch of study points, every state an array with one entry per point.
+
+What :class:`pptc.plant.HystereticPlant` does for one point (module :mod:`pptc.plant.plant`), for
+many at once: at a communication point the held input, after the actuator limits
+(:mod:`pptc.plant.limits`), moves the hysteresis memory by the exact jump of eq. (2)
+(:func:`pptc.plant.hysteresis.backlash_move_array`); the state is then integrated over the step
+with aleph held by the description's generated RK4 (:meth:`pptc.plant.PlantDescription.make_array_advance`:
+the FMU's lines with numpy's functions). Any setting may differ from point to point except the
+number of RK4 substeps (one ``max_substep`` per batch).
+
+A step that a point's FMU would discard (a state that is not finite, an input gain that reached 0
+or changed sign) is reported in :meth:`BatchPlant.step`'s mask; the point's state is then
+meaningless and the caller stops using it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .hysteresis import backlash_move_array
+from .integrate import substeps_for
+
+__all__ = ["BatchPlant"]
+
+
+def _column(value, size: int) -> np.ndarray:
+    return np.array(value, dtype=float) if np.ndim(value) else np.full(size, float(value))
+
+
+class BatchPlant:
+    """The plant of one description for ``size`` points.
+
+    Parameters
+    ----------
+    desc : PlantDescription
+    settings : dict
+        Every name of :func:`pptc.plant.settings.plant_settings`, each a float (the same for all points)
+        or a sequence of one value per point, checked already (:func:`pptc.plant.settings.make_plant`
+        for each point).
+    size : int
+        Number of points.
+    t0 : float
+        Start time.
+    h : float
+        Communication step.
+    signs : sequence of arrays, optional
+        With input gains: the sign of each g_i at the start, per point.
+    """
+
+    def __init__(self, desc, settings: dict, size: int, t0: float, h: float, signs=None) -> None:
+        n = desc.order
+        self.order = n
+        self.x = [_column(settings[f"x{i}_0"], size) for i in range(1, n + 1)]
+        self.v = _column(settings["v0"], size)
+        self.aleph = _column(settings["aleph0"], size)
+        self.applied_before = None      # the limiter's memory (a_{k-1} per point, t_{k-1}); None before the first point
+        self.t = float(t0)
+        max_substep = settings["max_substep"]
+        if np.ndim(max_substep):
+            raise ValueError("parameter max_substep must be the same for every point of a batch")
+        self.substeps = substeps_for(h, float(max_substep))
+        self._desc = desc
+        self._settings = {k: _scalar_or_column(v) for k, v in settings.items()}
+        self._signs = None if signs is None else [np.asarray(s, dtype=float) for s in signs]
+        self._bind()
+
+    def _bind(self) -> None:
+        """The settings the step loop reads, and the generated RK4 with the parameters bound."""
+        desc, settings = self._desc, self._settings
+        self.hbar, self.iota, self.Lambda = settings["hbar"], settings["iota"], settings["Lambda"]
+        self.limits = {k: settings[k] for k in desc.limits}
+        self._advance = desc.make_array_advance({p: settings[p] for p in desc.parameters}, self._signs)
+
+    def applied_for(self, v: np.ndarray) -> np.ndarray:
+        """The value of ``v`` the hysteresis gets now, after the actuator limits (without committing)."""
+        limits = self.limits
+        if not limits:
+            return v
+        rate = limits.get("v_rate_max")
+        if rate is not None and self.applied_before is not None:
+            previous, t_previous = self.applied_before
+            room = rate * (self.t - t_previous)
+            v = np.minimum(np.maximum(v, previous - room), previous + room)
+        if "v_min" in limits:
+            v = np.maximum(v, limits["v_min"])
+        if "v_max" in limits:
+            v = np.minimum(v, limits["v_max"])
+        return v
+
+    def aleph_for(self, applied: np.ndarray) -> np.ndarray:
+        """aleph that holding the limited input ``applied`` would give (without committing)."""
+        return backlash_move_array(self.v, self.aleph, applied, self.hbar, self.iota, self.Lambda)
+
+    def hold(self, applied: np.ndarray, aleph: np.ndarray) -> None:
+        """Commit the input ``applied`` (from :meth:`applied_for`) and the aleph it gives (:meth:`aleph_for`)."""
+        if self.limits:
+            self.applied_before = (applied, self.t)
+        self.v, self.aleph = applied, aleph
+
+    def step(self, t: float, h: float) -> np.ndarray:
+        """Integrate every point from ``t`` to ``t + h`` with aleph held; returns the mask of the points
+        whose step failed (a state not finite, an input gain lost)."""
+        x, lost = self._advance(t, self.x, self.aleph, h, self.substeps)
+        self.x = x
+        self.t = t + h
+        total = x[0]
+        for xi in x[1:]:
+            total = total + xi
+        return ~np.isfinite(total) | lost
+
+    def take(self, keep: np.ndarray) -> None:
+        """Keep only the points ``keep`` (an index array), in that order."""
+        self.x = [xi[keep] for xi in self.x]
+        self.v, self.aleph = self.v[keep], self.aleph[keep]
+        if self.applied_before is not None:
+            self.applied_before = (self.applied_before[0][keep], self.applied_before[1])
+        self._settings = {k: (v[keep] if isinstance(v, np.ndarray) else v) for k, v in self._settings.items()}
+        if self._signs is not None:
+            self._signs = [s[keep] for s in self._signs]
+        self._bind()
+
+
+def _scalar_or_column(value):
+    """A float stays a float (cheaper arithmetic), a sequence becomes an array."""
+    return np.asarray(value, dtype=float) if np.ndim(value) else float(value)

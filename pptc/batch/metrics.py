@@ -1,0 +1,103 @@
+"""The run metrics of :class:`pptc.results.metrics.LoopMetrics`, for a batch of points at once.
+
+The same definitions (``pptc.results.metrics``), updated at every communication point with one
+array operation per metric:
+
+- ``max_bound_ratio``, ``max_abs_v``, ``max_abs_aleph``: running maxima (a NaN never replaces a
+  maximum, as ``if r > max`` does not);
+- ``v_total_variation_per_s``: the sum of |v_k - v_{k-1}| in the order of the points, over the duration;
+- ``rms_e1_last_10s``: over the last ``window`` points a run computed. A point that ends at count c
+  sums e1^2 over points [max(0, c - window), c). Two ways, whichever needs fewer rows: when the run
+  has at most ``window`` points beyond the first ``extra``, the running sum of e1^2 minus the running
+  sum saved at each of the first ``extra + 1`` points (no ring); else a ring of the last ``window``
+  values of e1^2, as :class:`LoopMetrics` keeps;
+- ``v_dominant_frequency_hz``: :func:`pptc.results.metrics.dominant_frequency` of v at the points a
+  run records (k a multiple of the decimation, and the last point).
+
+A point's metrics are final when it ends (:meth:`BatchMetrics.finish`), before its state is dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..results.metrics import dominant_frequency
+
+__all__ = ["BatchMetrics", "window_points", "rows_per_point"]
+
+
+def window_points(step: float, steps: int, window_s: float = 10.0) -> int:
+    """Points in the RMS window, as :class:`pptc.results.metrics.LoopMetrics` counts them."""
+    return min(max(1, int(round(window_s / step))), steps + 1)
+
+
+def rows_per_point(steps: int, decimation: int, window: int) -> int:
+    """Floats per point that :class:`BatchMetrics` keeps (the recorded v and the RMS rows): what bounds a chunk."""
+    recorded = steps // decimation + 2
+    return recorded + min(window, steps + 2 - window)
+
+
+class BatchMetrics:
+    """Streaming metrics of ``size`` points of one loop (module docstring)."""
+
+    def __init__(self, size: int, step: float, steps: int, decimation: int, min_frequency_hz: float = 0.5) -> None:
+        self.step, self.steps, self.dec, self.min_frequency_hz = step, steps, decimation, min_frequency_hz
+        self.window = window_points(step, steps)
+        self.extra = steps + 1 - self.window            # points before the window of a run that goes to the end
+        self.use_ring = self.window < self.extra + 1
+        self.max_ratio = np.zeros(size)
+        self.max_v = np.zeros(size)
+        self.max_aleph = np.zeros(size)
+        self.tv = np.zeros(size)
+        self.v_prev = None
+        self.e2_sum = np.zeros(size)
+        self.saved = np.zeros((self.window if self.use_ring else self.extra + 1, size))
+        self.recorded = np.zeros((steps // decimation + 2, size))
+        self.rows = 0
+
+    def update(self, k: int, ratio, v, aleph, e1) -> None:
+        """Include the values of point k (one array per signal)."""
+        self.max_ratio = np.fmax(self.max_ratio, ratio)
+        self.max_v = np.fmax(self.max_v, np.abs(v))
+        self.max_aleph = np.fmax(self.max_aleph, np.abs(aleph))
+        if self.v_prev is not None:
+            self.tv = self.tv + np.abs(v - self.v_prev)
+        self.v_prev = v
+        e2 = e1 * e1
+        if self.use_ring:
+            self.saved[k % self.window] = e2
+        else:
+            if k <= self.extra:
+                self.saved[k] = self.e2_sum     # the sum of the points before k
+            self.e2_sum = self.e2_sum + e2
+        if k % self.dec == 0 or k == self.steps:
+            self.recorded[self.rows] = v
+            self.rows += 1
+
+    def finish(self, k: int, which, duration: float) -> list[dict]:
+        """The metrics of the points ``which`` (indices) that end at point k, after its update."""
+        count = k + 1
+        n = min(count, self.window)
+        if self.use_ring:
+            sums = self.saved[:, which].sum(axis=0) if count >= self.window else self.saved[:count, which].sum(axis=0)
+        else:
+            start = max(0, count - self.window)
+            sums = self.e2_sum[which] - (self.saved[start, which] if start > 0 else 0.0)
+        out = []
+        for j, p in enumerate(np.asarray(which).tolist()):
+            freq = dominant_frequency(self.recorded[:self.rows, p], self.step * self.dec, self.min_frequency_hz)
+            out.append({"max_bound_ratio": float(self.max_ratio[p]), "rms_e1_last_10s": math.sqrt(sums[j] / n),
+                        "max_abs_v": float(self.max_v[p]), "max_abs_aleph": float(self.max_aleph[p]),
+                        "v_total_variation_per_s": float(self.tv[p]) / duration if duration > 0 else None,
+                        "v_dominant_frequency_hz": freq})
+        return out
+
+    def take(self, keep: np.ndarray) -> None:
+        """Keep only the points ``keep`` (an index array), in that order."""
+        for name in ("max_ratio", "max_v", "max_aleph", "tv", "e2_sum"):
+            setattr(self, name, getattr(self, name)[keep])
+        self.v_prev = None if self.v_prev is None else self.v_prev[keep]
+        self.saved = self.saved[:, keep]
+        self.recorded = self.recorded[:, keep]

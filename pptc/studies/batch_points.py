@@ -1,0 +1,235 @@
+"""Which studies the batch engine runs, and their points as :class:`pptc.batch.BatchProblem` groups.
+
+A study runs on the batch engine when its base scenario is the project's own closed loop: one plant
+FMU of the project (a paper example or a plant description), one controller FMU
+``PptcControllerN<n>`` of the same order with the MTN approximator, optionally the reference FMU
+``PptcReference`` feeding ``yr_in``; the connections ``plant.x_i -> controller.x_i`` (all i),
+``controller.v -> plant.v`` (and ``reference.yr -> controller.yr_in``); the Gauss-Seidel order; one
+analysis loop on the controller's ``bound_ratio``, ``v``, ``e1`` and the plant's ``aleph``.
+Anything else has a one-line reason (:func:`batch_reason`) and runs on the FMU engine.
+
+Each point's settings are checked here as its FMUs would check them at initialization
+(:func:`pptc.plant.check_settings`, :func:`pptc.controller.parameters_from_settings`,
+:func:`pptc.controller.resolve_band`); a point they refuse ends as its run would, ``error`` with the
+FMU's reason, without running. Points are grouped by what a batch shares (step, MTN order,
+``max_substep``, the reference's settings, ``yr_from_input``); within a group any other value may differ.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+from ..batch import BatchProblem
+from ..build.variants import builtin_variant
+from ..controller import controller_settings, generic_parameters, parameters_from_settings, resolve_band
+from ..plant import check_settings, load_description, parse_description, plant_settings
+from ..reference import ReferenceGenerator
+
+__all__ = ["BatchSetup", "batch_reason", "batch_setup", "group_points", "INTEGER_SETTINGS"]
+
+INTEGER_SETTINGS = re.compile(r"(m|approximator|band|rbf_centres\d+)\Z")
+"""Controller settings that are FMI Integers (a float value must be integral)."""
+
+
+@dataclass(frozen=True)
+class BatchSetup:
+    """The roles of a scenario's instances on the batch engine."""
+
+    plant: object           # InstanceEntry
+    controller: object
+    reference: object | None
+    description: object     # PlantDescription
+    order: int
+
+
+def _role(entry):
+    """("plant", description) / ("controller", order) / ("reference", None) for the project's own FMUs, else None."""
+    if entry.description is not None:
+        return "plant", load_description(entry.description)
+    if entry.builtin is None:
+        return None
+    variant = builtin_variant(entry.builtin)
+    config = dict(variant.config)
+    if variant.package == "plant":
+        return "plant", parse_description(config["description"], variant.name)
+    if variant.package == "controller":
+        return "controller", config["order"]
+    return ("reference", None) if not config else None
+
+
+def batch_setup(scenario) -> BatchSetup | str:
+    """The :class:`BatchSetup` of ``scenario``, or the reason (one line) it runs on the FMU engine."""
+    roles = {}
+    for entry in scenario.instances:
+        role = _role(entry)
+        if role is None:
+            return f"instance {entry.name!r} ({entry.fmu}) is not one of the project's own FMUs"
+        if role[0] in roles:
+            return f"it has two {role[0]} instances"
+        roles[role[0]] = (entry, role[1])
+    if "plant" not in roles or "controller" not in roles:
+        return "it has no plant and controller pair of the project's own FMUs"
+    (plant, desc), (controller, order) = roles["plant"], roles["controller"]
+    if order != desc.order:
+        return f"the controller's order {order} is not the plant's {desc.order}"
+    reference = roles.get("reference", (None, None))[0]
+    return BatchSetup(plant, controller, reference, desc, order)
+
+
+def batch_reason(scenario) -> str | None:
+    """Why ``scenario`` cannot run on the batch engine (one line), or None when it can."""
+    setup = batch_setup(scenario)
+    if isinstance(setup, str):
+        return setup
+    if scenario.order != "gauss-seidel":
+        return f"the {scenario.order} order is not batched (only gauss-seidel)"
+    p, c, n = setup.plant.name, setup.controller.name, setup.order
+    wanted = {(f"{p}.x{i}", f"{c}.x{i}") for i in range(1, n + 1)} | {(f"{c}.v", f"{p}.v")}
+    if setup.reference is not None:
+        wanted.add((f"{setup.reference.name}.yr", f"{c}.yr_in"))
+    if set(scenario.connections) != wanted or len(scenario.connections) != len(wanted):
+        return "its connections are not the plain loop (plant.x_i -> controller.x_i, controller.v -> plant.v" + \
+               (", reference.yr -> controller.yr_in)" if setup.reference is not None else ")")
+    if len(scenario.analysis) != 1:
+        return f"it has {len(scenario.analysis)} analysis loops (the batch engine computes one)"
+    signals = scenario.analysis[0].signals
+    expected = {"bound_ratio": f"{c}.bound_ratio", "v": f"{c}.v", "e1": f"{c}.e1", "aleph": f"{p}.aleph"}
+    for key, name in expected.items():
+        if signals.get(key) != name:
+            return f"its analysis loop's {key} is {signals.get(key)!r}, not {name!r}"
+    return None
+
+
+def _integral(name: str, value):
+    if isinstance(value, bool) or value != math.floor(value):
+        raise ValueError(f"parameter {name} must be an integer, got {value!r}")
+    return int(value)
+
+
+def _split(values: dict, setup: BatchSetup) -> tuple[dict, dict, dict]:
+    """``{"instance.parameter": value}`` -> the plant's, the controller's and the reference's settings."""
+    parts = {setup.plant.name: {}, setup.controller.name: {}}
+    if setup.reference is not None:
+        parts[setup.reference.name] = {}
+    for qualified, value in values.items():
+        instance, _, name = qualified.partition(".")
+        parts[instance][name] = value
+    reference = parts.get(setup.reference.name, {}) if setup.reference is not None else {}
+    return parts[setup.plant.name], parts[setup.controller.name], reference
+
+
+def _point_settings(setup: BatchSetup, values: dict, start: float):
+    """(plant settings, controller parameters, controller flat settings, reference settings, signs) of one
+    point, checked as its FMUs check them (ValueError naming the FMU and the reason)."""
+    plant_values, controller_values, reference_values = _split(values, setup)
+    plant = plant_settings(setup.description)
+    plant.update(setup.plant.parameters)
+    plant.update({f"{name}_0": value for name, value in setup.plant.start.items() if re.fullmatch(r"x\d+", name)})
+    plant.update(plant_values)
+    try:
+        plant = {k: float(v) for k, v in plant.items()}
+        signs = check_settings(setup.description, plant, start)
+    except ValueError as exc:
+        raise ValueError(f"{setup.plant.name}: invalid parameter: {exc}") from None
+    flat = controller_settings(generic_parameters(setup.order))
+    flat.update(setup.controller.parameters)
+    flat.update(controller_values)
+    try:
+        flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k == "yr_from_input" else float(v))
+                for k, v in flat.items()}
+        params = parameters_from_settings(flat, setup.order)
+    except ValueError as exc:
+        raise ValueError(f"{setup.controller.name}: initialization refused: {exc}") from None
+    reference = dict(setup.reference.parameters) if setup.reference is not None else {}
+    reference.update(reference_values)
+    return plant, params, flat, reference, signs
+
+
+def reference_series(settings: dict, start: float, step: float, steps: int) -> list[float]:
+    """y_r at t_0..t_N as the reference FMU outputs it (its generator advanced from each point)."""
+    p = dict(settings)
+    gen = ReferenceGenerator.from_parameters(int(p.pop("signal", 0)), t0=start, **{k: float(v) for k, v in p.items()})
+    series = [gen.yr]
+    for k in range(steps):
+        gen.advance(start + k * step, step)
+        series.append(gen.yr)
+    return series
+
+
+def step_count(start: float, stop: float, step: float) -> int:
+    """Steps of a run, as :attr:`pptc.master.system.Experiment.steps` counts them."""
+    return int((stop - start) / step * (1 + 1e-12) + 1e-9)
+
+
+@dataclass
+class _Group:
+    specs: list
+    plant: list
+    flat: list
+    bands: list
+    signs: list
+
+
+def group_points(setup: BatchSetup, scenario, specs) -> tuple[list, dict] | str:
+    """The points ``specs`` (:class:`pptc.studies.points.PointSpec`) as batch problems, and the points
+    refused at initialization (id -> the FMU's reason); or the reason (one line) the points cannot run
+    as batches."""
+    groups: dict = {}
+    refused: dict = {}
+    series: dict = {}
+    start = scenario.start
+    for spec in specs:
+        try:
+            plant, params, flat, reference, signs = _point_settings(setup, {**spec.run_parameters, **spec.parameters},
+                                                                    start)
+        except ValueError as exc:
+            refused[spec.id] = str(exc)
+            continue
+        if params.approximator != "mtn":
+            return f"point {spec.id} uses the RBF approximator (the batch engine runs the MTN)"
+        steps = step_count(start, spec.stop, spec.step)
+        ref_key = None
+        if flat["yr_from_input"]:
+            ref_key = (tuple(sorted(reference.items())), spec.step, steps) if setup.reference is not None else \
+                ("unconnected", float(setup.controller.start.get("yr_in", 0.0)), steps)
+            if ref_key not in series:
+                series[ref_key] = reference_series(reference, start, spec.step, steps) \
+                    if setup.reference is not None else [ref_key[1]] * (steps + 1)
+        try:
+            band = resolve_band(params, start, plant["x1_0"], None if ref_key is None else series[ref_key][0])
+        except ValueError as exc:
+            refused[spec.id] = f"{setup.controller.name}: initialization refused: {exc}"
+            continue
+        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key)
+        group = groups.setdefault(key, _Group([], [], [], [], []))
+        for part, value in zip((group.specs, group.plant, group.flat, group.bands, group.signs),
+                               (spec, plant, flat, band, signs)):
+            part.append(value)
+    problems = [_problem(setup, scenario, key, group, series.get(key[5])) for key, group in groups.items()]
+    return problems, refused
+
+
+def _column(rows: list, name: str):
+    values = [row[name] for row in rows]
+    return values[0] if all(v == values[0] for v in values) else values
+
+
+def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> BatchProblem:
+    step, steps, decimation, m, _, _ = key
+    n = setup.order
+    names = [f"{k}{i}" for k in ("k", "r", "sigma") for i in range(1, n + 1)] + \
+        ["w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "violation_fraction", "iota_c"]
+    columns = {name: _column(group.flat, name) for name in names}
+    for name in ("lo", "hi", "a", "b"):
+        columns[name] = _column([{name: getattr(band, name)} for band in group.bands], name)
+    signs = None
+    if setup.description.has_gains:
+        signs = [[s[i] for s in group.signs] for i in range(n)]
+    return BatchProblem(
+        ids=tuple(spec.id for spec in group.specs), description=setup.description.to_data(),
+        description_name=setup.description.name, order=n, m=m, start=scenario.start, step=step, steps=steps,
+        decimation=decimation, plant_settings={name: _column(group.plant, name) for name in group.plant[0]},
+        controller_columns=columns, gain_signs=signs, yr_series=yr_series,
+        min_frequency_hz=scenario.analysis[0].min_frequency_hz)
