@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hysteresis import backlash_move_array
+from .hysteresis import backlash_array_constants, backlash_move_array
 from .integrate import substeps_for
 
 __all__ = ["BatchPlant"]
@@ -55,10 +55,10 @@ class BatchPlant:
         self.aleph = _column(settings["aleph0"], size)
         self.applied_before = None      # the limiter's memory (a_{k-1} per point, t_{k-1}); None before the first point
         self.t = float(t0)
-        max_substep = settings["max_substep"]
-        if np.ndim(max_substep):
+        max_substep = np.unique(np.asarray(settings["max_substep"], dtype=float))
+        if max_substep.size != 1:
             raise ValueError("parameter max_substep must be the same for every point of a batch")
-        self.substeps = substeps_for(h, float(max_substep))
+        self.substeps = substeps_for(h, float(max_substep[0]))
         self._desc = desc
         self._settings = {k: _scalar_or_column(v) for k, v in settings.items()}
         self._signs = None if signs is None else [np.asarray(s, dtype=float) for s in signs]
@@ -67,7 +67,7 @@ class BatchPlant:
     def _bind(self) -> None:
         """The settings the step loop reads, and the generated RK4 with the parameters bound."""
         desc, settings = self._desc, self._settings
-        self.hbar, self.iota, self.Lambda = settings["hbar"], settings["iota"], settings["Lambda"]
+        self.hysteresis = backlash_array_constants(settings["hbar"], settings["iota"], settings["Lambda"])
         self.limits = {k: settings[k] for k in desc.limits}
         self._advance = desc.make_array_advance({p: settings[p] for p in desc.parameters}, self._signs)
 
@@ -89,7 +89,7 @@ class BatchPlant:
 
     def aleph_for(self, applied: np.ndarray) -> np.ndarray:
         """aleph that holding the limited input ``applied`` would give (without committing)."""
-        return backlash_move_array(self.v, self.aleph, applied, self.hbar, self.iota, self.Lambda)
+        return backlash_move_array(self.v, self.aleph, applied, *self.hysteresis)
 
     def hold(self, applied: np.ndarray, aleph: np.ndarray) -> None:
         """Commit the input ``applied`` (from :meth:`applied_for`) and the aleph it gives (:meth:`aleph_for`)."""

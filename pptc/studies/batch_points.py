@@ -120,31 +120,46 @@ def _split(values: dict, setup: BatchSetup) -> tuple[dict, dict, dict]:
     return parts[setup.plant.name], parts[setup.controller.name], reference
 
 
-def _point_settings(setup: BatchSetup, values: dict, start: float):
-    """(plant settings, controller parameters, controller flat settings, reference settings, signs) of one
-    point, checked as its FMUs check them (ValueError naming the FMU and the reason)."""
-    plant_values, controller_values, reference_values = _split(values, setup)
-    plant = plant_settings(setup.description)
-    plant.update(setup.plant.parameters)
-    plant.update({f"{name}_0": value for name, value in setup.plant.start.items() if re.fullmatch(r"x\d+", name)})
-    plant.update(plant_values)
-    try:
-        plant = {k: float(v) for k, v in plant.items()}
-        signs = check_settings(setup.description, plant, start)
-    except ValueError as exc:
-        raise ValueError(f"{setup.plant.name}: invalid parameter: {exc}") from None
-    flat = controller_settings(generic_parameters(setup.order))
-    flat.update(setup.controller.parameters)
-    flat.update(controller_values)
-    try:
-        flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k == "yr_from_input" else float(v))
-                for k, v in flat.items()}
-        params = parameters_from_settings(flat, setup.order)
-    except ValueError as exc:
-        raise ValueError(f"{setup.controller.name}: initialization refused: {exc}") from None
-    reference = dict(setup.reference.parameters) if setup.reference is not None else {}
-    reference.update(reference_values)
-    return plant, params, flat, reference, signs
+class _Settings:
+    """Checks each point's settings as its FMUs would; the controller's parameters and band are checked
+    once per distinct set of controller values (a Monte Carlo of the plant checks them once)."""
+
+    def __init__(self, setup: BatchSetup, start: float) -> None:
+        self.setup, self.start = setup, start
+        plant = plant_settings(setup.description)
+        plant.update(setup.plant.parameters)
+        plant.update({f"{name}_0": value for name, value in setup.plant.start.items() if re.fullmatch(r"x\d+", name)})
+        self.plant = plant
+        self.flat = controller_settings(generic_parameters(setup.order))
+        self.flat.update(setup.controller.parameters)
+        self.reference = dict(setup.reference.parameters) if setup.reference is not None else {}
+        self._controllers: dict = {}
+
+    def point(self, values: dict):
+        """(plant settings, controller parameters, controller flat settings, reference settings, signs) of
+        one point (ValueError naming the FMU and the reason)."""
+        setup = self.setup
+        plant_values, controller_values, reference_values = _split(values, setup)
+        try:
+            plant = {k: float(v) for k, v in {**self.plant, **plant_values}.items()}
+            signs = check_settings(setup.description, plant, self.start)
+        except ValueError as exc:
+            raise ValueError(f"{setup.plant.name}: invalid parameter: {exc}") from None
+        key = tuple(sorted(controller_values.items()))
+        if key not in self._controllers:
+            self._controllers[key] = self._controller(controller_values)
+        params, flat = self._controllers[key]
+        if isinstance(params, ValueError):
+            raise params
+        return plant, params, flat, {**self.reference, **reference_values}, signs
+
+    def _controller(self, values: dict):
+        try:
+            flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k == "yr_from_input" else
+                        float(v)) for k, v in {**self.flat, **values}.items()}
+            return parameters_from_settings(flat, self.setup.order), flat
+        except ValueError as exc:
+            return ValueError(f"{self.setup.controller.name}: initialization refused: {exc}"), None
 
 
 def reference_series(settings: dict, start: float, step: float, steps: int) -> list[float]:
@@ -180,10 +195,11 @@ def group_points(setup: BatchSetup, scenario, specs) -> tuple[list, dict] | str:
     refused: dict = {}
     series: dict = {}
     start = scenario.start
+    settings = _Settings(setup, start)
+    bands: dict = {}
     for spec in specs:
         try:
-            plant, params, flat, reference, signs = _point_settings(setup, {**spec.run_parameters, **spec.parameters},
-                                                                    start)
+            plant, params, flat, reference, signs = settings.point({**spec.run_parameters, **spec.parameters})
         except ValueError as exc:
             refused[spec.id] = str(exc)
             continue
@@ -197,10 +213,16 @@ def group_points(setup: BatchSetup, scenario, specs) -> tuple[list, dict] | str:
             if ref_key not in series:
                 series[ref_key] = reference_series(reference, start, spec.step, steps) \
                     if setup.reference is not None else [ref_key[1]] * (steps + 1)
-        try:
-            band = resolve_band(params, start, plant["x1_0"], None if ref_key is None else series[ref_key][0])
-        except ValueError as exc:
-            refused[spec.id] = f"{setup.controller.name}: initialization refused: {exc}"
+        band_key = (id(params), plant["x1_0"], ref_key)
+        if band_key not in bands:
+            try:
+                bands[band_key] = resolve_band(params, start, plant["x1_0"],
+                                               None if ref_key is None else series[ref_key][0])
+            except ValueError as exc:
+                bands[band_key] = f"{setup.controller.name}: initialization refused: {exc}"
+        band = bands[band_key]
+        if isinstance(band, str):
+            refused[spec.id] = band
             continue
         key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key)
         group = groups.setdefault(key, _Group([], [], [], [], []))

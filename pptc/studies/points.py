@@ -63,7 +63,7 @@ def point_spec(study, point, out_dir: Path) -> PointSpec:
     """The :class:`PointSpec` of ``point`` of ``study`` in the study folder ``out_dir``."""
     return PointSpec(point.id, point.block, dict(point.coordinates), dict(point.parameters), point.step, study.stop,
                      study.order, study.decimation, study.keep_results, str(study.scenario_path),
-                     str(Path(out_dir) / "points" / point.id), study.time_limit,
+                     os.path.join(out_dir, "points", point.id), study.time_limit,
                      run_parameters=dict(study.parameters), criteria=dict(study.criteria))
 
 
