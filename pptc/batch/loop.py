@@ -13,6 +13,8 @@ every communication point t_k = t0 + k h is the Gauss-Seidel exchange of the mas
    finite) or whose plant step fails (state not finite, an input gain lost) ends at t_k, as its
    co-simulation ends with the FMU's discarded step: status ``bound_violated`` or ``error``, its
    metrics final; the others step: the plant holds the input and integrates, the weights update.
+   Points with a ``linked`` label (a tuning's draws of one design) end together: when one fails,
+   the others of its label end at the same point with status ``stopped``.
 
 Ended points are dropped from the arrays once they are a quarter of them. Floating-point warnings
 are silenced: a point that blew up computes NaNs until it is dropped, and is never read again.
@@ -41,6 +43,8 @@ def _messages(kind: str, t: float, index, x) -> str:
     states = ", ".join(f"x{i} = {xi[index]:.9g}" for i, xi in enumerate(x, start=1))
     if kind == "violated":
         return f"controller: bound violated at t = {t:.9g} s ({states}); step discarded"
+    if kind == "linked":
+        return f"stopped at t = {t:.9g} s: a point linked to this one failed"
     if kind == "invalid":
         return f"controller: control command v became non-finite at t = {t:.9g} s ({states}); step discarded"
     return f"plant: state became non-finite or an input gain was lost over the step from t = {t:.9g} s; step discarded"
@@ -58,6 +62,7 @@ class _Loop:
         self.metrics = BatchMetrics(size, p.step, p.steps, p.decimation, p.min_frequency_hz)
         self.index = np.arange(size)          # array position -> point
         self.alive = np.ones(size, dtype=bool)
+        self.linked = None if p.linked is None else np.asarray(p.linked)
         self.ends: dict[int, PointEnd] = {}
 
     def end(self, k: int, where: np.ndarray, status: str, kind: str | None) -> None:
@@ -120,10 +125,16 @@ def _run(loop: _Loop) -> dict[int, PointEnd]:
 
 def _end_failed(loop: _Loop, k: int, failed, violated, invalid) -> None:
     """End the points ``failed`` at point k: a bound violation first (the controller's status says 1
-    whichever FMU discarded its step first), then a command that is not finite, then the plant."""
+    whichever FMU discarded its step first), then a command that is not finite, then the plant; then
+    the points linked to them (``stopped``)."""
     for status, kind, mask in (("bound_violated", "violated", failed & violated),
                                ("error", "invalid", failed & ~violated & invalid),
                                ("error", "plant", failed & ~violated & ~invalid)):
         where = np.flatnonzero(mask)
         if where.size:
             loop.end(k, where, status, kind)
+    if loop.linked is not None:
+        labels = loop.linked[loop.index]
+        others = np.flatnonzero(loop.alive & np.isin(labels, labels[failed]))
+        if others.size:
+            loop.end(k, others, "stopped", "linked")

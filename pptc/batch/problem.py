@@ -39,6 +39,7 @@ class BatchProblem:
     gain_signs: list | None = None    # n lists of signs at the start (input gains only)
     yr_series: list | None = None     # y_r at t_0..t_N from the reference, or None: the controller's own sine
     min_frequency_hz: float = 0.5
+    linked: list | None = None        # per point a label: when one point of a label fails, the others stop
 
     @property
     def size(self) -> int:
@@ -54,7 +55,8 @@ class BatchProblem:
         return replace(self, ids=tuple(self.ids[r] for r in rows),
                        plant_settings={k: cut(v) for k, v in self.plant_settings.items()},
                        controller_columns={k: cut(v) for k, v in self.controller_columns.items()},
-                       gain_signs=None if self.gain_signs is None else [cut(s) for s in self.gain_signs])
+                       gain_signs=None if self.gain_signs is None else [cut(s) for s in self.gain_signs],
+                       linked=None if self.linked is None else cut(self.linked))
 
 
 def chunks(problem: BatchProblem, parts: int = 1, memory: int = CHUNK_BYTES) -> list[BatchProblem]:

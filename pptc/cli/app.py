@@ -12,11 +12,11 @@ import argparse
 import sys
 
 from ..errors import EXIT_USAGE, PptcError
-from . import build, export, inspect, plot, run, sweep
+from . import build, export, inspect, plot, run, sweep, tune
 
 __all__ = ["main", "make_parser"]
 
-COMMANDS = (run, sweep, build, inspect, plot, export)
+COMMANDS = (run, sweep, tune, build, inspect, plot, export)
 """The command modules, in the order of the help text."""
 
 DESCRIPTION = """Co-simulate the MTN prescribed-performance tracking controller and hysteretic plants as FMI 2.0

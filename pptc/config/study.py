@@ -66,7 +66,7 @@ from .tomlfile import number as _number
 from .tomlfile import string as _string
 from .tomlfile import table as _table
 
-__all__ = ["Study", "Point", "load_study", "ENGINES"]
+__all__ = ["Study", "Point", "load_study", "parse_study", "ENGINES"]
 
 
 @dataclass(frozen=True)
@@ -377,8 +377,12 @@ def load_study(path, builtin_fmus=()) -> Study:
     (:func:`pptc.studies.check.check_parameters`): reading a study builds nothing.
     """
     path = Path(path)
+    return parse_study(tomlfile.read_toml(path), path, builtin_fmus)
+
+
+def parse_study(data: dict, path: Path, builtin_fmus=()) -> Study:
+    """:func:`load_study` of a study's data (``path``: the file, for messages and relative paths)."""
     source = str(path)
-    data = tomlfile.read_toml(path)
     _table(source, "", data, ("name", "description", "scenario", "run", "sweep", "montecarlo", "find_max_step",
                               "criteria"), ("scenario",))
     scenario_path = (path.parent / _string(source, "scenario", data["scenario"])).resolve()

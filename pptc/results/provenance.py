@@ -28,7 +28,7 @@ from pathlib import Path
 
 from .files import write_file
 
-__all__ = ["write_provenance", "scenario_toml", "versions", "sha256", "PROVENANCE_FILES"]
+__all__ = ["write_provenance", "scenario_toml", "toml_value", "toml_key", "versions", "sha256", "PROVENANCE_FILES"]
 
 PROVENANCE_FILES = ("scenario.toml", "provenance.json")
 
@@ -108,6 +108,16 @@ def _comment_text(text: str) -> str:
     if any(ord(c) < 0x20 or ord(c) == 0x7F for c in text):
         return json.dumps(text, ensure_ascii=False)
     return text
+
+
+def toml_value(value) -> str:
+    """``value`` (a number, string, boolean, list or table) as a TOML value that reads back exactly."""
+    return _toml_value(value)
+
+
+def toml_key(key: str) -> str:
+    """``key`` as a TOML key: bare when it can be, else quoted."""
+    return _toml_key(key)
 
 
 def scenario_toml(scenario) -> str:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from ..batch import BatchProblem
 from ..build.variants import builtin_variant
@@ -187,10 +187,10 @@ class _Group:
     signs: list
 
 
-def group_points(setup: BatchSetup, scenario, specs) -> tuple[list, dict] | str:
+def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None) -> tuple[list, dict] | str:
     """The points ``specs`` (:class:`pptc.studies.points.PointSpec`) as batch problems, and the points
     refused at initialization (id -> the FMU's reason); or the reason (one line) the points cannot run
-    as batches."""
+    as batches. ``linked``: point id -> an integer label (:attr:`pptc.batch.BatchProblem.linked`)."""
     groups: dict = {}
     refused: dict = {}
     series: dict = {}
@@ -230,6 +230,8 @@ def group_points(setup: BatchSetup, scenario, specs) -> tuple[list, dict] | str:
                                (spec, plant, flat, band, signs)):
             part.append(value)
     problems = [_problem(setup, scenario, key, group, series.get(key[5])) for key, group in groups.items()]
+    if linked is not None:
+        problems = [replace(p, linked=[linked[i] for i in p.ids]) for p in problems]
     return problems, refused
 
 

@@ -24,7 +24,7 @@ from .batch_points import group_points
 from .points import table_row
 from .pool import on_dask
 
-__all__ = ["run_chunk", "batch_rows"]
+__all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary"]
 
 
 def run_chunk(problem) -> tuple[dict, float]:
@@ -34,26 +34,54 @@ def run_chunk(problem) -> tuple[dict, float]:
     return {problem.ids[i]: dict(end) for i, end in ends.items()}, time.perf_counter() - began
 
 
+class ChunkPool:
+    """Local processes that run chunks (:func:`run_chunk`), kept for several rounds (a tuning's generations).
+
+    A context manager; with one worker, or one chunk, the chunks run in this process."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = max(1, int(workers))
+        self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def run(self, parts, progress=lambda result: None):
+        """Yield ``run_chunk(part)`` for every part, as they finish."""
+        if self.workers <= 1 or len(parts) <= 1:
+            for part in parts:
+                result = run_chunk(part)
+                progress(result)
+                yield result
+            return
+        if self._pool is None:
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context(method))
+        futures = [self._pool.submit(run_chunk, part) for part in parts]
+        try:
+            for fut in as_completed(futures):
+                result = fut.result()
+                progress(result)
+                yield result
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            self.close()
+            raise
+
+
 def _local(parts, workers: int, progress):
-    if workers <= 1 or len(parts) <= 1:
-        for part in parts:
-            result = run_chunk(part)
-            progress(result)
-            yield result
-        return
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(parts)), mp_context=multiprocessing.get_context(method))
-    futures = []
-    try:
-        futures = [pool.submit(run_chunk, part) for part in parts]
-        for fut in as_completed(futures):
-            result = fut.result()
-            progress(result)
-            yield result
-    finally:
-        for fut in futures:
-            fut.cancel()
-        pool.shutdown(wait=True, cancel_futures=True)
+    with ChunkPool(min(workers, len(parts))) as pool:
+        yield from pool.run(parts, progress)
 
 
 def _finite(value):

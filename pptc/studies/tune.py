@@ -1,0 +1,235 @@
+"""``pptc tune``: search a design's parameters on the batch engine, every design on every draw of the plant.
+
+The search is scipy's differential evolution (:func:`scipy.optimize.differential_evolution`,
+``vectorized=True``): each generation's designs are evaluated together, every design on every draw
+of the robustness set, as one batch (:mod:`pptc.batch`; the draws of one design are linked, so the
+first draw that fails ends them all). Why differential evolution: scipy is already a dependency, it
+takes a whole population per call, keeps every design within the bounds, and needs no smooth
+objective - half the designs of an early generation break the funnel, and those get a penalty, not
+a gradient. Same seed, same designs, same result (the batch engine's values do not depend on how
+the points are cut into chunks).
+
+A design's value (lower is better), from its runs on the draws:
+
+- it holds (every draw ends ``ok`` inside the funnel and meets the ``[criteria]``): the weighted sum
+  of the objective's metrics per draw, then the mean (or the max) over the draws;
+- a draw breaks the funnel or fails: ``PENALTY * (2 - f)``, f the fraction of the horizon it held
+  (the designs that hold longer are better);
+- the funnel holds but a criterion does not: ``PENALTY * (1 + excess)``, excess the summed relative
+  excesses over the bounds (capped at 1).
+
+Parameters with ``scale = "log"`` are searched in log10.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..config.criteria import unmet_criteria
+from ..config.scenario import load_scenario
+from ..errors import InputError, ScenarioError
+from .batch_points import INTEGER_SETTINGS, batch_reason, batch_setup, group_points
+from .batch_run import ChunkPool, point_summary
+from .check import check_parameters
+from .points import PointSpec
+
+__all__ = ["TuneContext", "DesignValue", "check_tune", "evaluate_designs", "search", "PENALTY"]
+
+PENALTY = 1e6
+"""The value of a design that does not hold (see the module docstring)."""
+
+
+@dataclass
+class TuneContext:
+    """A tuning checked against its FMUs: the base scenario, the draws, where the search starts."""
+
+    tune: object                    # pptc.config.tune.Tune
+    scenario: object
+    setup: object
+    draws: list                     # pptc.config.study.Point, one per draw
+    defaults: dict                  # tuned parameter -> the FMU's default
+
+
+@dataclass
+class DesignValue:
+    """A design's value and what it comes from."""
+
+    values: dict                    # tuned parameter -> value
+    objective: float
+    holds: bool
+    failed_draws: int
+    held_fraction: float            # of the horizon, on the draw that failed first (1 when it holds)
+    metrics: dict = field(default_factory=dict)     # metric -> mean over the draws (when every draw ran to the end)
+    worst: dict = field(default_factory=dict)       # metric -> max over the draws
+    reason: str = ""
+
+
+def check_tune(tune, builtin_fmus=()) -> TuneContext:
+    """Check every parameter the tuning names against its FMUs, and that the batch engine can run it.
+
+    Raises
+    ------
+    ScenarioError
+        A parameter that is not a real parameter of its FMU (naming the tuning file's key).
+    InputError
+        A base scenario the batch engine cannot run (the reason in one line).
+    """
+    study = tune.study
+    known = check_parameters(study, builtin_fmus)
+    defaults = {}
+    for entry in tune.parameters:
+        for name in entry.parameters:
+            known.check(name, f"{entry.where}.parameter")
+            inst, _, var = name.partition(".")
+            variable = known.variables(inst)[var]
+            if variable.type != "Real" or INTEGER_SETTINGS.match(var):
+                raise ScenarioError(tune.source, f"{entry.where}.parameter", f"{name} is an {variable.type} "
+                                    f"parameter: pptc tune searches real numbers (tune it with a study)")
+            defaults[name] = float(variable.start) if variable.start is not None else None
+    scenario = load_scenario(study.scenario_path, builtin_fmus).with_overrides(
+        step=study.step, stop=study.stop, order=study.order, decimation=study.decimation)
+    reason = batch_reason(scenario)
+    if reason is not None:
+        raise InputError(f"{tune.source}: pptc tune runs its designs on the batch engine, which cannot run "
+                         f"{study.scenario_path.name}: {reason}")
+    return TuneContext(tune, scenario, batch_setup(scenario), study.points(known.nominal), defaults)
+
+
+def _specs(ctx: TuneContext, designs: list[dict]) -> tuple[list, dict]:
+    study = ctx.tune.study
+    specs, linked = [], {}
+    for d, design in enumerate(designs):
+        for r, draw in enumerate(ctx.draws):
+            point = f"{d}:{r}"
+            specs.append(PointSpec(point, "draws", {}, {**draw.parameters, **design}, draw.step, study.stop,
+                                   study.order, study.decimation, False, str(study.scenario_path), "",
+                                   run_parameters=dict(study.parameters)))
+            linked[point] = d
+    return specs, linked
+
+
+def evaluate_designs(ctx: TuneContext, designs: list[dict], pool: ChunkPool) -> list[DesignValue]:
+    """Every design on every draw (one batch), and its value (module docstring)."""
+    from ..batch import chunks
+
+    specs, linked = _specs(ctx, designs)
+    grouped = group_points(ctx.setup, ctx.scenario, specs, linked)
+    if isinstance(grouped, str):
+        raise InputError(f"{ctx.tune.source}: {grouped}")
+    problems, refused = grouped
+    parts = [part for problem in problems for part in chunks(problem, parts=pool.workers)]
+    ends = {}
+    for result, _ in pool.run(parts):
+        ends.update(result)
+    label = ctx.scenario.analysis[0].label
+    return [_value(ctx, d, design, ends, refused, label) for d, design in enumerate(designs)]
+
+
+def _value(ctx: TuneContext, d: int, design: dict, ends: dict, refused: dict, label: str) -> DesignValue:
+    tune, study = ctx.tune, ctx.tune.study
+    horizon = study.stop - ctx.scenario.start
+    summaries = []
+    for r in range(len(ctx.draws)):
+        point = f"{d}:{r}"
+        if point in refused:
+            return DesignValue(design, PENALTY * 2.0, False, len(ctx.draws), 0.0, reason=refused[point])
+        summaries.append(point_summary(ends[point], label, 0.0) if ends[point]["status"] != "stopped"
+                         else {"status": "stopped", "t_end": ends[point]["t_end"]})
+    failed = [s for s in summaries if s["status"] != "ok" or not (s.get("max_bound_ratio") or 0.0) < 1.0]
+    if failed:
+        held = min((s["t_end"] - ctx.scenario.start) / horizon for s in failed)
+        first = next((s for s in failed if s["status"] != "stopped"), failed[0])
+        return DesignValue(design, PENALTY * (2.0 - held), False, sum(s["status"] != "stopped" for s in failed),
+                           held, reason=f"{first['status']} at t = {first['t_end']:.6g} s")
+    metrics = {k: [s[k] for s in summaries] for k in tune.objective}
+    worst = {k: max((s.get(k) or 0.0) for s in summaries) for k in ("max_bound_ratio",) + tuple(tune.objective)}
+    unmet = [u for s in summaries for u in unmet_criteria(study.criteria, s)] if study.criteria else []
+    if unmet:
+        excess = sum(max(0.0, max((s.get(m) or 0.0) for s in summaries) / bound - 1.0)
+                     for m, bound in study.criteria.items())
+        return DesignValue(design, PENALTY * (1.0 + min(1.0, excess)), False, 0, 1.0, worst=worst,
+                           reason="criteria: " + ", ".join(sorted(set(unmet))))
+    per_draw = [sum(w * (s[k] if s[k] is not None else math.inf) for k, w in tune.objective.items()) for s in summaries]
+    value = float(np.mean(per_draw)) if tune.over_draws == "mean" else max(per_draw)
+    return DesignValue(design, value, True, 0, 1.0, {k: float(np.mean(v)) for k, v in metrics.items()}, worst)
+
+
+@dataclass
+class SearchResult:
+    """What :func:`search` found: the best design, every design evaluated, and why it stopped."""
+
+    best: DesignValue
+    history: list                   # (generation, DesignValue) of every design evaluated, in order
+    generations: int
+    evaluations: int
+    seconds: float
+    stopped: str                    # "converged", "evaluations" or "seconds"
+    start: dict                     # the design the search started from
+
+
+def _transforms(entries):
+    """``(to_unit, from_unit)``: design values <-> the optimizer's coordinates (log10 where log)."""
+    def to_unit(value, entry):
+        return math.log10(value) if entry.log else value
+
+    def from_unit(x, entry):
+        return float(10.0 ** float(x)) if entry.log else float(x)
+    return to_unit, from_unit
+
+
+def search(ctx: TuneContext, pool: ChunkPool, progress=lambda generation, best, evaluations: None,
+           evaluations: int | None = None, seconds: float | None = None) -> SearchResult:
+    """Differential evolution over the tuned parameters (module docstring), from the start design.
+
+    ``progress(generation, best DesignValue, evaluations)`` after every generation; ``evaluations``
+    and ``seconds`` override the tuning's budget.
+    """
+    from scipy.optimize import differential_evolution
+
+    from ..config.tune import start_value
+
+    tune = ctx.tune
+    entries = tune.parameters
+    to_unit, from_unit = _transforms(entries)
+    bounds = [(to_unit(e.low, e), to_unit(e.high, e)) for e in entries]
+    start = {e.label: start_value(e, ctx.defaults.get(e.parameters[0])) for e in entries}
+    budget = evaluations or tune.evaluations
+    limit = seconds if seconds is not None else tune.seconds
+    multiplier = max(1, math.ceil(tune.population / len(entries)))
+    population = multiplier * len(entries)
+    state = {"generation": 0, "history": [], "best": None, "stopped": "converged", "began": time.monotonic()}
+
+    def design_of(x) -> dict:
+        return {name: from_unit(xi, e) for xi, e in zip(x, entries) for name in e.parameters}
+
+    def objective(xs):                      # xs: (parameters, designs)
+        designs = [design_of(xs[:, j]) for j in range(xs.shape[1])]
+        values = evaluate_designs(ctx, designs, pool)
+        for value in values:
+            state["history"].append((state["generation"], value))
+            if state["best"] is None or value.objective < state["best"].objective:
+                state["best"] = value
+        return np.array([v.objective for v in values])
+
+    def callback(intermediate_result):      # scipy passes an OptimizeResult to a parameter of this name
+        state["generation"] += 1
+        progress(state["generation"], state["best"], len(state["history"]))
+        if len(state["history"]) + population > budget:
+            state["stopped"] = "evaluations"
+            return True
+        if limit is not None and time.monotonic() - state["began"] > limit:
+            state["stopped"] = "seconds"
+            return True
+        return False
+
+    differential_evolution(objective, bounds, strategy="best1bin", maxiter=max(1, budget // population),
+                           popsize=multiplier, tol=1e-3, mutation=(0.5, 1.0), recombination=0.7,
+                           seed=tune.seed, callback=callback, polish=False, init="latinhypercube",
+                           x0=[to_unit(start[e.label], e) for e in entries], updating="deferred", vectorized=True)
+    return SearchResult(state["best"], state["history"], state["generation"], len(state["history"]),
+                        time.monotonic() - state["began"], state["stopped"], design_of([to_unit(start[e.label], e)
+                                                                                        for e in entries]))

@@ -1,0 +1,103 @@
+"""``pptc tune`` from start to end: the search, the files, the final check through the FMUs.
+
+1. The base scenario's own design (its values of the tuned parameters) is valued on the draws, for
+   comparison (``baseline`` in tune.json); then the search (:func:`pptc.studies.tune.search`) from
+   the start design (the FMUs' defaults, or each ``start``).
+2. ``tuned.toml``, ``designs.csv``, ``best.csv``, ``convergence.png`` (:mod:`pptc.studies.tune_outputs`).
+3. The check: ``check.toml`` (tuned.toml on every draw) runs on the FMU engine into ``check/``; its
+   outcome is the command's: every draw ``ok`` inside the funnel and within the criteria, or not.
+   ``fresh.toml`` (fresh draws from the same ranges) runs on the batch engine into ``fresh/``.
+4. ``tune.json``: the best design and its value, the baseline's, the budget used, both checks.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..build import BUILTIN_NAMES
+from ..config.study import load_study
+from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_OK
+from ..results.files import write_file
+from .batch_run import ChunkPool
+from .sweep import FAILED, run_study
+from .tune import PENALTY, evaluate_designs, search
+from .tune_outputs import write_check_study, write_designs, write_tuned_scenario
+
+__all__ = ["TuneRun", "run_tune", "FRESH_SEED_OFFSET"]
+
+FRESH_SEED_OFFSET = 1_000_003
+"""The fresh draws' seed: the tuning draws' seed plus this."""
+
+
+@dataclass
+class TuneRun:
+    """What :func:`run_tune` did."""
+
+    exit_code: int
+    summary: dict
+    written: list = field(default_factory=list)
+
+
+def _check(study_path: Path, out: Path, engine: str, workers: int, figures: bool) -> dict:
+    study = load_study(study_path, BUILTIN_NAMES)
+    done = run_study(study, out, workers=workers, quiet=True, figures=figures, engine=engine)
+    rows = done.rows
+    held = [r for r in rows if r["funnel_held"] and r.get("criteria_held", True)]
+    return {"study": study_path.name, "folder": out.name, "engine": done.engine, "draws": len(rows),
+            "held": len(held), "violated": sum(1 for r in rows if r["status"] == "bound_violated"),
+            "failed": sum(1 for r in rows if r["status"] in FAILED),
+            "worst_max_bound_ratio": max((r["max_bound_ratio"] or 0.0 for r in rows), default=None)}
+
+
+def _baseline(ctx, pool) -> dict:
+    """The base scenario's own design (its values, else the FMUs' defaults), valued on the draws."""
+    values = {}
+    for entry in ctx.tune.parameters:
+        for name in entry.parameters:
+            inst, _, var = name.partition(".")
+            given = next(i for i in ctx.scenario.instances if i.name == inst).parameters.get(var)
+            values[name] = float(given) if given is not None else ctx.defaults[name]
+    value = evaluate_designs(ctx, [values], pool)[0]
+    return {"values": values, "objective": value.objective, "holds": value.holds, "reason": value.reason,
+            "metrics": value.metrics}
+
+
+def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", progress=None, check: bool = True,
+             figures: bool = True, evaluations: int | None = None, seconds: float | None = None) -> TuneRun:
+    """Search, write the files and check (module docstring); ``progress(generation, best, evaluations)``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    began = time.monotonic()
+    with ChunkPool(workers) as pool:
+        baseline = _baseline(ctx, pool)
+        result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds)
+    names = [n for e in ctx.tune.parameters for n in e.parameters]
+    written = [write_tuned_scenario(ctx, result, out_dir, command)]
+    written += write_designs(out_dir, result, names, ctx.tune.objective)
+    if figures:
+        from ..figures.tune_figure import write_convergence_figure
+
+        written.append(write_convergence_figure(out_dir / "convergence.png",
+                                                [(v.objective, v.holds) for _, v in result.history], PENALTY,
+                                                f"pptc tune {ctx.tune.name}"))
+    written += [write_check_study(ctx, out_dir, "check"),
+                write_check_study(ctx, out_dir, "fresh", ctx.tune.study.blocks[0].seed + FRESH_SEED_OFFSET)]
+    best = result.best
+    summary = {"tune": str(ctx.tune.source), "seed": ctx.tune.seed, "command": command,
+               "best": {"values": best.values, "objective": best.objective, "holds": best.holds,
+                        "reason": best.reason, "metrics": best.metrics, "worst": best.worst},
+               "baseline": baseline, "start": result.start, "generations": result.generations,
+               "evaluations": result.evaluations, "search_s": round(result.seconds, 3), "stopped": result.stopped,
+               "draws": len(ctx.draws), "check": None, "fresh": None}
+    exit_code = EXIT_OK if best.holds else EXIT_BOUND_VIOLATED
+    if check and best.holds:
+        summary["fresh"] = _check(out_dir / "fresh.toml", out_dir / "fresh", "batch", workers, figures)
+        summary["check"] = _check(out_dir / "check.toml", out_dir / "check", "fmu", workers, figures)
+        c = summary["check"]
+        exit_code = EXIT_OK if c["held"] == c["draws"] else EXIT_FMU_FAILED if c["failed"] else EXIT_BOUND_VIOLATED
+    summary["wall_s"] = round(time.monotonic() - began, 3)
+    written.append(write_file(out_dir / "tune.json", json.dumps(summary, indent=2, default=float) + "\n"))
+    return TuneRun(exit_code, summary, written)
