@@ -1,7 +1,8 @@
 """What ``pptc tune`` writes into its folder: the tuned scenario, the designs, the check study, tune.json.
 
-- ``tuned.toml``: the base scenario (its own experiment and analysis) with the tuning's
-  ``[run.parameters]`` and the best design's values set, runnable as it is with ``pptc run``; its
+- ``tuned.toml``: the base scenario with the tuning's ``[run]`` (stop, step, order, decimation:
+  what was tuned and checked is what it runs), its ``[run.parameters]`` and the best design's values
+  set, runnable as it is with ``pptc run``; its
   first lines say where it comes from (the tuning file, its seed, the best value, the versions);
 - ``designs.csv``: every design evaluated, in order (generation, values, objective, holds, why not);
   ``best.csv``: the ten best designs that hold, best first;
@@ -30,7 +31,9 @@ BEST_ROWS = 10
 def write_tuned_scenario(ctx, result, out_dir: Path, command: str) -> Path:
     """``tuned.toml``: the base scenario with the best design (module docstring)."""
     tune = ctx.tune
-    scenario = load_scenario(tune.study.scenario_path, BUILTIN_NAMES)
+    study = tune.study
+    scenario = load_scenario(study.scenario_path, BUILTIN_NAMES).with_overrides(
+        step=study.step, stop=study.stop, order=study.order, decimation=study.decimation)
     scenario = scenario.with_parameters({**tune.study.parameters, **result.best.values}, label=str(tune.source))
     body = scenario_toml(scenario).split("\n", 2)[2]        # without its own two header lines
     header = [f"# Tuned by pptc {versions()['pptc']}: {command}",
