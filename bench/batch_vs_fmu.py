@@ -13,11 +13,12 @@ The FMUs are built (or found up to date) before the timing.
 Prints per study: the points compared, both engines' wall times, the largest relative difference of
 the compared metrics (``pptc.studies.engines.COMPARED``) over the points that did not blow up, how
 many points end differently (status, ``t_end`` or ``steps``, or a metric only one engine gives), and
-one line per point whose largest difference exceeds 1e-9 or that ends differently. A point that blew
-up (``max_bound_ratio`` above 1.5 on the FMU engine) amplifies the last-bit differences of numpy's
-``exp``/``tan`` against libm's: it is listed, marked ``diverged``, but does not fail the bench.
-Exit status 1 if a point that did not blow up differs by more than 1e-9 or any point ends
-differently, else 0.
+one line per point whose largest difference exceeds 1e-9 or that ends differently. A point that left
+the funnel or blew up (not ``ok`` on the FMU engine, or ``max_bound_ratio`` above 1.5: it ends in a
+burst that amplifies the last-bit differences of numpy's ``exp``/``tan`` against libm's,
+``pptc.studies.engines``) is listed, marked ``diverged``, but does not fail the bench when it ends at
+the same step with the same status. Exit status 1 if a point that ended ``ok`` differs by more than
+1e-9 or any point ends differently, else 0.
 """
 
 from __future__ import annotations

@@ -148,6 +148,7 @@ def test_compare_rows_finds_what_differs():
                  max_bound_ratio=1.25)
     c = compare_rows(dict(row, max_bound_ratio=1.6), other)
     assert (c["status_equal"], c["t_end_equal"], c["steps_equal"], c["diverged"]) == (False, True, False, True)
+    assert compare_rows(dict(row, status="bound_violated"), dict(row, status="bound_violated"))["diverged"]
     assert c["largest_metric"] == "max_bound_ratio" and c["largest_relative"] == pytest.approx(0.35 / 1.6)
     assert [m.split(":")[0] for m in c["mismatches"]] == ["status", "steps", "max_abs_aleph"]
 

@@ -248,18 +248,48 @@ def test_a_deleted_working_folder_is_one_line_before_a_folder_is_made(tmp_path, 
 
 
 @pytest.mark.parametrize("scenario, setting, words", [
-    ("example2.toml", "plant.max_substep=1e-300", ["max_substep = 1e-300", "at most 10000"]),
-    ("example2-square.toml", "reference.wn=1e9", ["prefilter substep", "at most 10000", "lower wn"]),
-    ("example2-square.toml", "reference.max_substep=1e-300", ["prefilter substep", "at most 10000"]),
+    ("example2.toml", "plant.max_substep=1e-300", ["--set plant.max_substep=1e-300", "plant.max_substep = 1e-300",
+                                                   "at most 10000"]),
+    ("example2-square.toml", "reference.wn=1e9", ["--set reference.wn=1e9", "reference.wn = 1000000000.0",
+                                                  "at most 10000"]),
+    ("example2-square.toml", "reference.max_substep=1e-300", ["reference.max_substep = 1e-300", "at most 10000"]),
 ])
-def test_a_substep_that_would_never_return_ends_the_run_at_the_first_step(tmp_path, built_fmus, capsys, scenario,
-                                                                           setting, words):
+def test_a_substep_that_would_never_return_is_refused_before_the_run(tmp_path, built_fmus, capsys, scenario,
+                                                                     setting, words):
     """``--set plant.max_substep=1e-300``, ``reference.wn=1e9`` or ``reference.max_substep=1e-300``
-    never returned (issue 24.1): at most 10,000 RK4 substeps a step, one line naming the parameter."""
+    never returned (issue 24.1): at most 10,000 RK4 substeps a step, checked before the run starts,
+    one line naming the option, the value and the bound, exit 2, no run folder."""
     code = main(["run", str(SCENARIOS / scenario), "--set", setting, "--stop", "0.1", "--out", str(tmp_path / "r"),
                  "--quiet", "--no-figures"])
     err = capsys.readouterr().err
-    assert code == 4 and all(w in err for w in words) and len(err.strip().splitlines()) == 1, err
+    assert code == 2 and all(w in err for w in words) and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "r" / "summary.json").exists()
+
+
+def test_the_fmu_still_refuses_a_substep_that_would_never_return_at_its_first_step():
+    """The plant alone (another host, no pre-run check) ends its first step in one line."""
+    from pptc.plant import example_description, make_plant, plant_settings
+
+    desc = example_description("example2")
+    plant = make_plant(desc, {**plant_settings(desc), "max_substep": 1e-300})
+    with pytest.raises(ValueError, match="at most 10000"):
+        plant.step(0.0, 1e-3)
+
+
+def test_the_batch_engine_refuses_a_point_with_a_substep_that_would_never_return(tmp_path, built_fmus):
+    from pptc.build import BUILTIN_NAMES
+    from pptc.config.scenario import load_scenario
+    from pptc.studies.batch_points import batch_setup
+    from pptc.studies.batch_run import batch_rows
+    from pptc.studies.points import PointSpec
+
+    path = SCENARIOS / "example2.toml"
+    scenario = load_scenario(path, BUILTIN_NAMES)
+    specs = [PointSpec(name, "b", {}, {"plant.max_substep": value}, 1e-3, 0.5, "gauss-seidel", 10, False, str(path),
+                       str(tmp_path / name)) for name, value in (("bad", 1e-300), ("good", 1e-3))]
+    rows = {r["point"]: r for r in batch_rows(batch_setup(scenario), scenario, specs)()}
+    assert rows["bad"]["status"] == "error" and "at most 10000" in rows["bad"]["message"]
+    assert rows["bad"]["exit_code"] == 2 and rows["good"]["status"] == "ok"
 
 
 @pytest.fixture(scope="module")

@@ -12,6 +12,10 @@
   (:func:`pptc.build.identity.project_fmu`), whatever the scenario calls them.
 - A raw step or square reference (the project's reference FMU with ``wn`` = 0) feeding the loop
   gives a hint for a violated run (:func:`prefilter_hint`).
+- The work of one step is bounded before the run starts (:func:`check_step_work`): the RK4 substeps
+  per communication step of the project's plant (``max_substep``) and reference prefilter
+  (``max_substep``, ``wn``) are at most 10,000 (otherwise one step of ``max_substep = 1e-300`` would
+  never return; the FMUs refuse it too, but only at the first step).
 
 The checks belong here, where a scenario meets its FMUs, not in the master (which knows FMI only).
 """
@@ -26,7 +30,11 @@ from ..errors import ConfigurationError
 from ..master.names import hint as _hint
 
 __all__ = ["project_fmus", "unconnected_warnings", "check_unconnected_declared", "check_controller_orders",
-           "prefilter_hint", "JUMPING_SIGNALS"]
+           "prefilter_hint", "check_step_work", "JUMPING_SIGNALS", "MAX_STEP_SUBSTEPS"]
+
+MAX_STEP_SUBSTEPS = 10_000
+"""Most RK4 substeps in one communication step, as the plant and the prefilter bound them
+(``pptc.plant.integrate.MAX_SUBSTEPS``, ``pptc.reference.prefilter.MAX_SUBSTEPS``)."""
 
 JUMPING_SIGNALS = {1: "step", 2: "square wave"}
 """Values of the reference FMU's ``signal`` whose r(t) jumps."""
@@ -160,3 +168,34 @@ def prefilter_hint(scenario, sim, roles: dict) -> str | None:
                     f"y_r is a jump of e1 that the band cannot take; smooth it with the prefilter, e.g. --set "
                     f"{inst.name}.wn=2 (docs/reference-signals.md)")
     return None
+
+
+def _substep_problem(inst, name: str, value, bound: float, h: float) -> ConfigurationError:
+    return ConfigurationError(f"{inst.name}.{name} = {value!r} gives {h / bound:.3g} RK4 substeps per step of {h:g} s; "
+                              f"at most {MAX_STEP_SUBSTEPS} (the work of a step is bounded)",
+                              f"instances.{inst.name}.parameters.{name}")
+
+
+def check_step_work(scenario, sim, roles: dict) -> None:
+    """The RK4 substeps per step of the project's plants and reference prefilters are bounded.
+
+    Raises
+    ------
+    pptc.errors.ConfigurationError
+        At ``instances.<i>.parameters.<max_substep or wn>``, naming the value and the bound.
+    """
+    h = scenario.step
+    for inst in scenario.instances:
+        package = getattr(roles.get(inst.name), "package", None)
+        if package not in ("plant", "reference"):
+            continue
+        md = sim.model_description(inst.name)
+        substep = _number(_value(inst, md, "max_substep"))
+        if package == "reference":
+            wn = _number(_value(inst, md, "wn"))
+            if wn is None or not wn > 0:
+                continue                        # no filter: no substeps
+            if substep is not None and substep > 0 and 0.05 / wn < substep and h / (0.05 / wn) > MAX_STEP_SUBSTEPS:
+                raise _substep_problem(inst, "wn", _value(inst, md, "wn"), 0.05 / wn, h)
+        if substep is not None and substep > 0 and h / substep * (1.0 - 1e-9) > MAX_STEP_SUBSTEPS:
+            raise _substep_problem(inst, "max_substep", _value(inst, md, "max_substep"), substep, h)

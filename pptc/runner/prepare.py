@@ -144,5 +144,6 @@ def _prepare(scenario: Scenario, log) -> PreparedRun:
     roles = checks.project_fmus(scenario, paths)
     checks.check_controller_orders(scenario, sim, roles)
     checks.check_unconnected_declared(scenario, sim)
+    checks.check_step_work(scenario, sim, roles)
     warnings = checks.unconnected_warnings(scenario, sim, roles) + changed_fmu_warnings(scenario, paths)
     return PreparedRun(scenario, paths, record, sim, fmu_log, warnings, checks.prefilter_hint(scenario, sim, roles))

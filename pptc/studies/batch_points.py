@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 from ..batch import BatchProblem
 from ..build.variants import builtin_variant
 from ..controller import controller_settings, generic_parameters, parameters_from_settings, resolve_band
-from ..plant import check_settings, load_description, parse_description, plant_settings
+from ..plant import check_settings, load_description, parse_description, plant_settings, substeps_for
 from ..reference import ReferenceGenerator
 
 __all__ = ["BatchSetup", "batch_reason", "batch_setup", "group_points", "INTEGER_SETTINGS"]
@@ -211,8 +211,14 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
             ref_key = (tuple(sorted(reference.items())), spec.step, steps) if setup.reference is not None else \
                 ("unconnected", float(setup.controller.start.get("yr_in", 0.0)), steps)
             if ref_key not in series:
-                series[ref_key] = reference_series(reference, start, spec.step, steps) \
-                    if setup.reference is not None else [ref_key[1]] * (steps + 1)
+                try:
+                    series[ref_key] = reference_series(reference, start, spec.step, steps) \
+                        if setup.reference is not None else [ref_key[1]] * (steps + 1)
+                except ValueError as exc:
+                    series[ref_key] = f"{setup.reference.name}: invalid parameter: {exc}"
+            if isinstance(series[ref_key], str):
+                refused[spec.id] = series[ref_key]
+                continue
         band_key = (id(params), plant["x1_0"], ref_key)
         if band_key not in bands:
             try:
@@ -223,6 +229,11 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
         band = bands[band_key]
         if isinstance(band, str):
             refused[spec.id] = band
+            continue
+        try:
+            substeps_for(spec.step, plant["max_substep"])
+        except ValueError as exc:
+            refused[spec.id] = f"{setup.plant.name}: {exc}"
             continue
         key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key)
         group = groups.setdefault(key, _Group([], [], [], [], []))

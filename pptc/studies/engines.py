@@ -2,9 +2,13 @@
 
 The FMU co-simulation is the reference; :func:`compare_rows` says whether the batch engine's row of
 the same point ended the same way (status, ``t_end``, ``steps``) and how far apart its metrics
-(:data:`COMPARED`) are. A point that blew up (:data:`DIVERGED_ABOVE`) amplifies the last-bit
-differences of numpy's ``exp``/``tan`` against libm's, so its metrics may differ by far more than
-rounding: it is flagged ``diverged`` and reported per point rather than hidden. Used by
+(:data:`COMPARED`) are. A point that left the funnel (its FMU run did not end ``ok``) or blew up
+(:data:`DIVERGED_ABOVE`) ends in a burst: the last samples before the violation grow by orders of
+magnitude within milliseconds (measured: |v| from 9 to 79 in the last 28 ms of a point of
+study-mtn-order-sigma whose engines agree to 2e-12 until then), which amplifies the last-bit
+differences of numpy's ``exp``/``tan`` against libm's. Its metrics may then differ by more than
+rounding: it is flagged ``diverged`` and reported per point rather than hidden; its status, ``t_end``
+and ``steps`` must still be equal. Used by
 ``bench/batch_vs_fmu.py`` and ``tests/test_batch_engine.py``. Pure: no I/O.
 """
 
@@ -70,8 +74,8 @@ def compare_rows(fmu_row: dict, batch_row: dict) -> dict:
         ``largest_metric`` (str or None): which metric that is (None when all are equal);
         ``mismatches`` (list of str): one line per difference that is not a matter of degree, a
         status, ``t_end`` or ``steps`` that differs, or a metric that one row gives and the other not;
-        ``diverged`` (bool): the point blew up, ``max_bound_ratio`` of the FMU row above
-        :data:`DIVERGED_ABOVE`.
+        ``diverged`` (bool): the point left the funnel or failed (the FMU row's status is not ``ok``)
+        or blew up (its ``max_bound_ratio`` above :data:`DIVERGED_ABOVE`).
     """
     out = {key + "_equal": fmu_row.get(key) == batch_row.get(key) for key in ("status", "t_end", "steps")}
     mismatches = [f"{key}: fmu {fmu_row.get(key)!r}, batch {batch_row.get(key)!r}"
@@ -91,5 +95,5 @@ def compare_rows(fmu_row: dict, batch_row: dict) -> dict:
             largest, which = diff, key
     ratio = _number(fmu_row.get("max_bound_ratio"))
     out.update(largest_relative=largest, largest_metric=which, mismatches=mismatches,
-               diverged=ratio is not None and ratio > DIVERGED_ABOVE)
+               diverged=fmu_row.get("status") != "ok" or (ratio is not None and ratio > DIVERGED_ABOVE))
     return out
