@@ -17,14 +17,19 @@ one line per point whose largest difference exceeds 1e-9 or that ends differentl
 the funnel or blew up (not ``ok`` on the FMU engine, or ``max_bound_ratio`` above 1.5: it ends in a
 burst that amplifies the last-bit differences of numpy's ``exp``/``tan`` against libm's,
 ``pptc.studies.engines``) is listed, marked ``diverged``, but does not fail the bench when it ends at
-the same step with the same status. Exit status 1 if a point that ended ``ok`` differs by more than
-1e-9 or any point ends differently, else 0.
+the same step with the same status. Every point that differs by more than 1e-9 runs once more on
+the FMU engine with the plant's hbar changed by one unit in the last place: where the FMU engine
+itself then moves by more than 1e-9, the point is chaotic (no engine reproduces it to 1e-9: a loop
+chattering at a large step, say), listed as such with that figure, and does not fail the bench
+either. Exit status 1 if any other point differs by more than 1e-9 or any point ends differently,
+else 0.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import random
 import sys
 import tempfile
@@ -77,7 +82,11 @@ def plan(path: Path, args, out: Path):
         points = [p for i, p in enumerate(points) if i in picked]
     specs = [point_spec(study, p, out / study.name) for p in points]
     run = batch_rows(batch_setup(scenario), scenario, specs, workers=args.workers)
-    return run if isinstance(run, str) else (study, scenario, specs)
+    if isinstance(run, str):
+        return run
+    plant = batch_setup(scenario).plant.name
+    known = check_parameters(study, BUILTIN_NAMES)
+    return study, scenario, specs, (f"{plant}.hbar", known.nominal(f"{plant}.hbar"))
 
 
 def timed_rows(rows) -> tuple[dict, float]:
@@ -91,17 +100,34 @@ def _ratio(row) -> str:
     return "-" if value is None else f"{value:.6g}"
 
 
-def compare_study(study, scenario, specs, workers: int) -> dict:
+def chaos(specs, fmu: dict, hbar, workers: int) -> dict:
+    """Point id -> how far the FMU engine itself moves (largest relative difference of its metrics)
+    when the plant's hbar is changed by one unit in the last place: a point where that is above
+    the tolerance is chaotic, the FMU engine itself cannot be reproduced to 1e-9 there."""
+    name, nominal = hbar
+    moved = [dataclasses.replace(s, id=f"{s.id}-ulp", out_dir=f"{s.out_dir}-ulp", parameters={
+        **s.parameters, name: math.nextafter(float(s.parameters.get(name, nominal)), math.inf)}) for s in specs]
+    again = {row["point"]: row for row in execute(moved, workers, None, lambda: None)} if moved else {}
+    return {s.id: compare_rows(fmu[s.id], again[f"{s.id}-ulp"])["largest_relative"] for s in specs}
+
+
+def compare_study(study, scenario, specs, hbar, workers: int) -> dict:
     """Run ``specs`` on both engines and print the study's lines; returns its counts."""
     resolve_fmus(scenario, log=lambda *a: None)         # built (or found up to date) outside the timing
     batch, batch_s = timed_rows(batch_rows(batch_setup(scenario), scenario, specs, workers=workers)())
     fmu, fmu_s = timed_rows(execute(specs, workers, None, lambda: None))
-    counts = {"points": len(specs), "largest": 0.0, "mismatched": 0, "over": 0, "diverged_over": 0}
+    counts = {"points": len(specs), "largest": 0.0, "mismatched": 0, "over": 0, "diverged_over": 0, "chaotic": 0}
+    differing = [s for s in specs if compare_rows(fmu[s.id], batch[s.id])["largest_relative"] > TOLERANCE]
+    moves = chaos(differing, fmu, hbar, workers)
     which, lines = None, []
     for spec in specs:
         c = compare_rows(fmu[spec.id], batch[spec.id])
         over = c["largest_relative"] > TOLERANCE
+        chaotic = over and moves[spec.id] > TOLERANCE
         counts["mismatched"] += bool(c["mismatches"])
+        counts["chaotic"] += chaotic
+        if chaotic and not c["diverged"]:
+            c["diverged"] = True
         counts["diverged_over" if c["diverged"] else "over"] += over
         if not c["diverged"] and c["largest_relative"] > counts["largest"]:
             counts["largest"], which = c["largest_relative"], c["largest_metric"]
@@ -110,6 +136,8 @@ def compare_study(study, scenario, specs, workers: int) -> dict:
             lines.append(f"  point {spec.id} {row['status']:14} max|e1|/edge {_ratio(row):>9}  diff "
                          f"{c['largest_relative']:.2e} ({c['largest_metric'] or '-'})"
                          f"{'  diverged' if c['diverged'] else ''}"
+                         + (f"  chaotic: the FMU engine itself moves by {moves[spec.id]:.2e} under one ulp of "
+                            f"{hbar[0]}" if over else "")
                          + "".join(f"; {m}" for m in c["mismatches"]))
     print(f"{study.name}: {len(specs)} points at stop {study.stop:g} s; wall fmu {fmu_s:.1f} s, "
           f"batch {batch_s:.1f} s ({fmu_s / batch_s:.1f}x)")
@@ -136,12 +164,13 @@ def main(argv=None) -> int:
         skipped = [f"{path.name} ({why})" for path, why in plans.items() if isinstance(why, str)]
         print(f"skipped: {'; '.join(skipped) if skipped else 'none'}")
         totals = [compare_study(*p, args.workers) for p in plans.values() if not isinstance(p, str)]
-    total = {key: sum(t[key] for t in totals) for key in ("points", "mismatched", "over", "diverged_over")}
+    total = {key: sum(t[key] for t in totals) for key in ("points", "mismatched", "over", "diverged_over", "chaotic")}
     largest = max((t["largest"] for t in totals), default=0.0)
     ok = total["mismatched"] == 0 and total["over"] == 0
     print(f"overall: {total['points']} points in {len(totals)} studies; largest relative difference, non-diverged "
           f"points: {largest:.2e}; over {TOLERANCE:g}: {total['over']} non-diverged, {total['diverged_over']} "
-          f"diverged; status/t_end/steps mismatches: {total['mismatched']}; {'PASS' if ok else 'FAIL'}")
+          f"diverged or chaotic ({total['chaotic']} chaotic); status/t_end/steps mismatches: {total['mismatched']}; "
+          f"{'PASS' if ok else 'FAIL'}")
     return 0 if ok else 1
 
 

@@ -87,8 +87,12 @@ def command(args) -> int:
         else:
             _run_study(args, study, out, known)
     except KeyboardInterrupt:
-        print(f"pptc sweep {study.name}: interrupted; the points done are kept in {out}/points, "
-              f"run the same command again to go on", file=sys.stderr)
+        if getattr(args, "ran_on", "fmu") == "batch":
+            print(f"pptc sweep {study.name}: interrupted; the points of the chunks done are in {out}/points.csv "
+                  f"(the batch engine runs every point again next time)", file=sys.stderr)
+        else:
+            print(f"pptc sweep {study.name}: interrupted; the points done are kept in {out}/points, "
+                  f"run the same command again to go on", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK
 
@@ -142,9 +146,13 @@ def _print_scan(result: dict, study, out: Path) -> None:
 def _run_study(args, study, out: Path, known) -> None:
     from ..studies.sweep import FAILED, run_study
 
+    args.ran_on = "fmu" if args.find_max_step else (args.engine or study.engine)
+
+    def say(line):                  # the batch engine cannot run this study: it runs on the FMUs
+        args.ran_on = "fmu"
+        print(f"pptc sweep {line}", file=sys.stderr)
     done = run_study(study, out, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
-                     figures=not args.no_figures, known=known, engine=args.engine,
-                     say=lambda line: print(f"pptc sweep {line}", file=sys.stderr))
+                     figures=not args.no_figures, known=known, engine=args.engine, say=say)
     rows = done.rows
     failure = _all_failed(study, rows, "points")
     if not args.quiet:
