@@ -136,8 +136,8 @@ def compare_study(study, scenario, specs, hbar, workers: int) -> dict:
             lines.append(f"  point {spec.id} {row['status']:14} max|e1|/edge {_ratio(row):>9}  diff "
                          f"{c['largest_relative']:.2e} ({c['largest_metric'] or '-'})"
                          f"{'  diverged' if c['diverged'] else ''}"
-                         + (f"  chaotic: the FMU engine itself moves by {moves[spec.id]:.2e} under one ulp of "
-                            f"{hbar[0]}" if over else "")
+                         + (f"; the FMU engine itself moves by {moves[spec.id]:.2e} under one ulp of {hbar[0]}"
+                            + (": chaotic" if chaotic else "") if over else "")
                          + "".join(f"; {m}" for m in c["mismatches"]))
     print(f"{study.name}: {len(specs)} points at stop {study.stop:g} s; wall fmu {fmu_s:.1f} s, "
           f"batch {batch_s:.1f} s ({fmu_s / batch_s:.1f}x)")

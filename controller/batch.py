@@ -9,7 +9,9 @@ the exact update ``theta <- E theta + F g`` (docs/equations.md, section 6) with 
 F_i = (1 - E_i) / sigma_i computed per point as the scalar controller computes them.
 
 Order n and MTN order m are the batch's; every other parameter, and the resolved band, may differ
-from point to point. The RBF approximator is not batched (its basis is not generated code).
+from point to point. With the RBF approximator the grids (centres and half-widths) are the batch's
+too, and each network's basis is :class:`ArrayRBF`, the operations of
+:class:`pptc.controller.basis.RBFBasis` over arrays.
 """
 
 from __future__ import annotations
@@ -18,10 +20,10 @@ import math
 
 import numpy as np
 
-from .basis import mtn_size
+from .basis import RBFBasis, mtn_size
 from .lawgen import array_law_factory, compile_theta_step
 
-__all__ = ["BatchController", "LAW_CONSTANTS"]
+__all__ = ["BatchController", "ArrayRBF", "LAW_CONSTANTS"]
 
 LAW_CONSTANTS = ("w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "lo", "hi", "a", "b",
                  "violation_fraction")
@@ -34,6 +36,25 @@ def _value(values):
     if arr.ndim == 0:
         return float(arr)
     return float(arr[0]) if arr.size and np.all(arr == arr[0]) else arr
+
+
+class ArrayRBF:
+    """:class:`pptc.controller.basis.RBFBasis` for arrays of points: the same centres and widths, the
+    same operations (``(s_d - c) / w``, ``exp(-(u u))``, the outer products in the same order)."""
+
+    def __init__(self, counts, half_widths) -> None:
+        basis = RBFBasis(counts, half_widths)
+        self.size = basis.size
+        self.centres = [c[:, None] for c in basis.centres]
+        self.widths = basis.widths
+
+    def __call__(self, s) -> list:
+        out = None
+        for d, (centres, width) in enumerate(zip(self.centres, self.widths)):
+            u = (np.asarray(s[d])[None, :] - centres) / width
+            g = np.exp(-(u * u))
+            out = g if out is None else (out[:, None, :] * g[None, :, :]).reshape(-1, g.shape[1])
+        return list(out)
 
 
 class BatchController:
@@ -49,11 +70,14 @@ class BatchController:
     size : int
     h : float
         Communication step.
+    rbf : sequence, optional
+        For the RBF approximator: ``(centres per input, half-widths)`` of each network.
     """
 
-    def __init__(self, n: int, m: int, columns: dict, size: int, h: float) -> None:
+    def __init__(self, n: int, m: int, columns: dict, size: int, h: float, rbf=None) -> None:
         self.n, self.m, self.h = n, m, h
-        self.sizes = [mtn_size(i, m) for i in range(1, n + 1)]
+        self.bases = None if rbf is None else [ArrayRBF(counts, widths) for counts, widths in rbf]
+        self.sizes = [mtn_size(i, m) for i in range(1, n + 1)] if rbf is None else [b.size for b in self.bases]
         self._columns = {k: np.broadcast_to(np.asarray(v, dtype=float), (size,)).copy() for k, v in columns.items()}
         self.thetas = [[np.zeros(size) for _ in range(s)] for s in self.sizes]
         self.v_held = np.zeros(size)
@@ -62,11 +86,12 @@ class BatchController:
 
     def _bind(self) -> None:
         c, n, h = self._columns, self.n, self.h
-        make = array_law_factory(self.n, self.m)
+        make = array_law_factory(self.n, self.m, None if self.bases is None else tuple(self.sizes))
         constants = [_value(c[name]) for name in LAW_CONSTANTS]
         k = tuple(_value(c[f"k{i}"]) for i in range(1, n + 1))
         r = tuple(_value(c[f"r{i}"]) for i in range(1, n + 1))
-        self._evaluate = make(*constants, k, r, _value(c["iota_c"]))
+        extra = () if self.bases is None else (self.bases,)
+        self._evaluate = make(*constants, k, r, _value(c["iota_c"]), *extra)
         E, F = [], []
         for i in range(1, n + 1):       # per point, with math as the scalar controller (PPTCLaw.step_coefficients)
             sigma = c[f"sigma{i}"]

@@ -39,21 +39,26 @@ def _basis_combos(d: int, m: int):
     return [c for degree in range(1, m + 1) for c in itertools.combinations_with_replacement(range(d), degree)]
 
 
-def law_source(n: int, m: int, array: bool = False) -> str:
+def law_source(n: int, m: int, array: bool = False, rbf_sizes=None) -> str:
     """Python source of ``_make(constants) -> evaluate(t, x, thetas, yr=None)`` for order n, MTN order m.
 
     With ``array``, the same computation over a batch of points (:mod:`pptc.controller.batch`): every
     value may be a numpy array with one entry per point, the band's side is chosen by ``_where``
     instead of ``if``, and ``evaluate`` returns ``(LawOutput, bad)`` with ``bad`` the points at or past
     the detection fraction of the edge instead of raising (their other outputs are not to be used).
-    Every arithmetic line is the scalar one, character for character."""
+    Every arithmetic line is the scalar one, character for character.
+
+    With ``rbf_sizes`` (the number of RBFs of each network), the law of the RBF approximator: network
+    i's basis is ``basis<i>([zeta1, z2, .., z_i])`` (``_make`` takes the bases last), the rest as for
+    the MTN (``sum(map(mul, theta, P))`` is the same left-to-right sum from 0)."""
     name = {}
 
     def mono(combo):
         return name.setdefault(combo, f"m{len(name)}")
 
+    rbf = rbf_sizes is not None
     lines = [
-        "def _make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf, k, r, iota_c):",
+        "def _make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf, k, r, iota_c" + (", bases):" if rbf else "):"),
         f"    {', '.join(f'k{i}' for i in range(n))}, = k",
         f"    {', '.join(f'r{i}' for i in range(n))}, = r",
         "    def evaluate(t, x, thetas, yr=None):",
@@ -78,9 +83,11 @@ def law_source(n: int, m: int, array: bool = False) -> str:
         "        ybar = 1.0 / (a * omega * c * c)",
         f"        {', '.join(f'th{i}' for i in range(n))}, = thetas",
     ]
+    if rbf:
+        lines.insert(3, f"    {', '.join(f'basis{i}' for i in range(n))}, = bases")
     state = {"done": set(), "g": [], "alphas": [], "name": name, "mono": mono}
     for i in range(n):
-        lines += _network_lines(i, n, m, state)
+        lines += _rbf_network_lines(i, n, rbf_sizes[i], state) if rbf else _network_lines(i, n, m, state)
     g_names, alphas = state["g"], state["alphas"]
     z_list = ", ".join(["e1"] + [f"z{i}" for i in range(1, n)])
     lines.append(f"        return _LawOutput(v, yr, e1, zeta1, omega, [{z_list}], [{', '.join(alphas)}], "
@@ -110,20 +117,34 @@ def _network_lines(i: int, n: int, m: int, state: dict) -> list[str]:
     lines.append(f"        cg = r{i} * {'zeta1' if i == 0 else f'z{i}'}")
     lines.append(f"        g{i} = [{', '.join(f'cg * {mono(c)}' for c in combos)}]")
     state["g"].append(f"g{i}")
+    return lines + _alpha_lines(i, n, state)
+
+
+def _alpha_lines(i: int, n: int, state: dict) -> list[str]:
+    """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot`` = theta_i^T P(s_i)."""
     if i == 0:
         # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
-        lines.append("        alpha = -(k0 * zeta1 + dot) / ybar + (-w1 * w3 * ex / omega) * e1")
-        lines.append("        alpha1 = alpha")
         state["alphas"].append("alpha1")
-    elif i < n - 1:
-        lines.append(f"        u = -k{i} * z{i} - dot")
-        lines.append("        alpha = u")
-        lines.append(f"        alpha{i + 1} = u")
+        return ["        alpha = -(k0 * zeta1 + dot) / ybar + (-w1 * w3 * ex / omega) * e1", "        alpha1 = alpha"]
+    if i < n - 1:
         state["alphas"].append(f"alpha{i + 1}")
-    else:
-        lines.append(f"        u = -k{i} * z{i} - dot")
-        lines.append("        v = u / iota_c")
-    return lines
+        return [f"        u = -k{i} * z{i} - dot", "        alpha = u", f"        alpha{i + 1} = u"]
+    return [f"        u = -k{i} * z{i} - dot", "        v = u / iota_c"]
+
+
+def _rbf_network_lines(i: int, n: int, size: int, state: dict) -> list[str]:
+    """The lines of network ``i`` with an RBF basis of ``size`` functions (:func:`law_source`)."""
+    s_names = ["zeta1"] + [f"z{j}" for j in range(1, n)]
+    lines = [f"        z{i} = x{i} - alpha"] if i > 0 else []
+    basis = [f"q{i}_{j}" for j in range(size)]
+    lines.append(f"        {', '.join(basis)}, = basis{i}([{', '.join(s_names[:i + 1])}])")
+    weights = [f"a{i}_{j}" for j in range(size)]
+    lines.append(f"        {', '.join(weights)}, = th{i}")
+    lines.append(f"        dot = 0.0 + {' + '.join(f'{w} * {q}' for w, q in zip(weights, basis))}")
+    lines.append(f"        cg = r{i} * {'zeta1' if i == 0 else f'z{i}'}")
+    lines.append(f"        g{i} = [{', '.join(f'cg * {q}' for q in basis)}]")
+    state["g"].append(f"g{i}")
+    return lines + _alpha_lines(i, n, state)
 
 
 def compile_law(law: PPTCLaw):
@@ -159,14 +180,16 @@ def _either(scalar, array):
 
 
 @functools.lru_cache(maxsize=None)
-def array_law_factory(n: int, m: int):
+def array_law_factory(n: int, m: int, rbf_sizes: tuple | None = None):
     """The compiled ``_make`` of :func:`law_source` with ``array=True`` (numpy's exp, sin, cos, tan and
     where for arrays, math's for floats), compiled once per process: ``_make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf,
-    k, r, iota_c)`` takes floats or arrays with one entry per point."""
+    k, r, iota_c)`` takes floats or arrays with one entry per point (and, with ``rbf_sizes``, the bases
+    last: :class:`pptc.controller.batch.ArrayRBF` per network)."""
     namespace = {"__builtins__": {}, "_exp": _either(math.exp, np.exp), "_sin": _either(math.sin, np.sin),
                  "_cos": _either(math.cos, np.cos), "_tan": _either(math.tan, np.tan),
                  "_where": np.where, "_LawOutput": LawOutput}
-    exec(compile(law_source(n, m, array=True), f"<array law n={n} m={m}>", "exec"), namespace)  # noqa: S102
+    exec(compile(law_source(n, m, array=True, rbf_sizes=rbf_sizes), f"<array law n={n} m={m}>", "exec"),  # noqa: S102
+         namespace)
     return namespace["_make"]
 
 

@@ -167,3 +167,45 @@ def test_a_study_the_batch_engine_cannot_run_says_why_and_runs_on_fmus(built_fmu
     assert done.engine == "fmu"
     assert len(done.rows) == 5 and all(r["status"] == "ok" and r["t_end"] == pytest.approx(0.2) for r in done.rows)
     assert all((tmp_path / "out" / "points" / r["point"] / "summary.json").is_file() for r in done.rows)
+
+
+def test_a_batch_study_on_a_dask_cluster_gives_the_same_table(built_fmus, tmp_path):
+    """The chunks of a batch study go to Dask workers with --scheduler: the same rows as locally."""
+    import csv
+
+    from dask.distributed import LocalCluster
+
+    from pptc.cli import main
+
+    study = tmp_path / "mc.toml"
+    study.write_text(f'name = "mc"\nscenario = "{SCENARIOS / "example2.toml"}"\n[run]\nstop = 1.0\nengine = "batch"\n'
+                     '[[montecarlo]]\nname = "draws"\nsamples = 12\nseed = 3\n[[montecarlo.axis]]\n'
+                     'parameter = "plant.iota"\nlow = 0.7\nhigh = 1.3\nrelative = true\n')
+    local, remote = tmp_path / "local", tmp_path / "dask"
+    assert main(["sweep", str(study), "--out", str(local), "--quiet", "--no-figures", "--workers", "2"]) == 0
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        assert main(["sweep", str(study), "--scheduler", cluster.scheduler_address, "--out", str(remote),
+                     "--quiet", "--no-figures", "--workers", "3"]) == 0
+
+    def rows(folder):
+        with open(folder / "points.csv") as f:
+            return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+    assert rows(local) == rows(remote) and len(rows(local)) == 12
+    assert not (local / "points").exists()          # the batch engine writes no point folders
+
+
+@pytest.mark.parametrize("scenario_name, parameters", [
+    ("example1.toml", {"controller.approximator": 1, "controller.rbf_centres1": 7, "controller.rbf_centres2": 5,
+                       "controller.rbf_centres3": 5, "controller.rbf_half_width1": 1.0,
+                       "controller.rbf_half_width2": 0.2, "controller.rbf_half_width3": 1.0}),
+    ("example2.toml", {"controller.approximator": 1, "controller.band": 1, "controller.delta": 0.5}),
+])
+def test_the_rbf_approximator_and_the_asymmetric_band_agree(built_fmus, tmp_path, scenario_name, parameters):
+    """The RBF approximator's batch (its bases over arrays) and the asymmetric band, against the FMUs."""
+    path = SCENARIOS / scenario_name
+    scenario = load_scenario(path, BUILTIN_NAMES)
+    specs = [PointSpec(f"p{i}", "rbf", {}, {**parameters, "plant.iota": iota}, 1e-3, 2.0, "gauss-seidel", 10, False,
+                       str(path), str(tmp_path / "points" / f"p{i}")) for i, iota in enumerate((2.5, 3.1635, 3.8))]
+    batch, fmu = _batch(scenario, specs), _fmu(specs)
+    for spec in specs:
+        _assert_same(spec, fmu[spec.id], batch[spec.id])

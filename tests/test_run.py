@@ -229,6 +229,9 @@ def test_shipped_studies_are_valid(path):
     if path.name == "study-arm-max-step.toml":      # a step scan only (--find-max-step), over 20 s
         assert not study.blocks and study.stop == 20.0 and study.criteria
         return
+    if path.name == "study-montecarlo-example2.toml":   # the batch engine's 10,000 draws over 10 s
+        assert study.engine == "batch" and study.stop == 10.0 and study.blocks[0].samples == 10_000
+        return
     assert study.blocks and study.stop == 50.0
     expected = {"study-example4-gains.toml": 27}.get(path.name, 20)   # points as the file's axes give them
     assert len(study.points(lambda p: 1.0)) == expected

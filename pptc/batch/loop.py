@@ -58,7 +58,7 @@ class _Loop:
         size = len(p.ids)
         desc = parse_description(p.description, p.description_name)
         self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
-        self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step)
+        self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
         self.metrics = BatchMetrics(size, p.step, p.steps, p.decimation, p.min_frequency_hz)
         self.index = np.arange(size)          # array position -> point
         self.alive = np.ones(size, dtype=bool)

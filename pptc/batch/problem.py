@@ -40,6 +40,7 @@ class BatchProblem:
     yr_series: list | None = None     # y_r at t_0..t_N from the reference, or None: the controller's own sine
     min_frequency_hz: float = 0.5
     linked: list | None = None        # per point a label: when one point of a label fails, the others stop
+    rbf: list | None = None           # the RBF approximator: (centres per input, half-widths) per network
 
     @property
     def size(self) -> int:

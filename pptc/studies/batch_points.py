@@ -2,7 +2,7 @@
 
 A study runs on the batch engine when its base scenario is the project's own closed loop: one plant
 FMU of the project (a paper example or a plant description), one controller FMU
-``PptcControllerN<n>`` of the same order with the MTN approximator, optionally the reference FMU
+``PptcControllerN<n>`` of the same order (MTN or RBF approximator), optionally the reference FMU
 ``PptcReference`` feeding ``yr_in``; the connections ``plant.x_i -> controller.x_i`` (all i),
 ``controller.v -> plant.v`` (and ``reference.yr -> controller.yr_in``); the Gauss-Seidel order; one
 analysis loop on the controller's ``bound_ratio``, ``v``, ``e1`` and the plant's ``aleph``.
@@ -12,7 +12,8 @@ Each point's settings are checked here as its FMUs would check them at initializ
 (:func:`pptc.plant.check_settings`, :func:`pptc.controller.parameters_from_settings`,
 :func:`pptc.controller.resolve_band`); a point they refuse ends as its run would, ``error`` with the
 FMU's reason, without running. Points are grouped by what a batch shares (step, MTN order,
-``max_substep``, the reference's settings, ``yr_from_input``); within a group any other value may differ.
+``max_substep``, the reference's settings, ``yr_from_input``, the RBF grids); within a group any
+other value may differ.
 """
 
 from __future__ import annotations
@@ -203,8 +204,6 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
         except ValueError as exc:
             refused[spec.id] = str(exc)
             continue
-        if params.approximator != "mtn":
-            return f"point {spec.id} uses the RBF approximator (the batch engine runs the MTN)"
         steps = step_count(start, spec.stop, spec.step)
         ref_key = None
         if flat["yr_from_input"]:
@@ -235,7 +234,9 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
         except ValueError as exc:
             refused[spec.id] = f"{setup.plant.name}: {exc}"
             continue
-        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key)
+        rbf = None if params.approximator == "mtn" else \
+            tuple(((params.rbf_centres[i],) * (i + 1), tuple(params.rbf_half_widths[:i + 1])) for i in range(setup.order))
+        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key, rbf)
         group = groups.setdefault(key, _Group([], [], [], [], []))
         for part, value in zip((group.specs, group.plant, group.flat, group.bands, group.signs),
                                (spec, plant, flat, band, signs)):
@@ -252,7 +253,7 @@ def _column(rows: list, name: str):
 
 
 def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> BatchProblem:
-    step, steps, decimation, m, _, _ = key
+    step, steps, decimation, m, _, _, rbf = key
     n = setup.order
     names = [f"{k}{i}" for k in ("k", "r", "sigma") for i in range(1, n + 1)] + \
         ["w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "violation_fraction", "iota_c"]
@@ -267,4 +268,4 @@ def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> Batc
         description_name=setup.description.name, order=n, m=m, start=scenario.start, step=step, steps=steps,
         decimation=decimation, plant_settings={name: _column(group.plant, name) for name in group.plant[0]},
         controller_columns=columns, gain_signs=signs, yr_series=yr_series,
-        min_frequency_hz=scenario.analysis[0].min_frequency_hz)
+        min_frequency_hz=scenario.analysis[0].min_frequency_hz, rbf=None if rbf is None else list(rbf))
