@@ -105,6 +105,9 @@ def _print(s: dict, tune, out: Path) -> None:
           f"({s['stopped']}), each on {s['draws']} draws")
     print(f"  best: {values}: objective {best['objective']:.6g}" + ("" if best["holds"] else f" (does not hold: "
                                                                      f"{best['reason']})"))
+    if not best["holds"]:
+        print("  no design held on every draw: tuned.toml has the one that held longest (widen the bounds, "
+              "raise the budget, or start elsewhere)")
     print(f"  the base scenario's design: objective {base['objective']:.6g}" +
           ("" if base["holds"] else f" (does not hold: {base['reason']})"))
     for key, what in (("check", "through the FMUs on the tuning draws"), ("fresh", "on fresh draws (batch engine)")):

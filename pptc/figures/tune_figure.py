@@ -34,11 +34,15 @@ def write_convergence_figure(path: Path, values: list[tuple[float, bool]], penal
         top = max(v for _, v in held)
         ax.plot([i for i, _ in failed], [top * 1.5] * len(failed), "x", ms=3, color="tab:red", alpha=0.5,
                 label=f"breaks the funnel or a criterion (value >= {penalty:g}; drawn at the top)")
+    elif failed:                # none held: their penalties, which fall as they hold longer
+        ax.plot(*zip(*failed), "x", ms=3, color="tab:red", alpha=0.5,
+                label=f"breaks the funnel or a criterion: {penalty:g} x (2 - fraction of the horizon held)")
     ax.set_xlabel("designs evaluated (each on every draw)")
     ax.set_ylabel("objective (lower is better)")
     if held and max(v for _, v in held) > 10 * min(v for _, v in held):
         ax.set_yscale("log")
     ax.set_title(title, fontsize="medium")
-    ax.legend(fontsize="small")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize="small")
     fig.tight_layout()
     return save_figure(fig, path, dpi=120)
