@@ -342,3 +342,26 @@ def test_the_command_runs_with_no_signal_blocked(tmp_path, third_party_fmus):
     assert blocked & (1 << (signal.SIGINT - 1)) == 0 and blocked & (1 << (signal.SIGTERM - 1)) == 0
     assert proc.returncode == 130
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_sigint_to_the_sweep_alone_ends_it_while_a_point_hangs(tmp_path, third_party_fmus):
+    """Issue 24.9: SIGINT sent to ``pptc sweep`` alone (not a terminal's Ctrl-C, which reaches the
+    workers too) while a point's FMU hangs: the sweep tells its workers, and ends within 25 s."""
+    scenario = _scenario(tmp_path, third_party_fmus, 3, stop=100.0)
+    study = tmp_path / "hang.toml"
+    study.write_text(f'scenario = "{scenario}"\n[[sweep]]\nname = "at"\n[[sweep.axis]]\nparameter = "bad.at"\n'
+                     'values = [0.2, 0.3]\n')
+    out = tmp_path / "study"
+    proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(out), "--workers", "2",
+                             "--quiet", "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 90
+    while len([p for p in (out / "points").glob(".*") if (p / "results.csv").is_file()]) < 2:
+        assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() else ""
+        time.sleep(0.1)
+    time.sleep(1.5)                         # both points' FMUs hang from t = 0.2 s, 0.3 s on
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert time.monotonic() - sent < 25
+    assert "Traceback" not in stderr and "interrupted" in stderr

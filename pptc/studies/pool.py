@@ -6,8 +6,10 @@ of its own (:func:`~pptc.studies.worker.run_in_subprocess`; the function is ship
 workers, which need this project installed and the study's files at the same paths). On Ctrl-C
 or SIGTERM the points not started are dropped and the running ones stop at their next
 communication point (recorded as interrupted: they run again next time). A Ctrl-C in a terminal
-reaches the workers itself (the whole process group gets it); a SIGTERM to ``pptc sweep`` alone
-is passed on to them.
+reaches the workers itself (the whole process group gets it); a SIGTERM to ``pptc sweep`` alone is
+passed on to them at once (as SIGTERM, which a worker takes as Ctrl-C), a SIGINT to it alone after
+:data:`TELL_WORKERS_AFTER_S` if they still run, so that a point whose FMU hangs ends too (its call is
+left behind after 3 s, :mod:`pptc.runner.stopping`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,11 @@ from ..errors import InputError
 from .points import run_point
 from .worker import Worker, run_in_subprocess
 
-__all__ = ["execute", "run_point_on_dask", "dask_client", "on_dask"]
+__all__ = ["execute", "run_point_on_dask", "dask_client", "on_dask", "TELL_WORKERS_AFTER_S"]
+
+TELL_WORKERS_AFTER_S = 8.0
+"""After a SIGINT, the seconds the workers get to end their points on their own (a terminal's Ctrl-C
+reaches them too: a second signal while they end would cut them short) before they are told."""
 
 
 def run_point_on_dask(spec) -> dict:
@@ -74,7 +80,7 @@ def execute(specs, workers: int, scheduler: str | None, progress, ending: list |
         return run_point(spec, local.worker.run)
 
     pool = ThreadPoolExecutor(max_workers=max(1, workers), initializer=start_worker)
-    futures = []
+    futures, late = [], None
     try:
         futures = [pool.submit(run_here, s) for s in specs]
         for fut in as_completed(futures):
@@ -86,9 +92,15 @@ def execute(specs, workers: int, scheduler: str | None, progress, ending: list |
         if isinstance(exc, KeyboardInterrupt) and str(exc) == "SIGTERM":
             for worker in started:      # sent to this process alone: the running points are told too
                 worker.terminate()
+        elif isinstance(exc, KeyboardInterrupt):    # a terminal's Ctrl-C reached the workers too; a SIGINT
+            late = threading.Timer(TELL_WORKERS_AFTER_S, lambda: [w.terminate() for w in started])
+            late.daemon = True          # to this process alone did not: tell them if they are still running
+            late.start()
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        if late is not None:
+            late.cancel()
         for worker in started:
             proc = worker.close(wait=ending is None)
             if ending is not None:
