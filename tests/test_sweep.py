@@ -126,13 +126,15 @@ def test_bad_studies_are_one_line_errors(tmp_path, capsys, text, words):
         assert w in err, (w, err)
 
 
-def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus):
+@pytest.mark.parametrize("status", ["interrupted", "write_failed"])
+def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus, status):
+    """An interrupted point, and one whose results were not written (a full disk, issue 24.9), run again."""
     out = tmp_path / "out"
     assert main(["sweep", str(study_file), "--out", str(out), "--quiet", "--no-figures"]) == 0
     summaries = sorted((out / "points").glob("*/summary.json"))
     victim = summaries[1]
     data = json.loads(victim.read_text())
-    victim.write_text(json.dumps({**data, "status": "interrupted"}))
+    victim.write_text(json.dumps({**data, "status": status}))
     others = {p: p.stat().st_mtime_ns for p in summaries if p != victim}
     assert main(["sweep", str(study_file), "--out", str(out), "--quiet", "--no-figures"]) == 0
     assert json.loads(victim.read_text())["status"] in ("ok", "bound_violated", "error")

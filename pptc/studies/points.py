@@ -21,7 +21,7 @@ from ..results.files import write_file
 from ..results.summary import sweep_values
 
 __all__ = ["PointSpec", "point_spec", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
-           "table_row", "KILL_MARGIN_S", "REUSE_AFTER"]
+           "table_row", "KILL_MARGIN_S", "REUSE_AFTER", "RUN_AGAIN"]
 
 KILL_MARGIN_S = 30.0
 """Seconds beyond a point's time limit before its process is killed (its own limit ends it first)."""
@@ -101,11 +101,17 @@ def read_summary(folder: Path):
     return data if isinstance(data, dict) and isinstance(data.get("status"), str) else None
 
 
+RUN_AGAIN = ("interrupted", "write_failed")
+"""Statuses of a point that is run again: stopped before its end, or its results not written (a
+full disk: once there is space the point gives its result)."""
+
+
 def finished(folder: Path) -> bool:
-    """Done, and not to be run again: a readable summary of a run that was not interrupted (a
-    truncated or unreadable one, left by a process that died, means: run it again)."""
+    """Done, and not to be run again: a readable summary of a run that neither was interrupted nor
+    failed to write its results (a truncated or unreadable one, left by a process that died, means:
+    run it again)."""
     summary = read_summary(folder)
-    return summary is not None and summary.get("status") != "interrupted"
+    return summary is not None and summary.get("status") not in RUN_AGAIN
 
 
 def clean_stale(points_dir: Path) -> int:
