@@ -118,6 +118,11 @@ class BatchController:
         """The exact weight update over the step with the regressors ``g`` of the last :meth:`output`."""
         self.thetas = self._step(self.thetas, g, self._E, self._F)
 
+    @staticmethod
+    def kept_regressors(g, keep):
+        """The regressors ``g`` of the points ``keep``, to advance with after :meth:`take`."""
+        return [[w[keep] for w in gi] for gi in g]
+
     def take(self, keep: np.ndarray) -> None:
         """Keep only the points ``keep`` (an index array), in that order."""
         self._columns = {k: v[keep] for k, v in self._columns.items()}

@@ -209,3 +209,24 @@ def test_the_rbf_approximator_and_the_asymmetric_band_agree(built_fmus, tmp_path
     batch, fmu = _batch(scenario, specs), _fmu(specs)
     for spec in specs:
         _assert_same(spec, fmu[spec.id], batch[spec.id])
+
+
+def test_the_compiled_batch_gives_the_fmus_bits_and_the_numpy_batch_their_rounding(built_fmus, tmp_path, monkeypatch):
+    """With numba (a dependency) the batch runs the FMUs' own scalar code compiled: every metric equal
+    to the bit; the numpy path (PPTC_BATCH_KERNELS=0, or numba missing) agrees to rounding."""
+    from pptc.batch import kernel
+
+    assert kernel.available()
+    path = SCENARIOS / "arm-limited.toml"         # input gains, actuator limits: every part of the plant
+    scenario = load_scenario(path, BUILTIN_NAMES)
+    specs = [PointSpec(f"p{i}", "bits", {}, {"plant.iota": iota, "controller.k1": k1}, 1e-3, 2.0, "gauss-seidel", 10,
+                       False, str(path), str(tmp_path / "points" / f"p{i}"))
+             for i, (iota, k1) in enumerate(((0.8, 20.0), (1.2, 35.0), (1.0, 0.5)))]
+    fmu = _fmu(specs)
+    compiled = _batch(scenario, specs)
+    monkeypatch.setenv("PPTC_BATCH_KERNELS", "0")
+    numpy_rows = _batch(scenario, specs)
+    for spec in specs:
+        c = compare_rows(fmu[spec.id], compiled[spec.id])
+        assert c["status_equal"] and c["t_end_equal"] and c["steps_equal"] and c["largest_relative"] == 0.0, c
+        _assert_same(spec, fmu[spec.id], numpy_rows[spec.id])

@@ -353,15 +353,20 @@ def test_sigint_to_the_sweep_alone_ends_it_while_a_point_hangs(tmp_path, third_p
                      'values = [0.2, 0.3]\n')
     out = tmp_path / "study"
     proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(out), "--workers", "2",
-                             "--quiet", "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 90
-    while len([p for p in (out / "points").glob(".*") if (p / "results.csv").is_file()]) < 2:
-        assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() else ""
-        time.sleep(0.1)
-    time.sleep(1.5)                         # both points' FMUs hang from t = 0.2 s, 0.3 s on
-    sent = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=60)
+                             "--quiet", "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        while len([p for p in (out / "points").glob(".*") if (p / "results.csv").is_file()]) < 2:
+            assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() else ""
+            time.sleep(0.1)
+        time.sleep(1.5)                     # both points' FMUs hang from t = 0.2 s, 0.3 s on
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:             # a failed test leaves no sweep (nor its workers) behind
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, stderr
     assert time.monotonic() - sent < 25
     assert "Traceback" not in stderr and "interrupted" in stderr

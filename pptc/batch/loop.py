@@ -24,9 +24,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..controller.basis import mtn_size
 from ..controller.batch import BatchController
 from ..plant import parse_description
 from ..plant.batch import BatchPlant
+from . import kernel
+from .compiled import CompiledController, CompiledPlant
 from .metrics import BatchMetrics
 
 __all__ = ["run_problem", "PointEnd"]
@@ -57,8 +60,13 @@ class _Loop:
         p = self.problem = problem
         size = len(p.ids)
         desc = parse_description(p.description, p.description_name)
-        self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
-        self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
+        if p.rbf is None and kernel.available():       # the FMUs' scalar code, compiled: their bits
+            module = kernel.kernels(p.order, p.m, [mtn_size(i, p.m) for i in range(1, p.order + 1)], desc)
+            self.plant = CompiledPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs, module)
+            self.controller = CompiledController(p.order, p.m, p.controller_columns, size, p.step, module)
+        else:
+            self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
+            self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
         self.metrics = BatchMetrics(size, p.step, p.steps, p.decimation, p.min_frequency_hz)
         self.index = np.arange(size)          # array position -> point
         self.alive = np.ones(size, dtype=bool)
@@ -111,7 +119,7 @@ def _run(loop: _Loop) -> dict[int, PointEnd]:
                 return loop.ends
             if loop.alive.sum() < COMPACT_BELOW * loop.alive.size:
                 keep = np.flatnonzero(loop.alive)
-                g = [[w[keep] for w in gi] for gi in out.g]
+                g = controller.kept_regressors(out.g, keep)
                 loop.compact(keep)
                 plant, controller, metrics = loop.plant, loop.controller, loop.metrics
                 controller.advance(g)
