@@ -6,11 +6,10 @@ array operation per metric:
 - ``max_bound_ratio``, ``max_abs_v``, ``max_abs_aleph``: running maxima (a NaN never replaces a
   maximum, as ``if r > max`` does not);
 - ``v_total_variation_per_s``: the sum of |v_k - v_{k-1}| in the order of the points, over the duration;
-- ``rms_e1_last_10s``: over the last ``window`` points a run computed. A point that ends at count c
-  sums e1^2 over points [max(0, c - window), c). Two ways, whichever needs fewer rows: when the run
-  has at most ``window`` points beyond the first ``extra``, the running sum of e1^2 minus the running
-  sum saved at each of the first ``extra + 1`` points (no ring); else a ring of the last ``window``
-  values of e1^2, as :class:`LoopMetrics` keeps;
+- ``rms_e1_last_10s``: over the last ``window`` points a run computed, summed in
+  :class:`LoopMetrics`' order to the bit: when a run has at most ``window`` points, the running sum
+  of e1^2 in time order; when it has more, a ring of the last ``window`` values of e1^2 (point k at
+  row k mod window), summed row by row in the ring's order, as ``sum(ring)`` does;
 - ``v_dominant_frequency_hz``: :func:`pptc.results.metrics.dominant_frequency` of v at the points a
   run records (k a multiple of the decimation, and the last point).
 
@@ -34,9 +33,9 @@ def window_points(step: float, steps: int, window_s: float = 10.0) -> int:
 
 
 def rows_per_point(steps: int, decimation: int, window: int) -> int:
-    """Floats per point that :class:`BatchMetrics` keeps (the recorded v and the RMS rows): what bounds a chunk."""
+    """Floats per point that :class:`BatchMetrics` keeps (the recorded v and the RMS ring): what bounds a chunk."""
     recorded = steps // decimation + 2
-    return recorded + min(window, steps + 2 - window)
+    return recorded + (window if steps + 1 > window else 0)
 
 
 class BatchMetrics:
@@ -45,15 +44,14 @@ class BatchMetrics:
     def __init__(self, size: int, step: float, steps: int, decimation: int, min_frequency_hz: float = 0.5) -> None:
         self.step, self.steps, self.dec, self.min_frequency_hz = step, steps, decimation, min_frequency_hz
         self.window = window_points(step, steps)
-        self.extra = steps + 1 - self.window            # points before the window of a run that goes to the end
-        self.use_ring = self.window < self.extra + 1
+        self.use_ring = steps + 1 > self.window         # a run that goes to the end has more points than the window
         self.max_ratio = np.zeros(size)
         self.max_v = np.zeros(size)
         self.max_aleph = np.zeros(size)
         self.tv = np.zeros(size)
         self.v_prev = None
         self.e2_sum = np.zeros(size)
-        self.saved = np.zeros((self.window if self.use_ring else self.extra + 1, size))
+        self.saved = np.zeros((self.window if self.use_ring else 0, size))
         self.recorded = np.zeros((steps // decimation + 2, size))
         self.rows = 0
 
@@ -69,8 +67,6 @@ class BatchMetrics:
         if self.use_ring:
             self.saved[k % self.window] = e2
         else:
-            if k <= self.extra:
-                self.saved[k] = self.e2_sum     # the sum of the points before k
             self.e2_sum = self.e2_sum + e2
         if k % self.dec == 0 or k == self.steps:
             self.recorded[self.rows] = v
@@ -80,11 +76,10 @@ class BatchMetrics:
         """The metrics of the points ``which`` (indices) that end at point k, after its update."""
         count = k + 1
         n = min(count, self.window)
-        if self.use_ring:
-            sums = self.saved[:, which].sum(axis=0) if count >= self.window else self.saved[:count, which].sum(axis=0)
+        if self.use_ring:       # row by row from row 0, as sum() does: a cumulative sum adds in order (a plain
+            sums = np.cumsum(self.saved[:n, which], axis=0)[-1]     # sum of one column would add pairwise)
         else:
-            start = max(0, count - self.window)
-            sums = self.e2_sum[which] - (self.saved[start, which] if start > 0 else 0.0)
+            sums = self.e2_sum[which]
         out = []
         for j, p in enumerate(np.asarray(which).tolist()):
             freq = dominant_frequency(self.recorded[:self.rows, p], self.step * self.dec, self.min_frequency_hz)
