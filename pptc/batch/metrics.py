@@ -77,7 +77,9 @@ class BatchMetrics:
         count = k + 1
         n = min(count, self.window)
         if self.use_ring:       # row by row from row 0, as sum() does: a cumulative sum adds in order (a plain
-            sums = np.cumsum(self.saved[:n, which], axis=0)[-1]     # sum of one column would add pairwise)
+            which = np.asarray(which)                               # sum of one column would add pairwise),
+            sums = np.concatenate([np.cumsum(self.saved[:n, which[i:i + 256]], axis=0)[-1]  # 256 points at a time
+                                   for i in range(0, which.size, 256)]) if which.size else np.zeros(0)
         else:
             sums = self.e2_sum[which]
         out = []
