@@ -27,6 +27,8 @@ examples:
   pptc run scenarios/example2.toml --step 0.01 --stop 100 --order jacobi
   pptc plot runs/example1 --format svg      # the figures again, from results.csv
   pptc compare runs/example1 runs/example1-2
+  pptc sweep scenarios/study-montecarlo-example2.toml   # 10,000 points at once (the batch engine)
+  pptc tune scenarios/tune-example4.toml    # find gains that hold on every draw of the hysteresis
   pptc build                                # build the paper's FMUs into the FMU folder
 """
 
