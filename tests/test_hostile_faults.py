@@ -370,3 +370,19 @@ def test_sigint_to_the_sweep_alone_ends_it_while_a_point_hangs(tmp_path, third_p
     assert proc.returncode == 130, stderr
     assert time.monotonic() - sent < 25
     assert "Traceback" not in stderr and "interrupted" in stderr
+
+
+def test_a_ctrl_c_as_results_csv_starts_flushing_still_writes_the_summary(tmp_path, built_fmus, monkeypatch):
+    """The window between taking the run folder and the loop's own Ctrl-C handling (CI hit it under
+    load): a KeyboardInterrupt while results.csv starts flushing ends the run as interrupted, with
+    summary.json."""
+    from pptc.results.writer import ResultsWriter
+
+    def interrupted(self):
+        raise KeyboardInterrupt("SIGINT")
+    monkeypatch.setattr(ResultsWriter, "start_flushing", interrupted)
+    out = tmp_path / "run"
+    code = main(["run", str(Path(__file__).resolve().parent.parent / "scenarios" / "example2.toml"), "--stop", "0.1",
+                 "--out", str(out), "--quiet", "--no-figures"])
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 130 and s["status"] == "interrupted" and "before the first communication point" in s["message"]

@@ -188,6 +188,10 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         if figures and summary.rows > 1 and summary.status not in NO_FIGURES and outcome.exit_code != 5:
             outcome = _figures(summary, outcome, writer, scenario, out_dir, drawer, token)
         return outcome
+    except KeyboardInterrupt as exc:    # before the loop's own handling began (results.csv starting to flush)
+        if loop.started:
+            raise
+        return _interrupted_before_start(summary, writer, None, out_dir, exc)
     finally:
         if drawer is not None:
             drawer.close()

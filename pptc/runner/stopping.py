@@ -78,6 +78,12 @@ class LoopThread:
             self._done.wait(left)
         return True
 
+    @property
+    def started(self) -> bool:
+        """The loop's thread was started, or a stop request reached :meth:`wait` (which then owns the
+        interruption)."""
+        return self._thread.ident is not None or self.interrupted is not None
+
     def wait(self, time_limit: float | None = None, grace: float = GRACE_S) -> None:
         """Start the loop (unless started) and wait for it; on Ctrl-C or at the time limit ask it to
         stop and wait ``grace`` more seconds for it (a second Ctrl-C ends that wait at once). A
