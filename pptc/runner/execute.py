@@ -138,26 +138,22 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
 
     Parameters
     ----------
-    scenario : pptc.config.Scenario
-    out_dir : Path
-        The run folder (:func:`pptc.runner.choose_out_dir`).
+    scenario, out_dir : pptc.config.Scenario, Path
+        The scenario and its run folder (:func:`pptc.runner.choose_out_dir`).
     quiet, progress, figures : bool, optional
-        No build messages; a progress bar (default: when stderr is a terminal and not ``quiet``);
-        the figures after the run.
+        No build messages; a progress bar (default: on a terminal, not ``quiet``); the figures.
     prepared : PreparedRun, optional
         :func:`prepare_run` of ``scenario`` done already.
     time_limit, grace : float, optional
-        Seconds of wall time after which the run stops (status ``timed_out``); seconds an FMU call
-        may take after a stop request before the run ends without it.
+        Wall seconds after which the run stops (``timed_out``); seconds an FMU call may take after a
+        stop request before the run ends without it.
     command, warn : optional
-        What started the run, for provenance.json (default ``sys.argv``); a callable that gets each
-        warning line once the FMUs are initialized (summary.json's ``warnings`` anyway).
+        What started the run (provenance.json; default ``sys.argv``); a callable for each warning line.
 
     Returns
     -------
     RunOutcome
-        ``interrupted`` holds the Ctrl-C that ended the run, if one did (the run's rows and summary
-        are written first; the caller decides what the interruption means for it).
+        ``interrupted``: the Ctrl-C that ended the run, if one did (rows and summary written first).
     """
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
