@@ -7,7 +7,8 @@ import argparse
 from ..errors import InputError
 from ..master.system import ORDERS
 
-__all__ = ["scenario_from_args", "parse_set", "positive_seconds", "add_experiment_options", "log_for", "RAW"]
+__all__ = ["scenario_from_args", "parse_set", "positive_seconds", "add_experiment_options", "log_for", "RAW",
+           "writable_folder"]
 
 RAW = argparse.RawDescriptionHelpFormatter
 
@@ -22,6 +23,28 @@ def add_experiment_options(parser, order_help: str = "master algorithm (override
     parser.add_argument("--step", type=float, metavar="H", help="communication step in s (overrides the scenario)")
     parser.add_argument("--stop", type=float, metavar="T", help="stop time in s (overrides the scenario)")
     parser.add_argument("--order", choices=ORDERS, help=order_help)
+
+
+def writable_folder(out, name: str, what: str):
+    """``out`` (``--out``), else ``runs/<name>``, made and checked writable before anything runs.
+
+    Raises
+    ------
+    pptc.errors.OutputError
+        ``cannot write to the <what> folder: ...``, naming the folder.
+    """
+    from pathlib import Path
+
+    from ..errors import OutputError
+
+    folder = Path(out) if out else Path("runs") / name
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / ".pptc-write-test").write_text("")
+        (folder / ".pptc-write-test").unlink()
+    except OSError as exc:
+        raise OutputError(f"cannot write to the {what} folder: {exc.strerror or exc}", folder) from None
+    return folder
 
 
 def positive_seconds(value, option: str):

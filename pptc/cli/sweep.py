@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError, OutputError, StudyFailedError
-from .common import RAW, positive_seconds
+from ..errors import EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError, StudyFailedError
+from .common import RAW, positive_seconds, writable_folder
 
 __all__ = ["register", "command"]
 
@@ -63,24 +63,13 @@ def _study(args):
     return study
 
 
-def _study_folder(args, study) -> Path:
-    out = Path(args.out) if args.out else Path("runs") / study.name
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / ".pptc-write-test").write_text("")
-        (out / ".pptc-write-test").unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot write to the study folder: {exc.strerror or exc}", out) from None
-    return out
-
-
 def command(args) -> int:
     from ..build import BUILTIN_NAMES
     from ..studies.check import check_parameters
 
     study = _study(args)
     known = check_parameters(study, BUILTIN_NAMES)      # before any folder is made or point run
-    out = _study_folder(args, study)
+    out = writable_folder(args.out, study.name, "study")
     try:
         if args.find_max_step:
             _find_max_step(args, study, out, known)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError, OutputError
-from .common import RAW, positive_seconds
+from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError
+from .common import RAW, positive_seconds, writable_folder
 
 __all__ = ["register", "command"]
 
@@ -35,17 +35,6 @@ def register(sub) -> None:
     t.add_argument("--no-figures", action="store_true", help="skip convergence.png and the checks' figures")
     t.add_argument("--quiet", action="store_true", help="no progress and no summary")
     t.set_defaults(func=command)
-
-
-def _folder(args, name: str) -> Path:
-    out = Path(args.out) if args.out else Path("runs") / name
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / ".pptc-write-test").write_text("")
-        (out / ".pptc-write-test").unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot write to the tuning folder: {exc.strerror or exc}", out) from None
-    return out
 
 
 def _progress(args, tune):
@@ -83,7 +72,7 @@ def command(args) -> int:
         raise InputError(f"--evaluations {args.evaluations}: must be in 1..1000000")
     seconds = positive_seconds(args.seconds, "--seconds")
     ctx = check_tune(tune, BUILTIN_NAMES)           # before any folder is made or design run
-    out = _folder(args, tune.name)
+    out = writable_folder(args.out, tune.name, "tuning")
     line = " ".join(["pptc", "tune"] + sys.argv[2:]) if len(sys.argv) > 1 and sys.argv[1] == "tune" else "pptc tune"
     try:
         done = run_tune(ctx, out, args.workers or os.cpu_count() or 1, line, _progress(args, tune),
