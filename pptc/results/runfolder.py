@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import EXIT_CODES, EXIT_USAGE, RunFolderError
+from ..errors import EXIT_CODES, EXIT_USAGE, InputError, RunFolderError
 
 __all__ = ["RunResult", "load_run", "read_results"]
 
@@ -125,8 +125,15 @@ def load_run(run_dir) -> RunResult:
     ------
     pptc.errors.RunFolderError
         Not a run folder, or one whose files cannot be read (one line naming the file).
+    pptc.errors.InputError
+        ``run_dir`` is not a path.
     """
-    run_dir = Path(run_dir)
+    try:
+        run_dir = Path(run_dir)
+    except TypeError:
+        run_dir = None
+    if run_dir is None or "\0" in str(run_dir):
+        raise InputError("must be a path (a str or os.PathLike without NUL bytes)", key="run_dir")
     if not (run_dir / "results.csv").is_file() or not (run_dir / "summary.json").is_file():
         raise RunFolderError("not a run folder (no results.csv and summary.json)", run_dir)
     summary = _read_json(run_dir / "summary.json")
