@@ -173,16 +173,49 @@ def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, third_party_fmu
 
 @pytest.mark.parametrize("mode", [5, 6], ids=["os._exit", "segfault"])
 def test_an_fmu_that_ends_the_process_leaves_complete_rows_and_is_cleaned_up_after(tmp_path, third_party_fmus, mode):
+    """The FMU ends the process in fmi2DoStep at t = 0.5 s (issue 24.15): every row computed before
+    is in results.csv (before, up to the last 0.2 s of rows were lost), and summary.json, written by
+    the run's watcher (pptc.runner.deathwatch), names the instance, the call and the time."""
     out = tmp_path / "run"
     proc = _start(_scenario(tmp_path, third_party_fmus, mode, at=0.5, stop=1.0, step=1e-5), out)
-    proc.communicate(timeout=120)
+    _, stderr = proc.communicate(timeout=120)
     assert proc.returncode != 0
+    deadline = time.monotonic() + 30            # the watcher writes once the process is gone
+    while not (out / "summary.json").is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)
     rows = _rows_complete(out / "results.csv")
-    assert len(rows) > 1                    # rows flushed by wall time before the FMU ended it all
+    times = [float(r[0]) for r in rows[1:]]
+    assert times == [k * 1e-5 for k in range(50001)]    # t = 0 .. 0.5 s: each point's row, none torn or lost
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "error" and s["rows"] == 50001 and s["t_end"] == times[-1]
+    assert (s["failed_instance"], s["failed_call"]) == ("bad", "fmi2DoStep")
+    assert s["process_died"]["t"] == pytest.approx(0.5) and "bad was in fmi2DoStep at t = 0.5" in s["message"]
+    from pptc.results.runfolder import load_run
+
+    assert load_run(out).status == "error"
     again = tmp_path / "again"
     assert main(["run", str(_scenario(tmp_path, third_party_fmus, 0, name="ok")), "--out", str(again), "--quiet",
                  "--no-figures"]) == 0
     assert not _leftovers(proc.pid)
+
+
+def test_kill_9_of_a_run_keeps_its_rows_and_gets_a_summary(tmp_path, third_party_fmus):
+    """kill -9 of a running ``pptc run``: the watcher appends the rows not yet flushed and writes
+    summary.json (status error, the call the trace names), so the folder reads as a run."""
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, third_party_fmus, 0, stop=1000.0, step=1e-3), out)
+    while not (out / "results.csv").is_file():
+        time.sleep(0.02)
+    time.sleep(1.0)
+    proc.kill()
+    proc.communicate()
+    deadline = time.monotonic() + 30
+    while not (out / "summary.json").is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    rows = _rows_complete(out / "results.csv")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "error" and s["rows"] == len(rows) - 1 > 1 and "pid" in s["process_died"]
+    assert [float(r[0]) for r in rows[1:]] == pytest.approx([k * 1e-3 for k in range(len(rows) - 1)])
 
 
 # -- 2. races ---------------------------------------------------------------------------------------

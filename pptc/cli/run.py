@@ -57,7 +57,8 @@ def command(args) -> int:
     positive_seconds(args.time_limit, "--time-limit")
     scenario = scenario_from_args(args)
     outcome = run_in_folder(scenario, args.out, args.force, log=log_for(args), warn=_warn, quiet=args.quiet,
-                            figures=not args.no_figures, time_limit=args.time_limit, command=["pptc", *args.argv])
+                            figures=not args.no_figures, time_limit=args.time_limit, command=["pptc", *args.argv],
+                            watch=True)
     out_dir = outcome.out_dir
     s = outcome.summary
     if outcome.status == "write_failed":

@@ -22,6 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigurationError, FmuCallError
+from .calls import call_code
 from .fmilog import FmuLog
 from .instances import FmuInstance, instance_class
 from .modeldesc import load_model_description
@@ -89,6 +90,9 @@ class CoSimulation:
         self._descriptions = descriptions
         self.instances: dict[str, FmuInstance] = {}
         self.values = [0.0] * self.plan.n_slots
+        self.trace = [0, 0]
+        """The call trace (:mod:`pptc.master.calls`): the code of the FMU call being made, and k. Any
+        writable sequence of two integers (a memoryview of shared memory, to read it from outside)."""
         self.steps_done = 0
         self.termination: FmuTerminated | None = None
         self.values_after_failure: list | None = None     # set by run() when a call fails (_read_again)
@@ -113,9 +117,10 @@ class CoSimulation:
     # -- lifecycle ------------------------------------------------------------------------
     def __enter__(self):
         try:
-            for spec in self.system.instances:
+            for index, spec in enumerate(self.system.instances):
                 md = self._descriptions[spec.name].md       # FMI 2.0 or 3.0 (instances.instance_class)
-                self.instances[spec.name] = instance_class(md)(spec.name, Path(spec.fmu), self.log, md)
+                self.instances[spec.name] = instance_class(md)(spec.name, Path(spec.fmu), self.log, md,
+                                                               trace=self.trace, index=index)
         except BaseException:
             self.close()
             raise
@@ -134,9 +139,11 @@ class CoSimulation:
         return problems
 
     def _compile(self, plan, no_set=None, into=None):
-        """The plan as a list of closures over prepared accessors (without writes to ``no_set``); with
-        ``into`` (a list like :attr:`values`), only the reads, into that list."""
+        """The plan as a list of ``(code, op)``: closures over prepared accessors (without writes to
+        ``no_set``) and their call codes (:mod:`pptc.master.calls`); with ``into`` (a list like
+        :attr:`values`), only the reads, into that list."""
         ops, vals = [], self.values if into is None else into
+        position = {spec.name: i for i, spec in enumerate(self.system.instances)}
         stages = _fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" else plan.stages
         for stage in stages:
             if stage.kind == "set" and (stage.instance == no_set or into is not None):
@@ -148,7 +155,7 @@ class CoSimulation:
             for var, slot in zip(stage.variables, stage.slots):
                 by_type.setdefault(inst.variables[var].type, []).append(slot)
             for acc, slots in zip(accessors, by_type.values()):
-                ops.append(self._op(stage.kind, acc, slots, vals))
+                ops.append((call_code(position[stage.instance], acc.name), self._op(stage.kind, acc, slots, vals)))
         return ops
 
     @staticmethod
@@ -169,8 +176,10 @@ class CoSimulation:
             self._set_values(inst, early)
             inst.enter_initialization()
             self._set_values(inst, {n: v for n, v in values.items() if n not in early})
+        trace = self.trace
         try:
-            for op in self._compile(self._init_plan):
+            for code, op in self._compile(self._init_plan):
+                trace[0] = code
                 op()
         except FmuCallError as exc:
             raise exc.at_time(experiment.start) from None
@@ -206,8 +215,8 @@ class CoSimulation:
         ops = self._compile(self.plan)
         insts = list(self.instances.values())
         t0, h, n = experiment.start, experiment.step, experiment.steps
-        steps = [inst.stepper(h) for inst in insts]
-        vals = self.values
+        steps = [(call_code(inst.index, inst.DO_STEP), inst.stepper(h)) for inst in insts]
+        vals, trace = self.values, self.trace
         self.steps_done = 0
         self.termination = None
         for inst in insts:
@@ -216,13 +225,17 @@ class CoSimulation:
         try:
             for k in range(n + 1):
                 t = t0 + k * h
-                for op in ops:
+                trace[1] = k
+                for code, op in ops:
+                    trace[0] = code
                     op()
+                trace[0] = 0
                 if observer is not None and observer(k, t, vals):
                     break
                 if k == n:
                     break
-                for step in steps:
+                for code, step in steps:
+                    trace[0] = code
                     step(t)
                 self.steps_done = k + 1
         except FmuTerminated as stop:
@@ -244,7 +257,8 @@ class CoSimulation:
         vals = list(self.values)
         live = {name: inst for name, inst in self.instances.items() if not inst.fatal}
         plan = Plan([s for s in self.plan.stages if s.instance in live], self.plan.slots, self.plan.n_slots)
-        for op in self._compile(plan, into=vals):
+        for code, op in self._compile(plan, into=vals):
+            self.trace[0] = code
             try:
                 op()
             except FmuCallError:
@@ -256,10 +270,12 @@ class CoSimulation:
         try:
             after = [inst.name for inst in insts].index(stop.instance) + 1
             for inst in insts[after:]:
+                inst.trace_call(inst.DO_STEP)
                 inst.do_step(t, h)
             self.steps_done = k + 1
             self.termination = stop
-            for op in self._compile(self.plan, no_set=stop.instance):
+            for code, op in self._compile(self.plan, no_set=stop.instance):
+                self.trace[0] = code
                 op()
         except FmuCallError as exc:
             raise exc.at_time(t) from None

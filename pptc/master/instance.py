@@ -12,6 +12,7 @@ from pathlib import Path
 
 from ..errors import ConfigurationError, FmuCallError
 from . import extraction
+from .calls import call_code
 from .fmilog import FmuLog
 from .modeldesc import load_model_description
 from .names import hint as closest_hint
@@ -29,8 +30,11 @@ class FmuInstance:
 
     CLEANUP = ("terminate", "freeInstance")
 
-    def __init__(self, name: str, path: Path, log: FmuLog, model_description=None) -> None:
+    def __init__(self, name: str, path: Path, log: FmuLog, model_description=None, trace=None, index: int = 0) -> None:
+        """``trace`` and ``index``: the master's call trace and this instance's position in the system
+        (:mod:`pptc.master.calls`); each lifecycle call is marked there before it is made."""
         self.name, self.path, self.log = name, Path(path), log
+        self.trace, self.index = trace if trace is not None else [0, 0], index
         self.md = model_description or load_model_description(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
@@ -54,9 +58,14 @@ class FmuInstance:
             self.fatal = True
         raise FmuCallError(self.name, function, status, self.time, [r.message for r in self.log.errors(self.name)])
 
+    def trace_call(self, function: str) -> None:
+        """Write ``function``'s code into the call trace (it is about to be called)."""
+        self.trace[0] = call_code(self.index, function)
+
     def _call(self, function: str, call):
         from fmpy.fmi1 import FMICallException
 
+        self.trace_call(function)
         try:
             return call()
         except FMICallException as exc:
@@ -103,6 +112,7 @@ class FmuInstance:
             by_type.setdefault(self.variable(name).type, []).append(name)
         for names in by_type.values():
             (acc,) = self.access("set", names)
+            self.trace_call(acc.name)
             acc.set([values[n] for n in names])
 
     def abandon(self) -> None:
@@ -119,6 +129,7 @@ class FmuInstance:
             if self._instantiated and not self.fatal:
                 for fname, call in zip(self.CLEANUP, (self.fmu.terminate, self.fmu.freeInstance)):
                     try:
+                        self.trace_call(fname)
                         call()
                     except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed
                         problems.append(f"{self.name}: {fname}: {exc}")

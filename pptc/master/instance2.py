@@ -20,6 +20,7 @@ class Fmi2Instance(FmuInstance):
     """An extracted, instantiated FMI 2.0 co-simulation FMU."""
 
     CLEANUP = ("fmi2Terminate", "fmi2FreeInstance")
+    DO_STEP = "fmi2DoStep"
 
     def _instantiate(self) -> None:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,

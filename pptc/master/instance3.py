@@ -29,6 +29,7 @@ class Fmi3Instance(FmuInstance):
     """
 
     CLEANUP = ("fmi3Terminate", "fmi3FreeInstance")
+    DO_STEP = "fmi3DoStep"
 
     def _instantiate(self) -> None:
         self._stop = None

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ResultsWriteError
+from .ring import H_ADDED, RING_ROWS
 from .rowformat import format_rows
 
 __all__ = ["ResultsWriter", "row_formatter", "read_columns", "FLUSH_ROWS", "FLUSH_SECONDS",
@@ -56,9 +57,11 @@ def row_formatter(append):
 class ResultsWriter:
     """``results.csv`` in ``out_dir`` with the header ``time, *names``."""
 
-    def __init__(self, out_dir: Path, names: list[str], numeric: bool = False, keep=()) -> None:
+    def __init__(self, out_dir: Path, names: list[str], numeric: bool = False, keep=(), ring=None) -> None:
         """``numeric``: every column is a number (the chunked formatter applies); ``keep``: names
-        of columns to keep in memory as well (only when ``numeric``; ``time`` is always kept)."""
+        of columns to keep in memory as well (only when ``numeric``; ``time`` is always kept);
+        ``ring``: a :class:`pptc.results.ring.RowRing` that gets every row as it is added and what
+        is on disk after every write (only when ``numeric``)."""
         self.path = Path(out_dir) / "results.csv"
         self.rows = 0
         self._pending: list[str] = []
@@ -72,6 +75,8 @@ class ResultsWriter:
         self._kept_index = [header.index(n) for n in kept]
         self._kept_parts: dict = {n: [] for n in kept} if self._kept_names is not None else {}
         self._lock = threading.RLock()
+        self._ring = ring if ring is not None and ring.keeps_rows and self._numbers is not None else None
+        self._ring_put = self._ring.putter() if self._ring is not None else None
         self._good = 0                    # bytes of complete rows on disk
         self._last = time.monotonic()
         self.error: ResultsWriteError | None = None
@@ -96,6 +101,10 @@ class ResultsWriter:
             numbers = self._numbers
             if numbers is not None:
                 numbers.append(row if type(row) is tuple else tuple(row))
+                if self._ring_put is not None:        # RowRing.put, inline: the loop calls this every row
+                    pack_into, buffer, at, size, header = self._ring_put
+                    pack_into(buffer, at + (self.rows % RING_ROWS) * size, *row)
+                    header[H_ADDED] = self.rows + 1
                 waiting = len(numbers)
             else:
                 self._format(row)
@@ -166,6 +175,8 @@ class ResultsWriter:
                 self.close()
                 raise self.error from None
             self._good += len(data)
+            if self._ring is not None:
+                self._ring.written(self.rows, self._good)
             if chunk is not None and self._kept_names is not None:
                 self._keep(chunk)
 

@@ -40,6 +40,7 @@ from ..master import Experiment
 from ..results.provenance import scenario_toml, write_provenance
 from ..results.summary import RunSummary
 from ..results.writer import ResultsWriter
+from .deathwatch import DeathWatch
 from .observer import Observer
 from .outcome import RunOutcome, analysis_columns, analysis_names, finish_summary, write_summary
 from .outdir import choose_out_dir, release
@@ -133,7 +134,8 @@ def _figures(summary: RunSummary, outcome: RunOutcome, writer, scenario, out_dir
 
 def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progress: bool | None = None,
                  figures: bool = True, echo=print, prepared: PreparedRun | None = None,
-                 time_limit: float | None = None, grace: float = GRACE_S, command=None, warn=None) -> RunOutcome:
+                 time_limit: float | None = None, grace: float = GRACE_S, command=None, warn=None,
+                 watch: bool = False) -> RunOutcome:
     """Co-simulate ``scenario`` into ``out_dir`` (see the module docstring).
 
     Parameters
@@ -149,6 +151,9 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         stop request before the run ends without it.
     command, warn : optional
         What started the run (provenance.json; default ``sys.argv``); a callable for each warning line.
+    watch : bool, optional
+        Finish the run folder from a watcher process if this process dies during the run
+        (:mod:`pptc.runner.deathwatch`; ``pptc run`` sets it).
 
     Returns
     -------
@@ -157,13 +162,36 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     """
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
-    experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     summary = _new_summary(scenario, prepared, time_limit)
+    guard = _watch(prepared, out_dir, summary) if watch else None
+    try:
+        return _run(scenario, out_dir, prepared, summary, guard, quiet, progress, figures, time_limit, grace,
+                    command, warn)
+    finally:
+        if guard is not None:
+            guard.close(abandoned=any(inst.fatal for inst in prepared.sim.instances.values()))
+
+
+def _watch(prepared: PreparedRun, out_dir: Path, summary: RunSummary):
+    """The run's :class:`DeathWatch`, or None where shared memory cannot be had (the run goes on)."""
+    try:
+        return DeathWatch(prepared, out_dir, summary)
+    except OSError:
+        return None
+
+
+def _run(scenario, out_dir, prepared, summary, guard, quiet, progress, figures, time_limit, grace, command,
+         warn) -> RunOutcome:
+    """:func:`run_scenario` once its summary and watch exist."""
+    experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     numeric = all(prepared.sim.variable_type(r) != "String" for r in prepared.record)
     writer = drawer = None
     try:
-        writer = ResultsWriter(out_dir, prepared.record, numeric=numeric, keep=analysis_names(scenario))
+        writer = ResultsWriter(out_dir, prepared.record, numeric=numeric, keep=analysis_names(scenario),
+                               ring=guard.ring if guard is not None else None)
         drawer = _start_drawing() if figures else None
+        if guard is not None:
+            guard.start()               # after the drawing child, which must not hold its pipe
         token, state = StopToken(), {"failure": None}
         observer = Observer(prepared, writer, token, experiment.steps, _progress_bar(scenario, experiment.steps,
                                                                                     quiet, progress))
@@ -181,6 +209,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
         if loop.abandoned:
             _abandon(prepared, summary, grace)
         outcome = write_summary(summary, out_dir, loop.interrupted)
+        if guard is not None:
+            guard.summary_written()
         if figures and summary.rows > 1 and summary.status not in NO_FIGURES and outcome.exit_code != 5:
             outcome = _figures(summary, outcome, writer, scenario, out_dir, drawer, token)
         return outcome

@@ -1,0 +1,91 @@
+"""A run that outlives its own process: when an FMU ends the process (``os._exit``, a segmentation
+fault, an abort) or something kills it, another process finishes the run folder.
+
+:class:`DeathWatch` keeps the run's unwritten rows and the master's call trace in shared memory
+(:class:`pptc.results.ring.RowRing`) and starts a small watcher process (:mod:`pptc.runner.watcher`)
+that waits, blocked on a pipe, for this process to end. The pipe's other end is only ever held by
+this process, so the watcher wakes when it ends, however it ends. If the run had not written its
+summary.json by then, the watcher appends the rows results.csv was missing (exactly as the writer
+would have written them) and writes summary.json with status ``error``, the instance and the FMI
+call that was running, and its time; then it prints one line. ``pptc run`` uses it; the API and
+study points do not (a process of the caller's would be started and watched for every run).
+
+Why a watcher and not a supervising parent: the run keeps its process (its pid, its signals, its
+process group, its exit code; the CLI's signal handling is unchanged), and a watcher is started in
+a few milliseconds, next to the run. What it costs the loop (a store per FMU call, a row packed per
+recorded point) is measured by ``python bench/call_trace.py`` and written in docs/performance.md.
+
+Not for runs that record String variables: their rows are not numbers, the ring keeps none of
+them (the trace still names the call).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from ..master.calls import FUNCTIONS, STRIDE
+from ..results.ring import RowRing, row_format
+
+__all__ = ["DeathWatch"]
+
+
+class DeathWatch:
+    """The ring of a run and its watcher process (see the module docstring).
+
+    Parameters
+    ----------
+    prepared : pptc.runner.prepare.PreparedRun
+        The run (its co-simulation gets :attr:`ring`'s trace).
+    out_dir : Path
+        The run folder.
+    summary : pptc.results.summary.RunSummary
+        The run's summary as it starts: what the watcher completes.
+    """
+
+    def __init__(self, prepared, out_dir: Path, summary) -> None:
+        sim, scenario = prepared.sim, prepared.scenario
+        meta = {"results": str(Path(out_dir) / "results.csv"), "out_dir": str(out_dir),
+                "summary": summary.as_dict(), "instances": [s.name for s in sim.system.instances],
+                "functions": list(FUNCTIONS), "stride": STRIDE,
+                "start": scenario.start, "step": scenario.step, "pid": os.getpid()}
+        self.ring = RowRing(row_format([sim.variable_type(r) for r in prepared.record]), meta)
+        sim.trace = self.ring.trace
+        self._pipe = None
+        self.process = None
+
+    def start(self) -> None:
+        """Start the watcher (after any process this one forks without exec is started: such a child
+        would hold the pipe open). Without a watcher (it could not be started) the run goes on as
+        before."""
+        read, write = os.pipe()
+        try:
+            self.process = subprocess.Popen([sys.executable, "-P", "-m", "pptc.runner.watcher", str(read),
+                                             str(self.ring.fd)], pass_fds=(read, self.ring.fd),
+                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                            start_new_session=True, close_fds=True)
+            self._pipe = write
+        except OSError:
+            os.close(write)
+        finally:
+            os.close(read)
+
+    def summary_written(self) -> None:
+        """The run wrote its summary.json: the watcher has nothing to do."""
+        self.ring.summary_written()
+
+    def close(self, abandoned: bool = False) -> None:
+        """Let the watcher go (it reads that the summary was written and ends). ``abandoned``: a loop
+        thread was left in an FMU call and may still write the trace, so the memory stays mapped."""
+        self.ring.summary_written()       # this process ends the run itself: the watcher does nothing
+        if self._pipe is not None:
+            os.close(self._pipe)
+            self._pipe = None
+            try:
+                self.process.wait(timeout=2)
+            except subprocess.TimeoutExpired:
+                pass
+        if not abandoned:
+            self.ring.close()
