@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from ..master.calls import FUNCTIONS, STRIDE
@@ -50,7 +51,8 @@ class DeathWatch:
         meta = {"results": str(Path(out_dir) / "results.csv"), "out_dir": str(out_dir),
                 "summary": summary.as_dict(), "instances": [s.name for s in sim.system.instances],
                 "functions": list(FUNCTIONS), "stride": STRIDE,
-                "start": scenario.start, "step": scenario.step, "pid": os.getpid()}
+                "start": scenario.start, "step": scenario.step, "pid": os.getpid(),
+                "started": time.time()}
         self.ring = RowRing(row_format([sim.variable_type(r) for r in prepared.record]), meta)
         sim.trace = self.ring.trace
         self._pipe = None

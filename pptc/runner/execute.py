@@ -173,10 +173,11 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
 
 
 def _watch(prepared: PreparedRun, out_dir: Path, summary: RunSummary):
-    """The run's :class:`DeathWatch`, or None where shared memory cannot be had (the run goes on)."""
+    """The run's :class:`DeathWatch`, or None where shared memory cannot be had (no ``memfd_create``
+    outside Linux, no file descriptor left): the run goes on unwatched."""
     try:
         return DeathWatch(prepared, out_dir, summary)
-    except OSError:
+    except (OSError, AttributeError):
         return None
 
 

@@ -53,6 +53,13 @@ def _last_time(path: str) -> float | None:
         return None
 
 
+def _since(started) -> float:
+    """Wall seconds from the watch's start to now (the run's wall time, to the moment it was found dead)."""
+    import time
+
+    return round(max(0.0, time.time() - started), 3) if isinstance(started, (int, float)) else 0.0
+
+
 def _where(ring: dict) -> tuple[str | None, str | None, float]:
     """(instance, FMI function, time) of the call the trace names (:mod:`pptc.master.calls`)."""
     meta, code = ring["meta"], ring["code"]
@@ -80,7 +87,8 @@ def finish_dead_run(ring: dict) -> str:
                f"in results.csv")
     s = meta["summary"]
     s.update({"status": "error", "message": message, "failed_instance": instance, "failed_call": function,
-              "steps": max(0, ring["k"]), "rows": rows, "t_end": _last_time(meta["results"]) if rows else None,
+              "steps": max(0, ring["k"]), "rows": rows, "wall_s": _since(meta.get("started")),
+              "t_end": _last_time(meta["results"]) if rows else None,
               "process_died": {"pid": meta["pid"], "instance": instance, "call": function, "t": t}})
     try:
         write_json_atomic(os.path.join(meta["out_dir"], "summary.json"), s)
