@@ -8,7 +8,9 @@ this process, so the watcher wakes when it ends, however it ends. If the run had
 summary.json by then, the watcher appends the rows results.csv was missing (exactly as the writer
 would have written them) and writes summary.json with status ``error``, the instance and the FMI
 call that was running, and its time; then it prints one line. ``pptc run`` uses it; the API and
-study points do not (a process of the caller's would be started and watched for every run).
+study points do not (a process of the caller's would be started and watched for every run). The
+watcher holds a copy of the run folder's lock (:func:`pptc.runner.outdir.lock_descriptor`): no
+other run can take the folder before the watcher has finished it.
 
 Why a watcher and not a supervising parent: the run keeps its process (its pid, its signals, its
 process group, its exit code; the CLI's signal handling is unchanged), and a watcher is started in
@@ -29,6 +31,7 @@ from pathlib import Path
 
 from ..master.calls import FUNCTIONS, STRIDE
 from ..results.ring import RowRing, row_format
+from .outdir import lock_descriptor
 
 __all__ = ["DeathWatch"]
 
@@ -55,6 +58,7 @@ class DeathWatch:
                 "started": time.time()}
         self.ring = RowRing(row_format([sim.variable_type(r) for r in prepared.record]), meta)
         sim.trace = self.ring.trace
+        self._lock = lock_descriptor(out_dir)
         self._pipe = None
         self.process = None
 
@@ -63,9 +67,10 @@ class DeathWatch:
         would hold the pipe open). Without a watcher (it could not be started) the run goes on as
         before."""
         read, write = os.pipe()
+        keep = (read, self.ring.fd) + ((self._lock,) if self._lock is not None else ())
         try:
             self.process = subprocess.Popen([sys.executable, "-P", "-m", "pptc.runner.watcher", str(read),
-                                             str(self.ring.fd)], pass_fds=(read, self.ring.fd),
+                                             str(self.ring.fd)], pass_fds=keep,
                                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                             start_new_session=True, close_fds=True)
             self._pipe = write

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..config.scenario import Scenario
 from ..errors import OutputError
 
-__all__ = ["choose_out_dir", "release", "RESULT_FILES"]
+__all__ = ["choose_out_dir", "release", "lock_descriptor", "RESULT_FILES"]
 
 RESULT_FILES = ("results.csv", "summary.json")
 _LOCKS: dict = {}
@@ -34,6 +34,12 @@ def release(path: Path) -> None:
     fd = _LOCKS.pop(str(Path(path).resolve()), None)
     if fd is not None:
         os.close(fd)
+
+
+def lock_descriptor(path: Path) -> int | None:
+    """The open descriptor holding the folder's lock (None if this process holds none): a process
+    given a copy of it (``pass_fds``) holds the lock too, until it ends."""
+    return _LOCKS.get(str(Path(path).resolve()))
 
 
 def _check_links(path: Path) -> None:
