@@ -163,12 +163,12 @@ def run_scenario(scenario: Scenario, out_dir: Path, quiet: bool = False, progres
     if prepared is None:
         prepared = prepare_run(scenario, (lambda *_: None) if quiet else echo)
     summary = _new_summary(scenario, prepared, time_limit)
-    guard = _watch(prepared, out_dir, summary) if watch else None
+    watches: list = []                  # the DeathWatch, once made (inside _run: a Ctrl-C there is handled)
     try:
-        return _run(scenario, out_dir, prepared, summary, guard, quiet, progress, figures, time_limit, grace,
-                    command, warn)
+        return _run(scenario, out_dir, prepared, summary, watches if watch else None, quiet, progress, figures,
+                    time_limit, grace, command, warn)
     finally:
-        if guard is not None:
+        for guard in watches:
             guard.close(abandoned=any(inst.fatal for inst in prepared.sim.instances.values()))
 
 
@@ -181,13 +181,16 @@ def _watch(prepared: PreparedRun, out_dir: Path, summary: RunSummary):
         return None
 
 
-def _run(scenario, out_dir, prepared, summary, guard, quiet, progress, figures, time_limit, grace, command,
+def _run(scenario, out_dir, prepared, summary, watches, quiet, progress, figures, time_limit, grace, command,
          warn) -> RunOutcome:
-    """:func:`run_scenario` once its summary and watch exist."""
+    """:func:`run_scenario` once its summary exists; the DeathWatch, if ``watches`` is a list, goes there."""
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     numeric = all(prepared.sim.variable_type(r) != "String" for r in prepared.record)
-    writer = drawer = None
+    writer = drawer = guard = None
     try:
+        guard = _watch(prepared, out_dir, summary) if watches is not None else None
+        if guard is not None:
+            watches.append(guard)
         writer = ResultsWriter(out_dir, prepared.record, numeric=numeric, keep=analysis_names(scenario),
                                ring=guard.ring if guard is not None else None)
         drawer = _start_drawing() if figures else None
