@@ -366,8 +366,9 @@ def test_the_command_runs_with_no_signal_blocked(tmp_path, third_party_fmus):
     proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "run", str(scenario), "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while not (out / "results.csv").is_file() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    while time.monotonic() < deadline and not ((out / "results.csv").is_file()
+                                               and (out / "results.csv").stat().st_size > 10_000):
+        time.sleep(0.05)        # rows are flowing: past start-up (a Popen blocks every signal for a moment)
     status = Path(f"/proc/{proc.pid}/status").read_text()
     blocked = int(next(line for line in status.splitlines() if line.startswith("SigBlk:")).split()[1], 16)
     proc.send_signal(signal.SIGINT)
