@@ -117,7 +117,7 @@ class ControllerAdapter(_fmu.Adapter):
         self.description = (f"MTN prescribed-performance adaptive backstepping controller, order n = {n}, for "
                             f"strict-feedback plants with backlash-like hysteresis (generic defaults)")
         base = _core.generic_parameters(n)
-        self.params = self._params_from(base)
+        self.params = {**self._params_from(base), **variant.get("defaults", {})}   # pptc.build.defaults
         self.x = [0.0] * n
         self.yr_in = 0.0
         self.time = 0.0

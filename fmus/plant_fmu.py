@@ -107,7 +107,8 @@ class PlantAdapter(_fmu.Adapter):
         self.modelName = variant["fmu"]
         self.description = desc.title
         n = self.order = desc.order
-        self.params = _core.plant_settings(desc)
+        # an archive's variant carries the scenario's values as its defaults (pptc.build.defaults)
+        self.params = {**_core.plant_settings(desc), **variant.get("defaults", {})}
         self.v = 0.0
         self.time = 0.0
         self.plant = self._make_plant()

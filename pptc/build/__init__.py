@@ -2,6 +2,7 @@
 
 - :mod:`pptc.build.variants` - what can be built (the built-in FMUs, descriptions, tables);
 - :mod:`pptc.build.builder` - one FMU from its variant, rebuilt only when its sources changed;
+- :mod:`pptc.build.defaults` - an FMU built again with a scenario's values as its defaults (archives);
 - :mod:`pptc.build.fmudir` - where FMUs go (never into the installed package);
 - :mod:`pptc.build.inspection` - ``pptc inspect``: the variables of any FMU.
 
@@ -15,11 +16,12 @@ from pathlib import Path
 
 from ..errors import BuildError
 from .builder import build_fmu, source_hash
+from .defaults import build_with_defaults
 from .fmudir import default_fmu_dir, fmu_folder, fmu_path
 from .variants import (BUILTIN_NAMES, CONTROLLER_ORDERS, DEFAULT_BUILD, FMI_VERSIONS, VARIANTS, FmuVariant,
-                       builtin_variant, check_fmi, controller_variant, plant_variant)
+                       adapter_file, builtin_variant, check_fmi, controller_variant, plant_variant)
 
-__all__ = ["build_all", "build_builtin", "build_description", "build_reference_table", "build_fmu", "source_hash",
+__all__ = ["build_all", "build_with_defaults", "build_builtin", "build_description", "build_reference_table", "build_fmu", "source_hash",
            "default_fmu_dir", "fmu_folder", "fmu_path", "BUILTIN_NAMES", "CONTROLLER_ORDERS", "DEFAULT_BUILD",
            "FMI_VERSIONS", "VARIANTS", "FmuVariant", "builtin_variant", "controller_variant", "plant_variant",
            "load_plant_description"]
@@ -109,5 +111,6 @@ def build_reference_table(csv_path, name: str, out_dir=None, force: bool = False
         table = read_table_csv(csv_path)
     except TableError as exc:
         raise BuildError(" ".join(str(exc).split())) from None
-    variant = FmuVariant(name, "reference_fmu.py", "reference", (("table", tuple(zip(table.times, table.values))),))
+    variant = FmuVariant(name, adapter_file("reference"), "reference",
+                         (("table", tuple(zip(table.times, table.values))),))
     return build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=lambda *_: None)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .builder import VARIANT_FILE
 
-__all__ = ["ProjectFmu", "project_fmu", "PACKAGES"]
+__all__ = ["ProjectFmu", "project_fmu", "read_variant", "PACKAGES"]
 
 PACKAGES = ("plant", "controller", "reference")
 """The model packages an FMU of the project wraps."""
@@ -34,11 +34,11 @@ class ProjectFmu:
     order: int | None   # the controller's order n; None for a plant or a reference
 
 
-def project_fmu(path) -> ProjectFmu | None:
-    """What the project built the FMU file ``path`` as, or None for an FMU it did not build.
+def read_variant(path) -> dict | None:
+    """The variant file the FMU file ``path`` ships, or None (no such file, or not a JSON table).
 
     Nothing is extracted: one small member of the archive is read. An unreadable archive or
-    variant file counts as not the project's (the master reports what is wrong with the file).
+    variant file counts as none (the master reports what is wrong with the file).
     """
     try:
         with zipfile.ZipFile(Path(path)) as archive:
@@ -48,7 +48,14 @@ def project_fmu(path) -> ProjectFmu | None:
             variant = json.loads(archive.read(member))
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, RuntimeError):
         return None
-    if not isinstance(variant, dict):
+    return variant if isinstance(variant, dict) else None
+
+
+def project_fmu(path) -> ProjectFmu | None:
+    """What the project built the FMU file ``path`` as, or None for an FMU it did not build
+    (:func:`read_variant`)."""
+    variant = read_variant(path)
+    if variant is None:
         return None
     core, name = variant.get("core"), variant.get("fmu")
     package = core.split("_")[1] if isinstance(core, str) and core.count("_") >= 2 else None

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from ..errors import BuildError
 
-__all__ = ["FmuVariant", "VARIANTS", "BUILTIN_NAMES", "DEFAULT_BUILD", "CONTROLLER_ORDERS", "FMI_VERSIONS",
+__all__ = ["FmuVariant", "adapter_file", "VARIANTS", "BUILTIN_NAMES", "DEFAULT_BUILD", "CONTROLLER_ORDERS", "FMI_VERSIONS",
            "controller_variant", "plant_variant", "builtin_variant", "check_fmi"]
 
 
@@ -27,6 +27,11 @@ class FmuVariant:
     @property
     def filename(self) -> str:
         return f"{self.name}.fmu"
+
+
+def adapter_file(package: str) -> str:
+    """The adapter of :mod:`pptc.fmus` that wraps the model package ``package``."""
+    return f"{package}_fmu.py"
 
 
 CONTROLLER_ORDERS = range(2, 9)
@@ -47,12 +52,12 @@ def controller_variant(order: int) -> FmuVariant:
     if isinstance(order, bool) or not isinstance(order, int) or order not in CONTROLLER_ORDERS:
         raise BuildError(f"controller order must be an integer in {CONTROLLER_ORDERS.start}.."
                          f"{CONTROLLER_ORDERS.stop - 1}, got {order!r}", key="order")
-    return FmuVariant(f"PptcControllerN{order}", "controller_fmu.py", "controller", (("order", order),))
+    return FmuVariant(f"PptcControllerN{order}", adapter_file("controller"), "controller", (("order", order),))
 
 
 def plant_variant(description) -> FmuVariant:
     """The plant FMU of a checked :class:`pptc.plant.PlantDescription` (named after it)."""
-    return FmuVariant(description.name, "plant_fmu.py", "plant", (("description", description.to_data()),))
+    return FmuVariant(description.name, adapter_file("plant"), "plant", (("description", description.to_data()),))
 
 
 def _example_plants() -> tuple[FmuVariant, ...]:
@@ -62,7 +67,7 @@ def _example_plants() -> tuple[FmuVariant, ...]:
 
 
 VARIANTS: tuple[FmuVariant, ...] = (_example_plants() + tuple(controller_variant(n) for n in CONTROLLER_ORDERS)
-                                    + (FmuVariant("PptcReference", "reference_fmu.py", "reference", ()),))
+                                    + (FmuVariant("PptcReference", adapter_file("reference"), "reference", ()),))
 """The built-in FMUs: the paper's two plants (from ``plant/examples/*.toml``), one controller FMU
 per order 2..8, and the reference signals."""
 
