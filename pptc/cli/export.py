@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -10,18 +11,29 @@ from .common import RAW, add_experiment_options, scenario_from_args
 __all__ = ["register", "export_ssp", "export_container"]
 
 _COMMANDS = (("export-ssp", "an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for libcosim, Ecos, fmpy ...",
-              ".ssp"),
-             ("export-container", "one FMU (fmpy's container FMU) holding the closed loop", ".fmu"))
+              ".ssp", "the SSD's parameter sets"),
+             ("export-container", "one FMU (fmpy's container FMU) holding the closed loop", ".fmu",
+              "the container's parameters"))
+
+_DEFAULTS_HELP = ("what the FMUs inside start with: 'scenario' (default) builds, for each instance the scenario "
+                  "gives parameters, a variant of its FMU (<name>_<8 hex digits>) whose own defaults are those values, "
+                  "so that a host that applies no parameter values still runs the scenario; 'generic' ships the FMUs "
+                  "as built, the values only in {where}")
 
 
 def register(sub) -> None:
-    for name, what, ext in _COMMANDS:
+    for name, what, ext, where in _COMMANDS:
         e = sub.add_parser(name, help=f"write the scenario as {what.split(' (')[0]}",
                            description=f"Write the scenario as {what}",
-                           epilog=f"example:\n  pptc {name} scenarios/example1.toml -o example1{ext}",
+                           epilog=f"examples:\n  pptc {name} scenarios/example1.toml -o example1{ext}\n"
+                                  f"  pptc {name} scenarios/example1.toml -o example1{ext} --defaults generic",
                            formatter_class=RAW)
         add_experiment_options(e, order_help="recorded in the annotation")
         e.add_argument("-o", "--output", required=True, metavar=f"FILE{ext}", help="the file to write")
+        e.add_argument("--set", metavar="INST.PARAM=VALUE", action="append",
+                       help="set a parameter (repeatable), as pptc run does: in the archive's parameter values")
+        e.add_argument("--defaults", choices=("scenario", "generic"), default="scenario",
+                       help=_DEFAULTS_HELP.format(where=where))
         e.set_defaults(func=export_ssp if ext == ".ssp" else export_container)
 
 
@@ -41,13 +53,24 @@ def _load_for_export(args, suffix: str, what: str):
     return scenario, prepared.paths, target
 
 
+def _warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def _defaults_note(scenario, args) -> str:
+    given = sum(1 for inst in scenario.instances if inst.parameters)
+    if args.defaults == "generic" or not given:
+        return "the FMUs as built (generic defaults)"
+    return f"{given} FMU{'s' if given > 1 else ''} built with the scenario's values as defaults"
+
+
 def export_ssp(args) -> int:
     from ..export.ssp import export_ssp as write
 
     scenario, paths, target = _load_for_export(args, ".ssp", "an SSP archive")
-    write(scenario, paths, target)
+    write(scenario, paths, target, args.defaults, _warn)
     print(f"written {target}: {len(scenario.instances)} components, {len(scenario.connections)} connections, "
-          f"step {scenario.step:g} s, 0..{scenario.stop:g} s")
+          f"step {scenario.step:g} s, 0..{scenario.stop:g} s; {_defaults_note(scenario, args)}")
     return 0
 
 
@@ -55,6 +78,7 @@ def export_container(args) -> int:
     from ..export.container import export_container as write
 
     scenario, paths, target = _load_for_export(args, ".fmu", "an FMU")
-    write(scenario, paths, target)
-    print(f"written {target}: {len(scenario.instances)} FMUs in one container, internal step {scenario.step:g} s")
+    write(scenario, paths, target, args.defaults, _warn)
+    print(f"written {target}: {len(scenario.instances)} FMUs in one container, internal step {scenario.step:g} s; "
+          f"{_defaults_note(scenario, args)}")
     return 0

@@ -8,8 +8,14 @@ exposes, as an FMI 2.0 co-simulation FMU:
 - every parameter the scenario sets as a parameter ``instance.parameter`` (start value = the
   scenario's value), mapped onto the component.
 
-The internal step is the scenario's communication step. Like libcosim, the container exchanges
-values after the components have stepped, so its result is that of ``pptc run --order jacobi``.
+By default the components are the variants built with the scenario's values as their own
+defaults (:mod:`pptc.export.archive_fmus`), so a component runs the scenario even where the
+container's parameters do not reach it (extracted from the container and run alone).
+
+The internal step is the scenario's communication step. After each step the container passes
+the values along the connections in their order (x to the controller, then v to the plant), which
+honours the controller's direct feedthrough: its result is that of ``pptc run`` (Gauss-Seidel),
+to the bit (``tests/test_dropin.py``).
 """
 
 from __future__ import annotations
@@ -20,12 +26,20 @@ from pathlib import Path
 
 from ..config.scenario import Scenario
 from ..master.modeldesc import load_model_description
-from ..master.validation import fmi_value
+from .archive_fmus import archive_fmus
+from .values import value_text
 
 __all__ = ["export_container"]
 
 
-def export_container(scenario: Scenario, paths: dict, target: Path) -> Path:
+def export_container(scenario: Scenario, paths: dict, target: Path, defaults: str = "scenario", warn=None) -> Path:
+    """Write the container FMU; returns its path. ``defaults`` and ``warn``: which FMUs go inside,
+    as for :func:`pptc.export.ssp.export_ssp` (:func:`pptc.export.archive_fmus.archive_fmus`)."""
+    with archive_fmus(scenario, paths, defaults, warn) as fmus:
+        return _write_container(scenario, fmus, Path(target))
+
+
+def _write_container(scenario: Scenario, paths: dict, target: Path) -> Path:
     from fmpy.container_fmu.cli import create_container_fmu
     from fmpy.container_fmu.config import Component, Configuration, Connection
     from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
@@ -41,7 +55,7 @@ def export_container(scenario: Scenario, paths: dict, target: Path) -> Path:
         for name, value in inst.parameters.items():
             v = variables[inst.name][name]
             cv = ModelVariable(type=_container_type(v), variability="fixed", causality="parameter", initial="exact",
-                               name=f"{inst.name}.{name}", start=_literal(v, value),
+                               name=f"{inst.name}.{name}", start=value_text(v, value),
                                description=v.description)
             container_vars.append(cv)
             mappings[cv] = [(components[inst.name], v)]
@@ -69,7 +83,6 @@ def export_container(scenario: Scenario, paths: dict, target: Path) -> Path:
     md.initialUnknowns = [Unknown(index=container_vars.index(v) + 1, variable=v) for v in outputs]
     config = Configuration(parallelDoStep=False, modelDescription=md, components=list(components.values()),
                            connections=connections, variableMappings=mappings)
-    target = Path(target)
     work = Path(tempfile.mkdtemp(prefix="pptc_container_"))
     try:
         tmp = work / "container.fmu"
@@ -111,16 +124,3 @@ def _container_type(variable) -> str:
     """The container's type of a component variable: an Enumeration is an Integer there (FMI 2.0
     sets and gets enumerations through the Integer functions; the container declares no types)."""
     return "Integer" if variable.type == "Enumeration" else variable.type
-
-
-def _literal(variable, value) -> str:
-    """The start value text of a container parameter: an Enumeration item's name becomes its value,
-    a String stays as it is."""
-    kind = variable.type
-    if kind == "Boolean":
-        return "true" if value else "false"
-    if kind in ("Integer", "Enumeration"):
-        return str(int(fmi_value(variable, value)))
-    if kind == "String":
-        return str(value)
-    return repr(float(value))

@@ -82,8 +82,8 @@ def run_libcosim(ssp: Path, stop: float, step: float, pass_step: bool = True) ->
     """)
 
 
-def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str = "scenario") -> dict:
-    """Ecos in-process: x1 and e1 read before each step."""
+def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str | None = "scenario") -> dict:
+    """Ecos in-process: x1 and e1 read before each step; ``parameter_set=None`` applies none."""
     return _python(f"""
         import ctypes, json, time
         ctypes.CDLL({str(tbb_library())!r}, mode=ctypes.RTLD_GLOBAL)
@@ -103,8 +103,9 @@ def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str = "scenar
     """)
 
 
-def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scenario") -> dict:
-    """The native ``ecos simulate`` program on the archive; its CSV (6 significant digits)."""
+def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str | None = "scenario") -> dict:
+    """The native ``ecos simulate`` program on the archive; its CSV (6 significant digits).
+    ``parameter_set=None``: no ``--parameterSet``, so no parameter set is applied."""
     src = Path(importlib.util.find_spec("ecospy").submodule_search_locations[0]) / "binaries"
     work = Path(tempfile.mkdtemp(prefix="pptc_ecos_"))
     try:
@@ -116,9 +117,10 @@ def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scen
                "LD_LIBRARY_PATH": os.pathsep.join([str(tbb_library().parent), str(work)]),
                "PATH": os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])}
         t0 = time.perf_counter()
+        chosen = [] if parameter_set is None else ["--parameterSet", parameter_set]
         out = subprocess.run([str(work / "ecos"), "simulate", "--path", str(ssp), "--stopTime", repr(stop),
-                              "--stepSize", repr(step), "--parameterSet", parameter_set, "--noParallel", "-l",
-                              "warn"], cwd=work, env=env, capture_output=True, text=True, timeout=600)
+                              "--stepSize", repr(step), *chosen, "--noParallel", "-l", "warn"], cwd=work, env=env,
+                             capture_output=True, text=True, timeout=600)
         wall = time.perf_counter() - t0
         if out.returncode != 0:
             raise RuntimeError(f"ecos failed ({out.returncode}): {out.stderr[-2000:]}")
@@ -134,8 +136,9 @@ def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scen
 
 
 def run_fmpy_ssp(ssp: Path, stop: float, step: float, parameters: dict | None = None) -> dict:
-    """fmpy's simulate_ssp; it ignores the SSD's parameter bindings, so ``parameters``
-    (``{"component.parameter": value}``) are passed as its parameter_set."""
+    """fmpy's simulate_ssp; it ignores the SSD's parameter bindings, so an archive of the FMUs
+    as built (``--defaults generic``) needs ``parameters`` (``{"component.parameter": value}``),
+    passed as its parameter_set; the default archive needs none."""
     return _python(f"""
         import json, time
         from fmpy.ssp.ssd import Parameter, ParameterSet

@@ -2,13 +2,15 @@
 
 What goes in:
 
-- one ``ssd:Component`` per instance, ``source="resources/<FMU file>"`` (each FMU file once);
+- one ``ssd:Component`` per instance, ``source="resources/<FMU file>"`` (each FMU file once;
+  an instance given parameters: the variant ``<FMU>_<8 hex digits>.fmu`` built with them);
 - ``ssd:Connectors`` for every connected variable (kind input/output, type from the model
   description);
 - ``ssd:Connections`` between components only (no system-level ports: libcosim and Ecos reject
   those);
 - the scenario's parameters as an inline ``ssv:ParameterSet`` per component (SSP 1.0
-  ParameterBindings), all named ``scenario``;
+  ParameterBindings), all named ``scenario``; by default also as the defaults of the FMUs
+  themselves (:mod:`pptc.export.archive_fmus`), for the hosts that apply no parameter set;
 - ``ssd:DefaultExperiment`` with start and stop time, and the communication step in the
   annotation that libcosim's ``ssp_parser`` reads: type ``com.opensimulationplatform``,
   ``osp:Algorithm`` / ``osp:FixedStepAlgorithm baseStepSize`` (libcosim matches the prefixes
@@ -29,6 +31,8 @@ from xml.etree import ElementTree as ET
 from ..config.scenario import Scenario
 from ..errors import ConfigurationError
 from ..master.modeldesc import load_model_description
+from .archive_fmus import archive_fmus
+from .values import value_text
 
 __all__ = ["export_ssp", "build_ssd", "PARAMETER_SET"]
 
@@ -53,16 +57,7 @@ def _parameter_value(variable, value) -> tuple[str, str]:
     """``(ssv element, value text)`` of a parameter. An Enumeration goes as ssv:Integer with the
     item's value (FMI sets enumerations through fmi2SetInteger; libcosim 0.0.6 aborts on
     ssv:Enumeration)."""
-    from ..master.validation import fmi_value
-
-    kind = variable.type
-    if kind == "Boolean":
-        return kind, "true" if value else "false"
-    if kind in ("Integer", "Enumeration"):
-        return "Integer", repr(int(fmi_value(variable, value)))
-    if kind == "String":
-        return kind, str(value)
-    return kind, repr(float(value))
+    return ("Integer" if variable.type == "Enumeration" else variable.type), value_text(variable, value)
 
 
 _NOT_IN_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff\ud800-\udfff]")
@@ -134,14 +129,20 @@ def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
     return tree, resources
 
 
-def export_ssp(scenario: Scenario, paths: dict, target: Path) -> Path:
-    """Write the SSP archive; returns its path."""
-    tree, resources = build_ssd(scenario, paths)
+def export_ssp(scenario: Scenario, paths: dict, target: Path, defaults: str = "scenario", warn=None) -> Path:
+    """Write the SSP archive; returns its path.
+
+    ``defaults``: ``"scenario"`` ships each FMU the scenario gives parameters as a variant with those
+    values as its defaults, ``"generic"`` the FMUs ``paths`` as they are
+    (:func:`pptc.export.archive_fmus.archive_fmus`, which calls ``warn`` for an FMU it cannot
+    rebuild); the parameter sets are in the SSD either way."""
     target = Path(target)
-    tmp = target.with_name(f".{target.name}.tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True))
-        for name, path in resources.items():
-            z.write(path, f"resources/{name}")
+    with archive_fmus(scenario, paths, defaults, warn) as fmus:
+        tree, resources = build_ssd(scenario, fmus)
+        tmp = target.with_name(f".{target.name}.tmp")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True))
+            for name, path in resources.items():
+                z.write(path, f"resources/{name}")
     tmp.replace(target)
     return target
