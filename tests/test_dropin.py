@@ -5,9 +5,16 @@ All these tools step with a Jacobi-type algorithm, so they are compared with
 ``pptc run --order jacobi``. The tolerance is 1e-9: the same algorithm differs only by rounding
 (libcosim counts time in integer nanoseconds), while a different order already differs by
 about 1e-3 in e1 at h = 1e-3 (Gauss-Seidel against Jacobi, tests/test_run.py).
+
+The archive's FMUs carry the scenario's values as their defaults (``--defaults scenario``, issue
+25.5): each tool runs it without being given any parameter value (simulate_ssp without
+``parameter_set``, ecos without ``--parameterSet``, libcosim on the archive with its parameter
+bindings removed) and with them; the archive of the FMUs as built (``--defaults generic``) shows
+that the problem is real.
 """
 
 import csv
+import re
 import subprocess
 import sys
 import zipfile
@@ -43,6 +50,32 @@ def ssp(modified_scenario, built_fmus):
     return target
 
 
+@pytest.fixture(scope="module")
+def generic_ssp(modified_scenario, built_fmus):
+    """The archive of the FMUs as built: the scenario's values only in the SSD's parameter sets."""
+    target = modified_scenario.with_name("generic.ssp")
+    assert main(["export-ssp", str(modified_scenario), "-o", str(target), "--stop", str(STOP),
+                 "--defaults", "generic"]) == 0
+    return target
+
+
+@pytest.fixture(scope="module")
+def bare_ssp(ssp):
+    """The default archive with every ParameterBindings element removed: only the FMUs' own
+    defaults can carry the scenario's values (libcosim applies the bindings it finds)."""
+    target = ssp.with_name("bare.ssp")
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "SystemStructure.ssd":
+                text = data.decode()
+                text = re.sub(r"<ssd:ParameterBindings>.*?</ssd:ParameterBindings>", "", text, flags=re.S)
+                assert "ParameterBinding" not in text and "<ssd:Component" in text
+                data = text.encode()
+            dst.writestr(info, data)
+    return target
+
+
 def _jacobi(scenario, out):
     assert main(["run", str(scenario), "--order", "jacobi", "--stop", str(STOP), "--out", str(out),
                  "--quiet", "--no-figures"]) == 0
@@ -75,13 +108,16 @@ def test_ssp_archive_structure(ssp):
     with zipfile.ZipFile(ssp) as z:
         names = set(z.namelist())
         root = ET.fromstring(z.read("SystemStructure.ssd"))
-    assert {"SystemStructure.ssd", "resources/PptcPlantExample1.fmu", "resources/PptcControllerN3.fmu"} <= names
+    fmus = sorted(n for n in names if n.endswith(".fmu"))
+    # the variants built with the scenario's values: <generic name>_<8 hex digits>
+    assert [re.fullmatch(r"resources/(\w+)_[0-9a-f]{8}\.fmu", n).group(1) for n in fmus] == \
+        ["PptcControllerN3", "PptcPlantExample1"]
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
           "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
           "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
           "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
     comps = {c.get("name"): c for c in root.findall("ssd:System/ssd:Elements/ssd:Component", ns)}
-    assert comps["plant"].get("source") == "resources/PptcPlantExample1.fmu"
+    assert comps["plant"].get("source") == fmus[1]
     conns = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
              for c in root.findall("ssd:System/ssd:Connections/ssd:Connection", ns)]
     assert ("controller", "v", "plant", "v") in conns and len(conns) == 4
@@ -104,37 +140,59 @@ def test_ssp_archive_structure(ssp):
     assert "<osp:FixedStepAlgorithm" in text and "<ssd:DefaultExperiment" in text
 
 
-def test_fmpy_simulate_ssp(ssp, jacobi, jacobi_defaults, modified_scenario):
-    """fmpy runs the archive but ignores the SSD's parameter bindings (a known limit): parameters
-    must be passed as its parameter_set argument, named component.parameter."""
+def _parameters(scenario) -> dict:
+    """{"component.parameter": value} of every parameter the scenario sets."""
     from pptc.build import VARIANTS
     from pptc.config.scenario import load_scenario
 
+    sc = load_scenario(scenario, [v.name for v in VARIANTS])
+    return {f"{i.name}.{k}": v for i in sc.instances for k, v in i.parameters.items()}
+
+
+def test_fmpy_simulate_ssp_without_parameter_set(ssp, generic_ssp, jacobi, modified_scenario):
+    """The default archive runs the scenario in simulate_ssp given nothing; given the parameters
+    too (set to the same values), the same numbers."""
     n = int(round(STOP / 1e-3))
     # fmpy labels a row with the start of the step but records the connectors after it
-    res = dropin.run_fmpy_ssp(ssp, STOP, 1e-3)
+    for parameters in (None, _parameters(modified_scenario)):
+        res = dropin.run_fmpy_ssp(ssp, STOP, 1e-3, parameters)
+        assert np.max(np.abs(res["x1"][:n] - jacobi["plant.x1"][1:n + 1])) <= TOL
+        assert np.max(np.abs(res["v"][:n] - jacobi["controller.v"][1:n + 1])) <= TOL
+
+
+def test_hosts_that_apply_nothing_run_the_generic_defaults_of_an_archive_of_generic_fmus(
+        generic_ssp, jacobi, jacobi_defaults, modified_scenario):
+    """The problem of issue 25.5, on the archive of the FMUs as built: fmpy ignores the SSD's parameter
+    bindings, so it runs the generic defaults unless the parameters are passed as its parameter_set;
+    ecos without --parameterSet likewise."""
+    n = int(round(STOP / 1e-3))
+    res = dropin.run_fmpy_ssp(generic_ssp, STOP, 1e-3)
     assert np.max(np.abs(res["x1"][:n] - jacobi_defaults["plant.x1"][1:n + 1])) <= TOL
     assert np.max(np.abs(res["x1"][:n] - jacobi["plant.x1"][1:n + 1])) > 1e-3
-    sc = load_scenario(modified_scenario, [v.name for v in VARIANTS])
-    res = dropin.run_fmpy_ssp(ssp, STOP, 1e-3, {f"{i.name}.{k}": v for i in sc.instances
-                                                 for k, v in i.parameters.items()})
+    res = dropin.run_fmpy_ssp(generic_ssp, STOP, 1e-3, _parameters(modified_scenario))
     assert np.max(np.abs(res["x1"][:n] - jacobi["plant.x1"][1:n + 1])) <= TOL
-    assert np.max(np.abs(res["v"][:n] - jacobi["controller.v"][1:n + 1])) <= TOL
+    res = dropin.run_ecos_cli(generic_ssp, STOP, 1e-3, None)
+    idx = np.rint(res["t"] / 1e-3).astype(int)
+    assert np.allclose(res["x1"], jacobi_defaults["plant.x1"][idx], rtol=1e-5, atol=1e-6)
+    assert np.max(np.abs(res["x1"] - jacobi["plant.x1"][idx])) > 1e-3
 
 
+@pytest.mark.parametrize("archive", ["ssp", "bare_ssp"], ids=["bindings", "no-bindings"])
 @pytest.mark.parametrize("pass_step", [True, False], ids=["step-passed", "step-from-archive"])
-def test_libcosimpy_runs_the_ssp(ssp, jacobi, pass_step):
+def test_libcosimpy_runs_the_ssp(request, jacobi, pass_step, archive):
     """With no step passed libcosim takes it from the archive's OSP annotation (it crashed with a
-    segmentation fault when the archive carried the step where libcosim does not look)."""
-    res = dropin.run_libcosim(ssp, STOP, 1e-3, pass_step=pass_step)
+    segmentation fault when the archive carried the step where libcosim does not look). Without
+    the parameter bindings, the FMUs' own defaults give the same numbers."""
+    res = dropin.run_libcosim(request.getfixturevalue(archive), STOP, 1e-3, pass_step=pass_step)
     assert len(res["t"]) >= STOP / 1e-3
     assert np.allclose(np.diff(res["t"]), 1e-3, rtol=0, atol=1e-12)       # stepped at h = 1e-3
     idx = np.rint(res["t"] / 1e-3).astype(int)
     assert np.max(np.abs(res["e1"] - jacobi["controller.e1"][idx])) <= TOL
 
 
-def test_ecospy_runs_the_ssp_in_process(ssp, jacobi):
-    res = dropin.run_ecospy(ssp, STOP, 1e-3)
+@pytest.mark.parametrize("parameter_set", ["scenario", None], ids=["scenario-set", "no-set"])
+def test_ecospy_runs_the_ssp_in_process(ssp, jacobi, parameter_set):
+    res = dropin.run_ecospy(ssp, STOP, 1e-3, parameter_set)
     n = len(res["x1"])
     assert n == STOP / 1e-3
     assert np.max(np.abs(res["x1"] - jacobi["plant.x1"][:n])) <= TOL
@@ -144,8 +202,9 @@ def test_ecospy_runs_the_ssp_in_process(ssp, jacobi):
     assert np.max(np.abs(res["e1"] - fresh)) <= TOL
 
 
-def test_ecos_native_program_runs_the_ssp(ssp, jacobi):
-    res = dropin.run_ecos_cli(ssp, STOP, 1e-3)
+@pytest.mark.parametrize("parameter_set", ["scenario", None], ids=["parameterSet", "no-parameterSet"])
+def test_ecos_native_program_runs_the_ssp(ssp, jacobi, parameter_set):
+    res = dropin.run_ecos_cli(ssp, STOP, 1e-3, parameter_set)
     idx = np.rint(res["t"] / 1e-3).astype(int)
     assert len(res["t"]) >= STOP / 1e-3
     # ecos writes its CSV with 6 significant digits: the bound is that precision, not TOL
@@ -164,20 +223,26 @@ def test_each_fmu_alone_through_the_fmpy_command_line(built_fmus, tmp_path, name
     assert len(rows) == 1 + 101 and rows[0][0] == "time"
 
 
-def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi, tmp_path):
+@pytest.mark.parametrize("defaults", ["scenario", "generic"])
+def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi, tmp_path, defaults):
     """fmpy's container applies the connections in order (x to the controller, then v to the plant)
     after each step, which honours the controller's direct feedthrough: it reproduces the master's
-    Gauss-Seidel run to the bit, and differs from Jacobi by O(h)."""
+    Gauss-Seidel run to the bit, and differs from Jacobi by O(h); with the FMUs inside built with
+    the scenario's values as their defaults (the default) or as built (its parameters set them)."""
     from fmpy import simulate_fmu
     from fmpy.validation import validate_fmu
 
     target = tmp_path / "loop.fmu"
-    assert main(["export-container", str(modified_scenario), "-o", str(target), "--stop", str(STOP)]) == 0
+    assert main(["export-container", str(modified_scenario), "-o", str(target), "--stop", str(STOP),
+                 "--defaults", defaults]) == 0
     assert validate_fmu(str(target)) == []
-    import zipfile
-
     with zipfile.ZipFile(target) as z:        # a clean archive: every entry whole, no copy of itself inside
         assert z.testzip() is None and not [n for n in z.namelist() if n.lower().endswith(".zip")]
+        inner = sorted(n.split("/")[-1] for n in z.namelist() if n.endswith(".fmu") or n.endswith("/"))
+        descriptions = [z.read(n).decode() for n in z.namelist() if n.endswith("modelDescription.xml")
+                        and n.count("/") > 1]
+    variants = [d for d in descriptions if re.search(r'modelName="Pptc\w+_[0-9a-f]{8}"', d)]
+    assert len(variants) == (2 if defaults == "scenario" else 0), inner
     res = simulate_fmu(str(target), stop_time=STOP, step_size=1e-3, output_interval=1e-3,
                        output=["plant.x1", "controller.e1", "controller.v", "plant.aleph"])
     out = tmp_path / "gs"
@@ -187,5 +252,6 @@ def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi,
         rows = list(csv.DictReader(f))
     for col in ("plant.x1", "controller.e1", "controller.v", "plant.aleph"):
         ref = np.array([float(r[col]) for r in rows])
-        assert np.max(np.abs(res[col] - ref[:len(res)])) <= TOL, col
+        assert np.array_equal(res[col], ref[:len(res)]), col          # to the bit
+    assert len(res) >= len(rows) - 1
     assert 1e-5 < np.max(np.abs(res["controller.e1"] - jacobi["controller.e1"][:len(res)])) < 1e-2
