@@ -3,7 +3,9 @@
     python examples/ecospy_run.py [STOP]        # writes example1.ssp and ecospy.csv here
 
 libecosc.so needs libtbb.so.12 (PyPI package tbb), which the loader does not find on its own:
-it is loaded first with RTLD_GLOBAL. The SSD's parameter set is named "scenario".
+it is loaded first with RTLD_GLOBAL. The archive's FMUs carry the scenario's values as their own
+defaults, so init() needs no parameter set; the SSD's, named "scenario", sets the same values
+(init(parameter_set="scenario")).
 """
 
 import csv
@@ -23,7 +25,7 @@ pptc("export-ssp", SCENARIO, "-o", "example1.ssp", "--stop", stop)
 EcosLib.set_log_level("warn")
 rows = []
 with EcosSimulation(step_size=step, ssp_path="example1.ssp") as sim:
-    sim.init(parameter_set="scenario")
+    sim.init()
     for _ in range(int(round(stop / step))):
         rows.append((sim.get_time(), sim.get_real("plant::x1"), sim.get_real("controller::e1"),
                      sim.get_real("controller::v")))

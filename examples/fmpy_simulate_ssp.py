@@ -2,25 +2,23 @@
 
     python examples/fmpy_simulate_ssp.py [STOP]        # writes example1.ssp and fmpy_ssp.csv here
 
-simulate_ssp ignores the parameter bindings in the SSD, so the scenario's parameters are passed
-as a ParameterSet with "component.parameter" names. It is a Jacobi master: compare with
-`pptc run scenarios/example1.toml --order jacobi`.
+simulate_ssp ignores the parameter bindings in the SSD; the archive's FMUs carry the scenario's
+values as their own defaults (pptc export-ssp's default, --defaults scenario), so nothing needs to
+be passed. (To change a value, pass simulate_ssp a ParameterSet of "component.parameter" names.)
+It is a Jacobi master: compare with `pptc run scenarios/example1.toml --order jacobi`.
 """
 
 import csv
 import sys
 
 from fmpy.ssp.simulation import simulate_ssp
-from fmpy.ssp.ssd import Parameter, ParameterSet
 
-from _common import SCENARIO, pptc, scenario_parameters
+from _common import SCENARIO, pptc
 
 stop = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
 pptc("export-ssp", SCENARIO, "-o", "example1.ssp", "--stop", stop)
 
-parameters = ParameterSet(name="scenario", parameters=[Parameter(name=name, type="Real", value=value)
-                                                       for name, value in scenario_parameters().items()])
-result = simulate_ssp("example1.ssp", stop_time=stop, step_size=1e-3, parameter_set=parameters)
+result = simulate_ssp("example1.ssp", stop_time=stop, step_size=1e-3)
 
 # fmpy records the connected variables only: plant.x1..x3, controller.x1..x3, controller.v, plant.v
 with open("fmpy_ssp.csv", "w", newline="") as f:

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import zipfile
@@ -55,14 +56,16 @@ def test_export_ssp_with_fmi3_fmus(tmp_path, built_fmus, capsys):
     _export(_fmi3_scenario(tmp_path), ssp, capsys)
     with zipfile.ZipFile(ssp) as z:
         fmus = sorted(n for n in z.namelist() if n.endswith(".fmu"))
-        assert fmus == ["resources/PptcControllerN3.fmu", "resources/PptcPlantExample1.fmu"]
+        # the variants built with the scenario's values as their defaults (pptc.build.defaults)
+        assert [re.fullmatch(r"resources/(\w+)_[0-9a-f]{8}\.fmu", n).group(1) for n in fmus] == \
+            ["PptcControllerN3", "PptcPlantExample1"]
         for name in fmus:
             inner = tmp_path / Path(name).name
             inner.write_bytes(z.read(name))
             with zipfile.ZipFile(inner) as fmu:
                 assert ElementTree.fromstring(fmu.read("modelDescription.xml")).get("fmiVersion") == "3.0"
         ssd = z.read("SystemStructure.ssd").decode()
-    assert 'source="resources/PptcPlantExample1.fmu"' in ssd and "k1" in ssd
+    assert f'source="{fmus[1]}"' in ssd and "k1" in ssd
 
 
 def test_ecos_runs_the_fmi3_fmus_as_the_fmi2_ones(tmp_path, built_fmus, capsys):

@@ -53,10 +53,6 @@ def _load_for_export(args, suffix: str, what: str):
     return scenario, prepared.paths, target
 
 
-def _warn(message: str) -> None:
-    print(f"warning: {message}", file=sys.stderr)
-
-
 def _defaults_note(scenario, args) -> str:
     given = sum(1 for inst in scenario.instances if inst.parameters)
     if args.defaults == "generic" or not given:
@@ -68,9 +64,11 @@ def export_ssp(args) -> int:
     from ..export.ssp import export_ssp as write
 
     scenario, paths, target = _load_for_export(args, ".ssp", "an SSP archive")
-    write(scenario, paths, target, args.defaults, _warn)
+    warnings = []
+    write(scenario, paths, target, args.defaults, warnings.append)
     print(f"written {target}: {len(scenario.instances)} components, {len(scenario.connections)} connections, "
           f"step {scenario.step:g} s, 0..{scenario.stop:g} s; {_defaults_note(scenario, args)}")
+    _warn(warnings)
     return 0
 
 
@@ -78,7 +76,15 @@ def export_container(args) -> int:
     from ..export.container import export_container as write
 
     scenario, paths, target = _load_for_export(args, ".fmu", "an FMU")
-    write(scenario, paths, target, args.defaults, _warn)
+    warnings = []
+    write(scenario, paths, target, args.defaults, warnings.append)
     print(f"written {target}: {len(scenario.instances)} FMUs in one container, internal step {scenario.step:g} s; "
           f"{_defaults_note(scenario, args)}")
+    _warn(warnings)
     return 0
+
+
+def _warn(warnings: list) -> None:
+    """The warnings of a written archive, one line each on stderr (a refused one shows its error alone)."""
+    for message in warnings:
+        print(f"warning: {message}", file=sys.stderr)
