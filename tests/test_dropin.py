@@ -63,16 +63,10 @@ def generic_ssp(modified_scenario, built_fmus):
 def bare_ssp(ssp):
     """The default archive with every ParameterBindings element removed: only the FMUs' own
     defaults can carry the scenario's values (libcosim applies the bindings it finds)."""
-    target = ssp.with_name("bare.ssp")
-    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
-        for info in src.infolist():
-            data = src.read(info)
-            if info.filename == "SystemStructure.ssd":
-                text = data.decode()
-                text = re.sub(r"<ssd:ParameterBindings>.*?</ssd:ParameterBindings>", "", text, flags=re.S)
-                assert "ParameterBinding" not in text and "<ssd:Component" in text
-                data = text.encode()
-            dst.writestr(info, data)
+    target = dropin.without_bindings(ssp, ssp.with_name("bare.ssp"))
+    with zipfile.ZipFile(target) as z:
+        text = z.read("SystemStructure.ssd").decode()
+    assert "ParameterBinding" not in text and text.count("<ssd:Component ") == 2
     return target
 
 

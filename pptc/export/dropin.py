@@ -10,7 +10,9 @@ arrays (``t`` and the signals it could read) plus ``wall_s``, the tool's own sim
 - :func:`run_ecos_cli` - the ``ecos`` program shipped in the ecospy wheel, a native host: it
   needs ``LD_PRELOAD`` of libpython (pythonfmu FMUs call into Python), tbb and its own folder on
   ``LD_LIBRARY_PATH``, and the wheel's missing executable bit restored (copied to a work folder);
-- :func:`run_fmpy_ssp` - fmpy's ``simulate_ssp``.
+- :func:`run_fmpy_ssp` - fmpy's ``simulate_ssp``;
+- :func:`without_bindings` - a copy of an archive without its parameter bindings, for a host that
+  applies every binding it finds (libcosim): what it then runs are the FMUs' own defaults.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import csv
 import importlib.util
 import json
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -27,11 +30,13 @@ import sysconfig
 import tempfile
 import textwrap
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run_libcosim", "run_ecospy", "run_ecos_cli", "run_fmpy_ssp", "libpython", "tbb_library"]
+__all__ = ["run_libcosim", "run_ecospy", "run_ecos_cli", "run_fmpy_ssp", "without_bindings", "libpython",
+           "tbb_library"]
 
 
 def libpython() -> Path:
@@ -152,3 +157,18 @@ def run_fmpy_ssp(ssp: Path, stop: float, step: float, parameters: dict | None = 
         print(json.dumps({{"t": res["time"].tolist(), "x1": res["plant.x1"].tolist(), "v": res["plant.v"].tolist(),
                           "wall_s": wall}}))
     """)
+
+
+def without_bindings(ssp: Path, target: Path) -> Path:
+    """Write ``target``: the archive ``ssp`` with every ``ssd:ParameterBindings`` element of its SSD
+    removed (as :mod:`pptc.export.ssp` writes them), the FMUs unchanged; returns ``target``."""
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "SystemStructure.ssd":
+                text = re.sub(r"<ssd:ParameterBindings>.*?</ssd:ParameterBindings>", "", data.decode(), flags=re.S)
+                if "ParameterBinding" in text:
+                    raise ValueError(f"{ssp}: parameter bindings that pptc export-ssp does not write")
+                data = text.encode()
+            dst.writestr(info, data)
+    return Path(target)
