@@ -115,7 +115,8 @@ class ControllerAdapter(_fmu.Adapter):
         self.modelName = variant["fmu"]
         n = self.order = int(variant["order"])
         self.description = (f"MTN prescribed-performance adaptive backstepping controller, order n = {n}, for "
-                            f"strict-feedback plants with backlash-like hysteresis (generic defaults)")
+                            f"strict-feedback plants with backlash-like hysteresis "
+                            f"({'defaults: the values of a scenario' if 'defaults' in variant else 'generic defaults'})")
         base = _core.generic_parameters(n)
         self.params = {**self._params_from(base), **variant.get("defaults", {})}   # pptc.build.defaults
         self.x = [0.0] * n

@@ -114,15 +114,16 @@ def test_the_variant_is_an_fmu_of_its_own(square, built_fmus, component):
     assert md.coSimulation.modelIdentifier == fmu.stem == variant["fmu"]
     assert md.coSimulation.modelIdentifier.startswith(variant["generic"] + "_")
     assert md.guid != generic_md.guid
+    assert "generic defaults" not in (md.description or "")
     with zipfile.ZipFile(fmu) as z:
         assert f"binaries/linux64/{fmu.stem}.so" in z.namelist()
     generic_variant = _variant_file(generic_fmu)
     for role in ("core", "adapter", "fmucore", "layer"):           # no module shared with the generic FMU
         assert variant[role] != generic_variant[role]
-    assert variant["defaults"] == {k: v for k, v in _scenario_values(component).items()}
+    assert variant["defaults"] == _scenario_values(component)
 
 
-def test_the_variants_run_as_the_generic_fmus_with_the_values_set(square, built_fmus, tmp_path):
+def test_the_variants_run_as_the_generic_fmus_with_the_values_set(built_fmus, tmp_path):
     """Example 1's variants, nothing set, beside the generic FMUs with the values set, in one process:
     the same rows to the bit; two instances of each variant too; and the FMU state round-trips."""
     import tomllib
@@ -161,7 +162,8 @@ def test_exporting_leaves_the_generic_fmus_alone(built_fmus, tmp_path):
 def test_generic_defaults_ship_the_fmus_as_built(built_fmus, tmp_path):
     fmus = _inner_fmus(_export(tmp_path, SCENARIOS / "example1.toml", "g", "--defaults", "generic"), tmp_path / "f")
     assert {c: p.read_bytes() for c, p in fmus.items()} == {
-        "plant": built_fmus["PptcPlantExample1"].read_bytes(), "controller": built_fmus["PptcControllerN3"].read_bytes()}
+        "plant": built_fmus["PptcPlantExample1"].read_bytes(),
+        "controller": built_fmus["PptcControllerN3"].read_bytes()}
 
 
 def test_same_values_share_one_variant_other_values_get_another(built_fmus, tmp_path):
@@ -171,7 +173,8 @@ def test_same_values_share_one_variant_other_values_get_another(built_fmus, tmp_
 
     data = tomllib.loads((SCENARIOS / "example1.toml").read_text())
     for name in ("plant2", "plant3"):
-        data["instances"][name] = {"fmu": "PptcPlantExample1", "parameters": dict(data["instances"]["plant"]["parameters"])}
+        data["instances"][name] = {"fmu": "PptcPlantExample1",
+                                   "parameters": dict(data["instances"]["plant"]["parameters"])}
     data["instances"]["plant3"]["parameters"]["iota"] = 2.5
     path = tmp_path / "three.toml"
     path.write_text(dumps(data))

@@ -21,7 +21,8 @@ from .fmudir import default_fmu_dir, fmu_folder, fmu_path
 from .variants import (BUILTIN_NAMES, CONTROLLER_ORDERS, DEFAULT_BUILD, FMI_VERSIONS, VARIANTS, FmuVariant,
                        adapter_file, builtin_variant, check_fmi, controller_variant, plant_variant)
 
-__all__ = ["build_all", "build_with_defaults", "build_builtin", "build_description", "build_reference_table", "build_fmu", "source_hash",
+__all__ = ["build_all", "build_with_defaults", "build_builtin", "build_description", "build_reference_table",
+           "build_fmu", "source_hash",
            "default_fmu_dir", "fmu_folder", "fmu_path", "BUILTIN_NAMES", "CONTROLLER_ORDERS", "DEFAULT_BUILD",
            "FMI_VERSIONS", "VARIANTS", "FmuVariant", "builtin_variant", "controller_variant", "plant_variant",
            "load_plant_description"]

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 from ..errors import BuildError
 
-__all__ = ["FmuVariant", "adapter_file", "VARIANTS", "BUILTIN_NAMES", "DEFAULT_BUILD", "CONTROLLER_ORDERS", "FMI_VERSIONS",
-           "controller_variant", "plant_variant", "builtin_variant", "check_fmi"]
+__all__ = ["FmuVariant", "adapter_file", "VARIANTS", "BUILTIN_NAMES", "DEFAULT_BUILD", "CONTROLLER_ORDERS",
+           "FMI_VERSIONS", "controller_variant", "plant_variant", "builtin_variant", "check_fmi"]
 
 
 @dataclass(frozen=True)
