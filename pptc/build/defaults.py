@@ -34,7 +34,7 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..errors import BuildError
+from ..errors import BuildError, InputError
 from .builder import build_fmu, source_hash
 from .identity import PACKAGES, read_variant
 from .variants import FmuVariant, adapter_file
@@ -91,6 +91,8 @@ def build_with_defaults(path, defaults: dict, out_dir, log=print) -> Path:
                          "other defaults", path, "fmu")
     try:
         target, _ = build_fmu(with_defaults(variant, defaults, fmi), Path(out_dir), fmi=fmi, log=log)
+    except InputError:                 # the FMU folder or the disk (OutputError), said as it is
+        raise
     except ValueError as exc:          # the plant is made at instantiation, from its defaults
         raise BuildError(f"refuses these values as its defaults: {exc}", path, "parameters") from None
     states = {name[:-2]: value for name, value in defaults.items() if variant.package == "plant"
