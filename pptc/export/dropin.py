@@ -10,7 +10,9 @@ arrays (``t`` and the signals it could read) plus ``wall_s``, the tool's own sim
 - :func:`run_ecos_cli` - the ``ecos`` program shipped in the ecospy wheel, a native host: it
   needs ``LD_PRELOAD`` of libpython (pythonfmu FMUs call into Python), tbb and its own folder on
   ``LD_LIBRARY_PATH``, and the wheel's missing executable bit restored (copied to a work folder);
-- :func:`run_fmpy_ssp` - fmpy's ``simulate_ssp``.
+- :func:`run_fmpy_ssp` - fmpy's ``simulate_ssp``;
+- :func:`without_bindings` - a copy of an archive without its parameter bindings, for a host that
+  applies every binding it finds (libcosim): what it then runs are the FMUs' own defaults.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import csv
 import importlib.util
 import json
 import os
+import re
 import shutil
 import stat
 import subprocess
@@ -27,11 +30,13 @@ import sysconfig
 import tempfile
 import textwrap
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run_libcosim", "run_ecospy", "run_ecos_cli", "run_fmpy_ssp", "libpython", "tbb_library"]
+__all__ = ["run_libcosim", "run_ecospy", "run_ecos_cli", "run_fmpy_ssp", "without_bindings", "libpython",
+           "tbb_library"]
 
 
 def libpython() -> Path:
@@ -82,8 +87,8 @@ def run_libcosim(ssp: Path, stop: float, step: float, pass_step: bool = True) ->
     """)
 
 
-def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str = "scenario") -> dict:
-    """Ecos in-process: x1 and e1 read before each step."""
+def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str | None = "scenario") -> dict:
+    """Ecos in-process: x1 and e1 read before each step; ``parameter_set=None`` applies none."""
     return _python(f"""
         import ctypes, json, time
         ctypes.CDLL({str(tbb_library())!r}, mode=ctypes.RTLD_GLOBAL)
@@ -103,8 +108,9 @@ def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str = "scenar
     """)
 
 
-def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scenario") -> dict:
-    """The native ``ecos simulate`` program on the archive; its CSV (6 significant digits)."""
+def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str | None = "scenario") -> dict:
+    """The native ``ecos simulate`` program on the archive; its CSV (6 significant digits).
+    ``parameter_set=None``: no ``--parameterSet``, so no parameter set is applied."""
     src = Path(importlib.util.find_spec("ecospy").submodule_search_locations[0]) / "binaries"
     work = Path(tempfile.mkdtemp(prefix="pptc_ecos_"))
     try:
@@ -116,9 +122,10 @@ def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scen
                "LD_LIBRARY_PATH": os.pathsep.join([str(tbb_library().parent), str(work)]),
                "PATH": os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])}
         t0 = time.perf_counter()
+        chosen = [] if parameter_set is None else ["--parameterSet", parameter_set]
         out = subprocess.run([str(work / "ecos"), "simulate", "--path", str(ssp), "--stopTime", repr(stop),
-                              "--stepSize", repr(step), "--parameterSet", parameter_set, "--noParallel", "-l",
-                              "warn"], cwd=work, env=env, capture_output=True, text=True, timeout=600)
+                              "--stepSize", repr(step), *chosen, "--noParallel", "-l", "warn"], cwd=work, env=env,
+                             capture_output=True, text=True, timeout=600)
         wall = time.perf_counter() - t0
         if out.returncode != 0:
             raise RuntimeError(f"ecos failed ({out.returncode}): {out.stderr[-2000:]}")
@@ -134,8 +141,9 @@ def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scen
 
 
 def run_fmpy_ssp(ssp: Path, stop: float, step: float, parameters: dict | None = None) -> dict:
-    """fmpy's simulate_ssp; it ignores the SSD's parameter bindings, so ``parameters``
-    (``{"component.parameter": value}``) are passed as its parameter_set."""
+    """fmpy's simulate_ssp; it ignores the SSD's parameter bindings, so an archive of the FMUs
+    as built (``--defaults generic``) needs ``parameters`` (``{"component.parameter": value}``),
+    passed as its parameter_set; the default archive needs none."""
     return _python(f"""
         import json, time
         from fmpy.ssp.ssd import Parameter, ParameterSet
@@ -149,3 +157,18 @@ def run_fmpy_ssp(ssp: Path, stop: float, step: float, parameters: dict | None = 
         print(json.dumps({{"t": res["time"].tolist(), "x1": res["plant.x1"].tolist(), "v": res["plant.v"].tolist(),
                           "wall_s": wall}}))
     """)
+
+
+def without_bindings(ssp: Path, target: Path) -> Path:
+    """Write ``target``: the archive ``ssp`` with every ``ssd:ParameterBindings`` element of its SSD
+    removed (as :mod:`pptc.export.ssp` writes them), the FMUs unchanged; returns ``target``."""
+    with zipfile.ZipFile(ssp) as src, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "SystemStructure.ssd":
+                text = re.sub(r"<ssd:ParameterBindings>.*?</ssd:ParameterBindings>", "", data.decode(), flags=re.S)
+                if "ParameterBinding" in text:
+                    raise ValueError(f"{ssp}: parameter bindings that pptc export-ssp does not write")
+                data = text.encode()
+            dst.writestr(info, data)
+    return Path(target)
