@@ -32,7 +32,8 @@ from pathlib import Path
 
 from ..errors import OutputError
 from .fmudir import ensure_folder, source_folder
-from .unload_hook import disable_unload_hook
+from .error_status import errors_not_fatal
+from .unload_hook import rewrite_libraries, without_unload_hook
 from .variants import FmuVariant, check_fmi
 
 __all__ = ["build_fmu", "source_hash", "VARIANT_FILE"]
@@ -156,10 +157,16 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
                                                                                            "layer")]
         try:
             _run_builder(stage / f"{modules['script']}.py", stage, partial, project, fmi)
-            disable_unload_hook(partial)
+            rewrite_libraries(partial, _patched_library)
             partial.replace(target)
         finally:
             partial.unlink(missing_ok=True)
+
+
+def _patched_library(lib: bytes) -> bytes:
+    """pythonfmu's binary as an FMU ships it: Python exceptions returned as fmi2Error with the instance
+    kept (:mod:`.error_status`), no second release of the interpreter at exit (:mod:`.unload_hook`)."""
+    return without_unload_hook(errors_not_fatal(lib))
 
 
 def _run_builder(script: Path, stage: Path, partial: Path, project: list, fmi: int) -> None:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..errors import BuildError
 
-__all__ = ["disable_unload_hook", "without_unload_hook"]
+__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries"]
 
 _UNLOAD_HOOK = b"_ZN12_GLOBAL__N_115onLibraryUnloadEv\0"      # (anonymous namespace)::onLibraryUnload()
 _ENDBR64 = b"\xf3\x0f\x1e\xfa"
@@ -55,10 +55,16 @@ def without_unload_hook(lib: bytes) -> bytes:
 
 
 def disable_unload_hook(fmu: Path) -> None:
-    """Rewrite the FMU with :func:`_without_unload_hook` applied to its ``binaries/*/*.so``."""
+    """Rewrite the FMU with :func:`without_unload_hook` applied to its ``binaries/*/*.so``."""
+    rewrite_libraries(fmu, without_unload_hook)
+
+
+def rewrite_libraries(fmu: Path, transform) -> None:
+    """Rewrite the FMU with ``transform`` (bytes -> bytes) applied to its ``binaries/*/*.so``; untouched
+    if it returns every library as it was."""
     with zipfile.ZipFile(fmu) as z:
         members = [(info, z.read(info)) for info in z.infolist()]
-    patched = [(info, without_unload_hook(data) if info.filename.startswith("binaries/")
+    patched = [(info, transform(data) if info.filename.startswith("binaries/")
                 and info.filename.endswith(".so") else data) for info, data in members]
     if all(new is old for (_, new), (_, old) in zip(patched, members)):
         return
