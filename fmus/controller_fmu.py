@@ -12,7 +12,8 @@ Variables (value references in this order, stable across builds):
 - outputs ``v`` (control command), ``yr``, ``e1``, ``zeta1``, ``omega``,
   ``band_lower``, ``band_upper``, ``bound_ratio`` (|e1| over the band edge),
   ``z2``..``zn``, ``theta1_norm``..``thetan_norm``, ``status`` (Integer:
-  0 = ok, 1 = bound violated, 2 = invalid input);
+  0 = ok, 1 = bound violated, 2 = invalid input), ``error_message`` (String, the last variable: why it
+  failed, as logged; "" while all is well);
 - parameters ``k1..kn``, ``r1..rn``, ``sigma1..sigman``, ``m``, ``w1``, ``w2``,
   ``w3``, ``iota_c``, ``approximator`` (0 = MTN, 1 = RBF), ``rbf_centres1..n``,
   ``rbf_half_width1..n``, ``yr_amplitude``, ``yr_frequency``, ``yr_phase``,
@@ -28,14 +29,16 @@ first if the inputs or the time changed since.
 Failures (see ``fmus/core.py`` for why):
 
 - an invalid parameter or e1(0) outside the band is logged, naming the
-  parameter, and fails ``fmi2ExitInitializationMode`` (fmi2Fatal);
+  parameter, and fails ``fmi2ExitInitializationMode`` (fmi2Error, fmi3Error);
 - a NaN or infinite input, or a bound violation (|e1| at ``violation_fraction``
   of the band edge), is logged with the time and the values when the outputs
   are evaluated; ``status`` becomes 1 or 2, ``e1``, ``yr``, ``omega``, the band
   edges and ``bound_ratio`` show the offending sample, ``v``, ``zeta1`` and
   ``z_i`` hold their last valid values (tan() is never evaluated past the
   edge), and ``do_step`` is discarded (fmi2Discard, fmi3Discard) without
-  touching the weights.
+  touching the weights;
+- ``error_message`` holds each reason logged (``fmus/core.py``: which one); reading it
+  evaluates at the current inputs first, as reading ``status`` does.
 
 FMU state: parameters, inputs, time and the controller state (all weights, the
 held regressors, the band); serialized as JSON (exact for floats).
@@ -103,6 +106,7 @@ def controller_interface(n: int):
     v.append(par("yr_from_input", "Boolean", None, "take y_r from input yr_in instead of the internal sine"))
     v.append(par("band", "Integer", None, "band: 0 = symmetric (-omega/2, omega/2), 1 = asymmetric (eqs. 11-12)"))
     v += [par(name, "Real", *_SCALARS[name]) for name in ("delta", "violation_fraction")]
+    v.append(_fmu.error_message_variable(depends_on=inputs))   # set when an evaluation fails, as status
     return _fmu.Interface(tuple(v))
 
 
@@ -149,11 +153,17 @@ class ControllerAdapter(_fmu.Adapter):
         acc.update({name: (self._output_getter(i), None) for i, (name, _) in enumerate(_evaluation.output_names(self.order))})
         acc.update({f"theta{i + 1}_norm": (self._norm_getter(i), None) for i in range(self.order)})
         acc["status"] = (lambda: self._current().status, None)
+        acc[_fmu.ERROR_MESSAGE] = (self._evaluated_error_message, None)
         acc.update({name: self._parameter(name) for name in interface.names("parameter")})
         return acc
 
     def _parameter(self, name):
         return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
+
+    def _evaluated_error_message(self):
+        """``error_message`` after the evaluation at the current inputs (as ``status``)."""
+        self._current()
+        return self._get_error_message()
 
     def _input_getter(self, i):
         return lambda: self.x[i]
@@ -268,7 +278,7 @@ class ControllerAdapter(_fmu.Adapter):
     def _get_fmu_state(self):
         return {"params": dict(self.params), "x": list(self.x), "yr_in": self.yr_in, "time": self.time,
                 "controller": self.ctrl.get_state(),
-                "last_valid": self.evaluator.get_state()}
+                "last_valid": self.evaluator.get_state(), _fmu.ERROR_MESSAGE: self._get_error_message()}
 
     @reporting
     def _set_fmu_state(self, state):
@@ -281,6 +291,7 @@ class ControllerAdapter(_fmu.Adapter):
         else:
             self.ctrl.set_state(state["controller"])
         self.evaluator.set_state(state.get("last_valid"))
+        self._error_message = state.get(_fmu.ERROR_MESSAGE, "")
         self._ev = self._norms = None
 
 

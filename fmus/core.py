@@ -8,25 +8,31 @@
 - the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
   :func:`step_reporting`, :func:`first_non_finite`.
 
-Failure policy (pythonfmu 0.7.0 constraints, measured in ``tests/test_fmu_errors.py``; read from
-pythonfmu3 0.3.4's source for FMI 3.0, not yet tested):
+Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4, measured in ``tests/test_fmu_errors.py``,
+``tests/test_error_message.py``):
 
-- pythonfmu turns any Python exception into fmi2Fatal (pythonfmu3: fmi3Error or
-  fmi3Fatal) and passes only "unknown error" on; after fmi2Fatal FMI 2.0 allows no
-  further call, and pythonfmu double-frees its Python objects if ``fmi2FreeInstance``
-  is called anyway (a later segmentation fault). So exceptions are used only where
-  FMI offers no other way to fail: invalid parameters at initialization.
+- Every failure is logged at level error and recorded in the String output ``error_message``
+  (:data:`ERROR_MESSAGE`; "" while all is well), so a host that does not turn logging on reads the
+  same one-line reason: a refused initialization's, else the first run-time failure's (the one that
+  ended the run; a restored FMU state brings back its own).
+- Invalid parameters (and any unexpected exception of an entry point) raise: the binary ``pptc
+  build`` ships (:mod:`pptc.build.error_status`) returns that as fmi2Error (fmi3Error) and keeps the
+  instance, which can then still be read and freed (FMI allows the get functions and freeing after
+  an error; pythonfmu's own binary says fmi2Fatal and destroys the Python instance, which it then
+  frees a second time in ``fmi2FreeInstance``). Fatal is left to what FMI reserves it for (the
+  binary's own failures, e.g. no FMU class found).
 - Everything that can go wrong during a run (a bound violation, a NaN input, a
   non-finite state) is logged and makes ``do_step`` return False, which both
   wrappers report as discard (fmi2Discard, fmi3Discard): the instance stays valid,
   can be read, restored to a saved state, terminated and freed.
-- Log messages are delivered only when the importer instantiates with logging on;
-  with logging off even errors are dropped.
+- pythonfmu delivers log messages only when the importer instantiates with logging on;
+  with logging off even errors are dropped (``error_message`` is not).
 
 An adapter (a model class of :mod:`pptc.fmus.plant_fmu`, :mod:`pptc.fmus.controller_fmu`,
 :mod:`pptc.fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`pptc.fmus.fmi2_script`,
 :mod:`pptc.fmus.fmi3_script`) combines it with the pythonfmu base class and provides
-``log_error(message)``; the adapter provides ``interface()`` and ``accessors()``.
+``ERROR_STATUS`` (its library's error status, for :meth:`Adapter.log_error`); the adapter provides
+``interface()`` and ``accessors()``.
 """
 
 from __future__ import annotations
@@ -35,8 +41,9 @@ import functools
 import math
 from dataclasses import dataclass, field
 
-__all__ = ["AUTHOR", "LICENSE", "VERSION", "DEFAULT_EXPERIMENT", "UNITS", "Variable", "Interface", "Adapter",
-           "FmuFailure", "fail", "reporting", "step_reporting", "first_non_finite"]
+__all__ = ["AUTHOR", "LICENSE", "VERSION", "DEFAULT_EXPERIMENT", "UNITS", "ERROR_MESSAGE", "Variable", "Interface",
+           "Adapter", "error_message_variable", "FmuFailure", "fail", "reporting", "step_reporting",
+           "first_non_finite"]
 
 UNITS = {
     "1": {},
@@ -53,16 +60,19 @@ DEFAULT_EXPERIMENT = (0.0, 50.0, 1e-3)
 
 CAUSALITIES = ("input", "output", "parameter")
 VARIABILITIES = ("continuous", "discrete", "fixed")
-TYPES = ("Real", "Integer", "Boolean")
+TYPES = ("Real", "Integer", "Boolean", "String")
 INITIALS = (None, "exact", "calculated")
+ERROR_MESSAGE = "error_message"
+"""The String output every FMU has: why it failed, the text logged ("" while all is well; see
+:meth:`Adapter.log_error`); part of the FMU state."""
 
 
 @dataclass(frozen=True)
 class Variable:
     """One scalar variable of an FMU interface.
 
-    ``type`` is the FMI 2.0 name (Real, Integer, Boolean); the FMI 3.0 layer maps it to
-    Float64, Int32, Boolean. A Real has a unit ("1" unless given); Integer and Boolean none. ``start`` None means "the getter's value when the model
+    ``type`` is the FMI 2.0 name (Real, Integer, Boolean, String); the FMI 3.0 layer maps it to
+    Float64, Int32, Boolean, String. A Real has a unit ("1" unless given); the others none. ``start`` None means "the getter's value when the model
     description is written" (parameters: the default). ``depends_on`` (outputs only) names
     the inputs the output depends on directly at the same communication point; None: not
     declared (dependent on every input).
@@ -74,7 +84,7 @@ class Variable:
     type: str
     description: str
     unit: str | None = None
-    start: float | None = None
+    start: float | str | None = None
     initial: str | None = None
     depends_on: tuple[str, ...] | None = None
 
@@ -155,13 +165,22 @@ class Interface:
                 node.set("dependenciesKind", " ".join("dependent" for _ in v.depends_on))
 
 
+def error_message_variable(depends_on: tuple[str, ...] = ()) -> Variable:
+    """The :data:`ERROR_MESSAGE` output (last in every interface, so that the other value references stay
+    as they were); ``depends_on``: the inputs whose values at a communication point can set it."""
+    return Variable(ERROR_MESSAGE, "output", "discrete", "String",
+                    "why the instance failed (a refused initialization, a failed or discarded step), "
+                    "as logged; empty while all is well", start="", initial="exact", depends_on=depends_on)
+
+
 class FmuFailure(RuntimeError):
     """A failure whose reason has already been logged through the FMU logger."""
 
 
 def fail(slave, message: str):
-    """Log ``message`` at level error, then raise :class:`FmuFailure` (fatal for the importer)."""
-    slave.log_error(message)
+    """Log and record ``message`` (:meth:`Adapter.log_error`), then raise :class:`FmuFailure` (fmi2Error,
+    fmi3Error for the importer)."""
+    slave.log_error(message, replace=True)
     raise FmuFailure(message)
 
 
@@ -226,6 +245,8 @@ class Adapter:
         ``VARIABILITY``, ``INITIAL``), variable classes by type (``VARIABLE_CLASSES``; Real ones
         take a ``unit``) and ``DEFAULT_EXPERIMENT`` class: the registration itself is written once."""
         self.interface_description = interface
+        self._error_message = ""
+        accessors = {ERROR_MESSAGE: (self._get_error_message, None), **accessors}
         for key, value in self.metadata.items():
             setattr(self, key, value)
         self.default_experiment = self.DEFAULT_EXPERIMENT(*self.experiment)
@@ -239,6 +260,17 @@ class Adapter:
                 kwargs["start"] = v.start
             cls = self.VARIABLE_CLASSES[v.type]
             self.register_variable(cls(v.name, unit=v.unit, **kwargs) if v.type == "Real" else cls(v.name, **kwargs))
+
+    def log_error(self, message: str, replace: bool = False) -> None:
+        """Log ``message`` at level error (the layer's ``ERROR_STATUS``) through the FMU logger and record
+        it as :data:`ERROR_MESSAGE`: a run-time failure only when no reason is recorded yet (the first one
+        is what ended the run), a refusal (``replace``, from :func:`fail`) always."""
+        if replace or not self._error_message:
+            self._error_message = message
+        self.log(message, self.ERROR_STATUS)
+
+    def _get_error_message(self) -> str:
+        return self._error_message
 
     def bind_accessors(self) -> None:
         """Index the getters and setters of the Real variables and the getters of the Integer ones

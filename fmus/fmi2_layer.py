@@ -5,11 +5,11 @@
 
 - the pythonfmu classes and enumerations with which :meth:`pptc.fmus.core.Adapter.register_interface`
   makes one variable per :class:`~pptc.fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``,
-  ``Boolean``), value references in the interface's order;
+  ``Boolean``, ``String``), value references in the interface's order;
 - ``to_xml`` - pythonfmu's model description plus the ``UnitDefinitions``, the output
   dependencies (direct feedthrough) and the ``InitialUnknowns`` that pythonfmu does not
   write;
-- ``log_error(message)`` - a message at fmi2Error through the FMU logger.
+- ``ERROR_STATUS`` - fmi2Error, the level :meth:`pptc.fmus.core.Adapter.log_error` logs at.
 
 The failure policy is in :mod:`pptc.fmus.core`.
 """
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Status
 
 __all__ = ["Fmi2Layer", "UnitReal", "finish_model_description"]
@@ -42,12 +42,9 @@ class Fmi2Layer:
     :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
 
     CAUSALITY, VARIABILITY, INITIAL = Fmi2Causality, Fmi2Variability, Fmi2Initial
-    VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean}
+    VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean, "String": String}
     DEFAULT_EXPERIMENT = DefaultExperiment
-
-    def log_error(self, message: str) -> None:
-        """Log ``message`` at level error through the FMU logger."""
-        self.log(message, Fmi2Status.error)
+    ERROR_STATUS = Fmi2Status.error
 
     def to_xml(self, model_options=dict()):
         return finish_model_description(super().to_xml(model_options), self.interface_description)

@@ -4,7 +4,7 @@
 :mod:`pptc.fmus.fmi3_script`); it is the FMI 3.0 counterpart of :class:`pptc.fmus.fmi2_layer.Fmi2Layer` and
 registers the same interface: the same names, value references, units, descriptions and
 start values, with the FMI 3.0 types (Real -> Float64, Integer -> Int32, Boolean ->
-Boolean). ``to_xml`` adds what pythonfmu3 0.3.4 does not write:
+Boolean, String -> String). ``to_xml`` adds what pythonfmu3 0.3.4 does not write:
 
 - the output dependencies (``ModelStructure/Output`` ``dependencies`` by value reference;
   ``dependencies=""``: none at the same communication point);
@@ -17,7 +17,8 @@ from __future__ import annotations
 
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu3 import Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability, Float64, Int32
+from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability, Float64,
+                        Int32, String)
 
 __all__ = ["Fmi3Layer", "finish_model_description"]
 
@@ -26,12 +27,9 @@ class Fmi3Layer:
     :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
 
     CAUSALITY, VARIABILITY, INITIAL = Fmi3Causality, Fmi3Variability, Fmi3Initial
-    VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}
+    VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
     DEFAULT_EXPERIMENT = DefaultExperiment
-
-    def log_error(self, message: str) -> None:
-        """Log ``message`` at level error through the FMU logger."""
-        self.log(message, Fmi3Status.error)
+    ERROR_STATUS = Fmi3Status.error
 
     def to_xml(self, model_options=dict()):
         return finish_model_description(super().to_xml(model_options), self.interface_description)

@@ -9,7 +9,8 @@ Variables (value references in this order, stable across builds):
 
 - input ``v`` - actuator command, held over each step;
 - outputs ``x1``..``xn``, ``y`` (= x1), ``aleph`` (hysteresis output), with actuator limits
-  also ``v_applied`` (v after the limits);
+  also ``v_applied`` (v after the limits); ``error_message`` (String, the last variable: why it failed, as
+  logged; "" while all is well);
 - parameters ``hbar``, ``iota``, ``Lambda``, ``aleph0``, ``v0``, ``x1_0``..``xn_0``,
   the description's ``[parameters]`` in file order (``d1``..``dn``, the disturbance
   amplitudes, for the paper's plants), ``max_substep``, then the actuator limits the
@@ -23,12 +24,13 @@ the hysteresis jump, previewed from the memory without committing it, so setting
 integrates x over the step with aleph held.
 
 Failures (see ``fmus/core.py`` for why): invalid parameters (also v_min >= v_max, v_rate_max <= 0,
-an input gain that is 0 at the start) are logged and fail ``fmi2ExitInitializationMode`` (fmi2Fatal;
+an input gain that is 0 at the start) are logged and fail ``fmi2ExitInitializationMode`` (fmi2Error;
 FMI 3.0: fmi3Error); a NaN or infinite ``v``, a state that became non-finite or an input gain
 that reached 0 or changed sign (a controllability loss, :mod:`pptc.plant.gains`: the message
 names the gain, the time and the state) is logged and discards the step (``do_step``
 returns fmi2Discard or fmi3Discard; ``aleph`` keeps its last committed value). After a
-discarded step the state is undefined: restore a saved FMU state to go on.
+discarded step the state is undefined: restore a saved FMU state to go on. ``error_message``
+holds the reason logged.
 
 FMU state: parameters, input, time and the whole plant state (x, the hysteresis memory, the
 actuator limiter's memory, the input gains' signs at the start); serialized as JSON (exact for
@@ -93,6 +95,7 @@ def plant_interface(desc):
     v += [par(name, "1", f"parameter {name} of the plant description") for name in desc.parameters]
     v.append(par("max_substep", *_PARAMETER_DOCS["max_substep"]))
     v += [par(name, "1", _LIMIT_DOCS[name]) for name in desc.limits]
+    v.append(_fmu.error_message_variable())
     return _fmu.Interface(tuple(v), extra_units=tuple(sorted(set(units.values()))))
 
 
@@ -209,12 +212,13 @@ class PlantAdapter(_fmu.Adapter):
     # -- FMU state --------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {"params": dict(self.params), "v": self.v, "time": self.time,
-                "plant": self.plant.get_state()}
+                "plant": self.plant.get_state(), _fmu.ERROR_MESSAGE: self._get_error_message()}
 
     @reporting
     def _set_fmu_state(self, state):
         self.params = dict(state["params"])
         self.v, self.time = state["v"], state["time"]
+        self._error_message = state.get(_fmu.ERROR_MESSAGE, "")
         self.plant = self._make_plant(state["plant"].get("gain_signs"))
         self.plant.set_state(state["plant"])
 

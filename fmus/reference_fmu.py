@@ -11,6 +11,7 @@ Variables (value references in this order, stable across builds):
 - outputs ``yr`` (the reference: the prefilter's output yf, or the raw signal when
   ``wn = 0``), ``yr_raw`` (the unfiltered signal r), ``yr_dot`` (dy_r/dt: the filter state
   yf', or r's right-hand derivative when ``wn = 0``); none depends on an input;
+  ``error_message`` (String, the last variable: why it failed, as logged; "" while all is well);
 - parameters ``signal`` (Integer: 0 = sine, 1 = step, 2 = square, 3 = ramp, 4 = table, the
   last only in an FMU built with ``pptc build --reference-table``), ``amplitude``,
   ``frequency``, ``phase``, ``offset`` (sine, square; step uses amplitude and offset),
@@ -25,7 +26,7 @@ initialization gives the controller y_r(start) for its initial band check.
 
 Failures (see ``fmus/core.py`` for why): invalid parameters (an unknown ``signal``, a
 non-finite value, ``wn < 0``, ``zeta < 0``, ``max_substep <= 0``, the table signal in an FMU
-without a table) are logged and fail ``fmi2ExitInitializationMode`` (fmi2Fatal); outputs read
+without a table) are logged and fail ``fmi2ExitInitializationMode`` (fmi2Error, fmi3Error); outputs read
 before that with such parameters are NaN. A state that became non-finite during a step is
 logged and discards the step (fmi2Discard, fmi3Discard) with the state left as it was at the start of the
 step.
@@ -78,6 +79,7 @@ def reference_interface():
          for name, unit, text in _OUTPUTS]
     v.append(Variable("signal", "parameter", "fixed", "Integer", _SIGNAL_DOC))
     v += [Variable(name, "parameter", "fixed", "Real", text, unit=unit) for name, (unit, _, text) in _PARAMETERS.items()]
+    v.append(_fmu.error_message_variable())
     return _fmu.Interface(tuple(v))
 
 
@@ -108,7 +110,7 @@ class ReferenceAdapter(_fmu.Adapter):
 
     # -- variables: name -> (getter, setter) ------------------------------------------------
     def accessors(self, interface):
-        acc = {name: (self._output_getter(name), None) for name in interface.names("output")}
+        acc = {name: (self._output_getter(name), None) for name, _, _ in _OUTPUTS}
         acc.update({name: self._parameter(name) for name in interface.names("parameter")})
         return acc
 
@@ -166,12 +168,14 @@ class ReferenceAdapter(_fmu.Adapter):
     # -- FMU state --------------------------------------------------------------------------
     def _get_fmu_state(self):
         return {"params": dict(self.params), "time": self.time, "initialized": self.initialized,
-                "generator": None if self.gen is None else self.gen.get_state()}
+                "generator": None if self.gen is None else self.gen.get_state(),
+                _fmu.ERROR_MESSAGE: self._get_error_message()}
 
     @reporting
     def _set_fmu_state(self, state):
         self.params = dict(state["params"])
         self.time, self.initialized = state["time"], state["initialized"]
+        self._error_message = state.get(_fmu.ERROR_MESSAGE, "")
         self._preview = None
         if state["generator"] is None:
             self.gen = None

@@ -16,11 +16,12 @@ from fmpy.fmi2 import FMU2Slave
 from pptc.master import FmuLog
 
 
-FATAL = 4
+ERROR, FATAL = 3, 4
 
 
 class _Guarded:
-    """Proxy of an FMU2Slave that remembers a fatal status (after which FMI allows no call)."""
+    """Proxy of an FMU2Slave that remembers an error status (after which FMI allows the get functions and
+    freeing, not terminating) and a fatal one (no call at all)."""
 
     def __init__(self, fmu, owner):
         self._fmu, self._owner = fmu, owner
@@ -36,6 +37,8 @@ class _Guarded:
             except FMICallException as exc:
                 if exc.status >= FATAL:
                     self._owner.fatal = True
+                elif exc.status == ERROR:
+                    self._owner.errored = True
                 raise
         return call
 
@@ -43,9 +46,9 @@ class _Guarded:
 class Instance:
     """One FMU instance through fmpy; use as a context manager.
 
-    Parameters set with ``start`` are applied before initialization. After a
-    fatal status the instance is neither terminated nor freed (FMI 2.0 forbids
-    any further call; pythonfmu would double-free).
+    Parameters set with ``start`` are applied before initialization. After an
+    error status the instance is freed without being terminated, after a fatal
+    status neither (FMI 2.0 forbids any further call).
     """
 
     def __init__(self, path, name="inst", start=None, t0=0.0, log=None, initialize=True):
@@ -54,7 +57,7 @@ class Instance:
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.log = log or FmuLog()
         self.name = name
-        self.fatal = False
+        self.fatal = self.errored = False
         self.fmu = _Guarded(FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                                       modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name), self)
         # pythonfmu delivers no message at all (not even errors) unless logging is on
@@ -82,10 +85,15 @@ class Instance:
     def get(self, names):
         return self.fmu.getReal(self.vr(names))
 
+    def error_message(self) -> str:
+        """The FMU's ``error_message`` output."""
+        return self.fmu.getString(self.vr(["error_message"]))[0].decode()
+
     def close(self):
         try:
             if not self.fatal:
-                self.fmu.terminate()
+                if not self.errored:
+                    self.fmu.terminate()
                 self.fmu.freeInstance()
         finally:
             shutil.rmtree(self.dir, ignore_errors=True)

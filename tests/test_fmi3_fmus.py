@@ -38,7 +38,7 @@ class Slave3:
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate(loggingOn=True, logMessage=lambda env, status, cat, msg: self.messages.append(
             (status, msg.decode())))
-        self.fatal = False
+        self.errored = False
 
     def init(self, values=None, t0=0.0):
         self.fmu.enterInitializationMode(startTime=t0)
@@ -53,9 +53,9 @@ class Slave3:
 
     def close(self):
         try:
-            if not self.fatal:
+            if not self.errored:             # after fmi3Error: freed, not terminated
                 self.fmu.terminate()
-                self.fmu.freeInstance()
+            self.fmu.freeInstance()
         finally:
             shutil.rmtree(self.dir, ignore_errors=True)
 
@@ -73,7 +73,7 @@ def test_every_fmi3_fmu_is_valid(fmus3):
 def test_fmi3_interface_is_the_fmi2_one(fmus3):
     """Same names, value references, causality, variability, units, start values, descriptions,
     output dependencies; FMI 3.0 types; the independent variable ``time`` last."""
-    types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
     for name, (p2, p3) in fmus3.items():
         md2, md3 = read_model_description(str(p2)), read_model_description(str(p3))
         v2, v3 = md2.modelVariables, md3.modelVariables
@@ -84,7 +84,8 @@ def test_fmi3_interface_is_the_fmi2_one(fmus3):
             assert types[a.type] == b.type, a.name
             assert (a.start is None) == (b.start is None), a.name
             if a.start is not None:
-                parse = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1", True)}[a.type]
+                parse = {"Real": float, "Integer": int, "Boolean": lambda s: s in ("true", "1", True),
+                         "String": str}[a.type]
                 assert parse(a.start) == parse(b.start), a.name
         t = v3[-1]
         assert (t.name, t.causality, t.type, t.valueReference) == ("time", "independent", "Float64", len(v2))
@@ -166,16 +167,17 @@ def test_controller_state_round_trip_is_bit_identical(fmus3):
         a.close(), b.close()
 
 
-def test_invalid_parameter_is_fatal_with_the_reason_logged(fmus3):
+def test_invalid_parameter_is_an_error_with_the_reason_logged(fmus3):
     s = Slave3(fmus3["PptcPlantExample1"][1], "bad")
     try:
         s.fmu.enterInitializationMode()
         s.fmu.setFloat64([s.vr["iota"]], [0.1])
         with pytest.raises(FMICallException) as exc:
             s.fmu.exitInitializationMode()
-        assert exc.value.status == 4
-        s.fatal = True
+        assert exc.value.status == 3
+        s.errored = True
         assert any(status == 3 and "iota must be > Lambda" in msg for status, msg in s.messages)
+        assert "iota must be > Lambda" in s.fmu.getString([s.vr["error_message"]])[0]
     finally:
         s.close()
 

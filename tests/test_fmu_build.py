@@ -43,7 +43,7 @@ def test_model_descriptions(built_fmus):
 
 def test_start_values_are_the_spec_defaults(built_fmus):
     md = read_model_description(str(built_fmus["PptcPlantExample1"]))
-    s = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+    s = {v.name: float(v.start) for v in md.modelVariables if v.start is not None and v.type != "String"}
     assert (s["hbar"], s["iota"], s["Lambda"], s["aleph0"]) == (1.0, 3.1635, 0.345, 0.0)
     assert (s["d1"], s["d2"], s["d3"]) == (0.7, 0.04, 0.1)
     for n in range(2, 9):   # every order has the same generic defaults

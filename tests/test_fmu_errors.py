@@ -7,7 +7,7 @@ from fmpy.fmi1 import FMICallException
 
 from fmu_harness import Instance, closed_loop, paper_design
 
-FATAL = 4
+ERROR = 3
 
 
 def _init_failure(path, start):
@@ -15,7 +15,7 @@ def _init_failure(path, start):
     try:
         with pytest.raises(FMICallException) as info:
             inst.initialize(start)
-        return info.value.status, [str(r) for r in inst.log.errors()]
+        return info.value.status, [str(r) for r in inst.log.errors()], inst.error_message()
     finally:
         inst.close()
 
@@ -40,12 +40,13 @@ def _init_failure(path, start):
     ("PptcControllerN2", {"yr_from_input": True, "yr_in": 0.3}, ["e1(0) = -0.3", "outside"]),
 ])
 def test_invalid_parameters_fail_at_initialization(built_fmus, fmu, start, words):
-    status, errors = _init_failure(built_fmus[fmu], start)
-    assert status == FATAL
+    status, errors, message = _init_failure(built_fmus[fmu], start)
+    assert status == ERROR
     assert errors, "the reason must be logged"
     text = " ".join(errors)
     for w in words:
-        assert w in text, (w, text)
+        assert w in text and w in message, (w, text, message)
+    assert message in text
 
 
 DISCARD = 2
@@ -89,15 +90,16 @@ def test_bound_violation_is_reported_with_time_and_values(built_fmus):
         assert info.value.status == DISCARD
         text = " ".join(map(str, c.log.errors()))
         assert "bound violated at t = 0.5 s" in text and "e1 = " in text and "x = [1.0, 0.0]" in text
-        # the instance is still valid: restore and carry on
+        assert c.error_message() in text and "bound violated at t = 0.5 s" in c.error_message()
+        # the instance is still valid: restore and carry on (the reason goes with the state)
         c.fmu.setFMUstate(saved)
         c.fmu.freeFMUstate(saved)
         c.set({"x1": rows[-1][1], "x2": rows[-1][2]})
-        assert c.fmu.getInteger(c.vr(["status"])) == [0]
+        assert c.fmu.getInteger(c.vr(["status"])) == [0] and c.error_message() == ""
 
 
 def test_errors_are_logged_at_error_level_with_the_instance(built_fmus):
-    status, errors = _init_failure(built_fmus["PptcControllerN3"], {"k3": 0.0})
+    status, errors, _ = _init_failure(built_fmus["PptcControllerN3"], {"k3": 0.0})
     assert errors[0].startswith("[error] bad: initialization refused: controller parameter k3")
 
 

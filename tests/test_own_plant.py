@@ -42,7 +42,7 @@ def test_plant_fmu_from_a_description_matches_the_model(plant4, tmp_path):
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(str(fmu))
     deps = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
-    assert deps == {"x1": [], "x2": [], "x3": [], "x4": [], "y": [], "aleph": ["v"]}
+    assert deps == {"x1": [], "x2": [], "x3": [], "x4": [], "y": [], "aleph": ["v"], "error_message": []}
     params = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
     assert float(params["a"]) == 1.5 and float(params["iota"]) == 3.0 and float(params["x1_0"]) == 0.01
     n_steps = 1500

@@ -184,11 +184,12 @@ def test_the_fmu_reports_a_controllability_loss_and_discards_the_step(tmp_path):
 def test_the_fmu_refuses_a_zero_gain_at_initialization(tmp_path):
     fmu = _build(tmp_path, {"name": "Kgain", "f": ["0", "-x2"], "g": ["k", "1"], "parameters": {"k": 1.0}})
     with Instance(fmu, "kgain", initialize=False) as plant:
-        with pytest.raises(FMICallException):
+        with pytest.raises(FMICallException) as info:
             plant.initialize({"k": 0.0})
-        assert plant.fatal
+        assert info.value.status == 3 and plant.errored
         errors = [r.message for r in plant.log.records if r.status >= 3]
         assert any("invalid parameter" in e and "g_1 = 0.0 at the start" in e for e in errors), errors
+        assert "g_1 = 0.0 at the start" in plant.error_message()
 
 
 def test_scenario_plants_with_gains_load():

@@ -240,9 +240,10 @@ def test_reference_fmu_valid_and_described(built_fmus):
     md = read_model_description(str(path))
     names = [v.name for v in sorted(md.modelVariables, key=lambda v: v.valueReference)]
     assert names == ["yr", "yr_raw", "yr_dot", "signal", "amplitude", "frequency", "phase", "offset", "step_time",
-                     "start_time", "slope", "wn", "zeta", "max_substep"]
+                     "start_time", "slope", "wn", "zeta", "max_substep", "error_message"]
     assert not [v for v in md.modelVariables if v.causality == "input"]
-    assert {u.variable.name: u.dependencies for u in md.outputs} == {"yr": [], "yr_raw": [], "yr_dot": []}
+    assert {u.variable.name: u.dependencies for u in md.outputs} == {"yr": [], "yr_raw": [], "yr_dot": [],
+                                                                     "error_message": []}
     units = {v.name: v.unit for v in md.modelVariables if v.type == "Real"}
     assert (units["frequency"], units["wn"], units["step_time"], units["yr_dot"]) == ("rad/s", "rad/s", "s", "1/s")
     assert all(v.description for v in md.modelVariables)
@@ -270,7 +271,8 @@ def test_reference_fmu_refuses_bad_parameters(built_fmus):
             with pytest.raises(Exception):
                 inst.initialize(start)
             messages = [r.message for r in inst.log.errors()]
-            assert inst.fatal and any(word in m for m in messages), (start, messages)
+            assert inst.errored and any(word in m for m in messages), (start, messages)
+            assert word in inst.error_message(), start
         finally:
             inst.close()
 
