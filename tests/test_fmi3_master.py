@@ -105,7 +105,7 @@ def test_invalid_parameter_in_fmi3_names_it(tmp_path, built_fmus, capsys):
     assert main(["run", str(scenario), "--stop", "0.1", "--set", "plant.iota=0.1", "--out", str(tmp_path / "r"),
                  "--quiet", "--no-figures"]) == 2
     err = capsys.readouterr().err
-    assert "fmi3ExitInitializationMode returned fatal" in err and "iota must be > Lambda" in err
+    assert "fmi3ExitInitializationMode returned error" in err and "iota must be > Lambda" in err
     assert len(err.strip().splitlines()) == 1
 
 

@@ -12,8 +12,8 @@ order); ``values[sim.slot("inst.var")]`` is the current value of a connected or
 recorded variable. The observer may return True to stop the run.
 
 Time is ``start + k * step`` from the integer step counter k. On any failure
-the instances are still terminated and freed (except after a fatal status, when
-FMI 2.0 forbids further calls) and their extracted folders removed, when the
+the instances are still terminated and freed (only freed after an error status,
+neither after a fatal one, as FMI 2.0 allows) and their extracted folders removed, when the
 ``with`` block is left.
 """
 

@@ -1,8 +1,10 @@
 """What an FMU instance is to the master, whatever its FMI version: :class:`FmuInstance`.
 
 The instance is extracted (:mod:`pptc.master.extraction`), instantiated with logging on (pythonfmu
-FMUs log nothing otherwise), called, and closed: terminated and freed, except after a fatal
-status, when FMI forbids any further call. :class:`pptc.master.instance2.Fmi2Instance` and
+FMUs log nothing otherwise; the reason of a failure is taken from the log, the project's FMUs also
+hold it in their ``error_message`` output), called, and closed: terminated and freed; only freed
+after an error status (FMI allows freeing, resetting and the get functions then, not terminating);
+neither after a fatal status, when FMI forbids any further call. :class:`pptc.master.instance2.Fmi2Instance` and
 :class:`pptc.master.instance3.Fmi3Instance` add the calls of their FMI version.
 """
 
@@ -16,9 +18,9 @@ from .fmilog import FmuLog
 from .modeldesc import load_model_description
 from .names import hint as closest_hint
 
-__all__ = ["FmuInstance", "DISCARD", "FATAL"]
+__all__ = ["FmuInstance", "DISCARD", "ERROR", "FATAL"]
 
-DISCARD, FATAL = 2, 4
+DISCARD, ERROR, FATAL = 2, 3, 4
 
 
 class FmuInstance:
@@ -34,6 +36,7 @@ class FmuInstance:
         self.md = model_description or load_model_description(self.path)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
+        self.errored = False        # a call returned error: free without terminating
         self.time = None
         self._instantiated = False
         self._log_mark = 0
@@ -52,6 +55,8 @@ class FmuInstance:
     def failed(self, function: str, status: int):
         if status >= FATAL:
             self.fatal = True
+        elif status == ERROR:
+            self.errored = True
         raise FmuCallError(self.name, function, status, self.time, [r.message for r in self.log.errors(self.name)])
 
     def _call(self, function: str, call):
@@ -112,12 +117,13 @@ class FmuInstance:
         extraction.release(self.dir, self._temporary)
 
     def close(self) -> list[str]:
-        """Terminate and free (not after a fatal status) and release the extracted folder.
-        Returns problems met, never raises."""
+        """Terminate (not after an error status) and free (neither after a fatal one), and release the
+        extracted folder. Returns problems met, never raises."""
         problems = []
         try:
             if self._instantiated and not self.fatal:
-                for fname, call in zip(self.CLEANUP, (self.fmu.terminate, self.fmu.freeInstance)):
+                calls = list(zip(self.CLEANUP, (self.fmu.terminate, self.fmu.freeInstance)))
+                for fname, call in calls[1:] if self.errored else calls:
                     try:
                         call()
                     except Exception as exc:  # noqa: BLE001 - cleanup goes on: free even if terminate failed

@@ -8,6 +8,7 @@ from pathlib import Path
 from ..build import BUILTIN_NAMES, build_builtin, build_description, fmu_folder
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
+from ..fmus.core import ERROR_MESSAGE
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
 from ..master.modeldesc import load_model_description, start_time_problem
 from ..master.names import hint
@@ -65,7 +66,8 @@ def _named_fmu(scenario: Scenario, inst) -> Path:
 
 def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
     """The recorded variables, and for each one not listed in ``output.record`` the scenario key
-    that asked for it (``analysis[0].e1`` ...), for error messages."""
+    that asked for it (``analysis[0].e1`` ...), for error messages. The default is every output but
+    the project's FMUs' ``error_message`` (its reason is the run's message in summary.json)."""
     origin = {}
     if scenario.record is not None:
         record = list(scenario.record)
@@ -73,7 +75,8 @@ def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
         record = []
         for inst in scenario.instances:
             md = load_model_description(paths[inst.name])
-            record += [f"{inst.name}.{v.name}" for v in md.modelVariables if v.causality == "output"]
+            record += [f"{inst.name}.{v.name}" for v in md.modelVariables
+                       if v.causality == "output" and (v.name, v.type) != (ERROR_MESSAGE, "String")]
     for i, loop in enumerate(scenario.analysis):
         for key, value in loop.signals.items():
             names = value if isinstance(value, list) else [value]
