@@ -205,3 +205,27 @@ def test_error_message_is_the_last_variable(fmus):
         assert (last.name, last.type, last.causality, last.variability, last.initial, last.start) == \
                (ERROR_MESSAGE, "String", "output", "discrete", "exact", ""), (name, fmi)
         assert last.valueReference == len(variables) - (1 if fmi == 2 else 2)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_master_frees_a_refused_instance_without_terminating_it(fmus, fmi):
+    """After fmi2Error (fmi3Error) the master's instance frees, as FMI allows, and does not terminate."""
+    from pptc.errors import FmuCallError
+    from pptc.master import FmuLog
+    from pptc.master.instances import Fmi2Instance, Fmi3Instance
+
+    inst = (Fmi2Instance if fmi == 2 else Fmi3Instance)("plant", fmus["PptcPlantExample1", fmi], FmuLog())
+    calls = []
+    for name in ("terminate", "freeInstance"):
+        real = getattr(inst.fmu, name)
+        setattr(inst.fmu, name, lambda real=real, name=name: (calls.append(name), real())[1])
+    inst.setup(0.0, 1.0)
+    inst.enter_initialization()
+    inst.set_values({"iota": 0.2})
+    with pytest.raises(FmuCallError) as info:
+        inst.exit_initialization()
+    assert info.value.status == ERROR and "iota must be > Lambda" in info.value.reason
+    assert inst.errored and not inst.fatal
+    (acc,) = inst.access("get", [ERROR_MESSAGE])
+    assert acc.get() == [info.value.reason]
+    assert inst.close() == [] and calls == ["freeInstance"]
