@@ -27,7 +27,8 @@ def fmus3(built_fmus):
 
 
 class Slave3:
-    """An FMU3Slave with its messages captured (the project's FMUs log nothing with logging off)."""
+    """An FMU3Slave with its messages captured (logging on; pythonfmu3 passes the errors even with it off,
+    tests/test_error_message.py)."""
 
     def __init__(self, path, name="inst"):
         self.md = read_model_description(str(path))
