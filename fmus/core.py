@@ -25,8 +25,9 @@ Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4, measured in ``tests/test_f
   non-finite state) is logged and makes ``do_step`` return False, which both
   wrappers report as discard (fmi2Discard, fmi3Discard): the instance stays valid,
   can be read, restored to a saved state, terminated and freed.
-- pythonfmu delivers log messages only when the importer instantiates with logging on;
-  with logging off even errors are dropped (``error_message`` is not).
+- pythonfmu (FMI 2.0) delivers log messages only when the importer instantiates with logging on,
+  with logging off even errors are dropped (pythonfmu3 delivers them either way); ``error_message``
+  holds the reason either way.
 
 An adapter (a model class of :mod:`pptc.fmus.plant_fmu`, :mod:`pptc.fmus.controller_fmu`,
 :mod:`pptc.fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`pptc.fmus.fmi2_script`,

@@ -56,7 +56,7 @@ def test_units_are_in_the_model_description(tmp_path, fmi):
     fmu = tmp_path / "ArmPlantLimited.fmu"          # --out names the folder, FMI 3.0 too
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(str(fmu))
-    got = {v.name: v.unit for v in md.modelVariables if v.name != "time"}
+    got = {v.name: v.unit for v in md.modelVariables if v.name not in ("time", "error_message")}
     assert got == WANT
     assert {u.name for u in md.unitDefinitions} == set(WANT.values())
     with zipfile.ZipFile(fmu) as z:
@@ -70,12 +70,12 @@ def test_inspect_shows_the_units(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PPTC_FMU_DIR", str(tmp_path))
     assert main(["inspect", str(ARM), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert {v["name"]: v["unit"] for v in info["variables"]} == WANT
+    assert {v["name"]: v["unit"] for v in info["variables"] if v["name"] != "error_message"} == WANT
     assert main(["inspect", str(ARM), "--causality", "output"]) == 0
     table = capsys.readouterr().out
     lines = table.splitlines()
     rule = next(i for i, line in enumerate(lines) if line and set(line) == {"-"})
     header, rows = lines[rule - 1], lines[rule + 1:-1]
     at = header.index(" unit ") + 1
-    units = {row.split()[0]: row[at:].split()[0] for row in rows}
+    units = {row.split()[0]: row[at:].split()[0] for row in rows if not row.startswith("error_message ")}   # no unit
     assert units == {"x1": "rad", "x2": "rad/s", "y": "rad", "aleph": "N.m", "v_applied": "N.m"}

@@ -126,9 +126,10 @@ def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str = "scen
         with open(csv_file) as f:
             rows = list(csv.reader(f))
         header = [h.strip() for h in rows[0]]
-        data = np.array(rows[1:], dtype=float)
-        return {"t": data[:, header.index("time")], "x1": data[:, header.index("plant::x1[REAL]")],
-                "e1": data[:, header.index("controller::e1[REAL]")], "wall_s": wall}
+        # only the columns wanted: ecos writes every variable, the String error_message outputs too
+        cols = [header.index(name) for name in ("time", "plant::x1[REAL]", "controller::e1[REAL]")]
+        data = np.array([[row[i] for i in cols] for row in rows[1:]], dtype=float)
+        return {"t": data[:, 0], "x1": data[:, 1], "e1": data[:, 2], "wall_s": wall}
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
