@@ -186,7 +186,7 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
     monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
     monkeypatch.setattr("pptc.runner.execute.Observer", _GeneralObserver)                     # the connections checked on their own
-    monkeypatch.setattr("pptc.runner.execute.ResultsWriter", lambda out, names, numeric, keep: ResultsWriter(out, names, False, keep))
+    monkeypatch.setattr("pptc.runner.execute.ResultsWriter", lambda out, names, numeric, keep, ring=None: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
     assert (tmp_path / "fast" / "results.csv").read_bytes() == (tmp_path / "plain" / "results.csv").read_bytes()
     assert fast.summary["loops"] == plain.summary["loops"]
