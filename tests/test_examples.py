@@ -10,7 +10,9 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 CASES = {"fmpy_simulate_ssp": ("fmpy_ssp.csv", "plant.x1", 1000), "libcosim_run": ("libcosim.csv", "controller.e1", 1000),
-         "ecospy_run": ("ecospy.csv", "controller.e1", 1000), "container_run": ("container.csv", "controller.e1", 1001)}
+         "ecospy_run": ("ecospy.csv", "controller.e1", 1000), "container_run": ("container.csv", "controller.e1", 1001),
+         "fmuloader_run": ("fmuloader.csv", "controller.e1", 1001),
+         "fmugym_run": ("fmugym.csv", "controller.e1", 2002)}     # two episodes
 
 
 @pytest.mark.parametrize("script", sorted(CASES))
