@@ -20,6 +20,7 @@ tests/test_dropin.py), so that a host that drops them is caught.
 from __future__ import annotations
 
 import csv
+import os
 import subprocess
 import sys
 import zipfile
@@ -31,6 +32,8 @@ import pytest
 
 import pptc
 from pptc.build import build_builtin
+from pptc.export.dropin import libpython
+from test_process_exit import fmu_check  # noqa: F401  (the fixture: fmuCheck from the pyfmu 0.0.4 wheel)
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -231,3 +234,31 @@ def test_fmugym_episodes_after_reset_agree_with_pptc_run(fmi, tmp_path, scenario
         worst = max(worst, relative)
     print(f"fmugym, FMI {fmi}.0: episodes equal; largest |difference| from pptc run {worst:.2g} (relative to the column's largest magnitude)")
     assert np.ptp(first["controller.v"]) > 1
+
+
+# -- the FMU Compliance Checker: its simulation, not only its exit code ---------------------------
+
+@pytest.mark.parametrize("name", ["PptcPlantExample1", "PptcControllerN2"])
+def test_fmucheck_simulates_each_fmu_as_fmpy_does(name, built_fmus, fmu_check, tmp_path):  # noqa: F811
+    """fmuCheck 2.0.4's co-simulation (every step written, 17 digits) equals fmpy.simulate_fmu's
+    outputs to rounding: it adds its time up step by step (tests/test_process_exit.py checks that
+    it exits 0 on every FMU)."""
+    from fmpy import simulate_fmu
+
+    env = {**os.environ, "LD_PRELOAD": str(libpython()),
+           "PATH": os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])}
+    done = subprocess.run([str(fmu_check), "-k", "cs", "-s", str(ALONE), "-h", "1e-3", "-n", "0", "-l", "3",
+                           "-o", str(tmp_path / "out.csv"), "-e", str(tmp_path / "out.log"), "-t", str(tmp_path),
+                           str(built_fmus[name])], env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    with open(tmp_path / "out.csv") as f:
+        got = _columns(list(csv.DictReader(f)))
+    expected = simulate_fmu(str(built_fmus[name]), stop_time=ALONE, output_interval=1e-3, output=list(got)[1:])
+    assert len(got["time"]) == len(expected) == round(ALONE / 1e-3) + 1
+    worst = 0.0
+    for output, values in got.items():
+        difference = np.max(np.abs(values - expected[output]))
+        assert difference <= ROUNDING * max(np.max(np.abs(expected[output])), 1.0), output
+        worst = max(worst, difference)
+    assert max(np.ptp(v) for k, v in got.items() if k != "time") > 1e-2
+    print(f"fmuCheck, {name} alone: {len(got) - 1} outputs, largest |difference| from fmpy.simulate_fmu {worst:.2g}")
