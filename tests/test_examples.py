@@ -12,11 +12,15 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 CASES = {"fmpy_simulate_ssp": ("fmpy_ssp.csv", "plant.x1", 1000), "libcosim_run": ("libcosim.csv", "controller.e1", 1000),
          "ecospy_run": ("ecospy.csv", "controller.e1", 1000), "container_run": ("container.csv", "controller.e1", 1001),
          "fmuloader_run": ("fmuloader.csv", "controller.e1", 1001),
-         "fmugym_run": ("fmugym.csv", "controller.e1", 2002)}     # two episodes
+         "fmugym_run": ("fmugym.csv", "controller.e1", 2002),     # two episodes
+         "mosaik_fmi_run": ("mosaik_fmi.csv", "controller.e1", 1000)}
+NEEDS = {"mosaik_fmi_run": "fmipp"}     # FMI++: built from source, not installed by the test extra (docs/interop.md)
 
 
 @pytest.mark.parametrize("script", sorted(CASES))
 def test_example_runs_as_written(script, tmp_path, built_fmus):
+    if script in NEEDS:
+        pytest.importorskip(NEEDS[script], reason=f"{script} needs {NEEDS[script]}, which is not installed")
     done = subprocess.run([sys.executable, str(EXAMPLES / f"{script}.py"), "1"], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]

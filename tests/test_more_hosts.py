@@ -236,6 +236,30 @@ def test_fmugym_episodes_after_reset_agree_with_pptc_run(fmi, tmp_path, scenario
     assert np.ptp(first["controller.v"]) > 1
 
 
+# -- mosaik-fmi: each FMU a mosaik simulator, through FMI++ ---------------------------------------
+
+def test_mosaik_fmi_closed_loop_agrees_with_pptc_run_jacobi(tmp_path, scenario, built_fmus):
+    """Both connections time-shifted: Jacobi. The rows from t_1 on equal ``pptc run --order jacobi``
+    to rounding (FMI++ passes its own time, added up, to fmi2DoStep). FMI 2.0 only."""
+    try:
+        import fmipp  # noqa: F401
+    except ImportError:
+        pytest.skip("mosaik-fmi needs FMI++ (fmipp), which builds from source with swig, Boost and a change to "
+                    "its setup.py: docs/interop.md, More hosts; not installed here")
+    rows = _example("mosaik_fmi_run", tmp_path, "--scenario", scenario[2])
+    got = _columns(rows)
+    jacobi = pptc.run(scenario[2], stop=STOP, order="jacobi")
+    assert len(got["time"]) == len(jacobi.time) - 1 == round(STOP / 1e-3)
+    worst = 0.0
+    for name, values in got.items():
+        expected = (jacobi.time if name == "time" else jacobi[name])[1:]
+        relative = np.max(np.abs(values - expected)) / np.max(np.abs(expected))
+        assert relative <= ROUNDING, name
+        worst = max(worst, relative)
+    assert np.ptp(got["controller.v"]) > 1
+    print(f"mosaik-fmi: largest |difference| from pptc run --order jacobi {worst:.2g} "
+          "(relative to the column's largest magnitude)")
+
 # -- the FMU Compliance Checker: its simulation, not only its exit code ---------------------------
 
 @pytest.mark.parametrize("name", ["PptcPlantExample1", "PptcControllerN2"])
