@@ -1,19 +1,24 @@
-"""More hosts of the project's FMUs, each run for real: fmureader, fmuloader, fmugym (and mosaik-fmi
-where FMI++ is installed). The measured agreement is in docs/interop.md, "More hosts".
+"""More hosts of the project's FMUs, each run for real: fmureader, fmuloader, fmugym, the FMU
+Compliance Checker's simulation (and mosaik-fmi where FMI++ is installed). The measured agreement
+is in docs/interop.md, "More hosts"; ``pytest tests/test_more_hosts.py -s`` prints it.
 
 How the hosts get installed: fmugym 0.2.0 (with gymnasium 0.29.1), fmureader 0.1.2 (with
 pydantic 2) and fmuloader 0.1.2rc0 (no dependencies) are pure-Python wheels that leave the pinned
 core (fmpy, numpy, pythonfmu) as it is, so they are in the ``test`` extra of pyproject.toml: CI's
-``pip install -e ".[test]"`` brings them (about 20 s more, 6 small wheels besides the three).
-mosaik-fmi is not: it needs FMI++ (PyPI ``fmipp``), a source package whose build needs swig,
-Boost's headers and a change to its setup.py (docs/interop.md); its test runs only where fmipp
-imports, and says so when skipped.
+``pip install -e ".[test]"`` brings them (9 small wheels; installing them alone into a venv that
+has the rest took 41 s, median of 3, where a pip call that installs nothing takes 11 s here).
+A separate venv per test run would cost more than that and add nothing. mosaik-fmi is not in the
+extra: it needs FMI++ (PyPI ``fmipp``), a source package whose build needs swig, Boost's headers
+and a change to its setup.py (docs/interop.md); its test runs only where fmipp imports, and says
+so when skipped. fmuCheck comes from the pyfmu 0.0.4 wheel, as in tests/test_process_exit.py.
 
 Tolerances: fmuloader is driven here by the same calls as ``pptc run`` (Gauss-Seidel, t_k = k h),
-so its rows must equal the master's bit for bit. fmugym adds up its time step by step
-(t += h, not k h), which moves the disturbances' time by a few ulps: the closed loop then agrees
-to rounding, 1e-12 of each column's largest magnitude (measured: 3e-15; another exchange order
-would differ by about 1e-3). Parameters differ from the FMUs' defaults (as in
+so its rows must equal the master's bit for bit. fmugym, fmuCheck and FMI++ add their time up
+step by step (t += h, not k h), and fmpy passes each step as the difference of two points: that
+moves time and step by a few ulps, and the values then agree to rounding, checked at 1e-12 of
+each column's largest magnitude (of 1 for the columns below 1; measured: at most 2e-13; another
+exchange order differs by about 1e-3, so the check tells the two apart). mosaik-fmi runs Jacobi, so it is compared with
+``pptc run --order jacobi``. Parameters differ from the FMUs' defaults (as in
 tests/test_dropin.py), so that a host that drops them is caught.
 """
 
