@@ -2,8 +2,10 @@
 scenario's parameters per instance."""
 
 import argparse
+import tomllib
+from pathlib import Path
 
-from _common import SCENARIO, scenario_parameters
+from _common import SCENARIO
 
 
 def arguments(doc: str, fmi: bool = False) -> argparse.Namespace:
@@ -20,8 +22,5 @@ def arguments(doc: str, fmi: bool = False) -> argparse.Namespace:
 
 def instance_parameters(path) -> dict:
     """``{instance: {parameter: value}}`` of every parameter the scenario at ``path`` sets."""
-    out: dict = {}
-    for qualified, value in scenario_parameters(path).items():
-        instance, name = qualified.split(".", 1)
-        out.setdefault(instance, {})[name] = value
-    return out
+    data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    return {instance: dict(spec.get("parameters", {})) for instance, spec in data["instances"].items()}
