@@ -58,12 +58,13 @@ def _code_defaults(fmu) -> dict:
     """{name: value} of every variable with a start attribute, as the instantiated FMU returns it
     with nothing set (what a host that applies nothing runs with)."""
     with Instance(fmu, "defaults", initialize=False) as inst:
-        get = {"Real": inst.fmu.getReal, "Integer": inst.fmu.getInteger, "Boolean": inst.fmu.getBoolean}
+        get = {"Real": inst.fmu.getReal, "Integer": inst.fmu.getInteger, "Boolean": inst.fmu.getBoolean,
+               "String": lambda vrs: [s.decode("utf-8") for s in inst.fmu.getString(vrs)]}
         return {v.name: get[v.type]([v.valueReference])[0] for v in inst.md.modelVariables if v.start is not None}
 
 
 def _xml_starts(fmu) -> dict:
-    convert = {"Real": float, "Integer": int, "Boolean": lambda s: s == "true"}
+    convert = {"Real": float, "Integer": int, "Boolean": lambda s: s == "true", "String": str}
     return {v.name: convert[v.type](v.start) for v in read_model_description(str(fmu)).modelVariables
             if v.start is not None}
 
