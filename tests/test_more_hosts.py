@@ -77,12 +77,18 @@ def _example(name, tmp_path, *args):
 
 
 def _columns(rows):
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "episode"}
+    """The numeric columns; a String output (:data:`TEXT_OUTPUTS`) must be empty in every row."""
+    for k in TEXT_OUTPUTS:
+        assert all(r[k] == "" for r in rows) if k in rows[0] else True, k
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "episode" and k not in TEXT_OUTPUTS}
 
 
 # -- fmureader: the model description as the FMU declares it ------------------------------------
 
-FMI3_TYPES = {"Float64": float, "Float32": float, "Int32": int, "Int64": int, "UInt64": int, "Boolean": bool}
+FMI3_TYPES = {"Float64": float, "Float32": float, "Int32": int, "Int64": int, "UInt64": int, "Boolean": bool,
+              "String": str}
+TEXT_OUTPUTS = ("error_message",)
+"""The FMUs' String outputs: in a host's CSV, not numbers ("" while all is well)."""
 
 
 def _start(kind, text):
@@ -106,6 +112,8 @@ def _declared(fmu: Path) -> tuple[dict, dict]:
             start, default_variability = _start(kind, typed.get("start")), "continuous"
         else:
             kind = FMI3_TYPES[v.tag]
+            # an FMI 3.0 String's start is a <Start value=...> element, not an attribute: fmureader
+            # 0.1.2 reads none (its start is None), so only the attribute is compared
             start = _start(kind, v.get("start"))
             default_variability = "continuous" if kind is float else "discrete"
         variables[v.get("name")] = (int(v.get("valueReference")), v.get("causality", "local"),
