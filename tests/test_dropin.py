@@ -249,3 +249,25 @@ def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi,
         assert np.array_equal(res[col], ref[:len(res)]), col          # to the bit
     assert len(res) >= len(rows) - 1
     assert 1e-5 < np.max(np.abs(res["controller.e1"] - jacobi["controller.e1"][:len(res)])) < 1e-2
+    _debug_logging_is_answered(target, tmp_path / "unzipped")
+
+
+def _debug_logging_is_answered(container, unzipped):
+    """fmi2SetDebugLogging, which fmpy's container binary answered with fmi2Error (FMI++ stops
+    there), returns fmi2OK before and after initialization (fmpy raises on any other status)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(container))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(container), str(unzipped)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+    fmu.instantiate(loggingOn=False)
+    try:
+        fmu.setDebugLogging(True, [])
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.setDebugLogging(False, [])
+        fmu.terminate()
+    finally:
+        fmu.freeInstance()

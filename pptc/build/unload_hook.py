@@ -21,37 +21,46 @@ from pathlib import Path
 
 from ..errors import BuildError
 
-__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries"]
+__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries", "symbol_offset"]
 
 _UNLOAD_HOOK = b"_ZN12_GLOBAL__N_115onLibraryUnloadEv\0"      # (anonymous namespace)::onLibraryUnload()
 _ENDBR64 = b"\xf3\x0f\x1e\xfa"
+
+
+def symbol_offset(lib: bytes, name: bytes) -> int | None:
+    """File offset of the function ``name`` (bytes, no NUL) in ``lib``, an x86-64 ELF shared
+    library, found in its symbol table or, for a stripped library, its dynamic one; None if absent
+    or not such a library."""
+    if lib[:6] != b"\x7fELF\x02\x01":         # 64-bit little-endian ELF
+        return None
+    wanted = name + b"\0"
+    (shoff,), (shentsize, shnum) = struct.unpack_from("<Q", lib, 0x28), struct.unpack_from("<HH", lib, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", lib, shoff + i * shentsize) for i in range(shnum)]
+    for _, kind, _, _, offset, size, link, _, _, entsize in sections:
+        if kind not in (2, 11):                 # SHT_SYMTAB, SHT_DYNSYM
+            continue
+        strings = sections[link][4]
+        for entry in range(offset, offset + size, entsize):
+            at_name, _, _, shndx, value, _ = struct.unpack_from("<IBBHQQ", lib, entry)
+            if 0 < shndx < len(sections) and lib[strings + at_name:strings + at_name + len(wanted)] == wanted:
+                return value - sections[shndx][3] + sections[shndx][4]        # address -> file offset
+    return None
 
 
 def without_unload_hook(lib: bytes) -> bytes:
     """``lib``, an x86-64 ELF shared library, with pythonfmu's onLibraryUnload made a bare ``ret``
     (its body is a tail call ``[endbr64] jmp finalizePythonInterpreter``); ``lib`` itself if it has
     no such function."""
-    if lib[:6] != b"\x7fELF\x02\x01":         # 64-bit little-endian ELF
+    at = symbol_offset(lib, _UNLOAD_HOOK[:-1])
+    if at is None:
         return lib
-    (shoff,), (shentsize, shnum) = struct.unpack_from("<Q", lib, 0x28), struct.unpack_from("<HH", lib, 0x3A)
-    sections = [struct.unpack_from("<IIQQQQIIQQ", lib, shoff + i * shentsize) for i in range(shnum)]
-    for _, kind, _, _, offset, size, link, _, _, entsize in sections:
-        if kind != 2:                           # SHT_SYMTAB
-            continue
-        strings = sections[link][4]
-        for entry in range(offset, offset + size, entsize):
-            name, _, _, shndx, value, _ = struct.unpack_from("<IBBHQQ", lib, entry)
-            if lib[strings + name:strings + name + len(_UNLOAD_HOOK)] != _UNLOAD_HOOK:
-                continue
-            at = value - sections[shndx][3] + sections[shndx][4]        # address -> file offset
-            at += len(_ENDBR64) if lib[at:at + len(_ENDBR64)] == _ENDBR64 else 0
-            if lib[at] == 0xC3:
-                return lib
-            if lib[at] != 0xE9:                 # jmp rel32
-                raise BuildError("pythonfmu's onLibraryUnload is not the tail call this build knows how to disable "
-                                 "(a pythonfmu release other than the tested ones?)")
-            return lib[:at] + b"\xc3" + lib[at + 1:]
-    return lib
+    at += len(_ENDBR64) if lib[at:at + len(_ENDBR64)] == _ENDBR64 else 0
+    if lib[at] == 0xC3:
+        return lib
+    if lib[at] != 0xE9:                 # jmp rel32
+        raise BuildError("pythonfmu's onLibraryUnload is not the tail call this build knows how to disable "
+                         "(a pythonfmu release other than the tested ones?)")
+    return lib[:at] + b"\xc3" + lib[at + 1:]
 
 
 def disable_unload_hook(fmu: Path) -> None:

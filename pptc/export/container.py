@@ -96,15 +96,19 @@ def _write_container(scenario: Scenario, paths: dict, target: Path) -> Path:
 
 
 def _finish_archive(fmu: Path) -> None:
-    """Two repairs of fmpy 0.3.32's container archive, rewritten in place.
+    """Three repairs of fmpy 0.3.32's container archive, rewritten in place.
 
     - It writes FMI 2 type names ("Real") for connections into container.json, which its container
       binary rejects (it expects "Float64", "Int32"): rewritten.
     - It zips the folder into an archive inside that same folder, so the archive holds a stray,
       truncated copy of itself (``Container.zip``, no central directory): left out.
+    - Its binary answers fmi2SetDebugLogging with fmi2Error: made to answer fmi2OK
+      (:mod:`pptc.export.container_logging`).
     """
     import json
     import zipfile
+
+    from .container_logging import with_debug_logging_answered
 
     with zipfile.ZipFile(fmu) as z:
         items = {i: z.read(i.filename) for i in z.infolist() if i.filename != "Container.zip"}
@@ -115,6 +119,8 @@ def _finish_archive(fmu: Path) -> None:
             for c in config["connections"]:
                 c["variableType"] = names.get(c["variableType"], c["variableType"])
             items[info] = json.dumps(config, indent=1).encode()
+        elif info.filename.startswith("binaries/") and info.filename.endswith(".so"):
+            items[info] = with_debug_logging_answered(items[info])
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         for info, data in items.items():
             z.writestr(info, data)
