@@ -13,8 +13,9 @@ CASES = {"fmpy_simulate_ssp": ("fmpy_ssp.csv", "plant.x1", 1000), "libcosim_run"
          "ecospy_run": ("ecospy.csv", "controller.e1", 1000), "container_run": ("container.csv", "controller.e1", 1001),
          "fmuloader_run": ("fmuloader.csv", "controller.e1", 1001),
          "fmugym_run": ("fmugym.csv", "controller.e1", 2002),     # two episodes
-         "mosaik_fmi_run": ("mosaik_fmi.csv", "controller.e1", 1000)}
-NEEDS = {"mosaik_fmi_run": "fmipp"}     # FMI++: built from source, not installed by the test extra (docs/interop.md)
+         "mosaik_fmi_run": ("mosaik_fmi.csv", "controller.e1", 1000),
+         "fmipp_container_run": ("fmipp_container.csv", "controller.e1", 1001)}
+NEEDS = {"mosaik_fmi_run": "fmipp", "fmipp_container_run": "fmipp"}     # FMI++: built from source, not installed by the test extra (docs/interop.md)
 
 
 @pytest.mark.parametrize("script", sorted(CASES))
