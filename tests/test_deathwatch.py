@@ -110,3 +110,27 @@ def test_a_run_that_ends_itself_leaves_the_watcher_nothing_to_do(tmp_path, built
     assert outcome.status == "ok"
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert s["status"] == "ok" and "process_died" not in s and s["rows"] == 51
+
+
+def test_the_watcher_reads_the_ring_header_as_the_ring_writes_it():
+    """The watcher script checks the ring's state without importing pptc.results (numpy): its two
+    constants are the ring's."""
+    from pptc.results import ring
+    from pptc.runner import watcher
+
+    assert (ring.H_MAGIC, ring.H_STATE) == (0, 1)
+    assert watcher.MAGIC == ring.MAGIC and watcher.RUNNING_STATE == ring.RUNNING
+
+
+def test_the_watcher_script_starts_on_the_standard_library_alone():
+    """Started as a file with -P it imports no pptc module until a run has died (a normal run's end
+    does not wait for numpy's import)."""
+    import subprocess
+    import sys
+
+    from pptc.runner.deathwatch import WATCHER
+
+    code = (f"import runpy, sys; sys.argv = ['w']; g = runpy.run_path({str(WATCHER)!r}); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pptc', 'numpy', 'fmpy')))")
+    done = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr

@@ -33,7 +33,10 @@ from ..master.calls import FUNCTIONS, STRIDE
 from ..results.ring import RowRing, row_format
 from .outdir import lock_descriptor
 
-__all__ = ["DeathWatch"]
+__all__ = ["DeathWatch", "WATCHER"]
+
+WATCHER = Path(__file__).with_name("watcher.py")
+"""The watcher's script (run as a file: :mod:`pptc.runner.watcher` says why)."""
 
 
 class DeathWatch:
@@ -69,8 +72,8 @@ class DeathWatch:
         read, write = os.pipe()
         keep = (read, self.ring.fd) + ((self._lock,) if self._lock is not None else ())
         try:
-            self.process = subprocess.Popen([sys.executable, "-P", "-m", "pptc.runner.watcher", str(read),
-                                             str(self.ring.fd)], pass_fds=keep,
+            self.process = subprocess.Popen([sys.executable, "-P", str(WATCHER), str(read), str(self.ring.fd)],
+                                            pass_fds=keep,
                                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                             start_new_session=True, close_fds=True)
             self._pipe = write

@@ -1,11 +1,16 @@
-"""The watcher process of a ``pptc run`` (:mod:`pptc.runner.deathwatch`): ``python -m
-pptc.runner.watcher PIPE_FD RING_FD``.
+"""The watcher process of a ``pptc run`` (:mod:`pptc.runner.deathwatch`): ``python -P
+.../pptc/runner/watcher.py PIPE_FD RING_FD``.
 
 It blocks reading the pipe until the run's process has ended (the read returns nothing), then
 reads the ring (:func:`pptc.results.ring.read_ring`). If the run wrote its summary.json itself,
 it ends. Otherwise the run's process died: the rows results.csv is missing are appended (the file
 is first cut back to its last complete row on record), summary.json is written with status
-``error``, and one line goes to stderr. It imports nothing heavy until it has to.
+``error``, and one line goes to stderr.
+
+It is started as a script, not with ``-m``: ``python -m pptc.runner.watcher`` would import the
+``pptc.runner`` package first (the master, fmpy, numpy: 0.9 s of CPU measured), next to the run
+it watches; as a script it imports only the standard library until a run has died (then
+``pptc.results``, absolutely: the script's folder is not on ``sys.path`` with ``-P``).
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ __all__ = ["main", "finish_dead_run"]
 def _append_rows(path: str, good_bytes: int, rows: list) -> int:
     """Cut results.csv back to ``good_bytes`` if it is longer, then append ``rows``; returns the number
     of rows appended (0 when the file cannot be opened: not through a link, never created anew)."""
-    from ..results.rowformat import format_rows
+    from pptc.results.rowformat import format_rows
 
     try:
         fd = os.open(path, os.O_WRONLY | os.O_NOFOLLOW)
@@ -74,7 +79,7 @@ def _where(ring: dict) -> tuple[str | None, str | None, float]:
 def finish_dead_run(ring: dict) -> str:
     """results.csv completed and summary.json written for a run whose process died; returns the line
     to print."""
-    from ..results.summary import write_json_atomic
+    from pptc.results.summary import write_json_atomic
 
     meta = ring["meta"]
     appended = _append_rows(meta["results"], ring["good_bytes"], ring["rows"])
@@ -97,6 +102,23 @@ def finish_dead_run(ring: dict) -> str:
     return f"pptc run {s['scenario']}: error: {message}; summary in {meta['out_dir']}/summary.json"
 
 
+def _still_running(ring_fd: int) -> bool:
+    """Is the ring's state still "running" (its magic and state slots, read without importing
+    :mod:`pptc.results`, whose package imports numpy: a normal run's end is not to wait for that)?"""
+    import struct
+
+    try:
+        magic, state = struct.unpack("=qq", os.pread(ring_fd, 16, 0))
+    except (OSError, struct.error):
+        return False
+    return magic == MAGIC and state == RUNNING_STATE
+
+
+MAGIC, RUNNING_STATE = 0x70707463_72696E67, 0
+"""The ring's first two header slots as :mod:`pptc.results.ring` writes them (tests/test_deathwatch.py
+checks that they agree)."""
+
+
 def main(argv: list[str]) -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)        # a Ctrl-C is the run's, not this process's
     pipe_fd, ring_fd = int(argv[0]), int(argv[1])
@@ -105,7 +127,9 @@ def main(argv: list[str]) -> int:
             pass
     except OSError:
         pass
-    from ..results.ring import RUNNING, read_ring
+    if not _still_running(ring_fd):
+        return 0
+    from pptc.results.ring import RUNNING, read_ring
 
     ring = read_ring(ring_fd)
     if ring is None or ring["state"] != RUNNING:
