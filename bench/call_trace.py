@@ -53,7 +53,7 @@ def _loop_cpu(scenario, out: Path, watch: bool) -> float:
 
 
 def _store_ns() -> dict:
-    from pptc.results.ring import RowRing, row_format
+    from pptc.results.ring import H_ADDED, RING_ROWS, RowRing, row_format
 
     fd = os.memfd_create("bench", 0)
     os.ftruncate(fd, 4096)
@@ -62,8 +62,11 @@ def _store_ns() -> dict:
     shared, plain = base.cast("q")[2:4], [0, 0]
     ring = RowRing(row_format(["Real"] * 12), {"results": "", "start": 0.0, "step": 1e-3, "instances": []})
     row = tuple(float(i) for i in range(13))
+    pack_into, buffer, at, size, header = ring.putter()
+    packed = (f"pack_into(buffer, at + (7 % {RING_ROWS}) * size, *row); header[{H_ADDED}] = 8",  # ResultsWriter.add
+              {"pack_into": pack_into, "buffer": buffer, "at": at, "size": size, "header": header, "row": row})
     spaces = {"list store": ("t[0] = 5", {"t": plain}), "shared store": ("t[0] = 5", {"t": shared}),
-              "row packed (13 values)": ("put(7, row)", {"put": ring.put, "row": row})}
+              "row packed (13 values)": packed}
     out = {name: min(timeit.repeat(stmt, globals=g, number=200_000, repeat=7)) / 200_000 * 1e9
            for name, (stmt, g) in spaces.items()}
     ring.close()

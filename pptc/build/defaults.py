@@ -30,13 +30,13 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..errors import BuildError, InputError
 from .builder import build_fmu, source_hash
 from .identity import PACKAGES, read_variant
+from .unload_hook import rewrite_members
 from .variants import FmuVariant, adapter_file
 
 __all__ = ["built_variant", "with_defaults", "build_with_defaults", "exact_starts"]
@@ -109,23 +109,17 @@ def exact_starts(fmu: Path, values: dict) -> bool:
     """Write the ``start`` of each Real (FMI 3.0: Float64) variable named in ``values`` again, as
     ``repr`` of its value, where pythonfmu's 16 digits do not give that value back; the FMU is
     rewritten only then. Returns whether it was."""
-    with zipfile.ZipFile(fmu) as z:
-        members = [(info, z.read(info)) for info in z.infolist()]
-    index = next(i for i, (info, _) in enumerate(members) if info.filename == "modelDescription.xml")
-    root = ET.fromstring(members[index][1])
-    changed = False
-    for node in root.iter():
-        value = values.get(node.get("name"))
-        holder = node if node.tag == "Float64" else node.find("Real")
-        if isinstance(value, float) and holder is not None and holder.get("start") is not None \
-                and float(holder.get("start")) != value:
-            holder.set("start", repr(value))
-            changed = True
-    if changed:
-        members[index] = (members[index][0], ET.tostring(root, encoding="utf-8", xml_declaration=True))
-        rewritten = fmu.with_name(fmu.name + ".rewrite")
-        with zipfile.ZipFile(rewritten, "w") as z:
-            for info, data in members:
-                z.writestr(info, data)
-        rewritten.replace(fmu)
-    return changed
+
+    def exact(name: str, data: bytes) -> bytes:
+        if name != "modelDescription.xml":
+            return data
+        root, changed = ET.fromstring(data), False
+        for node in root.iter():
+            value = values.get(node.get("name"))
+            holder = node if node.tag == "Float64" else node.find("Real")
+            if isinstance(value, float) and holder is not None and holder.get("start") is not None \
+                    and float(holder.get("start")) != value:
+                holder.set("start", repr(value))
+                changed = True
+        return ET.tostring(root, encoding="utf-8", xml_declaration=True) if changed else data
+    return rewrite_members(fmu, exact)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..errors import BuildError
 
-__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries", "symbol_offset"]
+__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries", "rewrite_members", "symbol_offset"]
 
 _UNLOAD_HOOK = b"_ZN12_GLOBAL__N_115onLibraryUnloadEv\0"      # (anonymous namespace)::onLibraryUnload()
 _ENDBR64 = b"\xf3\x0f\x1e\xfa"
@@ -71,14 +71,21 @@ def disable_unload_hook(fmu: Path) -> None:
 def rewrite_libraries(fmu: Path, transform) -> None:
     """Rewrite the FMU with ``transform`` (bytes -> bytes) applied to its ``binaries/*/*.so``; untouched
     if it returns every library as it was."""
+    rewrite_members(fmu, lambda name, data: transform(data) if name.startswith("binaries/")
+                    and name.endswith(".so") else data)
+
+
+def rewrite_members(fmu: Path, transform) -> bool:
+    """Rewrite the FMU with ``transform(name, data) -> data`` applied to every member, each keeping
+    its name, date, mode and compression; untouched (False) if every member comes back as it was."""
     with zipfile.ZipFile(fmu) as z:
         members = [(info, z.read(info)) for info in z.infolist()]
-    patched = [(info, transform(data) if info.filename.startswith("binaries/")
-                and info.filename.endswith(".so") else data) for info, data in members]
+    patched = [(info, transform(info.filename, data)) for info, data in members]
     if all(new is old for (_, new), (_, old) in zip(patched, members)):
-        return
+        return False
     rewritten = fmu.with_name(fmu.name + ".rewrite")
     with zipfile.ZipFile(rewritten, "w") as z:
         for info, data in patched:
-            z.writestr(info, data)              # name, date, mode and compression as built
+            z.writestr(info, data)
     rewritten.replace(fmu)
+    return True

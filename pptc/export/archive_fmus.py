@@ -2,7 +2,7 @@
 
 fmpy's ``simulate_ssp`` ignores an SSD's parameter bindings and the ``ecos`` program applies them
 only with ``--parameterSet``: such a host runs each FMU with the FMU's own defaults, the generic
-ones (Example 1 with non-default parameters: x1 off by 0.70 after 10 s). So ``pptc export-ssp``
+ones (Example 1: x1 off by 0.110 over 10 s, ``python bench/archive_defaults.py``). So ``pptc export-ssp``
 and ``pptc export-container`` ship, for every instance the scenario gives parameters, a variant
 of its FMU whose defaults are those values (:mod:`pptc.build.defaults`; ``--defaults scenario``,
 the default): a host that applies nothing runs the scenario, and one that applies the SSD's

@@ -10,7 +10,7 @@ are on disk. :func:`read_ring` reads it back from the file descriptor after the 
 
 Layout: a header of :data:`HEADER_SLOTS` int64 values (see the ``H_*`` indices; the master's call
 trace, :mod:`pptc.master.calls`, is two of them), a JSON block (what the watcher needs to know about
-the run), then :data:`RING_ROWS` row slots.
+the run; its length in the header), then, from the next multiple of 8, :data:`RING_ROWS` row slots.
 """
 
 from __future__ import annotations
@@ -28,8 +28,6 @@ H_MAGIC, H_STATE, H_CODE, H_K, H_ADDED, H_DURABLE, H_GOOD, H_CAPACITY, H_ROW_SIZ
 RUNNING, SUMMARY_WRITTEN = 0, 1
 RING_ROWS = 1024
 """Row slots: more than a writer ever holds unwritten (it flushes every 500 rows)."""
-META_BYTES = 1 << 20
-"""Room for the JSON block (the run's summary as it starts, names, formats)."""
 
 _FORMATS = {"Real": "d", "Integer": "q", "Boolean": "q", "Enumeration": "q"}
 
@@ -50,11 +48,8 @@ class RowRing:
         self._struct = struct.Struct(fmt) if fmt else None
         size = self._struct.size if self._struct else 0
         blob = json.dumps({**meta, "format": fmt}).encode("utf-8")
-        if len(blob) > META_BYTES:
-            blob = json.dumps({**{k: meta[k] for k in ("results", "start", "step", "instances") if k in meta},
-                               "format": fmt}).encode("utf-8")
         self.fd = os.memfd_create("pptc-run-ring", 0)
-        self._rows_at = HEADER_SLOTS * 8 + META_BYTES
+        self._rows_at = _rows_at(len(blob))
         total = self._rows_at + RING_ROWS * size
         os.ftruncate(self.fd, total)
         self._map = mmap.mmap(self.fd, total)
@@ -72,16 +67,11 @@ class RowRing:
     def keeps_rows(self) -> bool:
         return self._struct is not None
 
-    def put(self, index: int, row) -> None:
-        """Row number ``index`` (0-based, in the order added) into its slot, then count it (what
-        :class:`pptc.results.writer.ResultsWriter` does inline with :meth:`putter`)."""
-        self._struct.pack_into(self._map, self._rows_at + (index % RING_ROWS) * self._struct.size, *row)
-        self.header[H_ADDED] = index + 1
-
     def putter(self) -> tuple:
-        """``(pack_into, buffer, first_slot, slot_size, header)`` for a caller that stores row ``i``
-        as ``pack_into(buffer, first_slot + (i % RING_ROWS) * slot_size, *row)`` and then sets
-        ``header[H_ADDED] = i + 1`` (no method call per row)."""
+        """``(pack_into, buffer, first_slot, slot_size, header)`` for the caller that stores row ``i``
+        (0-based, in the order added) as ``pack_into(buffer, first_slot + (i % RING_ROWS) * slot_size,
+        *row)`` and then counts it, ``header[H_ADDED] = i + 1``: :class:`pptc.results.writer.ResultsWriter`,
+        inline, with no method call per row."""
         return self._struct.pack_into, self._map, self._rows_at, self._struct.size, self.header
 
     def written(self, rows: int, good_bytes: int) -> None:
@@ -101,6 +91,11 @@ class RowRing:
         os.close(self.fd)
 
 
+def _rows_at(meta_len: int) -> int:
+    """Offset of the first row slot after a JSON block of ``meta_len`` bytes (8-aligned)."""
+    return -(-(HEADER_SLOTS * 8 + meta_len) // 8) * 8
+
+
 def read_ring(fd: int) -> dict | None:
     """What a ring holds (from another process, after the writer died): ``state``, ``code``, ``k``,
     ``rows_on_disk``, ``good_bytes``, ``meta`` and ``rows`` (the rows not on disk, as tuples).
@@ -116,7 +111,7 @@ def read_ring(fd: int) -> dict | None:
         added, durable, capacity = h[H_ADDED], h[H_DURABLE], h[H_CAPACITY]
         rows = []
         if meta.get("format") and 0 <= added - durable <= capacity:
-            unpack, at = struct.Struct(meta["format"]), HEADER_SLOTS * 8 + META_BYTES
+            unpack, at = struct.Struct(meta["format"]), _rows_at(h[H_META_LEN])
             rows = [unpack.unpack_from(m, at + (i % capacity) * unpack.size) for i in range(durable, added)]
         return {"state": h[H_STATE], "code": h[H_CODE], "k": h[H_K], "rows_on_disk": durable,
                 "good_bytes": h[H_GOOD], "meta": meta, "rows": rows}
