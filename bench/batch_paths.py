@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from pptc.batch import run_problem  # noqa: E402
-from pptc.build import BUILTIN_NAMES  # noqa: E402
+from pptc.fmubuild import BUILTIN_NAMES  # noqa: E402
 from pptc.config.scenario import load_scenario  # noqa: E402
 from pptc.config.study import load_study  # noqa: E402
 from pptc.runner.prepare import resolve_fmus  # noqa: E402

@@ -39,7 +39,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pptc.build import BUILTIN_NAMES  # noqa: E402
+from pptc.fmubuild import BUILTIN_NAMES  # noqa: E402
 from pptc.config.scenario import load_scenario  # noqa: E402
 from pptc.config.study import Point, load_study  # noqa: E402
 from pptc.runner.prepare import resolve_fmus  # noqa: E402

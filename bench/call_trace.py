@@ -91,7 +91,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=9)
     parser.add_argument("--stop", type=float, default=10.0)
     args = parser.parse_args()
-    from pptc.build import BUILTIN_NAMES
+    from pptc.fmubuild import BUILTIN_NAMES
     from pptc.config.scenario import load_scenario
 
     scenario = dataclasses.replace(load_scenario(ROOT / "scenarios" / "example1.toml", BUILTIN_NAMES), stop=args.stop)

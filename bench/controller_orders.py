@@ -29,7 +29,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--stop", type=float, default=2.0)
     args = parser.parse_args()
-    from pptc.build import build_fmu, controller_variant
+    from pptc.fmubuild import build_fmu, controller_variant
 
     tmp = Path(tempfile.mkdtemp(prefix="pptc_orders_"))
     env = {**os.environ, "PPTC_FMU_DIR": str(tmp / "fmus")}

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _run(name, out, **overrides):
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.runner.execute import run_scenario
     from pptc.config.scenario import load_scenario
 

@@ -33,7 +33,7 @@ def main(argv=None) -> None:
     ap.add_argument("--decimation", type=int, default=100)
     args = ap.parse_args(argv)
 
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.master import Experiment
     from pptc.runner.execute import prepare_run
     from pptc.config.scenario import load_scenario

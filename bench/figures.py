@@ -45,7 +45,7 @@ CHILD = r"""
 import json, sys, time
 from pathlib import Path
 import pptc.runner.execute as R
-from pptc.build import VARIANTS
+from pptc.fmubuild import VARIANTS
 from pptc.config.scenario import load_scenario
 
 processes, scenario, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
@@ -112,7 +112,7 @@ def main(argv=None) -> None:
     ap.add_argument("--wait-idle", type=float, metavar="S", default=0.0,
                     help="before each run, wait up to S s for an idle second (default 0: no wait)")
     args = ap.parse_args(argv)
-    from pptc.build import build_all
+    from pptc.fmubuild import build_all
 
     tmp = Path(tempfile.mkdtemp(prefix="pptc_bench_figures_"))
     fmu_dir = Path(os.environ.get("PPTC_FMU_DIR") or tmp / "fmus")

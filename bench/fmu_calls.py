@@ -30,7 +30,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from pptc.build import build_all
+from pptc.fmubuild import build_all
 from pptc.oracle import make_case, simulate_sampled
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -53,7 +53,7 @@ def _rows(run: Path) -> tuple[list[str], list[tuple]]:
 
 def kept_columns(run: Path, header, rows):
     """(with, without): CPU seconds to write the rows and have the analysis columns."""
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.config.scenario import load_scenario
     from pptc.results.writer import ResultsWriter, read_columns
     from pptc.runner.outcome import analysis_names

@@ -75,7 +75,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=5, help="runs per row (default 5); medians reported")
     ap.add_argument("--profile", action="store_true", help="also profile a 10 s run")
     args = ap.parse_args(argv)
-    from pptc.build import build_all
+    from pptc.fmubuild import build_all
     from pptc.oracle import make_case, simulate_sampled
 
     build_all(log=lambda *_: None)
@@ -109,7 +109,7 @@ def _profile() -> None:
     import cProfile
     import pstats
 
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.runner.execute import run_scenario
     from pptc.config.scenario import load_scenario
 

@@ -41,7 +41,7 @@ PROBE = r"""
 import csv, io, json, sys, tempfile, time
 from pathlib import Path
 stop = float(sys.argv[1]); root = Path(sys.argv[2])
-from pptc.build import VARIANTS
+from pptc.fmubuild import VARIANTS
 from pptc.oracle import make_case, simulate_sampled
 if sys.argv[4] == "new":            # the layout since ab25b3d
     from pptc.config.scenario import load_scenario

@@ -47,7 +47,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     from dask.distributed import LocalCluster
 
-    from pptc.build import build_all
+    from pptc.fmubuild import build_all
     from pptc.cli import main as pptc
 
     build_all(log=lambda *_: None)

@@ -20,7 +20,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmugym import FMUGym, FMUGymConfig, VarSpace
 
-from pptc.build import build_builtin
+from pptc.fmubuild import build_builtin
 
 from _hosts import arguments, instance_parameters
 

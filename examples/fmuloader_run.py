@@ -16,7 +16,7 @@ import csv
 from fmpy import read_model_description
 from fmuloader.fmi3 import Fmi3Slave
 
-from pptc.build import build_builtin
+from pptc.fmubuild import build_builtin
 
 from _hosts import arguments, instance_parameters
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import mosaik
 import mosaik_api_v3
 
-from pptc.build import build_builtin
+from pptc.fmubuild import build_builtin
 
 from _hosts import arguments, instance_parameters
 

@@ -122,7 +122,7 @@ class ControllerAdapter(_fmu.Adapter):
                             f"strict-feedback plants with backlash-like hysteresis "
                             f"({'defaults: the values of a scenario' if 'defaults' in variant else 'generic defaults'})")
         base = _core.generic_parameters(n)
-        self.params = {**self._params_from(base), **variant.get("defaults", {})}   # pptc.build.defaults
+        self.params = {**self._params_from(base), **variant.get("defaults", {})}   # pptc.fmubuild.defaults
         self.x = [0.0] * n
         self.yr_in = 0.0
         self.time = 0.0

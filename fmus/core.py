@@ -16,7 +16,7 @@ Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4, measured in ``tests/test_f
   same one-line reason: a refused initialization's, else the first run-time failure's (the one that
   ended the run; a restored FMU state brings back its own).
 - Invalid parameters (and any unexpected exception of an entry point) raise: the binary ``pptc
-  build`` ships (:mod:`pptc.build.error_status`) returns that as fmi2Error (fmi3Error) and keeps the
+  build`` ships (:mod:`pptc.fmubuild.error_status`) returns that as fmi2Error (fmi3Error) and keeps the
   instance, which can then still be read and freed (FMI allows the get functions and freeing after
   an error; pythonfmu's own binary says fmi2Fatal and destroys the Python instance, which it then
   frees a second time in ``fmi2FreeInstance``). Fatal is left to what FMI reserves it for (the

@@ -110,7 +110,7 @@ class PlantAdapter(_fmu.Adapter):
         self.modelName = variant["fmu"]
         self.description = desc.title
         n = self.order = desc.order
-        # an archive's variant carries the scenario's values as its defaults (pptc.build.defaults)
+        # an archive's variant carries the scenario's values as its defaults (pptc.fmubuild.defaults)
         self.params = {**_core.plant_settings(desc), **variant.get("defaults", {})}
         self.v = 0.0
         self.time = 0.0

@@ -100,7 +100,7 @@ class ReferenceAdapter(_fmu.Adapter):
                                 f"or sine, step, square, ramp; with a second-order prefilter")
         self.params = {"signal": 4 if self.table is not None else 0}
         self.params.update({name: default for name, (_, default, _) in _PARAMETERS.items()})
-        self.params.update(variant.get("defaults", {}))      # an archive's variant (pptc.build.defaults)
+        self.params.update(variant.get("defaults", {}))      # an archive's variant (pptc.fmubuild.defaults)
         self.time = 0.0
         self.initialized = False
         self.gen = None            # the ReferenceGenerator once initialized

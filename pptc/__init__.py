@@ -6,7 +6,7 @@
 
 Sub-packages, from the bottom up: the models (:mod:`pptc.plant`, :mod:`pptc.controller`,
 :mod:`pptc.reference`) and their FMU adapters (:mod:`pptc.fmus`); :mod:`pptc.master` (FMI only)
-and :mod:`pptc.oracle`; :mod:`pptc.config` (scenario and study files) and :mod:`pptc.build`;
+and :mod:`pptc.oracle`; :mod:`pptc.config` (scenario and study files) and :mod:`pptc.fmubuild`;
 :mod:`pptc.results` and :mod:`pptc.figures`; :mod:`pptc.runner`; :mod:`pptc.studies` and
 :mod:`pptc.export`; the API (:mod:`pptc.api`); and the command line (:mod:`pptc.cli`).
 

@@ -122,7 +122,7 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
 
 def _scenario(scenario, numbers: dict, order, decimation, values):
     """The scenario to run: loaded (unless given loaded), with the overrides applied and checked."""
-    from .build import BUILTIN_NAMES
+    from .fmubuild import BUILTIN_NAMES
     from .config.scenario import Scenario, load_scenario
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, BUILTIN_NAMES)
@@ -137,7 +137,7 @@ def _check_loaded(sc) -> None:
     """What a Scenario changed with ``dataclasses.replace`` may have lost: the checks the loader made
     of its name (it names a folder), decimation and FMI versions (the experiment is checked again by
     ``with_overrides``)."""
-    from .build import FMI_VERSIONS
+    from .fmubuild import FMI_VERSIONS
     from .config import tomlfile
 
     tomlfile.plain_name("pptc.run", "scenario.name", sc.name)

@@ -17,7 +17,7 @@
 :data:`EXIT_CODES` maps a run's status to the exit code of ``pptc run``; the command line maps
 an error to its exit code through :attr:`PptcError.exit_code` and nowhere else. The models
 (:mod:`pptc.plant`, :mod:`pptc.controller`, :mod:`pptc.reference`) ship inside FMUs without the
-rest of pptc, so they raise their own ``ValueError`` subclasses; :mod:`pptc.build` turns those
+rest of pptc, so they raise their own ``ValueError`` subclasses; :mod:`pptc.fmubuild` turns those
 into :class:`BuildError` where it reads a description or a table.
 
 :class:`RunInterrupted` is not a :class:`PptcError`: it is the ``KeyboardInterrupt`` that

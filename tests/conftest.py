@@ -23,7 +23,7 @@ def extraction_cache(tmp_path_factory):
 def built_fmus(tmp_path_factory):
     """``{name: path}`` of every built-in FMU, freshly built for this session; ``PPTC_FMU_DIR`` points
     there for the session and is restored afterwards."""
-    from pptc.build import VARIANTS, build_all
+    from pptc.fmubuild import VARIANTS, build_all
 
     out = tmp_path_factory.mktemp("fmus")
     with pytest.MonkeyPatch.context() as patch:
@@ -39,7 +39,7 @@ def third_party_fmus(tmp_path_factory):
 
     from pythonfmu import FmuBuilder
 
-    from pptc.build.unload_hook import disable_unload_hook
+    from pptc.fmubuild.unload_hook import disable_unload_hook
 
     out = tmp_path_factory.mktemp("third_party_fmus")
     here = Path(__file__).parent / "fmus_for_tests"

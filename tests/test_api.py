@@ -69,7 +69,7 @@ def test_dataframe_when_pandas_is_installed(built_fmus):
 def test_a_script_leaves_cleanly_without_os_exit(tmp_path, built_fmus):
     """Two runs and a normal interpreter exit: every result is there and the exit code is 0, three
     times out of three (the FMUs' exit-time double free is disabled at build time:
-    pptc.build.unload_hook; tests/test_process_exit.py runs many more such processes)."""
+    pptc.fmubuild.unload_hook; tests/test_process_exit.py runs many more such processes)."""
     script = tmp_path / "two_runs.py"
     script.write_text(f"import pptc\n"
                       f"a = pptc.run({str(SCENARIOS / 'example1.toml')!r}, stop=0.3)\n"

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pptc.build import BUILTIN_NAMES
+from pptc.fmubuild import BUILTIN_NAMES
 from pptc.config.scenario import load_scenario
 from pptc.config.study import Point, load_study
 from pptc.studies.batch_points import batch_reason, batch_setup

@@ -101,7 +101,7 @@ def test_a_run_that_ends_itself_leaves_the_watcher_nothing_to_do(tmp_path, built
     the ring's state before it let the watcher go)."""
     import dataclasses
 
-    from pptc.build import BUILTIN_NAMES
+    from pptc.fmubuild import BUILTIN_NAMES
     from pptc.config.scenario import load_scenario
     from pptc.runner import run_in_folder
 

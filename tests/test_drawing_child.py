@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pptc.build import BUILTIN_NAMES
+from pptc.fmubuild import BUILTIN_NAMES
 from pptc.cli import main
 from pptc.config.scenario import load_scenario
 from pptc.figures import drawing_child

@@ -136,7 +136,7 @@ def test_ssp_archive_structure(ssp):
 
 def _parameters(scenario) -> dict:
     """{"component.parameter": value} of every parameter the scenario sets."""
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.config.scenario import load_scenario
 
     sc = load_scenario(scenario, [v.name for v in VARIANTS])

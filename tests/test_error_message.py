@@ -19,7 +19,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
-from pptc.build import VARIANTS, build_all
+from pptc.fmubuild import VARIANTS, build_all
 from pptc.fmus.core import ERROR_MESSAGE
 
 ERROR, DISCARD = 3, 2

@@ -1,4 +1,4 @@
-"""pptc/build/error_status.py: the checked patch that makes a Python exception fmi2Error (fmi3Error) with
+"""pptc/fmubuild/error_status.py: the checked patch that makes a Python exception fmi2Error (fmi3Error) with
 the instance kept; what it does to an FMU's behaviour is tested in tests/test_error_message.py."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from pptc.build.error_status import KNOWN_BINARIES, errors_not_fatal
-from pptc.build.unload_hook import without_unload_hook
+from pptc.fmubuild.error_status import KNOWN_BINARIES, errors_not_fatal
+from pptc.fmubuild.unload_hook import without_unload_hook
 from pptc.errors import BuildError
 
 

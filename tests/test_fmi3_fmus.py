@@ -13,7 +13,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from pptc.build import VARIANTS, build_all
+from pptc.fmubuild import VARIANTS, build_all
 
 pytestmark = pytest.mark.xdist_group("fmi3")
 

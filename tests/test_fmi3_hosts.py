@@ -56,7 +56,7 @@ def test_export_ssp_with_fmi3_fmus(tmp_path, built_fmus, capsys):
     _export(_fmi3_scenario(tmp_path), ssp, capsys)
     with zipfile.ZipFile(ssp) as z:
         fmus = sorted(n for n in z.namelist() if n.endswith(".fmu"))
-        # the variants built with the scenario's values as their defaults (pptc.build.defaults)
+        # the variants built with the scenario's values as their defaults (pptc.fmubuild.defaults)
         assert [re.fullmatch(r"resources/(\w+)_[0-9a-f]{8}\.fmu", n).group(1) for n in fmus] == \
             ["PptcControllerN3", "PptcPlantExample1"]
         for name in fmus:

@@ -138,7 +138,7 @@ def _copy(src, dst, drop=(), add=()):
 
 
 def test_fmi3_archives_pass_the_same_checks(tmp_path, built_fmus):
-    from pptc.build import build_all
+    from pptc.fmubuild import build_all
 
     (path,) = build_all(tmp_path, names=["PptcPlantExample2"], log=lambda *_: None, fmi=3)
     assert check_fmu_archive(path).fmiVersion == "3.0"

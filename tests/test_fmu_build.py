@@ -9,7 +9,7 @@ import zipfile
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from pptc.build import VARIANTS, build_fmu, source_hash
+from pptc.fmubuild import VARIANTS, build_fmu, source_hash
 from pptc.cli import main
 
 EXPECTED = ({"PptcPlantExample1", "PptcPlantExample2", "PptcReference"}

@@ -53,7 +53,7 @@ def _host_venv(tmp_path: Path) -> tuple[Path, Path]:
 
 @pytest.mark.xdist_group("fmi3")
 def test_every_fmu_kind_runs_three_times_in_a_host_without_the_project(tmp_path, built_fmus):
-    from pptc.build import build_all, build_description
+    from pptc.fmubuild import build_all, build_description
 
     description = ROOT / "scenarios" / "plants" / "example4.toml"
     names = ["PptcPlantExample2", "PptcControllerN2", "PptcReference"]

@@ -46,7 +46,7 @@ def test_fmu_names_that_are_the_names_of_shipped_modules_build_working_fmus(tmp_
     from fmpy import simulate_fmu
     from fmpy.validation import validate_fmu
 
-    from pptc.build import build_description, build_reference_table
+    from pptc.fmubuild import build_description, build_reference_table
 
     out = tmp_path / "fmus"
     for name in ("core", "plant", "Plant", "plant_fmu"):
@@ -178,7 +178,7 @@ def test_what_a_killed_build_left_is_removed_by_the_next_one(tmp_path):
     import sys
     import tempfile
 
-    from pptc.build import build_description
+    from pptc.fmubuild import build_description
 
     desc = tmp_path / "Killed.toml"
     desc.write_text('name = "Killed"\nf = ["0", "-x2"]\n')
@@ -277,7 +277,7 @@ def test_the_fmu_still_refuses_a_substep_that_would_never_return_at_its_first_st
 
 
 def test_the_batch_engine_refuses_a_point_with_a_substep_that_would_never_return(tmp_path, built_fmus):
-    from pptc.build import BUILTIN_NAMES
+    from pptc.fmubuild import BUILTIN_NAMES
     from pptc.config.scenario import load_scenario
     from pptc.studies.batch_points import batch_setup
     from pptc.studies.batch_run import batch_rows
@@ -375,7 +375,7 @@ def test_a_scenario_changed_with_replace_is_checked_again(tmp_path, built_fmus, 
     import dataclasses
 
     import pptc
-    from pptc.build import BUILTIN_NAMES
+    from pptc.fmubuild import BUILTIN_NAMES
     from pptc.config.scenario import load_scenario
 
     sc = dataclasses.replace(load_scenario(SCENARIOS / "example2.toml", BUILTIN_NAMES), **change)

@@ -86,7 +86,7 @@ def test_study_name_is_a_plain_file_name(tmp_path, capsys, monkeypatch, name):
 
 @pytest.mark.parametrize("stem", ["my study", "a,b", "x'y"])
 def test_a_file_name_that_is_not_plain_is_mapped(tmp_path, stem):
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.config.scenario import load_scenario
 
     path = tmp_path / f"{stem}.toml"
@@ -185,7 +185,7 @@ def test_an_fmu_path_that_is_not_a_file(tmp_path, capsys, monkeypatch, kind):
 
 
 def test_a_utf8_bom_is_accepted(tmp_path):
-    from pptc.build import VARIANTS
+    from pptc.fmubuild import VARIANTS
     from pptc.config.scenario import load_scenario
 
     path = tmp_path / "bom.toml"

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pptc.build import VARIANTS
+from pptc.fmubuild import VARIANTS
 from pptc.cli import main
 from pptc.config.study import load_study
 from pptc.studies.max_step import find_max_step, max_step_grid, refinement_steps, scan_max_step

@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 
 import pptc
-from pptc.build import build_builtin
+from pptc.fmubuild import build_builtin
 from pptc.export.dropin import libpython
 from test_process_exit import fmu_check  # noqa: F401  (the fixture: fmuCheck from the pyfmu 0.0.4 wheel)
 

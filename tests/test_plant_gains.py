@@ -212,7 +212,7 @@ def arm_fmus(tmp_path_factory):
 
     from pythonfmu import FmuBuilder
 
-    from pptc.build.unload_hook import disable_unload_hook
+    from pptc.fmubuild.unload_hook import disable_unload_hook
 
     out = tmp_path_factory.mktemp("arm_fmus")
     arm = Path(__file__).resolve().parent.parent / "scenarios" / "plants" / "arm_limited.toml"

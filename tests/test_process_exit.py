@@ -1,7 +1,7 @@
 """Processes that load the built FMUs leave with exit code 0: in a Python host (fmpy, in-process,
 a normal interpreter exit, no ``os._exit``) and in a native host (the FMU Compliance Checker).
 
-What used to go wrong (fixed in ``pptc/build/unload_hook.py`` and ``fmus/fmi2_script.py``): pythonfmu's Linux binary
+What used to go wrong (fixed in ``pptc/fmubuild/unload_hook.py`` and ``fmus/fmi2_script.py``): pythonfmu's Linux binary
 released its interpreter state a second time from a library destructor after the C++ runtime had
 freed it at exit, which corrupted glibc's heap (SIGABRT, "free(): corrupted unsorted chunks"; every
 run of fmuCheck on PptcControllerN2), and it takes back one reference to the FMU script's namespace

@@ -11,7 +11,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from fmu_harness import Instance
-from pptc.build import build_reference_table
+from pptc.fmubuild import build_reference_table
 from pptc.cli import main
 from pptc.reference import (Prefilter, Ramp, ReferenceGenerator, Sine, Square, Step, Table, TableError, make_signal,
                        read_table_csv)

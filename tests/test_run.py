@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from oracle_runs import continuous, sampled
-from pptc.build import VARIANTS
+from pptc.fmubuild import VARIANTS
 from pptc.cli import main
 from pptc.runner.execute import run_scenario
 from pptc.config.scenario import load_scenario

@@ -79,7 +79,7 @@ def test_unconnected_names_inputs_that_are_not_connected(tmp_path, built_fmus, c
 
 
 def test_shipped_scenarios_give_no_warning(built_fmus):
-    from pptc.build import BUILTIN_NAMES
+    from pptc.fmubuild import BUILTIN_NAMES
     from pptc.config.scenario import load_scenario
     from pptc.runner import prepare_run
 
@@ -119,7 +119,7 @@ def test_a_controller_on_a_plant_not_the_projects_warns_about_the_state_it_misse
 
 # -- item 8: a table FMU by its name; the separator of a table --------------------------------------
 def test_a_table_fmu_is_found_by_name_in_the_fmu_folder(tmp_path, built_fmus, capsys):
-    from pptc.build import fmu_folder
+    from pptc.fmubuild import fmu_folder
 
     table = _write(tmp_path, "time,value\n0,0\n1,0.02\n", "traj.csv")
     assert main(["build", "--reference-table", str(table), "--name", "Sys2Traj", "--quiet"]) == 0
@@ -138,7 +138,7 @@ def test_a_table_fmu_is_found_by_name_in_the_fmu_folder(tmp_path, built_fmus, ca
 
 
 def test_a_name_that_is_no_built_in_fmu_is_looked_up_in_the_fmu_folder_of_its_fmi_version(tmp_path):
-    from pptc.build import BUILTIN_NAMES
+    from pptc.fmubuild import BUILTIN_NAMES
     from pptc.config.scenario import load_scenario
 
     text = BASE.replace('fmu = "PptcControllerN2"', 'fmu = "fmi3/Sys2Traj"')
@@ -334,7 +334,7 @@ def _fmi3_with_units(src: Path, dest: Path) -> Path:
 
 
 def test_fmi3_axes_carry_the_declared_unit_too(tmp_path, built_fmus, drawn):
-    from pptc.build import build_all
+    from pptc.fmubuild import build_all
 
     (built,) = build_all(tmp_path / "built", names=["PptcControllerN2"], fmi=3, log=lambda *_: None)
     fmu = _fmi3_with_units(built, tmp_path / "Controller3.fmu")

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pptc.build import VARIANTS
+from pptc.fmubuild import VARIANTS
 from pptc.master import algorithm
 from pptc.results.writer import ResultsWriter
 from pptc.runner.observer import Observer

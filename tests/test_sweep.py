@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pptc.build import VARIANTS
+from pptc.fmubuild import VARIANTS
 from pptc.cli import main
 from pptc.config.study import load_study
 

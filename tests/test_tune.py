@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pptc.build import BUILTIN_NAMES
+from pptc.fmubuild import BUILTIN_NAMES
 from pptc.cli import main
 from pptc.config.scenario import load_scenario
 from pptc.config.tune import load_tune

@@ -50,8 +50,8 @@ def _out(args) -> Path | None:
 
 
 def _names(args) -> list[str]:
-    from ..build import BUILTIN_NAMES, CONTROLLER_ORDERS
-    from ..master.names import hint
+    from ..fmubuild import BUILTIN_NAMES, CONTROLLER_ORDERS
+    from ..names import hint
 
     names = list(args.only or [])
     for name in names:
@@ -67,7 +67,7 @@ def _names(args) -> list[str]:
 
 
 def command(args) -> int:
-    from ..build import build_all, build_description
+    from ..fmubuild import build_all, build_description
 
     if args.reference_table is not None or args.name is not None:
         return _reference_table(args)
@@ -82,7 +82,7 @@ def command(args) -> int:
 
 def _reference_table(args) -> int:
     """``pptc build --reference-table FILE.csv --name NAME [--out DIR] [--force]``."""
-    from ..build import build_reference_table
+    from ..fmubuild import build_reference_table
 
     if args.reference_table is None or args.name is None:
         raise InputError("--reference-table FILE.csv and --name NAME go together")

@@ -75,7 +75,7 @@ def parse_set(text: str):
 
 def scenario_from_args(args):
     """The scenario file with the command line's overrides, validated after they are applied."""
-    from ..build import BUILTIN_NAMES
+    from ..fmubuild import BUILTIN_NAMES
     from ..config.scenario import load_scenario
 
     scenario = load_scenario(args.scenario, BUILTIN_NAMES)

@@ -25,7 +25,7 @@ def register(sub) -> None:
 
 
 def command(args) -> int:
-    from ..build.inspection import describe_fmu, format_table
+    from .inspection import describe_fmu, format_table
 
     info = describe_fmu(args.fmu, log=(lambda *_: None))
     if args.json:

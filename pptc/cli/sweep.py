@@ -47,7 +47,7 @@ def register(sub) -> None:
 def _study(args):
     from dataclasses import replace
 
-    from ..build import BUILTIN_NAMES
+    from ..fmubuild import BUILTIN_NAMES
     from ..config.study import load_study
 
     study = load_study(args.study, BUILTIN_NAMES)
@@ -64,7 +64,7 @@ def _study(args):
 
 
 def command(args) -> int:
-    from ..build import BUILTIN_NAMES
+    from ..fmubuild import BUILTIN_NAMES
     from ..studies.check import check_parameters
 
     study = _study(args)

@@ -60,7 +60,7 @@ def _progress(args, tune):
 def command(args) -> int:
     import os
 
-    from ..build import BUILTIN_NAMES
+    from ..fmubuild import BUILTIN_NAMES
     from ..config.tune import load_tune
     from ..studies.tune import check_tune
     from ..studies.tune_run import run_tune

@@ -55,7 +55,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..errors import ScenarioError
-from ..master.names import hint as _hint
+from ..names import hint as _hint
 from . import tomlfile
 
 __all__ = ["Scenario", "Analysis", "InstanceEntry", "load_scenario", "parse_scenario", "stem_name", "ANALYSIS_KEYS",
@@ -211,7 +211,7 @@ def load_scenario(path, builtin_fmus=()) -> Scenario:
     ----------
     path : path-like
     builtin_fmus : iterable of str
-        Names accepted as built-in FMUs (:data:`pptc.build.BUILTIN_NAMES`).
+        Names accepted as built-in FMUs (:data:`pptc.fmubuild.BUILTIN_NAMES`).
 
     Raises
     ------

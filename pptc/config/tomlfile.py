@@ -16,7 +16,7 @@ import tomllib
 from pathlib import Path
 
 from ..errors import ScenarioError
-from ..master.names import hint as _hint
+from ..names import hint as _hint
 from ..master.system import ORDERS, experiment_problem
 
 __all__ = ["read_toml", "read_data_file", "table", "number", "string", "positive_int",

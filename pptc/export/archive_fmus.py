@@ -4,7 +4,7 @@ fmpy's ``simulate_ssp`` ignores an SSD's parameter bindings and the ``ecos`` pro
 only with ``--parameterSet``: such a host runs each FMU with the FMU's own defaults, the generic
 ones (Example 1: x1 off by 0.110 over 10 s, ``python bench/archive_defaults.py``). So ``pptc export-ssp``
 and ``pptc export-container`` ship, for every instance the scenario gives parameters, a variant
-of its FMU whose defaults are those values (:mod:`pptc.build.defaults`; ``--defaults scenario``,
+of its FMU whose defaults are those values (:mod:`pptc.fmubuild.defaults`; ``--defaults scenario``,
 the default): a host that applies nothing runs the scenario, and one that applies the SSD's
 parameter sets (or the container's parameters) sets the same values again. Made the default
 because an archive is expected to run the scenario it was exported from in any host; the
@@ -22,7 +22,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..build.defaults import build_with_defaults, built_variant
+from ..fmubuild.defaults import build_with_defaults, built_variant
 from ..errors import BuildError, ConfigurationError
 from ..master.modeldesc import load_model_description
 from .values import typed_value

@@ -16,7 +16,7 @@ not that code is left as it is (the container then answers as fmpy built it).
 
 from __future__ import annotations
 
-from ..build.unload_hook import symbol_offset
+from ..fmubuild.unload_hook import symbol_offset
 
 __all__ = ["with_debug_logging_answered"]
 

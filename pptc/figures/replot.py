@@ -17,7 +17,7 @@ __all__ = ["replot", "analysis_of", "load_for_figures"]
 
 def analysis_of(run_dir: Path, run) -> tuple:
     """The analysis loops of a run: from its provenance.json, else from its scenario file."""
-    from ..build import BUILTIN_NAMES
+    from ..fmubuild import BUILTIN_NAMES
     from ..config.scenario import Analysis, load_scenario
 
     loops = run.provenance.get("analysis")
@@ -44,7 +44,7 @@ def load_for_figures(run_dir):
 
 def replot(run_dir, only=None, fmt="png") -> list[Path]:
     """Draw the run's figures again into ``run_dir`` from its results.csv; returns the files written."""
-    from ..master.names import hint
+    from ..names import hint
     from .run_figures import FIGURES, FORMATS, write_figures
 
     if fmt not in FORMATS:

@@ -17,7 +17,7 @@ from . import extraction
 from .calls import call_code
 from .fmilog import FmuLog
 from .modeldesc import load_model_description
-from .names import hint as closest_hint
+from ..names import hint as closest_hint
 
 __all__ = ["FmuInstance", "DISCARD", "ERROR", "FATAL"]
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import ConfigurationError
-from .names import hint as closest_hint
+from ..names import hint as closest_hint
 from .system import System, split_name
 
 __all__ = ["validate_system", "fmi_value", "settable_before_initialization", "no_feedthrough"]

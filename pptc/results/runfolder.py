@@ -58,7 +58,7 @@ class RunResult:
         try:
             return self.variables[name]
         except KeyError:
-            from ..master.names import hint
+            from ..names import hint
 
             raise KeyError(f"{name!r}: not recorded{hint(name, self.names)}") from None
 

@@ -9,7 +9,7 @@
 - The project's controller (``PptcControllerN<k>``) connected to the project's plant (a built-in
   plant or a plant description) must have the plant's number of states as its order
   (:func:`check_controller_orders`). Which FMUs are the project's is read from the FMU files
-  (:func:`pptc.build.identity.project_fmu`), whatever the scenario calls them.
+  (:func:`pptc.fmubuild.identity.project_fmu`), whatever the scenario calls them.
 - A raw step or square reference (the project's reference FMU with ``wn`` = 0) feeding the loop
   gives a hint for a violated run (:func:`prefilter_hint`).
 - The work of one step is bounded before the run starts (:func:`check_step_work`): the RK4 substeps
@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import re
 
-from ..build import CONTROLLER_ORDERS
-from ..build.identity import project_fmu
+from ..fmubuild import CONTROLLER_ORDERS
+from ..fmubuild.identity import project_fmu
 from ..errors import ConfigurationError
-from ..master.names import hint as _hint
+from ..names import hint as _hint
 
 __all__ = ["project_fmus", "unconnected_warnings", "check_unconnected_declared", "check_controller_orders",
            "prefilter_hint", "check_step_work", "JUMPING_SIGNALS", "MAX_STEP_SUBSTEPS"]
@@ -43,7 +43,7 @@ _STATE = re.compile(r"x([1-9][0-9]*)\Z")
 
 
 def project_fmus(scenario, paths: dict) -> dict:
-    """Instance name -> :class:`pptc.build.identity.ProjectFmu` (None for an FMU the project did not build)."""
+    """Instance name -> :class:`pptc.fmubuild.identity.ProjectFmu` (None for an FMU the project did not build)."""
     return {i.name: project_fmu(paths[i.name]) for i in scenario.instances}
 
 

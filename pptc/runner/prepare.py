@@ -5,13 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..build import BUILTIN_NAMES, build_builtin, build_description, fmu_folder
+from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description, fmu_folder
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
 from ..fmus.core import ERROR_MESSAGE
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
 from ..master.modeldesc import load_model_description, start_time_problem
-from ..master.names import hint
+from ..names import hint
 from . import checks
 from .rerun import changed_fmu_warnings
 

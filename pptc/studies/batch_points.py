@@ -23,7 +23,7 @@ import re
 from dataclasses import dataclass, replace
 
 from ..batch import BatchProblem
-from ..build.variants import builtin_variant
+from ..fmubuild.variants import builtin_variant
 from ..controller import controller_settings, generic_parameters, parameters_from_settings, resolve_band
 from ..plant import check_settings, load_description, parse_description, plant_settings, substeps_for
 from ..reference import ReferenceGenerator

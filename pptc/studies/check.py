@@ -13,7 +13,7 @@ from ..config.scenario import load_scenario
 from ..config.study import Study
 from ..errors import PptcError, ScenarioError
 from ..master.modeldesc import load_model_description
-from ..master.names import hint
+from ..names import hint
 from ..runner import resolve_fmus
 
 __all__ = ["StudyParameters", "check_parameters"]
@@ -26,7 +26,7 @@ class StudyParameters:
     ----------
     study : Study
     builtin_fmus : iterable of str
-        Names accepted as built-in FMUs (:data:`pptc.build.BUILTIN_NAMES`).
+        Names accepted as built-in FMUs (:data:`pptc.fmubuild.BUILTIN_NAMES`).
     """
 
     def __init__(self, study: Study, builtin_fmus=()) -> None:

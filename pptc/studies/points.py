@@ -70,7 +70,7 @@ def point_spec(study, point, out_dir: Path) -> PointSpec:
 def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
     """Run ``spec`` into the folder ``work`` in this process, as ``pptc run --quiet --no-figures``
     would; returns (exit code, the one line ``pptc run`` would print on stderr, or "")."""
-    from ..build import BUILTIN_NAMES
+    from ..fmubuild import BUILTIN_NAMES
     from ..config.scenario import load_scenario
     from ..errors import PptcError
     from ..runner import run_in_folder

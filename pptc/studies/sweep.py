@@ -27,7 +27,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..build import BUILTIN_NAMES
+from ..fmubuild import BUILTIN_NAMES
 from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS

@@ -17,7 +17,7 @@ import csv
 import io
 from pathlib import Path
 
-from ..build import BUILTIN_NAMES
+from ..fmubuild import BUILTIN_NAMES
 from ..config.scenario import load_scenario
 from ..results.files import write_file
 from ..results.provenance import scenario_toml, toml_key, toml_value, versions

@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..build import BUILTIN_NAMES
+from ..fmubuild import BUILTIN_NAMES
 from ..config.study import load_study
 from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_OK
 from ..results.files import write_file

@@ -1,10 +1,9 @@
 """Building the project's FMUs (``pptc build``, and on demand for ``pptc run`` and ``pptc inspect``).
 
-- :mod:`pptc.build.variants` - what can be built (the built-in FMUs, descriptions, tables);
-- :mod:`pptc.build.builder` - one FMU from its variant, rebuilt only when its sources changed;
-- :mod:`pptc.build.defaults` - an FMU built again with a scenario's values as its defaults (archives);
-- :mod:`pptc.build.fmudir` - where FMUs go (never into the installed package);
-- :mod:`pptc.build.inspection` - ``pptc inspect``: the variables of any FMU.
+- :mod:`pptc.fmubuild.variants` - what can be built (the built-in FMUs, descriptions, tables);
+- :mod:`pptc.fmubuild.builder` - one FMU from its variant, rebuilt only when its sources changed;
+- :mod:`pptc.fmubuild.defaults` - an FMU built again with a scenario's values as its defaults (archives);
+- :mod:`pptc.fmubuild.fmudir` - where FMUs go (never into the installed package);
 
 The model packages raise their own errors (:class:`pptc.plant.DescriptionError`,
 :class:`pptc.reference.TableError`); here they become :class:`pptc.errors.BuildError`.

@@ -24,7 +24,7 @@ def resolve_fmu(target: str, log=print) -> Path:
     pptc.errors.InputError
         Not a file, a built-in name or a valid plant description (one line).
     """
-    from . import BUILTIN_NAMES, build_builtin, build_description
+    from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description
 
     if target in BUILTIN_NAMES:
         return build_builtin(target, log=log)
@@ -32,7 +32,7 @@ def resolve_fmu(target: str, log=print) -> Path:
     if path.suffix == ".toml":
         return build_description(path, log=log)
     if not path.exists():
-        from ..master.names import hint
+        from ..names import hint
 
         raise InputError(f"no such file and no built-in FMU of that name"
                          f"{hint(target, BUILTIN_NAMES, '; built-in FMUs: ' + ', '.join(BUILTIN_NAMES))}", target)

@@ -68,7 +68,7 @@ def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
                         sort_keys=True).encode())
     base, files = _package_files(variant.package)
     named = [(f"fmus/{p.name}", p) for p in _shipped_modules(variant, fmi).values()]
-    named += [(f"pptc/build/{p.name}", p) for p in sorted(Path(__file__).parent.glob("*.py"))]
+    named += [(f"pptc/fmubuild/{p.name}", p) for p in sorted(Path(__file__).parent.glob("*.py"))]
     named += [(f"{variant.package}/{p.relative_to(base).as_posix()}", p) for p in files]
     for name, path in named:
         h.update(name.encode())

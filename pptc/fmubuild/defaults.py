@@ -20,7 +20,7 @@ variant file also names the generic FMU (``generic``); a variant given values ag
 union of both, named after the generic FMU.
 
 Only an FMU this project built can be built again (it ships the variant file,
-:func:`pptc.build.identity.read_variant`), and from this installation's sources: an FMU whose
+:func:`pptc.fmubuild.identity.read_variant`), and from this installation's sources: an FMU whose
 recorded source hash differs (built by another version of the project) is refused, rather than
 replaced by other code under its name.
 """

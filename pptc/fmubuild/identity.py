@@ -1,6 +1,6 @@
 """Which of the project's FMUs a file is: read from the variant file it ships, whatever its name.
 
-Every FMU that :mod:`pptc.build.builder` makes ships ``resources/pptc_variant.json``; its
+Every FMU that :mod:`pptc.fmubuild.builder` makes ships ``resources/pptc_variant.json``; its
 ``core`` entry names the model package inside (``pptcfmu_<package>_<hash>``) and its ``fmu``
 entry the FMU's name; a controller's also holds its ``order``. An FMU without that file (any
 other tool's, a hand-written pythonfmu one) is nobody's: :func:`project_fmu` gives None, and

@@ -83,6 +83,6 @@ def builtin_variant(name: str) -> FmuVariant:
     for variant in VARIANTS:
         if variant.name == name:
             return variant
-    from ..master.names import hint
+    from ..names import hint
 
     raise BuildError(f"unknown FMU {name!r}{hint(name, BUILTIN_NAMES)}; built-in FMUs: {', '.join(BUILTIN_NAMES)}")
