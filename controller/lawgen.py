@@ -1,10 +1,11 @@
-"""Straight-line code for the MTN-PPTC law of one configuration, generated from the generic law.
+"""The MTN-PPTC law of one configuration as a form (straight-line code), built once from the generic law.
 
 :meth:`pptc.controller.law.PPTCLaw.evaluate` loops over the n networks, builds each MTN basis
 P_m(s^(i)) (eq. 6) as a list and takes ``sum(map(mul, theta, P))``; per communication point
-that bookkeeping costs more than the arithmetic. For one configuration (order n, MTN order m,
-band, reference, gains) this module prints the same computation as one function without loops
-and compiles it once:
+that bookkeeping costs more than the arithmetic. For one configuration (order n, MTN order m)
+:func:`law_form` writes the same computation as a :class:`~pptc.controller.codeform.Form`
+without loops, which each target prints: the scalar code here (:func:`compile_law`, what the
+controller FMU runs), and in the batch engine the numpy array path and the compiled kernel.
 
 - every monomial of eq. 6 is computed once for all networks, by the same parent-times-variable
   chain as :class:`pptc.controller.basis.MTNBasis` (a monomial's parent does not depend on the
@@ -16,7 +17,8 @@ and compiles it once:
 So the results are bit-identical to the generic law (``tests/test_lawgen.py`` checks random
 states, weights, references, both bands and the bound violation). The generic law stays the
 definition: it is what the continuous-time oracle differentiates by complex step, and what the
-RBF approximator uses. :func:`compile_theta_step` does the same for the exact theta update of
+RBF approximator uses in the FMU. The constants the law binds, and where each comes from, are one
+table, :data:`LAW_CONSTANTS`. :func:`compile_theta_step` unrolls the exact theta update of
 docs/equations.md, section 6.
 """
 
@@ -26,12 +28,49 @@ import functools
 import itertools
 import math
 
-import numpy as np
-
+from .codeform import Form, Guard, Let, expr, scalar_source
 from .errors import BoundViolation
 from .law import LawOutput, PPTCLaw
 
-__all__ = ["law_source", "compile_law", "array_law_factory", "theta_step_source", "compile_theta_step"]
+__all__ = ["LAW_CONSTANTS", "law_constants", "law_constant_values", "law_form", "law_source", "compile_law",
+           "theta_step_source", "compile_theta_step"]
+
+LAW_CONSTANTS = (
+    ("w1", "w1", "time"), ("w2", "w2", "time"), ("w3", "w3", "time"),
+    ("amp", "yr_amplitude", "time"), ("freq", "yr_frequency", "time"), ("phase", "yr_phase", "time"),
+    ("offset", "yr_offset", "time"),
+    ("lo", "lo", "band"), ("hi", "hi", "band"), ("a", "a", "band"), ("b", "b", "band"),
+    ("vf", "violation_fraction", "law"), ("k", "k", "gains"), ("r", "r", "gains"), ("iota_c", "iota_c", "law"),
+)
+"""The law's constants in the order the generated ``_make`` binds them: (name in the law, the
+parameter or band attribute it is, group). ``k`` and ``r`` are vectors of n entries (``k0``..,
+the parameters ``k1``..``kn``). The group ``time`` (funnel and internal reference) is what makes
+omega(t) and y_r(t) the same for every point of a batch that shares it."""
+
+
+def law_constants(n: int) -> list[tuple[str, str, str]]:
+    """:data:`LAW_CONSTANTS` for order n, vectors expanded: ``(name, column, group)`` with the column
+    the parameter's name (``k1``..``kn`` for ``k0``..``k{n-1}``)."""
+    out = []
+    for name, column, group in LAW_CONSTANTS:
+        if column in ("k", "r"):
+            out += [(f"{name}{i}", f"{column}{i + 1}", group) for i in range(n)]
+        else:
+            out.append((name, column, group))
+    return out
+
+
+def law_constant_values(params, band) -> list[float]:
+    """The values of :func:`law_constants` for ``params`` (:class:`ControllerParameters`) and ``band``."""
+    out = []
+    for _, column, group in law_constants(params.order):
+        if group == "band":
+            out.append(getattr(band, column))
+        elif column[0] in "kr" and column[1:].isdigit():
+            out.append(getattr(params, column[0])[int(column[1:]) - 1])
+        else:
+            out.append(getattr(params, column))
+    return out
 
 
 def _basis_combos(d: int, m: int):
@@ -39,112 +78,79 @@ def _basis_combos(d: int, m: int):
     return [c for degree in range(1, m + 1) for c in itertools.combinations_with_replacement(range(d), degree)]
 
 
-def law_source(n: int, m: int, array: bool = False, rbf_sizes=None) -> str:
-    """Python source of ``_make(constants) -> evaluate(t, x, thetas, yr=None)`` for order n, MTN order m.
-
-    With ``array``, the same computation over a batch of points (:mod:`pptc.controller.batch`): every
-    value may be a numpy array with one entry per point, the band's side is chosen by ``_where``
-    instead of ``if``, and ``evaluate`` returns ``(LawOutput, bad)`` with ``bad`` the points at or past
-    the detection fraction of the edge instead of raising (their other outputs are not to be used).
-    Every arithmetic line is the scalar one, character for character.
+@functools.lru_cache(maxsize=None)
+def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
+    """The law of order n, MTN order m as a form: ``evaluate(t, x, thetas, yr=None)``.
 
     With ``rbf_sizes`` (the number of RBFs of each network), the law of the RBF approximator: network
-    i's basis is ``basis<i>([zeta1, z2, .., z_i])`` (``_make`` takes the bases last), the rest as for
-    the MTN (``sum(map(mul, theta, P))`` is the same left-to-right sum from 0)."""
-    name = {}
-
-    def mono(combo):
-        return name.setdefault(combo, f"m{len(name)}")
-
-    rbf = rbf_sizes is not None
-    lines = [
-        "def _make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf, k, r, iota_c" + (", bases):" if rbf else "):"),
-        f"    {', '.join(f'k{i}' for i in range(n))}, = k",
-        f"    {', '.join(f'r{i}' for i in range(n))}, = r",
-        "    def evaluate(t, x, thetas, yr=None):",
-        "        ex = _exp(-w3 * t)",
-        "        omega = w1 * ex + w2",
-        "        if yr is None:",
-        "            yr = amp * _sin(freq * t + phase) + offset",
-        f"        {', '.join(f'x{i}' for i in range(n))}, = x",
-        "        e1 = x0 - yr",
-    ]
-    if array:
-        lines += ["        ratio = _where(e1 >= 0.0, e1 / (hi * omega), e1 / (lo * omega))",
-                  "        bad = ratio >= vf"]
-    else:
-        lines += ["        ratio = e1 / (hi * omega) if e1 >= 0.0 else e1 / (lo * omega)",
-                  "        if ratio >= vf:",
-                  "            raise _BoundViolation(float(t), float(e1), hi * omega if e1 >= 0 else lo * omega, ratio, vf)"]
-    lines += [
-        "        arg = (e1 / omega - b) / a",
-        "        c = _cos(arg)",
-        "        zeta1 = _tan(arg)",
-        "        ybar = 1.0 / (a * omega * c * c)",
-        f"        {', '.join(f'th{i}' for i in range(n))}, = thetas",
-    ]
-    if rbf:
-        lines.insert(3, f"    {', '.join(f'basis{i}' for i in range(n))}, = bases")
-    state = {"done": set(), "g": [], "alphas": [], "name": name, "mono": mono}
-    for i in range(n):
-        lines += _rbf_network_lines(i, n, rbf_sizes[i], state) if rbf else _network_lines(i, n, m, state)
-    g_names, alphas = state["g"], state["alphas"]
-    z_list = ", ".join(["e1"] + [f"z{i}" for i in range(1, n)])
-    lines.append(f"        return _LawOutput(v, yr, e1, zeta1, omega, [{z_list}], [{', '.join(alphas)}], "
-                 f"[{', '.join(g_names)}], ratio){', bad' if array else ''}")
-    lines.append("    return evaluate")
-    return "\n".join(lines) + "\n"
-
-
-def _network_lines(i: int, n: int, m: int, state: dict) -> list[str]:
-    """The lines of network ``i`` of the law (eqs. 23-69): z_i, the monomials not computed yet, the
-    weights' dot product, the regressor of the theta update, and alpha_{i+1} (or v for the last)."""
-    mono, done = state["mono"], state["done"]
+    i's basis is the constant ``basis<i>`` called with ``[zeta1, z2, .., z_i]`` (only the numpy array
+    target prints it), the rest as for the MTN (``sum(map(mul, theta, P))`` is the same left-to-right
+    sum from 0). Built once per process and configuration (the same object each call).
+    """
+    L: list = []
+    L += [Let("ex", expr("exp(-w3 * t)")), Let("omega", expr("w1 * ex + w2")),
+          Let("yr", expr("amp * sin(freq * t + phase) + offset"), default=True),
+          Let("e1", expr("x0 - yr")),
+          Let("ratio", expr("e1 / (hi * omega) if e1 >= 0.0 else e1 / (lo * omega)")),
+          Guard("BoundViolation", expr("ratio >= vf"),
+                tuple(expr(r) for r in ("float(t)", "float(e1)", "hi * omega if e1 >= 0 else lo * omega", "ratio",
+                                        "vf"))),
+          Let("arg", expr("(e1 / omega - b) / a")), Let("c", expr("cos(arg)")), Let("zeta1", expr("tan(arg)")),
+          Let("ybar", expr("1.0 / (a * omega * c * c)"))]
     s_names = ["zeta1"] + [f"z{j}" for j in range(1, n)]
-    combos = _basis_combos(i + 1, m)
-    lines = [f"        z{i} = x{i} - alpha"] if i > 0 else []
-    for combo in combos:          # the monomials this network needs that are not computed yet
-        if combo in done:
-            continue
-        done.add(combo)
-        if len(combo) == 1:
-            lines.append(f"        {mono(combo)} = {s_names[combo[0]]}")
+    monomials: dict = {}
+    weights, regressors = [], []
+    for i in range(n):
+        if i > 0:
+            L.append(Let(f"z{i}", expr(f"x{i} - alpha{i}")))
+        if rbf_sizes is None:
+            basis = _monomials(i, m, s_names, monomials, L)
         else:
-            lines.append(f"        {mono(combo)} = {mono(combo[:-1])} * {s_names[combo[-1]]}")
-    weights = [f"a{i}_{j}" for j in range(len(combos))]
-    lines.append(f"        {', '.join(weights)}, = th{i}")
-    lines.append(f"        dot = 0.0 + {' + '.join(f'{w} * {mono(c)}' for w, c in zip(weights, combos))}")
-    lines.append(f"        cg = r{i} * {'zeta1' if i == 0 else f'z{i}'}")
-    lines.append(f"        g{i} = [{', '.join(f'cg * {mono(c)}' for c in combos)}]")
-    state["g"].append(f"g{i}")
-    return lines + _alpha_lines(i, n, state)
+            basis = [f"q{i}_{j}" for j in range(rbf_sizes[i])]
+            L.append(Let(tuple(basis), expr(f"basis{i}([{', '.join(s_names[:i + 1])}])")))
+        names = [f"a{i}_{j}" for j in range(len(basis))]
+        weights.append(tuple(names))
+        L.append(Let(f"dot{i}", expr("0.0 + " + " + ".join(f"{w} * {q}" for w, q in zip(names, basis)))))
+        L.append(Let(f"cg{i}", expr(f"r{i} * {s_names[i]}")))
+        regressors.append(tuple(expr(f"cg{i} * {q}") for q in basis))
+        L += _alpha(i, n)
+    constants = tuple((name, group) for name, _, group in law_constants(n))
+    if rbf_sizes is not None:
+        constants += tuple((f"basis{i}", "bases") for i in range(n))
+    outputs = [("v", expr("v")), ("yr", expr("yr")), ("e1", expr("e1")), ("zeta1", expr("zeta1")),
+               ("omega", expr("omega")), ("z", tuple(expr(z) for z in ["e1"] + s_names[1:])),
+               ("alpha", tuple(expr(f"alpha{i}") for i in range(1, n))), ("g", tuple(regressors)),
+               ("ratio", expr("ratio"))]
+    inputs = (("t", None), ("x", tuple(f"x{i}" for i in range(n))), ("thetas", tuple(weights)))
+    return Form("evaluate", constants, inputs, tuple(L), tuple(outputs), result="_LawOutput")
 
 
-def _alpha_lines(i: int, n: int, state: dict) -> list[str]:
-    """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot`` = theta_i^T P(s_i)."""
+def _monomials(i: int, m: int, s_names, monomials: dict, L: list) -> list[str]:
+    """The names of network i's monomials (eq. 6), adding to ``L`` those no network computed yet."""
+    out = []
+    for combo in _basis_combos(i + 1, m):
+        if combo not in monomials:
+            name = monomials[combo] = f"m{len(monomials)}"
+            parent = s_names[combo[0]] if len(combo) == 1 else f"{monomials[combo[:-1]]} * {s_names[combo[-1]]}"
+            L.append(Let(name, expr(parent)))
+        out.append(monomials[combo])
+    return out
+
+
+def _alpha(i: int, n: int) -> list:
+    """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot<i>`` = theta_i^T P(s_i)."""
     if i == 0:
         # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
-        state["alphas"].append("alpha1")
-        return ["        alpha = -(k0 * zeta1 + dot) / ybar + (-w1 * w3 * ex / omega) * e1", "        alpha1 = alpha"]
+        alpha = Let("alpha1", expr("-(k0 * zeta1 + dot0) / ybar + (-w1 * w3 * ex / omega) * e1"))
+        return [alpha]
     if i < n - 1:
-        state["alphas"].append(f"alpha{i + 1}")
-        return [f"        u = -k{i} * z{i} - dot", "        alpha = u", f"        alpha{i + 1} = u"]
-    return [f"        u = -k{i} * z{i} - dot", "        v = u / iota_c"]
+        return [Let(f"alpha{i + 1}", expr(f"-k{i} * z{i} - dot{i}"))]
+    return [Let("u", expr(f"-k{i} * z{i} - dot{i}")), Let("v", expr("u / iota_c"))]
 
 
-def _rbf_network_lines(i: int, n: int, size: int, state: dict) -> list[str]:
-    """The lines of network ``i`` with an RBF basis of ``size`` functions (:func:`law_source`)."""
-    s_names = ["zeta1"] + [f"z{j}" for j in range(1, n)]
-    lines = [f"        z{i} = x{i} - alpha"] if i > 0 else []
-    basis = [f"q{i}_{j}" for j in range(size)]
-    lines.append(f"        {', '.join(basis)}, = basis{i}([{', '.join(s_names[:i + 1])}])")
-    weights = [f"a{i}_{j}" for j in range(size)]
-    lines.append(f"        {', '.join(weights)}, = th{i}")
-    lines.append(f"        dot = 0.0 + {' + '.join(f'{w} * {q}' for w, q in zip(weights, basis))}")
-    lines.append(f"        cg = r{i} * {'zeta1' if i == 0 else f'z{i}'}")
-    lines.append(f"        g{i} = [{', '.join(f'cg * {q}' for q in basis)}]")
-    state["g"].append(f"g{i}")
-    return lines + _alpha_lines(i, n, state)
+def law_source(n: int, m: int) -> str:
+    """The scalar Python source of :func:`law_form` (what the controller FMU compiles)."""
+    return scalar_source(law_form(n, m))
 
 
 def compile_law(law: PPTCLaw):
@@ -156,40 +162,19 @@ def compile_law(law: PPTCLaw):
     p = law.params
     if p.approximator != "mtn":
         return None
-    band = law.band
-    return _law_factory(p.order, p.m)(p.w1, p.w2, p.w3, p.yr_amplitude, p.yr_frequency, p.yr_phase, p.yr_offset,
-                              band.lo, band.hi, band.a, band.b, p.violation_fraction, tuple(p.k), tuple(p.r),
-                              p.iota_c)
+    return _law_factory(p.order, p.m)(*law_constant_values(p, law.band))
+
+
+SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, "_f_tan": math.tan,
+                    "_f_float": float}
+"""The functions the scalar law calls, by their names in the printed source."""
 
 
 @functools.lru_cache(maxsize=None)
 def _law_factory(n: int, m: int):
     """The compiled ``_make`` for order n and MTN order m (compiled once per process)."""
-    namespace = {"__builtins__": {"float": float}, "_exp": math.exp, "_sin": math.sin, "_cos": math.cos,
-                 "_tan": math.tan, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
+    namespace = {"__builtins__": {}, **SCALAR_FUNCTIONS, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
     exec(compile(law_source(n, m), f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
-    return namespace["_make"]
-
-
-def _either(scalar, array):
-    """``scalar`` (math's) for a float, ``array`` (numpy's) for an array: a value that is the same for
-    every point (omega(t), the internal y_r with the same settings) gets the scalar law's bits."""
-    def function(value):
-        return scalar(value) if value.__class__ is float else array(value)
-    return function
-
-
-@functools.lru_cache(maxsize=None)
-def array_law_factory(n: int, m: int, rbf_sizes: tuple | None = None):
-    """The compiled ``_make`` of :func:`law_source` with ``array=True`` (numpy's exp, sin, cos, tan and
-    where for arrays, math's for floats), compiled once per process: ``_make(w1, w2, w3, amp, freq, phase, offset, lo, hi, a, b, vf,
-    k, r, iota_c)`` takes floats or arrays with one entry per point (and, with ``rbf_sizes``, the bases
-    last: :class:`pptc.controller.batch.ArrayRBF` per network)."""
-    namespace = {"__builtins__": {}, "_exp": _either(math.exp, np.exp), "_sin": _either(math.sin, np.sin),
-                 "_cos": _either(math.cos, np.cos), "_tan": _either(math.tan, np.tan),
-                 "_where": np.where, "_LawOutput": LawOutput}
-    exec(compile(law_source(n, m, array=True, rbf_sizes=rbf_sizes), f"<array law n={n} m={m}>", "exec"),  # noqa: S102
-         namespace)
     return namespace["_make"]
 
 

@@ -4,7 +4,7 @@
 ``approximator`` (0 = MTN, 1 = RBF), ``rbf_centres1..n``, ``rbf_half_width1..n``,
 ``yr_amplitude``, ``yr_frequency``, ``yr_phase``, ``yr_offset``, ``yr_from_input``, ``band``
 (0 = symmetric, 1 = asymmetric), ``delta``, ``violation_fraction``. The controller FMU
-(``fmus/controller_fmu.py``) and a batch of study points (:mod:`pptc.controller.batch`) read the
+(``fmus/controller_fmu.py``) and a batch of study points (:mod:`pptc.batch.law_arrays`) read the
 same table into :class:`~pptc.controller.parameters.ControllerParameters` here, so a point run in
 a batch gets the controller the FMU would build.
 """

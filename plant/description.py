@@ -40,7 +40,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .codegen import advance_source, gains_source, make_rhs, rhs_source
+from .codeform import scalar_source
+from .codegen import advance_form, gains_source, make_rhs, rhs_source
 from .expressions import FUNCTIONS, CONSTANTS
 from .fields import DescriptionError, finite, known
 from .hysteresis import HysteresisParameters
@@ -156,23 +157,12 @@ class PlantDescription:
             values += [float(s) for s in gain_signs]
         return make_rhs(self._advance_source, values)
 
-    def make_array_advance(self, parameter_values: dict | None = None, gain_signs=None):
-        """:meth:`make_advance` over a batch of points (:mod:`pptc.plant.batch`): ``advance(t0, x, aleph, h,
-        substeps) -> (x, bad)``, the same generated lines with numpy's functions. ``parameter_values``
-        maps a parameter to a float or to an array with one (checked) value per point; with input gains,
-        ``gain_signs`` are n arrays of the signs at the start, and ``bad`` marks the points whose gains
-        were lost in the step."""
-        values = [(parameter_values or {}).get(p, default) for p, default in self.parameters.items()]
-        if self.has_gains:
-            if gain_signs is None or len(gain_signs) != self.order:
-                raise ValueError(f"plant {self.name} has input gains: make_array_advance needs their {self.order} signs")
-            values += list(gain_signs)
-        source = self.__dict__.get("_array_advance_source")
-        if source is None:      # printed on first use: an FMU never needs it
-            f, tau, gains, parameters = self._checked
-            source = advance_source(f, tau, parameters, gains, array=True)
-            object.__setattr__(self, "_array_advance_source", source)
-        return make_rhs(source, values, array=True)
+    @property
+    def step_form(self):
+        """The RK4 step as a :class:`~pptc.plant.codeform.Form` (:func:`pptc.plant.codegen.advance_form`):
+        what the FMU's step is printed from, and what the batch engine prints over points. With input
+        gains, its constants are the parameters and then the gains' signs at the start."""
+        return self._advance_form
 
     def make_gains(self, parameter_values: dict | None = None):
         """``gains(t, x) -> [g_1, ..., g_n]`` with the parameters bound, or None without input gains."""
@@ -290,7 +280,8 @@ def _attach_code(source, desc: PlantDescription, f, tau, g, parameters: list) ->
     an expression fails now). g_i all 1: the code of a plant without gains, to the character."""
     gains = None if all(is_unit_gain(e) for e in g) else g
     try:
-        codes = [rhs_source(f, tau, parameters, gains), advance_source(f, tau, parameters, gains),
+        step = advance_form(f, tau, parameters, gains)
+        codes = [rhs_source(f, tau, parameters, gains), scalar_source(step),
                  None if gains is None else gains_source(g, parameters)]
         for code in codes:
             if code is not None:
@@ -299,7 +290,7 @@ def _attach_code(source, desc: PlantDescription, f, tau, g, parameters: list) ->
         raise DescriptionError(source, "f", "the expressions are too deeply nested to compile") from None
     for attr, code in zip(("_source", "_advance_source", "_gains_source"), codes):
         object.__setattr__(desc, attr, code)
-    object.__setattr__(desc, "_checked", (tuple(f), tuple(tau), gains, tuple(parameters)))  # for make_array_advance
+    object.__setattr__(desc, "_advance_form", step)
 
 
 def load_description(path) -> PlantDescription:

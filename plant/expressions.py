@@ -21,6 +21,8 @@ import ast
 import math
 from dataclasses import dataclass
 
+from .codeform import print_expr
+
 __all__ = ["FUNCTIONS", "ExpressionError", "Expression", "parse_expression", "closest"]
 
 FUNCTIONS = ("sin", "cos", "tan", "exp", "log", "sqrt", "abs", "tanh", "sinh", "cosh", "atan")
@@ -33,7 +35,6 @@ MAX_LENGTH = 10_000
 """Longest expression accepted, in characters (deeper trees than Python's parser takes are refused too)."""
 
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
-_PRECEDENCE = {ast.Add: 1, ast.Sub: 1, ast.Mult: 2, ast.Div: 2, ast.Pow: 4}
 _REFUSED_BINOPS = {ast.BitXor: "'^' (use '**' for powers)", ast.FloorDiv: "'//'", ast.Mod: "'%'",
                    ast.MatMult: "'@'", ast.LShift: "'<<'", ast.RShift: "'>>'", ast.BitOr: "'|'",
                    ast.BitAnd: "'&'"}
@@ -190,7 +191,9 @@ def additive_terms(tree: ast.expr) -> list[tuple[str, ast.expr]]:
 
 
 class Emitter:
-    """Prints checked trees as Python source, hoisting repeated function calls into locals.
+    """Turns checked trees into the trees of generated code (:mod:`pptc.plant.codeform`): each name
+    mapped to the local it becomes, every literal a float, unary plus dropped, and a function call
+    that occurs more than once computed once into a local (listed in :attr:`assignments`).
 
     Parameters
     ----------
@@ -201,72 +204,51 @@ class Emitter:
     def __init__(self, names: dict[str, str]) -> None:
         self.names = names
         self.counts: dict[str, int] = {}
-        self.hoisted: dict[str, str] = {}   # call text -> local name
-        self.assignments: list[str] = []
+        self.hoisted: dict[str, str] = {}   # printed call -> local name
+        self.assignments: list[tuple[str, ast.expr]] = []
 
     def count(self, tree: ast.expr) -> None:
-        """First pass: count each call's text, so that repeated ones are computed once."""
+        """First pass: count each call, so that repeated ones are computed once."""
         for node in ast.walk(tree):
             if isinstance(node, ast.Call):
-                text = self._plain(node)
-                self.counts[text] = self.counts.get(text, 0) + 1
+                key = self._key(node)
+                self.counts[key] = self.counts.get(key, 0) + 1
 
-    def _plain(self, node) -> str:
+    def _key(self, node) -> str:
         saved, self.counts = self.counts, {}
         try:
-            return self.emit(node)
+            return print_expr(self.emit(node))
         finally:
             self.counts = saved
 
-    def emit(self, node) -> str:
-        """Python source for a checked tree, with the parentheses its structure needs and no others."""
-        return self._emit(node)[0]
-
-    def _emit(self, node) -> tuple[str, int]:
-        """(source, precedence): 1 sums, 2 products, 3 unary minus, 4 powers, 5 atoms."""
+    def emit(self, node) -> ast.expr:
+        """The generated code's tree for a checked tree."""
         if isinstance(node, ast.Constant):
-            text = repr(float(node.value))
-            return text, 5
+            return ast.Constant(float(node.value))
         if isinstance(node, ast.Name):
             if node.id in CONSTANTS:
-                return repr(CONSTANTS[node.id]), 5
-            return self.names[node.id], 5
+                return ast.Constant(CONSTANTS[node.id])
+            return ast.Name(self.names[node.id], ast.Load())
         if isinstance(node, ast.BinOp):
-            prec = _PRECEDENCE[type(node.op)]
-            left, lp = self._emit(node.left)
-            right, rp = self._emit(node.right)
-            if prec == 4:   # ** is right-associative and binds tighter than a unary minus on its left
-                left = left if lp == 5 else f"({left})"
-                right = right if rp >= 3 else f"({right})"
-            else:           # + - * / are left-associative
-                left = left if lp >= prec else f"({left})"
-                right = right if rp > prec else f"({right})"
-            return f"{left} {_BINOPS[type(node.op)]} {right}", prec
+            return ast.BinOp(self.emit(node.left), node.op, self.emit(node.right))
         if isinstance(node, ast.UnaryOp):
-            operand, op_prec = self._emit(node.operand)
-            if isinstance(node.op, ast.UAdd):
-                return operand, op_prec
-            return (f"-{operand}" if op_prec >= 3 else f"-({operand})"), 3
+            operand = self.emit(node.operand)
+            return operand if isinstance(node.op, ast.UAdd) else ast.UnaryOp(ast.USub(), operand)
         if isinstance(node, ast.Call):
-            text = f"_f_{node.func.id}({self.emit(node.args[0])})"
-            if self.counts.get(text, 0) < 2:
-                return text, 5
-            local = self.hoisted.get(text)
+            call = ast.Call(ast.Name(node.func.id, ast.Load()), [self.emit(node.args[0])], [])
+            key = print_expr(call)
+            if self.counts.get(key, 0) < 2:
+                return call
+            local = self.hoisted.get(key)
             if local is None:
-                local = self.hoisted[text] = f"_c{len(self.hoisted)}"
-                self.assignments.append(f"{local} = {text}")
-            return local, 5
+                local = self.hoisted[key] = f"_c{len(self.hoisted)}"
+                self.assignments.append((local, call))
+            return ast.Name(local, ast.Load())
         raise AssertionError(f"unchecked node {type(node).__name__}")   # parse_expression refuses these
 
-    def emit_factor(self, node) -> str:
-        """Source of ``node`` as the left factor of a product (``g * x``): parenthesized only if a sum."""
-        text, prec = self._emit(node)
-        return text if prec >= 2 else f"({text})"
-
-    def emit_sum(self, first: str, terms) -> str:
+    def emit_sum(self, first: ast.expr, terms) -> ast.expr:
         """``first`` followed by the signed terms, left to right (a left-associated sum)."""
         out = first
         for sign, term in terms:
-            text, prec = self._emit(term)
-            out = f"{out} {sign} {text if prec > 1 else '(' + text + ')'}"
+            out = ast.BinOp(out, ast.Add() if sign == "+" else ast.Sub(), self.emit(term))
         return out

@@ -1,7 +1,7 @@
 """The plant's settings as one flat table of named values, and the plant they make.
 
 The plant FMU's parameters (``fmus/plant_fmu.py``) and a batch of study points
-(:mod:`pptc.plant.batch`) name a plant's settings the same way: ``hbar``, ``iota``, ``Lambda``,
+(:mod:`pptc.batch.plant_arrays`) name a plant's settings the same way: ``hbar``, ``iota``, ``Lambda``,
 ``aleph0`` (eq. 2), ``v0`` (the input the hysteresis memory starts at), ``x1_0``..``xn_0`` (the
 initial state), the description's ``[parameters]`` in file order, ``max_substep`` (the RK4 bound)
 and the actuator limits the description gives (``v_min``, ``v_max``, ``v_rate_max``). One

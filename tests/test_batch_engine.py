@@ -12,6 +12,7 @@ FMU engine. ``bench/batch_vs_fmu.py`` compares whole studies at 10 s.
 from __future__ import annotations
 
 import dataclasses
+import os
 import tempfile
 from pathlib import Path
 
@@ -216,7 +217,9 @@ def test_the_compiled_batch_gives_the_fmus_bits_and_the_numpy_batch_their_roundi
     to the bit; the numpy path (PPTC_BATCH_KERNELS=0, or numba missing) agrees to rounding."""
     from pptc.batch import kernel
 
-    assert kernel.available()
+    if os.environ.get("PPTC_BATCH_KERNELS") == "0":
+        pytest.skip("the kernels are turned off (PPTC_BATCH_KERNELS=0): the numpy path's own job")
+    assert kernel.available(), "numba is a dependency: the kernels must be available"
     path = SCENARIOS / "arm-limited.toml"         # input gains, actuator limits: every part of the plant
     scenario = load_scenario(path, BUILTIN_NAMES)
     specs = [PointSpec(f"p{i}", "bits", {}, {"plant.iota": iota, "controller.k1": k1}, 1e-3, 2.0, "gauss-seidel", 10,

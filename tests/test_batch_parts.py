@@ -1,4 +1,4 @@
-"""The batch engine's parts (pptc.controller.batch, pptc.plant.batch): the array law, RK4 step,
+"""The batch engine's parts (pptc.batch.law_arrays, pptc.batch.plant_arrays): the array law, RK4 step,
 hysteresis jump and actuator limits equal the scalar ones the FMUs run, point by point.
 
 The arithmetic is the same operations in the same order; only numpy's exp, tan and tanh may differ
@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from pptc.controller import Band, BoundViolation, ControllerParameters, PPTCLaw
-from pptc.controller.lawgen import array_law_factory, compile_law
+from pptc.batch.arraycode import compile_array
+from pptc.controller.lawgen import compile_law, law_form
 from pptc.plant import ActuatorLimiter, HysteresisParameters, backlash_move, example_description, load_description
-from pptc.plant.batch import BatchPlant
+from pptc.batch.plant_arrays import BatchPlant
 from pptc.plant.hysteresis import backlash_array_constants, backlash_move_array
 from pptc.plant.settings import make_plant, plant_settings
 
@@ -35,11 +36,11 @@ def test_the_array_law_is_the_scalar_law_at_every_point(n, m, band):
     p = ControllerParameters(k=tuple(rng.uniform(0.5, 60, n)), r=tuple(rng.uniform(0.01, 3, n)), m=m, band=band,
                              w1=0.4, w2=0.05, w3=0.2, yr_amplitude=0.3, delta=0.4)
     bands = [Band.symmetric() if band == "symmetric" else Band.asymmetric(p.delta, s) for s in rng.normal(size=size)]
-    make = array_law_factory(n, m)
     col = lambda attr: np.array([getattr(b, attr) for b in bands])  # noqa: E731
     k = tuple(np.full(size, v) * rng.uniform(0.5, 2, size) for v in p.k)
-    evaluate = make(p.w1, p.w2, p.w3, p.yr_amplitude, p.yr_frequency, p.yr_phase, p.yr_offset, col("lo"), col("hi"),
-                    col("a"), col("b"), p.violation_fraction, k, p.r, p.iota_c)
+    evaluate = compile_array(law_form(n, m), [p.w1, p.w2, p.w3, p.yr_amplitude, p.yr_frequency, p.yr_phase,
+                                              p.yr_offset, col("lo"), col("hi"), col("a"), col("b"),
+                                              p.violation_fraction, *k, *p.r, p.iota_c])
     x = [rng.normal(scale=0.1, size=size) for _ in range(n)]
     sizes = PPTCLaw(p, Band.symmetric()).sizes
     thetas = [[rng.normal(size=size) for _ in range(s)] for s in sizes]

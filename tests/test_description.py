@@ -188,10 +188,11 @@ def test_parameters_are_bound_and_checked():
                                   "2**-(x1 + 1)", "sin(-x1)**2 - cos(x2)*-1", "x1*-x2", "+x1 - +x2"])
 def test_printed_source_has_the_same_tree(text):
     """The printer adds only the parentheses the tree needs: re-parsing its output gives the same tree."""
+    from pptc.plant.codeform import print_expr
     from pptc.plant.expressions import Emitter
 
     expr = parse_expression(text, {"x1", "x2", "a"})
-    printed = Emitter({"x1": "x1", "x2": "x2", "a": "a"}).emit(expr.tree)
+    printed = print_expr(Emitter({"x1": "x1", "x2": "x2", "a": "a"}).emit(expr.tree))
 
     def canonical(tree):     # constants as floats, unary plus dropped: what the printer writes
         class Norm(ast.NodeTransformer):

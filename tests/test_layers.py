@@ -12,7 +12,7 @@ FOLDERS = {"pptc": "pptc", "plant": "pptc.plant", "controller": "pptc.controller
            "fmus": "pptc.fmus"}
 """Repository folder -> the package it is installed as (pyproject.toml's package-dir)."""
 
-LAYERS = {"pptc.errors": 0, "pptc.version": 0, "pptc.plant": 1, "pptc.controller": 1, "pptc.reference": 1, "pptc.fmus": 1,
+LAYERS = {"pptc.errors": 0, "pptc.version": 0, "pptc.names": 0, "pptc.plant": 1, "pptc.controller": 1, "pptc.reference": 1, "pptc.fmus": 1,
           "pptc.master": 2, "pptc.oracle": 2, "pptc.config": 3, "pptc.fmubuild": 4, "pptc.results": 5,
           "pptc.figures": 6, "pptc.batch": 6, "pptc.runner": 7, "pptc.studies": 8, "pptc.export": 8, "pptc.api": 9, "pptc.cli": 10,
           "pptc": 11}

@@ -1,7 +1,7 @@
 """The batch engine's controller and plant on the compiled kernels (:mod:`pptc.batch.kernel`).
 
 :class:`CompiledController` and :class:`CompiledPlant` have the interface of
-:class:`pptc.controller.batch.BatchController` and :class:`pptc.plant.batch.BatchPlant` (what
+:class:`pptc.batch.law_arrays.BatchController` and :class:`pptc.batch.plant_arrays.BatchPlant` (what
 :mod:`pptc.batch.loop` calls), with the states as 2-D arrays (one row per point, one column per
 state or weight: a point's values side by side) that the kernels read and write in place. The actuator limits stay numpy's
 (``minimum``/``maximum`` are exact); everything with a rounding in it is the kernels'.
@@ -14,10 +14,10 @@ import math
 import numpy as np
 
 from ..controller.basis import mtn_size
-from ..controller.batch import LAW_CONSTANTS
-from ..plant.batch import BatchPlant
+from ..controller.lawgen import law_constants
 from ..plant.integrate import substeps_for
-from .kernel import time_calls
+from .kernel import shared_values, time_calls
+from .plant_arrays import BatchPlant
 
 __all__ = ["CompiledController", "CompiledPlant"]
 
@@ -44,9 +44,10 @@ class CompiledController:
         self.n, self.m, self.h = n, m, h
         self.sizes = [mtn_size(i, m) for i in range(1, n + 1)]
         self.k = module
-        names = list(LAW_CONSTANTS) + [f"k{i}" for i in range(1, n + 1)] + [f"r{i}" for i in range(1, n + 1)] + \
-            ["iota_c"]
-        self.C = _rows(columns, names, size)
+        table = law_constants(n)
+        self.C = _rows(columns, [column for _, column, _ in table], size)
+        self.time_columns = [i for i, (_, _, group) in enumerate(table) if group == "time"]
+        self.SH = np.zeros(max(1, shared_values(n, m)))
         self._same_time_terms()
         sigma = _rows(columns, [f"sigma{i}" for i in range(1, n + 1)], size)
         self.E = np.array([[math.exp(-s * h) for s in row] for row in sigma.tolist()]).reshape(size, n)
@@ -59,27 +60,23 @@ class CompiledController:
         self._scratch(size)
 
     def _same_time_terms(self) -> None:
-        """When every point has the same w1..offset, exp(-w3 t) and the internal y_r are computed once a
-        step (the same expressions in the same order as the law's, so the same values)."""
-        C = self.C
-        same = C.shape[0] > 0 and bool(np.all(C[:, :7] == C[0, :7]))
-        self.same = same
-        self.w3, self.amp, self.freq, self.phase, self.offset = (float(C[0, i]) for i in (2, 3, 4, 5, 6)) if same \
-            else (0.0,) * 5
+        """When every point has the same funnel and internal reference (the constants of group ``time``),
+        what depends on them and the time alone (exp(-w3 t), omega, y_r) is computed once a step by
+        ``law_shared`` (the same expressions as the law's, so the same values)."""
+        T = self.C[:, self.time_columns]
+        self.same = T.shape[0] > 0 and bool(np.all(T == T[0]))
 
     def _scratch(self, size: int) -> None:
         self.V, self.E1, self.RATIO = np.empty(size), np.empty(size), np.empty(size)
         self.BAD = np.zeros(size, dtype=np.bool_)
 
     def output(self, t: float, x, yr=None):
-        """As :meth:`pptc.controller.batch.BatchController.output` (``x``: :attr:`CompiledPlant.x`)."""
+        """As :meth:`pptc.batch.law_arrays.BatchController.output` (``x``: :attr:`CompiledPlant.x`)."""
         X = np.ascontiguousarray(x.T)
-        ex = yr_same = 0.0
         if self.same:
-            ex = math.exp(-self.w3 * t)
-            yr_same = self.amp * math.sin(self.freq * t + self.phase) + self.offset
-        self.k.law(t, yr is not None, 0.0 if yr is None else float(yr), self.same, ex, yr_same, X, self.TH, self.C, self.V, self.E1,
-                   self.RATIO, self.BAD, self.G)
+            self.k.law_shared(t, self.C[0], self.SH)
+        self.k.law(t, yr is not None, 0.0 if yr is None else float(yr), self.same, self.SH, X, self.TH, self.C, self.V,
+                   self.E1, self.RATIO, self.BAD, self.G)
         violated = self.BAD.copy()
         finite = np.isfinite(self.V)
         good = finite & ~violated
@@ -111,7 +108,7 @@ class CompiledController:
 
 
 class CompiledPlant:
-    """The plant of one description for ``size`` points, on the kernels (see :class:`pptc.plant.batch.BatchPlant`)."""
+    """The plant of one description for ``size`` points, on the kernels (see :class:`pptc.batch.plant_arrays.BatchPlant`)."""
 
     def __init__(self, desc, settings: dict, size: int, t0: float, h: float, signs, module) -> None:
         n = self.order = desc.order

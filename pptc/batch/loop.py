@@ -24,10 +24,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controller.basis import mtn_size
-from ..controller.batch import BatchController
+from .law_arrays import BatchController
 from ..plant import parse_description
-from ..plant.batch import BatchPlant
+from .plant_arrays import BatchPlant
 from . import kernel
 from .compiled import CompiledController, CompiledPlant
 from .metrics import BatchMetrics
@@ -61,7 +60,7 @@ class _Loop:
         size = len(p.ids)
         desc = parse_description(p.description, p.description_name)
         if p.rbf is None and kernel.available():       # the FMUs' scalar code, compiled: their bits
-            module = kernel.kernels(p.order, p.m, [mtn_size(i, p.m) for i in range(1, p.order + 1)], desc)
+            module = kernel.kernels(p.order, p.m, desc)
             self.plant = CompiledPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs, module)
             self.controller = CompiledController(p.order, p.m, p.controller_columns, size, p.step, module)
         else:

@@ -3,7 +3,7 @@
 Everything that must be equal within a batch is one value (the plant description, the controller's
 order n and MTN order m, the start, step, number of steps and decimation, the reference signal);
 everything else is a column with one value per point, or one float for all
-(:mod:`pptc.plant.batch`, :mod:`pptc.controller.batch`). A problem travels to a worker by pickle
+(:mod:`pptc.batch.plant_arrays`, :mod:`pptc.batch.law_arrays`). A problem travels to a worker by pickle
 (a local process or a Dask worker) and is cut into chunks of bounded memory (:func:`chunks`).
 """
 

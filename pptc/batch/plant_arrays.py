@@ -4,8 +4,8 @@ What :class:`pptc.plant.HystereticPlant` does for one point (module :mod:`pptc.p
 many at once: at a communication point the held input, after the actuator limits
 (:mod:`pptc.plant.limits`), moves the hysteresis memory by the exact jump of eq. (2)
 (:func:`pptc.plant.hysteresis.backlash_move_array`); the state is then integrated over the step
-with aleph held by the description's generated RK4 (:meth:`pptc.plant.PlantDescription.make_array_advance`:
-the FMU's lines with numpy's functions). Any setting may differ from point to point except the
+with aleph held by the description's RK4 step (:attr:`pptc.plant.PlantDescription.step_form` printed
+over arrays by :mod:`pptc.batch.arraycode`: the FMU's lines with numpy's functions). Any setting may differ from point to point except the
 number of RK4 substeps (one ``max_substep`` per batch).
 
 A step that a point's FMU would discard (a state that is not finite, an input gain that reached 0
@@ -17,8 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .hysteresis import backlash_array_constants, backlash_move_array
-from .integrate import substeps_for
+from ..plant.hysteresis import backlash_array_constants, backlash_move_array
+from ..plant.integrate import substeps_for
+from .arraycode import compile_array
 
 __all__ = ["BatchPlant"]
 
@@ -69,7 +70,13 @@ class BatchPlant:
         desc, settings = self._desc, self._settings
         self.hysteresis = backlash_array_constants(settings["hbar"], settings["iota"], settings["Lambda"])
         self.limits = {k: settings[k] for k in desc.limits}
-        self._advance = desc.make_array_advance({p: settings[p] for p in desc.parameters}, self._signs)
+        signs = []
+        if desc.has_gains:
+            if self._signs is None or len(self._signs) != desc.order:
+                raise ValueError(f"plant {desc.name} has input gains: a batch needs their {desc.order} signs")
+            signs = list(self._signs)
+        constants = [settings[p] for p in desc.parameters] + signs
+        self._advance = compile_array(desc.step_form, constants)
 
     def applied_for(self, v: np.ndarray) -> np.ndarray:
         """The value of ``v`` the hysteresis gets now, after the actuator limits (without committing)."""

@@ -1,8 +1,9 @@
 """The sampled-data MTN-PPTC controller over a batch of study points, every state an array per point.
 
 What :class:`pptc.controller.SampledController` and :class:`pptc.controller.evaluation.Evaluator` do
-for one point, for many at once: at t_k the law (eqs. 23-69, the straight-line code of
-:func:`pptc.controller.lawgen.law_source` printed with ``array=True``) gives v_k and the regressors;
+for one point, for many at once: at t_k the law (eqs. 23-69, the form of
+:func:`pptc.controller.lawgen.law_form` printed over arrays by :mod:`pptc.batch.arraycode`) gives v_k
+and the regressors;
 a point at or past the detection fraction of its band edge (eq. 14) or whose command is not finite
 holds its last valid v (as the controller FMU does) and is reported; over the step the weights take
 the exact update ``theta <- E theta + F g`` (docs/equations.md, section 6) with E_i = exp(-sigma_i h),
@@ -20,14 +21,11 @@ import math
 
 import numpy as np
 
-from .basis import RBFBasis, mtn_size
-from .lawgen import array_law_factory, compile_theta_step
+from ..controller.basis import RBFBasis, mtn_size
+from ..controller.lawgen import compile_theta_step, law_constants, law_form
+from .arraycode import compile_array
 
-__all__ = ["BatchController", "ArrayRBF", "LAW_CONSTANTS"]
-
-LAW_CONSTANTS = ("w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "lo", "hi", "a", "b",
-                 "violation_fraction")
-"""The scalar constants of the generated law, in ``_make``'s order (then k, r and iota_c)."""
+__all__ = ["BatchController", "ArrayRBF"]
 
 
 def _value(values):
@@ -65,7 +63,7 @@ class BatchController:
     n, m : int
     columns : dict
         Per point (a sequence, or one float for all): ``k1..kn``, ``r1..rn``, ``sigma1..sigman``,
-        ``iota_c`` and :data:`LAW_CONSTANTS` (``lo``, ``hi``, ``a``, ``b``: the resolved band,
+        ``iota_c`` and the columns of :data:`pptc.controller.lawgen.LAW_CONSTANTS` (``lo``, ``hi``, ``a``, ``b``: the resolved band,
         :class:`pptc.controller.Band`). Checked already (:func:`pptc.controller.resolve_band` per point).
     size : int
     h : float
@@ -86,12 +84,9 @@ class BatchController:
 
     def _bind(self) -> None:
         c, n, h = self._columns, self.n, self.h
-        make = array_law_factory(self.n, self.m, None if self.bases is None else tuple(self.sizes))
-        constants = [_value(c[name]) for name in LAW_CONSTANTS]
-        k = tuple(_value(c[f"k{i}"]) for i in range(1, n + 1))
-        r = tuple(_value(c[f"r{i}"]) for i in range(1, n + 1))
-        extra = () if self.bases is None else (self.bases,)
-        self._evaluate = make(*constants, k, r, _value(c["iota_c"]), *extra)
+        form = law_form(self.n, self.m, None if self.bases is None else tuple(self.sizes))
+        constants = [_value(c[column]) for _, column, _ in law_constants(n)]
+        self._evaluate = compile_array(form, constants + ([] if self.bases is None else list(self.bases)))
         E, F = [], []
         for i in range(1, n + 1):       # per point, with math as the scalar controller (PPTCLaw.step_coefficients)
             sigma = c[f"sigma{i}"]

@@ -1,0 +1,94 @@
+"""The batch engine of two source trees side by side: the long Monte Carlo and a short study.
+
+Usage: python bench/batch_before_after.py [--before SPEC] [--after SPEC] [--repeat N] [--workers W]
+
+SPEC is a source folder or a git revision (``bench/trees.py``); ``--before`` defaults to ``cbef854``
+(the last commit whose kernels were made by matching the scalar code's text), ``--after`` to
+``HEAD``. Two whole ``pptc sweep ... --no-figures --quiet`` commands, as a user runs them:
+
+- **long**: ``scenarios/study-montecarlo-example2.toml``, 10,000 draws of Example 2 over 10 s;
+- **short**: the same study cut to 200 draws over 0.067 s, where start-up, the points' checks and
+  the load of the cached kernels are most of the time.
+
+Each tree has its own FMU folder and its own cache folder (``XDG_CACHE_HOME``: the kernels one tree
+compiles are not the other's); one untimed run of each command per tree compiles and caches its
+kernels. Then N rounds (default 3), each running every command in every tree, the trees' order
+turned each round. Prints per command and tree the median (min-max) wall time, the median of the
+round-by-round ratios after/before, and whether the two trees' points.csv are byte-identical.
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from trees import build, check_tree, make_tree, timed, tree_env  # noqa: E402
+
+SHORT = {"samples = 10000": "samples = 200", "stop = 10.0": "stop = 0.067"}
+
+
+def _study(tree: Path, folder: Path, short: bool) -> Path:
+    """The long study of ``tree``, or its short cut, written into ``folder``."""
+    text = (tree / "scenarios" / "study-montecarlo-example2.toml").read_text()
+    text = text.replace('scenario = "example2.toml"', f'scenario = "{tree / "scenarios" / "example2.toml"}"')
+    for old, new in (SHORT.items() if short else ()):
+        if old not in text:
+            raise SystemExit(f"the Monte Carlo study of {tree} has no {old!r}: cannot cut it short")
+        text = text.replace(old, new)
+    path = folder / ("short.toml" if short else "long.toml")
+    path.write_text(text)
+    return path
+
+
+def _sweep(tree: Path, env: dict, study: Path, out: Path, workers: int) -> float:
+    return timed([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(out), "--workers",
+                  str(workers), "--no-figures", "--quiet"], tree, env)[0]
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--before", default="cbef854", help="a source folder or git revision (default cbef854)")
+    ap.add_argument("--after", default="HEAD", help="a source folder or git revision (default HEAD)")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds (default 3)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes of each sweep (default 2)")
+    args = ap.parse_args(argv)
+    tmp = Path(tempfile.mkdtemp(prefix="pptc-batch-before-after-"))
+    setups = {}
+    for key, spec in (("before", args.before), ("after", args.after)):
+        tree, label = make_tree(spec, tmp / "trees", key)
+        env = tree_env(tree, tmp / key / "fmus", XDG_CACHE_HOME=str(tmp / key / "cache"))
+        check_tree(tree, env)
+        build(tree, env)
+        studies = {name: _study(tree, (tmp / key), name == "short") for name in ("long", "short")}
+        setups[key] = (tree, label, env, studies)
+    times = {(key, name): [] for key in setups for name in ("long", "short")}
+    outs = {}
+    for key, (tree, _, env, studies) in setups.items():        # compile and cache the kernels, untimed
+        for name, study in studies.items():
+            _sweep(tree, env, study, tmp / key / f"warm-{name}", args.workers)
+    for rnd in range(args.repeat):
+        order = list(setups) if rnd % 2 == 0 else list(reversed(setups))
+        for name in ("long", "short"):
+            for key in order:
+                tree, _, env, studies = setups[key]
+                out = outs[key, name] = tmp / key / f"{name}-{rnd}"
+                times[key, name].append(_sweep(tree, env, studies[name], out, args.workers))
+    for key, (_, label, _, _) in setups.items():
+        print(f"{key}: {label}")
+    for name in ("long", "short"):
+        for key in setups:
+            t = times[key, name]
+            print(f"{name:5s} {key:6s} median {statistics.median(t):7.2f} s ({min(t):.2f}..{max(t):.2f})")
+        ratios = [a / b for a, b in zip(times["after", name], times["before", name])]
+        same = filecmp.cmp(outs["after", name] / "points.csv", outs["before", name] / "points.csv", shallow=False)
+        print(f"{name:5s} after/before median {statistics.median(ratios):.3f} ({min(ratios):.3f}..{max(ratios):.3f}); "
+              f"points.csv byte-identical: {same}")
+
+
+if __name__ == "__main__":
+    main()
