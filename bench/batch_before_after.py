@@ -13,14 +13,16 @@ SPEC is a source folder or a git revision (``bench/trees.py``); ``--before`` def
 Each tree has its own FMU folder and its own cache folder (``XDG_CACHE_HOME``: the kernels one tree
 compiles are not the other's); one untimed run of each command per tree compiles and caches its
 kernels. Then N rounds (default 3), each running every command in every tree, the trees' order
-turned each round. Prints per command and tree the median (min-max) wall time, the median of the
-round-by-round ratios after/before, and whether the two trees' points.csv are byte-identical.
+turned each round. Prints per command and tree the median (min-max) wall time and CPU time (user +
+system of the command and its workers: less moved by other load on the machine than the wall
+time), the medians of the round-by-round ratios after/before, and how many values of the two trees' points.csv differ (every
+column but ``point``, an id made from the study file's path, and ``wall_s``).
 """
 
 from __future__ import annotations
 
 import argparse
-import filecmp
+import csv
 import statistics
 import sys
 import tempfile
@@ -28,6 +30,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from trees import build, check_tree, make_tree, timed, tree_env  # noqa: E402
+
+def differing(a: Path, b: Path) -> int:
+    """How many values differ between two points.csv (not counting ``point`` and ``wall_s``); -1 if
+    their rows or columns differ in number or name."""
+    with a.open(newline="") as fa, b.open(newline="") as fb:
+        rows_a, rows_b = list(csv.DictReader(fa)), list(csv.DictReader(fb))
+    if len(rows_a) != len(rows_b) or (rows_a and rows_a[0].keys() != rows_b[0].keys()):
+        return -1
+    return sum(x[k] != y[k] for x, y in zip(rows_a, rows_b) for k in x if k not in ("point", "wall_s"))
+
 
 SHORT = {"samples = 10000": "samples = 200", "stop = 10.0": "stop = 0.067"}
 
@@ -45,9 +57,10 @@ def _study(tree: Path, folder: Path, short: bool) -> Path:
     return path
 
 
-def _sweep(tree: Path, env: dict, study: Path, out: Path, workers: int) -> float:
+def _sweep(tree: Path, env: dict, study: Path, out: Path, workers: int) -> tuple[float, float]:
+    """(wall s, CPU s of the command and its workers) of one whole sweep."""
     return timed([sys.executable, "-m", "pptc.cli", "sweep", str(study), "--out", str(out), "--workers",
-                  str(workers), "--no-figures", "--quiet"], tree, env)[0]
+                  str(workers), "--no-figures", "--quiet"], tree, env)
 
 
 def main(argv=None) -> None:
@@ -82,12 +95,15 @@ def main(argv=None) -> None:
         print(f"{key}: {label}")
     for name in ("long", "short"):
         for key in setups:
-            t = times[key, name]
-            print(f"{name:5s} {key:6s} median {statistics.median(t):7.2f} s ({min(t):.2f}..{max(t):.2f})")
-        ratios = [a / b for a, b in zip(times["after", name], times["before", name])]
-        same = filecmp.cmp(outs["after", name] / "points.csv", outs["before", name] / "points.csv", shallow=False)
-        print(f"{name:5s} after/before median {statistics.median(ratios):.3f} ({min(ratios):.3f}..{max(ratios):.3f}); "
-              f"points.csv byte-identical: {same}")
+            wall, cpu = zip(*times[key, name])
+            print(f"{name:5s} {key:6s} wall median {statistics.median(wall):7.2f} s ({min(wall):.2f}..{max(wall):.2f}), "
+                  f"CPU median {statistics.median(cpu):7.2f} s ({min(cpu):.2f}..{max(cpu):.2f})")
+        for what, index in (("wall", 0), ("CPU", 1)):
+            ratios = [a[index] / b[index] for a, b in zip(times["after", name], times["before", name])]
+            print(f"{name:5s} after/before {what} median {statistics.median(ratios):.3f} "
+                  f"({min(ratios):.3f}..{max(ratios):.3f})")
+        count = differing(outs["after", name] / "points.csv", outs["before", name] / "points.csv")
+        print(f"{name:5s} values of points.csv that differ: {count}")
 
 
 if __name__ == "__main__":

@@ -103,34 +103,31 @@ def _columns(form: Form, spec: Kernel) -> list[str]:
     return lines
 
 
-def _reads(form: Form, spec: Kernel) -> list[str]:
-    lines = []
+def _reads(form: Form, spec: Kernel) -> dict:
+    """Per-point input name -> the line that reads it (``x1 = X[p, 0]``), in input order."""
+    out = {}
     for argument, names in form.inputs:
         if argument in spec.shared:
             continue
         array = spec.inputs[argument]
         if names is None:
-            lines.append(f"{argument} = {array}[p]")
+            out[argument] = f"{argument} = {array}[p]"
         else:
-            lines += [f"{name} = {array}[p, {i}]" for i, name in enumerate(_flat(names))]
-    return lines
+            out.update((name, f"{name} = {array}[p, {i}]") for i, name in enumerate(_flat(names)))
+    return out
 
 
-def _writes(form: Form, spec: Kernel, defined=None) -> list[str]:
-    """The outputs' writes (only those whose values are already ``defined``, when given)."""
-    lines = []
+def _writes(form: Form, spec: Kernel) -> list[tuple[str, object]]:
+    """``(element, tree)`` of every output the kernel writes (``V[p]``, ``G[p, 3]``)."""
+    out = []
     for name, value in form.outputs:
-        if name not in spec.outputs:
-            continue
-        array = spec.outputs[name]
-        trees = _flat(value)
-        if defined is not None and not all(free_names(tree) <= defined for tree in trees):
-            continue
-        if isinstance(value, tuple):
-            lines += [f"{array}[p, {i}] = {_print(tree)}" for i, tree in enumerate(trees)]
-        else:
-            lines.append(f"{array}[p] = {_print(value)}")
-    return lines
+        if name in spec.outputs:
+            array = spec.outputs[name]
+            if isinstance(value, tuple):
+                out += [(f"{array}[p, {i}]", tree) for i, tree in enumerate(_flat(value))]
+            else:
+                out.append((f"{array}[p]", value))
+    return out
 
 
 def _target_names(target) -> list[str]:
@@ -175,39 +172,90 @@ def _time_lets(form: Form, spec: Kernel) -> tuple[list, list]:
 
 
 def kernel_source(form: Form, spec: Kernel) -> str:
-    """The kernel ``name(<shared>, <extra>, <arrays>)`` of ``form`` over points (numba-compilable)."""
-    hoisted = {id(s): q for q, s in enumerate(hoisted_lets(form, spec))}
+    """The kernel ``name(<shared>, <extra>, <arrays>)`` of ``form`` over points (numba-compilable).
+
+    A point's input is read just before the first statement that needs it, and an output is written
+    as soon as its value is final (the names it reads are assigned no more): a point that fails a
+    check reads and computes no more than it must, and no value is kept longer than it is needed.
+    """
     arrays = sorted(set(spec.inputs.values()) | set(spec.outputs.values()) | set(spec.constants.values())
                     | {spec.flag}, key=_ARGUMENT_ORDER.index)
     lines = [f"def {spec.name}({', '.join(list(spec.shared) + list(spec.extra) + arrays)}):",
              f"    for p in range({arrays[0]}.shape[0]):"]
-    body = _columns(form, spec) + _reads(form, spec) + [f"{spec.flag}[p] = False"]
-    defined = {name for name, _ in form.constants} | set(spec.shared) | {leaf for a, n in form.inputs for leaf in
-                                                                       _flat(n if n is not None else a)}
-    body += _statements(form, spec, form.statements, hoisted, defined, "")
-    body += _writes(form, spec)
-    return "\n".join(lines + [f"        {line}" for line in body]) + "\n"
+    body = _Body(form, spec)
+    lines += [f"        {line}" for line in body.lines()]
+    return "\n".join(lines) + "\n"
 
 
 _ARGUMENT_ORDER = ["X", "ALEPH", "TH", "C", "PP", "S", "V", "E1", "RATIO", "BAD", "G", "LOST"]
 
 
-def _statements(form, spec, statements, hoisted, defined, indent) -> list[str]:
-    lines = []
-    for s in statements:
+def _statement_names(s) -> set[str]:
+    """The names a statement (a loop: its whole body) reads."""
+    if s.kind == "loop":
+        return {s.count}.union(*(_statement_names(b) for b in s.body))
+    return free_names(s.value if s.kind == "let" else s.condition)
+
+
+def _assigned(s) -> set[str]:
+    """The names a statement (a loop: its whole body, and its variable) assigns."""
+    if s.kind == "loop":
+        return {s.var}.union(*(_assigned(b) for b in s.body))
+    return set(_target_names(s.target)) if s.kind == "let" else set()
+
+
+class _Body:
+    """The body of a kernel's loop over the points, printed statement by statement."""
+
+    def __init__(self, form: Form, spec: Kernel) -> None:
+        self.form, self.spec = form, spec
+        self.hoisted = {id(s): q for q, s in enumerate(hoisted_lets(form, spec))}
+        self.pending = _reads(form, spec)
+        self.unwritten = _writes(form, spec)
+        self.defined = {name for name, _ in form.constants} | set(spec.shared) | set(self.pending)
+
+    def lines(self) -> list[str]:
+        out = _columns(self.form, self.spec) + [f"{self.spec.flag}[p] = False"]
+        statements = self.form.statements
+        for i, s in enumerate(statements):
+            out += self._read(_statement_names(s), "")
+            out += self._statement(s, "")
+            later = set().union(*(_assigned(b) for b in statements[i + 1:]))
+            out += self._ready("", later)
+        return out + self._ready("", set())
+
+    def _read(self, names, indent: str) -> list[str]:
+        wanted = [name for name in self.pending if name in names]
+        return [indent + self.pending.pop(name) for name in wanted]
+
+    def _ready(self, indent: str, later: set) -> list[str]:
+        """The writes of the outputs whose values are final (their names defined, none assigned ``later``)."""
+        out, keep = [], []
+        for element, tree in self.unwritten:
+            names = free_names(tree)
+            if names <= self.defined and not names & later:
+                out += self._read(names, indent) + [f"{indent}{element} = {_print(tree)}"]
+            else:
+                keep.append((element, tree))
+        self.unwritten = keep
+        return out
+
+    def _statement(self, s, indent: str) -> list[str]:
         if s.kind == "loop":
-            lines.append(f"{indent}for {s.var} in range({s.count}):")
-            defined.add(s.var)
-            lines += _statements(form, spec, s.body, hoisted, defined, indent + "    ")
-        elif s.kind == "guard":
-            lines.append(f"{indent}if {_print(s.condition)}:")
-            lines.append(f"{indent}    {spec.flag}[p] = True")
-            if spec.skip:
-                lines += [f"{indent}    {w}" for w in _writes(form, spec, defined)] + [f"{indent}    continue"]
-        else:
-            lines += _let(s, spec, hoisted.get(id(s)), indent)
-            defined.update(_target_names(s.target))
-    return lines
+            self.defined.add(s.var)
+            out = [f"{indent}for {s.var} in range({s.count}):"]
+            for b in s.body:
+                out += self._statement(b, indent + "    ")
+            return out
+        if s.kind == "guard":
+            out = [f"{indent}if {_print(s.condition)}:", f"{indent}    {self.spec.flag}[p] = True"]
+            if self.spec.skip:        # what is final is written (the rest is not computed), the point ends
+                unwritten = self.unwritten
+                out += self._ready(indent + "    ", set()) + [f"{indent}    continue"]
+                self.unwritten = unwritten
+            return out
+        self.defined.update(_target_names(s.target))
+        return _let(s, self.spec, self.hoisted.get(id(s)), indent)
 
 
 def _let(s: Let, spec: Kernel, q, indent: str) -> list[str]:
