@@ -92,8 +92,9 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
     Raises
     ------
     pptc.errors.InputError
-        For bad input (a scenario, an argument, the output folder), with the message ``pptc run``
-        would print.
+        For bad input (a scenario, an argument, the output folder), with ``pptc run``'s message.
+    pptc.errors.UnsupportedEnvironmentError
+        Not Linux x86-64, or a pythonfmu binary pptc does not know (not a ``ValueError``).
     pptc.errors.RunInterrupted
         A ``KeyboardInterrupt``: Ctrl-C during the run, raised once the rows are flushed and the
         summary says ``interrupted``; its ``result`` holds what was computed.

@@ -3,7 +3,7 @@
 ::
 
     PptcError                    anything pptc reports in one line
-    +-- InputError               bad input or an unusable environment; nothing was run    exit 2
+    +-- InputError               bad input or an unusable folder; nothing was run         exit 2
     |   +-- ScenarioError        a scenario or study file (file, key path)
     |   +-- ConfigurationError   the scenario against its FMUs (key: connections[2].to ...)
     |   |   +-- UnsafeFmuError   an FMU archive refused before extraction (file)
@@ -13,6 +13,12 @@
     +-- FmuCallError             an FMU returned discard, error or fatal during a run     exit 4
     +-- StudyFailedError         every point of a study failed (none gave a result)       exit 4
     +-- ResultsWriteError        results.csv or summary.json could not be written         exit 5
+    +-- UnsupportedEnvironmentError  not Linux x86-64, or a binary pptc does not know     exit 7
+
+Every class takes the problem, the file and the key in that order, ``(problem, file=None,
+key=None)``: ``ScenarioError(problem, source, where)``, ``ConfigurationError(problem, key=where)``
+(the file filled in later with :meth:`PptcError.at`), ``UnsupportedEnvironmentError(problem, binary)``;
+only :class:`FmuCallError` takes the failed call instead (instance, function, status, time, messages).
 
 :data:`EXIT_CODES` maps a run's status to the exit code of ``pptc run``; the command line maps
 an error to its exit code through :attr:`PptcError.exit_code` and nowhere else. The models
@@ -28,10 +34,10 @@ into :class:`BuildError` where it reads a description or a table.
 from __future__ import annotations
 
 __all__ = ["PptcError", "InputError", "ScenarioError", "ConfigurationError", "UnsafeFmuError", "BuildError",
-           "OutputError", "RunFolderError", "FmuCallError", "StudyFailedError", "ResultsWriteError", "RunInterrupted",
-           "EXIT_CODES",
+           "OutputError", "RunFolderError", "FmuCallError", "StudyFailedError", "ResultsWriteError",
+           "UnsupportedEnvironmentError", "RunInterrupted", "EXIT_CODES",
            "EXIT_OK", "EXIT_USAGE", "EXIT_BOUND_VIOLATED", "EXIT_FMU_FAILED", "EXIT_WRITE_FAILED",
-           "EXIT_TIMED_OUT", "EXIT_INTERRUPTED", "exit_codes_help", "check_platform"]
+           "EXIT_TIMED_OUT", "EXIT_ENVIRONMENT", "EXIT_INTERRUPTED", "exit_codes_help", "check_platform"]
 
 EXIT_OK = 0
 EXIT_USAGE = 2
@@ -40,6 +46,10 @@ EXIT_BOUND_VIOLATED = 3
 EXIT_FMU_FAILED = 4
 EXIT_WRITE_FAILED = 5
 EXIT_TIMED_OUT = 6
+EXIT_ENVIRONMENT = 7
+"""The environment is not supported: the system (pptc runs on Linux x86-64 only) or the native binary
+of an installed pythonfmu or pythonfmu3 that pptc does not know how to patch
+(:class:`UnsupportedEnvironmentError`); nothing was run or built."""
 EXIT_INTERRUPTED = 130
 
 EXIT_CODES = {"ok": EXIT_OK, "terminated": EXIT_OK, "bound_violated": EXIT_BOUND_VIOLATED,
@@ -52,7 +62,7 @@ def exit_codes_help() -> str:
     """The exit codes, for the command line's help texts (one place, all of them)."""
     return (f"Exit codes: {EXIT_OK} ok, {EXIT_USAGE} bad input, {EXIT_BOUND_VIOLATED} bound violated, "
             f"{EXIT_FMU_FAILED} FMU failure, {EXIT_WRITE_FAILED} results could not be written, {EXIT_TIMED_OUT} "
-            f"time limit reached, {EXIT_INTERRUPTED} interrupted.")
+            f"time limit reached, {EXIT_ENVIRONMENT} environment not supported, {EXIT_INTERRUPTED} interrupted.")
 
 
 def _one_line(text) -> str:
@@ -105,14 +115,11 @@ def _rebuild(cls, state):
 
 
 class InputError(PptcError, ValueError):
-    """Bad input or an environment that cannot be used: nothing was run (exit code 2)."""
+    """Bad input (a file, an option, a folder): nothing was run (exit code 2)."""
 
 
 class ScenarioError(InputError):
-    """A problem in a scenario or study file: ``ScenarioError(file, key, problem)``."""
-
-    def __init__(self, source, where: str, problem: str) -> None:
-        super().__init__(problem, source, where)
+    """A problem in a scenario or study file: ``ScenarioError(problem, source, where)``."""
 
     @property
     def source(self) -> str | None:
@@ -125,10 +132,7 @@ class ScenarioError(InputError):
 
 class ConfigurationError(InputError):
     """The system is inconsistent with its FMUs (unknown variable, bad connection ...);
-    ``ConfigurationError(problem, key)``, the file filled in by whoever knows it (:meth:`at`)."""
-
-    def __init__(self, problem: str, where: str = "", file=None) -> None:
-        super().__init__(problem, file, where)
+    ``ConfigurationError(problem, key=where)``, the file filled in by whoever knows it (:meth:`at`)."""
 
     @property
     def where(self) -> str:
@@ -205,6 +209,15 @@ class ResultsWriteError(PptcError, OSError):
     exit_code = EXIT_WRITE_FAILED
 
 
+class UnsupportedEnvironmentError(PptcError):
+    """This system, or the native binary of an installed package, is not one pptc supports (exit
+    code 7): not a mistake in the input, and nothing the input can change. ``file`` names the binary
+    at fault, when there is one; the problem names the package, its version and the command that
+    fixes it (``pip install pythonfmu==0.7.0``)."""
+
+    exit_code = EXIT_ENVIRONMENT
+
+
 class RunInterrupted(KeyboardInterrupt):
     """Ctrl-C during :func:`pptc.run`: raised once the rows are flushed and the summary says
     ``interrupted``; ``result`` is the :class:`pptc.results.RunResult` of what was computed."""
@@ -214,11 +227,34 @@ class RunInterrupted(KeyboardInterrupt):
         self.result = result
 
 
-def check_platform(name: str | None = None) -> None:
-    """Raise :class:`InputError` unless this is a POSIX system (Linux): pptc needs ``fcntl`` locks,
-    ``/proc`` and POSIX signals."""
+def check_platform(name: str | None = None, system: str | None = None, machine: str | None = None) -> None:
+    """Raise :class:`UnsupportedEnvironmentError` unless this is Linux on x86-64, in one line.
+
+    pptc needs a POSIX system (``fcntl`` locks, ``/proc``, POSIX signals), and builds its FMUs with
+    pythonfmu and pythonfmu3, whose wheels carry native binaries for Linux x86-64 and Windows x86-64
+    only (no macOS, no ARM): Linux x86-64 is where both hold.
+
+    Parameters
+    ----------
+    name, system, machine : str, optional
+        ``os.name``, ``platform.system()`` and ``platform.machine()`` (the running system's by default).
+
+    Raises
+    ------
+    UnsupportedEnvironmentError
+        Naming the system found.
+    """
     import os
+    import platform
 
     name = os.name if name is None else name
+    system = platform.system() if system is None else system
+    machine = platform.machine() if machine is None else machine
+    if name == "posix" and system == "Linux" and machine.lower() in ("x86_64", "amd64"):
+        return
+    found = " ".join(part for part in (system, machine) if part) or "an unknown system"
     if name != "posix":
-        raise InputError(f"pptc-fmu runs on Linux and other POSIX systems only, not on {name!r}")
+        found += f" (os.name {name!r}, not POSIX)"
+    raise UnsupportedEnvironmentError(f"pptc-fmu runs on Linux x86-64 only, not on {found}: it needs POSIX (fcntl "
+                                      f"locks, /proc, signals), and pythonfmu and pythonfmu3, which build its FMUs, "
+                                      f"ship binaries for Linux x86-64 and Windows x86-64 only")

@@ -44,24 +44,37 @@ def test_summary_of_a_short_run(tmp_path, built_fmus):
 
 
 def test_the_run_help_names_every_exit_code(capsys):
-    from pptc.errors import EXIT_CODES, EXIT_USAGE
+    from pptc.errors import EXIT_CODES, EXIT_ENVIRONMENT, EXIT_USAGE
 
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     out = " ".join(capsys.readouterr().out.split())
-    for code in sorted(set(EXIT_CODES.values()) | {EXIT_USAGE}):
+    for code in sorted(set(EXIT_CODES.values()) | {EXIT_USAGE, EXIT_ENVIRONMENT}):
         assert f"{code} " in out, code
+    for command in ("sweep", "tune", "build"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        out = " ".join(capsys.readouterr().out.split())
+        assert f"{EXIT_ENVIRONMENT} environment not supported" in out, command
 
 
-def test_elsewhere_than_posix_the_command_and_the_api_refuse_in_one_line():
-    from pptc.errors import InputError, check_platform
+def test_elsewhere_than_linux_x86_64_the_command_and_the_api_refuse_in_one_line():
+    from pptc.errors import EXIT_ENVIRONMENT, InputError, UnsupportedEnvironmentError, check_platform
 
-    with pytest.raises(InputError, match="POSIX") as info:
-        check_platform("nt")
-    assert "\n" not in str(info.value)
+    check_platform("posix", "Linux", "x86_64")
+    for system in (("nt", "Windows", "AMD64"), ("posix", "Darwin", "arm64"), ("posix", "Darwin", "x86_64"),
+                   ("posix", "Linux", "aarch64")):
+        with pytest.raises(UnsupportedEnvironmentError, match="Linux x86-64 only") as info:
+            check_platform(*system)
+        assert "\n" not in str(info.value) and f"{system[1]} {system[2]}" in str(info.value)
+        assert info.value.exit_code == EXIT_ENVIRONMENT == 7 and not isinstance(info.value, InputError)
     code = ("import os, sys; import pptc.cli.process as m; os.name = 'nt'; sys.argv = ['pptc', '--version']; m.command()")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "POSIX" in done.stderr and not done.stdout
+    assert done.returncode == 7 and done.stderr.count("\n") == 1 and "POSIX" in done.stderr and not done.stdout
+    code = ("import platform, sys; import pptc.cli.process as m; platform.machine = lambda: 'arm64'; "
+            "platform.system = lambda: 'Darwin'; sys.argv = ['pptc', '--version']; m.command()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 7 and done.stderr.count("\n") == 1 and "Darwin arm64" in done.stderr
 
 
 def test_in_process_commands_change_no_signal_handler(tmp_path, built_fmus):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import EXIT_ENVIRONMENT, EXIT_OK, EXIT_USAGE, InputError
 from .common import RAW, log_for
 
 __all__ = ["register", "command"]
@@ -17,7 +17,11 @@ def register(sub) -> None:
                                    "PptcControllerN2) and the reference signals (PptcReference); controllers of any "
                                    "order 2..8; plant FMUs from plant description files; reference FMUs from a "
                                    "table. Unchanged FMUs are not rebuilt. Without --out they go to the FMU "
-                                   "folder: $PPTC_FMU_DIR, the checkout's fmus/, or the per-user cache folder.",
+                                   "folder: $PPTC_FMU_DIR, the checkout's fmus/, or the per-user cache folder. "
+                                   f"Exit codes: {EXIT_OK} built or up to date, {EXIT_USAGE} bad input (a description, "
+                                   f"a table, a name, the folder), {EXIT_ENVIRONMENT} environment not supported (not "
+                                   f"Linux x86-64, or a pythonfmu binary pptc does not know: the line names the "
+                                   f"command that fixes it).",
                        epilog="examples:\n  pptc build\n  pptc build --out build/fmus --force\n"
                               "  pptc build --controller-order 4\n"
                               "  pptc build --plant scenarios/plants/example4.toml --out build/fmus\n"

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError, StudyFailedError
+from ..errors import (EXIT_ENVIRONMENT, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError,
+                      StudyFailedError)
 from .common import RAW, positive_seconds, writable_folder
 
 __all__ = ["register", "command"]
@@ -19,7 +20,8 @@ def register(sub) -> None:
                                    "any point runs. Points already done are skipped. Exit codes: "
                                    f"{EXIT_OK} done (points that failed are recorded in the table), {EXIT_USAGE} "
                                    f"bad input (nothing run), {EXIT_FMU_FAILED} every point failed (the table is "
-                                   f"written), {EXIT_INTERRUPTED} interrupted.",
+                                   f"written), {EXIT_ENVIRONMENT} environment not supported (nothing run), "
+                                   f"{EXIT_INTERRUPTED} interrupted.",
                        epilog="examples:\n  pptc sweep scenarios/study-robustness-example1.toml --workers 2\n"
                               "  pptc sweep scenarios/study-robustness-example2.toml --find-max-step\n"
                               "  pptc sweep STUDY.toml --scheduler tcp://10.0.0.5:8786",

@@ -5,7 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError
+from ..errors import (EXIT_BOUND_VIOLATED, EXIT_ENVIRONMENT, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE,
+                      InputError)
 from .common import RAW, positive_seconds, writable_folder
 
 __all__ = ["register", "command"]
@@ -22,7 +23,8 @@ def register(sub) -> None:
                                    f"draws (fresh/). Exit codes: {EXIT_OK} the tuned design holds on every draw "
                                    f"through the FMUs, {EXIT_BOUND_VIOLATED} no design found that holds, or the "
                                    f"check broke the funnel or a criterion, {EXIT_FMU_FAILED} a check run failed, "
-                                   f"{EXIT_USAGE} bad input (nothing run), {EXIT_INTERRUPTED} interrupted.",
+                                   f"{EXIT_USAGE} bad input (nothing run), {EXIT_ENVIRONMENT} environment not "
+                                   f"supported (nothing run), {EXIT_INTERRUPTED} interrupted.",
                        epilog="examples:\n  pptc tune scenarios/tune-example4.toml --workers 2\n"
                               "  pptc tune scenarios/tune-example2.toml --seconds 60 --no-check",
                        formatter_class=RAW)

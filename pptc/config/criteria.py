@@ -54,8 +54,8 @@ def parse_criteria(source, value) -> dict:
         if metric in value:
             bound = tomlfile.number(source, f"criteria.{metric}", value[metric])
             if not bound > 0:
-                raise ScenarioError(source, f"criteria.{metric}", f"must be a positive number (an upper bound), "
-                                                                  f"got {value[metric]!r}")
+                raise ScenarioError(f"must be a positive number (an upper bound), got {value[metric]!r}", source,
+                                    f"criteria.{metric}")
             out[metric] = bound
     return out
 

@@ -133,10 +133,10 @@ class Scenario:
                 _qualified(label, qualified, qualified, names)
                 if not isinstance(value, bool):
                     if not isinstance(value, (int, float)):
-                        raise ScenarioError(label, qualified, f"must be a finite number or a boolean, got {value!r}")
+                        raise ScenarioError(f"must be a finite number or a boolean, got {value!r}", label, qualified)
                     tomlfile.number(label, qualified, value)
             except ScenarioError as exc:
-                raise ScenarioError(None, origin, exc.problem) from None
+                raise ScenarioError(exc.problem, None, origin) from None
             inst, _, var = qualified.partition(".")
             changed[inst][var] = value
             set_from[f"instances.{inst}.parameters.{var}"] = origin
@@ -179,14 +179,14 @@ def _values(source, where, value):
     for key, v in value.items():
         if isinstance(v, (bool, int, float, str)):
             if isinstance(v, float) and not math.isfinite(v):
-                raise ScenarioError(source, f"{where}.{key}", f"must be finite, got {v}")
+                raise ScenarioError(f"must be finite, got {v}", source, f"{where}.{key}")
             if isinstance(v, int) and not isinstance(v, bool) and not -2**63 <= v < 2**63:
-                raise ScenarioError(source, f"{where}.{key}", "an integer this large fits no FMI variable")
+                raise ScenarioError("an integer this large fits no FMI variable", source, f"{where}.{key}")
             if isinstance(v, str) and len(v) > 65536:
-                raise ScenarioError(source, f"{where}.{key}", "a string longer than 65536 characters")
+                raise ScenarioError("a string longer than 65536 characters", source, f"{where}.{key}")
             out[key] = v
         else:
-            raise ScenarioError(source, f"{where}.{key}", f"must be a number, a boolean or a string, got {v!r}")
+            raise ScenarioError(f"must be a number, a boolean or a string, got {v!r}", source, f"{where}.{key}")
     return out
 
 
@@ -195,11 +195,11 @@ def _names_or_all(source, where, value, what="output"):
     if value is True or value is False:
         return bool(value)
     if not isinstance(value, (list, tuple)):
-        raise ScenarioError(source, where, f"must be true, false or an array of {what} names, got {value!r}")
+        raise ScenarioError(f"must be true, false or an array of {what} names, got {value!r}", source, where)
     names = tuple(_string(source, f"{where}[{i}]", v) for i, v in enumerate(value))
     twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
     if twice is not None:
-        raise ScenarioError(source, where, f"{twice!r} is listed twice")
+        raise ScenarioError(f"{twice!r} is listed twice", source, where)
     return names
 
 
@@ -232,13 +232,13 @@ def _check_file(source, where, what, path: Path) -> None:
     try:
         is_dir, exists = path.is_dir(), path.exists()
     except OSError as exc:
-        raise ScenarioError(source, where, f"{what} {path}: {exc.strerror or exc}") from None
+        raise ScenarioError(f"{what} {path}: {exc.strerror or exc}", source, where) from None
     if is_dir:
-        raise ScenarioError(source, where, f"{what} {path} is a directory, not a file")
+        raise ScenarioError(f"{what} {path} is a directory, not a file", source, where)
     if not exists:
-        raise ScenarioError(source, where, f"{what} {path} does not exist")
+        raise ScenarioError(f"{what} {path} does not exist", source, where)
     if not path.is_file():
-        raise ScenarioError(source, where, f"{what} {path} is not a regular file")
+        raise ScenarioError(f"{what} {path} is not a regular file", source, where)
 
 
 def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
@@ -249,7 +249,7 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
     name = tomlfile.plain_name(source, "name", data["name"]) if "name" in data else stem_name(path)
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise ScenarioError(source, "description", "must be a string")
+        raise ScenarioError("must be a string", source, "description")
     start, stop, step, order, fmi = _experiment(source, data["experiment"])
     instances = _instances(source, path, data["instances"], tuple(builtin_fmus), fmi)
     names = [i.name for i in instances]
@@ -271,8 +271,8 @@ def _experiment(source, value) -> tuple:
                       {k: f"experiment.{k}" for k in ("start", "stop", "step", "order")})
     fmi = exp.get("fmi", 2)
     if isinstance(fmi, bool) or fmi not in (2, 3):
-        raise ScenarioError(source, "experiment.fmi", f"must be 2 or 3 (the FMI version of the built-in FMUs), "
-                                                      f"got {fmi!r}")
+        raise ScenarioError(f"must be 2 or 3 (the FMI version of the built-in FMUs), "
+                            f"got {fmi!r}", source, "experiment.fmi")
     return start, stop, step, order, fmi
 
 
@@ -306,22 +306,22 @@ def _fmu_entry(source, where, path: Path, fmu: str, builtin_fmus: tuple, fmi: in
         _check_file(source, where, "FMU file", fmu_path)
         return {"fmu_path": fmu_path}
     hint = _hint(fmu, builtin_fmus, f"; built-in FMUs: {', '.join(builtin_fmus)}")
-    raise ScenarioError(source, where, f"{fmu!r} is neither a built-in FMU, the name of an FMU in the FMU folder "
-                                       f"(letters, digits, _ + -) nor a path to an .fmu file{hint}")
+    raise ScenarioError(f"{fmu!r} is neither a built-in FMU, the name of an FMU in the FMU folder "
+                        f"(letters, digits, _ + -) nor a path to an .fmu file{hint}", source, where)
 
 
 def _instances(source, path: Path, value, builtin_fmus: tuple, fmi: int) -> tuple:
     insts = _is_table(source, "instances", value)
     if not insts:
-        raise ScenarioError(source, "instances", "needs at least one instance")
+        raise ScenarioError("needs at least one instance", source, "instances")
     instances = []
     for iname, spec in insts.items():
         where = f"instances.{iname}"
         if "." in iname:
-            raise ScenarioError(source, where, "an instance name cannot contain '.'")
+            raise ScenarioError("an instance name cannot contain '.'", source, where)
         if not _INSTANCE.match(iname) or len(iname) > 100:
-            raise ScenarioError(source, where, f"{tomlfile.short(iname)} is not a valid instance name: a letter or "
-                                               f"_, then letters, digits, _ or - (at most 100; it heads CSV columns)")
+            raise ScenarioError(f"{tomlfile.short(iname)} is not a valid instance name: a letter or "
+                                f"_, then letters, digits, _ or - (at most 100; it heads CSV columns)", source, where)
         _table(source, where, spec, ("fmu", "parameters", "start", "no_feedthrough", "unconnected"), ("fmu",))
         fmu = _string(source, f"{where}.fmu", spec["fmu"])
         instances.append(InstanceEntry(
@@ -335,7 +335,7 @@ def _instances(source, path: Path, value, builtin_fmus: tuple, fmi: int) -> tupl
 
 def _connections(source, conns, names) -> tuple:
     if not isinstance(conns, list):
-        raise ScenarioError(source, "connections", "must be an array of tables {from, to}")
+        raise ScenarioError("must be an array of tables {from, to}", source, "connections")
     connections = []
     for i, c in enumerate(conns):
         where = f"connections[{i}]"
@@ -351,11 +351,11 @@ def _output(source, value, names) -> tuple:
     record = out.get("record")
     if record is not None:
         if not isinstance(record, list):
-            raise ScenarioError(source, "output.record", "must be an array of instance.variable names")
+            raise ScenarioError("must be an array of instance.variable names", source, "output.record")
         record = tuple(_qualified(source, f"output.record[{i}]", r, names) for i, r in enumerate(record))
         if len(set(record)) != len(record):
             dup = next(r for r in record if record.count(r) > 1)
-            raise ScenarioError(source, "output.record", f"{dup!r} is listed twice")
+            raise ScenarioError(f"{dup!r} is listed twice", source, "output.record")
     return record, tomlfile.check_decimation(source, "output.decimation", out.get("decimation", 1))
 
 
@@ -363,7 +363,7 @@ def _analysis_loops(source, an, names, default_label) -> tuple:
     if isinstance(an, dict):
         an = [an]
     if not isinstance(an, list):
-        raise ScenarioError(source, "analysis", "must be an array of tables")
+        raise ScenarioError("must be an array of tables", source, "analysis")
     analysis = []
     for i, a in enumerate(an):
         where = f"analysis[{i}]"
@@ -375,14 +375,14 @@ def _analysis_loops(source, an, names, default_label) -> tuple:
         for key in ANALYSIS_LISTS:
             if key in a:
                 if not isinstance(a[key], list):
-                    raise ScenarioError(source, f"{where}.{key}", "must be an array of instance.variable names")
+                    raise ScenarioError("must be an array of instance.variable names", source, f"{where}.{key}")
                 signals[key] = [_qualified(source, f"{where}.{key}[{j}]", s, names) for j, s in enumerate(a[key])]
         fmin = _number(source, f"{where}.min_frequency_hz", a.get("min_frequency_hz", 0.5))
         if fmin < 0:
-            raise ScenarioError(source, f"{where}.min_frequency_hz", "must be >= 0")
+            raise ScenarioError("must be >= 0", source, f"{where}.min_frequency_hz")
         label = _string(source, f"{where}.label", a.get("label", f"loop{i + 1}" if len(an) > 1 else default_label))
         analysis.append(Analysis(label, signals, fmin))
     labels = [a.label for a in analysis]
     if len(set(labels)) != len(labels):
-        raise ScenarioError(source, "analysis", "two analysis entries have the same label")
+        raise ScenarioError("two analysis entries have the same label", source, "analysis")
     return tuple(analysis)

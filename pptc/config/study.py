@@ -187,48 +187,48 @@ def _axis(source, where, a, kind):
     params = a["parameter"]
     params = (params,) if isinstance(params, str) else tuple(params) if isinstance(params, list) else None
     if not params or not all(isinstance(p, str) and (p == "step" or "." in p) for p in params):
-        raise ScenarioError(source, f"{where}.parameter", "must be instance.parameter, a list of them, or \"step\"")
+        raise ScenarioError("must be instance.parameter, a list of them, or \"step\"", source, f"{where}.parameter")
     relative = a.get("relative", False)
     if not isinstance(relative, bool):
-        raise ScenarioError(source, f"{where}.relative", "must be true or false")
+        raise ScenarioError("must be true or false", source, f"{where}.relative")
     if kind == "sweep":
         if "values" in a:
             if any(k in a for k in ("from", "to", "num", "spacing")):
-                raise ScenarioError(source, where, "give either values or from/to/num, not both")
+                raise ScenarioError("give either values or from/to/num, not both", source, where)
             vals = a["values"]
             if not isinstance(vals, list) or not vals:
-                raise ScenarioError(source, f"{where}.values", "must be a non-empty array of numbers")
+                raise ScenarioError("must be a non-empty array of numbers", source, f"{where}.values")
             values = tuple(v if isinstance(v, int) and not isinstance(v, bool) and -2**63 <= v < 2**63  # Integers stay int
                            else _number(source, f"{where}.values[{i}]", v) for i, v in enumerate(vals))
         else:
             for k in ("from", "to", "num"):
                 if k not in a:
-                    raise ScenarioError(source, f"{where}.{k}", "is required (or give values)")
+                    raise ScenarioError("is required (or give values)", source, f"{where}.{k}")
             lo, hi = _number(source, f"{where}.from", a["from"]), _number(source, f"{where}.to", a["to"])
             num = a["num"]
             tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_POINTS)
             spacing = a.get("spacing", "linear")
             if spacing == "log":
                 if lo <= 0 or hi <= 0:
-                    raise ScenarioError(source, f"{where}.spacing", "log spacing needs from > 0 and to > 0")
+                    raise ScenarioError("log spacing needs from > 0 and to > 0", source, f"{where}.spacing")
                 values = tuple(float(v) for v in np.geomspace(lo, hi, num))
             elif spacing == "linear":
                 values = tuple(float(v) for v in np.linspace(lo, hi, num))
             else:
-                raise ScenarioError(source, f"{where}.spacing", f"must be linear or log, got {spacing!r}")
+                raise ScenarioError(f"must be linear or log, got {spacing!r}", source, f"{where}.spacing")
         return Axis(params, values, relative=relative, log=a.get("spacing") == "log" or "step" in params,
                     where=where)
     for k in ("low", "high"):
         if k not in a:
-            raise ScenarioError(source, f"{where}.{k}", "is required")
+            raise ScenarioError("is required", source, f"{where}.{k}")
     lo, hi = _number(source, f"{where}.low", a["low"]), _number(source, f"{where}.high", a["high"])
     if not hi > lo:
-        raise ScenarioError(source, f"{where}.high", f"must be greater than low = {lo}")
+        raise ScenarioError(f"must be greater than low = {lo}", source, f"{where}.high")
     dist = a.get("distribution", "uniform")
     if dist not in ("uniform", "loguniform"):
-        raise ScenarioError(source, f"{where}.distribution", f"must be uniform or loguniform, got {dist!r}")
+        raise ScenarioError(f"must be uniform or loguniform, got {dist!r}", source, f"{where}.distribution")
     if dist == "loguniform" and lo <= 0:
-        raise ScenarioError(source, f"{where}.low", "loguniform needs low > 0")
+        raise ScenarioError("loguniform needs low > 0", source, f"{where}.low")
     return Axis(params, low=lo, high=hi, distribution=dist, relative=relative,
                 log=dist == "loguniform" or "step" in params, where=where)
 
@@ -265,30 +265,30 @@ def _max_step(source, ms) -> dict:
         Naming the key at fault.
     """
     if isinstance(ms, dict) and "digits" in ms:
-        raise ScenarioError(source, "find_max_step.digits", "is no longer used: the scan's density is "
-                            "find_max_step.ratio (grid) and find_max_step.resolution (refinement)")
+        raise ScenarioError("is no longer used: the scan's density is find_max_step.ratio (grid) and "
+                            "find_max_step.resolution (refinement)", source, "find_max_step.digits")
     _table(source, "find_max_step", ms, ("low", "high", "ratio", "resolution"))
     out = {k: _number(source, f"find_max_step.{k}", ms.get(k, default))
            for k, default in (("low", 1e-4), ("high", 5e-2), ("ratio", 1.25), ("resolution", 0.01))}
     if not out["low"] > 0:
-        raise ScenarioError(source, "find_max_step.low", f"must be > 0, got {out['low']!r}")
+        raise ScenarioError(f"must be > 0, got {out['low']!r}", source, "find_max_step.low")
     if not out["high"] > out["low"]:
-        raise ScenarioError(source, "find_max_step.high", f"must be greater than low = {out['low']!r}")
+        raise ScenarioError(f"must be greater than low = {out['low']!r}", source, "find_max_step.high")
     if not 1.0 < out["ratio"] <= 10.0:
-        raise ScenarioError(source, "find_max_step.ratio", f"must be in (1, 10], got {out['ratio']!r}")
+        raise ScenarioError(f"must be in (1, 10], got {out['ratio']!r}", source, "find_max_step.ratio")
     if not 0.002 <= out["resolution"] <= 0.5:
-        raise ScenarioError(source, "find_max_step.resolution",
-                            f"must be in [0.002, 0.5] (steps are tried at 4 significant digits), "
-                            f"got {out['resolution']!r}")
+        raise ScenarioError(f"must be in [0.002, 0.5] (steps are tried at 4 significant digits), "
+                            f"got {out['resolution']!r}", source,
+                            "find_max_step.resolution")
     grid = math.log(out["high"] / out["low"]) / math.log(out["ratio"])
     if grid > MAX_STEP_GRID_LIMIT:
-        raise ScenarioError(source, "find_max_step.ratio", f"{out['ratio']!r} makes {grid:.0f} grid steps "
-                            f"from low to high (at most {MAX_STEP_GRID_LIMIT}); make it larger")
+        raise ScenarioError(f"{out['ratio']!r} makes {grid:.0f} grid steps from low to high (at most "
+                            f"{MAX_STEP_GRID_LIMIT}); make it larger", source, "find_max_step.ratio")
     fine = math.log(out["ratio"]) / math.log(1.0 + out["resolution"])
     if fine > MAX_STEP_GRID_LIMIT:
-        raise ScenarioError(source, "find_max_step.resolution", f"{out['resolution']!r} makes {fine:.0f} "
+        raise ScenarioError(f"{out['resolution']!r} makes {fine:.0f} "
                             f"refinement steps per grid interval (at most {MAX_STEP_GRID_LIMIT}); "
-                            f"make it larger")
+                            f"make it larger", source, "find_max_step.resolution")
     return out
 
 
@@ -307,7 +307,7 @@ def _run_parameters(source, base, value) -> dict:
         try:
             base.with_parameters({name: v}, label=source)
         except ScenarioError as exc:
-            raise ScenarioError(source, f"run.parameters.{name}", exc.problem) from None
+            raise ScenarioError(exc.problem, source, f"run.parameters.{name}") from None
     return flat
 
 
@@ -323,12 +323,12 @@ def _run(source, base, data) -> dict:
     keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
     time_limit = run.get("time_limit")
     if time_limit is not None and tomlfile.time_limit_problem(_number(source, "run.time_limit", time_limit)):
-        raise ScenarioError(source, "run.time_limit", tomlfile.time_limit_problem(time_limit) +
-                            " (seconds of wall time per point)")
+        raise ScenarioError(tomlfile.time_limit_problem(time_limit) +
+                            " (seconds of wall time per point)", source, "run.time_limit")
     engine = run.get("engine", "fmu")
     if engine not in ENGINES:
-        raise ScenarioError(source, "run.engine", f"must be one of {', '.join(map(repr, ENGINES))}, got "
-                                                  f"{tomlfile.short(engine)}")
+        raise ScenarioError(f"must be one of {', '.join(map(repr, ENGINES))}, got "
+                            f"{tomlfile.short(engine)}", source, "run.engine")
     return {"stop": stop, "step": step, "order": order, "decimation": decimation, "keep_results": keep,
             "time_limit": time_limit, "parameters": _run_parameters(source, base, run.get("parameters", {})),
             "engine": engine}
@@ -340,33 +340,33 @@ def _blocks(source, data) -> tuple:
     for kind in ("sweep", "montecarlo"):
         entries = data.get(kind, [])
         if not isinstance(entries, list):
-            raise ScenarioError(source, kind, f"must be an array of tables ([[{kind}]])")
+            raise ScenarioError(f"must be an array of tables ([[{kind}]])", source, kind)
         for i, b in enumerate(entries):
             where = f"{kind}[{i}]"
             allowed = ("name", "axis") + (("samples", "seed") if kind == "montecarlo" else ())
             _table(source, where, b, allowed, ("axis",) + (("samples",) if kind == "montecarlo" else ()))
             axes = b["axis"]
             if not isinstance(axes, list) or not axes:
-                raise ScenarioError(source, f"{where}.axis", f"needs at least one [[{kind}.axis]]")
+                raise ScenarioError(f"needs at least one [[{kind}.axis]]", source, f"{where}.axis")
             name = tomlfile.plain_name(source, f"{where}.name", b.get("name", f"{kind}{i + 1}"), "block name")
             samples, seed = 0, 0
             if kind == "montecarlo":
                 samples, seed = b["samples"], b.get("seed", 0)
                 tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_POINTS)
                 if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-                    raise ScenarioError(source, f"{where}.seed", f"must be an integer in 0..2**63-1, got "
-                                                                 f"{tomlfile.short(seed)}")
+                    raise ScenarioError(f"must be an integer in 0..2**63-1, got "
+                                        f"{tomlfile.short(seed)}", source, f"{where}.seed")
             blocks.append(Block(kind, name, tuple(_axis(source, f"{where}.axis[{j}]", a, kind)
                                                   for j, a in enumerate(axes)), samples, seed))
     names = [b.name for b in blocks]
     if len(set(names)) != len(names):
-        raise ScenarioError(source, "sweep", "two blocks have the same name")
+        raise ScenarioError("two blocks have the same name", source, "sweep")
     total = 0
     for block in blocks:
         total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
         if total > MAX_POINTS:
-            raise ScenarioError(source, f"{block.kind}", f"{total if block.kind == 'montecarlo' else 'the grids'} "
-                                f"make more than {MAX_POINTS} points (block {block.name!r}); split the study")
+            raise ScenarioError(f"{total if block.kind == 'montecarlo' else 'the grids'} make more than "
+                                f"{MAX_POINTS} points (block {block.name!r}); split the study", source, f"{block.kind}")
     return tuple(blocks)
 
 
@@ -393,7 +393,7 @@ def parse_study(data: dict, path: Path, builtin_fmus=()) -> Study:
     criteria = parse_criteria(source, data.get("criteria", {}))
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise ScenarioError(source, "description", "must be a string")
+        raise ScenarioError("must be a string", source, "description")
     name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else stem_name(path)
     return Study(path, name, description, scenario_path, run["stop"], run["step"], run["order"], run["decimation"],
                  run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria, run["engine"])

@@ -36,15 +36,15 @@ def read_data_file(path, source: str | None = None, limit: int = MAX_FILE_BYTES)
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise ScenarioError(source, "", "no such file") from None
+        raise ScenarioError("no such file", source, "") from None
     except OSError as exc:
-        raise ScenarioError(source, "", f"cannot read: {exc.strerror or exc}") from None
+        raise ScenarioError(f"cannot read: {exc.strerror or exc}", source, "") from None
     if stat.S_ISDIR(st.st_mode):
-        raise ScenarioError(source, "", "is a directory, not a file")
+        raise ScenarioError("is a directory, not a file", source, "")
     if not stat.S_ISREG(st.st_mode):
-        raise ScenarioError(source, "", "is not a regular file (a FIFO, socket or device)")
+        raise ScenarioError("is not a regular file (a FIFO, socket or device)", source, "")
     if st.st_size > limit:
-        raise ScenarioError(source, "", f"is {st.st_size} bytes, more than the limit of {limit}")
+        raise ScenarioError(f"is {st.st_size} bytes, more than the limit of {limit}", source, "")
     try:
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
         try:
@@ -55,9 +55,9 @@ def read_data_file(path, source: str | None = None, limit: int = MAX_FILE_BYTES)
             if fd is not None:
                 os.close(fd)
     except OSError as exc:
-        raise ScenarioError(source, "", f"cannot read: {exc.strerror or exc}") from None
+        raise ScenarioError(f"cannot read: {exc.strerror or exc}", source, "") from None
     if len(data) > limit:
-        raise ScenarioError(source, "", f"is larger than the limit of {limit} bytes")
+        raise ScenarioError(f"is larger than the limit of {limit} bytes", source, "")
     return data
 
 
@@ -68,15 +68,15 @@ def read_toml(path, source: str | None = None) -> dict:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise ScenarioError(source, "", f"not UTF-8 text (byte {exc.start}): not a TOML file") from None
+        raise ScenarioError(f"not UTF-8 text (byte {exc.start}): not a TOML file", source, "") from None
     if "\0" in text:
-        raise ScenarioError(source, "", "contains a NUL character: not a TOML file")
+        raise ScenarioError("contains a NUL character: not a TOML file", source, "")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "", f"not valid TOML: {exc}") from None
+        raise ScenarioError(f"not valid TOML: {exc}", source, "") from None
     except RecursionError:
-        raise ScenarioError(source, "", "not valid TOML here: arrays or tables nested too deeply") from None
+        raise ScenarioError("not valid TOML here: arrays or tables nested too deeply", source, "") from None
 
 
 def _depth_ok(value, depth=0, limit=32) -> bool:
@@ -91,44 +91,44 @@ def _depth_ok(value, depth=0, limit=32) -> bool:
 
 def unknown(source, where, key, allowed):
     hint = _hint(key, list(allowed), f"; allowed: {', '.join(allowed)}")
-    raise ScenarioError(source, f"{where}.{key}" if where else key, f"unknown key{hint}")
+    raise ScenarioError(f"unknown key{hint}", source, f"{where}.{key}" if where else key)
 
 
 def table(source, where, value, allowed=None, required=()):
     """A table with only ``allowed`` keys (any when None) and every ``required`` one."""
     if not isinstance(value, dict):
-        raise ScenarioError(source, where, f"must be a table, got {type(value).__name__}")
+        raise ScenarioError(f"must be a table, got {type(value).__name__}", source, where)
     if where == "" and not _depth_ok(value):
-        raise ScenarioError(source, "", "arrays or tables nested more than 32 deep")
+        raise ScenarioError("arrays or tables nested more than 32 deep", source, "")
     if allowed is not None:
         for key in value:
             if key not in allowed:
                 unknown(source, where, key, allowed)
     for key in required:
         if key not in value:
-            raise ScenarioError(source, f"{where}.{key}" if where else key, "is required")
+            raise ScenarioError("is required", source, f"{where}.{key}" if where else key)
     return value
 
 
 def number(source, where, value):
     """A finite number, as float (an integer too large for a float is refused)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(source, where, f"must be a finite number, got {short(value)}")
+        raise ScenarioError(f"must be a finite number, got {short(value)}", source, where)
     try:
         out = float(value)
     except OverflowError:
-        raise ScenarioError(source, where, f"must be a finite number, got an integer of {len(str(value))} "
-                                           f"digits") from None
+        raise ScenarioError(f"must be a finite number, got an integer of {len(str(value))} "
+                            f"digits", source, where) from None
     if not math.isfinite(out):
-        raise ScenarioError(source, where, f"must be a finite number, got {value!r}")
+        raise ScenarioError(f"must be a finite number, got {value!r}", source, where)
     return out
 
 
 def positive_int(source, where, value, limit=None):
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ScenarioError(source, where, f"must be a positive integer, got {short(value)}")
+        raise ScenarioError(f"must be a positive integer, got {short(value)}", source, where)
     if limit is not None and value > limit:
-        raise ScenarioError(source, where, f"must be at most {limit}, got {short(value)}")
+        raise ScenarioError(f"must be at most {limit}, got {short(value)}", source, where)
     return value
 
 
@@ -139,13 +139,13 @@ def check_decimation(source, where, value):
 
 def boolean(source, where, value):
     if not isinstance(value, bool):
-        raise ScenarioError(source, where, f"must be true or false, got {short(value)}")
+        raise ScenarioError(f"must be true or false, got {short(value)}", source, where)
     return value
 
 
 def string(source, where, value):
     if not isinstance(value, str) or not value:
-        raise ScenarioError(source, where, f"must be a non-empty string, got {short(value)}")
+        raise ScenarioError(f"must be a non-empty string, got {short(value)}", source, where)
     return value
 
 
@@ -154,8 +154,8 @@ def plain_name(source, where, value, what="name"):
     ``.`` or ``-``, at most 100 characters (no path separators, no ``..``)."""
     string(source, where, value)
     if len(value) > 100 or not _PLAIN.match(value):
-        raise ScenarioError(source, where, f"{short(value)} is not a plain {what}: use letters, digits and "
-                                           f"_ . + - (not first), at most 100 characters; it names a folder")
+        raise ScenarioError(f"{short(value)} is not a plain {what}: use letters, digits and "
+                            f"_ . + - (not first), at most 100 characters; it names a folder", source, where)
     return value
 
 
@@ -163,10 +163,10 @@ def qualified(source, where, value, instances):
     string(source, where, value)
     inst, sep, var = value.partition(".")
     if not sep or not inst or not var:
-        raise ScenarioError(source, where, f"{short(value)} is not of the form instance.variable")
+        raise ScenarioError(f"{short(value)} is not of the form instance.variable", source, where)
     if inst not in instances:
         hint = _hint(inst, list(instances), f"; instances: {', '.join(instances)}")
-        raise ScenarioError(source, where, f"unknown instance {short(inst)}{hint}")
+        raise ScenarioError(f"unknown instance {short(inst)}{hint}", source, where)
     return value
 
 
@@ -175,15 +175,15 @@ def check_experiment(source, start, stop, step, order, names):
     for key, value in (("start", start), ("stop", stop), ("step", step)):
         number(source, names[key], value)
     if not math.isfinite(stop - start):
-        raise ScenarioError(source, names["stop"], f"the horizon stop - start = {stop} - {start} overflows")
+        raise ScenarioError(f"the horizon stop - start = {stop} - {start} overflows", source, names["stop"])
     problem = experiment_problem(start, stop, step)
     if problem is not None:
-        raise ScenarioError(source, names[problem[0]], problem[1])
+        raise ScenarioError(problem[1], source, names[problem[0]])
     if (stop - start) / step > 1e15:
-        raise ScenarioError(source, names["step"], f"{(stop - start) / step:.3g} steps: at most 1e15")
+        raise ScenarioError(f"{(stop - start) / step:.3g} steps: at most 1e15", source, names["step"])
     if order not in ORDERS:
         hint = _hint(str(order), ORDERS)
-        raise ScenarioError(source, names["order"], f"must be one of {', '.join(ORDERS)}, got {short(order)}{hint}")
+        raise ScenarioError(f"must be one of {', '.join(ORDERS)}, got {short(order)}{hint}", source, names["order"])
 
 
 def short(value, limit=60) -> str:

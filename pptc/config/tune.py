@@ -99,7 +99,7 @@ class Tune:
 def _study_problem(exc: ScenarioError) -> ScenarioError:
     """A study's message about the draws, named as the tuning file names them."""
     key = exc.key.replace("montecarlo[0]", "robustness") if isinstance(exc.key, str) else exc.key
-    return ScenarioError(exc.file, key, exc.problem)
+    return ScenarioError(exc.problem, exc.file, key)
 
 
 def _parameter(source, where, entry, robust: set) -> TunedParameter:
@@ -107,23 +107,23 @@ def _parameter(source, where, entry, robust: set) -> TunedParameter:
     names = entry["parameter"]
     names = (names,) if isinstance(names, str) else tuple(names) if isinstance(names, list) else ()
     if not names or not all(isinstance(p, str) and "." in p for p in names):
-        raise ScenarioError(source, f"{where}.parameter", "must be instance.parameter or a list of them")
+        raise ScenarioError("must be instance.parameter or a list of them", source, f"{where}.parameter")
     for name in names:
         if name in robust:
-            raise ScenarioError(source, f"{where}.parameter", f"{name} is drawn in [robustness]: it cannot be tuned")
+            raise ScenarioError(f"{name} is drawn in [robustness]: it cannot be tuned", source, f"{where}.parameter")
     low, high = (tomlfile.number(source, f"{where}.{k}", entry[k]) for k in ("low", "high"))
     if not high > low:
-        raise ScenarioError(source, f"{where}.high", f"must be greater than low = {low}")
+        raise ScenarioError(f"must be greater than low = {low}", source, f"{where}.high")
     scale = entry.get("scale", "linear")
     if scale not in ("linear", "log"):
-        raise ScenarioError(source, f"{where}.scale", f"must be linear or log, got {tomlfile.short(scale)}")
+        raise ScenarioError(f"must be linear or log, got {tomlfile.short(scale)}", source, f"{where}.scale")
     if scale == "log" and not low > 0:
-        raise ScenarioError(source, f"{where}.low", "a log scale needs low > 0")
+        raise ScenarioError("a log scale needs low > 0", source, f"{where}.low")
     start = entry.get("start")
     if start is not None:
         start = tomlfile.number(source, f"{where}.start", start)
         if not low <= start <= high:
-            raise ScenarioError(source, f"{where}.start", f"must be within low..high ({low}..{high}), got {start}")
+            raise ScenarioError(f"must be within low..high ({low}..{high}), got {start}", source, f"{where}.start")
     return TunedParameter(names, low, high, scale == "log", start, where)
 
 
@@ -134,13 +134,14 @@ def _objective(source, value) -> tuple[dict, str]:
         if metric in value:
             weight = tomlfile.number(source, f"objective.{metric}", value[metric])
             if weight < 0:
-                raise ScenarioError(source, f"objective.{metric}", f"a weight must be >= 0, got {weight}")
+                raise ScenarioError(f"a weight must be >= 0, got {weight}", source, f"objective.{metric}")
             weights[metric] = weight
     if not any(w > 0 for w in weights.values()):
-        raise ScenarioError(source, "objective", f"needs at least one weight > 0 (metrics: {', '.join(OBJECTIVE_METRICS)})")
+        raise ScenarioError(f"needs at least one weight > 0 (metrics: {', '.join(OBJECTIVE_METRICS)})", source,
+                            "objective")
     over = value.get("over_draws", "mean")
     if over not in ("mean", "max"):
-        raise ScenarioError(source, "objective.over_draws", f"must be mean or max, got {tomlfile.short(over)}")
+        raise ScenarioError(f"must be mean or max, got {tomlfile.short(over)}", source, "objective.over_draws")
     return weights, over
 
 
@@ -150,11 +151,12 @@ def _budget(source, value) -> tuple[int, float | None, int]:
     tomlfile.positive_int(source, "budget.evaluations", evaluations, limit=MAX_EVALUATIONS)
     seconds = value.get("seconds")
     if seconds is not None and tomlfile.time_limit_problem(tomlfile.number(source, "budget.seconds", seconds)):
-        raise ScenarioError(source, "budget.seconds", tomlfile.time_limit_problem(seconds))
+        raise ScenarioError(tomlfile.time_limit_problem(seconds), source, "budget.seconds")
     population = value.get("population", 24)
     tomlfile.positive_int(source, "budget.population", population, limit=10_000)
     if population < 5:
-        raise ScenarioError(source, "budget.population", f"must be at least 5 (differential evolution), got {population}")
+        raise ScenarioError(f"must be at least 5 (differential evolution), got {population}", source,
+                            "budget.population")
     return evaluations, seconds, population
 
 
@@ -169,7 +171,7 @@ def load_tune(path, builtin_fmus=()) -> Tune:
     robustness = data["robustness"]
     tomlfile.table(source, "robustness", robustness, ("samples", "seed", "axis"), ("samples", "axis"))
     if isinstance(data.get("run"), dict) and "engine" in data["run"]:
-        raise ScenarioError(source, "run.engine", "a tuning always runs on the batch engine (and checks on the FMUs)")
+        raise ScenarioError("a tuning always runs on the batch engine (and checks on the FMUs)", source, "run.engine")
     study_data = {"scenario": data["scenario"], "run": data.get("run", {}), "criteria": data.get("criteria", {}),
                   "montecarlo": [{"name": "draws", **robustness}]}
     study_data["name"] = tomlfile.plain_name(source, "name", data["name"], "tuning name") if "name" in data \
@@ -180,17 +182,17 @@ def load_tune(path, builtin_fmus=()) -> Tune:
         raise _study_problem(exc) from None
     entries = data["tune"]
     if not isinstance(entries, list) or not entries:
-        raise ScenarioError(source, "tune", "needs at least one [[tune]] entry")
+        raise ScenarioError("needs at least one [[tune]] entry", source, "tune")
     robust = {p for axis in study.blocks[0].axes for p in axis.parameters}
     parameters = tuple(_parameter(source, f"tune[{i}]", e, robust) for i, e in enumerate(entries))
     names = [p for entry in parameters for p in entry.parameters]
     if len(set(names)) != len(names):
-        raise ScenarioError(source, "tune", "a parameter is tuned twice")
+        raise ScenarioError("a parameter is tuned twice", source, "tune")
     objective, over = _objective(source, data["objective"])
     evaluations, seconds, population = _budget(source, data.get("budget", {}))
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
-        raise ScenarioError(source, "seed", f"must be an integer in 0..2**32-1, got {tomlfile.short(seed)}")
+        raise ScenarioError(f"must be an integer in 0..2**32-1, got {tomlfile.short(seed)}", source, "seed")
     return Tune(path, study.name, study, parameters, objective, over, evaluations, seconds, population, seed)
 
 

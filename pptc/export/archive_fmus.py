@@ -47,7 +47,7 @@ def archive_fmus(scenario, paths: dict, defaults: str = "scenario", warn=None):
         (``instances.<i>.fmu``), values its model refuses (``instances.<i>.parameters``).
     """
     if defaults not in DEFAULTS:
-        raise ConfigurationError(f"must be one of {', '.join(DEFAULTS)}, got {defaults!r}", "--defaults")
+        raise ConfigurationError(f"must be one of {', '.join(DEFAULTS)}, got {defaults!r}", key="--defaults")
     if defaults == "generic":
         yield dict(paths)
         return
@@ -74,5 +74,5 @@ def _archive_fmu(scenario, inst, path: Path, work: Path, warn) -> Path:
         return build_with_defaults(path, values, work, log=lambda *_: None)
     except BuildError as exc:
         key = "parameters" if exc.key == "parameters" else "fmu"
-        raise ConfigurationError(f"{path.name} {exc.problem}", f"instances.{inst.name}.{key}",
-                                 file=scenario.source) from None
+        raise ConfigurationError(f"{path.name} {exc.problem}", scenario.source,
+                                 f"instances.{inst.name}.{key}") from None

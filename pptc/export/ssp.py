@@ -69,7 +69,7 @@ def _xml_text(text: str, where: str) -> str:
     bad = _NOT_IN_XML.search(text)
     if bad:
         raise ConfigurationError(f"holds the character U+{ord(bad.group()):04X} at position {bad.start()}, which an "
-                                 f"SSP file (XML 1.0) cannot hold", where)
+                                 f"SSP file (XML 1.0) cannot hold", key=where)
     return text
 
 

@@ -70,16 +70,16 @@ class CoSimulation:
 
     def __init__(self, system: System, order: str = "gauss-seidel", log: FmuLog | None = None) -> None:
         if order not in ORDERS:
-            raise ConfigurationError(f"unknown order {order!r}; choose one of {', '.join(ORDERS)}", "order")
+            raise ConfigurationError(f"unknown order {order!r}; choose one of {', '.join(ORDERS)}", key="order")
         self.system, self.order = system, order
         self.log = log or FmuLog()
         names = [s.name for s in system.instances]
         if len(set(names)) != len(names):
-            raise ConfigurationError("two instances have the same name", "instances")
+            raise ConfigurationError("two instances have the same name", key="instances")
         descriptions = {}
         for spec in system.instances:
             if not Path(spec.fmu).is_file():
-                raise ConfigurationError(f"FMU file {spec.fmu} does not exist", f"instances.{spec.name}.fmu")
+                raise ConfigurationError(f"FMU file {spec.fmu} does not exist", key=f"instances.{spec.name}.fmu")
             descriptions[spec.name] = _Description(spec.name, Path(spec.fmu))
             descriptions[spec.name].no_feedthrough = no_feedthrough(spec, descriptions[spec.name])
         self.connections = validate_system(system, descriptions)

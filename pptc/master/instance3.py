@@ -52,7 +52,7 @@ class Fmi3Instance(FmuInstance):
     def setup(self, start: float, stop: float) -> None:
         problem = start_time_problem(self.name, self.path, self.md, start)
         if problem:
-            raise ConfigurationError(problem, "experiment.start")
+            raise ConfigurationError(problem, key="experiment.start")
         self.time, self._stop = start, stop
 
     def enter_initialization(self) -> None:

@@ -97,7 +97,7 @@ def make_plan(instances: dict, connections, record, order: str) -> Plan:
     elif order == "gauss-seidel":
         level = _gauss_seidel_levels(instances, sources, connected_inputs, reads)
     else:
-        raise ConfigurationError(f"unknown order {order!r}; choose gauss-seidel or jacobi", "order")
+        raise ConfigurationError(f"unknown order {order!r}; choose gauss-seidel or jacobi", key="order")
 
     stages: list[Stage] = []
     for lv in range(max(level.values(), default=0) + 1):
@@ -131,7 +131,7 @@ def _gauss_seidel_levels(instances, sources, connected_inputs, reads):
         if key in level:
             return level[key]
         if key in visiting:
-            raise ConfigurationError(_loop_message(key, undeclared), "connections")
+            raise ConfigurationError(_loop_message(key, undeclared), key="connections")
         visiting.add(key)
         if key in sources:                                      # an input: one after its source
             lv = of(sources[key]) + 1

@@ -75,10 +75,10 @@ class Experiment:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value \
                     or value in (float("inf"), float("-inf")):
-                raise ConfigurationError(f"must be a finite number, got {value!r}", f"experiment.{name}")
+                raise ConfigurationError(f"must be a finite number, got {value!r}", key=f"experiment.{name}")
         problem = experiment_problem(self.start, self.stop, self.step)
         if problem is not None:
-            raise ConfigurationError(problem[1], f"experiment.{problem[0]}")
+            raise ConfigurationError(problem[1], key=f"experiment.{problem[0]}")
 
 
 @dataclass(frozen=True)

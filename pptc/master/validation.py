@@ -52,7 +52,7 @@ def _lookup(descriptions: dict, name: str, where: str):
     inst, var = _qualified(name, where)
     if inst not in descriptions:
         hint = closest_hint(inst, list(descriptions))
-        raise ConfigurationError(f"unknown instance {inst!r} in {name!r}{hint}", where)
+        raise ConfigurationError(f"unknown instance {inst!r} in {name!r}{hint}", key=where)
     try:
         return inst, var, descriptions[inst].variable(var)
     except ConfigurationError as exc:
@@ -68,19 +68,19 @@ def _connections(system: System, descriptions: dict) -> list:
         di, dv, dst = _lookup(descriptions, c.target, f"connections[{i}].to")
         if src.causality != "output":
             raise ConfigurationError(f"{c.source} is not an output (causality {src.causality}); a connection "
-                                     f"goes from an output to an input", f"connections[{i}].from")
+                                     f"goes from an output to an input", key=f"connections[{i}].from")
         if dst.causality != "input":
             raise ConfigurationError(f"{c.target} is not an input (causality {dst.causality}); a connection "
-                                     f"goes from an output to an input", f"connections[{i}].to")
+                                     f"goes from an output to an input", key=f"connections[{i}].to")
         if src.type != dst.type:
             raise ConfigurationError(f"{c.source} ({src.type}) and {c.target} ({dst.type}) have different types",
-                                     f"connections[{i}]")
+                                     key=f"connections[{i}]")
         if src.type == "Enumeration" and _enum_name(src) != _enum_name(dst):
             raise ConfigurationError(f"{c.source} (Enumeration {_enum_name(src)}) and {c.target} (Enumeration "
-                                     f"{_enum_name(dst)}) are enumerations of different types", f"connections[{i}]")
+                                     f"{_enum_name(dst)}) are enumerations of different types", key=f"connections[{i}]")
         if (di, dv) in fed:
             raise ConfigurationError(f"{c.target} has two sources: {fed[(di, dv)]} and {c.source}",
-                                     f"connections[{i}].to")
+                                     key=f"connections[{i}].to")
         fed[(di, dv)] = c.source
         pairs.append(((si, sv), (di, dv)))
     return pairs
@@ -94,18 +94,18 @@ def _values(spec, descriptions: dict) -> None:
             where = f"instances.{spec.name}.{table}.{name}"
             v = d.variable(name) if name in d.variables else None
             if v is None and table == "parameters":
-                raise ConfigurationError(_unknown_parameter(spec, d, name), where)
+                raise ConfigurationError(_unknown_parameter(spec, d, name), key=where)
             if v is None:
                 _lookup(descriptions, f"{spec.name}.{name}", where)
             elif table == "parameters" and v.causality != "parameter":
-                raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})", where)
+                raise ConfigurationError(f"{spec.name}.{name} is not a parameter (causality {v.causality})", key=where)
             elif table == "start" and v.causality == "parameter":
-                raise ConfigurationError(f"{spec.name}.{name} is a parameter; set it under parameters", where)
+                raise ConfigurationError(f"{spec.name}.{name} is a parameter; set it under parameters", key=where)
             elif table == "start" and not settable_before_initialization(v):
                 raise ConfigurationError(f"{spec.name}.{name} cannot be given a start value (causality "
                                          f"{v.causality}, variability {v.variability}, initial {v.initial}): "
                                          f"FMI 2.0 lets a master set inputs and variables with initial exact or "
-                                         f"approx, not constant", where)
+                                         f"approx, not constant", key=where)
             _check_value_type(f"{spec.name}.{name}", v, value, where)
 
 
@@ -143,19 +143,19 @@ def _check_value_type(name, variable, value, where):
           "String": isinstance(value, str),
           "Enumeration": isinstance(value, (int, str)) and not isinstance(value, bool)}.get(kind)
     if ok is None:
-        raise ConfigurationError(f"{name} is of type {kind}, which cannot be set", where)
+        raise ConfigurationError(f"{name} is of type {kind}, which cannot be set", key=where)
     if not ok:
-        raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", where)
+        raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", key=where)
     if kind == "Integer" and not -2**31 <= value < 2**31:
-        raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", where)
+        raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", key=where)
     if kind == "String" and "\0" in value:
-        raise ConfigurationError(f"{name}: a String cannot contain a NUL character", where)
+        raise ConfigurationError(f"{name}: a String cannot contain a NUL character", key=where)
     if kind == "Enumeration":
         items = _enum_items(variable)
         if (value not in items) if isinstance(value, str) else (items and value not in items.values()):
             listed = ", ".join(f"{k} = {v}" for k, v in items.items())
             raise ConfigurationError(f"{name} is an Enumeration of {_enum_name(variable)}; {value!r} is not one of "
-                                     f"its items ({listed})", where)
+                                     f"its items ({listed})", key=where)
 
 
 def fmi_value(variable, value):
@@ -173,5 +173,5 @@ def no_feedthrough(spec, desc) -> frozenset:
     for i, name in enumerate(spec.no_feedthrough or ()):
         if name not in outputs:
             raise ConfigurationError(f"{name!r} is not an output of {Path(spec.fmu).name}{closest_hint(name, outputs)}",
-                                     f"instances.{spec.name}.no_feedthrough[{i}]")
+                                     key=f"instances.{spec.name}.no_feedthrough[{i}]")
     return frozenset(spec.no_feedthrough or ())

@@ -91,10 +91,10 @@ def check_unconnected_declared(scenario, sim) -> None:
                 listed = f"; its inputs: {', '.join(names)}" if names else "; it has no inputs"
                 raise ConfigurationError(f"{name!r} is not an input of {inst.name} "
                                          f"({sim.model_description(inst.name).modelName}){_hint(name, names)}"
-                                         f"{listed}", where)
+                                         f"{listed}", key=where)
             if f"{inst.name}.{name}" in targets:
                 raise ConfigurationError(f"{inst.name}.{name} is connected (connections[{targets[inst.name + '.' + name]}"
-                                         f"]): remove it from this list", where)
+                                         f"]): remove it from this list", key=where)
 
 
 def unconnected_warnings(scenario, sim, roles: dict) -> list[str]:
@@ -151,7 +151,7 @@ def check_controller_orders(scenario, sim, roles: dict) -> None:
                    f"{CONTROLLER_ORDERS.stop - 1})")
             raise ConfigurationError(f"{roles[ctrl].name} is a controller of order {order}, but plant {plant} "
                                      f"({roles[plant].name}) has {n} states (x1..x{n}): {fix}",
-                                     f"instances.{ctrl}.fmu")
+                                     key=f"instances.{ctrl}.fmu")
 
 
 def prefilter_hint(scenario, sim, roles: dict) -> str | None:
@@ -173,7 +173,7 @@ def prefilter_hint(scenario, sim, roles: dict) -> str | None:
 def _substep_problem(inst, name: str, value, bound: float, h: float) -> ConfigurationError:
     return ConfigurationError(f"{inst.name}.{name} = {value!r} gives {h / bound:.3g} RK4 substeps per step of {h:g} s; "
                               f"at most {MAX_STEP_SUBSTEPS} (the work of a step is bounded)",
-                              f"instances.{inst.name}.parameters.{name}")
+                              key=f"instances.{inst.name}.parameters.{name}")
 
 
 def check_step_work(scenario, sim, roles: dict) -> None:

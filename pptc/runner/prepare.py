@@ -39,7 +39,7 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
             try:
                 paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi)
             except BuildError as exc:
-                raise ConfigurationError(str(exc), f"instances.{inst.name}.fmu") from None
+                raise ConfigurationError(str(exc), key=f"instances.{inst.name}.fmu") from None
         elif inst.named is not None:
             paths[inst.name] = _named_fmu(scenario, inst)
         else:
@@ -61,7 +61,7 @@ def _named_fmu(scenario: Scenario, inst) -> Path:
     listed = f"; FMUs there: {', '.join(present)}" if present else ""
     raise ConfigurationError(f"{inst.fmu!r} is neither a built-in FMU nor an FMU in the FMU folder {folder} (no "
                              f"{path.name}){hint(inst.named, list(BUILTIN_NAMES) + present)}{listed}; built-in FMUs: "
-                             f"{', '.join(BUILTIN_NAMES)}", f"instances.{inst.name}.fmu", file=scenario.source)
+                             f"{', '.join(BUILTIN_NAMES)}", scenario.source, f"instances.{inst.name}.fmu")
 
 
 def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
@@ -143,7 +143,7 @@ def _prepare(scenario: Scenario, log) -> PreparedRun:
     for inst in scenario.instances:     # pythonfmu3's FMI 3.0 FMUs start at t = 0 (pptc.master.modeldesc)
         problem = start_time_problem(inst.name, paths[inst.name], sim.model_description(inst.name), scenario.start)
         if problem:
-            raise ConfigurationError(problem, "experiment.start")
+            raise ConfigurationError(problem, key="experiment.start")
     roles = checks.project_fmus(scenario, paths)
     checks.check_controller_orders(scenario, sim, roles)
     checks.check_unconnected_declared(scenario, sim)

@@ -52,20 +52,21 @@ class StudyParameters:
         instance's FMU (and, when ``relative``, has a nominal value)."""
         inst, _, var = parameter.partition(".")
         if inst not in self.instances:
-            raise ScenarioError(self.study.source, key, f"unknown instance {inst!r} in {parameter!r}"
-                                f"{hint(inst, list(self.instances), '; instances: ' + ', '.join(self.instances))}")
+            raise ScenarioError(f"unknown instance {inst!r} in {parameter!r}"
+                                f"{hint(inst, list(self.instances), '; instances: ' + ', '.join(self.instances))}",
+                                self.study.source, key)
         variables = self.variables(inst)
         v = variables.get(var)
         if v is None or v.causality != "parameter":
             params = [n for n, x in variables.items() if x.causality == "parameter"]
             what = "no parameter" if v is None else f"no parameter (causality {v.causality}):"
-            raise ScenarioError(self.study.source, key, f"{self.fmus[inst].name} has {what} {var!r}"
+            raise ScenarioError(f"{self.fmus[inst].name} has {what} {var!r}"
                                 f"{hint(var, params)} (list them with: pptc inspect "
-                                f"{self.instances[inst].fmu} --causality parameter)")
+                                f"{self.instances[inst].fmu} --causality parameter)", self.study.source, key)
         if relative and self.nominal(parameter) is None:
-            raise ScenarioError(self.study.source, key, f"relative = true needs a nominal value of {parameter}, "
+            raise ScenarioError(f"relative = true needs a nominal value of {parameter}, "
                                 f"and neither the study, the scenario nor the FMU gives one (set it in "
-                                f"[run.parameters])")
+                                f"[run.parameters])", self.study.source, key)
 
     def nominal(self, parameter: str):
         """The nominal value of ``parameter`` (``[run.parameters]``, the scenario, the FMU's start

@@ -87,8 +87,8 @@ def check_tune(tune, builtin_fmus=()) -> TuneContext:
             inst, _, var = name.partition(".")
             variable = known.variables(inst)[var]
             if variable.type != "Real" or INTEGER_SETTINGS.match(var):
-                raise ScenarioError(tune.source, f"{entry.where}.parameter", f"{name} is an {variable.type} "
-                                    f"parameter: pptc tune searches real numbers (tune it with a study)")
+                raise ScenarioError(f"{name} is an {variable.type} parameter: pptc tune searches real numbers (tune "
+                                    f"it with a study)", tune.source, f"{entry.where}.parameter")
             defaults[name] = float(variable.start) if variable.start is not None else None
     scenario = load_scenario(study.scenario_path, builtin_fmus).with_overrides(
         step=study.step, stop=study.stop, order=study.order, decimation=study.decimation)
