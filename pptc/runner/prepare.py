@@ -8,14 +8,19 @@ from pathlib import Path
 from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description, fmu_folder
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
-from ..fmus.core import ERROR_MESSAGE
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
 from ..master.modeldesc import load_model_description, start_time_problem
 from ..names import hint
 from . import checks
 from .rerun import changed_fmu_warnings
 
-__all__ = ["PreparedRun", "prepare_run", "resolve_fmus"]
+__all__ = ["PreparedRun", "prepare_run", "resolve_fmus", "REASON_OUTPUT"]
+
+REASON_OUTPUT = ("error_message", "String")
+"""Name and type of the output in which the project's FMUs say why they failed: the run's message
+(summary.json) already holds its reason, so it is not recorded by default. The run side's own
+statement of the convention: the FMU side's (``pptc.fmus.core.ERROR_MESSAGE``) ships inside the
+FMUs, and the run imports nothing of it (``tests/test_fmu_contents.py`` checks that the two agree)."""
 
 
 def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
@@ -76,7 +81,7 @@ def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
         for inst in scenario.instances:
             md = load_model_description(paths[inst.name])
             record += [f"{inst.name}.{v.name}" for v in md.modelVariables
-                       if v.causality == "output" and (v.name, v.type) != (ERROR_MESSAGE, "String")]
+                       if v.causality == "output" and (v.name, v.type) != REASON_OUTPUT]
     for i, loop in enumerate(scenario.analysis):
         for key, value in loop.signals.items():
             names = value if isinstance(value, list) else [value]
