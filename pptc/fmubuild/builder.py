@@ -1,22 +1,25 @@
 """Build one FMU with pythonfmu (FMI 2.0) or pythonfmu3 (FMI 3.0) from its variant.
 
-Each FMU ships, in its ``resources/``, every module under a name unique to the FMU's
-content (``pptcfmu_<module>_<hash>``, the script ``pptcfmu_script_<name>_<hash>``; the hash covers the
-FMI version):
+An FMU ships its script and what the script imports, nothing else (:mod:`pptc.fmubuild.closure`
+reads the imports from the sources), in its ``resources/``, every module under a name unique to
+the FMU's content (``pptcfmu_<module>_<hash>``, the script ``pptcfmu_script_<name>_<hash>``; the
+hash covers the FMI version):
 
 - the script: ``fmus/fmi2_script.py`` (FMI 2.0, pythonfmu) or ``fmus/fmi3_script.py`` (FMI 3.0,
-  pythonfmu3), which defines the FMU class from the next three;
-- the adapter (``fmus/plant_fmu.py``, ``controller_fmu.py`` or ``reference_fmu.py``),
-  ``fmus/core.py`` (the interface description and failure policy) and the FMI layer
-  (``fmus/fmi2_layer.py`` or ``fmus/fmi3_layer.py``);
-- the model package (``plant``, ``controller`` or ``reference``) - the packages use only
-  relative imports, so renaming is all it takes;
+  pythonfmu3), and the modules of ``fmus/`` it reaches through the variant file: the adapter
+  (``fmus/plant_fmu.py``, ``controller_fmu.py`` or ``reference_fmu.py``), ``fmus/core.py`` (the
+  interface description and failure policy) and the FMI layer (``fmus/fmi2_layer.py`` or
+  ``fmus/fmi3_layer.py``);
+- the modules of the model package (``plant``, ``controller`` or ``reference``) that the adapter
+  imports, and what those import (the packages use only relative imports, so renaming is all it
+  takes); the batch engine's array code and anything else no shipped module imports stay out;
 - ``pptc_variant.json``: which model or order, the names above and the source hash.
 
 All pythonfmu FMUs in a process share one interpreter and one ``sys.modules``; content-hashed
 names mean two FMUs can share a module only if its code is identical. An FMU is rebuilt only
-when its source hash (adapter, packages, variant, pythonfmu version) differs from the one
-recorded inside the existing file.
+when its source hash differs from the one recorded inside the existing file: the hash covers
+exactly what the FMU ships (the files above, the variant, pythonfmu's version) and the build code
+that writes into it (:data:`GENERATORS`), so an edit anywhere else rebuilds nothing.
 """
 
 from __future__ import annotations
@@ -31,33 +34,51 @@ import zipfile
 from pathlib import Path
 
 from ..errors import OutputError
+from .closure import Closure, fmu_closure
 from .fmudir import ensure_folder, source_folder
 from .error_status import errors_not_fatal
 from .unload_hook import rewrite_libraries, without_unload_hook
 from .variants import FmuVariant, check_fmi
 
-__all__ = ["build_fmu", "source_hash", "VARIANT_FILE"]
+__all__ = ["build_fmu", "source_hash", "hashed_files", "shipped", "VARIANT_FILE", "GENERATORS"]
 
 VARIANT_FILE = "pptc_variant.json"
 _LAYERS = {2: ("fmi2_script.py", "fmi2_layer.py", "pythonfmu"), 3: ("fmi3_script.py", "fmi3_layer.py", "pythonfmu3")}
 
 
-def _package_files(package: str) -> tuple[Path, list[Path]]:
-    """The model package's folder and its Python files."""
-    base = source_folder(package)
-    return base, sorted(p for p in base.rglob("*.py") if "__pycache__" not in p.parts)
+GENERATORS = ("builder", "closure", "error_status", "unload_hook")
+"""The modules of :mod:`pptc.fmubuild` that write into an FMU (what it ships, its variant file, its
+patched binary), in the source hash; the others (where FMUs go, which variants exist, reading a
+built FMU) write nothing into one, and their edits rebuild none. :mod:`pptc.fmubuild.defaults`
+also counts for a variant built with a scenario's values (it rewrites the model description)."""
 
 
-def _shipped_modules(variant: FmuVariant, fmi: int) -> dict[str, Path]:
-    """Module role -> source file of the modules an FMU ships (besides its package)."""
-    script, layer, _ = _LAYERS[fmi]
+def shipped(variant: FmuVariant, fmi: int = 2) -> Closure:
+    """What the FMU of ``variant`` ships of the project's code (:func:`pptc.fmubuild.closure.fmu_closure`)."""
+    script, layer, _ = _LAYERS[check_fmi(fmi)]
     fmus = source_folder("fmus")
-    return {"script": fmus / script, "adapter": fmus / variant.adapter, "fmucore": fmus / "core.py",
-            "layer": fmus / layer}
+    roles = {"adapter": fmus / variant.adapter, "layer": fmus / layer, "fmucore": fmus / "core.py"}
+    return fmu_closure(fmus / script, roles, source_folder(variant.package))
+
+
+def _generators(variant: FmuVariant) -> list[str]:
+    return list(GENERATORS) + (["defaults"] if "defaults" in dict(variant.config) else [])
+
+
+def hashed_files(variant: FmuVariant, fmi: int = 2) -> list[tuple[str, Path]]:
+    """``(name, file)`` of every file :func:`source_hash` reads: what the FMU ships, then the build
+    code that writes into it."""
+    closure = shipped(variant, fmi)
+    base = source_folder(variant.package)
+    named = [(f"fmus/{role}:{path.name}", path) for role, path in closure.roles.items()]
+    named += [(f"{variant.package}/{rel.as_posix()}", base / rel) for rel in closure.package]
+    here = Path(__file__).parent
+    return named + [(f"pptc/fmubuild/{name}.py", here / f"{name}.py") for name in _generators(variant)]
 
 
 def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
-    """SHA-256 over everything that goes into the FMU's behaviour (FMI 2.0 or 3.0 build)."""
+    """SHA-256 over what the FMU ships and what writes it (:func:`hashed_files`), its variant, the FMI
+    version and the builder's version (FMI 2.0 or 3.0 build)."""
     import importlib
 
     tool = _LAYERS[check_fmi(fmi)][2]
@@ -66,11 +87,7 @@ def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
     h.update(json.dumps([variant.name, variant.adapter, variant.package, list(variant.config)] + ([fmi] if fmi != 2
                                                                                                    else []),
                         sort_keys=True).encode())
-    base, files = _package_files(variant.package)
-    named = [(f"fmus/{p.name}", p) for p in _shipped_modules(variant, fmi).values()]
-    named += [(f"pptc/fmubuild/{p.name}", p) for p in sorted(Path(__file__).parent.glob("*.py"))]
-    named += [(f"{variant.package}/{p.relative_to(base).as_posix()}", p) for p in files]
-    for name, path in named:
+    for name, path in hashed_files(variant, fmi):
         h.update(name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()
@@ -133,28 +150,28 @@ def _remove_leftovers(out_dir: Path, name: str) -> None:
 def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: int) -> None:
     tag = digest[:12]
     core = f"pptcfmu_{variant.package}_{tag}"
-    modules = {role: f"pptcfmu_{src.stem}_{tag}" for role, src in _shipped_modules(variant, fmi).items()}
+    closure = shipped(variant, fmi)
+    modules = {role: f"pptcfmu_{src.stem}_{tag}" for role, src in closure.roles.items()}
     # the script's own prefix: no FMU name (a description called "core" or "plant") can take the
     # name of a module it ships (issue 24.4)
     modules["script"] = f"pptcfmu_script_{variant.name.lower()}_{tag}"
     with tempfile.TemporaryDirectory(prefix=f"pptc_build_{os.getpid()}_") as tmp:
         stage = Path(tmp)
-        for role, src in _shipped_modules(variant, fmi).items():
+        for role, src in closure.roles.items():
             shutil.copy2(src, stage / f"{modules[role]}.py")
-        pkg_dir = stage / core
-        base, files = _package_files(variant.package)
-        for f in files:
-            dest = pkg_dir / f.relative_to(base)
+        pkg_dir, base = stage / core, source_folder(variant.package)
+        for rel in closure.package:
+            dest = pkg_dir / rel
             dest.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(f, dest)
-        config = {"fmu": variant.name, **dict(variant.config), "core": core, "adapter": modules["adapter"],
-                  "fmucore": modules["fmucore"], "layer": modules["layer"], "source_hash": digest}
+            shutil.copy2(base / rel, dest)            # a symbolic link ships as the file it names
+        config = {"fmu": variant.name, **dict(variant.config), "core": core,
+                  **{role: name for role, name in modules.items() if role != "script"}, "source_hash": digest}
         if fmi != 2:
             config["fmi"] = fmi
         (stage / VARIANT_FILE).write_text(json.dumps(config, indent=1), encoding="utf-8")
         partial = out_dir / f".{variant.name}.{os.getpid()}.partial.fmu"   # unique: builds may run in parallel
-        project = [pkg_dir, stage / VARIANT_FILE] + [stage / f"{modules[r]}.py" for r in ("adapter", "fmucore",
-                                                                                           "layer")]
+        project = [pkg_dir, stage / VARIANT_FILE] + [stage / f"{name}.py" for role, name in modules.items()
+                                                     if role != "script"]
         try:
             _run_builder(stage / f"{modules['script']}.py", stage, partial, project, fmi)
             rewrite_libraries(partial, _patched_library)
