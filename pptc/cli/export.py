@@ -37,12 +37,17 @@ def register(sub) -> None:
         e.set_defaults(func=export_ssp if ext == ".ssp" else export_container)
 
 
-def _load_for_export(args, suffix: str, what: str):
+def _build_warnings(warnings: list):
+    """A build log that keeps only the build's warnings (a binary shipped unpatched), for :func:`_warn`."""
+    return lambda line: warnings.append(line.removeprefix("warning: ")) if line.startswith("warning: ") else None
+
+
+def _load_for_export(args, suffix: str, what: str, warnings: list):
     """Scenario + overrides, validated against the FMUs (built if needed): (scenario, FMU paths, target)."""
     from ..runner import prepare_run
 
     scenario = scenario_from_args(args)
-    prepared = prepare_run(scenario, lambda *_: None)
+    prepared = prepare_run(scenario, _build_warnings(warnings))
     target = Path(args.output)
     if target.is_dir():
         raise InputError(f"-o {target}: is a directory; name the file to write")
@@ -60,28 +65,31 @@ def _defaults_note(scenario, args) -> str:
     return f"{given} FMU{'s' if given > 1 else ''} built with the scenario's values as defaults"
 
 
+def _export(args, suffix: str, what: str, write, contents) -> int:
+    """Write the archive with ``write`` (:func:`pptc.export.ssp.export_ssp` or
+    :func:`pptc.export.container.export_container`), say what it holds (``contents(scenario)``) and
+    then its warnings."""
+    warnings = []
+    scenario, paths, target = _load_for_export(args, suffix, what, warnings)
+    write(scenario, paths, target, args.defaults, warnings.append)
+    print(f"written {target}: {contents(scenario)}; {_defaults_note(scenario, args)}")
+    _warn(warnings)
+    return 0
+
+
 def export_ssp(args) -> int:
     from ..export.ssp import export_ssp as write
 
-    scenario, paths, target = _load_for_export(args, ".ssp", "an SSP archive")
-    warnings = []
-    write(scenario, paths, target, args.defaults, warnings.append)
-    print(f"written {target}: {len(scenario.instances)} components, {len(scenario.connections)} connections, "
-          f"step {scenario.step:g} s, 0..{scenario.stop:g} s; {_defaults_note(scenario, args)}")
-    _warn(warnings)
-    return 0
+    return _export(args, ".ssp", "an SSP archive", write,
+                   lambda s: f"{len(s.instances)} components, {len(s.connections)} connections, step {s.step:g} s, "
+                             f"0..{s.stop:g} s")
 
 
 def export_container(args) -> int:
     from ..export.container import export_container as write
 
-    scenario, paths, target = _load_for_export(args, ".fmu", "an FMU")
-    warnings = []
-    write(scenario, paths, target, args.defaults, warnings.append)
-    print(f"written {target}: {len(scenario.instances)} FMUs in one container, internal step {scenario.step:g} s; "
-          f"{_defaults_note(scenario, args)}")
-    _warn(warnings)
-    return 0
+    return _export(args, ".fmu", "an FMU", write,
+                   lambda s: f"{len(s.instances)} FMUs in one container, internal step {s.step:g} s")
 
 
 def _warn(warnings: list) -> None:

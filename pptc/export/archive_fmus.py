@@ -70,9 +70,12 @@ def _archive_fmu(scenario, inst, path: Path, work: Path, warn) -> Path:
         return path
     variables = {v.name: v for v in load_model_description(path).modelVariables}
     values = {name: typed_value(variables[name], value) for name, value in inst.parameters.items()}
+    def log(line: str) -> None:         # the build's warnings (a binary shipped unpatched) reach the archive's
+        if warn is not None and line.startswith("warning: "):
+            warn(line.removeprefix("warning: "))
     try:
-        return build_with_defaults(path, values, work, log=lambda *_: None)
+        return build_with_defaults(path, values, work, log=log)
     except BuildError as exc:
         key = "parameters" if exc.key == "parameters" else "fmu"
-        raise ConfigurationError(f"{path.name} {exc.problem}", scenario.source,
+        raise ConfigurationError(f"{path.name}: {exc.problem}", scenario.source,
                                  f"instances.{inst.name}.{key}") from None
