@@ -10,7 +10,7 @@ import pytest
 
 from pptc.fmubuild.error_status import KNOWN_BINARIES, errors_not_fatal
 from pptc.fmubuild.unload_hook import without_unload_hook
-from pptc.errors import BuildError
+from pptc.errors import UnsupportedEnvironmentError
 
 
 def _shipped(package: str) -> bytes:
@@ -37,7 +37,7 @@ def test_other_binaries_are_left_or_refused():
     assert errors_not_fatal(b"MZ\x90\x00 a Windows DLL") == b"MZ\x90\x00 a Windows DLL"
     lib = bytearray(_shipped("pythonfmu"))
     lib[-1] ^= 0xFF                                          # another build: unknown, so refused
-    with pytest.raises(BuildError, match="pythonfmu 0.7.0, pythonfmu3 0.3.4"):
+    with pytest.raises(UnsupportedEnvironmentError, match="pythonfmu 0.7.0, pythonfmu3 0.3.4"):
         errors_not_fatal(bytes(lib))
 
 

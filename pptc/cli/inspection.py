@@ -27,10 +27,10 @@ def resolve_fmu(target: str, log=print) -> Path:
     from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description
 
     if target in BUILTIN_NAMES:
-        return build_builtin(target, log=log)
+        return build_builtin(target, log=log, same_tool=False)
     path = Path(target)
     if path.suffix == ".toml":
-        return build_description(path, log=log)
+        return build_description(path, log=log, same_tool=False)
     if not path.exists():
         from ..names import hint
 

@@ -36,10 +36,10 @@ def export_container(scenario: Scenario, paths: dict, target: Path, defaults: st
     """Write the container FMU; returns its path. ``defaults`` and ``warn``: which FMUs go inside,
     as for :func:`pptc.export.ssp.export_ssp` (:func:`pptc.export.archive_fmus.archive_fmus`)."""
     with archive_fmus(scenario, paths, defaults, warn) as fmus:
-        return _write_container(scenario, fmus, Path(target))
+        return _write_container(scenario, fmus, Path(target), warn)
 
 
-def _write_container(scenario: Scenario, paths: dict, target: Path) -> Path:
+def _write_container(scenario: Scenario, paths: dict, target: Path, warn=None) -> Path:
     from fmpy.container_fmu.cli import create_container_fmu
     from fmpy.container_fmu.config import Component, Configuration, Connection
     from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
@@ -88,14 +88,14 @@ def _write_container(scenario: Scenario, paths: dict, target: Path) -> Path:
         tmp = work / "container.fmu"
         (work / "unzipped").mkdir()            # fmpy removes and re-creates it
         create_container_fmu(config, work / "unzipped", tmp)
-        _finish_archive(tmp)
+        _finish_archive(tmp, target.name, warn)
         shutil.move(str(tmp), target)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return target
 
 
-def _finish_archive(fmu: Path) -> None:
+def _finish_archive(fmu: Path, name: str, warn=None) -> None:
     """Three repairs of fmpy 0.3.32's container archive, rewritten in place.
 
     - It writes FMI 2 type names ("Real") for connections into container.json, which its container
@@ -103,12 +103,13 @@ def _finish_archive(fmu: Path) -> None:
     - It zips the folder into an archive inside that same folder, so the archive holds a stray,
       truncated copy of itself (``Container.zip``, no central directory): left out.
     - Its binary answers fmi2SetDebugLogging with fmi2Error: made to answer fmi2OK
-      (:mod:`pptc.export.container_logging`).
+      (:mod:`pptc.export.container_logging`), the Linux x86-64 binary fmpy 0.3.32 ships; the others
+      are left, which ``warn`` hears about (``name``: the container's file name).
     """
     import json
     import zipfile
 
-    from .container_logging import with_debug_logging_answered
+    from .container_logging import answer_debug_logging
 
     with zipfile.ZipFile(fmu) as z:
         items = {i: z.read(i.filename) for i in z.infolist() if i.filename != "Container.zip"}
@@ -119,8 +120,10 @@ def _finish_archive(fmu: Path) -> None:
             for c in config["connections"]:
                 c["variableType"] = names.get(c["variableType"], c["variableType"])
             items[info] = json.dumps(config, indent=1).encode()
-        elif info.filename.startswith("binaries/") and info.filename.endswith(".so"):
-            items[info] = with_debug_logging_answered(items[info])
+    binaries = {info: data for info, data in items.items() if info.filename.startswith("binaries/")
+                and not info.filename.endswith("/")}
+    answered = answer_debug_logging({info.filename: data for info, data in binaries.items()}, name, warn)
+    items.update({info: answered[info.filename] for info in binaries})
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
         for info, data in items.items():
             z.writestr(info, data)

@@ -4,6 +4,8 @@
 - :mod:`pptc.fmubuild.builder` - one FMU from its variant, rebuilt only when its sources changed;
 - :mod:`pptc.fmubuild.defaults` - an FMU built again with a scenario's values as its defaults (archives);
 - :mod:`pptc.fmubuild.fmudir` - where FMUs go (never into the installed package);
+- :mod:`pptc.fmubuild.closure` - what an FMU ships (the import closure of its script);
+- :mod:`pptc.fmubuild.toolchain` - pythonfmu and pythonfmu3 as installed: their files, known binaries;
 
 The model packages raise their own errors (:class:`pptc.plant.DescriptionError`,
 :class:`pptc.reference.TableError`); here they become :class:`pptc.errors.BuildError`.
@@ -27,22 +29,25 @@ __all__ = ["build_all", "build_with_defaults", "build_builtin", "build_descripti
            "load_plant_description"]
 
 
-def build_all(out_dir=None, force: bool = False, names=None, log=print, fmi: int = 2) -> list[Path]:
+def build_all(out_dir=None, force: bool = False, names=None, log=print, fmi: int = 2,
+              same_tool: bool = True) -> list[Path]:
     """Build the built-in FMUs ``names`` (default :data:`DEFAULT_BUILD`) of FMI version ``fmi`` into
-    :func:`fmu_folder` of ``out_dir``; unchanged ones are kept. Returns their paths."""
+    :func:`fmu_folder` of ``out_dir``; unchanged ones are kept (``same_tool``: also unchanged builder,
+    :func:`pptc.fmubuild.builder.is_up_to_date`). Returns their paths."""
     check_fmi(fmi)
     variants = [builtin_variant(name) for name in (DEFAULT_BUILD if names is None else names)]
     paths = []
     for variant in variants:
-        path, rebuilt = build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=log)
+        path, rebuilt = build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=log, same_tool=same_tool)
         log(f"{'built' if rebuilt else 'up to date'}: {path}")
         paths.append(path)
     return paths
 
 
-def build_builtin(name: str, fmi: int = 2, log=print) -> Path:
-    """The built-in FMU ``name`` in the default FMU folder, built first if missing or out of date."""
-    (path,) = build_all(None, names=[name], log=log, fmi=fmi)
+def build_builtin(name: str, fmi: int = 2, log=print, same_tool: bool = True) -> Path:
+    """The built-in FMU ``name`` in the default FMU folder, built first if missing or out of date
+    (``same_tool=False``, for a run: whatever builder built it, :func:`pptc.fmubuild.builder.is_up_to_date`)."""
+    (path,) = build_all(None, names=[name], log=log, fmi=fmi, same_tool=same_tool)
     return path
 
 
@@ -62,12 +67,13 @@ def load_plant_description(path):
         raise BuildError(exc.problem, exc.source, exc.where) from None
 
 
-def build_description(path, out_dir=None, force: bool = False, log=print, fmi: int = 2) -> Path:
+def build_description(path, out_dir=None, force: bool = False, log=print, fmi: int = 2,
+                      same_tool: bool = True) -> Path:
     """Build the plant FMU of a description file into :func:`fmu_folder` of ``out_dir``; returns its path.
 
-    Rebuilt only when the description (or the plant code) changed: the description's data is
-    part of the source hash. A description may not take the name of a built-in FMU unless it is
-    that FMU's own shipped file.
+    Rebuilt only when the description (or the plant code; with ``same_tool``, the builder) changed:
+    the description's data is part of the source hash. A description may not take the name of a
+    built-in FMU unless it is that FMU's own shipped file.
 
     Raises
     ------
@@ -82,7 +88,8 @@ def build_description(path, out_dir=None, force: bool = False, log=print, fmi: i
     shipped = path.resolve().parent == EXAMPLES_DIR.resolve()
     if description.name in BUILTIN_NAMES and not shipped:
         raise BuildError(f"{description.name!r} is the name of a built-in FMU; choose another", path, "name")
-    target, rebuilt = build_fmu(plant_variant(description), fmu_folder(out_dir, fmi), force, fmi=fmi, log=log)
+    target, rebuilt = build_fmu(plant_variant(description), fmu_folder(out_dir, fmi), force, fmi=fmi, log=log,
+                                same_tool=same_tool)
     log(f"{'built' if rebuilt else 'up to date'}: {target}")
     return target
 

@@ -13,13 +13,23 @@ hash covers the FMI version):
 - the modules of the model package (``plant``, ``controller`` or ``reference``) that the adapter
   imports, and what those import (the packages use only relative imports, so renaming is all it
   takes); the batch engine's array code and anything else no shipped module imports stay out;
-- ``pptc_variant.json``: which model or order, the names above and the source hash.
+- ``pptc_variant.json``: which model or order, the names above, the source hash and the builder
+  (``tool``, ``tool_hash``).
 
 All pythonfmu FMUs in a process share one interpreter and one ``sys.modules``; content-hashed
-names mean two FMUs can share a module only if its code is identical. An FMU is rebuilt only
-when its source hash differs from the one recorded inside the existing file: the hash covers
-exactly what the FMU ships (the files above, the variant, pythonfmu's version) and the build code
-that writes into it (:data:`GENERATORS`), so an edit anywhere else rebuilds nothing.
+names mean two FMUs can share a module only if its code is identical. An FMU is rebuilt when its
+source hash differs from the one recorded inside the existing file: the hash covers exactly what
+the FMU ships of the project (the files above, the variant) and the build code that writes into
+it (:data:`GENERATORS`), so an edit anywhere else rebuilds nothing. ``pptc build`` also rebuilds
+when the builder changed (:func:`pptc.fmubuild.toolchain.tool_hash`: its version and every file it
+ships, the native binaries too); an FMU wanted for a run (``same_tool=False``) is used as built,
+with the binary it carries, so that a run needs no known binary of the builder installed.
+
+A new build first checks that the builder's Linux x86-64 binary is one pptc knows how to patch
+(:func:`pptc.fmubuild.toolchain.check_binaries`: one line and exit code 7 otherwise), then patches
+it in the FMU (:mod:`.error_status`, :mod:`.unload_hook`); a binary for another platform ships as
+the builder made it, which the build says in one warning line through ``log`` naming the FMU and
+what that binary does (docs/interop.md, "Patched binaries").
 """
 
 from __future__ import annotations
@@ -37,10 +47,11 @@ from ..errors import OutputError
 from .closure import Closure, fmu_closure
 from .fmudir import ensure_folder, source_folder
 from .error_status import errors_not_fatal
+from . import toolchain
 from .unload_hook import rewrite_libraries, without_unload_hook
 from .variants import FmuVariant, check_fmi
 
-__all__ = ["build_fmu", "source_hash", "hashed_files", "shipped", "VARIANT_FILE", "GENERATORS"]
+__all__ = ["build_fmu", "is_up_to_date", "source_hash", "hashed_files", "shipped", "VARIANT_FILE", "GENERATORS"]
 
 VARIANT_FILE = "pptc_variant.json"
 _LAYERS = {2: ("fmi2_script.py", "fmi2_layer.py", "pythonfmu"), 3: ("fmi3_script.py", "fmi3_layer.py", "pythonfmu3")}
@@ -77,13 +88,10 @@ def hashed_files(variant: FmuVariant, fmi: int = 2) -> list[tuple[str, Path]]:
 
 
 def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
-    """SHA-256 over what the FMU ships and what writes it (:func:`hashed_files`), its variant, the FMI
-    version and the builder's version (FMI 2.0 or 3.0 build)."""
-    import importlib
-
-    tool = _LAYERS[check_fmi(fmi)][2]
+    """SHA-256 over what the FMU ships of the project and what writes it (:func:`hashed_files`), its
+    variant and the FMI version (the builder's own files: :func:`pptc.fmubuild.toolchain.tool_hash`)."""
     h = hashlib.sha256()
-    h.update(f"{tool} {importlib.import_module(tool).__version__}\n".encode())
+    h.update(f"{_LAYERS[check_fmi(fmi)][2]}\n".encode())
     h.update(json.dumps([variant.name, variant.adapter, variant.package, list(variant.config)] + ([fmi] if fmi != 2
                                                                                                    else []),
                         sort_keys=True).encode())
@@ -93,35 +101,63 @@ def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
     return h.hexdigest()
 
 
-def _recorded_hash(fmu: Path) -> str | None:
+def _recorded(fmu: Path) -> dict:
     try:
         with zipfile.ZipFile(fmu) as z:
-            return json.loads(z.read(f"resources/{VARIANT_FILE}"))["source_hash"]
+            recorded = json.loads(z.read(f"resources/{VARIANT_FILE}"))
     except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return None
+        return {}
+    return recorded if isinstance(recorded, dict) else {}
 
 
-def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int = 2, log=print) -> tuple[Path, bool]:
-    """Build one FMU (FMI 2.0 with pythonfmu, or 3.0 with pythonfmu3) into ``out_dir``; returns ``(path, rebuilt)``.
+def is_up_to_date(variant: FmuVariant, target: Path, fmi: int = 2, same_tool: bool = True) -> bool:
+    """Whether the FMU file ``target`` is ``variant`` built from the sources as they are (its recorded
+    source hash) and, with ``same_tool``, by the builder as installed (its recorded ``tool_hash``: a
+    changed binary is not up to date). Without ``same_tool`` the builder is not read at all."""
+    recorded = _recorded(target) if Path(target).is_file() else {}
+    if recorded.get("source_hash") != source_hash(variant, fmi):
+        return False
+    return not same_tool or recorded.get("tool_hash") == toolchain.tool_hash(fmi)
+
+
+def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int = 2, log=print,
+              same_tool: bool = True) -> tuple[Path, bool]:
+    """Build one FMU (FMI 2.0 with pythonfmu, or 3.0 with pythonfmu3) into ``out_dir`` unless it is
+    there and :func:`is_up_to_date` (``same_tool``: see there); returns ``(path, rebuilt)``.
 
     Raises
     ------
     pptc.errors.OutputError
         When the FMU cannot be written (the folder, the disk) or staged (the temporary folder).
+    pptc.errors.UnsupportedEnvironmentError
+        The builder's Linux x86-64 binary is not one pptc knows (one line, with the remedy): nothing built.
     """
     check_fmi(fmi)
     out_dir = ensure_folder(out_dir, log)
     target = out_dir / variant.filename
-    digest = source_hash(variant, fmi)
-    if not force and target.is_file() and _recorded_hash(target) == digest:
+    if not force and is_up_to_date(variant, target, fmi, same_tool):
         return target, False
+    found = toolchain.check_binaries(fmi)
     _remove_leftovers(out_dir, variant.name)
     try:
-        _build(variant, out_dir, target, digest, fmi)
+        others = _build(variant, out_dir, target, source_hash(variant, fmi), fmi,
+                        {"tool": f"{found.package} {found.version}", "tool_hash": toolchain.tool_hash(fmi)})
     except OSError as exc:
         where = exc.filename if getattr(exc, "filename", None) else out_dir
         raise OutputError(f"cannot write the FMUs to {where}: {exc.strerror or exc}") from None
+    if others:
+        log(_unpatched_warning(variant, others, found, fmi))
     return target, True
+
+
+def _unpatched_warning(variant: FmuVariant, others: list, found, fmi: int) -> str:
+    """One line: the FMU's binaries for other platforms than Linux x86-64 ship unpatched, and what that does."""
+    fatal, error = ("fmi2Fatal", "fmi2Error") if fmi == 2 else ("fmi3Fatal", "fmi3Error")
+    return (f"warning: {variant.filename}: {', '.join(others)} ship{'s' if len(others) == 1 else ''} as "
+            f"{found.package} {found.version} built {'it' if len(others) == 1 else 'them'} (pptc patches the Linux "
+            f"x86-64 binary only): there a Python exception in the FMU, such as a parameter it refuses, answers "
+            f"{fatal} instead of {error}, the instance is lost and freeing it releases its Python objects twice "
+            f"(docs/interop.md, \"Patched binaries\")")
 
 
 def _alive(pid: int) -> bool:
@@ -147,7 +183,8 @@ def _remove_leftovers(out_dir: Path, name: str) -> None:
                 path.unlink(missing_ok=True)
 
 
-def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: int) -> None:
+def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: int, tool: dict) -> list[str]:
+    """Stage, build and patch the FMU; returns the binaries left unpatched (another platform's)."""
     tag = digest[:12]
     core = f"pptcfmu_{variant.package}_{tag}"
     closure = shipped(variant, fmi)
@@ -165,7 +202,7 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(base / rel, dest)            # a symbolic link ships as the file it names
         config = {"fmu": variant.name, **dict(variant.config), "core": core,
-                  **{role: name for role, name in modules.items() if role != "script"}, "source_hash": digest}
+                  **{role: name for role, name in modules.items() if role != "script"}, "source_hash": digest, **tool}
         if fmi != 2:
             config["fmi"] = fmi
         (stage / VARIANT_FILE).write_text(json.dumps(config, indent=1), encoding="utf-8")
@@ -174,16 +211,17 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
                                                      if role != "script"]
         try:
             _run_builder(stage / f"{modules['script']}.py", stage, partial, project, fmi)
-            rewrite_libraries(partial, _patched_library)
+            others = rewrite_libraries(partial, _patched_library)
             partial.replace(target)
         finally:
             partial.unlink(missing_ok=True)
+    return others
 
 
 def _patched_library(lib: bytes) -> bytes:
     """pythonfmu's binary as an FMU ships it: Python exceptions returned as fmi2Error with the instance
     kept (:mod:`.error_status`), no second release of the interpreter at exit (:mod:`.unload_hook`)."""
-    return without_unload_hook(errors_not_fatal(lib))
+    return without_unload_hook(errors_not_fatal(lib), required=True)
 
 
 def _run_builder(script: Path, stage: Path, partial: Path, project: list, fmi: int) -> None:

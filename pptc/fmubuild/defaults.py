@@ -41,7 +41,7 @@ from .variants import FmuVariant, adapter_file
 
 __all__ = ["built_variant", "with_defaults", "build_with_defaults", "exact_starts"]
 
-_BUILDER_KEYS = frozenset({"fmu", "core", "adapter", "fmucore", "layer", "source_hash", "fmi"})
+_BUILDER_KEYS = frozenset({"fmu", "core", "adapter", "fmucore", "layer", "source_hash", "fmi", "tool", "tool_hash"})
 """Entries of a variant file that the builder writes itself; the others are the variant's config."""
 
 

@@ -24,6 +24,12 @@ changed; the offsets come from ``objdump -d`` of the library (the symbols
 ``...PySlaveInstance19handle_py_exception...`` and the type_info ``_ZTIN9pythonfmu11fatal_errorE``,
 ``_ZTIN6cppfmu10FatalErrorE``; ``readelf -r`` shows the slot's relocation to
 ``_ZTISt13runtime_error``).
+
+Upstream: no issue of NTNU-IHB/PythonFMU reports the double release after a Python exception (searched
+for this change); the nearest, issue 228, is the exit-time one of :mod:`pptc.fmubuild.unload_hook`. Only
+the Linux x86-64 binary is patched, after its ELF header and SHA-256 are checked
+(:mod:`pptc.fmubuild.toolchain`); the Windows binary ships as pythonfmu built it (docs/interop.md,
+"Patched binaries").
 """
 
 from __future__ import annotations
@@ -31,7 +37,8 @@ from __future__ import annotations
 import hashlib
 import struct
 
-from ..errors import BuildError
+from ..errors import UnsupportedEnvironmentError
+from .unload_hook import is_elf_x86_64
 
 __all__ = ["errors_not_fatal", "KNOWN_BINARIES"]
 
@@ -61,26 +68,28 @@ KNOWN_BINARIES = {
 
 def errors_not_fatal(lib: bytes) -> bytes:
     """``lib`` with Python exceptions returned as fmi2Error (fmi3Error), see the module docstring;
-    ``lib`` itself if it is no x86-64 ELF library (the Windows binaries) or is patched already.
+    ``lib`` itself if it is no x86-64 ELF library (a Windows binary: the header is checked before
+    anything else) or is patched already.
 
     Raises
     ------
-    pptc.errors.BuildError
+    pptc.errors.UnsupportedEnvironmentError
         An x86-64 ELF library that is not one of :data:`KNOWN_BINARIES`, or whose bytes are not those
         expected where it is to be changed.
     """
-    if lib[:6] != b"\x7fELF\x02\x01" or struct.unpack_from("<H", lib, 0x12)[0] != 0x3E:   # EM_X86_64
+    if not is_elf_x86_64(lib):
         return lib
     known = KNOWN_BINARIES.get(hashlib.sha256(lib).hexdigest())
     if known is None:
         if any(all(lib[at:at + len(new)] == new for at, _, new in patches) for _, patches in KNOWN_BINARIES.values()):
             return lib
-        raise BuildError("the pythonfmu binary is not one this build knows how to make return fmi2Error "
-                         "instead of fmi2Fatal (tested: " + ", ".join(r for r, _ in KNOWN_BINARIES.values()) + ")")
+        raise UnsupportedEnvironmentError("not a pythonfmu binary pptc knows how to make return fmi2Error instead of "
+                                          "fmi2Fatal (it knows " + ", ".join(r for r, _ in KNOWN_BINARIES.values())
+                                          + ")")
     release, patches = known
     out = bytearray(lib)
     for at, old, new in patches:
         if out[at:at + len(old)] != old:
-            raise BuildError(f"{release}'s binary: unexpected instruction at {at:#x}")
+            raise UnsupportedEnvironmentError(f"{release}'s binary: unexpected instruction at {at:#x}")
         out[at:at + len(new)] = new
     return bytes(out)

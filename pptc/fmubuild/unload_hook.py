@@ -11,6 +11,13 @@ onLibraryUnload then releases that block again: a decrement of 4 bytes in freed 
 corrupts the heap whenever that chunk heads one of glibc's free lists (SIGABRT with "free():
 corrupted unsorted chunks" or "corrupted double-linked list" at the next free). onLibraryUnload
 does nothing the C++ destructor does not do on both paths, so the shipped library's returns at once.
+
+Upstream: the symptom is NTNU-IHB/PythonFMU issue 228 ("free(): corrupted unsorted chunks" once a
+simulation is finished; open); pull request 213 is the change that keeps the interpreter state alive
+until the library is unloaded, the reset this double release comes from as far as the binary shows.
+Only the Linux x86-64 binary is patched (the build checks its ELF header and SHA-256 first,
+:mod:`pptc.fmubuild.toolchain`); what the unpatched Windows one does: docs/interop.md, "Patched
+binaries".
 """
 
 from __future__ import annotations
@@ -19,19 +26,26 @@ import struct
 import zipfile
 from pathlib import Path
 
-from ..errors import BuildError
+from ..errors import UnsupportedEnvironmentError
 
-__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries", "rewrite_members", "symbol_offset"]
+__all__ = ["disable_unload_hook", "without_unload_hook", "rewrite_libraries", "rewrite_members", "symbol_offset",
+           "is_elf_x86_64"]
 
 _UNLOAD_HOOK = b"_ZN12_GLOBAL__N_115onLibraryUnloadEv\0"      # (anonymous namespace)::onLibraryUnload()
 _ENDBR64 = b"\xf3\x0f\x1e\xfa"
+
+
+def is_elf_x86_64(lib: bytes) -> bool:
+    """Whether ``lib`` starts as a 64-bit little-endian ELF file for x86-64 (``e_machine`` EM_X86_64):
+    the only binaries pptc patches, checked before any byte of one is read as code or written."""
+    return len(lib) >= 20 and lib[:6] == b"\x7fELF\x02\x01" and struct.unpack_from("<H", lib, 0x12)[0] == 0x3E
 
 
 def symbol_offset(lib: bytes, name: bytes) -> int | None:
     """File offset of the function ``name`` (bytes, no NUL) in ``lib``, an x86-64 ELF shared
     library, found in its symbol table or, for a stripped library, its dynamic one; None if absent
     or not such a library."""
-    if lib[:6] != b"\x7fELF\x02\x01":         # 64-bit little-endian ELF
+    if not is_elf_x86_64(lib):
         return None
     wanted = name + b"\0"
     (shoff,), (shentsize, shnum) = struct.unpack_from("<Q", lib, 0x28), struct.unpack_from("<HH", lib, 0x3A)
@@ -47,19 +61,28 @@ def symbol_offset(lib: bytes, name: bytes) -> int | None:
     return None
 
 
-def without_unload_hook(lib: bytes) -> bytes:
+def without_unload_hook(lib: bytes, required: bool = False) -> bytes:
     """``lib``, an x86-64 ELF shared library, with pythonfmu's onLibraryUnload made a bare ``ret``
     (its body is a tail call ``[endbr64] jmp finalizePythonInterpreter``); ``lib`` itself if it has
-    no such function."""
+    no such function (unless ``required``) or returns at once already.
+
+    Raises
+    ------
+    pptc.errors.UnsupportedEnvironmentError
+        The function is not the tail call expected, or (``required``) ``lib`` has none.
+    """
     at = symbol_offset(lib, _UNLOAD_HOOK[:-1])
     if at is None:
+        if required:
+            raise UnsupportedEnvironmentError("pythonfmu's binary has no onLibraryUnload to disable: not the "
+                                              "binary pptc knows")
         return lib
     at += len(_ENDBR64) if lib[at:at + len(_ENDBR64)] == _ENDBR64 else 0
     if lib[at] == 0xC3:
         return lib
     if lib[at] != 0xE9:                 # jmp rel32
-        raise BuildError("pythonfmu's onLibraryUnload is not the tail call this build knows how to disable "
-                         "(a pythonfmu release other than the tested ones?)")
+        raise UnsupportedEnvironmentError("pythonfmu's onLibraryUnload is not the tail call pptc knows how to "
+                                          "disable: not the binary pptc knows")
     return lib[:at] + b"\xc3" + lib[at + 1:]
 
 
@@ -68,11 +91,21 @@ def disable_unload_hook(fmu: Path) -> None:
     rewrite_libraries(fmu, without_unload_hook)
 
 
-def rewrite_libraries(fmu: Path, transform) -> None:
-    """Rewrite the FMU with ``transform`` (bytes -> bytes) applied to its ``binaries/*/*.so``; untouched
-    if it returns every library as it was."""
-    rewrite_members(fmu, lambda name, data: transform(data) if name.startswith("binaries/")
-                    and name.endswith(".so") else data)
+def rewrite_libraries(fmu: Path, transform) -> list[str]:
+    """Rewrite the FMU with ``transform`` (bytes -> bytes) applied to each of its x86-64 ELF libraries
+    (``binaries/*/*``; the header is checked first); untouched if it returns every one as it was.
+    Returns the binaries it left alone (another platform's), for the caller to say so."""
+    others = []
+
+    def apply(name: str, data: bytes) -> bytes:
+        if not name.startswith("binaries/") or name.endswith("/"):
+            return data
+        if is_elf_x86_64(data):
+            return transform(data)
+        others.append(name)
+        return data
+    rewrite_members(fmu, apply)
+    return others
 
 
 def rewrite_members(fmu: Path, transform) -> bool:

@@ -26,6 +26,8 @@ FMUs, and the run imports nothing of it (``tests/test_fmu_contents.py`` checks t
 def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
     """FMU file per instance; built-in FMUs and plant descriptions are built (or found up to date) in
     the FMU folder, FMUs named by name are looked up there (``NAME.fmu``; FMI 3.0: its ``fmi3/``).
+    An FMU built from the sources as they are is used whatever pythonfmu built it: it carries its
+    own binary, so a run needs none of the builder's (``same_tool=False``).
 
     Raises
     ------
@@ -38,11 +40,11 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
         if inst.builtin:
             key = (inst.builtin, inst.fmi)
             if key not in built:
-                built[key] = build_builtin(inst.builtin, inst.fmi, log)
+                built[key] = build_builtin(inst.builtin, inst.fmi, log, same_tool=False)
             paths[inst.name] = built[key]
         elif inst.description is not None:
             try:
-                paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi)
+                paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi, same_tool=False)
             except BuildError as exc:
                 raise ConfigurationError(str(exc), key=f"instances.{inst.name}.fmu") from None
         elif inst.named is not None:
