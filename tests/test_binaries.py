@@ -186,3 +186,14 @@ def test_export_names_the_fmu_and_its_problem_apart_and_an_unknown_binary_is_its
     err = _one_line(capsys)
     assert "pythonfmu 0.7.0's binary" in err and "pip install --force-reinstall pythonfmu==0.7.0" in err
     assert not (tmp_path / "b.ssp").exists()
+
+
+def test_the_command_line_says_the_warning_on_stderr_for_every_way_to_build(tmp_path, capsys):
+    table = tmp_path / "profile.csv"
+    table.write_text("time,value\n0,0\n1,0.5\n", encoding="utf-8")
+    for args, name in ((["--only", "PptcReference"], "PptcReference"),
+                       (["--reference-table", str(table), "--name", "MyProfile"], "MyProfile")):
+        assert main(["build", "--out", str(tmp_path / "fmus"), *args]) == 0
+        out, err = capsys.readouterr()
+        assert f"built: {tmp_path / 'fmus' / name}.fmu" in out and "warning" not in out
+        assert err.startswith(f"warning: {name}.fmu: binaries/win64/{name}.dll ships unpatched") and err.count("\n") == 1

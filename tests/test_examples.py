@@ -31,5 +31,7 @@ def test_example_runs_as_written(script, tmp_path, built_fmus):
     assert len(table) == rows
     values = [float(r[column]) for r in table]
     assert all(math.isfinite(v) for v in values) and max(map(abs, values)) > 0
-    # quiet: a line from pptc export and the example's own line, not a library's debug log
-    assert len((done.stdout + done.stderr).splitlines()) <= 4, done.stdout + done.stderr
+    # quiet: a line from pptc export and the example's own line, not a library's debug log (pptc's own
+    # warnings aside: the binaries an archive ships unpatched, docs/interop.md "Patched binaries")
+    lines = [line for line in (done.stdout + done.stderr).splitlines() if not line.startswith("warning: ")]
+    assert len(lines) <= 4, done.stdout + done.stderr

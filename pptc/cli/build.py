@@ -92,7 +92,8 @@ def _reference_table(args) -> int:
         raise InputError("--reference-table FILE.csv and --name NAME go together")
     if args.only:
         raise InputError("--reference-table builds one FMU of its own; drop --only")
-    path, rebuilt = build_reference_table(args.reference_table, args.name, _out(args), force=args.force, fmi=args.fmi)
+    path, rebuilt = build_reference_table(args.reference_table, args.name, _out(args), force=args.force, fmi=args.fmi,
+                                          log=log_for(args))
     if not args.quiet:
         print(f"{'built' if rebuilt else 'up to date'}: {path}")
     return 0

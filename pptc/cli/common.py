@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..errors import InputError
 from ..master.system import ORDERS
@@ -14,8 +15,10 @@ RAW = argparse.RawDescriptionHelpFormatter
 
 
 def log_for(args):
-    """Where build messages go: stdout, or nowhere with ``--quiet``."""
-    return (lambda *_: None) if getattr(args, "quiet", False) else print
+    """Where build messages go: stdout (a warning, ``warning: ...``, to stderr), or nowhere with ``--quiet``."""
+    if getattr(args, "quiet", False):
+        return lambda *_: None
+    return lambda line: print(line, file=sys.stderr if str(line).startswith("warning: ") else sys.stdout)
 
 
 def add_experiment_options(parser, order_help: str = "master algorithm (overrides the scenario)") -> None:

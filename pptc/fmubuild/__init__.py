@@ -94,12 +94,14 @@ def build_description(path, out_dir=None, force: bool = False, log=print, fmi: i
     return target
 
 
-def build_reference_table(csv_path, name: str, out_dir=None, force: bool = False, fmi: int = 2) -> tuple[Path, bool]:
+def build_reference_table(csv_path, name: str, out_dir=None, force: bool = False, fmi: int = 2,
+                          log=None) -> tuple[Path, bool]:
     """Build ``NAME.fmu`` in :func:`fmu_folder` of ``out_dir``: the reference FMU with the table of
     ``csv_path`` (``signal`` = 4, table).
 
     The CSV holds ``time,value`` rows (a header row allowed); the table is embedded in the FMU's
-    variant file. Returns ``(path, rebuilt)`` like :func:`build_fmu`.
+    variant file. Returns ``(path, rebuilt)`` like :func:`build_fmu`; ``log`` gets the build's
+    warnings (a binary shipped unpatched), nothing else.
 
     Raises
     ------
@@ -120,4 +122,6 @@ def build_reference_table(csv_path, name: str, out_dir=None, force: bool = False
         raise BuildError(" ".join(str(exc).split())) from None
     variant = FmuVariant(name, adapter_file("reference"), "reference",
                          (("table", tuple(zip(table.times, table.values))),))
-    return build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=lambda *_: None)
+    warn = log or (lambda *_: None)
+    return build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi,
+                     log=lambda line: warn(line) if str(line).startswith("warning: ") else None)

@@ -153,11 +153,10 @@ def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int 
 def _unpatched_warning(variant: FmuVariant, others: list, found, fmi: int) -> str:
     """One line: the FMU's binaries for other platforms than Linux x86-64 ship unpatched, and what that does."""
     fatal, error = ("fmi2Fatal", "fmi2Error") if fmi == 2 else ("fmi3Fatal", "fmi3Error")
-    return (f"warning: {variant.filename}: {', '.join(others)} ship{'s' if len(others) == 1 else ''} as "
-            f"{found.package} {found.version} built {'it' if len(others) == 1 else 'them'} (pptc patches the Linux "
-            f"x86-64 binary only): there a Python exception in the FMU, such as a parameter it refuses, answers "
-            f"{fatal} instead of {error}, the instance is lost and freeing it releases its Python objects twice "
-            f"(docs/interop.md, \"Patched binaries\")")
+    return (f"warning: {variant.filename}: {', '.join(others)} ship{'s' if len(others) == 1 else ''} unpatched, "
+            f"as {found.package} {found.version} built {'it' if len(others) == 1 else 'them'} (pptc patches Linux "
+            f"x86-64 only): there a Python exception in the FMU (a refused parameter) answers {fatal}, not {error}, "
+            f"and freeing the lost instance releases its Python objects twice (docs/interop.md, \"Patched binaries\")")
 
 
 def _alive(pid: int) -> bool:

@@ -9,6 +9,8 @@ parameter (case aside: ``lambda`` suggests ``Lambda``), before anything is run o
 
 from __future__ import annotations
 
+import sys
+
 from ..config.scenario import load_scenario
 from ..config.study import Study
 from ..errors import PptcError, ScenarioError
@@ -17,6 +19,12 @@ from ..names import hint
 from ..runner import resolve_fmus
 
 __all__ = ["StudyParameters", "check_parameters"]
+
+
+def _warnings_only(line: str) -> None:
+    """The FMU builds' log: silent but for a warning (a binary shipped unpatched), on stderr."""
+    if str(line).startswith("warning: "):
+        print(line, file=sys.stderr)
 
 
 class StudyParameters:
@@ -34,7 +42,7 @@ class StudyParameters:
         scenario = load_scenario(study.scenario_path, builtin_fmus)
         self.instances = {i.name: i for i in scenario.instances}
         try:
-            paths = resolve_fmus(scenario, log=lambda *_: None)
+            paths = resolve_fmus(scenario, log=_warnings_only)
         except PptcError as exc:            # a plant description that does not build: the scenario's key
             raise exc.at(file=study.scenario_path) from None
         self.fmus = {name: paths[name] for name in self.instances}
