@@ -10,8 +10,8 @@ and :mod:`pptc.oracle`; :mod:`pptc.config` (scenario and study files) and :mod:`
 :mod:`pptc.results` and :mod:`pptc.figures`; :mod:`pptc.runner`; :mod:`pptc.studies` and
 :mod:`pptc.export`; the API (:mod:`pptc.api`); and the command line (:mod:`pptc.cli`).
 
-Linux and other POSIX systems only (file locks, ``/proc``, signals): elsewhere :func:`run` and the
-command line refuse to start, in one line (:func:`pptc.errors.check_platform`).
+Linux x86-64 only (file locks, ``/proc``, signals; pythonfmu's binaries): elsewhere :func:`run` and
+the command line refuse to start, in one line, exit code 7 (:func:`pptc.errors.check_platform`).
 """
 
 from .version import __version__  # noqa: E402,F401
