@@ -21,10 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
-__all__ = ["HysteresisParameters", "BacklashHysteresis", "backlash_move", "backlash_move_array",
-           "backlash_array_constants", "backlash_rate"]
+__all__ = ["HysteresisParameters", "BacklashHysteresis", "backlash_move", "backlash_rate"]
 
 
 @dataclass(frozen=True)
@@ -98,37 +95,6 @@ def backlash_move(v0: float, aleph0: float, v1: float, p: HysteresisParameters) 
     w0 = aleph0 - p.iota * v0
     w1 = c + (w0 - c) * math.exp(-p.hbar * abs(dv))
     return p.iota * v1 + w1
-
-
-def backlash_array_constants(hbar, iota, Lambda):
-    """``(iota, (iota - Lambda) / hbar, -hbar)``: the per-point constants of :func:`backlash_move_array`."""
-    return iota, (iota - Lambda) / hbar, -hbar
-
-
-def backlash_move_array(v0, aleph0, v1, iota, size, rate):
-    """:func:`backlash_move` over a batch of points: every argument a float or a numpy array with one
-    entry per point, ``iota, size, rate`` from :func:`backlash_array_constants`.
-
-    The same operations on the same values: with ``back = v0 - v1`` (= -(v1 - v0) exactly), the
-    scalar's ``c = copysign(1, v1 - v0) (Lambda - iota) / hbar`` is ``copysign(size, back)`` (iota >
-    Lambda; a sign and a division commute exactly, and ``Lambda - iota = -(iota - Lambda)``), and
-    ``exp(-hbar |v1 - v0|)`` is ``exp(rate |back|)``; a point that does not move keeps aleph0. Only
-    numpy's exp may differ from math's in the last bit.
-
-    >>> import numpy as np
-    >>> p = HysteresisParameters()
-    >>> k = backlash_array_constants(p.hbar, p.iota, p.Lambda)
-    >>> moved = backlash_move_array(np.zeros(3), np.zeros(3), np.array([1.0, -0.5, 0.0]), *k)
-    >>> [bool(abs(a - backlash_move(0.0, 0.0, v, p)) <= 2e-16 * abs(a)) for a, v in zip(moved, (1.0, -0.5))]
-    [True, True]
-    >>> float(moved[2])
-    0.0
-    """
-    back = v0 - v1
-    c = np.copysign(size, back)
-    w0 = aleph0 - iota * v0
-    w1 = c + (w0 - c) * np.exp(rate * np.abs(back))
-    return np.where(back == 0.0, aleph0, iota * v1 + w1)
 
 
 class BacklashHysteresis:

@@ -16,8 +16,7 @@ from pptc.controller import Band, BoundViolation, ControllerParameters, PPTCLaw
 from pptc.batch.arraycode import compile_array
 from pptc.controller.lawgen import compile_law, law_form
 from pptc.plant import ActuatorLimiter, HysteresisParameters, backlash_move, example_description, load_description
-from pptc.batch.plant_arrays import BatchPlant
-from pptc.plant.hysteresis import backlash_array_constants, backlash_move_array
+from pptc.batch.plant_arrays import BatchPlant, backlash_array_constants, backlash_move_array
 from pptc.plant.settings import make_plant, plant_settings
 
 REPO = Path(__file__).resolve().parent.parent

@@ -1,4 +1,4 @@
-"""What an FMU carries (issue 31.2): its scalar code and what that imports, nothing else; its source hash
+"""What an FMU carries: its scalar code and what that imports, nothing else; its source hash
 covers exactly that and the build code that writes into it, so an edit elsewhere rebuilds no FMU.
 
 No module is named here as shipped or not: what the FMUs import is read from the sources
@@ -37,14 +37,11 @@ def _shipped_package_files(fmu: Path) -> tuple[str, set[str]]:
 
 
 def test_each_fmu_ships_what_its_script_imports_and_nothing_else(built_fmus):
-    left_out = {}
     for name, path in built_fmus.items():
         package, files = _shipped_package_files(path)
         wanted = {p.as_posix() for p in builder.shipped(builtin_variant(name)).package}
         assert files == wanted, name
-        left_out[package] = _package_files(ROOT / package) - files
-    # the batch engine's array code (and whatever else the FMU's code does not import) stays out
-    assert left_out["plant"] and left_out["controller"], left_out
+        assert files <= _package_files(ROOT / package), name
     with zipfile.ZipFile(built_fmus["PptcPlantExample1"]) as z:
         plant = [z.read(n).decode() for n in z.namelist() if "/pptcfmu_plant_" in n and n.endswith(".py")]
     imported = {alias.name for text in plant for node in ast.walk(ast.parse(text)) if isinstance(node, ast.Import)
@@ -96,10 +93,10 @@ def test_an_edit_of_what_no_fmu_ships_rebuilds_no_fmu_and_an_edit_of_a_shipped_m
         variant = builtin_variant(name)
         shipped = {p.as_posix() for p in builder.shipped(variant).package}
         unshipped += [sources / variant.package / rel for rel in _package_files(sources / variant.package) - shipped]
-    assert unshipped
-    for path in unshipped:
+    for path in unshipped:          # (none today: the array code is outside the packages, in pptc/batch)
         _edit(path)
-    (sources / "plant" / "used_by_tests_only.py").write_text("VALUE = 1\n", encoding="utf-8")
+    (sources / "plant" / "used_by_tests_only.py").write_text("VALUE = 1\n", encoding="utf-8")   # a module no FMU imports
+    (sources / "controller" / "used_by_tests_only.py").write_text("VALUE = 1\n", encoding="utf-8")
     assert set(_build(out).values()) == {"up to date"}
     # one module the plant FMU ships (the last its imports reach, whatever it is called) edited:
     # that FMU is rebuilt, the others are not

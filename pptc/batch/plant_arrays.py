@@ -3,7 +3,7 @@
 What :class:`pptc.plant.HystereticPlant` does for one point (module :mod:`pptc.plant.plant`), for
 many at once: at a communication point the held input, after the actuator limits
 (:mod:`pptc.plant.limits`), moves the hysteresis memory by the exact jump of eq. (2)
-(:func:`pptc.plant.hysteresis.backlash_move_array`); the state is then integrated over the step
+(:func:`backlash_move_array`); the state is then integrated over the step
 with aleph held by the description's RK4 step (:attr:`pptc.plant.PlantDescription.step_form` printed
 over arrays by :mod:`pptc.batch.arraycode`: the FMU's lines with numpy's functions). Any setting may differ from point to point except the
 number of RK4 substeps (one ``max_substep`` per batch).
@@ -17,15 +17,45 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plant.hysteresis import backlash_array_constants, backlash_move_array
 from ..plant.integrate import substeps_for
 from .arraycode import compile_array
 
-__all__ = ["BatchPlant"]
+__all__ = ["BatchPlant", "backlash_array_constants", "backlash_move_array"]
 
 
 def _column(value, size: int) -> np.ndarray:
     return np.array(value, dtype=float) if np.ndim(value) else np.full(size, float(value))
+
+
+def backlash_array_constants(hbar, iota, Lambda):
+    """``(iota, (iota - Lambda) / hbar, -hbar)``: the per-point constants of :func:`backlash_move_array`."""
+    return iota, (iota - Lambda) / hbar, -hbar
+
+
+def backlash_move_array(v0, aleph0, v1, iota, size, rate):
+    """:func:`pptc.plant.hysteresis.backlash_move` over a batch of points: every argument a float or a numpy array with one
+    entry per point, ``iota, size, rate`` from :func:`backlash_array_constants`.
+
+    The same operations on the same values: with ``back = v0 - v1`` (= -(v1 - v0) exactly), the
+    scalar's ``c = copysign(1, v1 - v0) (Lambda - iota) / hbar`` is ``copysign(size, back)`` (iota >
+    Lambda; a sign and a division commute exactly, and ``Lambda - iota = -(iota - Lambda)``), and
+    ``exp(-hbar |v1 - v0|)`` is ``exp(rate |back|)``; a point that does not move keeps aleph0. Only
+    numpy's exp may differ from math's in the last bit.
+
+    >>> from pptc.plant.hysteresis import HysteresisParameters, backlash_move
+    >>> p = HysteresisParameters()
+    >>> k = backlash_array_constants(p.hbar, p.iota, p.Lambda)
+    >>> moved = backlash_move_array(np.zeros(3), np.zeros(3), np.array([1.0, -0.5, 0.0]), *k)
+    >>> [bool(abs(a - backlash_move(0.0, 0.0, v, p)) <= 2e-16 * abs(a)) for a, v in zip(moved, (1.0, -0.5))]
+    [True, True]
+    >>> float(moved[2])
+    0.0
+    """
+    back = v0 - v1
+    c = np.copysign(size, back)
+    w0 = aleph0 - iota * v0
+    w1 = c + (w0 - c) * np.exp(rate * np.abs(back))
+    return np.where(back == 0.0, aleph0, iota * v1 + w1)
 
 
 class BatchPlant:
