@@ -14,7 +14,7 @@ def _module(folder, name: str, age: float) -> None:
     cached = folder / "__pycache__" / f"{name}.law-12.py311.nbi"
     cached.write_text("index")
     when = 1_700_000_000 - age
-    os.utime(path, (when, when))
+    os.utime(path, (when, 1_600_000_000))    # the use time is the access time
 
 
 def test_the_cache_keeps_the_most_recent_modules_and_drops_old_namings(tmp_path):

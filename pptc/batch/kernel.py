@@ -25,6 +25,7 @@ import os
 import re
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from ..controller.lawgen import law_form
@@ -125,7 +126,7 @@ def prune_cache(folder: Path, keep: int = KEEP) -> list[str]:
     modules = []
     for path in folder.glob(KERNEL_PREFIX + "*.py"):
         try:
-            modules.append((path.stat().st_mtime, path))
+            modules.append((path.stat().st_atime, path))
         except OSError:
             continue
     modules.sort(reverse=True)
@@ -138,14 +139,15 @@ def prune_cache(folder: Path, keep: int = KEEP) -> list[str]:
 
 
 def _written(folder: Path, name: str, text: str) -> Path:
-    """The module file ``name`` holding ``text`` (rewritten if absent or different), its use time now."""
+    """The module file ``name`` holding ``text`` (rewritten if absent or different), its use time now
+    (its access time: numba's cache of a module is valid while the file's modification time is)."""
     path = folder / f"{name}.py"
     try:
         same = path.read_text(encoding="utf-8") == text
     except (OSError, UnicodeDecodeError):
         same = False
-    if same:
-        os.utime(path)
+    if same:        # the use time is the access time: the modification time is numba's cache key
+        os.utime(path, (time.time(), path.stat().st_mtime))
     else:
         tmp = path.with_name(f".{name}.{os.getpid()}.tmp")
         tmp.write_text(text, encoding="utf-8")
