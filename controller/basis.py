@@ -131,10 +131,6 @@ class RBFBasis:
         self.widths = [2.0 * w / (c - 1) for c, w in zip(self.counts, self.half_widths)]
         self.size = math.prod(self.counts)
 
-    def centre_grid(self) -> np.ndarray:
-        """All centres, shape (size, dim), in basis order."""
-        return np.array(list(itertools.product(*self.centres)))
-
     def __call__(self, s: Sequence) -> list:
         out = None
         for d in range(self.dim):

@@ -61,10 +61,16 @@ def test_mtn_bad(bad):
         MTNBasis(**bad)
 
 
+def _centre_grid(b):
+    """Every centre, shape (size, dim), in the documented basis order (``itertools.product`` over
+    the per-input centres, last input fastest)."""
+    return np.array(list(itertools.product(*b.centres)))
+
+
 def test_rbf_shape_and_grid():
     b = RBFBasis([5, 5, 5], [1.0, 0.2, 1.0])
     assert b.size == 125
-    grid = b.centre_grid()
+    grid = _centre_grid(b)
     assert grid.shape == (125, 3)
     assert grid.min(axis=0) == pytest.approx([-1.0, -0.2, -1.0])
     assert grid.max(axis=0) == pytest.approx([1.0, 0.2, 1.0])
@@ -81,7 +87,7 @@ def test_rbf_shape_and_grid():
 def test_rbf_matches_definition():
     b = RBFBasis([7, 5], [1.0, 0.2])
     s = np.array([0.13, -0.04])
-    grid = b.centre_grid()
+    grid = _centre_grid(b)
     expected = np.exp(-(((s - grid) / np.array(b.widths)) ** 2).sum(axis=1))
     assert b(s) == pytest.approx(expected, rel=1e-13)
 

@@ -78,11 +78,6 @@ class RunResult:
         columns = {k: v + 0.0 if v.dtype.kind == "f" else v for k, v in self.variables.items()}
         return pd.DataFrame(columns, index=pd.Index(self.time + 0.0, name="time"))
 
-    @property
-    def df(self):
-        """:meth:`to_dataframe`."""
-        return self.to_dataframe()
-
     def __repr__(self) -> str:
         s = self.summary
         ratio = s.get("max_bound_ratio")

@@ -54,10 +54,6 @@ class PointSpec:
     def to_json(self) -> str:
         return json.dumps(asdict(self))
 
-    @classmethod
-    def from_json(cls, text: str) -> "PointSpec":
-        return cls(**json.loads(text))
-
 
 def point_spec(study, point, out_dir: Path) -> PointSpec:
     """The :class:`PointSpec` of ``point`` of ``study`` in the study folder ``out_dir``."""
