@@ -48,15 +48,11 @@ def parse_criteria(source, value) -> dict:
     ScenarioError
         An unknown metric (with the closest valid one) or a bound that is not a positive finite number.
     """
-    tomlfile.table(source, "criteria", value, CRITERIA)
-    out = {}
-    for metric in CRITERIA:
-        if metric in value:
-            bound = tomlfile.number(source, f"criteria.{metric}", value[metric])
-            if not bound > 0:
-                raise ScenarioError(f"must be a positive number (an upper bound), got {value[metric]!r}", source,
-                                    f"criteria.{metric}")
-            out[metric] = bound
+    out = tomlfile.numbers(source, "criteria", value, dict.fromkeys(CRITERIA))
+    for metric, bound in out.items():
+        if not bound > 0:
+            raise ScenarioError(f"must be a positive number (an upper bound), got {value[metric]!r}", source,
+                                f"criteria.{metric}")
     return out
 
 

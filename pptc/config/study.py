@@ -245,19 +245,8 @@ MAX_STEP_GRID_LIMIT = 200
 
 
 def _max_step(source, ms) -> dict:
-    """The ``[find_max_step]`` table: low, high, ratio and resolution, validated.
-
-    Parameters
-    ----------
-    source : str
-        The study file, for error messages.
-    ms : dict
-        The table as read from TOML.
-
-    Returns
-    -------
-    dict
-        ``{"low": s, "high": s, "ratio": r, "resolution": q}`` (floats).
+    """The ``[find_max_step]`` table of study file ``source``, ``ms``, validated: ``{"low": s, "high": s,
+    "ratio": r, "resolution": q}`` (floats, each given or its default).
 
     Raises
     ------
@@ -267,9 +256,8 @@ def _max_step(source, ms) -> dict:
     if isinstance(ms, dict) and "digits" in ms:
         raise ScenarioError("is no longer used: the scan's density is find_max_step.ratio (grid) and "
                             "find_max_step.resolution (refinement)", source, "find_max_step.digits")
-    _table(source, "find_max_step", ms, ("low", "high", "ratio", "resolution"))
-    out = {k: _number(source, f"find_max_step.{k}", ms.get(k, default))
-           for k, default in (("low", 1e-4), ("high", 5e-2), ("ratio", 1.25), ("resolution", 0.01))}
+    out = tomlfile.numbers(source, "find_max_step", ms,
+                           {"low": 1e-4, "high": 5e-2, "ratio": 1.25, "resolution": 0.01})
     if not out["low"] > 0:
         raise ScenarioError(f"must be > 0, got {out['low']!r}", source, "find_max_step.low")
     if not out["high"] > out["low"]:

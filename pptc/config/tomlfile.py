@@ -19,7 +19,7 @@ from ..errors import ScenarioError
 from ..names import hint as _hint
 from ..master.system import ORDERS, experiment_problem
 
-__all__ = ["read_toml", "read_data_file", "table", "number", "string", "positive_int",
+__all__ = ["read_toml", "read_data_file", "table", "number", "numbers", "string", "positive_int",
            "boolean", "plain_name", "qualified", "check_experiment", "check_decimation", "ORDERS",
            "MAX_FILE_BYTES", "short"]
 
@@ -122,6 +122,35 @@ def number(source, where, value):
     if not math.isfinite(out):
         raise ScenarioError(f"must be a finite number, got {value!r}", source, where)
     return out
+
+
+def numbers(source, where, value, keys: dict) -> dict:
+    """A table of finite numbers (``[criteria]``, ``[find_max_step]``), each as float.
+
+    Parameters
+    ----------
+    source : str
+        The file, for error messages.
+    where : str
+        The table's name in the file.
+    value : dict
+        The table as read from TOML.
+    keys : dict
+        Each key the table may have -> its default, or None for a key left out when not given.
+
+    Returns
+    -------
+    dict
+        Key -> float in ``keys``' order: the keys given and those with a default.
+
+    Raises
+    ------
+    ScenarioError
+        Not a table, an unknown key (with the closest valid one), or a value that is not a finite number.
+    """
+    table(source, where, value, tuple(keys))
+    return {key: number(source, f"{where}.{key}", value.get(key, default)) for key, default in keys.items()
+            if key in value or default is not None}
 
 
 def positive_int(source, where, value, limit=None):
