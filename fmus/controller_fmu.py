@@ -48,19 +48,13 @@ import importlib
 import json
 from pathlib import Path
 
-# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported;
-# imported as pptc.fmus.controller_fmu (in-process, in tests) the adapter wraps the package's own modules
-_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
-if _VARIANT_PATH.is_file():
-    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
-elif __package__:
-    _VARIANT = {"fmu": "PptcControllerN3", "order": 3, "core": __package__.rpartition(".")[0] + ".controller",
-                "fmucore": __package__ + ".core"}
-else:
-    raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
-_core = importlib.import_module(_VARIANT["core"])
+# in an FMU, its variant file names the (renamed) modules this adapter wraps: read at import time, before
+# they are imported; imported as pptc.fmus.controller_fmu (in-process, in tests) it wraps the package's own
+# (fmus.core.wrapped)
+_BUILT = None if __package__ else json.loads(Path(__file__).with_name("pptc_variant.json").read_text("utf-8"))
+_fmu = importlib.import_module(_BUILT["fmucore"] if _BUILT else f"{__package__}.core")
+_VARIANT, _core = _fmu.wrapped(_BUILT, __package__, fmu="PptcControllerN3", order=3, core="controller")
 _evaluation = importlib.import_module(_VARIANT["core"] + ".evaluation")
-_fmu = importlib.import_module(_VARIANT["fmucore"])
 Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting
 STATUS_OK = _evaluation.STATUS_OK
 
@@ -155,11 +149,8 @@ class ControllerAdapter(_fmu.Adapter):
         acc.update({f"theta{i + 1}_norm": (self._norm_getter(i), None) for i in range(self.order)})
         acc["status"] = (lambda: self._current().status, None)
         acc[_fmu.ERROR_MESSAGE] = (self._evaluated_error_message, None)
-        acc.update({name: self._parameter(name) for name in interface.names("parameter")})
+        acc.update({name: self.parameter_accessors(name) for name in interface.names("parameter")})
         return acc
-
-    def _parameter(self, name):
-        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def _evaluated_error_message(self):
         """``error_message`` after the evaluation at the current inputs (as ``status``)."""

@@ -32,18 +32,20 @@ Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4, measured in ``tests/test_f
 An adapter (a model class of :mod:`pptc.fmus.plant_fmu`, :mod:`pptc.fmus.controller_fmu`,
 :mod:`pptc.fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`pptc.fmus.fmi2_script`,
 :mod:`pptc.fmus.fmi3_script`) combines it with the pythonfmu base class and provides
-``ERROR_STATUS`` (its library's error status, for :meth:`Adapter.log_error`); the adapter provides
-``interface()`` and ``accessors()``.
+``ERROR_STATUS`` (its library's error status, for :meth:`Adapter.log_error`) and
+``finish_model_description`` (for :meth:`Adapter.to_xml`); the adapter provides ``interface()`` and
+``accessors()``.
 """
 
 from __future__ import annotations
 
 import functools
+import importlib
 import math
 from dataclasses import dataclass, field
 
 __all__ = ["AUTHOR", "LICENSE", "VERSION", "DEFAULT_EXPERIMENT", "UNITS", "ERROR_MESSAGE", "Variable", "Interface",
-           "Adapter", "error_message_variable", "FmuFailure", "fail", "reporting", "step_reporting",
+           "Adapter", "wrapped", "error_message_variable", "FmuFailure", "fail", "reporting", "step_reporting",
            "first_non_finite"]
 
 UNITS = {
@@ -166,6 +168,31 @@ class Interface:
                 node.set("dependenciesKind", " ".join("dependent" for _ in v.depends_on))
 
 
+def wrapped(variant: dict | None, package: str, **in_package) -> tuple[dict, object]:
+    """What an adapter wraps: its variant and its model package (``pptc.plant``, ``pptc.controller``,
+    ``pptc.reference`` or an FMU's renamed copy of one), imported.
+
+    Parameters
+    ----------
+    variant : dict or None
+        In an FMU, its variant file (``pptc_variant.json`` beside the adapter, :mod:`pptc.fmubuild.builder`),
+        which names the renamed model package (``core``) and this module (``fmucore``); None in-process.
+    package : str
+        The adapter's ``__package__`` (``pptc.fmus`` when imported in-process, as in the tests).
+    **in_package
+        The variant in-process: ``fmu`` (the FMU's name), ``core`` (the model package, a sibling of
+        ``package``: ``"plant"``) and any other key the adapter reads.
+
+    Returns
+    -------
+    tuple
+        ``(variant, model package)``; the variant in-process names the package's own modules.
+    """
+    if variant is None:
+        variant = {**in_package, "core": f"{package.rpartition('.')[0]}.{in_package['core']}", "fmucore": __name__}
+    return variant, importlib.import_module(variant["core"])
+
+
 def error_message_variable(depends_on: tuple[str, ...] = ()) -> Variable:
     """The :data:`ERROR_MESSAGE` output (last in every interface, so that the other value references stay
     as they were); ``depends_on``: the inputs whose values at a communication point can set it."""
@@ -262,6 +289,11 @@ class Adapter:
             cls = self.VARIABLE_CLASSES[v.type]
             self.register_variable(cls(v.name, unit=v.unit, **kwargs) if v.type == "Real" else cls(v.name, **kwargs))
 
+    def to_xml(self, model_options=dict()):
+        """The library's model description (``Fmi2Slave.to_xml``, ``Fmi3Slave.to_xml``), finished by the layer's
+        ``finish_model_description`` with what the library does not write (units, output dependencies ...)."""
+        return self.finish_model_description(super().to_xml(model_options), self.interface_description)
+
     def log_error(self, message: str, replace: bool = False) -> None:
         """Log ``message`` at level error (the layer's ``ERROR_STATUS``) through the FMU logger and record
         it as :data:`ERROR_MESSAGE`: a run-time failure only when no reason is recorded yet (the first one
@@ -272,6 +304,10 @@ class Adapter:
 
     def _get_error_message(self) -> str:
         return self._error_message
+
+    def parameter_accessors(self, name: str) -> tuple:
+        """``(getter, setter)`` of parameter ``name``, kept in the adapter's ``params`` dict."""
+        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def bind_accessors(self) -> None:
         """Index the getters and setters of the Real variables and the getters of the Integer ones

@@ -6,9 +6,9 @@
 - the pythonfmu classes and enumerations with which :meth:`pptc.fmus.core.Adapter.register_interface`
   makes one variable per :class:`~pptc.fmus.core.Variable` (``Real`` with a ``unit``, ``Integer``,
   ``Boolean``, ``String``), value references in the interface's order;
-- ``to_xml`` - pythonfmu's model description plus the ``UnitDefinitions``, the output
-  dependencies (direct feedthrough) and the ``InitialUnknowns`` that pythonfmu does not
-  write;
+- ``finish_model_description`` - what :meth:`pptc.fmus.core.Adapter.to_xml` adds to pythonfmu's model
+  description: the ``UnitDefinitions``, the output dependencies (direct feedthrough) and the
+  ``InitialUnknowns`` that pythonfmu does not write;
 - ``ERROR_STATUS`` - fmi2Error, the level :meth:`pptc.fmus.core.Adapter.log_error` logs at.
 
 The failure policy is in :mod:`pptc.fmus.core`.
@@ -37,19 +37,6 @@ class UnitReal(Real):
         return node
 
 
-class Fmi2Layer:
-    """FMI 2.0 half of a project FMU (between the adapter and ``Fmi2Slave`` in the MRO): what
-    :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
-
-    CAUSALITY, VARIABILITY, INITIAL = Fmi2Causality, Fmi2Variability, Fmi2Initial
-    VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean, "String": String}
-    DEFAULT_EXPERIMENT = DefaultExperiment
-    ERROR_STATUS = Fmi2Status.error
-
-    def to_xml(self, model_options=dict()):
-        return finish_model_description(super().to_xml(model_options), self.interface_description)
-
-
 def finish_model_description(root: Element, interface) -> Element:
     """Add UnitDefinitions, output dependencies and InitialUnknowns to pythonfmu's model description.
 
@@ -76,3 +63,14 @@ def finish_model_description(root: Element, interface) -> Element:
         for v in calculated:
             SubElement(unknowns, "Unknown", index=str(index[v.name]))
     return root
+
+
+class Fmi2Layer:
+    """FMI 2.0 half of a project FMU (between the adapter and ``Fmi2Slave`` in the MRO): what
+    :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
+
+    CAUSALITY, VARIABILITY, INITIAL = Fmi2Causality, Fmi2Variability, Fmi2Initial
+    VARIABLE_CLASSES = {"Real": UnitReal, "Integer": Integer, "Boolean": Boolean, "String": String}
+    DEFAULT_EXPERIMENT = DefaultExperiment
+    ERROR_STATUS = Fmi2Status.error
+    finish_model_description = staticmethod(finish_model_description)   # for Adapter.to_xml

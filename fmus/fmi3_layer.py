@@ -4,7 +4,8 @@
 :mod:`pptc.fmus.fmi3_script`); it is the FMI 3.0 counterpart of :class:`pptc.fmus.fmi2_layer.Fmi2Layer` and
 registers the same interface: the same names, value references, units, descriptions and
 start values, with the FMI 3.0 types (Real -> Float64, Integer -> Int32, Boolean ->
-Boolean, String -> String). ``to_xml`` adds what pythonfmu3 0.3.4 does not write:
+Boolean, String -> String). ``finish_model_description`` (through :meth:`pptc.fmus.core.Adapter.to_xml`)
+adds what pythonfmu3 0.3.4 does not write:
 
 - the output dependencies (``ModelStructure/Output`` ``dependencies`` by value reference;
   ``dependencies=""``: none at the same communication point);
@@ -22,18 +23,6 @@ from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, 
 
 __all__ = ["Fmi3Layer", "finish_model_description"]
 
-class Fmi3Layer:
-    """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO): what
-    :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
-
-    CAUSALITY, VARIABILITY, INITIAL = Fmi3Causality, Fmi3Variability, Fmi3Initial
-    VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
-    DEFAULT_EXPERIMENT = DefaultExperiment
-    ERROR_STATUS = Fmi3Status.error
-
-    def to_xml(self, model_options=dict()):
-        return finish_model_description(super().to_xml(model_options), self.interface_description)
-
 
 def finish_model_description(root: Element, interface) -> Element:
     """Add UnitDefinitions, output dependencies and the independent ``time`` to pythonfmu3's model description."""
@@ -45,3 +34,14 @@ def finish_model_description(root: Element, interface) -> Element:
     outputs = root.find("ModelStructure").findall("Output")
     interface.set_output_dependencies({int(u.get("valueReference")): u for u in outputs}, vr.__getitem__)
     return root
+
+
+class Fmi3Layer:
+    """FMI 3.0 half of a project FMU (between the adapter and ``Fmi3Slave`` in the MRO): what
+    :meth:`pptc.fmus.core.Adapter.register_interface` registers the interface with."""
+
+    CAUSALITY, VARIABILITY, INITIAL = Fmi3Causality, Fmi3Variability, Fmi3Initial
+    VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
+    DEFAULT_EXPERIMENT = DefaultExperiment
+    ERROR_STATUS = Fmi3Status.error
+    finish_model_description = staticmethod(finish_model_description)   # for Adapter.to_xml

@@ -42,18 +42,12 @@ import json
 import math
 from pathlib import Path
 
-# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported;
-# imported as pptc.fmus.plant_fmu (in-process, in tests) the adapter wraps the package's own modules
-_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
-if _VARIANT_PATH.is_file():
-    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
-elif __package__:
-    _VARIANT = {"fmu": "PptcPlantExample1", "core": __package__.rpartition(".")[0] + ".plant",
-                "fmucore": __package__ + ".core"}
-else:
-    raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
-_core = importlib.import_module(_VARIANT["core"])
-_fmu = importlib.import_module(_VARIANT["fmucore"])
+# in an FMU, its variant file names the (renamed) modules this adapter wraps: read at import time, before
+# they are imported; imported as pptc.fmus.plant_fmu (in-process, in tests) it wraps the package's own
+# (fmus.core.wrapped)
+_BUILT = None if __package__ else json.loads(Path(__file__).with_name("pptc_variant.json").read_text("utf-8"))
+_fmu = importlib.import_module(_BUILT["fmucore"] if _BUILT else f"{__package__}.core")
+_VARIANT, _core = _fmu.wrapped(_BUILT, __package__, fmu="PptcPlantExample1", core="plant")
 Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting
 
 _PARAMETER_DOCS = {
@@ -130,11 +124,8 @@ class PlantAdapter(_fmu.Adapter):
         acc["aleph"] = (self._get_aleph, None)
         if self.plant_description.limits:
             acc["v_applied"] = (self._get_v_applied, None)
-        acc.update({name: self._parameter(name) for name in interface.names("parameter")})
+        acc.update({name: self.parameter_accessors(name) for name in interface.names("parameter")})
         return acc
-
-    def _parameter(self, name):
-        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def _state_getter(self, i):
         return lambda: self.plant.x[i]

@@ -40,18 +40,12 @@ import json
 import math
 from pathlib import Path
 
-# the variant names the (renamed) packages this adapter wraps: read at import time, before they are imported;
-# imported as pptc.fmus.reference_fmu (in-process, in tests) the adapter wraps the package's own modules
-_VARIANT_PATH = Path(__file__).with_name("pptc_variant.json")
-if _VARIANT_PATH.is_file():
-    _VARIANT = json.loads(_VARIANT_PATH.read_text("utf-8"))
-elif __package__:
-    _VARIANT = {"fmu": "PptcReference", "core": __package__.rpartition(".")[0] + ".reference",
-                "fmucore": __package__ + ".core"}
-else:
-    raise ImportError(f"{_VARIANT_PATH}: missing; this FMU's resources are incomplete")
-_core = importlib.import_module(_VARIANT["core"])
-_fmu = importlib.import_module(_VARIANT["fmucore"])
+# in an FMU, its variant file names the (renamed) modules this adapter wraps: read at import time, before
+# they are imported; imported as pptc.fmus.reference_fmu (in-process, in tests) it wraps the package's own
+# (fmus.core.wrapped)
+_BUILT = None if __package__ else json.loads(Path(__file__).with_name("pptc_variant.json").read_text("utf-8"))
+_fmu = importlib.import_module(_BUILT["fmucore"] if _BUILT else f"{__package__}.core")
+_VARIANT, _core = _fmu.wrapped(_BUILT, __package__, fmu="PptcReference", core="reference")
 Variable, reporting, step_reporting = _fmu.Variable, _fmu.reporting, _fmu.step_reporting
 
 _SIGNAL_DOC = "signal: 0 = sine, 1 = step, 2 = square, 3 = ramp, 4 = table (only in a table FMU)"
@@ -112,11 +106,8 @@ class ReferenceAdapter(_fmu.Adapter):
     # -- variables: name -> (getter, setter) ------------------------------------------------
     def accessors(self, interface):
         acc = {name: (self._output_getter(name), None) for name, _, _ in _OUTPUTS}
-        acc.update({name: self._parameter(name) for name in interface.names("parameter")})
+        acc.update({name: self.parameter_accessors(name) for name in interface.names("parameter")})
         return acc
-
-    def _parameter(self, name):
-        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
 
     def _output_getter(self, name):
         def getter():
