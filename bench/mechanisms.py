@@ -79,7 +79,7 @@ MECHANISMS = [
                 "        advance = None\n")]),
     Mechanism("rows through orjson", "pptc/results/rowformat.py ORJSON_MATCHES_REPR",
               "result rows formatted by orjson (repr's digits in compiled code), not repr", "command",
-              [("pptc/results/rowformat.py", "ORJSON_MATCHES_REPR = _self_check()\n",
+              [("pptc/results/rowformat.py", "ORJSON_MATCHES_REPR = check_orjson()\n",
                 "ORJSON_MATCHES_REPR = False\n")]),
     Mechanism("raw FMI calls", "pptc/master/access.py Access, instance2.py stepper, fmpy_internals.raw",
               "gets, sets and doStep as prepared ctypes calls without argtypes, not fmpy's getReal/setReal/doStep",
@@ -113,11 +113,11 @@ MECHANISMS = [
               [("fmus/fmi2_script.py",
                 "    get_real = _adapter.get_floats\n    set_real = _adapter.set_floats\n"
                 "    get_integer = _adapter.get_integers\n", "")]),
-    Mechanism("fewer reads", "pptc/master/algorithm.py _fewer_reads",
+    Mechanism("fewer reads", "pptc/master/schedule.py fewer_reads (pptc/master/algorithm.py)",
               "a Gauss-Seidel read that feeds no input joins the instance's last read (8 calls a step, not 9)",
               "command",
               [("pptc/master/algorithm.py",
-                '        stages = _fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" '
+                '        stages = fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" '
                 "else plan.stages\n", "        stages = plan.stages\n")]),
     Mechanism("kept columns", "pptc/results/writer.py ResultsWriter._keep, kept_columns",
               "the figures' and the spectrum's columns kept in memory as written, not read back from results.csv",

@@ -14,6 +14,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 from pptc.fmubuild import VARIANTS, build_all
+from pptc.master import fmpy_internals
 
 pytestmark = pytest.mark.xdist_group("fmi3")
 
@@ -194,8 +195,8 @@ def test_bound_violation_discards_without_terminate(fmus3):
         from fmpy.fmi3 import fmi3Boolean, fmi3Float64
 
         flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
-        status = s.fmu._functions["fmi3DoStep"](s.fmu.component, 0.0, 1e-3, fmi3Boolean(True),
-                                                *[byref(f) for f in flags])
+        status = fmpy_internals.prepared(s.fmu, "fmi3DoStep")(s.fmu.component, 0.0, 1e-3, fmi3Boolean(True),
+                                                              *[byref(f) for f in flags])
         assert status == 2 and not flags[1].value       # discard, no terminate request
         assert s.fmu.getInt32([s.vr["status"]]) == [1]
         assert any("bound" in msg for _, msg in s.messages)

@@ -30,12 +30,24 @@ def test_fmpy_still_has_what_the_master_uses(built_fmus):
                           instanceName="probe")
         names = ("fmi2DoStep", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2GetBooleanStatus",
                  "fmi2GetRealStatus")
+        # also: each raw function is called releasing the GIL (a CDLL function, not a PyDLL one), as an FMU's
+        # own threads may call into Python
         problems = fmpy_internals.check(slave, names)
         assert not problems, "fmpy changed what pptc's master relies on: " + "; ".join(problems)
         assert callable(fmpy_internals.prepared(slave, "fmi2DoStep"))
         assert fmpy_internals.raw(slave, "fmi2DoStep") is not fmpy_internals.prepared(slave, "fmi2DoStep")
-        # called releasing the GIL (a CDLL function, not a PyDLL one): an FMU's own threads may call into Python
-        assert not fmpy_internals.raw(slave, "fmi2DoStep")._flags_ & ctypes._FUNCFLAG_PYTHONAPI
         slave.freeLibrary()
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_the_check_names_a_function_that_would_hold_the_gil():
+    """A PyDLL's functions keep the GIL while they run (ctypes.pythonapi is one); a CDLL's release it (the same
+    library, here the interpreter's own symbols)."""
+    from types import SimpleNamespace
+
+    name = "Py_IsInitialized"
+    held = SimpleNamespace(_functions={name: None}, dll=ctypes.pythonapi)
+    released = SimpleNamespace(_functions={name: None}, dll=ctypes.CDLL(None))
+    assert fmpy_internals.check(held, (name,)) == [f"SimpleNamespace.dll['{name}'] would hold the GIL while it runs"]
+    assert fmpy_internals.check(released, (name,)) == []

@@ -286,13 +286,13 @@ def test_stdout_that_cannot_be_written_keeps_the_exit_code(tmp_path, third_party
 
 # -- 12. signals outside the loop -----------------------------------------------------------------
 def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_fmus, monkeypatch):
-    import pptc.runner.execute
+    from pptc.figures.drawing_child import DrawingChild
 
-    def slow_figures(*args):
+    def slow_figures(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(5)
+        time.sleep(5)               # the thing under test: drawing that takes long, interrupted by the signal
         return []
-    monkeypatch.setattr(pptc.runner.execute, "_draw", slow_figures)
+    monkeypatch.setattr(DrawingChild, "draw", slow_figures)
     out = tmp_path / "r"
     scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example1.toml"
     code = main(["run", str(scenario), "--out", str(out), "--quiet", "--stop", "0.5"])
@@ -324,7 +324,7 @@ def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypat
     real_write = os.write
 
     def full(fd, data):
-        if fd == w._fd:
+        if fd == w.fileno():
             raise OSError(28, "No space left on device")
         return real_write(fd, data)
     monkeypatch.setattr(results.os, "write", full)

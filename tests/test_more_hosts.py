@@ -216,9 +216,10 @@ def test_fmuloader_fmi2_loader_asks_for_model_exchange_functions(built_fmus, tmp
     import inspect
     import re
 
+    import fmuloader.fmi2
     from fmuloader.fmi2 import Fmi2Slave
 
-    wanted = set(re.findall(r"dll\.(fmi2\w+)", inspect.getsource(Fmi2Slave._bind_functions)))
+    wanted = set(re.findall(r"dll\.(fmi2\w+)", inspect.getsource(fmuloader.fmi2)))
     for name in ("PptcPlantExample1", "PptcControllerN2"):
         with zipfile.ZipFile(built_fmus[name]) as z:
             z.extractall(tmp_path / name)

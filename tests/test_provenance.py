@@ -62,4 +62,4 @@ def test_a_bundled_pythonfmu_is_not_taken_for_the_installed_one(monkeypatch):
     fake.__file__ = "/tmp/pptc-fmu-123-abc/resources/pythonfmu/__init__.py"
     fake.__version__ = "0.0.0-bundled"
     monkeypatch.setitem(sys.modules, "pythonfmu", fake)
-    assert provenance._versions.__wrapped__()["pythonfmu"] == metadata.version("pythonfmu")
+    assert provenance.versions(fresh=True)["pythonfmu"] == metadata.version("pythonfmu")

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from pptc.fmubuild import VARIANTS
 from pptc.master import algorithm
+from pptc.master.schedule import fewer_reads
 from pptc.results.writer import ResultsWriter
 from pptc.runner.observer import Observer
 from pptc.results.rowformat import format_rows
@@ -58,7 +59,7 @@ def test_orjson_rows_rewritten_are_the_csv_modules_bytes(rows):
     """Finite numbers only: every chunk takes orjson's path (none falls back to repr)."""
     from pptc.results import rowformat
 
-    text = rowformat._orjson_rows(rows)
+    text = rowformat.orjson_rows(rows)
     assert text is not None
     assert text == _csv(rows).encode()
 
@@ -67,8 +68,8 @@ def test_orjson_rows_rewritten_are_the_csv_modules_bytes(rows):
 def test_what_orjson_would_write_otherwise_goes_through_repr(row):
     from pptc.results import rowformat
 
-    assert rowformat._orjson_rows([row]) is None
-    assert rowformat._orjson_rows([(1.0, np.float64(0.5))]) is None     # a type it does not take
+    assert rowformat.orjson_rows([row]) is None
+    assert rowformat.orjson_rows([(1.0, np.float64(0.5))]) is None     # a type it does not take
     assert format_rows([row]) == _csv([row]).encode()
 
 
@@ -78,7 +79,7 @@ def test_an_orjson_that_formats_otherwise_is_not_used(monkeypatch):
 
     real = rowformat.orjson.dumps
     monkeypatch.setattr(rowformat.orjson, "dumps", lambda obj: real(obj).replace(b"e+16", b"e16"))
-    assert not rowformat._self_check()
+    assert not rowformat.check_orjson()
     monkeypatch.setattr(rowformat, "ORJSON_MATCHES_REPR", False)
     assert format_rows([(1e16, 1.0)]) == b"1e+16,1.0\n"
 
@@ -162,7 +163,7 @@ def test_a_run_over_the_memory_budget_gives_the_same_summary_and_figures(tmp_pat
 def test_weight_norms_join_the_law_read(built_fmus):
     """Example 1: the controller's weight norms (no feedthrough) are read with v, not in a call of their own."""
     prepared = prepare_run(load_scenario(SCENARIOS / "example1.toml", BUILTIN), lambda *_: None)
-    stages = [(s.kind, s.instance, s.variables) for s in algorithm._fewer_reads(prepared.sim.plan.stages)]
+    stages = [(s.kind, s.instance, s.variables) for s in fewer_reads(prepared.sim.plan.stages)]
     law = ["v", "yr", "e1", "zeta1", "omega", "band_lower", "band_upper", "bound_ratio", "z2", "z3", "status"]
     assert stages == [("get", "plant", ["x1", "x2", "x3"]), ("set", "controller", ["x1", "x2", "x3"]),
                       ("get", "controller", law + ["theta1_norm", "theta2_norm", "theta3_norm"]),
@@ -184,7 +185,7 @@ def test_fast_paths_write_the_plain_paths_bytes(tmp_path, built_fmus, monkeypatc
     for folder in ("fast", "plain"):
         (tmp_path / folder).mkdir()
     fast = run_scenario(scenario, tmp_path / "fast", quiet=True, figures=False)
-    monkeypatch.setattr(algorithm, "_fewer_reads", lambda stages: stages)
+    monkeypatch.setattr(algorithm, "fewer_reads", lambda stages: stages)
     monkeypatch.setattr("pptc.runner.execute.Observer", _GeneralObserver)                     # the connections checked on their own
     monkeypatch.setattr("pptc.runner.execute.ResultsWriter", lambda out, names, numeric, keep, ring=None: ResultsWriter(out, names, False, keep))
     plain = run_scenario(scenario, tmp_path / "plain", quiet=True, figures=False)
@@ -226,7 +227,7 @@ def test_a_worker_runs_points_as_pptc_run_does_and_is_replaced_after_a_failure(t
 @settings(max_examples=50, deadline=None)
 @given(st.lists(st.tuples(values, values, values), max_size=300))
 def test_numpy_readback_equals_the_csv_readback(tmp_path_factory, rows):
-    """read_columns' numpy path (pptc.results._read_numeric_columns) gives the csv module path's arrays."""
+    """read_columns' numpy path gives the csv module path's arrays."""
     import pptc.results.writer as results
 
     out = tmp_path_factory.mktemp("r")
@@ -236,7 +237,7 @@ def test_numpy_readback_equals_the_csv_readback(tmp_path_factory, rows):
     w.flush()
     w.close()
     fast, _ = results.read_columns(out / "results.csv", ["a", "b"], len(rows))
-    slow = results._read_csv_columns(out / "results.csv", ["a", "b"], 1)
+    slow, _ = results.read_columns(out / "results.csv", ["a", "b"], len(rows), fast=False)
     if rows:
         assert set(fast) == set(slow) == {"time", "a", "b"}
     for name in fast:

@@ -26,32 +26,12 @@ from .calls import call_code
 from .fmilog import FmuLog
 from .instances import FmuInstance, instance_class
 from .modeldesc import load_model_description
-from .schedule import Plan, Stage, make_plan
+from .schedule import Plan, fewer_reads, make_plan
 from .system import ORDERS, Experiment, System, split_name
 from .termination import FmuTerminated
 from .validation import fmi_value, no_feedthrough, validate_system
 
 __all__ = ["CoSimulation"]
-
-
-def _fewer_reads(stages: list) -> list:
-    """Gauss-Seidel stages with fewer calls: a read that feeds no input at this point (a recorded
-    output, like the weight norms, read early only because it has no direct feedthrough) joins
-    the instance's last read. Its value is the same there: the inputs written in between are
-    ones it does not depend on (otherwise its stage would come after them)."""
-    fed = {slot for st in stages if st.kind == "set" for slot in st.slots}
-    last = {st.instance: i for i, st in enumerate(stages) if st.kind == "get"}
-    out = [Stage(st.kind, st.instance, list(st.variables), list(st.slots)) for st in stages]
-    for i, st in enumerate(out):
-        if st.kind != "get" or last[st.instance] == i:
-            continue
-        moved = [j for j, slot in enumerate(st.slots) if slot not in fed]
-        target = out[last[st.instance]]
-        target.variables += [st.variables[j] for j in moved]
-        target.slots += [st.slots[j] for j in moved]
-        st.variables = [v for j, v in enumerate(st.variables) if j not in moved]
-        st.slots = [s for j, s in enumerate(st.slots) if j not in moved]
-    return [st for st in out if st.variables]
 
 
 class _Description:
@@ -144,7 +124,7 @@ class CoSimulation:
         :attr:`values`), only the reads, into that list."""
         ops, vals = [], self.values if into is None else into
         position = {spec.name: i for i, spec in enumerate(self.system.instances)}
-        stages = _fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" else plan.stages
+        stages = fewer_reads(plan.stages) if plan is self.plan and self.order == "gauss-seidel" else plan.stages
         for stage in stages:
             if stage.kind == "set" and (stage.instance == no_set or into is not None):
                 continue

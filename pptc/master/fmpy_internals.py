@@ -15,6 +15,7 @@ to the tested range :data:`TESTED`.
 
 from __future__ import annotations
 
+import ctypes
 from ctypes import c_int
 
 __all__ = ["TESTED", "prepared", "raw", "check"]
@@ -39,7 +40,8 @@ def raw(slave, name: str):
 
 
 def check(slave, names=("fmi2DoStep",)) -> list[str]:
-    """What of the above ``slave`` lacks (empty when everything is there)."""
+    """What of the above ``slave`` lacks, and any raw function of ``names`` that would hold the GIL while it
+    runs (a :class:`ctypes.PyDLL` one); empty when everything is there."""
     problems = []
     functions = getattr(slave, "_functions", None)
     if not isinstance(functions, dict):
@@ -52,7 +54,12 @@ def check(slave, names=("fmi2DoStep",)) -> list[str]:
     else:
         for name in names:
             try:
-                dll[name]
+                func = dll[name]
             except (AttributeError, KeyError, TypeError) as exc:
                 problems.append(f"{type(slave).__name__}.dll[{name!r}] fails: {exc}")
+                continue
+            # called releasing the GIL (a CDLL function, not a PyDLL one): an FMU's own threads may call into
+            # Python (ctypes tells the two apart by this flag only)
+            if getattr(func, "_flags_", 0) & getattr(ctypes, "_FUNCFLAG_PYTHONAPI", 0):
+                problems.append(f"{type(slave).__name__}.dll[{name!r}] would hold the GIL while it runs")
     return problems

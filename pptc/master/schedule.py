@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 from ..errors import ConfigurationError
 
-__all__ = ["Stage", "Plan", "make_plan"]
+__all__ = ["Stage", "Plan", "make_plan", "fewer_reads"]
 
 
 @dataclass
@@ -156,3 +156,34 @@ def _gauss_seidel_levels(instances, sources, connected_inputs, reads):
     for key in list(reads) + list(sources):
         of(key)
     return level
+
+
+def fewer_reads(stages: list) -> list:
+    """Gauss-Seidel stages with fewer calls: a read that feeds no input at this point (a recorded
+    output, like the weight norms, read early only because it has no direct feedthrough) joins
+    the instance's last read. Its value is the same there: the inputs written in between are
+    ones it does not depend on (otherwise its stage would come after them).
+
+    Parameters
+    ----------
+    stages : list of Stage
+        A Gauss-Seidel plan's stages (:attr:`Plan.stages`); not changed.
+
+    Returns
+    -------
+    list of Stage
+        New stages, in the same order, without those left empty.
+    """
+    fed = {slot for st in stages if st.kind == "set" for slot in st.slots}
+    last = {st.instance: i for i, st in enumerate(stages) if st.kind == "get"}
+    out = [Stage(st.kind, st.instance, list(st.variables), list(st.slots)) for st in stages]
+    for i, st in enumerate(out):
+        if st.kind != "get" or last[st.instance] == i:
+            continue
+        moved = [j for j, slot in enumerate(st.slots) if slot not in fed]
+        target = out[last[st.instance]]
+        target.variables += [st.variables[j] for j in moved]
+        target.slots += [st.slots[j] for j in moved]
+        st.variables = [v for j, v in enumerate(st.variables) if j not in moved]
+        st.slots = [s for j, s in enumerate(st.slots) if j not in moved]
+    return [st for st in out if st.variables]

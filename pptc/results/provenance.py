@@ -41,9 +41,21 @@ def sha256(path) -> str:
     return h.hexdigest()
 
 
-def versions() -> dict:
-    """Versions of pptc, Python and the libraries a run depends on (a new dict each call)."""
-    return dict(_versions())
+def versions(fresh: bool = False) -> dict:
+    """Versions of pptc, Python and the libraries a run depends on (a new dict each call).
+
+    Parameters
+    ----------
+    fresh : bool
+        Look them up again; by default they are looked up once per process.
+
+    Returns
+    -------
+    dict
+        ``pptc``, ``python``, ``fmpy``, ``pythonfmu``, ``numpy`` (None for a library not installed),
+        ``platform`` and ``python_executable``.
+    """
+    return dict(_versions.__wrapped__() if fresh else _versions())
 
 
 @functools.lru_cache(maxsize=1)

@@ -34,7 +34,7 @@ try:
 except ImportError:     # a core dependency; without it the rows are still right, only slower
     orjson = None
 
-__all__ = ["format_rows", "ORJSON_MATCHES_REPR"]
+__all__ = ["format_rows", "orjson_rows", "check_orjson", "ORJSON_MATCHES_REPR"]
 
 _ONE_DIGIT_EXPONENT = re.compile(rb"e-(\d)\b")
 _LEADING_DIGITS = re.compile(rb"\d+")
@@ -69,8 +69,22 @@ def _as_repr(text: bytes) -> bytes:
     return _exponent_minus_5(parts) if len(parts) > 1 else text
 
 
-def _orjson_rows(rows: list) -> bytes | None:
-    """The rows through orjson, or None when the chunk must go through ``repr``."""
+def orjson_rows(rows: list) -> bytes | None:
+    """The fast path of :func:`format_rows` alone: the rows through orjson, rewritten to ``repr``'s notation.
+
+    Parameters
+    ----------
+    rows : list
+        Tuples of two or more floats or ints.
+
+    Returns
+    -------
+    bytes or None
+        The csv lines, each ending in ``"\\n"``; None when the chunk must go through ``repr`` (a value
+        orjson writes otherwise or cannot write: see the module docstring), or without orjson.
+    """
+    if orjson is None:
+        return None
     try:
         text = orjson.dumps(rows)
     except TypeError:           # a type orjson does not take (an int beyond 64 bits, a numpy scalar)
@@ -80,9 +94,15 @@ def _orjson_rows(rows: list) -> bytes | None:
     return _as_repr(text)[2:-2].replace(b"],[", b"\n") + b"\n"
 
 
-def _self_check() -> bool:
+def check_orjson() -> bool:
     """Whether this orjson, rewritten by :func:`_as_repr`, gives ``repr``'s bytes on values at the
-    edges of every notation rule."""
+    edges of every notation rule (the check made at import: :data:`ORJSON_MATCHES_REPR`).
+
+    Returns
+    -------
+    bool
+        False also when orjson is not installed or fails on them.
+    """
     if orjson is None:
         return False
     edges = [0.0, -0.0, 1.0, -1.5, 0.1, 1e-4, 9.999999999999999e-05, 1e-05, -1.2345e-05, 9.99e-06, 1.5e-07,
@@ -91,12 +111,12 @@ def _self_check() -> bool:
              100.0001, 0.00012345, 12.344999999999999, 7.0, 3, -2147483648, 2147483647, 0]
     rows = [tuple(edges[i:i + 3]) for i in range(0, len(edges) - 2)]
     try:
-        return _orjson_rows(rows) == _repr_rows(rows)
+        return orjson_rows(rows) == _repr_rows(rows)
     except Exception:  # noqa: BLE001 - any surprise means: do not use it
         return False
 
 
-ORJSON_MATCHES_REPR = _self_check()
+ORJSON_MATCHES_REPR = check_orjson()
 """True when rows go through orjson (installed, and its output passed the import-time check)."""
 
 
@@ -105,7 +125,7 @@ def format_rows(rows: list) -> bytes:
     if not rows:
         return b""
     if ORJSON_MATCHES_REPR:
-        text = _orjson_rows(rows)
+        text = orjson_rows(rows)
         if text is not None:
             return text
     return _repr_rows(rows)

@@ -213,6 +213,18 @@ class ResultsWriter:
                 out[name] = parts[0]
         return out
 
+    def fileno(self) -> int:
+        """The file descriptor results.csv is written through (every row goes out by ``os.write`` on it).
+
+        Raises
+        ------
+        ValueError
+            Once the writer is closed.
+        """
+        if self._fd is None:
+            raise ValueError(f"{self.path}: the writer is closed")
+        return self._fd
+
     def close(self) -> None:
         with self._lock:
             if self._fd is not None:
@@ -223,14 +235,34 @@ class ResultsWriter:
                     pass
 
 
-def read_columns(path: Path, names, rows: int | None = None, limit: int = READBACK_ROWS) -> tuple[dict, int]:
+def read_columns(path: Path, names, rows: int | None = None, limit: int = READBACK_ROWS,
+                 fast: bool = True) -> tuple[dict, int]:
     """Columns ``names`` (and ``time``) of a results.csv as float arrays, and the stride used.
 
     Rows beyond ``limit`` are thinned to every k-th (k = the stride); columns that are not
     numbers (strings) are skipped. Only the columns asked for are kept in memory.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The results.csv.
+    names : iterable of str
+        The columns wanted (``time`` is always read).
+    rows : int, optional
+        The file's rows, when known: more than ``limit`` sets the stride.
+    limit : int
+        At most this many rows are read.
+    fast : bool
+        Read with numpy's C reader where it applies (a file of numbers, every row); False: with the
+        csv module alone (the same arrays, slower).
+
+    Returns
+    -------
+    tuple
+        ``({name: array}, stride)``.
     """
     stride = max(1, math.ceil(rows / limit)) if rows else 1
-    if stride == 1:
+    if stride == 1 and fast:
         fast = _read_numeric_columns(path, names)
         if fast is not None:
             return fast, stride
