@@ -34,7 +34,7 @@ def test_a_run_changes_no_signal_handler_and_no_wakeup_fd(built_fmus):
     def watch():                        # what the handlers are while the run goes on
         while not done.is_set():
             seen.append({s: signal.getsignal(s) for s in HANDLED})
-            time.sleep(0.005)
+            time.sleep(0.005)       # the sampling period (nothing is waited for)
     watcher = threading.Thread(target=watch)
     watcher.start()
     try:
@@ -66,7 +66,7 @@ def _interrupt():
                     break
         except OSError:
             pass
-        time.sleep(0.02)
+        time.sleep(0.02)        # a poll: the rows are the event waited for
     os.kill(os.getpid(), signal.SIGINT)
 threading.Thread(target=_interrupt, daemon=True).start()
 """

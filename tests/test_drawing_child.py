@@ -19,6 +19,7 @@ from pptc.figures import drawing_child
 from pptc.figures.drawing_child import DrawingChild
 from pptc.figures.run_figures import write_figures
 from pptc.results.runfolder import load_run
+from waiting import wait_for, wait_for_signal
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -72,6 +73,13 @@ def _members(session: int) -> list[int]:
     return found
 
 
+def _ignores(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` ignores signal ``sig`` (Linux /proc: SigIgn)."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    ignored = int(next(line for line in status.splitlines() if line.startswith("SigIgn:")).split()[1], 16)
+    return bool(ignored & (1 << (sig - 1)))
+
+
 @pytest.mark.parametrize("loops, processes", [(1, 1), (1, 2), (2, 2)])
 def test_the_childs_figures_are_write_figures_bytes(tmp_path, monkeypatch, not_here, loops, processes):
     """One loop or two (with errors_compared), drawn by the child alone or by it and a fork."""
@@ -105,7 +113,7 @@ def test_a_child_that_fails_has_its_figures_drawn_here(tmp_path, monkeypatch, fa
     child = DrawingChild()
     if fault == "dies":
         os.kill(child.pid, signal.SIGKILL) if child.running else None
-        time.sleep(0.2)
+        wait_for(lambda: not child.running, "the killed child to be gone")
     elif fault == "hangs":
         monkeypatch.setattr(drawing_child, "DRAW_TIMEOUT_S", 1.0)
         os.kill(child.pid, signal.SIGSTOP)
@@ -132,11 +140,11 @@ def test_the_child_ignores_sigint_and_leaves_nothing_behind_on_close(tmp_path, n
     child = DrawingChild()
     session = child.pid
     assert os.getsid(session) == session != os.getsid(0)
-    time.sleep(1.0)                         # past its first line (SIGINT ignored)
+    wait_for(lambda: _ignores(session, signal.SIGINT), "the child past its first line (SIGINT ignored)")
     os.kill(session, signal.SIGINT)
-    time.sleep(0.3)
     assert child.running
     (tmp_path / "child").mkdir()
+    # drawn by the child (not_here), so the SIGINT left it alive
     assert len(child.draw(tmp_path / "child", columns, analysis)) == 6
     idle = DrawingChild()
     session = idle.pid
@@ -152,9 +160,8 @@ def test_a_ctrl_c_while_the_child_draws_ends_it_and_its_fork(tmp_path, monkeypat
     threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
     with pytest.raises(KeyboardInterrupt):
         child.draw(tmp_path, columns, analysis)
-        time.sleep(30)                       # the child was faster than the timer: wait for the signal
-    time.sleep(0.2)
-    assert not _members(session)
+        wait_for_signal("the timer's SIGINT (the child drew faster than the timer)")
+    wait_for(lambda: not _members(session), "the child and its fork to be gone", timeout=10)
 
 
 def test_a_run_draws_the_in_process_bytes(tmp_path, built_fmus):
@@ -189,5 +196,5 @@ def test_a_signal_while_the_child_draws_ends_the_run_130_and_the_child(tmp_path,
     code = main(["run", str(SCENARIOS / "example1.toml"), "--out", str(out), "--quiet", "--stop", "0.5"])
     s = json.loads((out / "summary.json").read_text())
     assert code == 130 and s["status"] == "interrupted" and "figures" in s["message"]
-    time.sleep(0.2)
-    assert sessions and not _members(sessions[0])
+    assert sessions
+    wait_for(lambda: not _members(sessions[0]), "the child's process group to be gone", timeout=10)

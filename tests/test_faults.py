@@ -6,12 +6,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from pptc.cli import main
+from waiting import wait_for
 
 pytestmark = pytest.mark.faults   # fault injection: signals, kills, full disks, hung FMUs
 
@@ -60,15 +60,13 @@ def _start(tmp_path, *extra):
                              str(out), "--no-figures", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ})
     results = out / "results.csv"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if results.is_file() and results.stat().st_size > 200_000:   # a few thousand rows written
-            return proc, out
-        if proc.poll() is not None:
-            raise AssertionError(f"pptc run ended early: {proc.communicate()}")
-        time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("no rows appeared")
+    try:
+        wait_for(lambda: results.is_file() and results.stat().st_size > 200_000,     # a few thousand rows
+                 "a few thousand rows in results.csv", timeout=120, proc=proc)
+    except AssertionError:
+        proc.kill()
+        raise
+    return proc, out
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

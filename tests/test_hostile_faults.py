@@ -18,6 +18,7 @@ import pytest
 from pptc.errors import ResultsWriteError
 
 from pptc.cli import main
+from waiting import last_time, rows_written, wait_for
 
 pytestmark = pytest.mark.faults   # fault injection: signals, kills, full disks, hung FMUs
 
@@ -65,6 +66,12 @@ def _leftovers(pid):
     return list(cache_root().glob(f".tmp-{pid}-*")) + list(Path(tempfile.gettempdir()).glob(f"pptc-fmu-{pid}-*"))
 
 
+def _wait_until_hung(out: Path, at: float, proc) -> None:
+    """Until the run's rows up to ``at`` (where the hostile FMU hangs in its step) are in results.csv."""
+    wait_for(lambda: last_time(out / "results.csv") == pytest.approx(at), f"the rows up to t = {at} s, then the hang",
+             proc=proc)
+
+
 # -- 14. NaN and infinity ---------------------------------------------------------------------------
 @pytest.mark.parametrize("decimation", [1, 3], ids=["every point a row", "every third point"])
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
@@ -97,11 +104,7 @@ def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, third_p
 def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, third_party_fmus, mode, sig):
     out = tmp_path / "run"
     proc = _start(_scenario(tmp_path, third_party_fmus, mode, stop=100.0), out)
-    deadline = time.monotonic() + 60
-    while not (out / "results.csv").is_file():
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.05)
-    time.sleep(1.5)                         # the FMU hangs from t = 0.2 s on
+    _wait_until_hung(out, 0.2, proc)
     sent = time.monotonic()
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=30)
@@ -122,11 +125,7 @@ def test_rows_computed_before_an_fmu_hangs_survive_kill_9(tmp_path, third_party_
     kill -9 of the hung process loses none of them."""
     out = tmp_path / "run"
     proc = _start(_scenario(tmp_path, third_party_fmus, mode, stop=100.0), out)
-    deadline = time.monotonic() + 60
-    while not (out / "results.csv").is_file():
-        assert time.monotonic() < deadline and proc.poll() is None
-        time.sleep(0.05)
-    time.sleep(1.5)                         # hung from t = 0.2 s on
+    _wait_until_hung(out, 0.2, proc)
     proc.kill()
     proc.communicate(timeout=30)
     rows = _rows_complete(out / "results.csv")
@@ -162,9 +161,8 @@ def test_a_study_point_over_its_time_limit_is_failed_and_the_study_goes_on(tmp_p
 def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, third_party_fmus, seed):
     out = tmp_path / "run"
     proc = _start(_scenario(tmp_path, third_party_fmus, 0, stop=1000.0, step=1e-3), out)
-    while not (out / "results.csv").is_file():
-        time.sleep(0.02)
-    time.sleep(random.Random(seed).uniform(0.2, 1.5))
+    wait_for(lambda: (out / "results.csv").is_file(), "results.csv to appear", proc=proc)
+    time.sleep(random.Random(seed).uniform(0.2, 1.5))     # the thing under test: a kill at a random moment
     proc.kill()
     proc.communicate()
     rows = _rows_complete(out / "results.csv")
@@ -180,9 +178,8 @@ def test_an_fmu_that_ends_the_process_leaves_complete_rows_and_is_cleaned_up_aft
     proc = _start(_scenario(tmp_path, third_party_fmus, mode, at=0.5, stop=1.0, step=1e-5), out)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode != 0
-    deadline = time.monotonic() + 30            # the watcher writes once the process is gone
-    while not (out / "summary.json").is_file() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    # the watcher writes once the process is gone
+    wait_for(lambda: (out / "summary.json").is_file(), "the watcher's summary.json", timeout=30)
     rows = _rows_complete(out / "results.csv")
     times = [float(r[0]) for r in rows[1:]]
     assert times == [k * 1e-5 for k in range(50001)]    # t = 0 .. 0.5 s: each point's row, none torn or lost
@@ -204,14 +201,10 @@ def test_kill_9_of_a_run_keeps_its_rows_and_gets_a_summary(tmp_path, third_party
     summary.json (status error, the call the trace names), so the folder reads as a run."""
     out = tmp_path / "run"
     proc = _start(_scenario(tmp_path, third_party_fmus, 0, stop=1000.0, step=1e-3), out)
-    while not (out / "results.csv").is_file():
-        time.sleep(0.02)
-    time.sleep(1.0)
+    wait_for(lambda: rows_written(out / "results.csv") >= 2, "rows of the run in results.csv", proc=proc)
     proc.kill()
     proc.communicate()
-    deadline = time.monotonic() + 30
-    while not (out / "summary.json").is_file() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    wait_for(lambda: (out / "summary.json").is_file(), "the watcher's summary.json", timeout=30)
     rows = _rows_complete(out / "results.csv")
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "error" and s["rows"] == len(rows) - 1 > 1 and "pid" in s["process_died"]
@@ -331,9 +324,7 @@ def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypat
     monkeypatch.setattr(results, "FLUSH_SECONDS", 0.05)
     w.start_flushing()
     w.add((0.0, 1.0))
-    deadline = time.monotonic() + 10
-    while w.error is None and time.monotonic() < deadline:
-        time.sleep(0.02)
+    wait_for(lambda: w.error is not None, "the flush thread to meet the write error", timeout=10)
     w.stop_flushing()
     assert w.error is not None and "No space left" in str(w.error)
     with pytest.raises(ResultsWriteError):
@@ -365,10 +356,9 @@ def test_the_command_runs_with_no_signal_blocked(tmp_path, third_party_fmus):
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "-m", "pptc.cli", "run", str(scenario), "--out", str(out), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not ((out / "results.csv").is_file()
-                                               and (out / "results.csv").stat().st_size > 10_000):
-        time.sleep(0.05)        # rows are flowing: past start-up (a Popen blocks every signal for a moment)
+    # rows are flowing: past start-up (a Popen blocks every signal for a moment)
+    wait_for(lambda: (out / "results.csv").is_file() and (out / "results.csv").stat().st_size > 10_000,
+             "10 kB of rows in results.csv", timeout=120, proc=proc)
     status = Path(f"/proc/{proc.pid}/status").read_text()
     blocked = int(next(line for line in status.splitlines() if line.startswith("SigBlk:")).split()[1], 16)
     proc.send_signal(signal.SIGINT)
@@ -390,11 +380,10 @@ def test_sigint_to_the_sweep_alone_ends_it_while_a_point_hangs(tmp_path, third_p
                              "--quiet", "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
-        deadline = time.monotonic() + 90
-        while len([p for p in (out / "points").glob(".*") if (p / "results.csv").is_file()]) < 2:
-            assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read() if proc.poll() else ""
-            time.sleep(0.1)
-        time.sleep(1.5)                     # both points' FMUs hang from t = 0.2 s, 0.3 s on
+        def hung():     # both points' FMUs hang, from t = 0.2 s and 0.3 s on: their rows up to there written
+            ends = sorted(last_time(point / "results.csv") or 0.0 for point in (out / "points").glob(".*"))
+            return ends == pytest.approx([0.2, 0.3])
+        wait_for(hung, "both points hung (their rows up to t = 0.2 s and 0.3 s written)", timeout=90, proc=proc)
         sent = time.monotonic()
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)

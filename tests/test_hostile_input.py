@@ -16,6 +16,7 @@ import pytest
 from pptc.cli import main
 from pptc.errors import UnsafeFmuError
 from pptc.master.archive import check_fmu_archive
+from waiting import wait_for
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -407,14 +408,17 @@ def test_hostile_plant_descriptions_are_refused(tmp_path, capsys, monkeypatch, t
 
 def test_a_file_damaged_after_its_check_is_checked_again(tmp_path, third_party_fmus):
     """The read-through of every entry is skipped only for a file already checked and unchanged."""
-    import time
-
     good, bad = tmp_path / "good.fmu", tmp_path / "bad.fmu"
     good.write_bytes(third_party_fmus["source"].read_bytes())
     check_fmu_archive(good)
     check_fmu_archive(good)                     # checked once in this process: passes again
     _corrupt(third_party_fmus["source"], bad, "crc")
-    time.sleep(0.01)
+    checked = good.stat().st_mtime_ns
+
+    def clock_moved():                          # a file written now gets a later time than the checked one
+        (tmp_path / "clock").write_bytes(b"")
+        return (tmp_path / "clock").stat().st_mtime_ns > checked
+    wait_for(clock_moved, "the file system's clock to move past the checked file's time", every=0.001)
     good.write_bytes(bad.read_bytes())          # the same path, the same size, damaged in place
     with pytest.raises(UnsafeFmuError, match="damaged|CRC|Bad"):
         check_fmu_archive(good)

@@ -10,6 +10,7 @@ import pytest
 from pptc.fmubuild import VARIANTS
 from pptc.cli import main
 from pptc.config.study import load_study
+from waiting import wait_for
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BUILTIN = [v.name for v in VARIANTS]
@@ -176,7 +177,6 @@ def test_ctrl_c_stops_a_sweep_and_a_rerun_resumes(tmp_path, built_fmus, how):
     import signal
     import subprocess
     import sys
-    import time
 
     study = tmp_path / "long.toml"
     study.write_text(f"""
@@ -199,9 +199,7 @@ values = [1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7]
     def finished():     # points/<id>/, not a point's work folder (.<id>.<pid>.<tag>, renamed when complete)
         return [p for p in out.glob("points/*/summary.json") if not p.parent.name.startswith(".")]
 
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(finished()) < 2:
-        time.sleep(0.05)
+    wait_for(lambda: len(finished()) >= 2, "two finished points", timeout=120, proc=proc)
     assert len(_session_members(proc.pid)) >= 2           # the sweep and its worker: the check sees them
     if how == "SIGINT to the group":
         os.killpg(proc.pid, signal.SIGINT)                # as Ctrl-C in a terminal: the whole group
@@ -209,10 +207,7 @@ values = [1.6, 1.7, 1.8, 1.9, 2.0, 2.1, 2.2, 2.3, 2.4, 2.5, 2.6, 2.7]
         os.kill(proc.pid, signal.SIGTERM)                 # the sweep alone: it must stop its workers
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
-    deadline = time.monotonic() + 10
-    while _session_members(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert _session_members(proc.pid) == []                # no worker left running
+    wait_for(lambda: _session_members(proc.pid) == [], "no worker left running", timeout=10)
     summaries = [json.loads(p.read_text()) for p in out.glob("points/*/summary.json")]
     assert len(summaries) == len(finished())               # no work folder left behind
     assert 2 <= len(summaries) < 12                        # stopped early, finished points kept
