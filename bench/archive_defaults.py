@@ -1,4 +1,4 @@
-"""Hosts that apply no parameter value, on the two kinds of SSP archive (issue 25.5).
+"""Hosts that apply no parameter value, on the two kinds of SSP archive.
 
 Usage: python bench/archive_defaults.py [--stop T] [--repeat N] [--scenario FILE]
 

@@ -74,7 +74,7 @@ def main() -> int:
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     f0 = statistics.median(fixed)
     scaled = (statistics.median(fmu) - f0) / (args.sample - 2) * 10_000 + f0
-    print(f"batch engine, 10,000 points: {_spread(batch)}  (the issue's bar: 30 s; aim 15 s)")
+    print(f"batch engine, 10,000 points: {_spread(batch)}  (the bar: 30 s; aim 15 s)")
     print(f"fmu engine, {args.sample} points: {_spread(fmu)}; 2 points: {_spread(fixed)}; scaled to 10,000 points: "
           f"{scaled:.0f} s ({scaled / 3600:.2f} h)")
     print(f"ratio fmu/batch (medians): {scaled / statistics.median(batch):.0f}x; peak resident set of one process: "

@@ -3,7 +3,7 @@
 Usage: python bench/byte_identity.py [--before SPEC] [--after SPEC] [--keep DIR] [EXAMPLE ...]
 
 SPEC is a source folder or a git revision (``bench/trees.py``); ``--before`` defaults to 565c453
-(the tree before issue 21's rework), ``--after`` to ``HEAD``. Each tree builds its FMUs into a
+(the tree before the figures and results were reworked), ``--after`` to ``HEAD``. Each tree builds its FMUs into a
 folder of its own and runs ``pptc run scenarios/<example>.toml`` (default: example1 .. example4,
 figures included) into a folder of its own; then every results.csv and PNG file of one is compared
 with the other's, byte for byte. Prints one line per example and exits 1 if anything differs.

@@ -1,4 +1,4 @@
-"""What the death watch costs the co-simulation loop (issue 24.15): Example 1 with it and without it.
+"""What the death watch costs the co-simulation loop: Example 1 with it and without it.
 
 Usage: python bench/call_trace.py [--repeat N] [--stop S]
 

@@ -192,8 +192,8 @@ def preset(name: str, **overrides: Any) -> ControllerParameters:
 
 MAX_WEIGHTS = 20_000
 """Most adaptive weights a controller may have in all: each is evaluated and updated at every
-step, so the basis size sets a step's work and memory (issue 24.1: ``m = 200`` reached 5.7 GB
-before a MemoryError). Order 8 with m = 3 has 486; the bound leaves room for m = 5 at n = 8
+step, so the basis size sets a step's work and memory (``m = 200`` reached 5.7 GB before
+a MemoryError). Order 8 with m = 3 has 486; the bound leaves room for m = 5 at n = 8
 (2,994) and RBF grids up to 5 centres at n = 6 (19,530)."""
 
 

@@ -44,7 +44,7 @@ def substeps_for(h: float, max_substep: float) -> int:
 
 MAX_SUBSTEPS = 10_000
 """Most RK4 substeps in one communication step: the substep sets a step's work, so a tiny
-``max_substep`` (1e-300) would never return (issue 24.1)."""
+``max_substep`` (1e-300) would never return."""
 
 
 def rk4_advance(

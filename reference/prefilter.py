@@ -45,7 +45,7 @@ def substeps_for(h: float, hmax: float) -> int:
 
 MAX_SUBSTEPS = 10_000
 """Most RK4 substeps of the prefilter in one communication step: ``wn = 1e9`` or ``max_substep =
-1e-300`` would never return otherwise (issue 24.1)."""
+1e-300`` would never return otherwise."""
 
 
 class Prefilter:

@@ -159,13 +159,13 @@ def test_an_fmu_folder_that_cannot_be_written_is_an_input_error(tmp_path, monkey
 
 @pytest.mark.parametrize("run_dir", [3, None, b"/tmp", "a\0b"])
 def test_load_run_of_something_that_is_not_a_path_is_an_input_error(run_dir):
-    """``load_run(3)`` was a TypeError (issue 24.13): the API raises PptcError only."""
+    """``load_run(3)`` was a TypeError: the API raises PptcError only."""
     with pytest.raises(InputError, match="^run_dir: must be a path"):
         pptc.load_run(run_dir)
 
 
 def test_a_deleted_working_folder_is_an_input_error(tmp_path, built_fmus, monkeypatch):
-    """A deleted working folder was a FileNotFoundError from fmpy (issue 24.13)."""
+    """A deleted working folder was a FileNotFoundError from fmpy."""
     gone = tmp_path / "gone"
     gone.mkdir()
     monkeypatch.chdir(gone)

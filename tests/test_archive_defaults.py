@@ -1,4 +1,4 @@
-"""The FMUs an archive ships carry the scenario's values as their own defaults (issue 25.5).
+"""The FMUs an archive ships carry the scenario's values as their own defaults.
 
 What a host that applies no parameter value gets from such an FMU (its code's defaults, read
 through fmpy without setting anything) is what its modelDescription.xml says (``start``) and what

@@ -1,4 +1,4 @@
-"""Hardening, round 3 (issue 24): bounded work, FMU names of shipped modules, reserved names, links, closed streams."""
+"""Bounded work, FMU names of shipped modules, reserved names, links, closed streams, damaged run folders."""
 
 import os
 from pathlib import Path
@@ -40,8 +40,8 @@ def test_pptc_run_with_a_huge_mtn_order_is_one_line_and_exit_2(tmp_path, built_f
 
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmu_names_that_are_the_names_of_shipped_modules_build_working_fmus(tmp_path, fmi):
-    """A description named like a module the FMU ships (``core``, ``plant``, ``plant_fmu``; issue
-    24.4: "No child class of Fmi2Slave found") and a reference table named ``reference`` or ``core``
+    """A description named like a module the FMU ships (``core``, ``plant``, ``plant_fmu``: once
+    "No child class of Fmi2Slave found") and a reference table named ``reference`` or ``core``
     build, validate and run through fmpy."""
     from fmpy import simulate_fmu
     from fmpy.validation import validate_fmu
@@ -66,7 +66,7 @@ def test_fmu_names_that_are_the_names_of_shipped_modules_build_working_fmus(tmp_
 
 def test_a_plant_parameter_named_time_is_refused_at_the_description(tmp_path):
     """An FMI 3.0 FMU has its own variable ``time``: a parameter of that name gave two variables
-    called time (fmpy's validation: "not unique"; issue 24.5)."""
+    called time (fmpy's validation: "not unique")."""
     from pptc.plant import DescriptionError, parse_description
 
     with pytest.raises(DescriptionError) as info:
@@ -75,7 +75,7 @@ def test_a_plant_parameter_named_time_is_refused_at_the_description(tmp_path):
 
 
 def test_no_file_of_a_run_a_plot_or_a_compare_is_written_through_a_link(tmp_path, built_fmus):
-    """Links planted in the folders (issue 24.3: the run overwrote a link's target outside its folder,
+    """Links planted in the folders (the run overwrote a link's target outside its folder,
     without --force; plot and compare wrote their PNGs and compare.csv through links): each file
     replaces the link, and no target outside changes."""
     outside = tmp_path / "outside"
@@ -108,7 +108,7 @@ def test_no_file_of_a_run_a_plot_or_a_compare_is_written_through_a_link(tmp_path
 
 
 def test_a_command_started_with_stdout_closed_keeps_its_exit_code(tmp_path, built_fmus):
-    """``pptc run ... >&-`` gave an AttributeError traceback at the exit (issue 24.14)."""
+    """``pptc run ... >&-`` gave an AttributeError traceback at the exit."""
     import subprocess
     import sys
 
@@ -121,7 +121,7 @@ def test_a_command_started_with_stdout_closed_keeps_its_exit_code(tmp_path, buil
 
 def test_a_rerun_with_a_rebuilt_fmu_says_so(tmp_path, built_fmus, capsys):
     """``pptc run RUN/scenario.toml`` after an FMU it names was rebuilt exited 0 with a different
-    results.csv and no word (issue 24.12): a warning line naming the instance and summary.json's
+    results.csv and no word: a warning line naming the instance and summary.json's
     ``warnings``; the same FMUs give no warning."""
     import json
     import shutil
@@ -154,7 +154,7 @@ def test_a_rerun_with_a_rebuilt_fmu_says_so(tmp_path, built_fmus, capsys):
                          ids=["run", "sweep"])
 def test_a_time_limit_beyond_what_a_wait_takes_is_one_line(tmp_path, capsys, args):
     """``--time-limit 1e300`` gave an OverflowError traceback (and hidden work folders) in a study,
-    and ``pptc run --time-limit 1e10`` an "Exception in thread" (issue 24.9, 24.10)."""
+    and ``pptc run --time-limit 1e10`` an "Exception in thread"."""
     out = tmp_path / "out"
     assert main(args + ["--time-limit", "1e300", "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
@@ -173,7 +173,7 @@ def test_a_study_time_limit_beyond_the_bound_names_the_key(tmp_path, capsys):
 
 def test_what_a_killed_build_left_is_removed_by_the_next_one(tmp_path):
     """SIGKILL during ``pptc build --plant`` left ``.Name.<pid>.partial.fmu`` in the FMU folder and
-    ``pptc_build_*`` in the temporary folder, never removed (issue 24.11)."""
+    ``pptc_build_*`` in the temporary folder, never removed."""
     import subprocess
     import sys
     import tempfile
@@ -199,7 +199,7 @@ def test_what_a_killed_build_left_is_removed_by_the_next_one(tmp_path):
 
 def test_a_newline_in_the_scenario_path_keeps_the_rerun_working(tmp_path, built_fmus):
     """A newline in the scenario's path broke the ``# from`` comment of RUN/scenario.toml, so the
-    rerun failed (issue 24.6); the comment now quotes such a path, and the rerun gives the same bytes."""
+    rerun failed; the comment now quotes such a path, and the rerun gives the same bytes."""
     import shutil
 
     scenario = tmp_path / "new\nline.toml"
@@ -219,7 +219,7 @@ def json_string(text):
 
 def test_a_path_that_is_not_utf8_is_refused_before_a_folder_is_made(tmp_path, built_fmus, capsys):
     """A non-UTF-8 byte in the scenario's path gave a UnicodeEncodeError traceback and a half-written
-    run folder (issue 24.6)."""
+    run folder."""
     import shutil
 
     scenario = Path(os.fsdecode(bytes(tmp_path) + b"/bad\xff.toml"))
@@ -233,7 +233,7 @@ def test_a_path_that_is_not_utf8_is_refused_before_a_folder_is_made(tmp_path, bu
 
 def test_a_deleted_working_folder_is_one_line_before_a_folder_is_made(tmp_path, built_fmus):
     """A deleted working folder with an absolute --out said "No such file or directory", naming
-    nothing, and left a header-only results.csv (issue 24.6)."""
+    nothing, and left a header-only results.csv."""
     import subprocess
     import sys
 
@@ -257,7 +257,7 @@ def test_a_deleted_working_folder_is_one_line_before_a_folder_is_made(tmp_path, 
 def test_a_substep_that_would_never_return_is_refused_before_the_run(tmp_path, built_fmus, capsys, scenario,
                                                                      setting, words):
     """``--set plant.max_substep=1e-300``, ``reference.wn=1e9`` or ``reference.max_substep=1e-300``
-    never returned (issue 24.1): at most 10,000 RK4 substeps a step, checked before the run starts,
+    never returned: at most 10,000 RK4 substeps a step, checked before the run starts,
     one line naming the option, the value and the bound, exit 2, no run folder."""
     code = main(["run", str(SCENARIOS / scenario), "--set", setting, "--stop", "0.1", "--out", str(tmp_path / "r"),
                  "--quiet", "--no-figures"])
@@ -324,7 +324,7 @@ DAMAGES = {
 @pytest.mark.parametrize("damage", list(DAMAGES))
 def test_a_damaged_run_folder_is_one_line_naming_the_file(tmp_path, sound_run, capsys, damage):
     """plot, compare and load_run gave tracebacks on damaged run folders, or "cannot read the run:
-    list index out of range" (issue 24.8): one line naming the file, exit 2; load_run raises PptcError."""
+    list index out of range": one line naming the file, exit 2; load_run raises PptcError."""
     import json
     import shutil
 
@@ -370,8 +370,8 @@ def test_a_results_file_with_a_bom_reads_as_without(tmp_path, sound_run):
                                          ({"name": "x/../../esc"}, "scenario.name")])
 def test_a_scenario_changed_with_replace_is_checked_again(tmp_path, built_fmus, change, key):
     """``dataclasses.replace`` skips the loader's checks: decimation = 0 was a ZeroDivisionError,
-    -3 and fmi = 7 ran, and a name with ``..`` wrote its temporary run outside the temp folder
-    (issue 24.13); pptc.run checks a given Scenario again."""
+    -3 and fmi = 7 ran, and a name with ``..`` wrote its temporary run outside the temp folder;
+    pptc.run checks a given Scenario again."""
     import dataclasses
 
     import pptc
@@ -387,7 +387,7 @@ def test_a_scenario_changed_with_replace_is_checked_again(tmp_path, built_fmus, 
 @pytest.mark.parametrize("address", ["ucx://host:1", "inproc://x", "notaurl"])
 def test_a_scheduler_address_dask_cannot_use_is_one_line(tmp_path, built_fmus, capsys, address):
     """``--scheduler ucx://...`` gave a TypeError traceback, ``inproc://x`` was blamed on the study
-    file (issue 24.9)."""
+    file."""
     pytest.importorskip("distributed")
     code = main(["sweep", str(SCENARIOS / "study-robustness-example2.toml"), "--scheduler", address,
                  "--out", str(tmp_path / "s"), "--quiet"])
@@ -397,7 +397,7 @@ def test_a_scheduler_address_dask_cannot_use_is_one_line(tmp_path, built_fmus, c
 
 def test_a_resumed_study_takes_no_linked_or_nested_point(tmp_path, built_fmus):
     """A resume took a ``points/<id>`` folder that is a link to another study's point, and a deeply
-    nested point summary gave a RecursionError (issue 24.9): both points run again, the link's
+    nested point summary gave a RecursionError: both points run again, the link's
     target untouched."""
     import json
     import shutil

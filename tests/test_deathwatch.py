@@ -1,4 +1,4 @@
-"""The rows ring and the watcher's recovery, in one process (issue 24.15; the real deaths, os._exit,
+"""The rows ring and the watcher's recovery, in one process (the real deaths, os._exit,
 a segmentation fault and kill -9, are in tests/test_hostile_faults.py).
 
 A writer with a ring that stops between two flushes, as a dead process does, and the watcher's

@@ -6,8 +6,8 @@ All these tools step with a Jacobi-type algorithm, so they are compared with
 (libcosim counts time in integer nanoseconds), while a different order already differs by
 about 1e-3 in e1 at h = 1e-3 (Gauss-Seidel against Jacobi, tests/test_run.py).
 
-The archive's FMUs carry the scenario's values as their defaults (``--defaults scenario``, issue
-25.5): each tool runs it without being given any parameter value (simulate_ssp without
+The archive's FMUs carry the scenario's values as their defaults (``--defaults scenario``):
+each tool runs it without being given any parameter value (simulate_ssp without
 ``parameter_set``, ecos without ``--parameterSet``, libcosim on the archive with its parameter
 bindings removed) and with them; the archive of the FMUs as built (``--defaults generic``) shows
 that the problem is real.
@@ -156,9 +156,9 @@ def test_fmpy_simulate_ssp_without_parameter_set(ssp, generic_ssp, jacobi, modif
 
 def test_hosts_that_apply_nothing_run_the_generic_defaults_of_an_archive_of_generic_fmus(
         generic_ssp, jacobi, jacobi_defaults, modified_scenario):
-    """The problem of issue 25.5, on the archive of the FMUs as built: fmpy ignores the SSD's parameter
-    bindings, so it runs the generic defaults unless the parameters are passed as its parameter_set;
-    ecos without --parameterSet likewise."""
+    """Why an archive's FMUs carry the scenario's values, shown on the archive of the FMUs as built: fmpy
+    ignores the SSD's parameter bindings, so it runs the generic defaults unless the parameters are passed
+    as its parameter_set; ecos without --parameterSet likewise."""
     n = int(round(STOP / 1e-3))
     res = dropin.run_fmpy_ssp(generic_ssp, STOP, 1e-3)
     assert np.max(np.abs(res["x1"][:n] - jacobi_defaults["plant.x1"][1:n + 1])) <= TOL

@@ -1,4 +1,4 @@
-"""The reason of a failure without logging: the ``error_message`` output of every FMU (issue 25.7).
+"""The reason of a failure without logging: the ``error_message`` output of every FMU.
 
 Each case runs in a fresh process through fmpy with logging off (``loggingOn=False``): a refused
 initialization returns fmi2Error (fmi3Error), not fatal, with the instance still readable

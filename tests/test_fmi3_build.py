@@ -23,7 +23,7 @@ def test_build_fmi3_defaults_and_controller_order(tmp_path, capsys):
     assert main(["build", "--fmi", "3", "--out", str(tmp_path), "--controller-order", "4"]) == 0
     out = capsys.readouterr().out
     assert out.count("built: ") == 1 and str(tmp_path / "PptcControllerN4.fmu") in out
-    assert [p.name for p in tmp_path.iterdir()] == ["PptcControllerN4.fmu"]     # --out names the folder (issue 25.8)
+    assert [p.name for p in tmp_path.iterdir()] == ["PptcControllerN4.fmu"]     # --out names the folder
     path = tmp_path / "PptcControllerN4.fmu"
     assert _fmi(path) == "3.0" and validate_fmu(str(path)) == []
     names = {v.name for v in read_model_description(str(path)).modelVariables}

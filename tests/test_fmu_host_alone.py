@@ -1,4 +1,4 @@
-"""The FMUs in a host that has only Python, numpy, fmpy and pythonfmu (issue 25.1).
+"""The FMUs in a host that has only Python, numpy, fmpy and pythonfmu.
 
 A fresh venv whose only packages are links to fmpy (with lxml and attrs), numpy, pythonfmu and
 pythonfmu3 runs every FMU kind - the paper's plant, a controller, the reference, a plant

@@ -72,7 +72,7 @@ def _wait_until_hung(out: Path, at: float, proc) -> None:
              proc=proc)
 
 
-# -- 14. NaN and infinity ---------------------------------------------------------------------------
+# -- NaN and infinity -------------------------------------------------------------------------------
 @pytest.mark.parametrize("decimation", [1, 3], ids=["every point a row", "every third point"])
 @pytest.mark.parametrize("mode, word", [(1, "nan"), (2, "inf")])
 def test_a_non_finite_connected_variable_stops_the_run(tmp_path, third_party_fmus, mode, word, decimation):
@@ -98,7 +98,7 @@ def test_a_non_finite_recorded_variable_is_written_and_flagged(tmp_path, third_p
     assert rows[-1][rows[0].index("bad.y")] == word
 
 
-# -- 3. hung FMUs and signals -----------------------------------------------------------------------
+# -- hung FMUs and signals --------------------------------------------------------------------------
 @pytest.mark.parametrize("mode", [3, 4], ids=["sleeps", "busy-loops"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_hung_fmu_ends_within_seconds_on_a_signal(tmp_path, third_party_fmus, mode, sig):
@@ -156,7 +156,7 @@ def test_a_study_point_over_its_time_limit_is_failed_and_the_study_goes_on(tmp_p
     assert not [p for p in (tmp_path / "o" / "points").iterdir() if p.name.startswith(".")]
 
 
-# -- 9. rows when the process dies --------------------------------------------------------------
+# -- rows when the process dies -----------------------------------------------------------------
 @pytest.mark.parametrize("seed", range(4))
 def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, third_party_fmus, seed):
     out = tmp_path / "run"
@@ -171,7 +171,7 @@ def test_kill_9_at_a_random_point_leaves_complete_rows(tmp_path, third_party_fmu
 
 @pytest.mark.parametrize("mode", [5, 6], ids=["os._exit", "segfault"])
 def test_an_fmu_that_ends_the_process_leaves_complete_rows_and_is_cleaned_up_after(tmp_path, third_party_fmus, mode):
-    """The FMU ends the process in fmi2DoStep at t = 0.5 s (issue 24.15): every row computed before
+    """The FMU ends the process in fmi2DoStep at t = 0.5 s: every row computed before
     is in results.csv (before, up to the last 0.2 s of rows were lost), and summary.json, written by
     the run's watcher (pptc.runner.deathwatch), names the instance, the call and the time."""
     out = tmp_path / "run"
@@ -211,7 +211,7 @@ def test_kill_9_of_a_run_keeps_its_rows_and_gets_a_summary(tmp_path, third_party
     assert [float(r[0]) for r in rows[1:]] == pytest.approx([k * 1e-3 for k in range(len(rows) - 1)])
 
 
-# -- 2. races ---------------------------------------------------------------------------------------
+# -- races ------------------------------------------------------------------------------------------
 def test_two_runs_into_one_folder_never_mix(tmp_path, third_party_fmus):
     out = tmp_path / "run"
     path = _scenario(tmp_path, third_party_fmus, 3, stop=100.0)
@@ -226,7 +226,7 @@ def test_two_runs_into_one_folder_never_mix(tmp_path, third_party_fmus):
     assert s["rows"] == len(_rows_complete(out / "results.csv")) - 1
 
 
-# -- 1. output location: symbolic links -------------------------------------------------------------
+# -- output location: symbolic links ----------------------------------------------------------------
 def test_a_dangling_results_link_is_not_written_through(tmp_path, third_party_fmus, capsys):
     out = tmp_path / "run"
     out.mkdir()
@@ -239,7 +239,7 @@ def test_a_dangling_results_link_is_not_written_through(tmp_path, third_party_fm
     assert not target.exists() and not (out / "results.csv").is_symlink()
 
 
-# -- 4. write failures ------------------------------------------------------------------------------
+# -- write failures ---------------------------------------------------------------------------------
 def test_a_full_disk_is_one_line_exit_5_and_complete_rows(tmp_path, third_party_fmus):
     if shutil.which("unshare") is None:
         pytest.skip("no unshare(1) to mount a small tmpfs")
@@ -277,7 +277,7 @@ def test_stdout_that_cannot_be_written_keeps_the_exit_code(tmp_path, third_party
     assert code == 0 and "Traceback" not in err
 
 
-# -- 12. signals outside the loop -----------------------------------------------------------------
+# -- signals outside the loop ---------------------------------------------------------------------
 def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_fmus, monkeypatch):
     from pptc.figures.drawing_child import DrawingChild
 
@@ -293,7 +293,7 @@ def test_a_signal_while_the_figures_are_drawn_gives_one_status(tmp_path, built_f
     assert code == 130 and s["status"] == "interrupted" and "figures" in s["message"]
 
 
-# -- 11. studies: a truncated point summary is run again, not blamed on the study ----------------------
+# -- studies: a truncated point summary is run again, not blamed on the study --------------------------
 def test_a_truncated_point_summary_is_run_again(tmp_path, third_party_fmus):
     base = _scenario(tmp_path, third_party_fmus, 0)
     study = tmp_path / "study.toml"
@@ -333,7 +333,7 @@ def test_a_write_error_met_by_the_flush_thread_fails_the_run(tmp_path, monkeypat
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_the_command_loads_is_exit_130_in_one_line(tmp_path, third_party_fmus, sig):
-    """A signal that arrives while ``pptc``'s modules load (issue 24.2: a traceback from inside an
+    """A signal that arrives while ``pptc``'s modules load (once a traceback from inside an
     import, or SIGTERM's silent 143) is held back and delivered once the command handles it: exit
     130, one line, no run folder. The child starts with the signal blocked and gets it at once, so
     the signal is certainly pending before the command's own code runs."""
@@ -369,7 +369,7 @@ def test_the_command_runs_with_no_signal_blocked(tmp_path, third_party_fmus):
 
 
 def test_sigint_to_the_sweep_alone_ends_it_while_a_point_hangs(tmp_path, third_party_fmus):
-    """Issue 24.9: SIGINT sent to ``pptc sweep`` alone (not a terminal's Ctrl-C, which reaches the
+    """SIGINT sent to ``pptc sweep`` alone (not a terminal's Ctrl-C, which reaches the
     workers too) while a point's FMU hangs: the sweep tells its workers, and ends within 25 s."""
     scenario = _scenario(tmp_path, third_party_fmus, 3, stop=100.0)
     study = tmp_path / "hang.toml"

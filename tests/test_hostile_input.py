@@ -64,7 +64,7 @@ def refused(capsys, tmp_path, monkeypatch, argv, *words):
     return lines[0]
 
 
-# -- 1. output location: names that are not plain file names ---------------------------------------
+# -- output location: names that are not plain file names ------------------------------------------
 BAD_NAMES = ["/tmp/abs", "../up", "..", ".", "a/b", "a\\\\b", ".hidden", "-dash", "a b", "a\\nb", "a\\tb", "a,b",
              'a\\"b', "a'b", "a:b", "a*b", "a?b", "a|b", "a<b", "x" * 101, "caf\u00e9", "a\\u0000b", "a;b", "$HOME"]
 
@@ -96,7 +96,7 @@ def test_a_file_name_that_is_not_plain_is_mapped(tmp_path, stem):
     assert "/" not in name and " " not in name and "," not in name and "'" not in name
 
 
-# -- 6. numbers at the edges ----------------------------------------------------------------------
+# -- numbers at the edges -------------------------------------------------------------------------
 HUGE = "1" + "0" * 400
 NUMBER_CASES = [
     ("start", {"start": HUGE}), ("start", {"start": "-" + HUGE}), ("stop", {"stop": HUGE}),
@@ -139,7 +139,7 @@ def test_deep_nesting_is_one_line(tmp_path, capsys, monkeypatch, depth, kind):
     refused(capsys, tmp_path, monkeypatch, ["run", str(path)], str(path))
 
 
-# -- 7. files that are not files ------------------------------------------------------------------
+# -- files that are not files ---------------------------------------------------------------------
 def _make(kind, path: Path):
     if kind == "directory":
         path.mkdir()
@@ -194,7 +194,7 @@ def test_a_utf8_bom_is_accepted(tmp_path):
     assert load_scenario(path, [v.name for v in VARIANTS]).name == "hostile"
 
 
-# -- 8. names that break the CSV --------------------------------------------------------------------
+# -- names that break the CSV -----------------------------------------------------------------------
 BAD_INSTANCES = ['"a,b"', '"a\\"b"', '"a\\nb"', '"a\\rb"', '"a b"', '"a;b"', '"1abc"', '"a\\tb"', "\"a'b\"",
                  '"a=b"', '"a/b"', '""', '"a\\u0000b"']
 
@@ -221,7 +221,7 @@ def test_variable_names_with_commas_quotes_and_newlines_are_quoted(tmp_path):
     assert rows[0] == ["time"] + names and len(rows) == 2 and rows[1][-1] == "nan"
 
 
-# -- 11. studies ------------------------------------------------------------------------------------
+# -- studies ----------------------------------------------------------------------------------------
 STUDY_CASES = [
     ('[[sweep]]\nname = "a/b"\n[[sweep.axis]]\nparameter = "plant.iota"\nvalues = [1.0]\n', "sweep[0].name"),
     ('[[sweep]]\nname = ".."\n[[sweep.axis]]\nparameter = "plant.iota"\nvalues = [1.0]\n', "sweep[0].name"),
@@ -271,7 +271,7 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
     assert code == 2 and len(err.strip().splitlines()) == 1 and "scheduler" in err and "Traceback" not in err
 
 
-# -- 10. environment --------------------------------------------------------------------------------
+# -- environment ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("command", ["export-ssp", "export-container"])
 def test_export_to_a_directory_is_refused(tmp_path, capsys, monkeypatch, built_fmus, command):
     target = tmp_path / ("d.ssp" if command == "export-ssp" else "d.fmu")
@@ -286,7 +286,7 @@ def test_build_into_a_file_or_unwritable_folder_is_one_line(tmp_path, capsys, mo
     refused(capsys, tmp_path, monkeypatch, ["build", "--out", str(blocker), "--only", "PptcReference"], "file")
 
 
-# -- 5. malformed FMU archives ----------------------------------------------------------------------
+# -- malformed FMU archives -------------------------------------------------------------------------
 def _entry_offsets(path):
     with zipfile.ZipFile(path) as z:
         return {i.filename: i for i in z.infolist()}
@@ -361,7 +361,7 @@ def test_the_good_archive_passes(third_party_fmus):
     assert check_fmu_archive(third_party_fmus["source"]).coSimulation is not None
 
 
-# -- 13. messages -----------------------------------------------------------------------------------
+# -- messages ---------------------------------------------------------------------------------------
 def test_a_wrong_analysis_signal_is_named_by_its_key(tmp_path, capsys, monkeypatch, built_fmus):
     text = (SCENARIOS / "example1.toml").read_text().replace('e1 = "controller.e1"', 'e1 = "controller.e1x"')
     assert "controller.e1x" in text

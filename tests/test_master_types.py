@@ -261,7 +261,7 @@ def test_ssp_parameters_of_every_type(third_party_fmus, tmp_path):
 
 def test_export_container_takes_string_and_enumeration_parameters(third_party_fmus, tmp_path):
     """A String parameter and an Enumeration given by item name (both valid in scenarios) gave
-    "could not convert string to float" (issue 24.7); the container now runs them as pptc run does."""
+    "could not convert string to float"; the container now runs them as pptc run does."""
     from fmpy import simulate_fmu
 
     params = {"label": LABEL, "mode_par": "fast", "flag_par": True, "n_par": 3}
@@ -278,8 +278,8 @@ def test_export_container_takes_string_and_enumeration_parameters(third_party_fm
 
 
 def test_export_ssp_refuses_what_xml_cannot_hold_and_keeps_the_rest(third_party_fmus, tmp_path, capsys):
-    """A control character in a String parameter gave exit 0 and an SSD that is not well-formed XML
-    (issue 24.7): one line naming the key, exit 2, no archive. A line break and quotes are XML
+    """A control character in a String parameter gave exit 0 and an SSD that is not well-formed XML:
+    one line naming the key, exit 2, no archive. A line break and quotes are XML
     and round-trip."""
     import zipfile
     from xml.etree import ElementTree as ET

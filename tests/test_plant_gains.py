@@ -1,4 +1,4 @@
-"""Input gains g_i of plant descriptions (issue 22, item 1): x_i' = f_i + g_i x_{i+1} + tau_i,
+"""Input gains g_i of plant descriptions: x_i' = f_i + g_i x_{i+1} + tau_i,
 x_n' = f_n + g_n aleph + tau_n; without g (or with every g_i = 1) today's code; a g_i that reaches 0
 or changes sign during a run is a controllability loss naming the gain, the time and the state."""
 

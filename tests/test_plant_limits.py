@@ -1,4 +1,4 @@
-"""Actuator limits of plant descriptions (issue 22, item 3): v_min, v_max, v_rate_max on v before the
+"""Actuator limits of plant descriptions: v_min, v_max, v_rate_max on v before the
 hysteresis, at the communication points; FMU parameters; the output v_applied; the limiter's memory in
 the FMU state; checked at build and at initialization."""
 
@@ -19,7 +19,7 @@ LIMITED = {"name": "Limited2", "f": ["0", "-x1 - x2"], "v_min": -2.0, "v_max": 3
 
 
 def _clip_formula(v, t, v_min, v_max, rate):
-    """The issue's formula with numpy: a_0 = clip(v_0, range); a_k = clip(clip(v_k, a_(k-1) -+ R dt), range)."""
+    """The limiter's formula with numpy: a_0 = clip(v_0, range); a_k = clip(clip(v_k, a_(k-1) -+ R dt), range)."""
     applied = np.empty_like(v)
     applied[0] = np.clip(v[0], v_min, v_max)
     for k in range(1, len(v)):

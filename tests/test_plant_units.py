@@ -1,4 +1,4 @@
-"""Units of plant descriptions (issue 22, item 2): the [units] table, checked, written into the plant
+"""Units of plant descriptions: the [units] table, checked, written into the plant
 FMU's modelDescription (UnitDefinitions, each variable's unit) for FMI 2.0 and 3.0, shown by inspect."""
 
 import json

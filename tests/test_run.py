@@ -96,7 +96,7 @@ def test_both_orders_report_a_bound_violation_alike(tmp_path, built_fmus):
     """Under Jacobi the violating sample is evaluated in the controller's doStep, after the row of
     t_k was read; the master reads the outputs once more after the discarded step, so the status,
     the violation time and max_bound_ratio (which includes the violating sample) mean the same in
-    both orders (issue 25.3)."""
+    both orders."""
     got = {}
     for order in ("gauss-seidel", "jacobi"):
         out = tmp_path / order

@@ -1,4 +1,4 @@
-"""The traps a new user falls into (issue 22, items 5, 8, 9): an input left unconnected, a wrong
+"""The traps a new user falls into: an input left unconnected, a wrong
 controller order, a table FMU named by name, a table with another separator, a --set mistake, a
 raw step reference; figures whose title, legend and labels fit; units on the axes."""
 
@@ -34,7 +34,7 @@ def _summary(tmp_path) -> dict:
     return json.loads((tmp_path / "out" / "summary.json").read_text())
 
 
-# -- item 5: inputs left unconnected, the controller's order ---------------------------------------
+# -- inputs left unconnected, the controller's order -----------------------------------------------
 def test_an_input_left_unconnected_warns_at_start_and_in_the_summary(tmp_path, built_fmus, capsys):
     path = _write(tmp_path, FROM_INPUT)         # yr_from_input = true, yr_in connected to nothing
     assert _run(tmp_path, path) == 0
@@ -117,7 +117,7 @@ def test_a_controller_on_a_plant_not_the_projects_warns_about_the_state_it_misse
     assert _summary(tmp_path)["warnings"] == [err[0].removeprefix("pptc run: warning: ")]
 
 
-# -- item 8: a table FMU by its name; the separator of a table --------------------------------------
+# -- a table FMU by its name; the separator of a table ----------------------------------------------
 def test_a_table_fmu_is_found_by_name_in_the_fmu_folder(tmp_path, built_fmus, capsys):
     from pptc.fmubuild import fmu_folder
 
@@ -158,7 +158,7 @@ def test_a_table_with_another_separator_names_it(tmp_path, capsys, sep, name):
     assert err.count("\n") == 1 and "expected 2 cells (time,value), got 1" in err and name in err
 
 
-# -- item 9: --set mistakes, the prefilter hint -----------------------------------------------------
+# -- --set mistakes, the prefilter hint -------------------------------------------------------------
 @pytest.mark.parametrize("option, message", [
     ("controller.k_1=50", "PptcControllerN2.fmu has no parameter 'k_1'; did you mean 'k1'?"),
     ("controllr.k1=50", "unknown instance 'controllr'; did you mean 'controller'?"),
@@ -212,7 +212,7 @@ def test_the_dataframe_prints_v_at_t_0_as_0_and_keeps_the_values(built_fmus):
         assert np.array_equal(df[name].to_numpy(), r[name]), name
 
 
-# -- item 9: figures whose parts fit ----------------------------------------------------------------
+# -- figures whose parts fit ------------------------------------------------------------------------
 @pytest.fixture
 def drawn(monkeypatch):
     """The figures write_figures makes, kept (matplotlib's own objects, as handed to it)."""

@@ -1,5 +1,5 @@
 """Study criteria beyond the funnel, the parameters checked before any point, [run.parameters],
-failed studies and their folders, and the Monte-Carlo scatter figure (issue 22, items 4, 6, 7)."""
+failed studies and their folders, and the Monte-Carlo scatter figure."""
 
 import csv
 import json

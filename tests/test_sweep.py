@@ -129,7 +129,7 @@ def test_bad_studies_are_one_line_errors(tmp_path, capsys, text, words):
 
 @pytest.mark.parametrize("status", ["interrupted", "write_failed"])
 def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus, status):
-    """An interrupted point, and one whose results were not written (a full disk, issue 24.9), run again."""
+    """An interrupted point, and one whose results were not written (a full disk), run again."""
     out = tmp_path / "out"
     assert main(["sweep", str(study_file), "--out", str(out), "--quiet", "--no-figures"]) == 0
     summaries = sorted((out / "points").glob("*/summary.json"))

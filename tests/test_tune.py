@@ -1,4 +1,4 @@
-"""``pptc tune`` (issue 23.4): the tuning file's checks, the search's determinism, its files and the
+"""``pptc tune``: the tuning file's checks, the search's determinism, its files and the
 final check through the FMUs."""
 
 import csv
