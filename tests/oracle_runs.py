@@ -1,8 +1,5 @@
-"""Cached oracle runs shared by the closed-loop tests (one process computes each once)."""
-
-from functools import lru_cache
-
-from pptc.oracle import make_case, simulate_continuous, simulate_sampled
+"""The spec's table of the paper examples' closed-loop figures, for the oracle tests (the runs
+themselves are session fixtures: ``continuous_run``, ``sampled_run`` in tests/conftest.py)."""
 
 # Spec section 7 table: (max |e1|/(omega/2), RMS e1 40-50 s, max |v|, max |aleph|),
 # each with one unit of its last printed digit as tolerance.
@@ -11,13 +8,3 @@ SPEC_TABLE = {
     "example2": ((0.76, 0.01), (1.1e-2, 0.1e-2), (12.0, 1.0), (35.0, 1.0)),
 }
 STAT_KEYS = ("max_bound_ratio", "rms_e1", "max_abs_v", "max_abs_aleph")
-
-
-@lru_cache(maxsize=None)
-def continuous(name: str, t_stop: float = 50.0, **kw):
-    return simulate_continuous(make_case(name, **dict(kw)), t_stop)
-
-
-@lru_cache(maxsize=None)
-def sampled(name: str, h: float, t_stop: float = 50.0):
-    return simulate_sampled(make_case(name), h, t_stop)

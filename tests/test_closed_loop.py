@@ -1,7 +1,7 @@
 """The two oracles on the paper's examples (docs/equations.md, sections 6-8).
 
-Heavy tests of one example share an xdist group so the cached runs in
-``oracle_runs`` are computed once per worker.
+Heavy tests of one example share an xdist group, so that the references they share (the session
+fixtures ``continuous_run`` and ``sampled_run``, tests/conftest.py) are computed once per worker.
 """
 
 import cmath
@@ -9,7 +9,7 @@ import cmath
 import numpy as np
 import pytest
 
-from oracle_runs import SPEC_TABLE, STAT_KEYS, continuous, sampled
+from oracle_runs import SPEC_TABLE, STAT_KEYS
 from pptc.oracle import make_case, simulate_continuous, simulate_sampled, summarize
 from pptc.oracle.continuous import ClosedLoopODE
 
@@ -22,8 +22,8 @@ def _funnel_held(res):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_continuous_keeps_funnel_and_matches_spec_table(name):
-    res = continuous(name)
+def test_continuous_keeps_funnel_and_matches_spec_table(name, continuous_run):
+    res = continuous_run(name)
     assert res.status == "ok" and res.time[-1] == pytest.approx(50.0)
     assert _funnel_held(res)
     stats = summarize(res)
@@ -33,11 +33,11 @@ def test_continuous_keeps_funnel_and_matches_spec_table(name):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_sampled_keeps_funnel_and_matches_reference(name):
-    res = sampled(name, 1e-3)
+def test_sampled_keeps_funnel_and_matches_reference(name, continuous_run, sampled_run):
+    res = sampled_run(name, 1e-3)
     assert res.status == "ok" and len(res.time) == 50001
     assert _funnel_held(res)
-    s, c = summarize(res), summarize(continuous(name))
+    s, c = summarize(res), summarize(continuous_run(name))
     # bound ratio within 2.5 % and RMS within 1 % of the continuous reference
     assert s["max_bound_ratio"] == pytest.approx(c["max_bound_ratio"], rel=0.025)
     assert s["rms_e1"] == pytest.approx(c["rms_e1"], rel=0.01)
@@ -46,32 +46,32 @@ def test_sampled_keeps_funnel_and_matches_reference(name):
 
 
 @pytest.mark.slow
-def test_example1_startup_peaks_match():
+def test_example1_startup_peaks_match(continuous_run, sampled_run):
     """Example 1's peaks are at start-up (t ~ 0.06 s): sampled within 0.5 % of continuous."""
-    s, c = summarize(sampled("example1", 1e-3)), summarize(continuous("example1"))
+    s, c = summarize(sampled_run("example1", 1e-3)), summarize(continuous_run("example1"))
     assert s["max_abs_v"] == pytest.approx(c["max_abs_v"], rel=5e-3)
     assert s["max_abs_aleph"] == pytest.approx(c["max_abs_aleph"], rel=5e-3)
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("example2")
-def test_example2_oscillation_peaks_converge_first_order():
+def test_example2_oscillation_peaks_converge_first_order(continuous_run, sampled_run):
     """Example 2's peaks sit in the hysteresis-driven oscillation; sampling raises them by O(h)."""
-    ref = summarize(continuous("example2"))
-    d = [summarize(sampled("example2", h))["max_abs_aleph"] - ref["max_abs_aleph"] for h in (1e-3, 5e-4)]
+    ref = summarize(continuous_run("example2"))
+    d = [summarize(sampled_run("example2", h))["max_abs_aleph"] - ref["max_abs_aleph"] for h in (1e-3, 5e-4)]
     assert d[0] > 0 and d[1] > 0
     assert 1.5 < d[0] / d[1] < 2.6
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_sampled_approaches_continuous(name):
+def test_sampled_approaches_continuous(name, continuous_run, sampled_run):
     """Over 0..10 s the max error in e1 falls at least 5x from h = 1e-3 to 1e-4."""
-    ref = continuous(name)
+    ref = continuous_run(name)
     m = 10001
     errs = []
     for h in (1e-3, 1e-4):
-        res = sampled(name, h, 10.0)
+        res = sampled_run(name, h, 10.0)
         stride = int(round(1e-3 / h))
         assert res.time[::stride][:m] == pytest.approx(ref.time[:m], abs=1e-9)
         errs.append(np.max(np.abs(res.e1[::stride][:m] - ref.e1[:m])))

@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oracle_runs import continuous, sampled
 from pptc.fmubuild import VARIANTS
 from pptc.cli import main
 from pptc.runner.execute import run_scenario
@@ -36,13 +35,13 @@ EXAMPLES = [pytest.param(n, marks=pytest.mark.xdist_group(n)) for n in ("example
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_cosimulation_equals_in_process_loop_and_keeps_the_funnel(tmp_path, built_fmus, name):
+def test_cosimulation_equals_in_process_loop_and_keeps_the_funnel(tmp_path, built_fmus, name, sampled_run):
     outcome = run_scenario(load_scenario(SCENARIOS / f"{name}.toml", BUILTIN), tmp_path, quiet=True, figures=False)
     s = outcome.summary
     assert outcome.status == "ok" and outcome.exit_code == 0
     assert s["steps"] == 50000 and s["t_end"] == 50.0 and s["max_bound_ratio"] < 1.0
     cols = _columns(tmp_path)
-    ref = sampled(name, 1e-3)
+    ref = sampled_run(name, 1e-3)
     assert np.array_equal(cols["time"], ref.time)
     assert np.max(np.abs(cols["controller.e1"] - ref.e1)) <= 1e-9
     assert np.max(np.abs(cols["controller.v"] - ref.v)) <= 1e-9
@@ -60,11 +59,11 @@ def test_cosimulation_equals_in_process_loop_and_keeps_the_funnel(tmp_path, buil
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXAMPLES)
-def test_halving_the_step_approaches_the_continuous_reference(tmp_path, built_fmus, name):
-    ref = continuous(name)
+def test_halving_the_step_approaches_the_continuous_reference(name, continuous_run, scenario_run):
+    ref = continuous_run(name)
     errs = []
     for h in (2e-3, 1e-3, 5e-4):
-        cols = _columns(_run(tmp_path, name, step=h, stop=10.0).out_dir)
+        cols = _columns(scenario_run(name, step=h, stop=10.0))
         t = cols["time"]
         idx = np.rint(t / 1e-3).astype(int)             # reference every 1 ms
         keep = np.abs(idx * 1e-3 - t) < 1e-9
@@ -74,11 +73,11 @@ def test_halving_the_step_approaches_the_continuous_reference(tmp_path, built_fm
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("example1")
-def test_jacobi_differs_from_gauss_seidel_by_order_h(tmp_path, built_fmus):
+def test_jacobi_differs_from_gauss_seidel_by_order_h(scenario_run):
     diffs = []
     for h in (1e-3, 5e-4):
-        gs = _columns(_run(tmp_path, "example1", "gauss-seidel", step=h, stop=10.0).out_dir)
-        ja = _columns(_run(tmp_path, "example1", "jacobi", step=h, stop=10.0).out_dir)
+        gs = _columns(scenario_run("example1", "gauss-seidel", step=h, stop=10.0))
+        ja = _columns(scenario_run("example1", "jacobi", step=h, stop=10.0))
         diffs.append(np.max(np.abs(gs["controller.e1"] - ja["controller.e1"])))
     assert diffs[0] > 1e-6
     assert 1.6 < diffs[0] / diffs[1] < 2.5, diffs
@@ -164,13 +163,13 @@ def test_outputs_of_a_short_run(tmp_path, built_fmus, capsys):
     assert sorted(s["figures"]) == sorted(p.name for p in out.glob("*.png"))
 
 
-def test_decimation(tmp_path, built_fmus):
+def test_decimation(tmp_path, built_fmus, sampled_run):
     sc = load_scenario(SCENARIOS / "example2.toml", BUILTIN).with_overrides(stop=1.0)
     from dataclasses import replace
     outcome = run_scenario(replace(sc, decimation=10), tmp_path, quiet=True, figures=False)
     cols = _columns(tmp_path)
     assert len(cols["time"]) == 101 and cols["time"][1] == pytest.approx(0.01)
-    ref = sampled("example2", 1e-3, 1.0)
+    ref = sampled_run("example2", 1e-3, 1.0)
     assert np.max(np.abs(cols["controller.e1"] - ref.e1[::10])) <= 1e-9
     assert outcome.summary["max_abs_v"] == pytest.approx(np.max(np.abs(ref.v)), rel=1e-9)  # every step counts
 

@@ -71,9 +71,14 @@ def test_points_of_a_study(study_file):
     assert [p.id for p in again] == [p.id for p in points]          # reproducible (seeded draws, stable ids)
 
 
-def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, built_fmus, capsys, monkeypatch):
+@pytest.mark.xdist_group("small_sweep")       # the tests that share the sweep of STUDY (swept)
+def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file, swept):
+    import shutil
+
+    code, done = swept(STUDY, "--workers", "2")
+    assert code == 0
     out = tmp_path / "out"
-    assert main(["sweep", str(study_file), "--workers", "2", "--out", str(out)]) == 0
+    shutil.copytree(done, out)              # the shared sweep is only read: the rerun below goes to a copy
     # the workers (two, plus one started again after the failed point) have ended: none is left running
     assert not _children_running(os.getpid(), "pptc.cli.worker")
     rows = _table(out / "points.csv")
@@ -93,11 +98,13 @@ def test_local_sweep_records_failures_and_skips_done_points(tmp_path, study_file
     assert _table(out / "points.csv") == rows
 
 
-def test_dask_cluster_gives_the_same_table(tmp_path, study_file, built_fmus):
+@pytest.mark.xdist_group("small_sweep")
+def test_dask_cluster_gives_the_same_table(tmp_path, study_file, swept):
     from dask.distributed import LocalCluster
 
-    local, remote = tmp_path / "local", tmp_path / "dask"
-    assert main(["sweep", str(study_file), "--out", str(local), "--quiet", "--no-figures"]) == 0
+    code, local = swept(STUDY, "--workers", "2")
+    remote = tmp_path / "dask"
+    assert code == 0
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         assert main(["sweep", str(study_file), "--scheduler", cluster.scheduler_address, "--out", str(remote),
                      "--quiet", "--no-figures"]) == 0
@@ -128,10 +135,15 @@ def test_bad_studies_are_one_line_errors(tmp_path, capsys, text, words):
 
 
 @pytest.mark.parametrize("status", ["interrupted", "write_failed"])
-def test_interrupted_points_are_run_again(tmp_path, study_file, built_fmus, status):
+@pytest.mark.xdist_group("small_sweep")
+def test_interrupted_points_are_run_again(tmp_path, study_file, swept, status):
     """An interrupted point, and one whose results were not written (a full disk), run again."""
+    import shutil
+
+    code, done = swept(STUDY, "--workers", "2")
+    assert code == 0
     out = tmp_path / "out"
-    assert main(["sweep", str(study_file), "--out", str(out), "--quiet", "--no-figures"]) == 0
+    shutil.copytree(done, out)              # the shared sweep is only read
     summaries = sorted((out / "points").glob("*/summary.json"))
     victim = summaries[1]
     data = json.loads(victim.read_text())
