@@ -1,4 +1,4 @@
-"""The binary workarounds fail safe (issue 31.3): pythonfmu's and pythonfmu3's binaries are known by their
+"""The binary workarounds fail safe: pythonfmu's and pythonfmu3's binaries are known by their
 SHA-256 and anything else is refused in one line with the remedy; a changed binary is a rebuild; a run
 on FMUs already built needs no binary of the builder; nothing is left unpatched without a warning that
 names the FMU and the consequence; the ELF header is checked before a byte is written.

@@ -109,24 +109,26 @@ def _finish_archive(fmu: Path, name: str, warn=None) -> None:
     import json
     import zipfile
 
+    from ..fmubuild.unload_hook import rewrite_members
     from .container_logging import answer_debug_logging
 
     with zipfile.ZipFile(fmu) as z:
-        items = {i: z.read(i.filename) for i in z.infolist() if i.filename != "Container.zip"}
+        binaries = {i.filename: z.read(i) for i in z.infolist() if i.filename.startswith("binaries/")
+                    and not i.filename.endswith("/")}
+    answered = answer_debug_logging(binaries, name, warn)
     names = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int32"}
-    for info in items:
-        if info.filename == "resources/container.json":
-            config = json.loads(items[info])
+
+    def repaired(member: str, data: bytes):
+        if member == "Container.zip":
+            return None
+        if member == "resources/container.json":
+            config = json.loads(data)
             for c in config["connections"]:
                 c["variableType"] = names.get(c["variableType"], c["variableType"])
-            items[info] = json.dumps(config, indent=1).encode()
-    binaries = {info: data for info, data in items.items() if info.filename.startswith("binaries/")
-                and not info.filename.endswith("/")}
-    answered = answer_debug_logging({info.filename: data for info, data in binaries.items()}, name, warn)
-    items.update({info: answered[info.filename] for info in binaries})
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for info, data in items.items():
-            z.writestr(info, data)
+            return json.dumps(config, indent=1).encode()
+        return answered.get(member, data)
+
+    rewrite_members(fmu, repaired)
 
 
 def _container_type(variable) -> str:

@@ -1,4 +1,4 @@
-"""fmpy's container binary, made to answer ``fmi2SetDebugLogging`` (issue 25.6).
+"""fmpy's container binary, made to answer ``fmi2SetDebugLogging``.
 
 fmpy 0.3.32's container FMU (``fmpy/container_fmu``, a Rust library) implements
 ``fmi2SetDebugLogging`` as "Function is not implemented.": it prints that line and returns

@@ -189,7 +189,7 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
     closure = shipped(variant, fmi)
     modules = {role: f"pptcfmu_{src.stem}_{tag}" for role, src in closure.roles.items()}
     # the script's own prefix: no FMU name (a description called "core" or "plant") can take the
-    # name of a module it ships (issue 24.4)
+    # name of a module it ships
     modules["script"] = f"pptcfmu_script_{variant.name.lower()}_{tag}"
     with tempfile.TemporaryDirectory(prefix=f"pptc_build_{os.getpid()}_") as tmp:
         stage = Path(tmp)

@@ -6,7 +6,8 @@ imports followed, as :mod:`modulefinder` would, within the project's own code.
 - The FMU side (``fmus/``: the script, the adapter, ``core.py``, the FMI layer) ships its modules
   renamed, so they cannot import each other by name: they import through the variant file,
   ``importlib.import_module(_VARIANT["<key>"])`` or ``importlib.import_module(_VARIANT["core"] +
-  ".<module>")``. The builder says which file each key names (:func:`fmu_closure`'s ``roles``;
+  ".<module>")`` (the variant may also be called ``_BUILT`` or ``variant``, and ``_BUILT["<key>"] if
+  _BUILT else ...`` is read as its first branch, the one that runs in an FMU). The builder says which file each key names (:func:`fmu_closure`'s ``roles``;
   ``core`` is the model package); any other dynamic import, a relative import or an import of
   ``pptc`` there is refused (the FMU could not run it).
 - The model package (``plant``, ``controller``, ``reference``) imports itself with relative imports
@@ -31,6 +32,9 @@ from ..errors import BuildError
 __all__ = ["Closure", "fmu_closure", "package_closure"]
 
 _VARIANT_NAME = "_VARIANT"
+_VARIANT_NAMES = (_VARIANT_NAME, "_BUILT", "variant")
+"""The names the variant file (its parsed JSON) goes by in ``fmus/``: the adapters read it into
+``_BUILT`` and hand it to :func:`pptc.fmus.core.wrapped` as ``variant``."""
 _CORE = "core"
 """The variant file's key of the model package (``pptcfmu_<package>_<hash>``)."""
 
@@ -52,12 +56,15 @@ def _parse(path: Path) -> ast.Module:
 
 
 def _variant_key(node) -> tuple[str, str] | None:
-    """``(key, submodule)`` of ``_VARIANT["key"]`` or ``_VARIANT["key"] + ".sub"``; None for anything else."""
+    """``(key, submodule)`` of ``_VARIANT["key"]`` or ``_VARIANT["key"] + ".sub"`` (or of the branch
+    ``_BUILT["key"] if _BUILT else ...`` that runs in an FMU); None for anything else."""
+    if isinstance(node, ast.IfExp) and isinstance(node.test, ast.Name) and node.test.id in _VARIANT_NAMES:
+        node = node.body
     sub = ""
     if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Add) and isinstance(node.right, ast.Constant) \
             and isinstance(node.right.value, str) and node.right.value.startswith("."):
         node, sub = node.left, node.right.value[1:]
-    if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) and node.value.id == _VARIANT_NAME \
+    if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name) and node.value.id in _VARIANT_NAMES \
             and isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, str):
         return node.slice.value, sub
     return None

@@ -1,4 +1,4 @@
-"""FMUs whose defaults are a scenario's values: the variants an exported archive ships (issue 25.5).
+"""FMUs whose defaults are a scenario's values: the variants an exported archive ships.
 
 A host that applies no parameter values (fmpy's ``simulate_ssp`` ignores an SSD's parameter
 bindings; the ``ecos`` program applies them only with ``--parameterSet``) runs each FMU with its

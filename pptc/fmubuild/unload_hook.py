@@ -109,8 +109,10 @@ def rewrite_libraries(fmu: Path, transform) -> list[str]:
 
 
 def rewrite_members(fmu: Path, transform) -> bool:
-    """Rewrite the FMU with ``transform(name, data) -> data`` applied to every member, each keeping
-    its name, date, mode and compression; untouched (False) if every member comes back as it was."""
+    """Rewrite the archive with ``transform(name, data) -> data`` applied to every member, each keeping
+    its name, date, mode and compression (None: the member is left out); untouched (False) if every
+    member comes back as it was. The one rewriter of an archive's members (the builds' patches, the
+    exported container's repairs)."""
     with zipfile.ZipFile(fmu) as z:
         members = [(info, z.read(info)) for info in z.infolist()]
     patched = [(info, transform(info.filename, data)) for info, data in members]
@@ -119,6 +121,7 @@ def rewrite_members(fmu: Path, transform) -> bool:
     rewritten = fmu.with_name(fmu.name + ".rewrite")
     with zipfile.ZipFile(rewritten, "w") as z:
         for info, data in patched:
-            z.writestr(info, data)
+            if data is not None:
+                z.writestr(info, data)
     rewritten.replace(fmu)
     return True
