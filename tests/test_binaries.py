@@ -144,6 +144,14 @@ def test_a_binary_shipped_unpatched_is_one_warning_naming_the_fmu_and_the_conseq
     assert lines == [f"up to date: {tmp_path / 'PptcReference.fmu'}"]          # only a build says it
 
 
+def test_several_builds_say_their_unpatched_binaries_in_one_warning(tmp_path):
+    lines = []
+    build_all(tmp_path, names=["PptcReference", "PptcControllerN2"], log=lines.append)
+    (warning,) = [line for line in lines if line.startswith("warning: ")]
+    assert warning.startswith("warning: PptcReference.fmu, PptcControllerN2.fmu: their win64 binaries (2) ship")
+    assert lines[-1] == warning and "fmi2Fatal" in warning
+
+
 def _container_binaries() -> dict:
     import fmpy
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import BuildError
-from .builder import build_fmu, source_hash
+from .builder import build_fmu, source_hash, unpatched_warning
 from .defaults import build_with_defaults
 from .fmudir import default_fmu_dir, fmu_folder, fmu_path
 from .variants import (BUILTIN_NAMES, CONTROLLER_ORDERS, DEFAULT_BUILD, FMI_VERSIONS, VARIANTS, FmuVariant,
@@ -36,11 +36,15 @@ def build_all(out_dir=None, force: bool = False, names=None, log=print, fmi: int
     :func:`pptc.fmubuild.builder.is_up_to_date`). Returns their paths."""
     check_fmi(fmi)
     variants = [builtin_variant(name) for name in (DEFAULT_BUILD if names is None else names)]
-    paths = []
+    paths: list = []
+    unpatched: list = []         # one warning for all the builds' binaries shipped unpatched
     for variant in variants:
-        path, rebuilt = build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=log, same_tool=same_tool)
+        path, rebuilt = build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=log, same_tool=same_tool,
+                                  unpatched=unpatched)
         log(f"{'built' if rebuilt else 'up to date'}: {path}")
         paths.append(path)
+    if unpatched:
+        log(unpatched_warning(unpatched, fmi))
     return paths
 
 

@@ -121,9 +121,13 @@ def is_up_to_date(variant: FmuVariant, target: Path, fmi: int = 2, same_tool: bo
 
 
 def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int = 2, log=print,
-              same_tool: bool = True) -> tuple[Path, bool]:
+              same_tool: bool = True, unpatched: list | None = None) -> tuple[Path, bool]:
     """Build one FMU (FMI 2.0 with pythonfmu, or 3.0 with pythonfmu3) into ``out_dir`` unless it is
     there and :func:`is_up_to_date` (``same_tool``: see there); returns ``(path, rebuilt)``.
+
+    The binaries it ships unpatched (another platform's) are a warning in ``log``, or, given a list
+    ``unpatched``, appended to it as ``(file name, binaries)`` for the caller's one warning of all
+    its builds (:func:`unpatched_warning`).
 
     Raises
     ------
@@ -145,16 +149,27 @@ def build_fmu(variant: FmuVariant, out_dir: Path, force: bool = False, fmi: int 
     except OSError as exc:
         where = exc.filename if getattr(exc, "filename", None) else out_dir
         raise OutputError(f"cannot write the FMUs to {where}: {exc.strerror or exc}") from None
-    if others:
-        log(_unpatched_warning(variant, others, found, fmi))
+    if others and unpatched is not None:
+        unpatched.append((variant.filename, others))
+    elif others:
+        log(unpatched_warning([(variant.filename, others)], fmi))
     return target, True
 
 
-def _unpatched_warning(variant: FmuVariant, others: list, found, fmi: int) -> str:
-    """One line: the FMU's binaries for other platforms than Linux x86-64 ship unpatched, and what that does."""
+def unpatched_warning(unpatched: list, fmi: int) -> str:
+    """One line for the FMUs ``unpatched`` (``(file name, binaries)``): their binaries for other
+    platforms than Linux x86-64 ship unpatched, and what that does there."""
+    found = toolchain.check_binaries(fmi)
     fatal, error = ("fmi2Fatal", "fmi2Error") if fmi == 2 else ("fmi3Fatal", "fmi3Error")
-    return (f"warning: {variant.filename}: {', '.join(others)} ship{'s' if len(others) == 1 else ''} unpatched, "
-            f"as {found.package} {found.version} built {'it' if len(others) == 1 else 'them'} (pptc patches Linux "
+    binaries = sorted({b for _, others in unpatched for b in others})
+    if len(unpatched) == 1:
+        name, others = unpatched[0]
+        what = f"{name}: {', '.join(others)} ship{'s' if len(others) == 1 else ''}"
+    else:
+        platforms = sorted({b.split("/")[1] for b in binaries if b.count("/") >= 2})
+        what = (f"{', '.join(name for name, _ in unpatched)}: their {', '.join(platforms) or 'other'} binaries "
+                f"({len(binaries)}) ship")
+    return (f"warning: {what} unpatched, as {found.package} {found.version} built them (pptc patches Linux "
             f"x86-64 only): there a Python exception in the FMU (a refused parameter) answers {fatal}, not {error}, "
             f"and freeing the lost instance releases its Python objects twice (docs/interop.md, \"Patched binaries\")")
 
