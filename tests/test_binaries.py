@@ -205,3 +205,18 @@ def test_the_command_line_says_the_warning_on_stderr_for_every_way_to_build(tmp_
         out, err = capsys.readouterr()
         assert f"built: {tmp_path / 'fmus' / name}.fmu" in out and "warning" not in out
         assert err.startswith(f"warning: {name}.fmu: binaries/win64/{name}.dll ships unpatched") and err.count("\n") == 1
+
+
+def test_a_builder_shadowed_by_an_fmus_own_copy_is_refused_with_its_cause(tmp_path, monkeypatch):
+    """A host that loaded an FMU in-process has the FMU's copy of pythonfmu3 (no native binaries) on
+    sys.path: a build with it would make FMUs that cannot run."""
+    import sys
+
+    shadow = tmp_path / "resources" / "pythonfmu3"
+    shadow.mkdir(parents=True)
+    (shadow / "__init__.py").write_text("", encoding="utf-8")
+    monkeypatch.syspath_prepend(str(tmp_path / "resources"))
+    for name in [m for m in sys.modules if m == "pythonfmu3" or m.startswith("pythonfmu3.")]:
+        monkeypatch.delitem(sys.modules, name)
+    with pytest.raises(UnsupportedEnvironmentError, match="an FMU loaded in this process put its copy first"):
+        toolchain.tool_folder("pythonfmu3")

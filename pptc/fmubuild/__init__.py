@@ -48,9 +48,11 @@ def build_all(out_dir=None, force: bool = False, names=None, log=print, fmi: int
     return paths
 
 
-def build_builtin(name: str, fmi: int = 2, log=print, same_tool: bool = True) -> Path:
-    """The built-in FMU ``name`` in the default FMU folder, built first if missing or out of date
-    (``same_tool=False``, for a run: whatever builder built it, :func:`pptc.fmubuild.builder.is_up_to_date`)."""
+def build_builtin(name: str, fmi: int = 2, log=print, same_tool: bool = False) -> Path:
+    """The built-in FMU ``name`` in the default FMU folder, built first if missing or out of date,
+    for a run: by default whatever builder built it (``same_tool``,
+    :func:`pptc.fmubuild.builder.is_up_to_date`); a host that has loaded an FMU in-process may see
+    that FMU's own copy of pythonfmu first on ``sys.path``, which is not the installed builder."""
     (path,) = build_all(None, names=[name], log=log, fmi=fmi, same_tool=same_tool)
     return path
 

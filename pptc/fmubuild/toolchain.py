@@ -52,17 +52,33 @@ def tool_folder(package: str) -> Path:
     Raises
     ------
     pptc.errors.UnsupportedEnvironmentError
-        The package is not installed.
+        The package is not installed, or the package this process imports is another copy than the
+        installed one: an FMU loaded in-process puts its own copy of pythonfmu (without the native
+        binaries) first on ``sys.path``, and a build with it would make FMUs that cannot run.
     """
     spec = importlib.util.find_spec(package)
     if spec is None or not spec.submodule_search_locations:
         raise UnsupportedEnvironmentError(f"{package} is not installed; pptc builds its FMUs with it: pip install "
                                           f"{package}=={known_release(package)}")
-    return Path(list(spec.submodule_search_locations)[0])
+    folder = Path(list(spec.submodule_search_locations)[0])
+    installed = _installed_folder(package)
+    if installed is not None and installed.is_dir() and folder.resolve() != installed:
+        raise UnsupportedEnvironmentError(f"this process imports {package} from {folder}, not the installed "
+                                          f"{package} ({installed}): an FMU loaded in this process put its copy "
+                                          f"first; build the FMUs before loading any (pptc build)", folder)
+    return folder
+
+
+def _installed_folder(package: str) -> Path | None:
+    """The package's folder as its installed distribution records it (None if unknown)."""
+    try:
+        return Path(str(importlib.metadata.distribution(package).locate_file(package))).resolve()
+    except (importlib.metadata.PackageNotFoundError, OSError, TypeError):
+        return None
 
 
 def tool(fmi: int) -> Tool:
-    """The builder of FMI version ``fmi``, as installed."""
+    """The builder of FMI version ``fmi``, as installed (:func:`tool_folder`)."""
     package = TOOLS[fmi]
     folder = tool_folder(package)
     try:
