@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -132,7 +132,7 @@ class RBFBasis:
         self.size = math.prod(self.counts)
 
     def __call__(self, s: Sequence) -> list:
-        out = None
+        out: Any = None
         for d in range(self.dim):
             u = (s[d] - self.centres[d]) / self.widths[d]
             g = np.exp(-(u * u))

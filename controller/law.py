@@ -22,13 +22,16 @@ from __future__ import annotations
 
 import math
 from operator import mul
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from .basis import MTNBasis, RBFBasis
 from .errors import BoundViolation
 from .parameters import ControllerParameters
 from .performance import Band, PerformanceFunction
 from .trajectory import SineTrajectory
+
+if TYPE_CHECKING:           # for the annotations only: the law itself is plain Python
+    import numpy as np
 
 __all__ = ["PPTCLaw", "LawOutput", "make_bases"]
 
@@ -87,8 +90,8 @@ class PPTCLaw:
         self._r = params.r
         self._step_cache: dict[float, tuple[list[float], list[float]]] = {}
 
-    def evaluate(self, t, x: Sequence, thetas: Sequence[Sequence], fn=math, check: bool = True,
-                 yr=None) -> LawOutput:
+    def evaluate(self, t, x: Sequence | np.ndarray, thetas: Sequence[Sequence | np.ndarray], fn=math,
+                 check: bool = True, yr=None) -> LawOutput:
         """Evaluate the law at ``(t, x, theta)``.
 
         Parameters

@@ -59,9 +59,12 @@ class ControllerParameters:
         A bound violation is declared at |e1| >= violation_fraction * edge (0 < f <= 1).
     """
 
+    # sigma, rbf_centres and rbf_half_widths: None (not given) is replaced in __post_init__ by the
+    # default of the order, so every instance holds a tuple: the annotation says so, the default is
+    # the sentinel
     k: tuple[float, ...]
     r: tuple[float, ...]
-    sigma: tuple[float, ...] | None = None
+    sigma: tuple[float, ...] = None             # type: ignore[assignment]
     m: int = 3
     w1: float = 0.3
     w2: float = 0.05
@@ -72,8 +75,8 @@ class ControllerParameters:
     yr_phase: float = 0.0
     yr_offset: float = 0.0
     approximator: str = "mtn"
-    rbf_centres: tuple[int, ...] | None = None
-    rbf_half_widths: tuple[float, ...] | None = None
+    rbf_centres: tuple[int, ...] = None         # type: ignore[assignment]
+    rbf_half_widths: tuple[float, ...] = None   # type: ignore[assignment]
     band: str = "symmetric"
     delta: float = 0.5
     violation_fraction: float = 0.999

@@ -65,7 +65,7 @@ class ActuatorLimiter:
         given = {k: v for k, v in (("v_min", v_min), ("v_max", v_max), ("v_rate_max", v_rate_max)) if v is not None}
         check_limits(given)
         self.v_min, self.v_max, self.v_rate_max = v_min, v_max, v_rate_max
-        self.memory = None
+        self.memory: tuple[float, float] | None = None
         """``(a_{k-1}, t_{k-1})``, the value applied at the previous point and its time; None before
         the first point."""
 

@@ -75,7 +75,7 @@ def strict_feedback(source, key: str, rows: list, states: set) -> None:
 def is_unit_gain(expr) -> bool:
     """True for a g_i written as the number 1 (``"1"``, ``1``, ``"1.0"``): the paper's eq. (1) row."""
     tree = expr.tree
-    return isinstance(tree, ast.Constant) and float(tree.value) == 1.0
+    return isinstance(tree, ast.Constant) and isinstance(tree.value, (int, float)) and float(tree.value) == 1.0
 
 
 def check_start_gains(source, gains, t0: float, x0) -> None:

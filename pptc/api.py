@@ -54,8 +54,9 @@ def _check_arguments(scenario, stop, step, order, set, decimation, out, figures,
         raise InputError(f"must be callable, got {type(log).__name__}", key="log")
     numbers = {"stop": _number("stop", stop), "step": _number("step", step),
                "time_limit": _number("time_limit", time_limit)}
-    if numbers["time_limit"] is not None and time_limit_problem(numbers["time_limit"]):
-        raise InputError(time_limit_problem(numbers["time_limit"]), key="time_limit")
+    problem = time_limit_problem(numbers["time_limit"]) if numbers["time_limit"] is not None else None
+    if problem:
+        raise InputError(problem, key="time_limit")
     return numbers
 
 

@@ -24,7 +24,7 @@ def closest(name: str, options) -> str | None:
     True
     """
     options = [str(o) for o in options]
-    lower = {}
+    lower: dict[str, str] = {}
     for o in options:
         lower.setdefault(o.lower(), o)
     key = name.lower()

@@ -62,7 +62,9 @@ def read_table_csv(path) -> Table:
         raise TableError(f"{path}: no such file") from None
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise TableError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    times, values, where = [], [], []
+    times: list[float] = []
+    values: list[float] = []
+    where: list[int] = []
     first = True
     for line, row in enumerate(rows, start=1):
         cells = [c.strip() for c in row]

@@ -18,6 +18,7 @@ too, and each network's basis is :class:`ArrayRBF`, the operations of
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -47,7 +48,7 @@ class ArrayRBF:
         self.widths = basis.widths
 
     def __call__(self, s) -> list:
-        out = None
+        out: Any = None
         for d, (centres, width) in enumerate(zip(self.centres, self.widths)):
             u = (np.asarray(s[d])[None, :] - centres) / width
             g = np.exp(-(u * u))
@@ -75,7 +76,7 @@ class BatchController:
     def __init__(self, n: int, m: int, columns: dict, size: int, h: float, rbf=None) -> None:
         self.n, self.m, self.h = n, m, h
         self.bases = None if rbf is None else [ArrayRBF(counts, widths) for counts, widths in rbf]
-        self.sizes = [mtn_size(i, m) for i in range(1, n + 1)] if rbf is None else [b.size for b in self.bases]
+        self.sizes = [mtn_size(i, m) for i in range(1, n + 1)] if self.bases is None else [b.size for b in self.bases]
         self._columns = {k: np.broadcast_to(np.asarray(v, dtype=float), (size,)).copy() for k, v in columns.items()}
         self.thetas = [[np.zeros(size) for _ in range(s)] for s in self.sizes]
         self.v_held = np.zeros(size)

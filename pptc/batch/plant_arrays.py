@@ -84,7 +84,8 @@ class BatchPlant:
         self.x = [_column(settings[f"x{i}_0"], size) for i in range(1, n + 1)]
         self.v = _column(settings["v0"], size)
         self.aleph = _column(settings["aleph0"], size)
-        self.applied_before = None      # the limiter's memory (a_{k-1} per point, t_{k-1}); None before the first point
+        # the limiter's memory (a_{k-1} per point, t_{k-1}); None before the first point
+        self.applied_before: tuple[np.ndarray, float] | None = None
         self.t = float(t0)
         max_substep = np.unique(np.asarray(settings["max_substep"], dtype=float))
         if max_substep.size != 1:

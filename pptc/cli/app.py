@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Mapping
 
 from ..errors import EXIT_USAGE, PptcError
 from . import build, export, inspect, plot, run, sweep, tune
@@ -53,9 +54,15 @@ class _VersionAction(argparse.Action):
         parser.exit()
 
 
-def make_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pptc", description=DESCRIPTION,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+class _Parser(argparse.ArgumentParser):
+    """The top-level parser; ``subcommands``: each command's own parser, by name (for its usage)."""
+
+    subcommands: Mapping[str, argparse.ArgumentParser]
+
+
+def make_parser() -> _Parser:
+    parser = _Parser(prog="pptc", description=DESCRIPTION,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in COMMANDS:

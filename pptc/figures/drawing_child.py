@@ -45,7 +45,7 @@ def drawing_processes() -> int:
 def _write_order(analysis):
     """A sort key putting figure files in the order :func:`write_figures` writes them."""
     many = len(analysis) > 1
-    keys = {}
+    keys: dict[str, tuple[int, int]] = {}
     for i, loop in enumerate(analysis):
         for j, name in enumerate(f for f in FIGURES if f != "errors_compared"):
             keys.setdefault(f"{name}_{loop.label}" if many else name, (i, j))

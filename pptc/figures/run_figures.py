@@ -74,8 +74,9 @@ class _Page:
 
     def __init__(self, out_dir: Path, columns: dict, units: dict, fmt: str, violation_time) -> None:
         self.out_dir, self.columns, self.units, self.fmt = out_dir, columns, units, fmt
-        self.violation_time, self.t, self.written = violation_time, columns["time"], []
-        self.headings = []          # (axes, title, legend) of the figure being drawn
+        self.violation_time, self.t = violation_time, columns["time"]
+        self.written: list[Path] = []
+        self.headings: list[tuple] = []          # (axes, title, legend) of the figure being drawn
 
     def unit(self, name, label):
         return with_unit(label, self.units.get(name) if name else None)

@@ -76,7 +76,7 @@ def write_scan_figure(path: Path, result: dict) -> Path:
     bounds = ", ".join(f"{k} <= {v:g}" for k, v in criteria.items())
     top.set_title(f"{result.get('study', '')}: the steps tried" + (f"; criteria {bounds}" if bounds else ""),
                   loc="left", fontsize="small")
-    handles = {}
+    handles: dict = {}
     for ax in axes[:, 0]:
         handles.update(zip(*reversed(ax.get_legend_handles_labels())))
     top.legend(list(handles.values()), list(handles), loc="upper left", bbox_to_anchor=(1.01, 1.0),

@@ -79,7 +79,7 @@ def write_scatter_figure(path: Path, study, block, rows: list[dict]) -> Path | N
                 ax.set_ylabel(metric, fontsize="small")
             if i == len(metrics) - 1:
                 ax.set_xlabel(label, fontsize="small")
-    handles = {}
+    handles: dict = {}
     for ax in axes.flat:
         handles.update(zip(*reversed(ax.get_legend_handles_labels())))
     fig.legend(list(handles.values()), list(handles), loc="outside upper right", ncols=3, fontsize="small",

@@ -10,7 +10,8 @@ and :meth:`Access.writer` bind one read or write into a function of no arguments
 from __future__ import annotations
 
 import operator
-from ctypes import c_bool, c_char_p, c_double, c_int, c_int32, c_int64, c_size_t, c_uint, c_void_p
+from typing import Any
+from ctypes import _SimpleCData, c_bool, c_char_p, c_double, c_int, c_int32, c_int64, c_size_t, c_uint, c_void_p
 
 from . import fmpy_internals
 
@@ -21,7 +22,8 @@ SET = {"Real": "fmi2SetReal", "Integer": "fmi2SetInteger", "Boolean": "fmi2SetBo
         "Enumeration": "fmi2SetInteger"}
 GET = {"Real": "fmi2GetReal", "Integer": "fmi2GetInteger", "Boolean": "fmi2GetBoolean", "String": "fmi2GetString",
         "Enumeration": "fmi2GetInteger"}
-CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p, "Enumeration": c_int}
+CTYPE: dict[str, type[_SimpleCData]] = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p,
+                                         "Enumeration": c_int}
 TYPES = tuple(GET)
 """The FMI 2.0 variable types the master reads, writes and connects."""
 
@@ -30,7 +32,8 @@ SET3 = {"Real": "fmi3SetFloat64", "Integer": "fmi3SetInt32", "Boolean": "fmi3Set
          "Enumeration": "fmi3SetInt64"}
 GET3 = {"Real": "fmi3GetFloat64", "Integer": "fmi3GetInt32", "Boolean": "fmi3GetBoolean", "String": "fmi3GetString",
          "Enumeration": "fmi3GetInt64"}
-CTYPE3 = {"Real": c_double, "Integer": c_int32, "Boolean": c_bool, "String": c_char_p, "Enumeration": c_int64}
+CTYPE3: dict[str, type[_SimpleCData]] = {"Real": c_double, "Integer": c_int32, "Boolean": c_bool, "String": c_char_p,
+                                          "Enumeration": c_int64}
 
 
 class Access:
@@ -51,9 +54,9 @@ class Access:
         self.owner, self.name = owner, fname
         self.func = fmpy_internals.raw(owner.fmu, fname)
         self.component = c_void_p(owner.fmu.component)
-        self.n = c_size_t(len(vrs))
+        self.n: c_size_t | int = c_size_t(len(vrs))     # FMI 3.0's count is a Python int (Access3)
         self.vrs = (c_uint * len(vrs))(*vrs)
-        self.values = (CTYPE[type_] * len(vrs))()
+        self.values: Any = (CTYPE[type_] * len(vrs))()       # a ctypes array, read and written by slices
 
     def arguments(self) -> tuple:
         """The function's arguments, all prepared (the value array last but for FMI 3.0's count)."""
@@ -108,9 +111,9 @@ class Access:
         if self.CONVERTS:
             put = self.set
 
-            def write():
+            def write_converted():
                 put(pick(vals))
-            return write
+            return write_converted
         func, args, values, failed, name = self.func, self.arguments(), self.values, self.owner.failed, self.name
 
         def write():
@@ -130,11 +133,12 @@ class Strings:
     CONVERTS = True
 
     def get(self):
-        return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]
+        return [b.decode("utf-8", "replace") if b is not None else "" for b in super().get()]  # type: ignore[misc]
 
     def set(self, values) -> None:
-        self._keep = [str(v).encode("utf-8") for v in values]
-        super().set(self._keep)
+        # a mixin: the class it goes into has the slot _keep and, after it in the MRO, set
+        self._keep = [str(v).encode("utf-8") for v in values]     # type: ignore[misc]
+        super().set(self._keep)                                   # type: ignore[misc]
 
 
 class StringAccess(Strings, Access):
@@ -153,9 +157,9 @@ class Access3(Access):
         self.owner, self.name = owner, fname
         self.func = fmpy_internals.prepared(owner.fmu, fname)
         self.component = owner.fmu.component
-        self.n = len(vrs)
-        self.vrs = (c_uint * self.n)(*vrs)
-        self.values = (CTYPE3[type_] * self.n)()
+        self.n = n = len(vrs)
+        self.vrs = (c_uint * n)(*vrs)
+        self.values = (CTYPE3[type_] * n)()
 
     def arguments(self) -> tuple:
         return self.component, self.vrs, self.n, self.values, self.n

@@ -37,6 +37,8 @@ __all__ = ["CoSimulation"]
 class _Description:
     """Model description of one instance, before it is instantiated."""
 
+    no_feedthrough: frozenset       # set by CoSimulation (pptc.master.validation.no_feedthrough)
+
     def __init__(self, name: str, path: Path):
         self.name, self.path = name, path
         self.md = load_model_description(path)

@@ -10,10 +10,13 @@ neither after a fatal status, when FMI forbids any further call. :class:`pptc.ma
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ..errors import ConfigurationError, FmuCallError
 from . import extraction
+from .access import Access
 from .calls import call_code
 from .fmilog import FmuLog
 from .modeldesc import load_model_description
@@ -31,6 +34,8 @@ class FmuInstance:
     ``access`` and the lifecycle and step calls."""
 
     CLEANUP = ("terminate", "freeInstance")
+    DO_STEP: str            # the step function's name (fmi2DoStep, fmi3DoStep)
+    fmu: Any                # fmpy's FMU2Slave or FMU3Slave, made by _instantiate
 
     def __init__(self, name: str, path: Path, log: FmuLog, model_description=None, trace=None, index: int = 0) -> None:
         """``trace`` and ``index``: the master's call trace and this instance's position in the system
@@ -41,7 +46,7 @@ class FmuInstance:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.fatal = False
         self.errored = False        # a call returned error: free without terminating
-        self.time = None
+        self.time: float | None = None
         self._instantiated = False
         self._log_mark = 0
         self.dir, self._temporary = extraction.extract(self.path)
@@ -53,6 +58,24 @@ class FmuInstance:
             raise
 
     def _instantiate(self) -> None:
+        raise NotImplementedError
+
+    # -- what each FMI version provides -----------------------------------------------------
+    def access(self, kind: str, names: list[str]) -> Sequence[Access]:
+        """Prepared accessors (``kind`` "get" or "set") for ``names``, one per variable type."""
+        raise NotImplementedError
+
+    def setup(self, start: float, stop: float) -> None:
+        raise NotImplementedError
+
+    def enter_initialization(self) -> None:
+        raise NotImplementedError
+
+    def exit_initialization(self) -> None:
+        raise NotImplementedError
+
+    def stepper(self, h: float):
+        """A function of ``t`` that steps the instance from ``t`` by ``h``."""
         raise NotImplementedError
 
     # -- errors ---------------------------------------------------------------------------

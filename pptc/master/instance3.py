@@ -32,7 +32,7 @@ class Fmi3Instance(FmuInstance):
     DO_STEP = "fmi3DoStep"
 
     def _instantiate(self) -> None:
-        self._stop = None
+        self._stop: float | None = None
         self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
 

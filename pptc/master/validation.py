@@ -62,7 +62,8 @@ def _lookup(descriptions: dict, name: str, where: str):
 def _connections(system: System, descriptions: dict) -> list:
     """The connections as ((src_inst, src_var), (dst_inst, dst_var)): output to input, of one type,
     one source for each input."""
-    pairs, fed = [], {}
+    pairs: list = []
+    fed: dict = {}
     for i, c in enumerate(system.connections):
         si, sv, src = _lookup(descriptions, c.source, f"connections[{i}].from")
         di, dv, dst = _lookup(descriptions, c.target, f"connections[{i}].to")

@@ -115,8 +115,8 @@ def simulate_continuous(
     def event(t, y):
         return ode.bound_event(t, y)
 
-    event.terminal = True
-    event.direction = -1
+    event.terminal = True       # type: ignore[attr-defined]  # solve_ivp reads an event's attributes
+    event.direction = -1        # type: ignore[attr-defined]
     sol = solve_ivp(ode, (t0, t_stop), ode.initial_state(t0), method=method, t_eval=t_eval,
                     rtol=rtol, atol=atol, events=event)
     if sol.status == -1:

@@ -51,7 +51,7 @@ def simulate_sampled(case: Case, h: float, t_stop: float, t0: float = 0.0) -> Si
     plant = case.make_plant(t0)
     ctrl = SampledController(case.controller, t0, plant.x[0])
     n = plant.order
-    rows = []
+    rows: list[tuple] = []
     append = rows.append
     status, message, vt, vr = "ok", "", None, None
     for k in range(n_steps + 1):

@@ -71,7 +71,8 @@ class RowRing:
         """``(pack_into, buffer, first_slot, slot_size, header)`` for the caller that stores row ``i``
         (0-based, in the order added) as ``pack_into(buffer, first_slot + (i % RING_ROWS) * slot_size,
         *row)`` and then counts it, ``header[H_ADDED] = i + 1``: :class:`pptc.results.writer.ResultsWriter`,
-        inline, with no method call per row."""
+        inline, with no method call per row (only for a ring that :attr:`keeps_rows`)."""
+        assert self._struct is not None, "a ring without a row format keeps no rows"
         return self._struct.pack_into, self._map, self._rows_at, self._struct.size, self.header
 
     def written(self, rows: int, good_bytes: int) -> None:

@@ -32,7 +32,7 @@ import re
 try:
     import orjson
 except ImportError:     # a core dependency; without it the rows are still right, only slower
-    orjson = None
+    orjson = None       # type: ignore[assignment]
 
 __all__ = ["format_rows", "orjson_rows", "check_orjson", "ORJSON_MATCHES_REPR"]
 
@@ -52,7 +52,7 @@ def _exponent_minus_5(parts: list) -> bytes:
     for part in parts[1:]:
         before = out[-1][-1:]
         if before and before in b",[-" and part[:1] in (b"1", b"2", b"3", b"4", b"5", b"6", b"7", b"8", b"9"):
-            digits = _LEADING_DIGITS.match(part).group()
+            digits = _LEADING_DIGITS.match(part).group()    # type: ignore[union-attr]  # part begins with a digit
             mantissa = digits[:1] + (b"." + digits[1:] if len(digits) > 1 else b"")
             out.append(mantissa + b"e-05" + part[len(digits):])
         else:                   # "0.0000" inside another number (10.00001): put it back

@@ -142,11 +142,11 @@ def load_run(run_dir) -> RunResult:
     if "time" not in columns:
         raise RunFolderError("has no time column", run_dir / "results.csv")
     _check_summary(summary, run_dir / "summary.json")
-    code = EXIT_USAGE if summary.get("failed_at_initialization") else EXIT_CODES.get(summary.get("status"), 4)
+    code = EXIT_USAGE if summary.get("failed_at_initialization") else EXIT_CODES.get(summary.get("status", ""), 4)
     return RunResult(summary.get("status"), code, summary, provenance, columns, run_dir)
 
 
-_SUMMARY_TYPES = {"status": str, "scenario": str, "source": str, "message": str, "t_end": (int, float),
+_SUMMARY_TYPES: dict[str, type | tuple[type, ...]] = {"status": str, "scenario": str, "source": str, "message": str, "t_end": (int, float),
                   "max_bound_ratio": (int, float), "violation_time": (int, float), "rows": int, "steps": int,
                   "failed_at_initialization": bool, "loops": dict, "warnings": list}
 """What each summary.json key read back must be (or null) for :class:`RunResult` and the figures."""

@@ -72,8 +72,8 @@ class RunSummary:
                              for k in LOOP_METRICS}
 
     def as_dict(self) -> dict:
-        first = next(iter(self.loops.values()), {})
-        out = {"scenario": self.scenario, "source": self.source, "status": self.status, "message": self.message,
+        first: dict = next(iter(self.loops.values()), {})
+        out: dict = {"scenario": self.scenario, "source": self.source, "status": self.status, "message": self.message,
                "t_end": self.t_end, "steps": self.steps, "wall_s": self.wall_s}
         for k in LOOP_METRICS:
             out[k] = first.get(k)
@@ -131,7 +131,7 @@ def sweep_values(summary: dict) -> dict:
     return {k: summary.get(k) for k in SWEEP_COLUMNS}
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
+def write_json_atomic(path: Path | str, data: dict) -> None:
     """Write JSON as a new file renamed over ``path`` (:func:`pptc.results.files.write_file`: never
     through a link)."""
     write_file(Path(path), json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n")

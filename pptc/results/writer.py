@@ -83,8 +83,8 @@ class ResultsWriter:
         try:
             if os.path.islink(self.path):
                 raise ResultsWriteError(f"{self.path}: is a symbolic link; not writing through it")
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0),
-                               0o644)
+            self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC
+                                           | getattr(os, "O_NOFOLLOW", 0), 0o644)
         except ResultsWriteError:
             raise
         except OSError as exc:
@@ -126,7 +126,8 @@ class ResultsWriter:
                     self.poll()
                 except ResultsWriteError:
                     return                      # self.error holds it
-        self._flusher = threading.Thread(target=flush_waiting, name="pptc-results-flush", daemon=True)
+        self._flusher: threading.Thread | None = threading.Thread(target=flush_waiting, name="pptc-results-flush",
+                                                                  daemon=True)
         self._flusher.start()
 
     def stop_flushing(self) -> None:
@@ -189,7 +190,7 @@ class ResultsWriter:
             self._kept_names, self._kept_parts = None, {}
             return
         block = np.fromiter(itertools.chain.from_iterable(chunk), float, len(chunk) * width).reshape(-1, width)
-        for name, j in zip(self._kept_names, self._kept_index):
+        for name, j in zip(self._kept_names or (), self._kept_index):
             self._kept_parts[name].append(block[:, j].copy())
 
     def kept_columns(self, names) -> dict | None:
@@ -278,7 +279,7 @@ def _read_csv_columns(path: Path, names, stride: int) -> dict:
             return {}
         wanted = ["time"] + [n for n in names if n != "time"]
         index = {n: header.index(n) for n in wanted if n in header}
-        cols = {n: [] for n in index}
+        cols: dict[str, list | None] = {n: [] for n in index}
         for j, line in enumerate(reader):
             if j % stride:
                 continue

@@ -136,7 +136,7 @@ def check_controller_orders(scenario, sim, roles: dict) -> None:
     pptc.errors.ConfigurationError
         At ``instances.<controller>.fmu``, naming the controller FMU, its order and the plant's states.
     """
-    pairs = {}
+    pairs: dict = {}
     for a, b in scenario.connections:
         src, dst = a.partition(".")[0], b.partition(".")[0]
         for plant, ctrl in ((src, dst), (dst, src)):

@@ -62,8 +62,8 @@ class DeathWatch:
         self.ring = RowRing(row_format([sim.variable_type(r) for r in prepared.record]), meta)
         sim.trace = self.ring.trace
         self._lock = lock_descriptor(out_dir)
-        self._pipe = None
-        self.process = None
+        self._pipe: int | None = None
+        self.process: subprocess.Popen | None = None
 
     def start(self) -> None:
         """Start the watcher (after any process this one forks without exec is started: such a child
@@ -93,6 +93,7 @@ class DeathWatch:
         if self._pipe is not None:
             os.close(self._pipe)
             self._pipe = None
+            assert self.process is not None         # the pipe is kept only once the watcher started
             try:
                 self.process.wait(timeout=2)
             except subprocess.TimeoutExpired:

@@ -41,8 +41,8 @@ class Observer:
         self.dec, self.n_steps = scenario.decimation, n_steps
         self.t, self.k = None, -1
         self.non_finite: dict = {}
-        self.bad_connection = None        # (variable, value, t)
-        self.write_error = None
+        self.bad_connection: tuple | None = None        # (variable, value, t)
+        self.write_error: ResultsWriteError | None = None
 
     def __call__(self, k, t, vals) -> bool:
         for update in self.updates:

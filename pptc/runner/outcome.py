@@ -114,7 +114,7 @@ def write_summary(summary: RunSummary, out_dir: Path, interrupted=None) -> RunOu
 
 def analysis_names(scenario) -> list[str]:
     """The recorded variables the analysis loops name (what the figures and metrics read)."""
-    names = []
+    names: list[str] = []
     for a in scenario.analysis:
         for value in a.signals.values():
             names += value if isinstance(value, list) else [value] if isinstance(value, str) else []

@@ -35,7 +35,8 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
         For a mistake in a plant description, or a name with no FMU in the folder (``where``
         names the instance's ``fmu`` key; the scenario file is named).
     """
-    paths, built = {}, {}
+    paths: dict[str, Path] = {}
+    built: dict = {}
     for inst in scenario.instances:
         if inst.builtin:
             key = (inst.builtin, inst.fmi)
@@ -50,6 +51,7 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
         elif inst.named is not None:
             paths[inst.name] = _named_fmu(scenario, inst)
         else:
+            assert inst.fmu_path is not None        # neither built-in, nor a description, nor named: a file
             paths[inst.name] = inst.fmu_path
     return paths
 

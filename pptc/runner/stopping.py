@@ -56,7 +56,9 @@ class LoopThread:
     """
 
     def __init__(self, target, token: StopToken) -> None:
-        self.token, self.error, self.interrupted, self.abandoned = token, None, None, False
+        self.token, self.abandoned = token, False
+        self.error: BaseException | None = None
+        self.interrupted: KeyboardInterrupt | None = None
         self._done = threading.Event()
 
         def run():

@@ -21,12 +21,17 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from ..batch import BatchProblem
 from ..fmubuild.variants import builtin_variant
 from ..controller import controller_settings, generic_parameters, parameters_from_settings, resolve_band
 from ..plant import check_settings, load_description, parse_description, plant_settings, substeps_for
 from ..reference import ReferenceGenerator
+
+if TYPE_CHECKING:
+    from ..config.scenario import InstanceEntry
+    from ..plant import PlantDescription
 
 __all__ = ["BatchSetup", "batch_reason", "batch_setup", "group_points", "INTEGER_SETTINGS"]
 
@@ -38,10 +43,10 @@ INTEGER_SETTINGS = re.compile(r"(m|approximator|band|rbf_centres\d+)\Z")
 class BatchSetup:
     """The roles of a scenario's instances on the batch engine."""
 
-    plant: object           # InstanceEntry
-    controller: object
-    reference: object | None
-    description: object     # PlantDescription
+    plant: InstanceEntry
+    controller: InstanceEntry
+    reference: InstanceEntry | None
+    description: PlantDescription
     order: int
 
 
@@ -111,7 +116,7 @@ def _integral(name: str, value):
 
 def _split(values: dict, setup: BatchSetup) -> tuple[dict, dict, dict]:
     """``{"instance.parameter": value}`` -> the plant's, the controller's and the reference's settings."""
-    parts = {setup.plant.name: {}, setup.controller.name: {}}
+    parts: dict[str, dict] = {setup.plant.name: {}, setup.controller.name: {}}
     if setup.reference is not None:
         parts[setup.reference.name] = {}
     for qualified, value in values.items():
@@ -210,11 +215,13 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
             ref_key = (tuple(sorted(reference.items())), spec.step, steps) if setup.reference is not None else \
                 ("unconnected", float(setup.controller.start.get("yr_in", 0.0)), steps)
             if ref_key not in series:
-                try:
-                    series[ref_key] = reference_series(reference, start, spec.step, steps) \
-                        if setup.reference is not None else [ref_key[1]] * (steps + 1)
-                except ValueError as exc:
-                    series[ref_key] = f"{setup.reference.name}: invalid parameter: {exc}"
+                if setup.reference is None:
+                    series[ref_key] = [ref_key[1]] * (steps + 1)
+                else:
+                    try:
+                        series[ref_key] = reference_series(reference, start, spec.step, steps)
+                    except ValueError as exc:
+                        series[ref_key] = f"{setup.reference.name}: invalid parameter: {exc}"
             if isinstance(series[ref_key], str):
                 refused[spec.id] = series[ref_key]
                 continue

@@ -117,7 +117,8 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
         from tqdm import tqdm
 
         bar = tqdm(total=len(specs), unit="point", desc=study.name)
-    rows, ending = {}, []
+    rows: dict = {}
+    ending: list = []
     try:
         try:
             if batch is not None:

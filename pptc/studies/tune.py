@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +38,12 @@ from .batch_run import ChunkPool, point_summary
 from .check import check_parameters
 from .points import PointSpec
 
+if TYPE_CHECKING:
+    from ..config.scenario import Scenario
+    from ..config.study import Point
+    from ..config.tune import Tune
+    from .batch_points import BatchSetup
+
 __all__ = ["TuneContext", "DesignValue", "check_tune", "evaluate_designs", "search", "PENALTY"]
 
 PENALTY = 1e6
@@ -47,10 +54,10 @@ PENALTY = 1e6
 class TuneContext:
     """A tuning checked against its FMUs: the base scenario, the draws, where the search starts."""
 
-    tune: object                    # pptc.config.tune.Tune
-    scenario: object
-    setup: object
-    draws: list                     # pptc.config.study.Point, one per draw
+    tune: Tune
+    scenario: Scenario
+    setup: BatchSetup
+    draws: list[Point]              # one per draw
     defaults: dict                  # tuned parameter -> the FMU's default
 
 
@@ -96,7 +103,9 @@ def check_tune(tune, builtin_fmus=()) -> TuneContext:
     if reason is not None:
         raise InputError(f"{tune.source}: pptc tune runs its designs on the batch engine, which cannot run "
                          f"{study.scenario_path.name}: {reason}")
-    return TuneContext(tune, scenario, batch_setup(scenario), study.points(known.nominal), defaults)
+    setup = batch_setup(scenario)
+    assert not isinstance(setup, str)           # batch_reason found none
+    return TuneContext(tune, scenario, setup, study.points(known.nominal), defaults)
 
 
 def _specs(ctx: TuneContext, designs: list[dict]) -> tuple[list, dict]:
@@ -201,7 +210,8 @@ def search(ctx: TuneContext, pool: ChunkPool, progress=lambda generation, best, 
     limit = seconds if seconds is not None else tune.seconds
     multiplier = max(1, math.ceil(tune.population / len(entries)))
     population = multiplier * len(entries)
-    state = {"generation": 0, "history": [], "best": None, "stopped": "converged", "began": time.monotonic()}
+    state: dict[str, Any] = {"generation": 0, "history": [], "best": None, "stopped": "converged",
+                             "began": time.monotonic()}
 
     def design_of(x) -> dict:
         return {name: from_unit(xi, e) for xi, e in zip(x, entries) for name in e.parameters}

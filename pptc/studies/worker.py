@@ -26,6 +26,7 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+from typing import IO
 
 from .points import KILL_MARGIN_S, REUSE_AFTER, PointSpec, run_point_here
 
@@ -40,8 +41,8 @@ class Worker:
     """One worker process, started on first use and again after a point that ended it."""
 
     def __init__(self) -> None:
-        self._proc = None
-        self._err = None
+        self._proc: subprocess.Popen | None = None
+        self._err: IO[str] | None = None
 
     @property
     def pid(self) -> int | None:
@@ -59,6 +60,7 @@ class Worker:
         """Run ``spec`` into ``work`` in the worker process: (exit code, message, killed after its time limit)."""
         proc = self._start()
         timeout = None if spec.time_limit is None else spec.time_limit + KILL_MARGIN_S
+        assert proc.stdin is not None and self._err is not None     # started with stdin=PIPE and a file
         try:
             proc.stdin.write(json.dumps({"spec": json.loads(spec.to_json()), "work": str(work)}) + "\n")
             proc.stdin.flush()
@@ -98,7 +100,8 @@ class Worker:
         proc, self._proc = self._proc, None
         if proc is not None:
             try:
-                proc.stdin.close()
+                if proc.stdin is not None:
+                    proc.stdin.close()
             except Exception:  # noqa: BLE001 - it is gone already
                 pass
             if wait:
