@@ -104,7 +104,7 @@ def controller_interface(n: int):
     return _fmu.Interface(tuple(v))
 
 
-class ControllerAdapter(_fmu.Adapter):
+class ControllerAdapter(_fmu.Adapter):       # type: ignore[name-defined]  # the core module is loaded by name
     """The controller FMU without its FMI layer (a mixin before ``Fmi2Layer``/``Fmi3Layer``)."""
 
     def __init__(self, **kwargs):

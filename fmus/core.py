@@ -43,6 +43,7 @@ import functools
 import importlib
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 __all__ = ["AUTHOR", "LICENSE", "VERSION", "DEFAULT_EXPERIMENT", "UNITS", "ERROR_MESSAGE", "Variable", "Interface",
            "Adapter", "wrapped", "error_message_variable", "FmuFailure", "fail", "reporting", "step_reporting",
@@ -130,7 +131,7 @@ class Interface:
     def units(self) -> dict:
         """The units used, sorted by name: name -> SI base-unit exponents (empty for an extra unit, one
         a plant description declares: a name only)."""
-        return {name: UNITS.get(name, {}) for name in sorted({v.unit for v in self.variables} - {None})}
+        return {name: UNITS.get(name, {}) for name in sorted({v.unit for v in self.variables} - {None})}  # type: ignore[arg-type,type-var]
 
     def names(self, causality: str | None = None) -> list[str]:
         """Variable names in value-reference order (of one causality)."""
@@ -261,6 +262,18 @@ class Adapter:
     Readers return a new list (pythonfmu's wrappers index the result as a list).
     """
 
+    # for the type checker: what the FMI layer (fmus.fmi2_layer, fmus.fmi3_layer) and pythonfmu's slave
+    # class supply after this mixin in the class's MRO
+    DEFAULT_EXPERIMENT: Any
+    CAUSALITY: Any
+    VARIABILITY: Any
+    INITIAL: Any
+    VARIABLE_CLASSES: Any
+    ERROR_STATUS: Any
+    vars: Any
+    register_variable: Any
+    log: Any
+
     metadata = {"author": AUTHOR, "license": LICENSE, "version": VERSION}
     experiment = DEFAULT_EXPERIMENT
 
@@ -317,7 +330,9 @@ class Adapter:
         self._float_getters = {vr: self.vars[vr].getter for vr in reals}
         self._float_setters = {vr: self.vars[vr].setter for vr in reals}
         self._integer_getters = {vr: self.vars[vr].getter for vr, v in enumerate(variables) if v.type == "Integer"}
-        self._float_readers, self._float_writers, self._integer_readers = {}, {}, {}
+        self._float_readers: dict = {}
+        self._float_writers: dict = {}
+        self._integer_readers: dict = {}
 
     def get_floats(self, vrs) -> list:
         """The values of the Real variables ``vrs`` (a list of float)."""

@@ -34,7 +34,7 @@ if locals() is not globals():
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))
 
 
-class PptcFmu2(_adapter, _layer, Fmi2Slave):
+class PptcFmu2(_adapter, _layer, Fmi2Slave):     # type: ignore[valid-type,misc]  # both loaded by name
     """The adapter's FMU for FMI 2.0; batched Real access and Integer reads go straight to the adapter's
     compiled requests (:class:`pptc.fmus.core.Adapter`)."""
 

@@ -33,7 +33,7 @@ _layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
 # scenario whose experiment.start is not 0 (pptc/master/instance3.py).
 
 
-class PptcFmu3(_adapter, _layer, Fmi3Slave):
+class PptcFmu3(_adapter, _layer, Fmi3Slave):     # type: ignore[valid-type,misc]  # both loaded by name
     """The adapter's FMU for FMI 3.0; batched Float64 access and Int32 reads go straight to the adapter's
     compiled requests (:class:`pptc.fmus.core.Adapter`)."""
 

@@ -93,7 +93,7 @@ def plant_interface(desc):
     return _fmu.Interface(tuple(v), extra_units=tuple(sorted(set(units.values()))))
 
 
-class PlantAdapter(_fmu.Adapter):
+class PlantAdapter(_fmu.Adapter):       # type: ignore[name-defined]  # the core module is loaded by name
     """The plant FMU without its FMI layer (a mixin before ``Fmi2Layer``/``Fmi3Layer``)."""
 
     def __init__(self, **kwargs):

@@ -39,6 +39,7 @@ import importlib
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 # in an FMU, its variant file names the (renamed) modules this adapter wraps: read at import time, before
 # they are imported; imported as pptc.fmus.reference_fmu (in-process, in tests) it wraps the package's own
@@ -77,7 +78,7 @@ def reference_interface():
     return _fmu.Interface(tuple(v))
 
 
-class ReferenceAdapter(_fmu.Adapter):
+class ReferenceAdapter(_fmu.Adapter):       # type: ignore[name-defined]  # the core module is loaded by name
     """The reference FMU without its FMI layer (a mixin before ``Fmi2Layer``/``Fmi3Layer``)."""
 
     def __init__(self, **kwargs):
@@ -97,7 +98,7 @@ class ReferenceAdapter(_fmu.Adapter):
         self.params.update(variant.get("defaults", {}))      # an archive's variant (pptc.fmubuild.defaults)
         self.time = 0.0
         self.initialized = False
-        self.gen = None            # the ReferenceGenerator once initialized
+        self.gen: Any = None       # the ReferenceGenerator once initialized
         self._preview = None       # (params, time, generator or None) before initialization
         interface = reference_interface()
         self.register_interface(interface, self.accessors(interface))

@@ -10,6 +10,7 @@ state or weight: a point's values side by side) that the kernels read and write 
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -116,7 +117,7 @@ class CompiledPlant:
         self.X = _rows(settings, [f"x{i}_0" for i in range(1, n + 1)], size)
         self.v = np.array(np.broadcast_to(np.asarray(settings["v0"], dtype=float), (size,)))
         self.aleph = np.array(np.broadcast_to(np.asarray(settings["aleph0"], dtype=float), (size,)))
-        self.applied_before = None
+        self.applied_before: tuple | None = None
         self.t = float(t0)
         max_substep = np.unique(np.asarray(settings["max_substep"], dtype=float))
         if max_substep.size != 1:
@@ -138,7 +139,7 @@ class CompiledPlant:
         """The states as n rows of one value per point (views of :attr:`X`)."""
         return self.X.T
 
-    applied_for = BatchPlant.applied_for       # the limits: minimum and maximum, the same on both paths
+    applied_for: Callable[..., np.ndarray] = BatchPlant.applied_for       # the limits: minimum and maximum, the same on both paths
 
     def aleph_for(self, applied):
         self.k.hysteresis(self.v, self.aleph, np.ascontiguousarray(applied, dtype=float), self.iota, self.Lambda,

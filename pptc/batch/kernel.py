@@ -167,8 +167,8 @@ def kernels(n: int, m: int, desc):
     path = _written(folder, name, text)
     prune_cache(folder)
     spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
+    module = importlib.util.module_from_spec(spec)     # type: ignore[arg-type]
     sys.modules[name] = module
-    spec.loader.exec_module(module)
+    spec.loader.exec_module(module)     # type: ignore[union-attr]
     _LOADED[digest] = module
     return module

@@ -59,6 +59,8 @@ class _Loop:
         p = self.problem = problem
         size = len(p.ids)
         desc = parse_description(p.description, p.description_name)
+        self.plant: CompiledPlant | BatchPlant
+        self.controller: CompiledController | BatchController
         if p.rbf is None and kernel.available():       # the FMUs' scalar code, compiled: their bits
             module = kernel.kernels(p.order, p.m, desc)
             self.plant = CompiledPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs, module)

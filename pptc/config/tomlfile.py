@@ -49,7 +49,7 @@ def read_data_file(path, source: str | None = None, limit: int = MAX_FILE_BYTES)
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
         try:
             with os.fdopen(fd, "rb") as f:
-                fd = None
+                fd = None      # type: ignore[assignment]  # the file object owns it now
                 data = f.read(limit + 1)
         finally:
             if fd is not None:

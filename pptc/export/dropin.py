@@ -111,7 +111,7 @@ def run_ecospy(ssp: Path, stop: float, step: float, parameter_set: str | None = 
 def run_ecos_cli(ssp: Path, stop: float, step: float, parameter_set: str | None = "scenario") -> dict:
     """The native ``ecos simulate`` program on the archive; its CSV (6 significant digits).
     ``parameter_set=None``: no ``--parameterSet``, so no parameter set is applied."""
-    src = Path(importlib.util.find_spec("ecospy").submodule_search_locations[0]) / "binaries"
+    src = Path(importlib.util.find_spec("ecospy").submodule_search_locations[0]) / "binaries"  # type: ignore[union-attr,index]
     work = Path(tempfile.mkdtemp(prefix="pptc_ecos_"))
     try:
         for name in ("ecos", "libecosc.so", "proxyfmu"):

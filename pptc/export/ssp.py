@@ -24,6 +24,7 @@ OSP annotation when no step is passed; ecospy and ``ecos`` still need it passed 
 from __future__ import annotations
 
 import re
+from typing import Any
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -79,7 +80,9 @@ def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
     system = ET.SubElement(root, _q(SSD, "System"), {"name": scenario.name,
                                                      "description": scenario.description or scenario.name})
     elements = ET.SubElement(system, _q(SSD, "Elements"))
-    resources, variables = {}, {}
+    resources: dict = {}
+    variables: dict = {}
+    inst: Any       # an instance's name in the first loop, its InstanceEntry in the second
     connected: dict[str, list[str]] = {i.name: [] for i in scenario.instances}
     for src, dst in scenario.connections:
         for q in (src, dst):
@@ -141,7 +144,7 @@ def export_ssp(scenario: Scenario, paths: dict, target: Path, defaults: str = "s
         tree, resources = build_ssd(scenario, fmus)
         tmp = target.with_name(f".{target.name}.tmp")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("SystemStructure.ssd", ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True))
+            z.writestr("SystemStructure.ssd", ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True))  # type: ignore[arg-type]
             for name, path in resources.items():
                 z.write(path, f"resources/{name}")
     tmp.replace(target)

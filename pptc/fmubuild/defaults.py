@@ -86,7 +86,7 @@ def build_with_defaults(path, defaults: dict, out_dir, log=print) -> Path:
     if found is None:
         raise BuildError("was not built by pptc (it ships no resources/pptc_variant.json)", path, "fmu")
     variant, fmi = found
-    if source_hash(variant, fmi) != read_variant(path)["source_hash"]:
+    if source_hash(variant, fmi) != read_variant(path)["source_hash"]:     # type: ignore[index]
         raise BuildError("was built from other sources than this pptc's; build it again (pptc build) to give it "
                          "other defaults", path, "fmu")
     try:
@@ -118,7 +118,7 @@ def exact_starts(fmu: Path, values: dict) -> bool:
             value = values.get(node.get("name"))
             holder = node if node.tag == "Float64" else node.find("Real")
             if isinstance(value, float) and holder is not None and holder.get("start") is not None \
-                    and float(holder.get("start")) != value:
+                    and float(holder.get("start")) != value:     # type: ignore[arg-type]
                 holder.set("start", repr(value))
                 changed = True
         return ET.tostring(root, encoding="utf-8", xml_declaration=True) if changed else data
