@@ -197,7 +197,7 @@ def theta_step_source(sizes) -> str:
 
 @functools.lru_cache(maxsize=None)
 def _step_factory(sizes: tuple):
-    namespace = {"__builtins__": {}}
+    namespace: dict = {"__builtins__": {}}
     exec(compile(theta_step_source(list(sizes)), "<theta step>", "exec"), namespace)  # noqa: S102 - our own source
     return namespace["step"]
 

@@ -8,26 +8,11 @@
 - the failure policy: :class:`FmuFailure`, :func:`fail`, :func:`reporting`,
   :func:`step_reporting`, :func:`first_non_finite`.
 
-Failure policy (pythonfmu 0.7.0 and pythonfmu3 0.3.4, measured in ``tests/test_fmu_errors.py``,
-``tests/test_error_message.py``):
-
-- Every failure is logged at level error and recorded in the String output ``error_message``
-  (:data:`ERROR_MESSAGE`; "" while all is well), so a host that does not turn logging on reads the
-  same one-line reason: a refused initialization's, else the first run-time failure's (the one that
-  ended the run; a restored FMU state brings back its own).
-- Invalid parameters (and any unexpected exception of an entry point) raise: the binary ``pptc
-  build`` ships (:mod:`pptc.fmubuild.error_status`) returns that as fmi2Error (fmi3Error) and keeps the
-  instance, which can then still be read and freed (FMI allows the get functions and freeing after
-  an error; pythonfmu's own binary says fmi2Fatal and destroys the Python instance, which it then
-  frees a second time in ``fmi2FreeInstance``). Fatal is left to what FMI reserves it for (the
-  binary's own failures, e.g. no FMU class found).
-- Everything that can go wrong during a run (a bound violation, a NaN input, a
-  non-finite state) is logged and makes ``do_step`` return False, which both
-  wrappers report as discard (fmi2Discard, fmi3Discard): the instance stays valid,
-  can be read, restored to a saved state, terminated and freed.
-- pythonfmu (FMI 2.0) delivers log messages only when the importer instantiates with logging on,
-  with logging off even errors are dropped (pythonfmu3 delivers them either way); ``error_message``
-  holds the reason either way.
+Failure policy (fmus/README.md, "Failures"; measured in ``tests/test_fmu_errors.py`` and
+``tests/test_error_message.py``): every failure is logged at level error and recorded in the String
+output ``error_message`` (:data:`ERROR_MESSAGE`); invalid parameters and unexpected exceptions raise
+(fmi2Error / fmi3Error with the binary ``pptc build`` ships, :mod:`pptc.fmubuild.error_status`);
+what goes wrong during a run makes ``do_step`` return False (discard: the instance stays valid).
 
 An adapter (a model class of :mod:`pptc.fmus.plant_fmu`, :mod:`pptc.fmus.controller_fmu`,
 :mod:`pptc.fmus.reference_fmu`) is a mixin: the FMI layer (:mod:`pptc.fmus.fmi2_script`,
@@ -305,7 +290,8 @@ class Adapter:
     def to_xml(self, model_options=dict()):
         """The library's model description (``Fmi2Slave.to_xml``, ``Fmi3Slave.to_xml``), finished by the layer's
         ``finish_model_description`` with what the library does not write (units, output dependencies ...)."""
-        return self.finish_model_description(super().to_xml(model_options), self.interface_description)
+        return self.finish_model_description(super().to_xml(model_options),  # type: ignore[attr-defined,misc]
+                                             self.interface_description)
 
     def log_error(self, message: str, replace: bool = False) -> None:
         """Log ``message`` at level error (the layer's ``ERROR_STATUS``) through the FMU logger and record
@@ -320,7 +306,8 @@ class Adapter:
 
     def parameter_accessors(self, name: str) -> tuple:
         """``(getter, setter)`` of parameter ``name``, kept in the adapter's ``params`` dict."""
-        return lambda: self.params[name], lambda value: self.params.__setitem__(name, value)
+        params = self.params        # type: ignore[attr-defined]  # the adapter's, set before it binds
+        return lambda: params[name], lambda value: params.__setitem__(name, value)
 
     def bind_accessors(self) -> None:
         """Index the getters and setters of the Real variables and the getters of the Integer ones

@@ -52,7 +52,7 @@ def finish_model_description(root: Element, interface) -> Element:
     index = {v.name: i + 1 for i, v in enumerate(variables)}
     outputs = root.find("ModelStructure/Outputs")
     if outputs is not None:
-        interface.set_output_dependencies({int(u.get("index")): u for u in outputs.findall("Unknown")},
+        interface.set_output_dependencies({int(u.get("index")): u for u in outputs.findall("Unknown")},  # type: ignore[arg-type]
                                           index.__getitem__)
     # the outputs with initial="calculated", as FMI 2.0 requires (pythonfmu writes none); no
     # dependencies attribute: each may depend on every input and parameter

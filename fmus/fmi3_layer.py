@@ -28,11 +28,12 @@ def finish_model_description(root: Element, interface) -> Element:
     """Add UnitDefinitions, output dependencies and the independent ``time`` to pythonfmu3's model description."""
     variables = interface.variables
     interface.add_unit_definitions(root)
-    SubElement(root.find("ModelVariables"), "Float64", name="time", valueReference=str(len(variables)),
+    SubElement(root.find("ModelVariables"), "Float64", name="time", valueReference=str(len(variables)),  # type: ignore[arg-type]
                causality="independent", variability="continuous", description="simulation time")
     vr = {v.name: i for i, v in enumerate(variables)}
-    outputs = root.find("ModelStructure").findall("Output")
-    interface.set_output_dependencies({int(u.get("valueReference")): u for u in outputs}, vr.__getitem__)
+    outputs = root.find("ModelStructure").findall("Output")      # type: ignore[union-attr]
+    interface.set_output_dependencies({int(u.get("valueReference")): u for u in outputs},  # type: ignore[arg-type]
+                                      vr.__getitem__)
     return root
 
 

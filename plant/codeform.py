@@ -168,7 +168,7 @@ def print_expr(node, call=lambda name: SCALAR_PREFIX + name, conditional=None) -
         if not isinstance(node.op, ast.USub):
             raise ValueError(f"unary {type(node.op).__name__} is not in a form")
         return f"-{text(node.operand, _prec(node.operand) < _UNARY)}"
-    if isinstance(node, ast.Call):
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
         return f"{call(node.func.id)}({', '.join(text(a, False) for a in node.args)})"
     if isinstance(node, ast.Compare):
         (op,), (right,) = node.ops, node.comparators

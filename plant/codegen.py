@@ -63,7 +63,7 @@ def _rows(emitter, f, tau, gains, state: Sequence[str], held=None) -> list[ast.e
     n = len(f)
     rows = []
     for i in range(n):
-        first = ast.Name(state[i + 1] if i < n - 1 else "aleph", ast.Load())
+        first: ast.expr = ast.Name(state[i + 1] if i < n - 1 else "aleph", ast.Load())
         if gains[i] is not None:
             factor = ast.Name(held[i], ast.Load()) if held else emitter.emit(gains[i])
             first = ast.BinOp(factor, ast.Mult(), first)
@@ -194,6 +194,7 @@ def make_rhs(source: str, parameter_values: Sequence[float]) -> Callable:
     The namespace holds only the whitelisted functions (and ``range`` for the substep loop, and the
     controllability report of :mod:`pptc.plant.gains`): no other built-ins.
     """
-    namespace = {"__builtins__": {}, "_range": range, "_ControllabilityLoss": ControllabilityLoss, **SCALAR_FUNCTIONS}
+    namespace: dict = {"__builtins__": {}, "_range": range, "_ControllabilityLoss": ControllabilityLoss,
+                       **SCALAR_FUNCTIONS}
     exec(compile(source, "<plant description>", "exec"), namespace)  # noqa: S102 - our own printed source
     return namespace["_make"](*[float(v) for v in parameter_values])

@@ -118,7 +118,7 @@ class PlantDescription:
     def has_gains(self) -> bool:
         """True if some input gain g_i is not the number 1 (the plant is then checked for controllability
         at run time, :mod:`pptc.plant.gains`)."""
-        return self._gains_source is not None
+        return self._gains_source is not None      # type: ignore[attr-defined]  # set by _attach_code
 
     def to_data(self) -> dict:
         """The description as TOML/JSON-ready data (what :func:`parse_description` reads). The keys of
@@ -139,11 +139,11 @@ class PlantDescription:
 
     def rhs_source(self) -> str:
         """Python source of the generated right-hand side (see :mod:`pptc.plant.codegen`)."""
-        return self._source
+        return self._source      # type: ignore[attr-defined]  # set by _attach_code
 
     def make_rhs(self, parameter_values: dict | None = None):
         """``rhs(t, x, aleph)`` with the parameters bound (defaults, updated by ``parameter_values``)."""
-        return make_rhs(self._source, self._values(parameter_values))
+        return make_rhs(self._source, self._values(parameter_values))      # type: ignore[attr-defined]  # set by _attach_code
 
     def make_advance(self, parameter_values: dict | None = None, gain_signs=None):
         """``advance(t0, x, aleph, h, substeps)``: RK4 over one step with the right-hand side written in
@@ -155,20 +155,20 @@ class PlantDescription:
             if gain_signs is None or len(gain_signs) != self.order:
                 raise ValueError(f"plant {self.name} has input gains: make_advance needs their {self.order} signs")
             values += [float(s) for s in gain_signs]
-        return make_rhs(self._advance_source, values)
+        return make_rhs(self._advance_source, values)      # type: ignore[attr-defined]  # set by _attach_code
 
     @property
     def step_form(self):
         """The RK4 step as a :class:`~pptc.plant.codeform.Form` (:func:`pptc.plant.codegen.advance_form`):
         what the FMU's step is printed from, and what the batch engine prints over points. With input
         gains, its constants are the parameters and then the gains' signs at the start."""
-        return self._advance_form
+        return self._advance_form      # type: ignore[attr-defined]  # set by _attach_code
 
     def make_gains(self, parameter_values: dict | None = None):
         """``gains(t, x) -> [g_1, ..., g_n]`` with the parameters bound, or None without input gains."""
         if not self.has_gains:
             return None
-        return make_rhs(self._gains_source, self._values(parameter_values))
+        return make_rhs(self._gains_source, self._values(parameter_values))      # type: ignore[attr-defined]  # set by _attach_code
 
     def _values(self, parameter_values):
         values = dict(self.parameters)

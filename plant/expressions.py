@@ -185,7 +185,7 @@ def additive_terms(tree: ast.expr) -> list[tuple[str, ast.expr]]:
         return [("-", tree.operand)]
     if isinstance(tree, ast.UnaryOp) and isinstance(tree.op, ast.UAdd):
         return additive_terms(tree.operand)
-    if isinstance(tree, ast.Constant) and float(tree.value) == 0.0:
+    if isinstance(tree, ast.Constant) and tree.value == 0:
         return []
     return [("+", tree)]
 
@@ -224,7 +224,7 @@ class Emitter:
     def emit(self, node) -> ast.expr:
         """The generated code's tree for a checked tree."""
         if isinstance(node, ast.Constant):
-            return ast.Constant(float(node.value))
+            return ast.Constant(float(node.value))  # type: ignore[arg-type]  # checked: a number
         if isinstance(node, ast.Name):
             if node.id in CONSTANTS:
                 return ast.Constant(CONSTANTS[node.id])
@@ -234,7 +234,7 @@ class Emitter:
         if isinstance(node, ast.UnaryOp):
             operand = self.emit(node.operand)
             return operand if isinstance(node.op, ast.UAdd) else ast.UnaryOp(ast.USub(), operand)
-        if isinstance(node, ast.Call):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
             call = ast.Call(ast.Name(node.func.id, ast.Load()), [self.emit(node.args[0])], [])
             key = print_expr(call)
             if self.counts.get(key, 0) < 2:

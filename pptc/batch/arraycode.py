@@ -19,10 +19,15 @@ import math
 import numpy as np
 
 from ..controller.law import LawOutput
-from ..plant.codeform import Form, function_source, print_expr
+from ..controller.codeform import Form as _LawForm
+from ..plant.codeform import Form as _StepForm
+from ..plant.codeform import function_source, print_expr
 from ..plant.expressions import FUNCTIONS
 
-__all__ = ["array_source", "compile_array"]
+__all__ = ["array_source", "compile_array", "AnyForm"]
+
+AnyForm = _StepForm | _LawForm
+"""A form of either model package (each has its own copy of :mod:`pptc.plant.codeform`)."""
 
 _NUMPY_NAMES = {"atan": "arctan"}
 
@@ -46,19 +51,20 @@ def _where(test: str, body: str, orelse: str) -> str:
     return f"_where({test}, {body}, {orelse})"
 
 
-def array_source(form: Form) -> str:
+def array_source(form: AnyForm) -> str:
     """Python source of ``_make(<constants>) -> <name>(<inputs>) -> (result, bad)`` over arrays."""
-    return function_source(form, conditional=_where, guard=_mark, before=("_bad = False",), returned="{}, _bad")
+    return function_source(form, conditional=_where, guard=_mark, before=("_bad = False",),  # type: ignore[arg-type]
+                           returned="{}, _bad")       # either copy's form: the printer reads kind, not the class
 
 
 @functools.lru_cache(maxsize=64)
-def _factory(form: Form):
+def _factory(form: AnyForm):
     namespace = {"__builtins__": {}, "_range": range, "_where": np.where, "_LawOutput": LawOutput, **_FUNCTIONS}
     exec(compile(array_source(form), f"<array {form.name}>", "exec"), namespace)  # noqa: S102 - our own source
     return namespace["_make"]
 
 
-def compile_array(form: Form, constants):
+def compile_array(form: AnyForm, constants):
     """The form's function over arrays with its constants bound (floats, or arrays of one value per
     point, in the form's constant order); compiled once per form and process."""
     return _factory(form)(*constants)

@@ -22,9 +22,11 @@ function over the same expressions (so the same values): for the law, those of t
 
 from __future__ import annotations
 
+import ast
 from dataclasses import dataclass, field
 
-from ..plant.codeform import Form, Let, free_names, has_call, print_expr
+from ..plant.codeform import Let, free_names, has_call, print_expr
+from .arraycode import AnyForm
 
 __all__ = ["Kernel", "kernel_source", "shared_source", "time_calls_source", "LAW_KERNEL", "PLANT_KERNEL"]
 
@@ -86,16 +88,17 @@ PLANT_KERNEL = Kernel("advance", ("t0", "h", "substeps"), {"x": "X", "aleph": "A
 """The plant's RK4 step (:func:`pptc.plant.codegen.advance_form`) over points."""
 
 
-def _flat(names) -> list[str]:
+def _flat(names) -> list:
     """The names of a (nested) sequence input or output, in column order."""
     if isinstance(names, tuple):
         return [leaf for item in names for leaf in _flat(item)]
     return [names]
 
 
-def _columns(form: Form, spec: Kernel) -> list[str]:
+def _columns(form: AnyForm, spec: Kernel) -> list[str]:
     """``name = ARRAY[p, i]`` for every constant of a group the kernel reads."""
-    lines, used = [], {}
+    lines: list[str] = []
+    used: dict[str, int] = {}
     for name, group in form.constants:
         array = spec.constants[group]
         lines.append(f"{name} = {array}[p, {used.get(array, 0)}]")
@@ -103,7 +106,7 @@ def _columns(form: Form, spec: Kernel) -> list[str]:
     return lines
 
 
-def _reads(form: Form, spec: Kernel) -> dict:
+def _reads(form: AnyForm, spec: Kernel) -> dict:
     """Per-point input name -> the line that reads it (``x1 = X[p, 0]``), in input order."""
     out = {}
     for argument, names in form.inputs:
@@ -117,7 +120,7 @@ def _reads(form: Form, spec: Kernel) -> dict:
     return out
 
 
-def _writes(form: Form, spec: Kernel) -> list[tuple[str, object]]:
+def _writes(form: AnyForm, spec: Kernel) -> list[tuple[str, ast.expr]]:
     """``(element, tree)`` of every output the kernel writes (``V[p]``, ``G[p, 3]``)."""
     out = []
     for name, value in form.outputs:
@@ -134,12 +137,12 @@ def _target_names(target) -> list[str]:
     return [target] if isinstance(target, str) else list(target)
 
 
-def _shared_names(form: Form) -> set[str]:
+def _shared_names(form: AnyForm) -> set[str]:
     """The names of the ``time`` constants and the shared inputs."""
     return {name for name, group in form.constants if group == "time"} | {"t"}
 
 
-def hoisted_lets(form: Form, spec: Kernel) -> list[Let]:
+def hoisted_lets(form: AnyForm, spec: Kernel) -> list[Let]:
     """The statements a kernel reads from ``SH`` (``hoist="time"``) or ``TT`` (``hoist="calls"``), in order."""
     if spec.hoist == "time":
         known, out = _shared_names(form), []
@@ -152,7 +155,7 @@ def hoisted_lets(form: Form, spec: Kernel) -> list[Let]:
     return [s for s in _time_lets(form, spec)[1] if has_call(s.value)]
 
 
-def _time_lets(form: Form, spec: Kernel) -> tuple[list, list]:
+def _time_lets(form: AnyForm, spec: Kernel) -> tuple[list, list]:
     """(top-level, loop) statements of the shared inputs alone (through the loop variable)."""
     known = set(spec.shared)
     top, inner = [], []
@@ -171,7 +174,7 @@ def _time_lets(form: Form, spec: Kernel) -> tuple[list, list]:
     return top, inner
 
 
-def kernel_source(form: Form, spec: Kernel) -> str:
+def kernel_source(form: AnyForm, spec: Kernel) -> str:
     """The kernel ``name(<shared>, <extra>, <arrays>)`` of ``form`` over points (numba-compilable).
 
     A point's input is read just before the first statement that needs it, and an output is written
@@ -207,7 +210,7 @@ def _assigned(s) -> set[str]:
 class _Body:
     """The body of a kernel's loop over the points, printed statement by statement."""
 
-    def __init__(self, form: Form, spec: Kernel) -> None:
+    def __init__(self, form: AnyForm, spec: Kernel) -> None:
         self.form, self.spec = form, spec
         self.hoisted = {id(s): q for q, s in enumerate(hoisted_lets(form, spec))}
         self.pending = _reads(form, spec)
@@ -230,7 +233,8 @@ class _Body:
 
     def _ready(self, indent: str, later: set) -> list[str]:
         """The writes of the outputs whose values are final (their names defined, none assigned ``later``)."""
-        out, keep = [], []
+        out: list[str] = []
+        keep: list[tuple[str, ast.expr]] = []
         for element, tree in self.unwritten:
             names = free_names(tree)
             if names <= self.defined and not names & later:
@@ -273,7 +277,7 @@ def _let(s: Let, spec: Kernel, q, indent: str) -> list[str]:
     return lines + [f"{indent}    {target} = SH[{q}]", f"{indent}else:", f"{indent}    {computed}"]
 
 
-def shared_source(form: Form, spec: Kernel) -> str:
+def shared_source(form: AnyForm, spec: Kernel) -> str:
     """``<name>_shared(t, C0, SH)``: the statements :func:`hoisted_lets` names, from one point's
     constants ``C0`` (a row of the ``time`` group's array), into ``SH``."""
     lines = [f"def {spec.name}_shared({', '.join(spec.shared)}, C0, SH):"]
@@ -288,7 +292,7 @@ def shared_source(form: Form, spec: Kernel) -> str:
     return "\n".join(lines) + "\n"
 
 
-def time_calls_source(form: Form, spec: Kernel) -> str:
+def time_calls_source(form: AnyForm, spec: Kernel) -> str:
     """``<name>_pre(<shared>, TT)``: the loop's statements of the shared inputs alone, those with a
     call stored in ``TT[j, q]`` (the same expressions, so the same values as in the step)."""
     top, inner = _time_lets(form, spec)

@@ -69,7 +69,7 @@ def _export(args, suffix: str, what: str, write, contents) -> int:
     """Write the archive with ``write`` (:func:`pptc.export.ssp.export_ssp` or
     :func:`pptc.export.container.export_container`), say what it holds (``contents(scenario)``) and
     then its warnings."""
-    warnings = []
+    warnings: list[str] = []
     scenario, paths, target = _load_for_export(args, suffix, what, warnings)
     write(scenario, paths, target, args.defaults, warnings.append)
     print(f"written {target}: {contents(scenario)}; {_defaults_note(scenario, args)}")

@@ -148,9 +148,9 @@ class Study:
                     combo = {}
                     for a in block.axes:
                         if a.distribution == "loguniform":
-                            combo[a] = float(math.exp(rng.uniform(math.log(a.low), math.log(a.high))))
+                            combo[a] = float(math.exp(rng.uniform(math.log(a.low), math.log(a.high))))  # type: ignore[arg-type]
                         else:
-                            combo[a] = float(rng.uniform(a.low, a.high))
+                            combo[a] = float(rng.uniform(a.low, a.high))  # type: ignore[arg-type]  # a draw's bounds
                     combos.append(combo)
             for combo in combos:
                 params, step, coords = {}, self.step, {}
@@ -311,7 +311,7 @@ def _run(source, base, data) -> dict:
     keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
     time_limit = run.get("time_limit")
     if time_limit is not None and tomlfile.time_limit_problem(_number(source, "run.time_limit", time_limit)):
-        raise ScenarioError(tomlfile.time_limit_problem(time_limit) +
+        raise ScenarioError(tomlfile.time_limit_problem(time_limit) +  # type: ignore[operator]
                             " (seconds of wall time per point)", source, "run.time_limit")
     engine = run.get("engine", "fmu")
     if engine not in ENGINES:

@@ -151,7 +151,7 @@ def _budget(source, value) -> tuple[int, float | None, int]:
     tomlfile.positive_int(source, "budget.evaluations", evaluations, limit=MAX_EVALUATIONS)
     seconds = value.get("seconds")
     if seconds is not None and tomlfile.time_limit_problem(tomlfile.number(source, "budget.seconds", seconds)):
-        raise ScenarioError(tomlfile.time_limit_problem(seconds), source, "budget.seconds")
+        raise ScenarioError(tomlfile.time_limit_problem(seconds), source, "budget.seconds")  # type: ignore[arg-type]
     population = value.get("population", 24)
     tomlfile.positive_int(source, "budget.population", population, limit=10_000)
     if population < 5:

@@ -87,8 +87,12 @@ def _fmu_side_imports(path: Path) -> list[tuple[str, str]]:
         if isinstance(node, ast.ImportFrom) and node.level:
             raise BuildError("a relative import cannot run in an FMU (its modules are renamed there): import "
                              "through the variant file", path, f"line {node.lineno}")
-        names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-            [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names = [node.module or ""]
+        else:
+            continue
         for name in names:
             if name.split(".")[0] in ("pptc", "fmus", "plant", "controller", "reference"):
                 raise BuildError(f"imports {name}, which an FMU does not ship under that name: import through the "

@@ -264,9 +264,9 @@ def read_columns(path: Path, names, rows: int | None = None, limit: int = READBA
     """
     stride = max(1, math.ceil(rows / limit)) if rows else 1
     if stride == 1 and fast:
-        fast = _read_numeric_columns(path, names)
-        if fast is not None:
-            return fast, stride
+        columns = _read_numeric_columns(path, names)
+        if columns is not None:
+            return columns, stride
     return _read_csv_columns(path, names, stride), stride
 
 
