@@ -305,9 +305,10 @@ class Adapter:
         return self._error_message
 
     def parameter_accessors(self, name: str) -> tuple:
-        """``(getter, setter)`` of parameter ``name``, kept in the adapter's ``params`` dict."""
-        params = self.params        # type: ignore[attr-defined]  # the adapter's, set before it binds
-        return lambda: params[name], lambda value: params.__setitem__(name, value)
+        """``(getter, setter)`` of parameter ``name``, kept in the adapter's ``params`` dict (read at each
+        call: a restored FMU state replaces the dict)."""
+        return (lambda: self.params[name],  # type: ignore[attr-defined]
+                lambda value: self.params.__setitem__(name, value))  # type: ignore[attr-defined]
 
     def bind_accessors(self) -> None:
         """Index the getters and setters of the Real variables and the getters of the Integer ones
