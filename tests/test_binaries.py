@@ -220,3 +220,12 @@ def test_a_builder_shadowed_by_an_fmus_own_copy_is_refused_with_its_cause(tmp_pa
         monkeypatch.delitem(sys.modules, name)
     with pytest.raises(UnsupportedEnvironmentError, match="an FMU loaded in this process put its copy first"):
         toolchain.tool_folder("pythonfmu3")
+
+
+def test_a_run_that_builds_its_fmus_says_their_unpatched_binaries_once(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PPTC_FMU_DIR", str(tmp_path / "fmus"))
+    assert main(["run", str(SCENARIOS / "example2.toml"), "--stop", "0.01", "--out", str(tmp_path / "run"),
+                 "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    (warning,) = [line for line in err.splitlines() if line.startswith("warning: ")]
+    assert warning.startswith("warning: PptcPlantExample2.fmu, PptcControllerN2.fmu: their win64 binaries (2) ship")

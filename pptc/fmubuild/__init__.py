@@ -23,6 +23,7 @@ from .variants import (BUILTIN_NAMES, CONTROLLER_ORDERS, DEFAULT_BUILD, FMI_VERS
                        adapter_file, builtin_variant, check_fmi, controller_variant, plant_variant)
 
 __all__ = ["build_all", "build_with_defaults", "build_builtin", "build_description", "build_reference_table",
+           "unpatched_warning",
            "build_fmu", "source_hash",
            "default_fmu_dir", "fmu_folder", "fmu_path", "BUILTIN_NAMES", "CONTROLLER_ORDERS", "DEFAULT_BUILD",
            "FMI_VERSIONS", "VARIANTS", "FmuVariant", "builtin_variant", "controller_variant", "plant_variant",
@@ -30,30 +31,32 @@ __all__ = ["build_all", "build_with_defaults", "build_builtin", "build_descripti
 
 
 def build_all(out_dir=None, force: bool = False, names=None, log=print, fmi: int = 2,
-              same_tool: bool = True) -> list[Path]:
+              same_tool: bool = True, unpatched: list | None = None) -> list[Path]:
     """Build the built-in FMUs ``names`` (default :data:`DEFAULT_BUILD`) of FMI version ``fmi`` into
     :func:`fmu_folder` of ``out_dir``; unchanged ones are kept (``same_tool``: also unchanged builder,
-    :func:`pptc.fmubuild.builder.is_up_to_date`). Returns their paths."""
+    :func:`pptc.fmubuild.builder.is_up_to_date`). Returns their paths. The binaries they ship
+    unpatched are one warning at the end, or appended to ``unpatched`` for the caller's
+    (:func:`pptc.fmubuild.builder.build_fmu`)."""
     check_fmi(fmi)
     variants = [builtin_variant(name) for name in (DEFAULT_BUILD if names is None else names)]
     paths: list = []
-    unpatched: list = []         # one warning for all the builds' binaries shipped unpatched
+    said: list = [] if unpatched is None else unpatched      # one warning for all the builds
     for variant in variants:
         path, rebuilt = build_fmu(variant, fmu_folder(out_dir, fmi), force, fmi=fmi, log=log, same_tool=same_tool,
-                                  unpatched=unpatched)
+                                  unpatched=said)
         log(f"{'built' if rebuilt else 'up to date'}: {path}")
         paths.append(path)
-    if unpatched:
-        log(unpatched_warning(unpatched, fmi))
+    if said and unpatched is None:
+        log(unpatched_warning(said, fmi))
     return paths
 
 
-def build_builtin(name: str, fmi: int = 2, log=print, same_tool: bool = False) -> Path:
+def build_builtin(name: str, fmi: int = 2, log=print, same_tool: bool = False, unpatched: list | None = None) -> Path:
     """The built-in FMU ``name`` in the default FMU folder, built first if missing or out of date,
     for a run: by default whatever builder built it (``same_tool``,
     :func:`pptc.fmubuild.builder.is_up_to_date`); a host that has loaded an FMU in-process may see
     that FMU's own copy of pythonfmu first on ``sys.path``, which is not the installed builder."""
-    (path,) = build_all(None, names=[name], log=log, fmi=fmi, same_tool=same_tool)
+    (path,) = build_all(None, names=[name], log=log, fmi=fmi, same_tool=same_tool, unpatched=unpatched)
     return path
 
 
@@ -74,7 +77,7 @@ def load_plant_description(path):
 
 
 def build_description(path, out_dir=None, force: bool = False, log=print, fmi: int = 2,
-                      same_tool: bool = True) -> Path:
+                      same_tool: bool = True, unpatched: list | None = None) -> Path:
     """Build the plant FMU of a description file into :func:`fmu_folder` of ``out_dir``; returns its path.
 
     Rebuilt only when the description (or the plant code; with ``same_tool``, the builder) changed:
@@ -95,7 +98,7 @@ def build_description(path, out_dir=None, force: bool = False, log=print, fmi: i
     if description.name in BUILTIN_NAMES and not shipped:
         raise BuildError(f"{description.name!r} is the name of a built-in FMU; choose another", path, "name")
     target, rebuilt = build_fmu(plant_variant(description), fmu_folder(out_dir, fmi), force, fmi=fmi, log=log,
-                                same_tool=same_tool)
+                                same_tool=same_tool, unpatched=unpatched)
     log(f"{'built' if rebuilt else 'up to date'}: {target}")
     return target
 

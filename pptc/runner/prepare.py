@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description, fmu_folder
+from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description, fmu_folder, unpatched_warning
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
@@ -37,15 +37,17 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
     """
     paths: dict[str, Path] = {}
     built: dict = {}
+    unpatched: dict[int, list] = {2: [], 3: []}      # one warning for the binaries the builds ship unpatched
     for inst in scenario.instances:
         if inst.builtin:
             key = (inst.builtin, inst.fmi)
             if key not in built:
-                built[key] = build_builtin(inst.builtin, inst.fmi, log, same_tool=False)
+                built[key] = build_builtin(inst.builtin, inst.fmi, log, same_tool=False, unpatched=unpatched[inst.fmi])
             paths[inst.name] = built[key]
         elif inst.description is not None:
             try:
-                paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi, same_tool=False)
+                paths[inst.name] = build_description(inst.description, log=log, fmi=inst.fmi, same_tool=False,
+                                                     unpatched=unpatched[inst.fmi])
             except BuildError as exc:
                 raise ConfigurationError(str(exc), key=f"instances.{inst.name}.fmu") from None
         elif inst.named is not None:
@@ -53,6 +55,9 @@ def resolve_fmus(scenario: Scenario, log=print) -> dict[str, Path]:
         else:
             assert inst.fmu_path is not None        # neither built-in, nor a description, nor named: a file
             paths[inst.name] = inst.fmu_path
+    for fmi, said in unpatched.items():
+        if said:
+            log(unpatched_warning(said, fmi))
     return paths
 
 
