@@ -24,6 +24,7 @@ a module only tests use) is not shipped, and its edits rebuild no FMU
 from __future__ import annotations
 
 import ast
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,10 +50,22 @@ class Closure:
 
 
 def _parse(path: Path) -> ast.Module:
+    """The module's tree, parsed once per process and file version (every run asks whether its FMUs
+    are up to date, which reads their closures)."""
     try:
-        return ast.parse(path.read_bytes(), filename=str(path))
+        st = path.stat()
+        return _parsed(str(path), st.st_size, st.st_mtime_ns)
     except (OSError, SyntaxError, ValueError) as exc:
         raise BuildError(f"cannot read what it imports: {exc}", path) from None
+
+
+@functools.lru_cache(maxsize=256)
+def _parsed(path: str, size: int, mtime_ns: int) -> ast.Module:
+    data = Path(path).read_bytes()
+    try:
+        return ast.parse(data, filename=path)
+    except SystemError:     # CPython 3.11's spurious "AST constructor recursion depth mismatch" when another
+        return ast.parse(data, filename=path)    # thread parses at the same time (python/cpython#106905): once more
 
 
 def _variant_key(node) -> tuple[str, str] | None:
