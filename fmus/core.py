@@ -255,6 +255,7 @@ class Adapter:
     INITIAL: Any
     VARIABLE_CLASSES: Any
     ERROR_STATUS: Any
+    layer_float_accessors: Any
     vars: Any
     register_variable: Any
     log: Any
@@ -311,12 +312,15 @@ class Adapter:
                 lambda value: self.params.__setitem__(name, value))  # type: ignore[attr-defined]
 
     def bind_accessors(self) -> None:
-        """Index the getters and setters of the Real variables and the getters of the Integer ones
-        (call after registering); no request is compiled yet."""
+        """Index the getters and setters of the Real variables (with the layer's own, after the interface's:
+        FMI 3.0's ``time``) and the getters of the Integer ones (call after registering); no request is
+        compiled yet."""
         variables = self.interface_description.variables
         reals = [vr for vr, v in enumerate(variables) if v.type == "Real"]
         self._float_getters = {vr: self.vars[vr].getter for vr in reals}
         self._float_setters = {vr: self.vars[vr].setter for vr in reals}
+        for vr, (getter, setter) in self.layer_float_accessors(len(variables)).items():   # FMI 3.0: time
+            self._float_getters[vr], self._float_setters[vr] = getter, setter
         self._integer_getters = {vr: self.vars[vr].getter for vr, v in enumerate(variables) if v.type == "Integer"}
         self._float_readers: dict = {}
         self._float_writers: dict = {}

@@ -74,3 +74,7 @@ class Fmi2Layer:
     DEFAULT_EXPERIMENT = DefaultExperiment
     ERROR_STATUS = Fmi2Status.error
     finish_model_description = staticmethod(finish_model_description)   # for Adapter.to_xml
+
+    def layer_float_accessors(self, first_vr: int) -> dict:
+        """No Real variable besides the interface's (FMI 2.0 has no independent variable to declare)."""
+        return {}

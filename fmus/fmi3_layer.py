@@ -12,6 +12,12 @@ adds what pythonfmu3 0.3.4 does not write:
 - ``UnitDefinitions`` (units are written from the interface, with their SI base units);
 - the independent variable ``time`` (FMI 3.0 requires one), after every other variable so
   that the value references stay those of the FMI 2.0 FMU.
+
+``time`` is not a pythonfmu3 variable (pythonfmu3 0.3.4 would write it with the attributes of
+an ordinary one); :meth:`Fmi3Layer.layer_float_accessors` gives it to the adapter's batched
+Float64 accessors, so that ``fmi3GetFloat64`` reads it alone or with the others (the adapter's
+clock: the start time, then the end of the last step), and ``fmi3SetFloat64`` on it is refused
+(fmi3Error, logged), as FMI 3.0 has it.
 """
 
 from __future__ import annotations
@@ -46,3 +52,14 @@ class Fmi3Layer:
     DEFAULT_EXPERIMENT = DefaultExperiment
     ERROR_STATUS = Fmi3Status.error
     finish_model_description = staticmethod(finish_model_description)   # for Adapter.to_xml
+    time: float                                                          # the adapter's clock
+
+    def layer_float_accessors(self, first_vr: int) -> dict:
+        """``{value reference: (getter, setter)}`` of ``time``, whose value reference ``first_vr`` follows
+        the interface's variables (:func:`finish_model_description`)."""
+        return {first_vr: (lambda: self.time, _set_time)}
+
+
+def _set_time(value) -> None:
+    raise TypeError(f"time is the independent variable: fmi3EnterInitializationMode and fmi3DoStep set it, "
+                    f"fmi3SetFloat64 does not (got {value!r})")
