@@ -27,10 +27,6 @@ _layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
 # a borrowed namespace, so instantiating does not drain the module's references
 # (tests/test_fmi3_fmus.py instantiates 300 times). It does insert the resources folder into
 # sys.path once per instantiation (a harmless growth of sys.path).
-#
-# pythonfmu3 0.3.4's fmi3EnterInitializationMode ignores its startTime (setup_experiment is never
-# called): the adapter's time starts at 0. The master refuses an FMI 3.0 pythonfmu3 FMU in a
-# scenario whose experiment.start is not 0 (pptc/master/instance3.py).
 
 
 class PptcFmu3(_adapter, _layer, Fmi3Slave):     # type: ignore[valid-type,misc]  # both loaded by name
@@ -40,3 +36,11 @@ class PptcFmu3(_adapter, _layer, Fmi3Slave):     # type: ignore[valid-type,misc]
     get_float64 = _adapter.get_floats
     set_float64 = _adapter.set_floats
     get_int32 = _adapter.get_integers
+
+    def setup_experiment(self, start_time):
+        """fmi3EnterInitializationMode with its startTime: the binary ``pptc build`` ships calls this
+        instead of ``enter_initialization_mode`` (pythonfmu3 0.3.4's drops the start time,
+        :mod:`pptc.fmubuild.start_time`): the adapter's clock starts there, as with FMI 2.0's
+        fmi2SetupExperiment, and initialization mode is entered."""
+        super().setup_experiment(start_time)
+        self.enter_initialization_mode()

@@ -46,3 +46,36 @@ def test_a_built_fmu_ships_both_patches(built_fmus):
         (name,) = [n for n in z.namelist() if n.startswith("binaries/") and n.endswith(".so")]
         shipped = z.read(name)
     assert shipped == without_unload_hook(errors_not_fatal(_shipped("pythonfmu")))
+
+
+def test_fmi3_enter_initialization_mode_passes_the_start_time_by_one_byte():
+    """pptc/fmubuild/start_time.py: fmi3EnterInitializationMode's call of slot 1 (EnterInitializationMode)
+    becomes one of slot 0 (SetupExperiment, which takes the same arguments): one byte, once; pythonfmu's
+    FMI 2.0 binary has no such function and is left alone; other code there is refused."""
+    from pptc.fmubuild.start_time import passes_start_time, passes_start_time_already
+    from pptc.fmubuild.unload_hook import symbol_offset
+
+    lib = errors_not_fatal(_shipped("pythonfmu3"))
+    assert passes_start_time_already(lib) is False
+    patched = passes_start_time(lib)
+    at = symbol_offset(lib, b"fmi3EnterInitializationMode")
+    assert [i for i, (a, b) in enumerate(zip(lib, patched)) if a != b] == [at + 13]
+    assert lib[at + 11:at + 14] == bytes.fromhex("ff5008") and patched[at + 11:at + 14] == bytes.fromhex("ff5000")
+    assert passes_start_time_already(patched) is True and passes_start_time(patched) is patched
+    fmi2 = _shipped("pythonfmu")
+    assert passes_start_time_already(fmi2) is None and passes_start_time(fmi2) is fmi2
+    other = bytearray(lib)
+    other[at] ^= 0xFF
+    with pytest.raises(UnsupportedEnvironmentError, match="fmi3EnterInitializationMode"):
+        passes_start_time(bytes(other))
+
+
+def test_a_built_fmi3_fmu_ships_the_three_patches(tmp_path):
+    from pptc.fmubuild import build_all
+    from pptc.fmubuild.start_time import honours_start_time, passes_start_time
+
+    (path,) = build_all(tmp_path, names=["PptcReference"], fmi=3, log=lambda *_: None)
+    with zipfile.ZipFile(path) as z:
+        shipped = z.read("binaries/x86_64-linux/PptcReference.so")
+    assert shipped == without_unload_hook(passes_start_time(errors_not_fatal(_shipped("pythonfmu3"))))
+    assert honours_start_time(path, "PptcReference") and not honours_start_time(path, "Other")

@@ -102,16 +102,23 @@ def test_fmi3_interface_is_the_fmi2_one(fmus3):
                 == {u.variable.name for u in md2.initialUnknowns}), name
 
 
+@pytest.mark.parametrize("t0", [0.0, 0.5])
 @pytest.mark.parametrize("name", ["PptcPlantExample1", "PptcPlantExample2", "PptcControllerN3", "PptcReference"])
-def test_simulate_fmu_gives_the_fmi2_results(fmus3, name):
-    """fmpy's own simulate_fmu runs the FMI 3.0 FMU with its defaults, to the same numbers as FMI 2.0."""
+def test_simulate_fmu_gives_the_fmi2_results(fmus3, name, t0):
+    """fmpy's own simulate_fmu runs the FMI 3.0 FMU with its defaults, to the same numbers as FMI 2.0,
+    from t = 0 and from t = 0.5 (fmi3EnterInitializationMode's startTime reaches the FMU, as
+    fmi2SetupExperiment's does: the reference's first row is sin 0.5 = 0.479426 in both)."""
     p2, p3 = fmus3[name]
-    r3 = simulate_fmu(str(p3), stop_time=0.4)
-    assert len(r3) == 401
+    # the controller's e1 = x1 - 0.35 sin t starts in its band: x1 on y_r(t0)
+    start = {"x1": 0.35 * np.sin(t0)} if name.startswith("PptcController") else {}
+    r3 = simulate_fmu(str(p3), start_time=t0, stop_time=t0 + 0.4, start_values=start)
+    assert len(r3) == 401 and r3["time"][0] == t0
     if name == "PptcReference":
         assert np.array_equal(r3["yr"], np.sin(r3["time"]))   # the default sine, no filter
+        assert round(r3["yr"][0], 6) == round(np.sin(t0), 6) and (t0 == 0 or r3["yr"][0] > 0.479)
+        assert np.array_equal(simulate_fmu(str(p2), start_time=t0, stop_time=t0 + 0.4)["yr"], r3["yr"])
         return
-    r2 = simulate_fmu(str(p2), stop_time=0.4)
+    r2 = simulate_fmu(str(p2), start_time=t0, stop_time=t0 + 0.4, start_values=start)
     assert r3.dtype.names == r2.dtype.names
     for column in r2.dtype.names:
         assert np.array_equal(r2[column], r3[column]), column

@@ -109,11 +109,41 @@ def test_invalid_parameter_in_fmi3_names_it(tmp_path, built_fmus, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
-def test_start_other_than_zero_is_refused_for_pythonfmu3(tmp_path, built_fmus, capsys):
+def test_a_start_other_than_zero_runs_as_in_fmi2(tmp_path, built_fmus):
+    """The project's FMI 3.0 FMUs take fmi3EnterInitializationMode's start time (pptc.fmubuild.start_time):
+    Example 2 from t = 0.1 (y_r = 0.4 sin t is not 0 there) equals its FMI 2.0 run; refused before issue 35."""
+    fmi2 = pptc.run(variant(tmp_path, "example2", start=0.1, name="late"), stop=0.6)
+    fmi3 = pptc.run(variant(tmp_path, "example2", fmi=3, start=0.1), stop=0.6)
+    assert fmi3.time[0] == 0.1 and len(fmi3.time) == 501
+    assert fmi3["controller.yr"][0] == 0.4 * np.sin(0.1)
+    assert assert_equal_runs(fmi2, fmi3) == 0.0
+
+
+def test_start_other_than_zero_is_refused_for_a_pythonfmu3_binary_that_drops_it(tmp_path, built_fmus, capsys):
+    """A pythonfmu3 FMU whose binary is pythonfmu3's as shipped (the start-time patch undone here) still
+    starts at 0 whatever it is told: refused in one line, naming the instance and the remedy."""
+    from pptc.fmubuild import build_all
+    from pptc.fmubuild.start_time import passes_start_time_already
+    from pptc.fmubuild.unload_hook import symbol_offset
+
+    (built,) = build_all(built_fmus["PptcPlantExample2"].parent / "fmi3", names=["PptcPlantExample2"],
+                         log=lambda *_: None, fmi=3)
+
+    def unpatched(name, data):
+        if name.endswith(".so") and passes_start_time_already(data):
+            at = symbol_offset(data, b"fmi3EnterInitializationMode") + 13
+            return data[:at] + b"\x08" + data[at + 1:]
+        return data
+    old = tmp_path / "OldPlant.fmu"
+    with zipfile.ZipFile(built) as zin, zipfile.ZipFile(old, "w") as zout:
+        for info in zin.infolist():
+            zout.writestr(info, unpatched(info.filename, zin.read(info.filename)))
     scenario = variant(tmp_path, "example2", fmi=3, start=1.0)
+    scenario.write_text(scenario.read_text().replace('fmu = "PptcPlantExample2"', f'fmu = "{old}"'))
     assert main(["run", str(scenario), "--stop", "1.5", "--out", str(tmp_path / "r"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "experiment.start" in err and "starts at t = 0" in err
+    assert "instance plant (OldPlant.fmu)" in err and "pptc build --fmi 3" in err
 
 
 def test_scenario_fmi_key_errors(tmp_path, capsys):

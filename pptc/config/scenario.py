@@ -11,7 +11,7 @@ A scenario (see ``scenarios/example1.toml``)::
     step = 1e-3                        # communication step, s
     order = "gauss-seidel"             # or "jacobi"
     fmi = 2                            # optional: 3 runs the built-in FMUs and plant descriptions
-                                       # as FMI 3.0 (pythonfmu3; start must then be 0)
+                                       # as FMI 3.0 (pythonfmu3)
 
     [instances.plant]
     fmu = "PptcPlantExample1"          # a built-in FMU (built on demand), the name of an FMU in the

@@ -27,9 +27,9 @@ with the binary it carries, so that a run needs no known binary of the builder i
 
 A new build first checks that the builder's Linux x86-64 binary is one pptc knows how to patch
 (:func:`pptc.fmubuild.toolchain.check_binaries`: one line and exit code 7 otherwise), then patches
-it in the FMU (:mod:`.error_status`, :mod:`.unload_hook`); a binary for another platform ships as
-the builder made it, which the build says in one warning line through ``log`` naming the FMU and
-what that binary does (docs/interop.md, "Patched binaries").
+it in the FMU (:mod:`.error_status`, :mod:`.start_time`, :mod:`.unload_hook`); a binary for another
+platform ships as the builder made it, which the build says in one warning line through ``log``
+naming the FMU and what that binary does (docs/interop.md, "Patched binaries").
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ from .closure import Closure, fmu_closure
 from .fmudir import ensure_folder, source_folder
 from .error_status import errors_not_fatal
 from . import toolchain
+from .start_time import passes_start_time
 from .unload_hook import rewrite_libraries, without_unload_hook
 from .variants import FmuVariant, check_fmi
 
@@ -57,7 +58,7 @@ VARIANT_FILE = "pptc_variant.json"
 _LAYERS = {2: ("fmi2_script.py", "fmi2_layer.py", "pythonfmu"), 3: ("fmi3_script.py", "fmi3_layer.py", "pythonfmu3")}
 
 
-GENERATORS = ("builder", "closure", "error_status", "unload_hook")
+GENERATORS = ("builder", "closure", "error_status", "start_time", "unload_hook")
 """The modules of :mod:`pptc.fmubuild` that write into an FMU (what it ships, its variant file, its
 patched binary), in the source hash; the others (where FMUs go, which variants exist, reading a
 built FMU) write nothing into one, and their edits rebuild none. :mod:`pptc.fmubuild.defaults`
@@ -169,9 +170,11 @@ def unpatched_warning(unpatched: list, fmi: int) -> str:
         platforms = sorted({b.split("/")[1] for b in binaries if b.count("/") >= 2})
         what = (f"{', '.join(name for name, _ in unpatched)}: their {', '.join(platforms) or 'other'} binaries "
                 f"({len(binaries)}) ship")
+    start = ", and the FMU starts at t = 0 whatever fmi3EnterInitializationMode's start time" if fmi == 3 else ""
     return (f"warning: {what} unpatched, as {found.package} {found.version} built them (pptc patches Linux "
             f"x86-64 only): there a Python exception in the FMU (a refused parameter) answers {fatal}, not {error}, "
-            f"and freeing the lost instance releases its Python objects twice (docs/interop.md, \"Patched binaries\")")
+            f"and freeing the lost instance releases its Python objects twice{start} (docs/interop.md, "
+            f"\"Patched binaries\")")
 
 
 def _alive(pid: int) -> bool:
@@ -234,8 +237,9 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
 
 def _patched_library(lib: bytes) -> bytes:
     """pythonfmu's binary as an FMU ships it: Python exceptions returned as fmi2Error with the instance
-    kept (:mod:`.error_status`), no second release of the interpreter at exit (:mod:`.unload_hook`)."""
-    return without_unload_hook(errors_not_fatal(lib), required=True)
+    kept (:mod:`.error_status`), FMI 3.0's start time passed on (:mod:`.start_time`), no second release
+    of the interpreter at exit (:mod:`.unload_hook`)."""
+    return without_unload_hook(passes_start_time(errors_not_fatal(lib)), required=True)
 
 
 def _run_builder(script: Path, stage: Path, partial: Path, project: list, fmi: int) -> None:

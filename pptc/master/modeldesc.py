@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .archive import check_fmu_archive
 
-__all__ = ["load_model_description", "start_time_problem", "is_fmi3", "PYTHONFMU3"]
+__all__ = ["load_model_description", "is_fmi3"]
 
 _FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String",
                "Enumeration": "Enumeration"}
@@ -34,15 +34,3 @@ def load_model_description(path: Path):
 def is_fmi3(md) -> bool:
     """Whether ``md`` describes an FMI 3.0 FMU."""
     return md.fmiVersion.startswith("3.")
-
-
-PYTHONFMU3 = "PythonFMU3"
-"""generationTool prefix of pythonfmu3's FMUs: their fmi3EnterInitializationMode ignores startTime (0.3.4)."""
-
-
-def start_time_problem(name: str, path: Path, md, start: float) -> str | None:
-    """Why instance ``name`` of ``path`` cannot start at ``start`` (a pythonfmu3 FMU only starts at 0), or None."""
-    if start != 0 and md.fmiVersion.startswith("3.") and (md.generationTool or "").startswith(PYTHONFMU3):
-        return (f"must be 0 with instance {name} ({Path(path).name}), got {start:g}: an FMI 3.0 FMU made by "
-                f"{md.generationTool} starts at t = 0 whatever the start time (or use its FMI 2.0 version)")
-    return None

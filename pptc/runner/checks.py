@@ -12,6 +12,9 @@
   (:func:`pptc.fmubuild.identity.project_fmu`), whatever the scenario calls them.
 - A raw step or square reference (the project's reference FMU with ``wn`` = 0) feeding the loop
   gives a hint for a violated run (:func:`prefilter_hint`).
+- An FMI 3.0 FMU made by pythonfmu3 whose binary drops fmi3EnterInitializationMode's start time
+  (pythonfmu3 0.3.4's as it ships it; not the project's FMUs, :mod:`pptc.fmubuild.start_time`) runs
+  only from t = 0 (:func:`start_time_problem`).
 - The work of one step is bounded before the run starts (:func:`check_step_work`): the RK4 substeps
   per communication step of the project's plant (``max_substep``) and reference prefilter
   (``max_substep``, ``wn``) are at most 10,000 (otherwise one step of ``max_substep = 1e-300`` would
@@ -24,13 +27,17 @@ from __future__ import annotations
 
 import re
 
+from pathlib import Path
+
 from ..fmubuild import CONTROLLER_ORDERS
 from ..fmubuild.identity import project_fmu
+from ..fmubuild.start_time import honours_start_time
 from ..errors import ConfigurationError
 from ..names import hint as _hint
 
 __all__ = ["project_fmus", "unconnected_warnings", "check_unconnected_declared", "check_controller_orders",
-           "prefilter_hint", "check_step_work", "JUMPING_SIGNALS", "MAX_STEP_SUBSTEPS"]
+           "prefilter_hint", "check_step_work", "start_time_problem", "JUMPING_SIGNALS", "MAX_STEP_SUBSTEPS",
+           "PYTHONFMU3"]
 
 MAX_STEP_SUBSTEPS = 10_000
 """Most RK4 substeps in one communication step, as the plant and the prefilter bound them
@@ -39,7 +46,24 @@ MAX_STEP_SUBSTEPS = 10_000
 JUMPING_SIGNALS = {1: "step", 2: "square wave"}
 """Values of the reference FMU's ``signal`` whose r(t) jumps."""
 
+PYTHONFMU3 = "PythonFMU3"
+"""generationTool prefix of pythonfmu3's FMUs, whose shipped binary drops fmi3EnterInitializationMode's
+startTime (0.3.4; :mod:`pptc.fmubuild.start_time`)."""
+
 _STATE = re.compile(r"x([1-9][0-9]*)\Z")
+
+
+def start_time_problem(name: str, path: Path, md, start: float) -> str | None:
+    """Why instance ``name`` of ``path`` cannot start at ``start``, or None: an FMI 3.0 FMU made by
+    pythonfmu3 starts at t = 0 whatever the start time unless its binary passes the start time on (as
+    ``pptc build`` makes it, :func:`pptc.fmubuild.start_time.honours_start_time`)."""
+    if start == 0 or not md.fmiVersion.startswith("3.") or not (md.generationTool or "").startswith(PYTHONFMU3):
+        return None
+    if honours_start_time(Path(path), md.coSimulation.modelIdentifier):
+        return None
+    return (f"must be 0 with instance {name} ({Path(path).name}), got {start:g}: an FMI 3.0 FMU made by "
+            f"{md.generationTool} whose binary drops the start time starts at t = 0 whatever it is told "
+            f"(rebuild it with pptc build --fmi 3, or use its FMI 2.0 version)")
 
 
 def project_fmus(scenario, paths: dict) -> dict:

@@ -9,7 +9,7 @@ from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description, fmu_fold
 from ..config.scenario import Scenario
 from ..errors import BuildError, ConfigurationError
 from ..master import CoSimulation, Connection, FmuLog, InstanceSpec, System
-from ..master.modeldesc import load_model_description, start_time_problem
+from ..master.modeldesc import load_model_description
 from ..names import hint
 from . import checks
 from .rerun import changed_fmu_warnings
@@ -154,8 +154,9 @@ def _prepare(scenario: Scenario, log) -> PreparedRun:
             if index.isdigit() and int(index) in origin:
                 exc.key = origin[int(index)]
         raise
-    for inst in scenario.instances:     # pythonfmu3's FMI 3.0 FMUs start at t = 0 (pptc.master.modeldesc)
-        problem = start_time_problem(inst.name, paths[inst.name], sim.model_description(inst.name), scenario.start)
+    for inst in scenario.instances:     # pythonfmu3's unpatched FMI 3.0 FMUs start at t = 0 (pptc.fmubuild.start_time)
+        problem = checks.start_time_problem(inst.name, paths[inst.name], sim.model_description(inst.name),
+                                            scenario.start)
         if problem:
             raise ConfigurationError(problem, key="experiment.start")
     roles = checks.project_fmus(scenario, paths)
