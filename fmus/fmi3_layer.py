@@ -26,6 +26,7 @@ from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu3 import (Boolean, DefaultExperiment, Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability, Float64,
                         Int32, String)
+from pythonfmu3.fmi3slave import Fmi3StepResult
 
 __all__ = ["Fmi3Layer", "finish_model_description"]
 
@@ -51,6 +52,10 @@ class Fmi3Layer:
     VARIABLE_CLASSES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
     DEFAULT_EXPERIMENT = DefaultExperiment
     ERROR_STATUS = Fmi3Status.error
+    DISCARDED = Fmi3StepResult(status=Fmi3Status.discard, terminateSimulation=True)
+    """What fmi3DoStep answers for a step the adapter refuses (``do_step`` returns False: a bound violation,
+    a NaN input ...): fmi3Discard with terminateSimulation true (lastSuccessfulTime: the step's start), the
+    FMI 3.0 form of pythonfmu 0.7.0's fmi2Discard with fmi2Terminated true."""
     finish_model_description = staticmethod(finish_model_description)   # for Adapter.to_xml
     time: float                                                          # the adapter's clock
 

@@ -2,8 +2,9 @@
 
 The FMI 3.0 twin of :mod:`pptc.fmus.fmi2_script`: ``pptc_variant.json`` beside it names the adapter module
 and the FMI 3.0 layer (:mod:`pptc.fmus.fmi3_layer`); the FMU class is the adapter, then the layer,
-then pythonfmu3's ``Fmi3Slave``. The adapter's ``do_step`` returns a bool, which pythonfmu3
-maps as pythonfmu does (False: fmi3Discard), so the failure policy is the same.
+then pythonfmu3's ``Fmi3Slave``. The adapter's ``do_step`` returns a bool: True is fmi3OK, False
+fmi3Discard with terminateSimulation true (pythonfmu3 alone would say false), as pythonfmu's
+fmi2Discard with fmi2Terminated true, so the failure policy and what a host makes of it are the same.
 """
 
 import importlib
@@ -44,3 +45,8 @@ class PptcFmu3(_adapter, _layer, Fmi3Slave):     # type: ignore[valid-type,misc]
         fmi2SetupExperiment, and initialization mode is entered."""
         super().setup_experiment(start_time)
         self.enter_initialization_mode()
+
+    def do_step(self, current_time, step_size):
+        """The adapter's step; a refused one is fmi3Discard with terminateSimulation true
+        (:attr:`pptc.fmus.fmi3_layer.Fmi3Layer.DISCARDED`), as FMI 2.0's discard says terminated."""
+        return super().do_step(current_time, step_size) or self.DISCARDED

@@ -250,6 +250,37 @@ def test_container_fmu_of_the_closed_loop(modified_scenario, built_fmus, jacobi,
     assert len(res) >= len(rows) - 1
     assert 1e-5 < np.max(np.abs(res["controller.e1"] - jacobi["controller.e1"][:len(res)])) < 1e-2
     _debug_logging_is_answered(target, tmp_path / "unzipped")
+    if defaults == "scenario":
+        _steps_of_whole_multiples(target, res, tmp_path / "unzipped2")
+
+
+def _steps_of_whole_multiples(container, res, unzipped):
+    """The container declares canHandleVariableCommunicationStepSize (the Compliance Checker warned that it
+    did not): it steps 2 ms at a time to the rows of its 1 ms run at those points, to the bit, and
+    refuses 1.5 ms (not a whole multiple of its internal step) with fmi2Error."""
+    from fmpy import extract, read_model_description, simulate_fmu
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(container))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize and float(md.defaultExperiment.stepSize) == 1e-3
+    coarse = simulate_fmu(str(container), stop_time=STOP, output_interval=2e-3, output=["plant.x1", "controller.v"])
+    assert len(coarse) == 1 + round(STOP / 2e-3)
+    for col in ("plant.x1", "controller.v"):
+        assert np.array_equal(coarse[col], res[col][::2]), col
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(container), str(unzipped)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="c")
+    fmu.instantiate(loggingOn=False)
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.doStep(0.0, 3e-3)                     # three internal steps at once
+        with pytest.raises(FMICallException) as info:
+            fmu.doStep(3e-3, 1.5e-3)
+        assert info.value.status == 3
+    finally:
+        fmu.freeInstance()
 
 
 def _debug_logging_is_answered(container, unzipped):

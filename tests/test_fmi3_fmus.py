@@ -191,24 +191,44 @@ def test_invalid_parameter_is_an_error_with_the_reason_logged(fmus3):
         s.close()
 
 
-def test_bound_violation_discards_without_terminate(fmus3):
-    """pythonfmu3 reports a False ``do_step`` as fmi3Discard with terminateSimulation false
-    (pythonfmu 0.7.0's FMI 2.0 FMUs say terminated after every discard)."""
+@pytest.mark.parametrize("inputs, status", [([1.0, 0.0, 0.0], 1), ([float("nan"), 0.0, 0.0], 2)],
+                         ids=["bound", "nan"])
+def test_a_refused_step_discards_and_requests_termination(fmus3, inputs, status):
+    """A False ``do_step`` (a bound violation, a NaN input) is fmi3Discard with terminateSimulation
+    true and lastSuccessfulTime the step's start (fmus/fmi3_script.py), the FMI 3.0 form of pythonfmu
+    0.7.0's fmi2Discard with fmi2Terminated true (pythonfmu3 alone says false); the reason is logged
+    and the outputs can be read."""
     s = Slave3(fmus3["PptcControllerN3"][1], "c").init({"k1": 40.0})
     try:
-        s.fmu.setFloat64([s.vr[x] for x in ("x1", "x2", "x3")], [1.0, 0.0, 0.0])
+        s.fmu.doStep(0.0, 1e-3)
+        s.fmu.setFloat64([s.vr[x] for x in ("x1", "x2", "x3")], inputs)
         from ctypes import byref
 
         from fmpy.fmi3 import fmi3Boolean, fmi3Float64
 
         flags = [fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()]
-        status = fmpy_internals.prepared(s.fmu, "fmi3DoStep")(s.fmu.component, 0.0, 1e-3, fmi3Boolean(True),
-                                                              *[byref(f) for f in flags])
-        assert status == 2 and not flags[1].value       # discard, no terminate request
-        assert s.fmu.getInt32([s.vr["status"]]) == [1]
-        assert any("bound" in msg for _, msg in s.messages)
+        got = fmpy_internals.prepared(s.fmu, "fmi3DoStep")(s.fmu.component, 1e-3, 1e-3, fmi3Boolean(True),
+                                                           *[byref(f) for f in flags])
+        assert got == 2 and flags[1].value and not flags[0].value and not flags[2].value
+        assert flags[3].value == 1e-3                    # lastSuccessfulTime: the start of the refused step
+        assert s.fmu.getInt32([s.vr["status"]]) == [status]
+        assert s.fmu.getString([s.vr["error_message"]])[0]
+        assert any(("bound" if status == 1 else "not finite") in msg for _, msg in s.messages)
     finally:
         s.close()
+
+
+def test_fmpy_simulate_fmu_stops_at_the_fmi2_discard_and_raises_at_the_fmi3_one(fmus3):
+    """fmpy 0.3.32's simulate_fmu: after fmi2Discard it asks fmi2Terminated and returns the rows up to
+    fmi2LastSuccessfulTime; its FMI 3.0 doStep raises on fmi3Discard before it reads
+    terminateSimulation, so the same request ends in FMICallException (status 2) there (docs/interop.md,
+    "FMI 3.0"). The controller alone, inputs at 0: e1 = -y_r leaves its band at t = 0.5 s."""
+    p2, p3 = fmus3["PptcControllerN3"]
+    r2 = simulate_fmu(str(p2), stop_time=2.0)
+    assert r2["time"][-1] == 0.5 and r2["status"][-1] == 1
+    with pytest.raises(FMICallException) as info:
+        simulate_fmu(str(p3), stop_time=2.0)
+    assert info.value.status == 2 and "fmi3DoStep" in str(info.value)
 
 
 def test_instantiating_many_times_keeps_the_module_alive(fmus3):

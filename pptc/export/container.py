@@ -16,6 +16,13 @@ The internal step is the scenario's communication step. After each step the cont
 the values along the connections in their order (x to the controller, then v to the plant), which
 honours the controller's direct feedthrough: its result is that of ``pptc run`` (Gauss-Seidel),
 to the bit (``tests/test_dropin.py``).
+
+fmpy's container binary takes any communication step that is a whole multiple of its internal one,
+the multiple free to change from one fmi2DoStep to the next (it makes that many internal steps), and
+answers any other step with fmi2Error ("must be an even multiple of fixedStepSize"). The model
+description says so as far as FMI 2.0 can: ``canHandleVariableCommunicationStepSize`` true (fmpy
+writes nothing, i.e. false, and the Compliance Checker warns that the step cannot change), the
+internal step as the DefaultExperiment's ``stepSize``.
 """
 
 from __future__ import annotations
@@ -76,7 +83,7 @@ def _write_container(scenario: Scenario, paths: dict, target: Path, warn=None) -
         description=f"{scenario.description or scenario.name} (container of {len(components)} FMUs)",
         defaultExperiment=DefaultExperiment(startTime=repr(scenario.start), stopTime=repr(scenario.stop),
                                             stepSize=repr(scenario.step)),
-        coSimulation=CoSimulation(fixedInternalStepSize=scenario.step),
+        coSimulation=CoSimulation(fixedInternalStepSize=scenario.step, canHandleVariableCommunicationStepSize=True),
         modelVariables=container_vars)
     outputs = [v for v in container_vars if v.causality == "output"]
     md.outputs = [Unknown(index=container_vars.index(v) + 1, variable=v) for v in outputs]
