@@ -9,6 +9,7 @@ layer (:mod:`pptc.fmus.fmi2_layer`); the FMU class is the adapter, then the laye
 import ctypes
 import importlib
 import json
+import sys
 from pathlib import Path
 
 from pythonfmu import Fmi2Slave
@@ -41,3 +42,22 @@ class PptcFmu2(_adapter, _layer, Fmi2Slave):     # type: ignore[valid-type,misc]
     get_real = _adapter.get_floats
     set_real = _adapter.set_floats
     get_integer = _adapter.get_integers
+
+    def __init__(self, **kwargs):
+        # pythonfmu's binary puts the resources folder first on sys.path at every instantiation, to
+        # import this script, and never takes it out: out again, now that the script and what it
+        # imports are loaded (a model package imports itself through its own __path__). The binary's
+        # call is the one with a logger (pythonfmu's builder instantiates without one, and takes
+        # out the folder it put there itself)
+        if "logger" in kwargs and sys.path and sys.path[0] == kwargs.get("resources"):
+            del sys.path[0]
+        super().__init__(**kwargs)
+
+
+# findClass then walks this run's locals and, for every class among them, keeps a list of its MRO
+# and the repr of each class in it, never released: this run's own new classes with them (~5 kB an
+# instantiation). Left one name, the module's class (the one findClass takes, by that name, from the
+# module), it keeps only that class's lists (docs/interop.md, "Instances and memory").
+if locals() is not globals():
+    locals().clear()
+    locals()["PptcFmu2"] = globals()["PptcFmu2"]

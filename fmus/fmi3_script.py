@@ -9,6 +9,7 @@ fmi2Discard with fmi2Terminated true, so the failure policy and what a host make
 
 import importlib
 import json
+import sys
 from pathlib import Path
 
 from pythonfmu3 import Fmi3Slave
@@ -27,7 +28,7 @@ _layer = importlib.import_module(_VARIANT["layer"]).Fmi3Layer
 # script with PyImport_ImportModule (a new reference, released once) instead of re-executing it in
 # a borrowed namespace, so instantiating does not drain the module's references
 # (tests/test_fmi3_fmus.py instantiates 300 times). It does insert the resources folder into
-# sys.path once per instantiation (a harmless growth of sys.path).
+# sys.path at every instantiation: taken out again in __init__, as in fmi2_script.py.
 
 
 class PptcFmu3(_adapter, _layer, Fmi3Slave):     # type: ignore[valid-type,misc]  # both loaded by name
@@ -37,6 +38,14 @@ class PptcFmu3(_adapter, _layer, Fmi3Slave):     # type: ignore[valid-type,misc]
     get_float64 = _adapter.get_floats
     set_float64 = _adapter.set_floats
     get_int32 = _adapter.get_integers
+
+    def __init__(self, **kwargs):
+        # the binary put the resources folder first on sys.path to import this script (at every
+        # instantiation, never taken out): out again, now that the script and what it imports are loaded
+        # (only in the binary's call, the one with a logger: as in fmi2_script.py)
+        if "logger" in kwargs and sys.path and sys.path[0] == kwargs.get("resources"):
+            del sys.path[0]
+        super().__init__(**kwargs)
 
     def setup_experiment(self, start_time):
         """fmi3EnterInitializationMode with its startTime: the binary ``pptc build`` ships calls this
