@@ -82,3 +82,32 @@ def test_ecos_runs_the_fmi3_fmus_as_the_fmi2_ones(tmp_path, built_fmus, capsys):
         runs[fmi] = json.loads(out.read_text())
     assert len(runs[3]) == 1000 and max(abs(r[2]) for r in runs[3]) > 0
     assert runs[3] == runs[2]
+
+
+def test_the_ecos_program_runs_the_fmi3_ssp_of_example2_as_the_fmi2_one(tmp_path, built_fmus, capsys):
+    """The native ``ecos`` program writes every variable of every FMU to its CSV, reading all the Float64
+    variables of an FMU in one fmi3GetFloat64: until issue 35 that read failed on ``time`` and Ecos went on
+    with zeros (x1 = 0 all run, exit 0). Example 2 over 1 s from its FMI 3.0 archive: x1 as from the FMI 2.0
+    archive, and as ``pptc run --order jacobi``, to the 6 digits ecos writes."""
+    import csv
+
+    import numpy as np
+
+    from pptc.export import dropin
+
+    text = (ROOT / "scenarios" / "example2.toml").read_text()
+    runs = {}
+    for fmi in (2, 3):
+        scenario = tmp_path / f"example2_fmi{fmi}.toml"
+        scenario.write_text(text if fmi == 2 else text.replace('order = "gauss-seidel"', 'order = "gauss-seidel"\nfmi = 3', 1))
+        ssp = tmp_path / f"example2_fmi{fmi}.ssp"
+        _export(scenario, ssp, capsys)
+        runs[fmi] = dropin.run_ecos_cli(ssp, 1.0, 1e-3, "scenario")
+    assert main(["run", str(ROOT / "scenarios" / "example2.toml"), "--order", "jacobi", "--stop", "1", "--out",
+                 str(tmp_path / "jacobi"), "--quiet", "--no-figures"]) == 0
+    with open(tmp_path / "jacobi" / "results.csv") as f:
+        x1 = np.array([float(r["plant.x1"]) for r in csv.DictReader(f)])
+    idx = np.rint(runs[3]["t"] / 1e-3).astype(int)
+    assert len(idx) >= 1000 and np.max(np.abs(runs[3]["x1"])) > 0.2
+    assert np.array_equal(runs[3]["x1"], runs[2]["x1"]) and np.array_equal(runs[3]["e1"], runs[2]["e1"])
+    assert np.allclose(runs[3]["x1"], x1[idx], rtol=1e-5, atol=1e-6)
