@@ -86,7 +86,7 @@ def test_ecos_runs_the_fmi3_fmus_as_the_fmi2_ones(tmp_path, built_fmus, capsys):
 
 def test_the_ecos_program_runs_the_fmi3_ssp_of_example2_as_the_fmi2_one(tmp_path, built_fmus, capsys):
     """The native ``ecos`` program writes every variable of every FMU to its CSV, reading all the Float64
-    variables of an FMU in one fmi3GetFloat64: until issue 35 that read failed on ``time`` and Ecos went on
+    variables of an FMU in one fmi3GetFloat64: while the layer declared it only in the XML, that read failed on ``time`` and Ecos went on
     with zeros (x1 = 0 all run, exit 0). Example 2 over 1 s from its FMI 3.0 archive: x1 as from the FMI 2.0
     archive, and as ``pptc run --order jacobi``, to the 6 digits ecos writes."""
     import csv

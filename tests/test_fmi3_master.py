@@ -111,7 +111,7 @@ def test_invalid_parameter_in_fmi3_names_it(tmp_path, built_fmus, capsys):
 
 def test_a_start_other_than_zero_runs_as_in_fmi2(tmp_path, built_fmus):
     """The project's FMI 3.0 FMUs take fmi3EnterInitializationMode's start time (pptc.fmubuild.start_time):
-    Example 2 from t = 0.1 (y_r = 0.4 sin t is not 0 there) equals its FMI 2.0 run; refused before issue 35."""
+    Example 2 from t = 0.1 (y_r = 0.4 sin t is not 0 there) equals its FMI 2.0 run; refused while the binary dropped the start time."""
     fmi2 = pptc.run(variant(tmp_path, "example2", start=0.1, name="late"), stop=0.6)
     fmi3 = pptc.run(variant(tmp_path, "example2", fmi=3, start=0.1), stop=0.6)
     assert fmi3.time[0] == 0.1 and len(fmi3.time) == 501

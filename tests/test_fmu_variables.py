@@ -4,7 +4,7 @@ call, as a host that reads every variable at once (Ecos: every Float64 in one fm
 
 - Before initialization every variable reads back its ``start`` from the model description, alone
   and in one call (FMI 3.0's independent ``time``: the start time given to
-  fmi3EnterInitializationMode, issue 35); the one-call read equals the reads alone, in either order.
+  fmi3EnterInitializationMode); the one-call read equals the reads alone, in either order.
 - Every parameter and input is written alone and read back, then all of a type in one call; the
   start values written back, the FMU initializes, steps, and every variable reads again in one call
   (``time`` at the end of the step); the inputs are written and read back after the step.

@@ -1,4 +1,4 @@
-"""Instantiate/free cycles leave the host as they found it, as far as the FMUs' own code goes (issue 35):
+"""Instantiate/free cycles leave the host as they found it, as far as the FMUs' own code goes:
 ``sys.path`` does not grow, and memory grows no more than with a bare pythonfmu FMU (figures and causes:
 docs/interop.md, "Instances and memory"; ``python bench/instance_cycles.py`` prints them).
 
