@@ -82,12 +82,20 @@ def _pick(specs, rows: dict, count: int = 3) -> list:
     return [s for s in specs if s in chosen]
 
 
-def _assert_same(spec, fmu_row: dict, batch_row: dict) -> dict:
+def _exact() -> bool:
+    """The batch runs on the compiled kernels (numba, not turned off): it must give the FMUs' bits."""
+    from pptc.batch import kernel
+
+    return kernel.available()
+
+
+def _assert_same(spec, fmu_row: dict, batch_row: dict, exact: bool = False) -> dict:
+    """The two rows end alike and agree within the tolerance, or to the bit when ``exact``."""
     c = compare_rows(fmu_row, batch_row)
     where = f"point {spec.id} {spec.parameters} step {spec.step}: fmu {fmu_row['status']} at {fmu_row['t_end']}"
     assert c["status_equal"] and c["t_end_equal"] and c["steps_equal"], f"{where}: {c['mismatches']}"
     assert not c["mismatches"], f"{where}: {c['mismatches']}"
-    limit = DIVERGED_TOLERANCE if c["diverged"] else TOLERANCE
+    limit = 0.0 if exact else DIVERGED_TOLERANCE if c["diverged"] else TOLERANCE
     assert c["largest_relative"] <= limit, \
         f"{where}: {c['largest_metric']} differs by {c['largest_relative']:.3g} relative " \
         f"(fmu {fmu_row[c['largest_metric']]!r}, batch {batch_row[c['largest_metric']]!r})"
@@ -107,7 +115,7 @@ def test_sampled_points_of_every_study_agree(study_file, built_fmus, tmp_path):
     fmu = _fmu(picked)
     assert set(fmu) == {s.id for s in picked}
     for spec in picked:
-        _assert_same(spec, fmu[spec.id], batch[spec.id])
+        _assert_same(spec, fmu[spec.id], batch[spec.id], exact=_exact())
     statuses = {fmu[s.id]["status"] for s in picked}
     if study.name in VIOLATING:
         assert "bound_violated" in statuses, f"{study.name}: no bound_violated point picked ({statuses})"
@@ -137,7 +145,7 @@ def test_random_points_of_example2_agree(built_fmus, plant, controller):
                          str(Path(tmp) / "points" / "random"))
         batch = _batch(scenario, [spec])
         fmu = _fmu([spec])
-    _assert_same(spec, fmu["random"], batch["random"])
+    _assert_same(spec, fmu["random"], batch["random"], exact=_exact())
 
 
 def test_compare_rows_finds_what_differs():

@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 
 from ..plant.codeform import Form, Let, free_names, has_call, print_expr
 
-__all__ = ["Kernel", "kernel_source", "shared_source", "time_calls_source", "LAW_KERNEL", "PLANT_KERNEL"]
+__all__ = ["Kernel", "kernel_source", "shared_source", "time_calls_source", "hoisted_lets", "time_lets", "LAW_KERNEL",
+           "PLANT_KERNEL"]
 
 
 def _call(name: str) -> str:
@@ -152,10 +153,10 @@ def hoisted_lets(form: Form, spec: Kernel) -> list[Let]:
                 if not s.default:          # a given y_r is not shared: what follows from it is not either
                     known.add(s.target)
         return out
-    return [s for s in _time_lets(form, spec)[1] if has_call(s.value)]
+    return [s for s in time_lets(form, spec)[1] if has_call(s.value)]
 
 
-def _time_lets(form: Form, spec: Kernel) -> tuple[list, list]:
+def time_lets(form: Form, spec: Kernel) -> tuple[list, list]:
     """(top-level, loop) statements of the shared inputs alone (through the loop variable)."""
     known = set(spec.shared)
     top, inner = [], []
@@ -243,7 +244,7 @@ def shared_source(form: Form, spec: Kernel) -> str:
 def time_calls_source(form: Form, spec: Kernel) -> str:
     """``<name>_pre(<shared>, TT)``: the loop's statements of the shared inputs alone, those with a
     call stored in ``TT[j, q]`` (the same expressions, so the same values as in the step)."""
-    top, inner = _time_lets(form, spec)
+    top, inner = time_lets(form, spec)
     lines = [f"def {spec.name}_pre({', '.join(spec.shared)}, TT):"]
     lines += [f"    {s.target} = {_print(s.value)}" for s in top]
     loop = next(s for s in form.statements if s.kind == "loop")

@@ -30,26 +30,13 @@ from .plant_arrays import BatchPlant
 from . import kernel
 from .compiled import CompiledController, CompiledPlant
 from .metrics import BatchMetrics
+from .ends import PointEnd, end_message
+from .run_kernel import run_whole
 
 __all__ = ["run_problem", "PointEnd"]
 
 COMPACT_BELOW = 0.75
 """Drop the ended points when fewer than this fraction of the arrays' points still run."""
-
-
-class PointEnd(dict):
-    """How one point ended: ``status``, ``message``, ``t_end``, ``steps`` and its loop metrics."""
-
-
-def _messages(kind: str, t: float, index, x) -> str:
-    states = ", ".join(f"x{i} = {xi[index]:.9g}" for i, xi in enumerate(x, start=1))
-    if kind == "violated":
-        return f"controller: bound violated at t = {t:.9g} s ({states}); step discarded"
-    if kind == "linked":
-        return f"stopped at t = {t:.9g} s: a point linked to this one failed"
-    if kind == "invalid":
-        return f"controller: control command v became non-finite at t = {t:.9g} s ({states}); step discarded"
-    return f"plant: state became non-finite or an input gain was lost over the step from t = {t:.9g} s; step discarded"
 
 
 class _Loop:
@@ -77,7 +64,7 @@ class _Loop:
         p = self.problem
         t = p.start + k * p.step
         for position, metrics in zip(where.tolist(), self.metrics.finish(k, where, t - p.start)):
-            message = "" if kind is None else _messages(kind, t, position, self.plant.x)
+            message = "" if kind is None else end_message(kind, t, position, self.plant.x)
             self.ends[int(self.index[position])] = PointEnd(status=status, message=message, t_end=t, steps=k,
                                                             metrics=metrics)
         self.alive[where] = False
@@ -91,6 +78,8 @@ class _Loop:
 
 def run_problem(problem) -> dict[int, PointEnd]:
     """Run every point of ``problem`` to its end; returns point position -> :class:`PointEnd`."""
+    if problem.rbf is None and kernel.available():     # the whole run in one compiled kernel: the FMUs' bits
+        return run_whole(problem)
     with np.errstate(all="ignore"):
         return _run(_Loop(problem))
 

@@ -1,0 +1,202 @@
+"""A chunk of points run by the whole-run kernel (:mod:`pptc.batch.run_source`): arrays in, ends out.
+
+:func:`run_whole` lays a :class:`~pptc.batch.problem.BatchProblem` out as the kernel's arrays (one row
+per point: its law constants, plant parameters, gain signs, start, hysteresis, limits and the exact
+update's E_i and F_i, computed with ``math`` as the scalar controller computes them), computes what
+depends on the time alone once (``prepare``), runs every point to its end in one call of ``run``,
+and turns what the kernel left (end step and code, the five running sums, the recorded v, the states
+at the end) into :class:`~pptc.batch.loop.PointEnd` values with the metrics of
+:class:`pptc.batch.metrics.BatchMetrics` (the dominant frequency from the recorded v, in numpy).
+
+Points with a ``linked`` label end together: the kernel runs a label's points one after another,
+each stopping at the earliest failure of its label known when it starts; a point that ran past the
+label's final earliest failure (it came first) runs again up to it, so that every point of a label
+that failed ends at the failure's step, as in :mod:`pptc.batch.loop`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..controller.basis import mtn_size
+from ..controller.lawgen import law_constants
+from ..plant import parse_description
+from ..plant.integrate import substeps_for
+from ..results.metrics import dominant_frequency
+from . import kernel
+from .ends import PointEnd, end_message
+from .kernel_source import LAW_KERNEL, PLANT_KERNEL, hoisted_lets
+from .metrics import window_points
+from .run_source import CODES, LIMIT_COLUMNS
+
+__all__ = ["run_whole", "point_bytes"]
+
+MET_COLUMNS = ("max_ratio", "e2_sum", "max_v", "max_aleph", "tv")
+"""The running sums the kernel leaves per point, in ``MET``'s column order."""
+
+
+def _rows(columns: dict, names, size: int) -> np.ndarray:
+    """A (points, names) array: one row per point, a value given once broadcast to every point."""
+    if not names:
+        return np.zeros((size, 0))
+    return np.ascontiguousarray(np.array([np.broadcast_to(np.asarray(columns[k], dtype=float), (size,))
+                                          for k in names], dtype=float).reshape(len(names), size).T)
+
+
+def _column(value, size: int) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float), (size,)))
+
+
+def recorded_rows(steps: int, decimation: int) -> int:
+    """How many values of v a point records (k a multiple of the decimation, and the last point)."""
+    return steps // decimation + 2
+
+
+def point_bytes(steps: int, decimation: int, n: int, weights: int) -> int:
+    """The memory one point of a chunk needs on the whole-run kernel: its recorded v, its rows of
+    inputs (constants, states, E and F) and of outputs (docs/performance.md)."""
+    constants = len(law_constants(n)) + 2 * n + 3 + 3 + 2 + 2 * n + n + 8      # C, PP+S (about), HYS, LIM ...
+    return 8 * (recorded_rows(steps, decimation) + constants + len(MET_COLUMNS) + n + 3)
+
+
+class _Inputs:
+    """The kernel's input arrays of a problem (module docstring)."""
+
+    def __init__(self, p, desc) -> None:
+        size, n, s = p.size, p.order, p.plant_settings
+        table = law_constants(n)
+        self.C = _rows(p.controller_columns, [column for _, column, _ in table], size)
+        time_columns = [i for i, (_, _, group) in enumerate(table) if group == "time"]
+        T = self.C[:, time_columns]
+        self.SAME = np.ascontiguousarray(np.all(T == T[:1], axis=1)) if size else np.zeros(0, dtype=bool)
+        self.PP = _rows(s, list(desc.parameters), size)
+        if desc.has_gains and (p.gain_signs is None or len(p.gain_signs) != n):
+            raise ValueError(f"plant {desc.name} has input gains: a batch needs their {n} signs")
+        self.S = np.ascontiguousarray(np.asarray(p.gain_signs, dtype=float).reshape(n, size).T) \
+            if desc.has_gains else np.zeros((size, 0))
+        self.X0 = _rows(s, [f"x{i}_0" for i in range(1, n + 1)], size)
+        self.V0, self.A0 = _column(s["v0"], size), _column(s["aleph0"], size)
+        self.HYS = _rows(s, ["iota", "Lambda", "hbar"], size)
+        self.LIM = _rows({k: s.get(k, 0.0) for k in LIMIT_COLUMNS}, list(LIMIT_COLUMNS), size)
+        sigma = _rows(p.controller_columns, [f"sigma{i}" for i in range(1, n + 1)], size).tolist()
+        h = p.step
+        self.EF = np.array([[math.exp(-x * h) for x in row] + [-math.expm1(-x * h) / x for x in row]
+                            for row in sigma], dtype=float).reshape(size, 2 * n)
+        max_substep = np.unique(np.asarray(s["max_substep"], dtype=float))
+        if max_substep.size != 1:
+            raise ValueError("parameter max_substep must be the same for every point of a batch")
+        self.substeps = substeps_for(h, float(max_substep[0]))
+
+    def take(self, rows: np.ndarray) -> "_Inputs":
+        """The inputs of the points at ``rows`` only."""
+        other = object.__new__(_Inputs)
+        for name, value in vars(self).items():
+            setattr(other, name, value[rows] if isinstance(value, np.ndarray) else value)
+        return other
+
+
+class _Outputs:
+    """What the kernel leaves per point."""
+
+    def __init__(self, size: int, rows: int, n: int) -> None:
+        self.KEND, self.CODE, self.ROWS = (np.zeros(size, dtype=np.int64) for _ in range(3))
+        self.MET = np.zeros((size, len(MET_COLUMNS)))
+        self.REC = np.zeros((size, rows))
+        self.XEND = np.zeros((size, n))
+
+    def put(self, rows: np.ndarray, other: "_Outputs") -> None:
+        for name, value in vars(other).items():
+            getattr(self, name)[rows] = value
+
+
+def _time_arrays(module, p, desc, inputs: _Inputs):
+    """``SH`` and ``TT``: the law's values of the time alone at every clock, the plant's calls of the time."""
+    from ..controller.lawgen import law_form
+
+    shared = len(hoisted_lets(law_form(p.order, p.m), LAW_KERNEL))
+    calls = len(hoisted_lets(desc.step_form, PLANT_KERNEL))
+    SH = np.zeros((p.steps + 1, max(1, shared)))
+    TT = np.zeros((max(1, p.steps), inputs.substeps, max(1, calls)))
+    row = inputs.C[0] if p.size else np.zeros(inputs.C.shape[1])
+    module.prepare(float(p.start), float(p.step), int(p.steps), int(inputs.substeps), np.ascontiguousarray(row), SH,
+                   TT)
+    return SH, TT
+
+
+def _labels(p) -> tuple[np.ndarray, int]:
+    """Each point's label as 0.., or -1 for none; the number of labels."""
+    if p.linked is None:
+        return np.full(p.size, -1, dtype=np.int64), 0
+    _, codes = np.unique(np.asarray(p.linked), return_inverse=True)
+    codes = codes.astype(np.int64).reshape(p.size)
+    return codes, int(codes.max()) + 1 if codes.size else 0
+
+
+def _call(module, p, inputs: _Inputs, SH, TT, limit, label, label_limit) -> _Outputs:
+    size, n = inputs.C.shape[0], p.order
+    out = _Outputs(size, recorded_rows(p.steps, p.decimation), n)
+    window = window_points(p.step, p.steps)
+    use_yr = p.yr_series is not None
+    YR = np.asarray(p.yr_series, dtype=float) if use_yr else np.zeros(1)
+    RING = np.zeros(window if p.steps + 1 > window else 1)
+    module.run(float(p.start), float(p.step), int(p.steps), int(p.decimation), int(window), int(inputs.substeps),
+               use_yr, YR, inputs.SAME, SH, TT, inputs.C, inputs.PP, inputs.S, inputs.X0, inputs.V0, inputs.A0,
+               inputs.HYS, inputs.LIM, inputs.EF, limit, label, label_limit, out.KEND, out.CODE, out.MET, out.ROWS,
+               out.REC, out.XEND, RING)
+    return out
+
+
+def _relink(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray, label_limit: np.ndarray) -> None:
+    """Run again, up to its label's earliest failure, every point of a failed label that ran past it."""
+    failed = label >= 0
+    first = np.where(failed, label_limit[np.maximum(label, 0)], p.steps + 1)
+    again = np.flatnonzero(failed & (first <= p.steps) & (out.KEND != first))
+    if again.size:
+        rerun = _call(module, p, inputs.take(again), SH, TT, first[again].astype(np.int64),
+                      np.full(again.size, -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
+        out.put(again, rerun)
+
+
+def run_whole(problem) -> dict:
+    """Run every point of ``problem`` to its end on the whole-run kernel; point position -> its end
+    (:class:`~pptc.batch.loop.PointEnd`)."""
+    p = problem
+    if p.size == 0:
+        return {}
+    desc = parse_description(p.description, p.description_name)
+    module = kernel.run_kernels(p.order, p.m, desc)
+    inputs = _Inputs(p, desc)
+    SH, TT = _time_arrays(module, p, desc, inputs)
+    label, labels = _labels(p)
+    label_limit = np.full(max(1, labels), p.steps + 1, dtype=np.int64)
+    limit = np.full(p.size, p.steps + 1, dtype=np.int64)
+    out = _call(module, p, inputs, SH, TT, limit, label, label_limit)
+    if labels:
+        _relink(module, p, inputs, SH, TT, out, label, label_limit)
+    window = window_points(p.step, p.steps)
+    ends = {}
+    x = out.XEND.T
+    for position in range(p.size):
+        k = int(out.KEND[position])
+        status, kind = CODES[int(out.CODE[position])]
+        t = p.start + k * p.step
+        message = "" if kind is None else end_message(kind, t, position, x)
+        ends[position] = PointEnd(status=status, message=message, t_end=t, steps=k,
+                                  metrics=_metrics(p, out, position, k, t - p.start, window))
+    return ends
+
+
+def _metrics(p, out: _Outputs, position: int, k: int, duration: float, window: int) -> dict:
+    """The metrics of :meth:`pptc.batch.metrics.BatchMetrics.finish` from the kernel's sums."""
+    max_ratio, e2_sum, max_v, max_aleph, tv = out.MET[position].tolist()
+    freq = dominant_frequency(out.REC[position, :out.ROWS[position]], p.step * p.decimation, p.min_frequency_hz)
+    return {"max_bound_ratio": max_ratio, "rms_e1_last_10s": math.sqrt(e2_sum / min(k + 1, window)),
+            "max_abs_v": max_v, "max_abs_aleph": max_aleph,
+            "v_total_variation_per_s": tv / duration if duration > 0 else None, "v_dominant_frequency_hz": freq}
+
+
+def weights_of(n: int, m: int) -> int:
+    """The number of weights of the MTN law of order n, MTN order m."""
+    return sum(mtn_size(i, m) for i in range(1, n + 1))
