@@ -29,6 +29,7 @@ from . import kernel
 from .ends import PointEnd, end_message
 from .kernel_source import LAW_KERNEL, PLANT_KERNEL, hoisted_lets
 from .metrics import window_points
+from .block_source import POINTS, WIDTH
 from .run_source import CODES, LIMIT_COLUMNS
 
 __all__ = ["run_whole", "point_bytes"]
@@ -159,6 +160,57 @@ def _relink(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray
         out.put(again, rerun)
 
 
+def _blocks(size: int, label: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of the blocks: at most POINTS points, cut between two labels where one can."""
+    out, start = [], 0
+    while start < size:
+        stop = min(start + POINTS, size)
+        if stop < size and label[stop] >= 0 and label[stop - 1] == label[stop]:
+            first = stop
+            while first > start and label[first - 1] == label[stop]:
+                first -= 1
+            stop = first if first > start else stop
+        out.append((start, stop))
+        start = stop
+    return out
+
+
+def _run_blocks(module, p, inputs: _Inputs, SH, TT, limit, label) -> _Outputs:
+    size, n = inputs.C.shape[0], p.order
+    out = _Outputs(size, recorded_rows(p.steps, p.decimation), n)
+    window = window_points(p.step, p.steps)
+    use_yr = p.yr_series is not None
+    YR = np.asarray(p.yr_series, dtype=float) if use_yr else np.zeros(1)
+    W = np.zeros(module.ROWS * WIDTH)
+    PT = np.zeros(WIDTH, dtype=np.int64)
+    RING = np.zeros((window if p.steps + 1 > window else 1) * WIDTH)
+    for a, b in _blocks(size, label):
+        cut = slice(a, b)
+        module.block(float(p.start), float(p.step), int(p.steps), int(p.decimation), int(window),
+                     int(inputs.substeps), use_yr, YR, bool(inputs.SAME[cut].all()), SH, TT, inputs.C[cut],
+                     inputs.PP[cut], inputs.S[cut], inputs.X0[cut], inputs.V0[cut], inputs.A0[cut], inputs.HYS[cut],
+                     inputs.LIM[cut], inputs.EF[cut], limit[cut], label[cut], out.KEND[cut], out.CODE[cut],
+                     out.MET[cut], out.ROWS[cut], out.REC[cut], out.XEND[cut], RING, W, PT)
+    return out
+
+
+def _relink_blocks(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray, labels: int) -> None:
+    """Run again, up to its label's earliest failure, every point of a failed label that did not end
+    there (its label's points were in another block)."""
+    first = np.full(labels, p.steps + 1, dtype=np.int64)
+    failed = (label >= 0) & (out.CODE >= 1) & (out.CODE <= 3)
+    np.minimum.at(first, label[failed], out.KEND[failed])
+    stop = np.where(label >= 0, first[np.maximum(label, 0)], p.steps + 1)
+    again = np.flatnonzero((stop <= p.steps) & (out.KEND != stop))
+    if again.size:
+        rerun = _run_blocks(module, p, inputs.take(again), SH, TT, stop[again].astype(np.int64),
+                            np.full(again.size, -1, dtype=np.int64))
+        out.put(again, rerun)
+
+
+LAYOUT = "blocks"
+
+
 def run_whole(problem) -> dict:
     """Run every point of ``problem`` to its end on the whole-run kernel; point position -> its end
     (:class:`~pptc.batch.loop.PointEnd`)."""
@@ -166,15 +218,22 @@ def run_whole(problem) -> dict:
     if p.size == 0:
         return {}
     desc = parse_description(p.description, p.description_name)
-    module = kernel.run_kernels(p.order, p.m, desc)
     inputs = _Inputs(p, desc)
-    SH, TT = _time_arrays(module, p, desc, inputs)
     label, labels = _labels(p)
-    label_limit = np.full(max(1, labels), p.steps + 1, dtype=np.int64)
     limit = np.full(p.size, p.steps + 1, dtype=np.int64)
-    out = _call(module, p, inputs, SH, TT, limit, label, label_limit)
-    if labels:
-        _relink(module, p, inputs, SH, TT, out, label, label_limit)
+    if LAYOUT == "blocks":
+        module = kernel.block_kernels(p.order, p.m, desc)
+        SH, TT = _time_arrays(module, p, desc, inputs)
+        out = _run_blocks(module, p, inputs, SH, TT, limit, label)
+        if labels:
+            _relink_blocks(module, p, inputs, SH, TT, out, label, labels)
+    else:
+        module = kernel.run_kernels(p.order, p.m, desc)
+        SH, TT = _time_arrays(module, p, desc, inputs)
+        label_limit = np.full(max(1, labels), p.steps + 1, dtype=np.int64)
+        out = _call(module, p, inputs, SH, TT, limit, label, label_limit)
+        if labels:
+            _relink(module, p, inputs, SH, TT, out, label, label_limit)
     window = window_points(p.step, p.steps)
     ends = {}
     x = out.XEND.T

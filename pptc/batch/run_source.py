@@ -213,12 +213,14 @@ if k > 0:
 v_prev = v
 e2 = {e1} * {e1}
 if use_ring:
-    RING[k % window] = e2
+    RING[kw] = e2
+    kw = 0 if kw + 1 == window else kw + 1
 else:
     e2_sum = e2_sum + e2
-if k % dec == 0 or k == steps:
+if kd == 0 or k == steps:
     REC[p, rows] = v
     rows += 1
+kd = 0 if kd + 1 == dec else kd + 1
 if k == steps:
     break
 {memory}
@@ -280,7 +282,7 @@ def _point_start(law, step, limits) -> list[str]:
     lines += ["same = SAME[p]", "iota = HYS[p, 0]", "lam = HYS[p, 1]", "hbar = HYS[p, 2]", "held = V0[p]",
               "aleph = A0[p]", "v_out = 0.0", "law_v = 0.0", "applied_prev = 0.0", "t_prev = 0.0",
               "have_prev = False", "t_plant = t0", "max_ratio = 0.0", "max_v = 0.0", "max_aleph = 0.0", "tv = 0.0",
-              "v_prev = 0.0", "e2_sum = 0.0", "rows = 0", "label = LABEL[p]",
+              "v_prev = 0.0", "e2_sum = 0.0", "rows = 0", "kw = 0", "kd = 0", "label = LABEL[p]",
               "limit = LIMIT[p] if label < 0 else min(LIMIT[p], LABEL_LIMIT[label])", "code = 0", "k = 0"]
     return lines
 

@@ -1,0 +1,289 @@
+"""The whole run of a block of points in lockstep, printed from the law's and the plant's forms.
+
+:func:`block_source` prints ``block(...)``: up to ``BP`` points run together, every value a row of
+one flat array (:mod:`pptc.batch.lanes`), the time loop outside, the points inside, in loops that
+vectorise between the calls of libm. One step is what :mod:`pptc.batch.loop` does at t_k, with the
+FMUs' semantics, as the same operations on the same values:
+
+1. the law (:func:`pptc.controller.lawgen.law_form`) at the controller's clock, for every lane; a
+   lane whose sample is violated computes the rest too and never uses it (its command is held);
+   the funnel and the internal reference from ``SH[k, q]`` when every lane's ``time`` constants are
+   the first point's (``bsame``);
+2. the command held on a failed sample, the actuator limits (Python's ``max``/``min`` choices), the
+   hysteresis jump (eq. 2), the metrics (maxima as ``if r > max``, the total variation, e1^2 into the
+   RMS ring, the recorded v at the decimated points);
+3. at the last point every lane ends ``ok``; before it, the RK4 step (its calls of the time alone from
+   ``TT``), then a lane ends with code 1 (bound violated), 2 (command not finite), 3 (plant) or 4
+   (stopped: its ``LIMIT``, or a lane of its label failed at this step); ended lanes leave the block
+   (the last lane moves into their place); the others take the exact weight update.
+
+Booleans are 0.0 and 1.0 in rows; "not finite" is ``not abs(x) <= DBL_MAX``.
+"""
+
+from __future__ import annotations
+
+import ast
+
+from ..plant.codeform import expr
+from .kernel_source import LAW_KERNEL, PLANT_KERNEL, hoisted_lets, time_lets
+from .lanes import Fill, Lane, Layout, Repeat, Scalar, lane_code
+from .run_source import LIMIT_COLUMNS, _flat, _input, _sides, _weights
+
+__all__ = ["block_source", "BLOCK_ARGUMENTS", "WIDTH"]
+
+WIDTH = 264
+"""Lanes of a block: 256 points, rows padded by 8 (rows 4096 bytes apart alias in the caches)."""
+
+POINTS = 256
+"""The points of one block."""
+
+BLOCK_ARGUMENTS = ("t0", "h", "steps", "dec", "window", "substeps", "use_yr", "YR", "bsame", "SH", "TT", "C", "PP",
+                   "S", "X0", "V0", "A0", "HYS", "LIM", "EF", "LIMIT", "LABEL", "KEND", "CODE", "MET", "ROWS", "REC",
+                   "XEND", "RING", "W", "PT")
+"""``block``'s arguments, in order."""
+
+_MAX = "1.7976931348623157e+308"
+
+
+def _lanes(text: str) -> list[Lane]:
+    """The kernel's own statements ``target = expression``, one a line."""
+    out = []
+    for line in text.strip().splitlines():
+        target, _, value = line.partition(" = ")
+        out.append(Lane(target.strip(), expr(value)))
+    return out
+
+
+def _renamed(side, tree) -> ast.expr:
+    from .run_source import _Renamed
+    import copy
+
+    return _Renamed(side).visit(copy.deepcopy(tree))
+
+
+def _law_items(law, side) -> list:
+    hoisted = {id(s): q for q, s in enumerate(hoisted_lets(law, LAW_KERNEL))}
+    items: list = []
+    for s in law.statements:
+        if s.kind == "guard":
+            items.append(Lane("violated", expr(f"1.0 if {_text(side, s.condition)} else 0.0")))
+            continue
+        name, tree, q = side.target(s.target), _renamed(side, s.value), hoisted.get(id(s))
+        choices = [("use_yr", "YR[k]")] if s.default else []
+        choices += [("bsame", f"SH[k, {q}]")] if q is not None else []
+        items.append(Fill(name, choices, tree) if choices else Lane(name, tree))
+    items.append(Lane("law_v", _renamed(side, law.output("v"))))
+    for i, trees in enumerate(law.output("g")):
+        items += [Lane(f"rg{i}_{j}", _renamed(side, tree)) for j, tree in enumerate(trees)]
+    return items
+
+
+def _text(side, tree) -> str:
+    from ..plant.codeform import print_expr
+
+    return print_expr(_renamed(side, tree))
+
+
+def _command_items(law, side, limits) -> list:
+    """The command held or taken, the limits, the hysteresis and the metrics (step 2)."""
+    ratio, e1 = _text(side, law.output("ratio")), _text(side, law.output("e1"))
+    text = f"""
+good = (1.0 if abs(law_v) <= {_MAX} else 0.0) if violated == 0.0 else 0.0
+invalid = (0.0 if abs(law_v) <= {_MAX} else 1.0) if violated == 0.0 else 0.0
+v_out = law_v if good != 0.0 else v_out
+v = v_out
+a = v
+"""
+    if "v_rate_max" in limits:
+        text += """room = v_rate * dtl
+lo_ = applied_prev - room
+a = (lo_ if lo_ > a else a) if have_prev != 0.0 else a
+hi_ = applied_prev + room
+a = (hi_ if hi_ < a else a) if have_prev != 0.0 else a
+"""
+    text += "a = v_min if v_min > a else a\n" if "v_min" in limits else ""
+    text += "a = v_max if v_max < a else a\n" if "v_max" in limits else ""
+    text += f"""dv = a - held
+hc = copysign(1.0, dv) * (lam - iota) / hbar
+w0 = aleph - iota * held
+eh = exp(-hbar * abs(dv))
+w1 = hc + (w0 - hc) * eh
+new_aleph = aleph if dv == 0.0 else iota * a + w1
+max_ratio = {ratio} if {ratio} > max_ratio else max_ratio
+av = abs(v)
+max_v = av if av > max_v else max_v
+aa = abs(new_aleph)
+max_aleph = aa if aa > max_aleph else max_aleph
+tv = tv + abs(v - v_prev) if k > 0 else tv
+v_prev = v
+e2 = {e1} * {e1}
+e2_sum = e2_sum + e2
+"""
+    return _lanes(text) + [Lane(f"RING[kw * {WIDTH} + i]", expr("e2"), store=True)]
+
+
+def _plant_items(step, side) -> list:
+    """The RK4 step: the time's statements first in each substep (scalars, each value its own name)."""
+    top, inner = time_lets(step, PLANT_KERNEL)
+    scalar_ids = {id(s) for s in top + inner}
+    hoisted = {id(s): q for q, s in enumerate(hoisted_lets(step, PLANT_KERNEL))}
+
+    def block(statements, loop):
+        scalars, lanes = [], []
+        for s in statements:
+            if s.kind == "loop":
+                lanes.append(Repeat(side.name(s.var), side.name(s.count), block(s.body, side.name(s.var))))
+            elif s.kind == "guard":
+                lanes.append(Lane("lost", expr(f"1.0 if {_text(side, s.condition)} else lost")))
+            elif id(s) in hoisted:
+                name = f"tt{hoisted[id(s)]}"
+                scalars.append(f"{name} = TT[k, {loop}, {hoisted[id(s)]}]")
+                side.mapping[s.target] = name
+            elif id(s) in scalar_ids:
+                scalars.append(f"{side.target(s.target)} = {_text(side, s.value)}")
+            else:
+                side.mapping.pop(s.target, None)
+                lanes.append(Lane(side.target(s.target), _renamed(side, s.value)))
+        return ([Scalar(scalars)] if scalars else []) + lanes
+
+    items = [Lane("lost", expr("0.0"))] + block(step.statements, None)
+    for name, tree in zip(_flat(_input(step, "x")), _flat(step.output("x"))):
+        if _text(side, tree) != side.name(name):
+            items.append(Lane(side.name(name), _renamed(side, tree)))
+    return items
+
+
+def _end_items(step, side) -> list:
+    states = [side.name(x) for x in _flat(_input(step, "x"))]
+    text = "fin = 1.0\n" + "".join(f"fin = fin if abs({x}) <= {_MAX} else 0.0\n" for x in states)
+    text += ("code = 1.0 if violated != 0.0 else (2.0 if invalid != 0.0 else (3.0 if lost != 0.0 else "
+             "(3.0 if fin == 0.0 else (4.0 if k >= limit else 0.0))))\n")
+    return _lanes(text)
+
+
+def _update_items(law, side) -> list:
+    return [Lane(side.name(w), expr(f"ee{i} * {side.name(w)} + ff{i} * rg{i}_{j}"))
+            for i, names in enumerate(_weights(law)) for j, w in enumerate(names)]
+
+
+def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, str]]:
+    """(row, what a lane's row starts as) for every kept row: the constants, the state, the sums."""
+    out = [(side_l.name(name), f"C[i, {j}]") for j, (name, _) in enumerate(law.constants)]
+    used: dict = {}
+    for name, group in step.constants:
+        array = {"parameters": "PP", "signs": "S"}[group]
+        out.append((side_p.name(name), f"{array}[i, {used.get(array, 0)}]"))
+        used[array] = used.get(array, 0) + 1
+    states = [side_p.name(x) for x in _flat(_input(step, "x"))]
+    out += [(x, f"X0[i, {j}]") for j, x in enumerate(states)]
+    out += [(name, f"LIM[i, {j}]") for j, (key, name) in enumerate(zip(LIMIT_COLUMNS, ("v_min", "v_max", "v_rate")))
+            if key in limits]
+    weights = _weights(law)
+    n = len(weights)
+    out += [(f"ee{i}", f"EF[i, {i}]") for i in range(n)] + [(f"ff{i}", f"EF[i, {n + i}]") for i in range(n)]
+    out += [(side_l.name(w), "0.0") for names in weights for w in names]
+    out += [(f"rg{i}_{j}", "0.0") for i, names in enumerate(weights) for j in range(len(names))]
+    out += [("iota", "HYS[i, 0]"), ("lam", "HYS[i, 1]"), ("hbar", "HYS[i, 2]"), ("held", "V0[i]"),
+            ("aleph", "A0[i]"), ("v_out", "0.0"), ("applied_prev", "0.0"), ("limit", "float(LIMIT[i])"),
+            ("label", "float(LABEL[i])"), ("code", "0.0"), ("v", "0.0")]
+    out += [(name, "0.0") for name in ("max_ratio", "max_v", "max_aleph", "tv", "v_prev", "e2_sum")]
+    return out
+
+
+_STEP_START = ["t = t0 + k * h", "clock = t0 if k == 0 else (t0 + (k - 1) * h) + h", "dtl = t_plant - t_prev"]
+
+
+def _after_metrics(layout: Layout) -> list[str]:
+    return ["if kd == 0 or k == steps:", "    for i in range(na):", f"        REC[PT[i], rows] = W[{layout.offset('v')} + i]",
+            "    rows += 1", "if ring:", "    kw = 0 if kw + 1 == window else kw + 1",
+            "kd = 0 if kd + 1 == dec else kd + 1", "if k == steps:", "    for i in range(na):",
+            "        finish(W, i, 0, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)", "    break"]
+
+
+def _step(law, step, limits, layout: Layout, sides, kept) -> list[str]:
+    side_l, side_p = sides
+    hold = [Lane("held", expr("a")), Lane("aleph", expr("new_aleph"))]
+    hold += [Lane("applied_prev", expr("a"))] if "v_rate_max" in limits else []
+    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(law, side_l, limits)
+    items += [Scalar(_after_metrics(layout))] + hold + [Scalar(["have_prev = 1.0", "t_prev = t_plant"])]
+    items += _plant_items(step, side_p) + [Scalar(["t_plant = t + h"])] + _end_items(step, side_p)
+    items += [Scalar(["na = settle(W, na, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)",
+                      "if na == 0:", "    break"])]
+    items += _update_items(law, side_l) + [Scalar(["k += 1"])]
+    lanes = {name for name, _ in _starts(law, step, limits, *sides)} | _lane_targets(items)
+    return lane_code(items, layout, kept, lanes)
+
+
+def _lane_targets(items) -> set:
+    out = set()
+    for item in items:
+        if isinstance(item, Repeat):
+            out |= _lane_targets(item.items)
+        elif isinstance(item, (Lane, Fill)) and not getattr(item, "store", False):
+            out.add(item.target)
+    return out
+
+
+def _finish(step, side_p, layout: Layout) -> str:
+    o = layout.offset
+    lines = ["def finish(W, i, code, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING):",
+             "    p = PT[i]", "    KEND[p] = k", "    CODE[p] = code", "    ROWS[p] = rows"]
+    lines += [f"    XEND[p, {j}] = W[{o(side_p.name(x))} + i]" for j, x in enumerate(_flat(_input(step, "x")))]
+    lines += ["    if ring:", "        s = 0.0", "        for r in range(min(k + 1, window)):",
+              f"            s += RING[r * {WIDTH} + i]", "    else:", f"        s = W[{o('e2_sum')} + i]"]
+    lines += [f"    MET[p, {j}] = {value}" for j, value in enumerate(
+        (f"W[{o('max_ratio')} + i]", "s", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]"))]
+    return "\n".join(lines) + "\n"
+
+
+def _settle(layout: Layout) -> str:
+    c, lab, rows = layout.offset("code"), layout.offset("label"), len(layout.rows)
+    return f"""def settle(W, na, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING):
+    ended = 0
+    for i in range(na):
+        if W[{c} + i] != 0.0:
+            ended += 1
+    if ended == 0:
+        return na
+    for i in range(na):
+        if 0.0 < W[{c} + i] < 4.0 and W[{lab} + i] >= 0.0:
+            for j in range(na):
+                if W[{c} + j] == 0.0 and W[{lab} + j] == W[{lab} + i]:
+                    W[{c} + j] = 4.0
+    for i in range(na):
+        if W[{c} + i] != 0.0:
+            finish(W, i, int(W[{c} + i]), k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)
+    i = 0
+    while i < na:
+        if W[{c} + i] != 0.0:
+            na -= 1
+            if i != na:
+                for r in range({rows}):
+                    W[r * {WIDTH} + i] = W[r * {WIDTH} + na]
+                PT[i] = PT[na]
+                if ring:
+                    for r in range(window):
+                        RING[r * {WIDTH} + i] = RING[r * {WIDTH} + na]
+        else:
+            i += 1
+    return na
+"""
+
+
+def block_source(law, step, limits) -> tuple[str, int]:
+    """``block(<BLOCK_ARGUMENTS>)``, ``settle`` and ``finish``: the whole run of a block of points
+    (module docstring); and the number of rows of ``W``."""
+    sides = _sides(law, step)
+    starts = _starts(law, step, limits, *sides)
+    layout = Layout(WIDTH)
+    kept = [name for name, _ in starts]
+    for name in kept:
+        layout.add(name)
+    body = _step(law, step, limits, layout, sides, kept)
+    lines = [f"def block({', '.join(BLOCK_ARGUMENTS)}):", "    na = C.shape[0]",
+             "    ring = 1 if steps + 1 > window else 0", "    for i in range(na):", "        PT[i] = i"]
+    lines += [f"        W[{layout.offset(name)} + i] = {value}" for name, value in starts]
+    lines += ["    k = 0", "    rows = 0", "    kw = 0", "    kd = 0", "    have_prev = 0.0", "    t_prev = 0.0",
+              "    t_plant = t0", "    while True:"] + ["        " + line for line in body]
+    text = "\n".join(lines) + "\n"
+    return text + "\n\n" + _settle(layout) + "\n\n" + _finish(step, sides[1], layout), len(layout.rows)
