@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from pptc.batch.arraycode import array_source
-from pptc.batch.kernel_source import LAW_KERNEL, PLANT_KERNEL, kernel_source, shared_source, time_calls_source
+from pptc.batch.kernel import block_module_text
 from pptc.controller.lawgen import law_form
 from pptc.plant.codeform import scalar_source
 from pptc.plant.description import load_description, parse_description
@@ -37,14 +37,12 @@ def _chain(order: int):
 
 def _law_texts(n: int, m: int) -> dict:
     form = law_form(n, m)
-    return {"scalar": scalar_source(form), "array": array_source(form),
-            "kernel": kernel_source(form, LAW_KERNEL) + "\n\n" + shared_source(form, LAW_KERNEL)}
+    return {"scalar": scalar_source(form), "array": array_source(form)}
 
 
 def _plant_texts(desc) -> dict:
     form = desc.step_form
-    return {"scalar": scalar_source(form), "array": array_source(form),
-            "kernel": kernel_source(form, PLANT_KERNEL) + "\n\n" + time_calls_source(form, PLANT_KERNEL)}
+    return {"scalar": scalar_source(form), "array": array_source(form)}
 
 
 CASES = {f"law_n{n}_m2": (lambda n=n: _law_texts(n, 2)) for n in range(2, 9)}
@@ -54,6 +52,10 @@ CASES["law_rbf_n3"] = lambda: {"array": array_source(law_form(3, 2, (2, 3, 4)))}
 CASES.update({f"plant_chain{n}": (lambda n=n: _plant_texts(_chain(n))) for n in range(1, 9)})
 CASES["plant_gains3"] = lambda: _plant_texts(load_description(PLANTS / "gains3.toml"))
 CASES["plant_arm_limited"] = lambda: _plant_texts(load_description(PLANTS / "arm_limited.toml"))
+CASES.update({f"kernel_chain{n}_m2": (lambda n=n: {"kernel": block_module_text(n, 2, _chain(n))}) for n in (2, 4, 8)})
+CASES["kernel_gains3_m2"] = lambda: {"kernel": block_module_text(3, 2, load_description(PLANTS / "gains3.toml"))}
+CASES["kernel_arm_limited_m3"] = lambda: {"kernel": block_module_text(2, 3, load_description(PLANTS /
+                                                                                            "arm_limited.toml"))}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -70,9 +72,11 @@ def test_every_target_prints_its_golden_text(case):
 
 
 def test_a_changed_form_changes_every_target():
-    """The targets read the form, not each other's text: a different law is different in all three."""
+    """The targets read the form, not each other's text: a different law is different in all of them."""
     a, b = _law_texts(2, 2), _law_texts(3, 2)
     assert all(a[target] != b[target] for target in a)
+    plant = _chain(2)
+    assert block_module_text(2, 2, plant) != block_module_text(2, 3, plant)
 
 
 def test_no_golden_file_is_left_over():

@@ -25,9 +25,8 @@ from __future__ import annotations
 import ast
 
 from ..plant.codeform import expr
-from .kernel_source import LAW_KERNEL, PLANT_KERNEL, hoisted_lets, time_lets
+from .kernel_names import LIMIT_COLUMNS, flat, inputs_of, law_time_lets, sides, step_time_lets, time_calls, weights
 from .lanes import Fill, Lane, Layout, Repeat, Scalar, lane_code
-from .run_source import LIMIT_COLUMNS, _flat, _input, _sides, _weights
 
 __all__ = ["block_source", "BLOCK_ARGUMENTS", "WIDTH"]
 
@@ -54,39 +53,31 @@ def _lanes(text: str) -> list[Lane]:
     return out
 
 
-def _renamed(side, tree) -> ast.expr:
-    from .run_source import _Renamed
-    import copy
-
-    return _Renamed(side).visit(copy.deepcopy(tree))
+def _flag(side, condition, otherwise: str) -> ast.expr:
+    """``1.0 if <condition> else <otherwise>``: a form's check as a 0/1 value."""
+    return ast.IfExp(test=side.tree(condition), body=ast.Constant(1.0), orelse=expr(otherwise))
 
 
 def _law_items(law, side) -> list:
-    hoisted = {id(s): q for q, s in enumerate(hoisted_lets(law, LAW_KERNEL))}
+    hoisted = {id(s): q for q, s in enumerate(law_time_lets(law))}
     items: list = []
     for s in law.statements:
         if s.kind == "guard":
-            items.append(Lane("violated", expr(f"1.0 if {_text(side, s.condition)} else 0.0")))
+            items.append(Lane("violated", _flag(side, s.condition, "0.0")))
             continue
-        name, tree, q = side.target(s.target), _renamed(side, s.value), hoisted.get(id(s))
+        name, tree, q = side.target(s.target), side.tree(s.value), hoisted.get(id(s))
         choices = [("use_yr", "YR[k]")] if s.default else []
         choices += [("bsame", f"SH[k, {q}]")] if q is not None else []
         items.append(Fill(name, choices, tree) if choices else Lane(name, tree))
-    items.append(Lane("law_v", _renamed(side, law.output("v"))))
+    items += [Lane("law_v", side.tree(law.output("v"))), Lane("ratio_", side.tree(law.output("ratio"))),
+              Lane("e1_", side.tree(law.output("e1")))]
     for i, trees in enumerate(law.output("g")):
-        items += [Lane(f"rg{i}_{j}", _renamed(side, tree)) for j, tree in enumerate(trees)]
+        items += [Lane(f"rg{i}_{j}", side.tree(tree)) for j, tree in enumerate(trees)]
     return items
 
 
-def _text(side, tree) -> str:
-    from ..plant.codeform import print_expr
-
-    return print_expr(_renamed(side, tree))
-
-
-def _command_items(law, side, limits) -> list:
+def _command_items(limits) -> list:
     """The command held or taken, the limits, the hysteresis and the metrics (step 2)."""
-    ratio, e1 = _text(side, law.output("ratio")), _text(side, law.output("e1"))
     text = f"""
 good = (1.0 if abs(law_v) <= {_MAX} else 0.0) if violated == 0.0 else 0.0
 invalid = (0.0 if abs(law_v) <= {_MAX} else 1.0) if violated == 0.0 else 0.0
@@ -109,14 +100,14 @@ w0 = aleph - iota * held
 eh = exp(-hbar * abs(dv))
 w1 = hc + (w0 - hc) * eh
 new_aleph = aleph if dv == 0.0 else iota * a + w1
-max_ratio = {ratio} if {ratio} > max_ratio else max_ratio
+max_ratio = ratio_ if ratio_ > max_ratio else max_ratio
 av = abs(v)
 max_v = av if av > max_v else max_v
 aa = abs(new_aleph)
 max_aleph = aa if aa > max_aleph else max_aleph
 tv = tv + abs(v - v_prev) if k > 0 else tv
 v_prev = v
-e2 = {e1} * {e1}
+e2 = e1_ * e1_
 e2_sum = e2_sum + e2
 """
     return _lanes(text) + [Lane(f"RING[kw * {WIDTH} + i]", expr("e2"), store=True)]
@@ -124,9 +115,9 @@ e2_sum = e2_sum + e2
 
 def _plant_items(step, side) -> list:
     """The RK4 step: the time's statements first in each substep (scalars, each value its own name)."""
-    top, inner = time_lets(step, PLANT_KERNEL)
+    top, inner = step_time_lets(step)
     scalar_ids = {id(s) for s in top + inner}
-    hoisted = {id(s): q for q, s in enumerate(hoisted_lets(step, PLANT_KERNEL))}
+    hoisted = {id(s): q for q, s in enumerate(time_calls(step))}
 
     def block(statements, loop):
         scalars, lanes = [], []
@@ -134,27 +125,27 @@ def _plant_items(step, side) -> list:
             if s.kind == "loop":
                 lanes.append(Repeat(side.name(s.var), side.name(s.count), block(s.body, side.name(s.var))))
             elif s.kind == "guard":
-                lanes.append(Lane("lost", expr(f"1.0 if {_text(side, s.condition)} else lost")))
+                lanes.append(Lane("lost", _flag(side, s.condition, "lost")))
             elif id(s) in hoisted:
                 name = f"tt{hoisted[id(s)]}"
                 scalars.append(f"{name} = TT[k, {loop}, {hoisted[id(s)]}]")
                 side.mapping[s.target] = name
             elif id(s) in scalar_ids:
-                scalars.append(f"{side.target(s.target)} = {_text(side, s.value)}")
+                scalars.append(f"{side.target(s.target)} = {side.expr(s.value)}")
             else:
                 side.mapping.pop(s.target, None)
-                lanes.append(Lane(side.target(s.target), _renamed(side, s.value)))
+                lanes.append(Lane(side.target(s.target), side.tree(s.value)))
         return ([Scalar(scalars)] if scalars else []) + lanes
 
     items = [Lane("lost", expr("0.0"))] + block(step.statements, None)
-    for name, tree in zip(_flat(_input(step, "x")), _flat(step.output("x"))):
-        if _text(side, tree) != side.name(name):
-            items.append(Lane(side.name(name), _renamed(side, tree)))
+    for name, tree in zip(flat(inputs_of(step, "x")), flat(step.output("x"))):
+        if side.expr(tree) != side.name(name):
+            items.append(Lane(side.name(name), side.tree(tree)))
     return items
 
 
 def _end_items(step, side) -> list:
-    states = [side.name(x) for x in _flat(_input(step, "x"))]
+    states = [side.name(x) for x in flat(inputs_of(step, "x"))]
     text = "fin = 1.0\n" + "".join(f"fin = fin if abs({x}) <= {_MAX} else 0.0\n" for x in states)
     text += ("code = 1.0 if violated != 0.0 else (2.0 if invalid != 0.0 else (3.0 if lost != 0.0 else "
              "(3.0 if fin == 0.0 else (4.0 if k >= limit else 0.0))))\n")
@@ -163,7 +154,7 @@ def _end_items(step, side) -> list:
 
 def _update_items(law, side) -> list:
     return [Lane(side.name(w), expr(f"ee{i} * {side.name(w)} + ff{i} * rg{i}_{j}"))
-            for i, names in enumerate(_weights(law)) for j, w in enumerate(names)]
+            for i, names in enumerate(weights(law)) for j, w in enumerate(names)]
 
 
 def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, str]]:
@@ -174,15 +165,15 @@ def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, str]]:
         array = {"parameters": "PP", "signs": "S"}[group]
         out.append((side_p.name(name), f"{array}[i, {used.get(array, 0)}]"))
         used[array] = used.get(array, 0) + 1
-    states = [side_p.name(x) for x in _flat(_input(step, "x"))]
+    states = [side_p.name(x) for x in flat(inputs_of(step, "x"))]
     out += [(x, f"X0[i, {j}]") for j, x in enumerate(states)]
     out += [(name, f"LIM[i, {j}]") for j, (key, name) in enumerate(zip(LIMIT_COLUMNS, ("v_min", "v_max", "v_rate")))
             if key in limits]
-    weights = _weights(law)
-    n = len(weights)
+    nets = weights(law)
+    n = len(nets)
     out += [(f"ee{i}", f"EF[i, {i}]") for i in range(n)] + [(f"ff{i}", f"EF[i, {n + i}]") for i in range(n)]
-    out += [(side_l.name(w), "0.0") for names in weights for w in names]
-    out += [(f"rg{i}_{j}", "0.0") for i, names in enumerate(weights) for j in range(len(names))]
+    out += [(side_l.name(w), "0.0") for names in nets for w in names]
+    out += [(f"rg{i}_{j}", "0.0") for i, names in enumerate(nets) for j in range(len(names))]
     out += [("iota", "HYS[i, 0]"), ("lam", "HYS[i, 1]"), ("hbar", "HYS[i, 2]"), ("held", "V0[i]"),
             ("aleph", "A0[i]"), ("v_out", "0.0"), ("applied_prev", "0.0"), ("limit", "float(LIMIT[i])"),
             ("label", "float(LABEL[i])"), ("code", "0.0"), ("v", "0.0")]
@@ -200,17 +191,17 @@ def _after_metrics(layout: Layout) -> list[str]:
             "        finish(W, i, 0, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)", "    break"]
 
 
-def _step(law, step, limits, layout: Layout, sides, kept) -> list[str]:
-    side_l, side_p = sides
+def _step(law, step, limits, layout: Layout, both, kept) -> list[str]:
+    side_l, side_p = both
     hold = [Lane("held", expr("a")), Lane("aleph", expr("new_aleph"))]
     hold += [Lane("applied_prev", expr("a"))] if "v_rate_max" in limits else []
-    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(law, side_l, limits)
+    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(limits)
     items += [Scalar(_after_metrics(layout))] + hold + [Scalar(["have_prev = 1.0", "t_prev = t_plant"])]
     items += _plant_items(step, side_p) + [Scalar(["t_plant = t + h"])] + _end_items(step, side_p)
     items += [Scalar(["na = settle(W, na, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)",
                       "if na == 0:", "    break"])]
     items += _update_items(law, side_l) + [Scalar(["k += 1"])]
-    lanes = {name for name, _ in _starts(law, step, limits, *sides)} | _lane_targets(items)
+    lanes = {name for name, _ in _starts(law, step, limits, *both)} | _lane_targets(items)
     return lane_code(items, layout, kept, lanes)
 
 
@@ -228,7 +219,7 @@ def _finish(step, side_p, layout: Layout) -> str:
     o = layout.offset
     lines = ["def finish(W, i, code, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING):",
              "    p = PT[i]", "    KEND[p] = k", "    CODE[p] = code", "    ROWS[p] = rows"]
-    lines += [f"    XEND[p, {j}] = W[{o(side_p.name(x))} + i]" for j, x in enumerate(_flat(_input(step, "x")))]
+    lines += [f"    XEND[p, {j}] = W[{o(side_p.name(x))} + i]" for j, x in enumerate(flat(inputs_of(step, "x")))]
     lines += ["    if ring:", "        s = 0.0", "        for r in range(min(k + 1, window)):",
               f"            s += RING[r * {WIDTH} + i]", "    else:", f"        s = W[{o('e2_sum')} + i]"]
     lines += [f"    MET[p, {j}] = {value}" for j, value in enumerate(
@@ -273,17 +264,17 @@ def _settle(layout: Layout) -> str:
 def block_source(law, step, limits) -> tuple[str, int]:
     """``block(<BLOCK_ARGUMENTS>)``, ``settle`` and ``finish``: the whole run of a block of points
     (module docstring); and the number of rows of ``W``."""
-    sides = _sides(law, step)
-    starts = _starts(law, step, limits, *sides)
+    both = sides(law, step)
+    starts = _starts(law, step, limits, *both)
     layout = Layout(WIDTH)
     kept = [name for name, _ in starts]
     for name in kept:
         layout.add(name)
-    body = _step(law, step, limits, layout, sides, kept)
+    body = _step(law, step, limits, layout, both, kept)
     lines = [f"def block({', '.join(BLOCK_ARGUMENTS)}):", "    na = C.shape[0]",
              "    ring = 1 if steps + 1 > window else 0", "    for i in range(na):", "        PT[i] = i"]
     lines += [f"        W[{layout.offset(name)} + i] = {value}" for name, value in starts]
     lines += ["    k = 0", "    rows = 0", "    kw = 0", "    kd = 0", "    have_prev = 0.0", "    t_prev = 0.0",
               "    t_plant = t0", "    while True:"] + ["        " + line for line in body]
     text = "\n".join(lines) + "\n"
-    return text + "\n\n" + _settle(layout) + "\n\n" + _finish(step, sides[1], layout), len(layout.rows)
+    return text + "\n\n" + _settle(layout) + "\n\n" + _finish(step, both[1], layout), len(layout.rows)

@@ -1,6 +1,9 @@
-"""The closed loop of a batch of study points, stepped as arrays: what the FMU co-simulation does per point.
+"""The closed loop of a batch of study points: what the FMU co-simulation does per point.
 
-For a group of points that share the plant description, the controller's order n and MTN order m,
+:func:`run_problem` runs a problem on the compiled kernel (:mod:`pptc.batch.run_kernel`, the whole
+run in machine code, the FMUs' bits) where numba is available and the law is the MTN; otherwise
+(numba missing or ``PPTC_BATCH_KERNELS=0``, or the RBF approximator) it steps the arrays of numpy
+here, one communication point at a time. Both do the same thing. For a group of points that share the plant description, the controller's order n and MTN order m,
 the step h, the horizon and the decimation (:class:`pptc.batch.problem.BatchProblem`), the loop at
 every communication point t_k = t0 + k h is the Gauss-Seidel exchange of the master
 (:mod:`pptc.master.schedule`) with the FMUs' own semantics:
@@ -28,7 +31,6 @@ from .law_arrays import BatchController
 from ..plant import parse_description
 from .plant_arrays import BatchPlant
 from . import kernel
-from .compiled import CompiledController, CompiledPlant
 from .metrics import BatchMetrics
 from .ends import PointEnd, end_message
 from .run_kernel import run_whole
@@ -46,13 +48,8 @@ class _Loop:
         p = self.problem = problem
         size = len(p.ids)
         desc = parse_description(p.description, p.description_name)
-        if p.rbf is None and kernel.available():       # the FMUs' scalar code, compiled: their bits
-            module = kernel.kernels(p.order, p.m, desc)
-            self.plant = CompiledPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs, module)
-            self.controller = CompiledController(p.order, p.m, p.controller_columns, size, p.step, module)
-        else:
-            self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
-            self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
+        self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
+        self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
         self.metrics = BatchMetrics(size, p.step, p.steps, p.decimation, p.min_frequency_hz)
         self.index = np.arange(size)          # array position -> point
         self.alive = np.ones(size, dtype=bool)

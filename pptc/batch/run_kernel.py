@@ -1,17 +1,18 @@
-"""A chunk of points run by the whole-run kernel (:mod:`pptc.batch.run_source`): arrays in, ends out.
+"""A chunk of points run by the compiled kernel (:mod:`pptc.batch.block_source`): arrays in, ends out.
 
 :func:`run_whole` lays a :class:`~pptc.batch.problem.BatchProblem` out as the kernel's arrays (one row
 per point: its law constants, plant parameters, gain signs, start, hysteresis, limits and the exact
 update's E_i and F_i, computed with ``math`` as the scalar controller computes them), computes what
-depends on the time alone once (``prepare``), runs every point to its end in one call of ``run``,
-and turns what the kernel left (end step and code, the five running sums, the recorded v, the states
-at the end) into :class:`~pptc.batch.loop.PointEnd` values with the metrics of
+depends on the time alone once (``prepare``), runs the points in blocks of
+:data:`~pptc.batch.block_source.POINTS` (each block's whole run one call of ``block``), and turns what
+the kernel left (end step and code, the five running sums, the recorded v, the states at the end)
+into :class:`~pptc.batch.ends.PointEnd` values with the metrics of
 :class:`pptc.batch.metrics.BatchMetrics` (the dominant frequency from the recorded v, in numpy).
 
-Points with a ``linked`` label end together: the kernel runs a label's points one after another,
-each stopping at the earliest failure of its label known when it starts; a point that ran past the
-label's final earliest failure (it came first) runs again up to it, so that every point of a label
-that failed ends at the failure's step, as in :mod:`pptc.batch.loop`.
+Points with a ``linked`` label end together. Blocks are cut between labels, so a label's points
+run in one block, in lockstep, and stop at the step one of them fails, as in :mod:`pptc.batch.loop`;
+a label of more points than a block holds is run again, up to its earliest failure, where it ran
+past it.
 """
 
 from __future__ import annotations
@@ -20,19 +21,17 @@ import math
 
 import numpy as np
 
-from ..controller.basis import mtn_size
-from ..controller.lawgen import law_constants
+from ..controller.lawgen import law_constants, law_form
 from ..plant import parse_description
 from ..plant.integrate import substeps_for
 from ..results.metrics import dominant_frequency
 from . import kernel
-from .ends import PointEnd, end_message
-from .kernel_source import LAW_KERNEL, PLANT_KERNEL, hoisted_lets
-from .metrics import window_points
 from .block_source import POINTS, WIDTH
-from .run_source import CODES, LIMIT_COLUMNS
+from .ends import PointEnd, end_message
+from .kernel_names import CODES, LIMIT_COLUMNS, law_time_lets, time_calls
+from .metrics import window_points
 
-__all__ = ["run_whole", "point_bytes"]
+__all__ = ["run_whole", "recorded_rows"]
 
 MET_COLUMNS = ("max_ratio", "e2_sum", "max_v", "max_aleph", "tv")
 """The running sums the kernel leaves per point, in ``MET``'s column order."""
@@ -55,13 +54,6 @@ def recorded_rows(steps: int, decimation: int) -> int:
     return steps // decimation + 2
 
 
-def point_bytes(steps: int, decimation: int, n: int, weights: int) -> int:
-    """The memory one point of a chunk needs on the whole-run kernel: its recorded v, its rows of
-    inputs (constants, states, E and F) and of outputs (docs/performance.md)."""
-    constants = len(law_constants(n)) + 2 * n + 3 + 3 + 2 + 2 * n + n + 8      # C, PP+S (about), HYS, LIM ...
-    return 8 * (recorded_rows(steps, decimation) + constants + len(MET_COLUMNS) + n + 3)
-
-
 class _Inputs:
     """The kernel's input arrays of a problem (module docstring)."""
 
@@ -69,9 +61,8 @@ class _Inputs:
         size, n, s = p.size, p.order, p.plant_settings
         table = law_constants(n)
         self.C = _rows(p.controller_columns, [column for _, column, _ in table], size)
-        time_columns = [i for i, (_, _, group) in enumerate(table) if group == "time"]
-        T = self.C[:, time_columns]
-        self.SAME = np.ascontiguousarray(np.all(T == T[:1], axis=1)) if size else np.zeros(0, dtype=bool)
+        T = self.C[:, [i for i, (_, _, group) in enumerate(table) if group == "time"]]
+        self.SAME = np.all(T == T[:1], axis=1)
         self.PP = _rows(s, list(desc.parameters), size)
         if desc.has_gains and (p.gain_signs is None or len(p.gain_signs) != n):
             raise ValueError(f"plant {desc.name} has input gains: a batch needs their {n} signs")
@@ -94,7 +85,7 @@ class _Inputs:
         """The inputs of the points at ``rows`` only."""
         other = object.__new__(_Inputs)
         for name, value in vars(self).items():
-            setattr(other, name, value[rows] if isinstance(value, np.ndarray) else value)
+            setattr(other, name, np.ascontiguousarray(value[rows]) if isinstance(value, np.ndarray) else value)
         return other
 
 
@@ -114,15 +105,10 @@ class _Outputs:
 
 def _time_arrays(module, p, desc, inputs: _Inputs):
     """``SH`` and ``TT``: the law's values of the time alone at every clock, the plant's calls of the time."""
-    from ..controller.lawgen import law_form
-
-    shared = len(hoisted_lets(law_form(p.order, p.m), LAW_KERNEL))
-    calls = len(hoisted_lets(desc.step_form, PLANT_KERNEL))
-    SH = np.zeros((p.steps + 1, max(1, shared)))
-    TT = np.zeros((max(1, p.steps), inputs.substeps, max(1, calls)))
-    row = inputs.C[0] if p.size else np.zeros(inputs.C.shape[1])
-    module.prepare(float(p.start), float(p.step), int(p.steps), int(inputs.substeps), np.ascontiguousarray(row), SH,
-                   TT)
+    SH = np.zeros((p.steps + 1, max(1, len(law_time_lets(law_form(p.order, p.m))))))
+    TT = np.zeros((max(1, p.steps), inputs.substeps, max(1, len(time_calls(desc.step_form)))))
+    module.prepare(float(p.start), float(p.step), int(p.steps), int(inputs.substeps),
+                   np.ascontiguousarray(inputs.C[0]), SH, TT)
     return SH, TT
 
 
@@ -132,32 +118,7 @@ def _labels(p) -> tuple[np.ndarray, int]:
         return np.full(p.size, -1, dtype=np.int64), 0
     _, codes = np.unique(np.asarray(p.linked), return_inverse=True)
     codes = codes.astype(np.int64).reshape(p.size)
-    return codes, int(codes.max()) + 1 if codes.size else 0
-
-
-def _call(module, p, inputs: _Inputs, SH, TT, limit, label, label_limit) -> _Outputs:
-    size, n = inputs.C.shape[0], p.order
-    out = _Outputs(size, recorded_rows(p.steps, p.decimation), n)
-    window = window_points(p.step, p.steps)
-    use_yr = p.yr_series is not None
-    YR = np.asarray(p.yr_series, dtype=float) if use_yr else np.zeros(1)
-    RING = np.zeros(window if p.steps + 1 > window else 1)
-    module.run(float(p.start), float(p.step), int(p.steps), int(p.decimation), int(window), int(inputs.substeps),
-               use_yr, YR, inputs.SAME, SH, TT, inputs.C, inputs.PP, inputs.S, inputs.X0, inputs.V0, inputs.A0,
-               inputs.HYS, inputs.LIM, inputs.EF, limit, label, label_limit, out.KEND, out.CODE, out.MET, out.ROWS,
-               out.REC, out.XEND, RING)
-    return out
-
-
-def _relink(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray, label_limit: np.ndarray) -> None:
-    """Run again, up to its label's earliest failure, every point of a failed label that ran past it."""
-    failed = label >= 0
-    first = np.where(failed, label_limit[np.maximum(label, 0)], p.steps + 1)
-    again = np.flatnonzero(failed & (first <= p.steps) & (out.KEND != first))
-    if again.size:
-        rerun = _call(module, p, inputs.take(again), SH, TT, first[again].astype(np.int64),
-                      np.full(again.size, -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
-        out.put(again, rerun)
+    return codes, int(codes.max()) + 1
 
 
 def _blocks(size: int, label: np.ndarray) -> list[tuple[int, int]]:
@@ -176,8 +137,9 @@ def _blocks(size: int, label: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _run_blocks(module, p, inputs: _Inputs, SH, TT, limit, label) -> _Outputs:
-    size, n = inputs.C.shape[0], p.order
-    out = _Outputs(size, recorded_rows(p.steps, p.decimation), n)
+    """Every point of ``inputs`` to its end (or its ``limit``), block after block."""
+    size = inputs.C.shape[0]
+    out = _Outputs(size, recorded_rows(p.steps, p.decimation), p.order)
     window = window_points(p.step, p.steps)
     use_yr = p.yr_series is not None
     YR = np.asarray(p.yr_series, dtype=float) if use_yr else np.zeros(1)
@@ -194,9 +156,9 @@ def _run_blocks(module, p, inputs: _Inputs, SH, TT, limit, label) -> _Outputs:
     return out
 
 
-def _relink_blocks(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray, labels: int) -> None:
+def _relink(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray, labels: int) -> None:
     """Run again, up to its label's earliest failure, every point of a failed label that did not end
-    there (its label's points were in another block)."""
+    there (its label did not fit in one block)."""
     first = np.full(labels, p.steps + 1, dtype=np.int64)
     failed = (label >= 0) & (out.CODE >= 1) & (out.CODE <= 3)
     np.minimum.at(first, label[failed], out.KEND[failed])
@@ -208,35 +170,22 @@ def _relink_blocks(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.
         out.put(again, rerun)
 
 
-LAYOUT = "blocks"
-
-
 def run_whole(problem) -> dict:
-    """Run every point of ``problem`` to its end on the whole-run kernel; point position -> its end
-    (:class:`~pptc.batch.loop.PointEnd`)."""
+    """Run every point of ``problem`` to its end on the compiled kernel; point position -> its
+    :class:`~pptc.batch.ends.PointEnd`."""
     p = problem
     if p.size == 0:
         return {}
     desc = parse_description(p.description, p.description_name)
     inputs = _Inputs(p, desc)
     label, labels = _labels(p)
-    limit = np.full(p.size, p.steps + 1, dtype=np.int64)
-    if LAYOUT == "blocks":
-        module = kernel.block_kernels(p.order, p.m, desc)
-        SH, TT = _time_arrays(module, p, desc, inputs)
-        out = _run_blocks(module, p, inputs, SH, TT, limit, label)
-        if labels:
-            _relink_blocks(module, p, inputs, SH, TT, out, label, labels)
-    else:
-        module = kernel.run_kernels(p.order, p.m, desc)
-        SH, TT = _time_arrays(module, p, desc, inputs)
-        label_limit = np.full(max(1, labels), p.steps + 1, dtype=np.int64)
-        out = _call(module, p, inputs, SH, TT, limit, label, label_limit)
-        if labels:
-            _relink(module, p, inputs, SH, TT, out, label, label_limit)
+    module = kernel.block_kernels(p.order, p.m, desc)
+    SH, TT = _time_arrays(module, p, desc, inputs)
+    out = _run_blocks(module, p, inputs, SH, TT, np.full(p.size, p.steps + 1, dtype=np.int64), label)
+    if labels:
+        _relink(module, p, inputs, SH, TT, out, label, labels)
     window = window_points(p.step, p.steps)
-    ends = {}
-    x = out.XEND.T
+    ends, x = {}, out.XEND.T
     for position in range(p.size):
         k = int(out.KEND[position])
         status, kind = CODES[int(out.CODE[position])]
@@ -254,8 +203,3 @@ def _metrics(p, out: _Outputs, position: int, k: int, duration: float, window: i
     return {"max_bound_ratio": max_ratio, "rms_e1_last_10s": math.sqrt(e2_sum / min(k + 1, window)),
             "max_abs_v": max_v, "max_abs_aleph": max_aleph,
             "v_total_variation_per_s": tv / duration if duration > 0 else None, "v_dominant_frequency_hz": freq}
-
-
-def weights_of(n: int, m: int) -> int:
-    """The number of weights of the MTN law of order n, MTN order m."""
-    return sum(mtn_size(i, m) for i in range(1, n + 1))
