@@ -13,12 +13,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..plant.integrate import substeps_for
 from .metrics import rows_per_point, window_points
 
-__all__ = ["BatchProblem", "chunks", "CHUNK_BYTES"]
+__all__ = ["BatchProblem", "chunks", "point_bytes", "CHUNK_BYTES"]
 
 CHUNK_BYTES = 256 * 2 ** 20
-"""Memory a chunk may keep per point row (the recorded v and the RMS rows, :mod:`pptc.batch.metrics`)."""
+"""Memory a chunk may keep for its points (:func:`point_bytes`)."""
 
 
 @dataclass(frozen=True)
@@ -60,11 +61,46 @@ class BatchProblem:
                        linked=None if self.linked is None else cut(self.linked))
 
 
+POINT_OVERHEAD = 1200
+"""Bytes a point needs on the compiled kernel besides its recorded v: its rows of inputs and outputs
+and its end as Python objects (measured, docs/performance.md)."""
+
+MIN_CHUNK_WORK = 10_000_000
+"""Point-substeps a chunk has at least (about 0.5 s of the kernel): a smaller one costs a worker's
+start (numba's, about 0.8 s) for less than it gains, so small problems run as one chunk."""
+
+
+def compiled(problem: BatchProblem) -> bool:
+    """The problem runs on the compiled kernel (:mod:`pptc.batch.run_kernel`), not on numpy arrays."""
+    from . import kernel
+
+    return problem.rbf is None and kernel.available()
+
+
+def point_bytes(problem: BatchProblem) -> int:
+    """The memory one point of ``problem`` keeps while its chunk runs: on the compiled kernel its
+    recorded v and :data:`POINT_OVERHEAD`; on numpy arrays also its ring of the last 10 s of e1^2
+    (:func:`pptc.batch.metrics.rows_per_point`)."""
+    if compiled(problem):
+        return 8 * (problem.steps // problem.decimation + 2) + POINT_OVERHEAD
+    return 8 * rows_per_point(problem.steps, problem.decimation, window_points(problem.step, problem.steps))
+
+
+def _work(problem: BatchProblem) -> int:
+    settings = problem.plant_settings.get("max_substep")
+    try:
+        substeps = substeps_for(problem.step, float(np.max(settings)))
+    except (TypeError, ValueError):
+        substeps = 1
+    return problem.size * max(1, problem.steps) * substeps
+
+
 def chunks(problem: BatchProblem, parts: int = 1, memory: int = CHUNK_BYTES) -> list[BatchProblem]:
-    """``problem`` cut into at least ``parts`` chunks of about equal size, each within ``memory`` bytes
-    of kept rows (:func:`pptc.batch.metrics.rows_per_point`)."""
-    per_point = 8 * rows_per_point(problem.steps, problem.decimation, window_points(problem.step, problem.steps))
-    most = max(1, memory // per_point)
+    """``problem`` cut into chunks of about equal size: ``parts`` of them (one per worker) unless the
+    work is too small to share (:data:`MIN_CHUNK_WORK`), and more where a chunk would keep more than
+    ``memory`` bytes (:func:`point_bytes`)."""
+    most = max(1, memory // point_bytes(problem))
+    parts = max(1, min(parts, _work(problem) // MIN_CHUNK_WORK))
     count = max(parts, -(-problem.size // most))
     count = min(count, problem.size) or 1
     bounds = np.linspace(0, problem.size, count + 1).round().astype(int)
