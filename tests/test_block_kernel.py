@@ -103,3 +103,17 @@ def test_linked_points_stop_at_their_labels_first_failure(gains, monkeypatch, gr
     numpy_ends = _numpy(p)
     assert [(e["status"], e["steps"]) for e in linked.values()] == \
         [(numpy_ends[i]["status"], numpy_ends[i]["steps"]) for i in linked]
+
+
+def test_the_frequencies_of_many_rows_are_each_rows_own():
+    from pptc.batch.metrics import dominant_frequencies
+    from pptc.results.metrics import dominant_frequency
+
+    rng = np.random.default_rng(3)
+    for size in (15, 33, 501, 1002):
+        rows = np.cumsum(rng.normal(size=(40, size)), axis=1) + np.sin(0.7 * np.arange(size))
+        rows[3, -1], rows[4] = np.nan, 2.0              # a row not finite, a constant row (no peak)
+        expected = [dominant_frequency(row, 0.01, 0.5) for row in rows]
+        assert dominant_frequencies(rows, 0.01, 0.5) == expected
+        assert expected[3] is None and (size < 32 or expected[0] is not None)
+    assert dominant_frequencies(np.zeros((2, 100)), 0.01, 1e9) == [None, None]

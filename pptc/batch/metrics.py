@@ -24,7 +24,7 @@ import numpy as np
 
 from ..results.metrics import dominant_frequency
 
-__all__ = ["BatchMetrics", "window_points", "rows_per_point"]
+__all__ = ["BatchMetrics", "window_points", "rows_per_point", "dominant_frequencies"]
 
 
 def window_points(step: float, steps: int, window_s: float = 10.0) -> int:
@@ -36,6 +36,25 @@ def rows_per_point(steps: int, decimation: int, window: int) -> int:
     """Floats per point that :class:`BatchMetrics` keeps (the recorded v and the RMS ring): what bounds a chunk."""
     recorded = steps // decimation + 2
     return recorded + (window if steps + 1 > window else 0)
+
+
+def dominant_frequencies(recorded: np.ndarray, dt: float, min_frequency_hz: float = 0.5) -> list:
+    """:func:`pptc.results.metrics.dominant_frequency` of every row of ``recorded`` (rows of one length),
+    with the same operations along the rows (a row's mean, window, transform and first maximum are
+    its own), so the same values; ``tests/test_block_kernel.py`` compares them."""
+    m, size = recorded.shape
+    half = recorded[:, size // 2:]
+    if half.shape[1] < 16 or m == 0:
+        return [None] * m
+    finite = np.all(np.isfinite(half), axis=1)
+    spectrum = np.abs(np.fft.rfft((half - half.mean(axis=1)[:, None]) * np.hanning(half.shape[1]), axis=1))
+    freqs = np.fft.rfftfreq(half.shape[1], dt)
+    mask = freqs > min_frequency_hz
+    if not mask.any():
+        return [None] * m
+    above = spectrum[:, mask]
+    found = freqs[mask][np.argmax(above, axis=1)].tolist()
+    return [f if ok else None for f, ok in zip(found, (finite & np.any(above > 0, axis=1)).tolist())]
 
 
 class BatchMetrics:

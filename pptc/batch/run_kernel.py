@@ -24,12 +24,11 @@ import numpy as np
 from ..controller.lawgen import law_constants, law_form
 from ..plant import parse_description
 from ..plant.integrate import substeps_for
-from ..results.metrics import dominant_frequency
 from . import kernel
 from .block_source import POINTS, WIDTH
 from .ends import PointEnd, end_message
 from .kernel_names import CODES, LIMIT_COLUMNS, law_time_lets, time_calls
-from .metrics import window_points
+from .metrics import dominant_frequencies, window_points
 
 __all__ = ["run_whole", "recorded_rows"]
 
@@ -185,21 +184,31 @@ def run_whole(problem) -> dict:
     if labels:
         _relink(module, p, inputs, SH, TT, out, label, labels)
     window = window_points(p.step, p.steps)
+    freqs = _frequencies(p, out)
     ends, x = {}, out.XEND.T
-    for position in range(p.size):
-        k = int(out.KEND[position])
-        status, kind = CODES[int(out.CODE[position])]
+    for position, (k, code, sums) in enumerate(zip(out.KEND.tolist(), out.CODE.tolist(), out.MET.tolist())):
+        status, kind = CODES[code]
         t = p.start + k * p.step
         message = "" if kind is None else end_message(kind, t, position, x)
         ends[position] = PointEnd(status=status, message=message, t_end=t, steps=k,
-                                  metrics=_metrics(p, out, position, k, t - p.start, window))
+                                  metrics=_metrics(sums, k, t - p.start, window, freqs[position]))
     return ends
 
 
-def _metrics(p, out: _Outputs, position: int, k: int, duration: float, window: int) -> dict:
+def _frequencies(p, out: _Outputs) -> list:
+    """The dominant frequency of every point's recorded v, the points of one count of rows together."""
+    freqs = [None] * p.size
+    for rows in np.unique(out.ROWS).tolist():
+        where = np.flatnonzero(out.ROWS == rows)
+        for position, f in zip(where.tolist(), dominant_frequencies(out.REC[where, :rows], p.step * p.decimation,
+                                                                     p.min_frequency_hz)):
+            freqs[position] = f
+    return freqs
+
+
+def _metrics(sums, k: int, duration: float, window: int, freq) -> dict:
     """The metrics of :meth:`pptc.batch.metrics.BatchMetrics.finish` from the kernel's sums."""
-    max_ratio, e2_sum, max_v, max_aleph, tv = out.MET[position].tolist()
-    freq = dominant_frequency(out.REC[position, :out.ROWS[position]], p.step * p.decimation, p.min_frequency_hz)
+    max_ratio, e2_sum, max_v, max_aleph, tv = sums
     return {"max_bound_ratio": max_ratio, "rms_e1_last_10s": math.sqrt(e2_sum / min(k + 1, window)),
             "max_abs_v": max_v, "max_abs_aleph": max_aleph,
             "v_total_variation_per_s": tv / duration if duration > 0 else None, "v_dominant_frequency_hz": freq}
