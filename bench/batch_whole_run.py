@@ -65,7 +65,7 @@ def _study(tree: Path, folder: Path, short: bool) -> Path:
 
 def _rows(out: Path) -> list[dict]:
     with open(out / "points.csv", newline="") as f:
-        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+        return [{k: v for k, v in row.items() if k not in ("wall_s", "point")} for row in csv.DictReader(f)]
 
 
 def _sweep(setup, name: str, out: Path, workers: int, env=None) -> dict:

@@ -12,10 +12,15 @@ FMUs' semantics, as the same operations on the same values:
 2. the command held on a failed sample, the actuator limits (Python's ``max``/``min`` choices), the
    hysteresis jump (eq. 2), the metrics (maxima as ``if r > max``, the total variation, e1^2 into the
    RMS ring, the recorded v at the decimated points);
-3. at the last point every lane ends ``ok``; before it, the RK4 step (its calls of the time alone from
-   ``TT``), then a lane ends with code 1 (bound violated), 2 (command not finite), 3 (plant) or 4
-   (stopped: its ``LIMIT``, or a lane of its label failed at this step); ended lanes leave the block
-   (the last lane moves into their place); the others take the exact weight update.
+3. the RK4 step (its calls of the time alone from ``TT``); then a lane ends with code 1 (bound
+   violated), 2 (command not finite), 3 (plant) or 4 (stopped: its ``LIMIT``, or a lane of its label
+   failed at this step), and at the last point every lane ends with code 5 (``ok``: the step taken
+   there is never read); ended lanes leave their ends and the block (the last lane moves into their
+   place); the others take the exact weight update.
+
+All of it is one function, with no call of another: a compiled function that calls another is
+compiled again for every literal type it is called with, and type inference of the whole is
+quicker in one piece (measured, docs/performance.md).
 
 Booleans are 0.0 and 1.0 in rows; "not finite" is ``not abs(x) <= DBL_MAX``.
 """
@@ -149,6 +154,7 @@ def _end_items(step, side) -> list:
     text = "fin = 1.0\n" + "".join(f"fin = fin if abs({x}) <= {_MAX} else 0.0\n" for x in states)
     text += ("code = 1.0 if violated != 0.0 else (2.0 if invalid != 0.0 else (3.0 if lost != 0.0 else "
              "(3.0 if fin == 0.0 else (4.0 if k >= limit else 0.0))))\n")
+    text += "code = 5.0 if k == steps else code\n"
     return _lanes(text)
 
 
@@ -187,8 +193,7 @@ _STEP_START = ["t = t0 + k * h", "clock = t0 if k == 0 else (t0 + (k - 1) * h) +
 def _after_metrics(layout: Layout) -> list[str]:
     return ["if kd == 0 or k == steps:", "    for i in range(na):", f"        REC[PT[i], rows] = W[{layout.offset('v')} + i]",
             "    rows += 1", "if ring:", "    kw = 0 if kw + 1 == window else kw + 1",
-            "kd = 0 if kd + 1 == dec else kd + 1", "if k == steps:", "    for i in range(na):",
-            "        finish(W, i, 0, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)", "    break"]
+            "kd = 0 if kd + 1 == dec else kd + 1"]
 
 
 def _step(law, step, limits, layout: Layout, both, kept) -> list[str]:
@@ -198,8 +203,7 @@ def _step(law, step, limits, layout: Layout, both, kept) -> list[str]:
     items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(limits)
     items += [Scalar(_after_metrics(layout))] + hold + [Scalar(["have_prev = 1.0", "t_prev = t_plant"])]
     items += _plant_items(step, side_p) + [Scalar(["t_plant = t + h"])] + _end_items(step, side_p)
-    items += [Scalar(["na = settle(W, na, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)",
-                      "if na == 0:", "    break"])]
+    items += [Scalar(_settle(step, side_p, layout))]
     items += _update_items(law, side_l) + [Scalar(["k += 1"])]
     lanes = {name for name, _ in _starts(law, step, limits, *both)} | _lane_targets(items)
     return lane_code(items, layout, kept, lanes)
@@ -215,55 +219,57 @@ def _lane_targets(items) -> set:
     return out
 
 
-def _finish(step, side_p, layout: Layout) -> str:
+def _finish(step, side_p, layout: Layout) -> list[str]:
+    """What lane i leaves when it ends with code ``c_`` (5: the last point, ``ok``)."""
     o = layout.offset
-    lines = ["def finish(W, i, code, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING):",
-             "    p = PT[i]", "    KEND[p] = k", "    CODE[p] = code", "    ROWS[p] = rows"]
-    lines += [f"    XEND[p, {j}] = W[{o(side_p.name(x))} + i]" for j, x in enumerate(flat(inputs_of(step, "x")))]
-    lines += ["    if ring:", "        s = 0.0", "        for r in range(min(k + 1, window)):",
-              f"            s += RING[r * {WIDTH} + i]", "    else:", f"        s = W[{o('e2_sum')} + i]"]
-    lines += [f"    MET[p, {j}] = {value}" for j, value in enumerate(
-        (f"W[{o('max_ratio')} + i]", "s", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]"))]
-    return "\n".join(lines) + "\n"
+    lines = ["pt_ = PT[i]", "KEND[pt_] = k", "CODE[pt_] = 0 if c_ == 5 else c_", "ROWS[pt_] = rows"]
+    lines += [f"XEND[pt_, {j}] = W[{o(side_p.name(x))} + i]" for j, x in enumerate(flat(inputs_of(step, "x")))]
+    lines += ["if ring:", "    s_ = 0.0", "    for r_ in range(min(k + 1, window)):",
+              f"        s_ += RING[r_ * {WIDTH} + i]", "else:", f"    s_ = W[{o('e2_sum')} + i]"]
+    lines += [f"MET[pt_, {j}] = {value}" for j, value in enumerate(
+        (f"W[{o('max_ratio')} + i]", "s_", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]"))]
+    return lines
 
 
-def _settle(layout: Layout) -> str:
+def _settle(step, side_p, layout: Layout) -> list[str]:
+    """The lanes that end at this step: the others of a failed lane's label stop, each leaves its end
+    (:func:`_finish`) and the last lane moves into its place; the block ends when none is left."""
     c, lab, rows = layout.offset("code"), layout.offset("label"), len(layout.rows)
-    return f"""def settle(W, na, k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING):
-    ended = 0
-    for i in range(na):
-        if W[{c} + i] != 0.0:
-            ended += 1
-    if ended == 0:
-        return na
+    finish = "\n".join("            " + line for line in _finish(step, side_p, layout))
+    return f"""ended_ = 0
+for i in range(na):
+    if W[{c} + i] != 0.0:
+        ended_ += 1
+if ended_ > 0:
     for i in range(na):
         if 0.0 < W[{c} + i] < 4.0 and W[{lab} + i] >= 0.0:
-            for j in range(na):
-                if W[{c} + j] == 0.0 and W[{lab} + j] == W[{lab} + i]:
-                    W[{c} + j] = 4.0
+            for j_ in range(na):
+                if W[{c} + j_] == 0.0 and W[{lab} + j_] == W[{lab} + i]:
+                    W[{c} + j_] = 4.0
     for i in range(na):
-        if W[{c} + i] != 0.0:
-            finish(W, i, int(W[{c} + i]), k, rows, ring, window, PT, KEND, CODE, ROWS, MET, XEND, RING)
+        c_ = int(W[{c} + i])
+        if c_ != 0:
+{finish}
     i = 0
     while i < na:
         if W[{c} + i] != 0.0:
             na -= 1
             if i != na:
-                for r in range({rows}):
-                    W[r * {WIDTH} + i] = W[r * {WIDTH} + na]
+                for r_ in range({rows}):
+                    W[r_ * {WIDTH} + i] = W[r_ * {WIDTH} + na]
                 PT[i] = PT[na]
                 if ring:
-                    for r in range(window):
-                        RING[r * {WIDTH} + i] = RING[r * {WIDTH} + na]
+                    for r_ in range(window):
+                        RING[r_ * {WIDTH} + i] = RING[r_ * {WIDTH} + na]
         else:
             i += 1
-    return na
-"""
+    if na == 0:
+        break""".split("\n")
 
 
 def block_source(law, step, limits) -> tuple[str, int]:
-    """``block(<BLOCK_ARGUMENTS>)``, ``settle`` and ``finish``: the whole run of a block of points
-    (module docstring); and the number of rows of ``W``."""
+    """``block(<BLOCK_ARGUMENTS>)``: the whole run of a block of points (module docstring); and the
+    number of rows of ``W``."""
     both = sides(law, step)
     starts = _starts(law, step, limits, *both)
     layout = Layout(WIDTH)
@@ -276,5 +282,4 @@ def block_source(law, step, limits) -> tuple[str, int]:
     lines += [f"        W[{layout.offset(name)} + i] = {value}" for name, value in starts]
     lines += ["    k = 0", "    rows = 0", "    kw = 0", "    kd = 0", "    have_prev = 0.0", "    t_prev = 0.0",
               "    t_plant = t0", "    while True:"] + ["        " + line for line in body]
-    text = "\n".join(lines) + "\n"
-    return text + "\n\n" + _settle(layout) + "\n\n" + _finish(step, both[1], layout), len(layout.rows)
+    return "\n".join(lines) + "\n", len(layout.rows)
