@@ -64,7 +64,7 @@ def prepared(p, name: str):
     inputs = run_kernel._Inputs(p, desc)
     if name == "time per lane":
         inputs.SAME = np.zeros_like(inputs.SAME)
-    SH, TT = run_kernel._time_arrays(module, p, desc, inputs)
+    SH, TT = run_kernel._time_arrays(p, desc, inputs)
     return module, inputs, SH, TT
 
 

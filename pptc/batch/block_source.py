@@ -30,7 +30,8 @@ from __future__ import annotations
 import ast
 
 from ..plant.codeform import expr
-from .kernel_names import LIMIT_COLUMNS, flat, inputs_of, law_time_lets, sides, step_time_lets, time_calls, weights
+from .kernel_names import (LIMIT_COLUMNS, flat, inputs_of, law_time_lets, prepare_lines, sides, step_time_lets,
+                           time_calls, weights)
 from .lanes import Fill, Lane, Layout, Repeat, Scalar, lane_code
 
 __all__ = ["block_source", "BLOCK_ARGUMENTS", "WIDTH"]
@@ -41,9 +42,8 @@ WIDTH = 264
 POINTS = 256
 """The points of one block."""
 
-BLOCK_ARGUMENTS = ("t0", "h", "steps", "dec", "window", "substeps", "use_yr", "YR", "bsame", "SH", "TT", "C", "PP",
-                   "S", "X0", "V0", "A0", "HYS", "LIM", "EF", "LIMIT", "LABEL", "KEND", "CODE", "MET", "ROWS", "REC",
-                   "XEND", "RING", "W", "PT")
+BLOCK_ARGUMENTS = ("na", "t0", "h", "steps", "dec", "window", "substeps", "use_yr", "YR", "bsame", "SH", "TT", "C0",
+                   "KEND", "CODE", "MET", "ROWS", "REC", "XEND", "RING", "W", "PT", "fresh")
 """``block``'s arguments, in order."""
 
 _MAX = "1.7976931348623157e+308"
@@ -142,7 +142,7 @@ def _plant_items(step, side) -> list:
                 lanes.append(Lane(side.target(s.target), side.tree(s.value)))
         return ([Scalar(scalars)] if scalars else []) + lanes
 
-    items = [Lane("lost", expr("0.0"))] + block(step.statements, None)
+    items = block(step.statements, None)
     for name, tree in zip(flat(inputs_of(step, "x")), flat(step.output("x"))):
         if side.expr(tree) != side.name(name):
             items.append(Lane(side.name(name), side.tree(tree)))
@@ -163,27 +163,27 @@ def _update_items(law, side) -> list:
             for i, names in enumerate(weights(law)) for j, w in enumerate(names)]
 
 
-def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, str]]:
-    """(row, what a lane's row starts as) for every kept row: the constants, the state, the sums."""
-    out = [(side_l.name(name), f"C[i, {j}]") for j, (name, _) in enumerate(law.constants)]
+def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, tuple | None]]:
+    """(row, (input array, column) it starts from, or None: 0.0) for every kept row: the constants,
+    the state, the sums. The caller fills them (:data:`STARTS` of the module)."""
+    out = [(side_l.name(name), ("C", j)) for j, (name, _) in enumerate(law.constants)]
     used: dict = {}
     for name, group in step.constants:
         array = {"parameters": "PP", "signs": "S"}[group]
-        out.append((side_p.name(name), f"{array}[i, {used.get(array, 0)}]"))
+        out.append((side_p.name(name), (array, used.get(array, 0))))
         used[array] = used.get(array, 0) + 1
-    states = [side_p.name(x) for x in flat(inputs_of(step, "x"))]
-    out += [(x, f"X0[i, {j}]") for j, x in enumerate(states)]
-    out += [(name, f"LIM[i, {j}]") for j, (key, name) in enumerate(zip(LIMIT_COLUMNS, ("v_min", "v_max", "v_rate")))
+    out += [(x, ("X0", j)) for j, x in enumerate(side_p.name(x) for x in flat(inputs_of(step, "x")))]
+    out += [(name, ("LIM", j)) for j, (key, name) in enumerate(zip(LIMIT_COLUMNS, ("v_min", "v_max", "v_rate")))
             if key in limits]
     nets = weights(law)
     n = len(nets)
-    out += [(f"ee{i}", f"EF[i, {i}]") for i in range(n)] + [(f"ff{i}", f"EF[i, {n + i}]") for i in range(n)]
-    out += [(side_l.name(w), "0.0") for names in nets for w in names]
-    out += [(f"rg{i}_{j}", "0.0") for i, names in enumerate(nets) for j in range(len(names))]
-    out += [("iota", "HYS[i, 0]"), ("lam", "HYS[i, 1]"), ("hbar", "HYS[i, 2]"), ("held", "V0[i]"),
-            ("aleph", "A0[i]"), ("v_out", "0.0"), ("applied_prev", "0.0"), ("limit", "float(LIMIT[i])"),
-            ("label", "float(LABEL[i])"), ("code", "0.0"), ("v", "0.0")]
-    out += [(name, "0.0") for name in ("max_ratio", "max_v", "max_aleph", "tv", "v_prev", "e2_sum")]
+    out += [(f"ee{i}", ("EF", i)) for i in range(n)] + [(f"ff{i}", ("EF", n + i)) for i in range(n)]
+    out += [(side_l.name(w), None) for names in nets for w in names]
+    out += [(f"rg{i}_{j}", None) for i, names in enumerate(nets) for j in range(len(names))]
+    out += [("iota", ("HYS", 0)), ("lam", ("HYS", 1)), ("hbar", ("HYS", 2)), ("held", ("V0", None)),
+            ("aleph", ("A0", None)), ("limit", ("LIMIT", None)), ("label", ("LABEL", None))]
+    out += [(name, None) for name in ("v_out", "applied_prev", "code", "v", "max_ratio", "max_v", "max_aleph", "tv",
+                                      "v_prev", "e2_sum")]
     return out
 
 
@@ -198,10 +198,10 @@ def _after_metrics(layout: Layout) -> list[str]:
 
 def _step(law, step, limits, layout: Layout, both, kept) -> list[str]:
     side_l, side_p = both
-    hold = [Lane("held", expr("a")), Lane("aleph", expr("new_aleph"))]
+    hold = [Lane("held", expr("a")), Lane("aleph", expr("new_aleph")), Lane("lost", expr("0.0"))]
     hold += [Lane("applied_prev", expr("a"))] if "v_rate_max" in limits else []
-    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(limits)
-    items += [Scalar(_after_metrics(layout))] + hold + [Scalar(["have_prev = 1.0", "t_prev = t_plant"])]
+    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(limits) + hold
+    items += [Scalar(_after_metrics(layout) + ["have_prev = 1.0", "t_prev = t_plant"])]
     items += _plant_items(step, side_p) + [Scalar(["t_plant = t + h"])] + _end_items(step, side_p)
     items += [Scalar(_settle(step, side_p, layout))]
     items += _update_items(law, side_l) + [Scalar(["k += 1"])]
@@ -267,9 +267,12 @@ if ended_ > 0:
         break""".split("\n")
 
 
-def block_source(law, step, limits) -> tuple[str, int]:
-    """``block(<BLOCK_ARGUMENTS>)``: the whole run of a block of points (module docstring); and the
-    number of rows of ``W``."""
+def block_source(law, step, limits) -> tuple[str, int, list]:
+    """``block(<BLOCK_ARGUMENTS>)``: the whole run of the ``na`` lanes of a block (module docstring),
+    first with ``fresh`` what depends on the time alone into ``SH`` and ``TT`` (the chunk's first
+    block, its first point's ``time`` constants ``C0``); the number of rows of ``W``; and where each
+    kept row starts from (:func:`_starts`, as (offset, array, column)), which the caller writes into
+    ``W`` and ``PT`` (the lanes' points 0..na-1) before the call."""
     both = sides(law, step)
     starts = _starts(law, step, limits, *both)
     layout = Layout(WIDTH)
@@ -277,9 +280,10 @@ def block_source(law, step, limits) -> tuple[str, int]:
     for name in kept:
         layout.add(name)
     body = _step(law, step, limits, layout, both, kept)
-    lines = [f"def block({', '.join(BLOCK_ARGUMENTS)}):", "    na = C.shape[0]",
-             "    ring = 1 if steps + 1 > window else 0", "    for i in range(na):", "        PT[i] = i"]
-    lines += [f"        W[{layout.offset(name)} + i] = {value}" for name, value in starts]
-    lines += ["    k = 0", "    rows = 0", "    kw = 0", "    kd = 0", "    have_prev = 0.0", "    t_prev = 0.0",
-              "    t_plant = t0", "    while True:"] + ["        " + line for line in body]
-    return "\n".join(lines) + "\n", len(layout.rows)
+    lines = [f"def block({', '.join(BLOCK_ARGUMENTS)}):", "    if fresh:"]
+    lines += ["        " + line.replace("C[0, ", "C0[") for line in prepare_lines(law, step)]
+    lines += ["    ring = 1 if steps + 1 > window else 0", "    k = 0", "    rows = 0", "    kw = 0", "    kd = 0",
+              "    have_prev = 0.0", "    t_prev = 0.0", "    t_plant = t0", "    while True:"]
+    lines += ["        " + line for line in body]
+    where = [(layout.offset(name), *(source or (None, None))) for name, source in starts]
+    return "\n".join(lines) + "\n", len(layout.rows), where

@@ -7,7 +7,7 @@ would meet (both have an ``x1``, a ``t``), so every name of a form is prefixed (
 are the plant's, its time is the controller's clock, the step's start time, step and substeps
 are the kernel's own, and its aleph the held one.
 
-What depends on the time alone is computed once per chunk for every step, by :func:`prepare_source`
+What depends on the time alone is computed once per chunk for every step, by :func:`prepare_lines`
 from the same expressions, so the same values: the law's statements of its ``time`` constants
 (the funnel, the internal reference: :func:`law_time_lets`), read by the lanes when every lane
 has the first point's, and the plant's calls of the time in each substep (:func:`step_time_lets`).
@@ -21,7 +21,7 @@ import copy
 from ..plant.codeform import free_names, has_call, print_expr
 
 __all__ = ["Side", "sides", "flat", "inputs_of", "weights", "law_time_lets", "step_time_lets", "time_calls",
-           "prepare_source", "CODES", "LIMIT_COLUMNS"]
+           "prepare_lines", "CODES", "LIMIT_COLUMNS"]
 
 CODES = {0: ("ok", None), 1: ("bound_violated", "violated"), 2: ("error", "invalid"), 3: ("error", "plant"),
          4: ("stopped", "linked")}
@@ -141,26 +141,24 @@ def time_calls(step) -> list:
     return [s for s in step_time_lets(step)[1] if has_call(s.value)]
 
 
-def prepare_source(law, step) -> str:
-    """``prepare(t0, h, steps, substeps, C0, SH, TT)``: what depends on the time alone, for every step:
-    the law's :func:`law_time_lets` at the controller's clock from the constants ``C0`` (a point's row
-    of law constants) into ``SH[k, q]``, the plant's :func:`time_calls` in each substep into ``TT[k, j, q]``."""
+def prepare_lines(law, step) -> list[str]:
+    """What depends on the time alone, for every step: the law's :func:`law_time_lets` at the
+    controller's clock from the first point's constants (``C[0, j]``) into ``SH[k, q]``, the plant's
+    :func:`time_calls` in each substep into ``TT[k, j, q]`` (lines of the block kernel)."""
     lside, pside = sides(law, step)
-    lines = ["def prepare(t0, h, steps, substeps, C0, SH, TT):"]
-    lines += [f"    {lside.name(name)} = C0[{i}]" for i, (name, group) in enumerate(law.constants) if group == "time"]
-    lines += ["    for k in range(steps + 1):", "        clock = t0 if k == 0 else (t0 + (k - 1) * h) + h"]
+    lines = [f"{lside.name(name)} = C[0, {i}]" for i, (name, group) in enumerate(law.constants) if group == "time"]
+    lines += ["for k in range(steps + 1):", "    clock = t0 if k == 0 else (t0 + (k - 1) * h) + h"]
     for q, s in enumerate(law_time_lets(law)):
-        lines += [f"        {lside.target(s.target)} = {lside.expr(s.value)}",
-                  f"        SH[k, {q}] = {lside.target(s.target)}"]
+        lines += [f"    {lside.target(s.target)} = {lside.expr(s.value)}", f"    SH[k, {q}] = {lside.target(s.target)}"]
     top, inner = step_time_lets(step)
     loop = next(s for s in step.statements if s.kind == "loop")
-    lines += ["    for k in range(steps):", "        t = t0 + k * h"]
-    lines += [f"        {pside.target(s.target)} = {pside.expr(s.value)}" for s in top]
-    lines.append(f"        for {pside.name(loop.var)} in range(substeps):")
+    lines += ["for k in range(steps):", "    t = t0 + k * h"]
+    lines += [f"    {pside.target(s.target)} = {pside.expr(s.value)}" for s in top]
+    lines.append(f"    for {pside.name(loop.var)} in range(substeps):")
     q = 0
     for s in inner:
-        lines.append(f"            {pside.target(s.target)} = {pside.expr(s.value)}")
+        lines.append(f"        {pside.target(s.target)} = {pside.expr(s.value)}")
         if has_call(s.value):
-            lines.append(f"            TT[k, {pside.name(loop.var)}, {q}] = {pside.target(s.target)}")
+            lines.append(f"        TT[k, {pside.name(loop.var)}, {q}] = {pside.target(s.target)}")
             q += 1
-    return "\n".join(lines) + "\n"
+    return lines

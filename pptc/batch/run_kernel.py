@@ -3,7 +3,7 @@
 :func:`run_whole` lays a :class:`~pptc.batch.problem.BatchProblem` out as the kernel's arrays (one row
 per point: its law constants, plant parameters, gain signs, start, hysteresis, limits and the exact
 update's E_i and F_i, computed with ``math`` as the scalar controller computes them), computes what
-depends on the time alone once (``prepare``), runs the points in blocks of
+depends on the time alone once (in the first block), runs the points in blocks of
 :data:`~pptc.batch.block_source.POINTS` (each block's whole run one call of ``block``), and turns what
 the kernel left (end step and code, the five running sums, the recorded v, the states at the end)
 into :class:`~pptc.batch.ends.PointEnd` values with the metrics of
@@ -102,12 +102,11 @@ class _Outputs:
             getattr(self, name)[rows] = value
 
 
-def _time_arrays(module, p, desc, inputs: _Inputs):
-    """``SH`` and ``TT``: the law's values of the time alone at every clock, the plant's calls of the time."""
+def _time_arrays(p, desc, inputs: _Inputs):
+    """``SH`` and ``TT``, for the law's values of the time alone at every clock and the plant's calls of
+    the time (the chunk's first block fills them)."""
     SH = np.zeros((p.steps + 1, max(1, len(law_time_lets(law_form(p.order, p.m))))))
     TT = np.zeros((max(1, p.steps), inputs.substeps, max(1, len(time_calls(desc.step_form)))))
-    module.prepare(float(p.start), float(p.step), int(p.steps), int(inputs.substeps),
-                   np.ascontiguousarray(inputs.C[0]), SH, TT)
     return SH, TT
 
 
@@ -135,23 +134,38 @@ def _blocks(size: int, label: np.ndarray) -> list[tuple[int, int]]:
     return out
 
 
-def _run_blocks(module, p, inputs: _Inputs, SH, TT, limit, label) -> _Outputs:
-    """Every point of ``inputs`` to its end (or its ``limit``), block after block."""
+def _start(module, inputs: _Inputs, a: int, b: int, W: np.ndarray, PT: np.ndarray, limit, label) -> None:
+    """Lanes 0..b-a of ``W`` set to the points a..b: their constants, states and sums at the start."""
+    columns = {"LIMIT": limit, "LABEL": label}
+    for offset, array, column in module.STARTS:
+        lanes = W[offset:offset + b - a]
+        if array is None:
+            lanes[:] = 0.0
+        else:
+            values = columns[array] if array in columns else getattr(inputs, array)
+            lanes[:] = values[a:b] if column is None else values[a:b, column]
+    PT[:b - a] = np.arange(b - a)
+
+
+def _run_blocks(module, p, inputs: _Inputs, SH, TT, limit, label, fresh: bool = True) -> _Outputs:
+    """Every point of ``inputs`` to its end (or its ``limit``), block after block (the first one fills
+    ``SH`` and ``TT`` when ``fresh``)."""
     size = inputs.C.shape[0]
     out = _Outputs(size, recorded_rows(p.steps, p.decimation), p.order)
     window = window_points(p.step, p.steps)
     use_yr = p.yr_series is not None
     YR = np.asarray(p.yr_series, dtype=float) if use_yr else np.zeros(1)
-    W = np.zeros(module.ROWS * WIDTH)
+    W = np.zeros(module.W_ROWS * WIDTH)
     PT = np.zeros(WIDTH, dtype=np.int64)
     RING = np.zeros((window if p.steps + 1 > window else 1) * WIDTH)
+    C0 = np.ascontiguousarray(inputs.C[0])
     for a, b in _blocks(size, label):
         cut = slice(a, b)
-        module.block(float(p.start), float(p.step), int(p.steps), int(p.decimation), int(window),
-                     int(inputs.substeps), use_yr, YR, bool(inputs.SAME[cut].all()), SH, TT, inputs.C[cut],
-                     inputs.PP[cut], inputs.S[cut], inputs.X0[cut], inputs.V0[cut], inputs.A0[cut], inputs.HYS[cut],
-                     inputs.LIM[cut], inputs.EF[cut], limit[cut], label[cut], out.KEND[cut], out.CODE[cut],
-                     out.MET[cut], out.ROWS[cut], out.REC[cut], out.XEND[cut], RING, W, PT)
+        _start(module, inputs, a, b, W, PT, limit, label)
+        module.block(b - a, float(p.start), float(p.step), int(p.steps), int(p.decimation), int(window),
+                     int(inputs.substeps), use_yr, YR, bool(inputs.SAME[cut].all()), SH, TT, C0, out.KEND[cut],
+                     out.CODE[cut], out.MET[cut], out.ROWS[cut], out.REC[cut], out.XEND[cut], RING, W, PT,
+                     fresh and a == 0)
     return out
 
 
@@ -165,7 +179,7 @@ def _relink(module, p, inputs: _Inputs, SH, TT, out: _Outputs, label: np.ndarray
     again = np.flatnonzero((stop <= p.steps) & (out.KEND != stop))
     if again.size:
         rerun = _run_blocks(module, p, inputs.take(again), SH, TT, stop[again].astype(np.int64),
-                            np.full(again.size, -1, dtype=np.int64))
+                            np.full(again.size, -1, dtype=np.int64), fresh=False)
         out.put(again, rerun)
 
 
@@ -179,7 +193,7 @@ def run_whole(problem) -> dict:
     inputs = _Inputs(p, desc)
     label, labels = _labels(p)
     module = kernel.block_kernels(p.order, p.m, desc)
-    SH, TT = _time_arrays(module, p, desc, inputs)
+    SH, TT = _time_arrays(p, desc, inputs)
     out = _run_blocks(module, p, inputs, SH, TT, np.full(p.size, p.steps + 1, dtype=np.int64), label)
     if labels:
         _relink(module, p, inputs, SH, TT, out, label, labels)
