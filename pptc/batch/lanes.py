@@ -24,6 +24,8 @@ so the lanes give the scalar code's bits.
 from __future__ import annotations
 
 import ast
+import copy
+import itertools
 from dataclasses import dataclass, field
 
 from ..plant.codeform import free_names, print_expr
@@ -164,42 +166,62 @@ def lane_code(items, layout: Layout, kept, lanes: set) -> list[str]:
     for name, where in seen.items():
         if name in lanes and len(where) > 1:
             layout.add(name)
-    return _print(units, layout, lanes, "")
+    return _print(units, layout, lanes, "", itertools.count())
 
 
-def _print(units, layout: Layout, lanes: set, indent: str) -> list[str]:
+def _print(units, layout: Layout, lanes: set, indent: str, tags) -> list[str]:
     lines: list[str] = []
     for unit in units:
         if isinstance(unit, Scalar):
             lines += [indent + line for line in unit.lines]
         elif isinstance(unit, Repeat):
             lines.append(f"{indent}for {unit.var} in range({unit.count}):")
-            lines += _print(unit.items, layout, lanes, indent + "    ")
+            lines += _print(unit.items, layout, lanes, indent + "    ", tags)
         elif isinstance(unit, Fill):
-            lines += _fill(unit, layout, lanes, indent)
+            lines += _fill(unit, layout, lanes, indent, tags)
         else:
-            lines += _loop(unit, layout, lanes, indent)
+            lines += _loop(unit, layout, lanes, indent, tags)
     return lines
 
 
-def _expr(tree) -> str:
-    return print_expr(tree, call=_call)
+class _Local(ast.NodeTransformer):
+    """A copy of a tree with the loop's lane names as its locals (``name__<tag>``)."""
+
+    def __init__(self, local) -> None:
+        self.local = local
+
+    def visit_Name(self, node):
+        return ast.Name(id=self.local(node.id), ctx=ast.Load())
+
+    def visit_Call(self, node):
+        return ast.Call(func=node.func, args=[self.visit(a) for a in node.args], keywords=[])
 
 
-def _loop(loop: _Loop, layout: Layout, lanes: set, indent: str) -> list[str]:
+def _loop(loop: _Loop, layout: Layout, lanes: set, indent: str, tags) -> list[str]:
+    """``for i in range(na):`` with its rows loaded, its statements, its rows stored. Its lane values
+    are locals of their own names (one name, one loop: less work for the compiler's type inference)."""
     early, set_ = _uses(loop)
+    tag = next(tags)
+    mine = (set(early) & lanes) | set_
+
+    def local(name: str) -> str:
+        return f"{name}__{tag}" if name in mine else name
+
+    def text(tree) -> str:
+        return print_expr(_Local(local).visit(copy.deepcopy(tree)), call=_call)
+
     inner = indent + "    "
     lines = [f"{indent}for i in range(na):"]
-    lines += [f"{inner}{name} = W[{layout.offset(name)} + i]" for name in early if name in lanes]
-    lines += [f"{inner}{s.target} = {_expr(s.tree)}" for s in loop.statements]
-    lines += [f"{inner}W[{layout.offset(name)} + i] = {name}" for name in sorted(set_) if name in layout.rows]
+    lines += [f"{inner}{local(name)} = W[{layout.offset(name)} + i]" for name in early if name in lanes]
+    lines += [f"{inner}{s.target if s.store else local(s.target)} = {text(s.tree)}" for s in loop.statements]
+    lines += [f"{inner}W[{layout.offset(name)} + i] = {local(name)}" for name in sorted(set_) if name in layout.rows]
     return lines
 
 
-def _fill(fill: Fill, layout: Layout, lanes: set, indent: str) -> list[str]:
+def _fill(fill: Fill, layout: Layout, lanes: set, indent: str, tags) -> list[str]:
     offset, lines = layout.offset(fill.target), []
     for j, (condition, value) in enumerate(fill.choices):
         lines += [f"{indent}{'if' if j == 0 else 'elif'} {condition}:", f"{indent}    fill = {value}",
                   f"{indent}    for i in range(na):", f"{indent}        W[{offset} + i] = fill"]
-    body = _loop(_Loop([Lane(fill.target, fill.tree)], calls(fill.tree)), layout, lanes, indent + "    ")
+    body = _loop(_Loop([Lane(fill.target, fill.tree)], calls(fill.tree)), layout, lanes, indent + "    ", tags)
     return lines + [f"{indent}else:"] + body
