@@ -1,8 +1,9 @@
 """What each choice of the block kernel buys: variants of it side by side in one process.
 
-Usage: python bench/batch_kernel_variants.py [--rounds N] [--points P] [--steps S]
+Usage: python bench/batch_kernel_variants.py [--rounds N] [--points P] [--steps S] [--study FILE] [--only A,B]
 
-One problem (Example 2's Monte Carlo: P points, default 2048, S steps, default 3000) run by the
+One problem (Example 2's Monte Carlo, or ``--study``'s first group: P points, default 2048, S steps,
+default 3000) run by the
 block kernel (:mod:`pptc.batch.block_source`) as shipped and in variants, each compiled once before
 the timing, then N rounds (default 5) of every variant in turn (the order turned each round): the
 median (min..max) CPU time per point and step of the kernel alone (``time.process_time``), and
@@ -83,14 +84,17 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--points", type=int, default=2048)
     ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--study", default="study-montecarlo-example2.toml", help="a study of scenarios/ (its first group)")
+    ap.add_argument("--only", default="", help="comma-separated variants besides shipped (default: all)")
     args = ap.parse_args()
-    p = dataclasses.replace(problem("study-montecarlo-example2.toml", args.points), steps=args.steps)
-    ready = {name: prepared(p, name) for name in VARIANTS}
+    p = dataclasses.replace(problem(args.study, args.points), steps=args.steps)
+    names = ("shipped",) + tuple(n for n in VARIANTS if n != "shipped" and (not args.only or n in args.only.split(",")))
+    ready = {name: prepared(p, name) for name in names}
     reference = timed(p, "shipped", ready["shipped"])[1]
-    same = {name: np.array_equal(timed(p, name, ready[name])[1], reference) for name in VARIANTS}
-    results = {name: [] for name in VARIANTS}
+    same = {name: np.array_equal(timed(p, name, ready[name])[1], reference) for name in names}
+    results = {name: [] for name in names}
     for r in range(args.rounds):
-        for name in (VARIANTS if r % 2 == 0 else tuple(reversed(VARIANTS))):
+        for name in (names if r % 2 == 0 else tuple(reversed(names))):
             results[name].append(timed(p, name, ready[name])[0])
     base = statistics.median(results["shipped"])
     for name, values in results.items():
