@@ -8,8 +8,8 @@ Each tree (its own FMU folder and kernel cache) runs ``pptc tune FILE --evaluati
 1e9 --no-check --no-figures --quiet`` (default ``scenarios/tune-example4.toml``, 200 evaluations:
 its generations of 20 designs on its 32 draws over 50 s), once untimed (kernels compiled), then R
 rounds (default 1), the trees' order turned each round. Prints the wall and CPU time of each, and
-whether the two trees' ``tuned.toml`` and ``designs.csv`` are the same, each tree's folder read as
-``<tree>`` (the same designs evaluated, the same values, the same tuned design).
+whether the two trees' ``tuned.toml`` and ``designs.csv`` are the same, each tree's folders read as
+``<tree>`` and ``<out>`` (the same designs evaluated, the same values, the same tuned design).
 """
 
 from __future__ import annotations
@@ -74,12 +74,12 @@ def main(argv=None) -> None:
     print(f"after/before wall median {statistics.median(ratio):.3f}")
     last = args.repeat - 1
     for name in ("tuned.toml", "designs.csv"):
-        a, b = (_text(tmp / key / f"run-{last}" / name, setups[key][0]) for key in ("after", "before"))
-        print(f"{name}: the same in both trees (each tree's folder read as <tree>): {a == b}")
+        a, b = (_text(tmp / key / f"run-{last}", name, setups[key][0]) for key in ("after", "before"))
+        print(f"{name}: the same in both trees (each tree's folders read as <tree>, <out>): {a == b}")
 
 
-def _text(path: Path, tree: Path) -> str:
-    return path.read_text().replace(str(tree), "<tree>")
+def _text(out: Path, name: str, tree: Path) -> str:
+    return (out / name).read_text().replace(str(out), "<out>").replace(str(tree), "<tree>")
 
 
 if __name__ == "__main__":
