@@ -117,3 +117,31 @@ def test_the_frequencies_of_many_rows_are_each_rows_own():
         assert dominant_frequencies(rows, 0.01, 0.5) == expected
         assert expected[3] is None and (size < 32 or expected[0] is not None)
     assert dominant_frequencies(np.zeros((2, 100)), 0.01, 1e9) == [None, None]
+
+
+def test_the_native_object_gives_numbas_bits_and_a_broken_one_falls_back(gains, tmp_path, monkeypatch):
+    """The first process compiles with numba and writes the kernel's object file; a later one links
+    the object (without numba) and gets the same bits; an object the link refuses is numba's again."""
+    import hashlib
+
+    from pptc.batch import native
+    from pptc.plant import parse_description
+
+    monkeypatch.setattr(kernel, "_cache_folder", lambda: tmp_path)
+    monkeypatch.setattr(kernel, "_LOADED", {})
+    desc = parse_description(gains.description, gains.description_name)
+    first = kernel.block_kernels(gains.order, gains.m, desc)
+    assert not isinstance(first, native.NativeBlock)                  # compiled here: numba's module
+    name = kernel.KERNEL_PREFIX + hashlib.sha256(kernel.block_module_text(gains.order, gains.m, desc).encode()
+                                                 ).hexdigest()[:20]
+    assert sorted(p.suffix for p in tmp_path.glob(f"{name}.*")) == [".json", ".o", ".py"]
+    numba_ends = run_kernel.run_whole(gains)
+    monkeypatch.setattr(kernel, "_LOADED", {})
+    later = kernel.block_kernels(gains.order, gains.m, desc)
+    assert isinstance(later, native.NativeBlock)
+    assert run_kernel.run_whole(gains) == numba_ends
+    for obj in tmp_path.glob(f"{name}.*.o"):
+        obj.write_bytes(b"not an object file")
+    monkeypatch.setattr(kernel, "_LOADED", {})
+    assert not isinstance(kernel.block_kernels(gains.order, gains.m, desc), native.NativeBlock)
+    assert run_kernel.run_whole(gains) == numba_ends

@@ -13,6 +13,8 @@ def _module(folder, name: str, age: float) -> None:
     (folder / "__pycache__").mkdir(exist_ok=True)
     cached = folder / "__pycache__" / f"{name}.law-12.py311.nbi"
     cached.write_text("index")
+    for suffix in (".0123456789ab.o", ".0123456789ab.json"):       # its native object (pptc.batch.native)
+        (folder / f"{name}{suffix}").write_text("object")
     when = 1_700_000_000 - age
     os.utime(path, (when, when))
 
@@ -30,6 +32,8 @@ def test_the_cache_keeps_the_most_recent_modules_and_drops_old_namings(tmp_path)
     left = sorted(p.stem for p in tmp_path.glob(KERNEL_PREFIX + "*.py"))
     assert left == sorted(current[:3])
     assert sorted(p.name.split(".")[0] for p in (tmp_path / "__pycache__").iterdir()) == sorted(current[:3])
+    assert sorted(p.name.split(".")[0] for p in tmp_path.glob("*.o")) == sorted(current[:3])
+    assert sorted(p.name.split(".")[0] for p in tmp_path.glob("*.json")) == sorted(current[:3])
     assert (tmp_path / "unrelated.py").read_text() == "kept"
 
 

@@ -42,8 +42,15 @@ WIDTH = 264
 POINTS = 256
 """The points of one block."""
 
-BLOCK_ARGUMENTS = ("na", "t0", "h", "steps", "dec", "window", "substeps", "use_yr", "YR", "bsame", "SH", "TT", "C0",
-                   "KEND", "CODE", "MET", "ROWS", "REC", "XEND", "RING", "W", "PT", "fresh")
+BLOCK_KINDS = (("na", "i"), ("t0", "d"), ("h", "d"), ("steps", "i"), ("dec", "i"), ("window", "i"), ("substeps", "i"),
+               ("use_yr", "b"), ("YR", "f1"), ("bsame", "b"), ("SH", "f2"), ("TT", "f3"), ("C0", "f1"), ("KEND", "i1"),
+               ("CODE", "i1"), ("MET", "f2"), ("ROWS", "i1"), ("REC", "f2"), ("XEND", "f2"), ("RING", "f1"), ("W", "f1"),
+               ("PT", "i1"), ("fresh", "b"))
+"""``block``'s arguments in order, each with its kind: ``i`` an integer, ``d`` a float, ``b`` a flag, ``f<d>``
+a float64 array of d dimensions, ``i1`` an int64 array (:mod:`pptc.batch.native` passes them as
+pointers and sizes)."""
+
+BLOCK_ARGUMENTS = tuple(name for name, _ in BLOCK_KINDS)
 """``block``'s arguments, in order."""
 
 _MAX = "1.7976931348623157e+308"

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from ..controller.lawgen import law_form
 from .block_source import block_source
+from .native import load_native, write_native
 
 __all__ = ["available", "block_module_text", "block_kernels", "KERNEL_PREFIX", "prune_cache"]
 
@@ -36,12 +37,11 @@ KERNEL_PREFIX = "pptc_kernel_"
 
 
 def available() -> bool:
-    """numba can be imported (the kernels are used), else the numpy path runs."""
-    try:
-        import numba  # noqa: F401
-    except Exception:  # noqa: BLE001 - not installed, or broken against this numpy: the numpy path
-        return False
-    return os.environ.get("PPTC_BATCH_KERNELS", "1") != "0"
+    """numba is installed and not turned off (``PPTC_BATCH_KERNELS=0``): the kernels are used, else the
+    numpy path runs. Nothing is imported here (a process that finds a kernel's object file never
+    imports numba, :mod:`pptc.batch.native`)."""
+    return os.environ.get("PPTC_BATCH_KERNELS", "1") != "0" and all(
+        importlib.util.find_spec(name) is not None for name in ("numba", "llvmlite"))
 
 
 def block_module_text(n: int, m: int, desc) -> str:
@@ -75,7 +75,7 @@ _NAME = re.compile(KERNEL_PREFIX + r"[0-9a-f]{20}")
 
 def prune_cache(folder: Path, keep: int = KEEP) -> list[str]:
     """Remove from ``folder`` the kernel modules beyond the ``keep`` most recently used, those of an
-    older naming (``pptc_kernel_v3_...``) and their numba caches; the names removed."""
+    older naming (``pptc_kernel_v3_...``), their native objects and their numba caches; the names removed."""
     modules = []
     for path in folder.glob(KERNEL_PREFIX + "*.py"):
         try:
@@ -86,7 +86,7 @@ def prune_cache(folder: Path, keep: int = KEEP) -> list[str]:
     removed = [path.stem for _, path in modules if not _NAME.fullmatch(path.stem)]
     removed += [path.stem for _, path in [m for m in modules if _NAME.fullmatch(m[1].stem)][keep:]]
     for name in removed:
-        for stale in [folder / f"{name}.py", *(folder / "__pycache__").glob(f"{name}.*")]:
+        for stale in [*folder.glob(f"{name}.*"), *(folder / "__pycache__").glob(f"{name}.*")]:
             stale.unlink(missing_ok=True)
     return removed
 
@@ -108,12 +108,10 @@ def _written(folder: Path, name: str, text: str) -> Path:
 
 
 def block_kernels(n: int, m: int, desc):
-    """The compiled module of :func:`block_module_text`."""
-    return _load(block_module_text(n, m, desc))
-
-
-def _load(text: str):
-    """The module printed as ``text``, written to the cache under its content hash, and imported."""
+    """The kernel of :func:`block_module_text`: its native code when a process made it already
+    (:func:`pptc.batch.native.load_native`), else numba's module (compiled, or loaded from numba's
+    cache), whose native code is then written for the next processes."""
+    text = block_module_text(n, m, desc)
     digest = hashlib.sha256(text.encode()).hexdigest()[:20]
     if digest in _LOADED:
         return _LOADED[digest]
@@ -121,9 +119,21 @@ def _load(text: str):
     folder = _cache_folder()
     path = _written(folder, name, text)
     prune_cache(folder)
+    module = load_native(folder, name)
+    if module is None:
+        module = _imported(name, path)
+        try:
+            write_native(folder, name, module)
+        except Exception:  # noqa: BLE001 - no object file this time: the next process loads numba's cache
+            pass
+    _LOADED[digest] = module
+    return module
+
+
+def _imported(name: str, path: Path):
+    """The module file ``path`` imported as ``name`` (numba compiles or loads ``block`` at its first call)."""
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    _LOADED[digest] = module
     return module

@@ -1,0 +1,163 @@
+"""The block kernel as native code: compiled once by numba, then loaded without importing numba.
+
+numba's import and its first load of a cached function cost a process 0.5..0.8 s (its typing and
+lowering registries), against a few milliseconds of loop in a small study and once per worker in a
+large one. So the first process that needs a configuration's kernel (:mod:`pptc.batch.kernel`)
+compiles it with numba as before, wraps it in a C function of plain pointers and sizes (a numba
+``cfunc`` over ``block``: its arrays made with ``carray``), and writes that function's machine code
+as an object file beside the module in the kernel cache, under the module's name and the host CPU's
+(``<module>.<cpu key>.o``, with ``.json``: the symbol, ``W_ROWS``, ``STARTS`` and the object's hash,
+checked before the link, as LLVM links whatever bytes it is given). Every later process
+links the object with llvmlite alone (numba's dependency: its import and the link take about 0.1 s)
+and calls it through ctypes (:class:`NativeBlock`).
+
+The object is emitted from the same optimised LLVM module numba runs, with IEEE semantics (no
+``fastmath``), so it gives the same bits (``tests/test_block_kernel.py`` compares the two). The
+kernel never raises (``error_model='numpy'``, no bounds checks), so the wrapper's error path, which
+calls numba's runtime, is never taken; those runtime symbols are bound to a function that does
+nothing, for the link alone. Anything that fails here (no llvmlite, an object the link refuses)
+falls back to numba's own cached function.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .block_source import BLOCK_KINDS
+
+__all__ = ["NativeBlock", "load_native", "write_native", "host_key"]
+
+_RUNTIME = ("NRT_Free", "NRT_MemInfo_call_dtor", "numba_do_raise", "numba_gil_ensure", "numba_gil_release",
+            "numba_runtime_build_excinfo_struct", "numba_unpickle")
+"""numba runtime functions the wrapper's error path names (never called: the kernel does not raise)."""
+
+_NOTHING = ctypes.CFUNCTYPE(None)(lambda: None)
+
+_CTYPES = {"i": [ctypes.c_int64], "d": [ctypes.c_double], "b": [ctypes.c_int64], "f1": [ctypes.c_void_p] + [ctypes.c_int64],
+           "f2": [ctypes.c_void_p] + [ctypes.c_int64] * 2, "f3": [ctypes.c_void_p] + [ctypes.c_int64] * 3,
+           "i1": [ctypes.c_void_p] + [ctypes.c_int64]}
+
+
+def _llvm():
+    import llvmlite.binding as llvm
+
+    llvm.initialize_native_target()
+    llvm.initialize_native_asmprinter()
+    return llvm
+
+
+@functools.lru_cache(maxsize=1)
+def host_key() -> str:
+    """The host CPU's name and features, hashed: an object file runs on the CPU it was made for."""
+    llvm = _llvm()
+    return hashlib.sha256(f"{llvm.get_host_cpu_name()} {llvm.get_host_cpu_features().flatten()}".encode()
+                          ).hexdigest()[:12]
+
+
+def _paths(folder: Path, name: str) -> tuple[Path, Path]:
+    """``<name>.<cpu key>.o`` and ``.json``."""
+    return folder / f"{name}.{host_key()}.o", folder / f"{name}.{host_key()}.json"
+
+
+class NativeBlock:
+    """The kernel module's interface (``block``, ``W_ROWS``, ``STARTS``) over the native function."""
+
+    def __init__(self, address: int, meta: dict, engine) -> None:
+        self._engine = engine                  # keeps the linked code alive
+        kinds = [kind for _, kind in BLOCK_KINDS]
+        self._kinds = kinds
+        self._function = ctypes.CFUNCTYPE(None, *[t for kind in kinds for t in _CTYPES[kind]])(address)
+        self.W_ROWS = int(meta["W_ROWS"])
+        self.STARTS = tuple(tuple(s) for s in meta["STARTS"])
+
+    def block(self, *args) -> None:
+        """``block(<BLOCK_ARGUMENTS>)`` with numpy arrays (C-contiguous, float64 or int64), as numba's."""
+        flat = []
+        for kind, value in zip(self._kinds, args):
+            if kind in ("i", "b"):
+                flat.append(int(value))
+            elif kind == "d":
+                flat.append(float(value))
+            else:
+                if not value.flags.c_contiguous or value.dtype != (np.int64 if kind == "i1" else np.float64):
+                    raise ValueError(f"block: an array of kind {kind} must be C-contiguous of its dtype")
+                flat += [value.ctypes.data, *value.shape]
+        self._function(*flat)
+
+
+def load_native(folder: Path, name: str):
+    """The :class:`NativeBlock` of module ``name`` from its object file, or None (none, or it does not link)."""
+    obj_path, meta_path = _paths(folder, name)
+    try:
+        meta = json.loads(meta_path.read_text())
+        data = obj_path.read_bytes()
+        if hashlib.sha256(data).hexdigest() != meta["sha256"]:     # LLVM does not check what it links
+            return None
+        llvm = _llvm()
+        for symbol in _RUNTIME:
+            llvm.add_symbol(symbol, ctypes.cast(_NOTHING, ctypes.c_void_p).value)
+        llvm.load_library_permanently(ctypes.util.find_library("m"))
+        machine = llvm.Target.from_default_triple().create_target_machine()
+        engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), machine)
+        engine.add_object_file(llvm.ObjectFileRef.from_data(data))
+        engine.finalize_object()
+        address = engine.get_function_address(meta["symbol"])
+    except Exception:  # noqa: BLE001 - no object yet, or one this llvmlite cannot link: numba's path
+        return None
+    return NativeBlock(address, meta, engine) if address else None
+
+
+_WRAPPER = '''
+def block_c({parameters}):
+    block({arguments})
+'''
+
+
+def _wrapper(module):
+    """A numba ``cfunc`` of plain pointers and sizes around ``module.block``."""
+    from numba import carray, cfunc, types
+
+    scalar = {"i": types.int64, "d": types.float64, "b": types.int64}
+    element = {"f1": types.float64, "f2": types.float64, "f3": types.float64, "i1": types.int64}
+    parameters, arguments, signature = [], [], []
+    for name, kind in BLOCK_KINDS:
+        if kind in scalar:
+            parameters.append(name)
+            signature.append(scalar[kind])
+            arguments.append(f"{name} != 0" if kind == "b" else name)
+            continue
+        dims = [f"{name}_{d}" for d in range(int(kind[1]))]
+        parameters += [f"{name}_p", *dims]
+        signature += [types.CPointer(element[kind])] + [types.int64] * len(dims)
+        arguments.append(f"carray({name}_p, ({', '.join(dims)},))")
+    namespace = {"block": module.block, "carray": carray}
+    exec(_WRAPPER.format(parameters=", ".join(parameters), arguments=", ".join(arguments)), namespace)  # noqa: S102
+    return cfunc(types.void(*signature), cache=False)(namespace["block_c"])
+
+
+def write_native(folder: Path, name: str, module) -> None:
+    """Write the object file of ``module``'s kernel (and its ``.json``) for later processes."""
+    import llvmlite.binding as llvm
+
+    wrapper = _wrapper(module)
+    library = wrapper._library
+    library._ensure_finalized()
+    machine = llvm.Target.from_default_triple().create_target_machine(
+        cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3, reloc="pic",
+        codemodel="default")
+    obj = machine.emit_object(library._final_module)
+    meta = {"symbol": wrapper.native_name, "W_ROWS": module.W_ROWS, "STARTS": [list(s) for s in module.STARTS],
+            "sha256": hashlib.sha256(obj).hexdigest()}
+    obj_path, meta_path = _paths(folder, name)
+    for path, data in ((obj_path, obj), (meta_path, json.dumps(meta).encode())):
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
