@@ -119,9 +119,10 @@ def test_the_frequencies_of_many_rows_are_each_rows_own():
     assert dominant_frequencies(np.zeros((2, 100)), 0.01, 1e9) == [None, None]
 
 
-def test_the_native_object_gives_numbas_bits_and_a_broken_one_falls_back(gains, tmp_path, monkeypatch):
-    """The first process compiles with numba and writes the kernel's object file; a later one links
-    the object (without numba) and gets the same bits; an object the link refuses is numba's again."""
+def test_the_object_file_and_numbas_own_jit_give_the_same_bits(gains, tmp_path, monkeypatch):
+    """The process that compiles the kernel writes its object file and links it; a later one links
+    it too; where the link fails, numba's own JIT of the same function runs, with the same bits; an
+    object file that is not the one written (its hash) is not linked."""
     import hashlib
 
     from pptc.batch import native
@@ -130,18 +131,19 @@ def test_the_native_object_gives_numbas_bits_and_a_broken_one_falls_back(gains, 
     monkeypatch.setattr(kernel, "_cache_folder", lambda: tmp_path)
     monkeypatch.setattr(kernel, "_LOADED", {})
     desc = parse_description(gains.description, gains.description_name)
-    first = kernel.block_kernels(gains.order, gains.m, desc)
-    assert not isinstance(first, native.NativeBlock)                  # compiled here: numba's module
     name = kernel.KERNEL_PREFIX + hashlib.sha256(kernel.block_module_text(gains.order, gains.m, desc).encode()
                                                  ).hexdigest()[:20]
+    assert isinstance(kernel.block_kernels(gains.order, gains.m, desc), native.NativeBlock)
     assert sorted(p.suffix for p in tmp_path.glob(f"{name}.*")) == [".json", ".o", ".py"]
-    numba_ends = run_kernel.run_whole(gains)
+    linked = run_kernel.run_whole(gains)
     monkeypatch.setattr(kernel, "_LOADED", {})
-    later = kernel.block_kernels(gains.order, gains.m, desc)
-    assert isinstance(later, native.NativeBlock)
-    assert run_kernel.run_whole(gains) == numba_ends
-    for obj in tmp_path.glob(f"{name}.*.o"):
-        obj.write_bytes(b"not an object file")
-    monkeypatch.setattr(kernel, "_LOADED", {})
-    assert not isinstance(kernel.block_kernels(gains.order, gains.m, desc), native.NativeBlock)
-    assert run_kernel.run_whole(gains) == numba_ends
+    monkeypatch.setattr(kernel, "load_native", lambda folder, name: None)       # compile again ...
+    monkeypatch.setattr(native, "load_native", lambda folder, name: None)       # ... and the link fails
+    assert run_kernel.run_whole(gains) == linked
+    monkeypatch.undo()
+    obj = next(tmp_path.glob(f"{name}.*.o"))
+    assert native.load_native(tmp_path, name) is not None
+    data = bytearray(obj.read_bytes())
+    data[len(data) // 2] ^= 0xFF                                                 # one byte changed
+    obj.write_bytes(bytes(data))
+    assert native.load_native(tmp_path, name) is None

@@ -274,8 +274,26 @@ if ended_ > 0:
         break""".split("\n")
 
 
+def c_parameters() -> list[str]:
+    """``block``'s parameters as a C function's: an array of :data:`BLOCK_KINDS` is its pointer
+    ``<name>_p`` and its sizes ``<name>_0``..; a flag is an integer."""
+    out = []
+    for name, kind in BLOCK_KINDS:
+        out += [name] if kind in ("i", "d", "b") else [f"{name}_p"] + [f"{name}_{d}" for d in range(int(kind[1]))]
+    return out
+
+
+def _arrays() -> list[str]:
+    """The arrays of ``block``'s pointers and sizes (numba's ``carray``: views, nothing copied)."""
+    out = []
+    for name, kind in BLOCK_KINDS:
+        if kind not in ("i", "d", "b"):
+            out.append(f"{name} = carray({name}_p, ({', '.join(f'{name}_{d}' for d in range(int(kind[1])))},))")
+    return out
+
+
 def block_source(law, step, limits) -> tuple[str, int, list]:
-    """``block(<BLOCK_ARGUMENTS>)``: the whole run of the ``na`` lanes of a block (module docstring),
+    """``block(<c_parameters()>)``: the whole run of the ``na`` lanes of a block (module docstring),
     first with ``fresh`` what depends on the time alone into ``SH`` and ``TT`` (the chunk's first
     block, its first point's ``time`` constants ``C0``); the number of rows of ``W``; and where each
     kept row starts from (:func:`_starts`, as (offset, array, column)), which the caller writes into
@@ -287,7 +305,7 @@ def block_source(law, step, limits) -> tuple[str, int, list]:
     for name in kept:
         layout.add(name)
     body = _step(law, step, limits, layout, both, kept)
-    lines = [f"def block({', '.join(BLOCK_ARGUMENTS)}):", "    if fresh:"]
+    lines = [f"def block({', '.join(c_parameters())}):"] + ["    " + line for line in _arrays()] + ["    if fresh:"]
     lines += ["        " + line.replace("C[0, ", "C0[") for line in prepare_lines(law, step)]
     lines += ["    ring = 1 if steps + 1 > window else 0", "    k = 0", "    rows = 0", "    kw = 0", "    kd = 0",
               "    have_prev = 0.0", "    t_prev = 0.0", "    t_plant = t0", "    while True:"]

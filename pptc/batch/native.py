@@ -1,22 +1,22 @@
-"""The block kernel as native code: compiled once by numba, then loaded without importing numba.
+"""The block kernel as native code: compiled once by numba, then linked without importing numba.
 
 numba's import and its first load of a cached function cost a process 0.5..0.8 s (its typing and
 lowering registries), against a few milliseconds of loop in a small study and once per worker in a
-large one. So the first process that needs a configuration's kernel (:mod:`pptc.batch.kernel`)
-compiles it with numba as before, wraps it in a C function of plain pointers and sizes (a numba
-``cfunc`` over ``block``: its arrays made with ``carray``), and writes that function's machine code
-as an object file beside the module in the kernel cache, under the module's name and the host CPU's
-(``<module>.<cpu key>.o``, with ``.json``: the symbol, ``W_ROWS``, ``STARTS`` and the object's hash,
-checked before the link, as LLVM links whatever bytes it is given). Every later process
-links the object with llvmlite alone (numba's dependency: its import and the link take about 0.1 s)
-and calls it through ctypes (:class:`NativeBlock`).
+large one. So the kernel is a C function of plain pointers and sizes (``block``, printed by
+:mod:`pptc.batch.block_source`, its arrays made with numba's ``carray``): the first process that
+needs a configuration compiles it with numba (a ``cfunc``, optimised but never run through numba's
+JIT) and writes its machine code as an object file beside the module in the kernel cache, under
+the module's name and the host CPU's (``<module>.<cpu key>.o``, with ``.json``: the symbol,
+``W_ROWS``, ``STARTS`` and the object's hash, checked before the link, as LLVM links whatever bytes
+it is given). That process and every later one link the object with llvmlite alone (numba's
+dependency: its import and the link take about 0.1 s) and call it through ctypes
+(:class:`NativeBlock`); where the link fails, numba's own JIT of the same function runs.
 
-The object is emitted from the same optimised LLVM module numba runs, with IEEE semantics (no
-``fastmath``), so it gives the same bits (``tests/test_block_kernel.py`` compares the two). The
-kernel never raises (``error_model='numpy'``, no bounds checks), so the wrapper's error path, which
-calls numba's runtime, is never taken; those runtime symbols are bound to a function that does
-nothing, for the link alone. Anything that fails here (no llvmlite, an object the link refuses)
-falls back to numba's own cached function.
+The object is emitted from numba's optimised LLVM module by numba's own target machine, with IEEE
+semantics (no ``fastmath``), so it gives the same bits as numba's JIT (``tests/test_block_kernel.py``
+compares the two). The kernel never raises (``error_model='numpy'``, no bounds checks), so the C
+wrapper's error path, which calls numba's runtime, is never taken; those runtime symbols are bound
+to a function that does nothing, for the link alone.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 
 from .block_source import BLOCK_KINDS
 
-__all__ = ["NativeBlock", "load_native", "write_native", "host_key"]
+__all__ = ["NativeBlock", "load_native", "compile_native", "host_key"]
 
 _RUNTIME = ("NRT_Free", "NRT_MemInfo_call_dtor", "numba_do_raise", "numba_gil_ensure", "numba_gil_release",
             "numba_runtime_build_excinfo_struct", "numba_unpickle")
@@ -115,49 +115,47 @@ def load_native(folder: Path, name: str):
     return NativeBlock(address, meta, engine) if address else None
 
 
-_WRAPPER = '''
-def block_c({parameters}):
-    block({arguments})
-'''
-
-
-def _wrapper(module):
-    """A numba ``cfunc`` of plain pointers and sizes around ``module.block``."""
-    from numba import carray, cfunc, types
+def _signature():
+    """The C signature of ``block`` (:func:`pptc.batch.block_source.c_parameters`)."""
+    from numba import types
 
     scalar = {"i": types.int64, "d": types.float64, "b": types.int64}
-    element = {"f1": types.float64, "f2": types.float64, "f3": types.float64, "i1": types.int64}
-    parameters, arguments, signature = [], [], []
-    for name, kind in BLOCK_KINDS:
+    out = []
+    for _, kind in BLOCK_KINDS:
         if kind in scalar:
-            parameters.append(name)
-            signature.append(scalar[kind])
-            arguments.append(f"{name} != 0" if kind == "b" else name)
-            continue
-        dims = [f"{name}_{d}" for d in range(int(kind[1]))]
-        parameters += [f"{name}_p", *dims]
-        signature += [types.CPointer(element[kind])] + [types.int64] * len(dims)
-        arguments.append(f"carray({name}_p, ({', '.join(dims)},))")
-    namespace = {"block": module.block, "carray": carray}
-    exec(_WRAPPER.format(parameters=", ".join(parameters), arguments=", ".join(arguments)), namespace)  # noqa: S102
-    return cfunc(types.void(*signature), cache=False)(namespace["block_c"])
+            out.append(scalar[kind])
+        else:
+            out += [types.CPointer(types.int64 if kind == "i1" else types.float64)] + [types.int64] * int(kind[1])
+    return types.void(*out)
 
 
-def write_native(folder: Path, name: str, module) -> None:
-    """Write the object file of ``module``'s kernel (and its ``.json``) for later processes."""
-    import llvmlite.binding as llvm
+def compile_native(folder: Path, name: str, module):
+    """Compile ``module.block`` with numba as a C function, write its object file (and ``.json``) and
+    link it (:func:`load_native`); where the link fails, numba's own JIT of the same function."""
+    from numba.core import sigutils
+    from numba.core.ccallback import CFunc
+    from numba.core.compiler_lock import global_compiler_lock
 
-    wrapper = _wrapper(module)
-    library = wrapper._library
-    library._ensure_finalized()
-    machine = llvm.Target.from_default_triple().create_target_machine(
-        cpu=llvm.get_host_cpu_name(), features=llvm.get_host_cpu_features().flatten(), opt=3, reloc="pic",
-        codemodel="default")
-    obj = machine.emit_object(library._final_module)
-    meta = {"symbol": wrapper.native_name, "W_ROWS": module.W_ROWS, "STARTS": [list(s) for s in module.STARTS],
-            "sha256": hashlib.sha256(obj).hexdigest()}
-    obj_path, meta_path = _paths(folder, name)
-    for path, data in ((obj_path, obj), (meta_path, json.dumps(meta).encode())):
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
+    function = CFunc(module.block, sigutils.normalize_signature(_signature()), locals={},
+                     options={"error_model": "numpy"})
+    with global_compiler_lock:
+        compiled = function._compile_uncached()       # compiled and optimised; machine code only below
+        library = compiled.library
+        library._ensure_finalized()
+    symbol = compiled.fndesc.llvm_cfunc_wrapper_name
+    meta = {"symbol": symbol, "W_ROWS": module.W_ROWS, "STARTS": [list(s) for s in module.STARTS]}
+    try:
+        obj = library.codegen._tm.emit_object(library._final_module)
+        meta["sha256"] = hashlib.sha256(obj).hexdigest()
+        obj_path, meta_path = _paths(folder, name)
+        for path, data in ((obj_path, obj), (meta_path, json.dumps(meta).encode())):
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+            tmp.write_bytes(data)
+            os.replace(tmp, path)
+    except OSError:
+        pass
+    native = load_native(folder, name)
+    if native is not None:
+        return native
+    with global_compiler_lock:
+        return NativeBlock(library.get_pointer_to_function(symbol), meta, library)
