@@ -106,7 +106,7 @@ a = (hi_ if hi_ < a else a) if have_prev != 0.0 else a
 """
     text += "a = v_min if v_min > a else a\n" if "v_min" in limits else ""
     text += "a = v_max if v_max < a else a\n" if "v_max" in limits else ""
-    text += f"""dv = a - held
+    text += """dv = a - held
 hc = copysign(1.0, dv) * (lam - iota) / hbar
 w0 = aleph - iota * held
 eh = exp(-hbar * abs(dv))

@@ -15,9 +15,9 @@ checks). A program is a list of items:
 :func:`lane_code` cuts consecutive :class:`Lane` statements into loops over the lanes: a statement
 that calls an elementary function (libm's, not vectorisable) sits in a loop of its own with the calls
 next to it, the arithmetic between them in loops that vectorise. A name is a row when it is kept
-(``rows``: the state, the constants), when it is read before it is set in a loop, or when two loops
-use it; otherwise it is a local of its loop. A loop loads its rows at its start and stores the rows
-it sets at its end. The statements are the same operations on the same values as the scalar code's,
+(``kept``: the state, the constants), when it is read before it is set in a loop, or when two loops
+use it; otherwise it is a local of its loop. A loop loads its rows at its start into locals of its
+own names (``name__<loop>``) and stores the rows it sets at its end. The statements are the same operations on the same values as the scalar code's,
 so the lanes give the scalar code's bits.
 """
 
