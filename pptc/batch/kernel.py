@@ -1,20 +1,20 @@
-"""Compiled kernels of the batch engine (numba, when it is installed): the FMUs' own scalar code,
-looped over the points in machine code, so that a batch gives the FMUs' results to the bit.
+"""The batch engine's compiled kernel (numba, when it is installed): a chunk's whole run in machine
+code, the FMUs' own statements, so that a batch gives the FMUs' results to the bit.
 
 The numpy path (:mod:`pptc.batch.law_arrays`, :mod:`pptc.batch.plant_arrays`) runs each operation
 over all points, with numpy's ``exp`` and ``tan``, which differ from libm's in the last bit for
-about 5 % of arguments. A kernel instead runs, for each point, the statements the FMUs run: the
-law's form (:func:`pptc.controller.lawgen.law_form`) and the description's RK4 step
-(:attr:`pptc.plant.description.PlantDescription.step_form`), printed over points by
-:mod:`pptc.batch.kernel_source` (constants, inputs and outputs read from and written to a point's
-row, a check setting a flag instead of raising); numba calls libm's functions and, without
-``fastmath``, contracts no multiply-add, so every value is the scalar code's. Measured:
-``docs/performance.md``, "The batch engine".
+about 5 % of arguments. The kernel instead runs the statements the FMUs run, the law's form
+(:func:`pptc.controller.lawgen.law_form`) and the description's RK4 step
+(:attr:`pptc.plant.description.PlantDescription.step_form`), inlined in the time loop of a block of
+points by :mod:`pptc.batch.block_source`; numba calls libm's functions (the ones CPython's ``math``
+calls) and, without ``fastmath``, contracts no multiply-add, so every value is the scalar code's.
+Measured: ``docs/performance.md``, "The batch engine".
 
 The generated module is written to the per-user cache folder under a name that is its content's
-hash, and compiled with numba's own cache (``cache=True``): the first batch of a configuration
-compiles it (seconds), the next ones load it. The cache keeps the :data:`KEEP` most recently used
-modules (:func:`prune_cache`).
+hash; the first batch of a configuration compiles it with numba (seconds) and writes its machine
+code beside it, which every later process links without importing numba
+(:mod:`pptc.batch.native`). The cache keeps the :data:`KEEP` most recently used modules
+(:func:`prune_cache`).
 """
 
 from __future__ import annotations
@@ -29,75 +29,30 @@ import time
 from pathlib import Path
 
 from ..controller.lawgen import law_form
-from .kernel_source import LAW_KERNEL, PLANT_KERNEL, hoisted_lets, kernel_source, shared_source, time_calls_source
+from .block_source import block_source
+from .native import compile_native, load_native
 
-__all__ = ["available", "law_kernel_source", "plant_kernel_source", "time_calls", "shared_values", "kernels",
-           "KERNEL_PREFIX", "prune_cache"]
+__all__ = ["available", "block_module_text", "block_kernels", "KERNEL_PREFIX", "prune_cache"]
 
 KERNEL_PREFIX = "pptc_kernel_"
 """Every kernel module's name starts so; the rest is the printed module's content hash."""
 
 
 def available() -> bool:
-    """numba can be imported (the kernels are used), else the numpy path runs."""
-    try:
-        import numba  # noqa: F401
-    except Exception:  # noqa: BLE001 - not installed, or broken against this numpy: the numpy path
-        return False
-    return os.environ.get("PPTC_BATCH_KERNELS", "1") != "0"
+    """numba is installed and not turned off (``PPTC_BATCH_KERNELS=0``): the kernels are used, else the
+    numpy path runs. Nothing is imported here (a process that finds a kernel's object file never
+    imports numba, :mod:`pptc.batch.native`)."""
+    return os.environ.get("PPTC_BATCH_KERNELS", "1") != "0" and all(
+        importlib.util.find_spec(name) is not None for name in ("numba", "llvmlite"))
 
 
-def law_kernel_source(n: int, m: int) -> str:
-    """``law(...)`` and ``law_shared(...)``: the law of order n, MTN order m over points."""
-    form = law_form(n, m)
-    return kernel_source(form, LAW_KERNEL) + "\n\n" + shared_source(form, LAW_KERNEL)
-
-
-def shared_values(n: int, m: int) -> int:
-    """How many values ``law_shared`` computes for all points at once (the size of ``SH``)."""
-    return len(hoisted_lets(law_form(n, m), LAW_KERNEL))
-
-
-def plant_kernel_source(desc) -> str:
-    """``advance(...)`` and ``advance_pre(...)``: the description's RK4 step over points, the calls of
-    the time alone computed once a step for all of them."""
-    form = desc.step_form
-    return kernel_source(form, PLANT_KERNEL) + "\n\n" + time_calls_source(form, PLANT_KERNEL)
-
-
-def time_calls(desc) -> int:
-    """How many calls of the time alone one substep of the description's RK4 step makes."""
-    return len(hoisted_lets(desc.step_form, PLANT_KERNEL))
-
-
-_FIXED = '''
-def hysteresis(V0, A0, V1, IOTA, LAMBDA, HBAR, OUT):
-    for p in range(V0.shape[0]):
-        v0, aleph0, v1 = V0[p], A0[p], V1[p]
-        dv = v1 - v0
-        if dv == 0.0:
-            OUT[p] = aleph0
-        else:
-            iota, hbar = IOTA[p], HBAR[p]
-            c = math.copysign(1.0, dv) * (LAMBDA[p] - iota) / hbar
-            w0 = aleph0 - iota * v0
-            w1 = c + (w0 - c) * math.exp(-hbar * abs(dv))
-            OUT[p] = iota * v1 + w1
-
-
-def theta(TH, G, E, F, NET):
-    for p in range(TH.shape[0]):
-        for j in range(TH.shape[1]):
-            i = NET[j]
-            TH[p, j] = E[p, i] * TH[p, j] + F[p, i] * G[p, j]
-'''
-
-
-def _module_text(law: str, plant: str) -> str:
-    head = ("# generated by pptc.batch.kernel: do not edit\nimport math\nfrom numba import njit\n\n"
-            "_jit = njit(cache=True, error_model='numpy')\n\n")
-    parts = [law] + plant.strip("\n").split("\n\n\n") + _FIXED.strip("\n").split("\n\n\n")
-    return head + "\n\n".join(f"@_jit\n{part.strip()}\n" for part in parts)
+def block_module_text(n: int, m: int, desc) -> str:
+    """The module of the block kernel of a configuration (controller order n, MTN order m, plant
+    description ``desc``): ``block`` (:mod:`pptc.batch.block_source`), ``W_ROWS``, the rows of its ``W``,
+    and ``STARTS``, where the kept rows start from."""
+    text, rows, starts = block_source(law_form(n, m), desc.step_form, desc.limits)
+    return ("# generated by pptc.batch.kernel: do not edit\nimport math\n\nfrom numba import carray\n\n"
+            f"W_ROWS = {rows}\nSTARTS = {tuple(starts)!r}\n\n\n{text}")
 
 
 def _cache_folder() -> Path:
@@ -122,7 +77,7 @@ _NAME = re.compile(KERNEL_PREFIX + r"[0-9a-f]{20}")
 
 def prune_cache(folder: Path, keep: int = KEEP) -> list[str]:
     """Remove from ``folder`` the kernel modules beyond the ``keep`` most recently used, those of an
-    older naming (``pptc_kernel_v3_...``) and their numba caches; the names removed."""
+    older naming (``pptc_kernel_v3_...``), their native objects and their numba caches; the names removed."""
     modules = []
     for path in folder.glob(KERNEL_PREFIX + "*.py"):
         try:
@@ -133,7 +88,7 @@ def prune_cache(folder: Path, keep: int = KEEP) -> list[str]:
     removed = [path.stem for _, path in modules if not _NAME.fullmatch(path.stem)]
     removed += [path.stem for _, path in [m for m in modules if _NAME.fullmatch(m[1].stem)][keep:]]
     for name in removed:
-        for stale in [folder / f"{name}.py", *(folder / "__pycache__").glob(f"{name}.*")]:
+        for stale in [*folder.glob(f"{name}.*"), *(folder / "__pycache__").glob(f"{name}.*")]:
             stale.unlink(missing_ok=True)
     return removed
 
@@ -155,10 +110,10 @@ def _written(folder: Path, name: str, text: str) -> Path:
     return path
 
 
-def kernels(n: int, m: int, desc):
-    """The compiled module (``law``, ``law_shared``, ``advance``, ``advance_pre``, ``hysteresis``,
-    ``theta``) of a configuration: controller order n, MTN order m, plant description ``desc``."""
-    text = _module_text(law_kernel_source(n, m), plant_kernel_source(desc))
+def block_kernels(n: int, m: int, desc):
+    """The kernel of :func:`block_module_text` (:class:`pptc.batch.native.NativeBlock`): its object
+    file when a process made it already, else compiled by numba here and its object file written."""
+    text = block_module_text(n, m, desc)
     digest = hashlib.sha256(text.encode()).hexdigest()[:20]
     if digest in _LOADED:
         return _LOADED[digest]
@@ -166,9 +121,18 @@ def kernels(n: int, m: int, desc):
     folder = _cache_folder()
     path = _written(folder, name, text)
     prune_cache(folder)
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)     # type: ignore[arg-type]
-    sys.modules[name] = module
-    spec.loader.exec_module(module)     # type: ignore[union-attr]
+    module = load_native(folder, name)
+    if module is None:
+        module = compile_native(folder, name, _imported(name, path))
     _LOADED[digest] = module
+    return module
+
+
+def _imported(name: str, path: Path):
+    """The module file ``path`` imported as ``name`` (``block`` a plain function until numba compiles it)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None      # a .py file: the file loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
     return module

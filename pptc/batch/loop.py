@@ -1,6 +1,9 @@
-"""The closed loop of a batch of study points, stepped as arrays: what the FMU co-simulation does per point.
+"""The closed loop of a batch of study points: what the FMU co-simulation does per point.
 
-For a group of points that share the plant description, the controller's order n and MTN order m,
+:func:`run_problem` runs a problem on the compiled kernel (:mod:`pptc.batch.run_kernel`, the whole
+run in machine code, the FMUs' bits) where numba is available and the law is the MTN; otherwise
+(numba missing or ``PPTC_BATCH_KERNELS=0``, or the RBF approximator) it steps the arrays of numpy
+here, one communication point at a time. Both do the same thing. For a group of points that share the plant description, the controller's order n and MTN order m,
 the step h, the horizon and the decimation (:class:`pptc.batch.problem.BatchProblem`), the loop at
 every communication point t_k = t0 + k h is the Gauss-Seidel exchange of the master
 (:mod:`pptc.master.schedule`) with the FMUs' own semantics:
@@ -28,28 +31,14 @@ from .law_arrays import BatchController
 from ..plant import parse_description
 from .plant_arrays import BatchPlant
 from . import kernel
-from .compiled import CompiledController, CompiledPlant
 from .metrics import BatchMetrics
+from .ends import PointEnd, end_message
+from .run_kernel import run_whole
 
 __all__ = ["run_problem", "PointEnd"]
 
 COMPACT_BELOW = 0.75
 """Drop the ended points when fewer than this fraction of the arrays' points still run."""
-
-
-class PointEnd(dict):
-    """How one point ended: ``status``, ``message``, ``t_end``, ``steps`` and its loop metrics."""
-
-
-def _messages(kind: str, t: float, index, x) -> str:
-    states = ", ".join(f"x{i} = {xi[index]:.9g}" for i, xi in enumerate(x, start=1))
-    if kind == "violated":
-        return f"controller: bound violated at t = {t:.9g} s ({states}); step discarded"
-    if kind == "linked":
-        return f"stopped at t = {t:.9g} s: a point linked to this one failed"
-    if kind == "invalid":
-        return f"controller: control command v became non-finite at t = {t:.9g} s ({states}); step discarded"
-    return f"plant: state became non-finite or an input gain was lost over the step from t = {t:.9g} s; step discarded"
 
 
 class _Loop:
@@ -59,15 +48,8 @@ class _Loop:
         p = self.problem = problem
         size = len(p.ids)
         desc = parse_description(p.description, p.description_name)
-        self.plant: CompiledPlant | BatchPlant
-        self.controller: CompiledController | BatchController
-        if p.rbf is None and kernel.available():       # the FMUs' scalar code, compiled: their bits
-            module = kernel.kernels(p.order, p.m, desc)
-            self.plant = CompiledPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs, module)
-            self.controller = CompiledController(p.order, p.m, p.controller_columns, size, p.step, module)
-        else:
-            self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
-            self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
+        self.plant = BatchPlant(desc, p.plant_settings, size, p.start, p.step, p.gain_signs)
+        self.controller = BatchController(p.order, p.m, p.controller_columns, size, p.step, p.rbf)
         self.metrics = BatchMetrics(size, p.step, p.steps, p.decimation, p.min_frequency_hz)
         self.index = np.arange(size)          # array position -> point
         self.alive = np.ones(size, dtype=bool)
@@ -79,7 +61,7 @@ class _Loop:
         p = self.problem
         t = p.start + k * p.step
         for position, metrics in zip(where.tolist(), self.metrics.finish(k, where, t - p.start)):
-            message = "" if kind is None else _messages(kind, t, position, self.plant.x)
+            message = "" if kind is None else end_message(kind, t, position, self.plant.x)
             self.ends[int(self.index[position])] = PointEnd(status=status, message=message, t_end=t, steps=k,
                                                             metrics=metrics)
         self.alive[where] = False
@@ -93,6 +75,8 @@ class _Loop:
 
 def run_problem(problem) -> dict[int, PointEnd]:
     """Run every point of ``problem`` to its end; returns point position -> :class:`PointEnd`."""
+    if problem.rbf is None and kernel.available():     # the whole run in one compiled kernel: the FMUs' bits
+        return run_whole(problem)
     with np.errstate(all="ignore"):
         return _run(_Loop(problem))
 
