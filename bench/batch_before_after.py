@@ -29,7 +29,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from trees import build, check_tree, make_tree, timed, tree_env  # noqa: E402
+from trees import monte_carlo_study, ready_tree, timed  # noqa: E402
 
 def differing(a: Path, b: Path) -> int:
     """How many values differ between two points.csv (not counting ``point`` and ``wall_s``); -1 if
@@ -39,22 +39,6 @@ def differing(a: Path, b: Path) -> int:
     if len(rows_a) != len(rows_b) or (rows_a and rows_a[0].keys() != rows_b[0].keys()):
         return -1
     return sum(x[k] != y[k] for x, y in zip(rows_a, rows_b) for k in x if k not in ("point", "wall_s"))
-
-
-SHORT = {"samples = 10000": "samples = 200", "stop = 10.0": "stop = 0.067"}
-
-
-def _study(tree: Path, folder: Path, short: bool) -> Path:
-    """The long study of ``tree``, or its short cut, written into ``folder``."""
-    text = (tree / "scenarios" / "study-montecarlo-example2.toml").read_text()
-    text = text.replace('scenario = "example2.toml"', f'scenario = "{tree / "scenarios" / "example2.toml"}"')
-    for old, new in (SHORT.items() if short else ()):
-        if old not in text:
-            raise SystemExit(f"the Monte Carlo study of {tree} has no {old!r}: cannot cut it short")
-        text = text.replace(old, new)
-    path = folder / ("short.toml" if short else "long.toml")
-    path.write_text(text)
-    return path
 
 
 def _sweep(tree: Path, env: dict, study: Path, out: Path, workers: int) -> tuple[float, float]:
@@ -73,11 +57,8 @@ def main(argv=None) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="pptc-batch-before-after-"))
     setups = {}
     for key, spec in (("before", args.before), ("after", args.after)):
-        tree, label = make_tree(spec, tmp / "trees", key)
-        env = tree_env(tree, tmp / key / "fmus", XDG_CACHE_HOME=str(tmp / key / "cache"))
-        check_tree(tree, env)
-        build(tree, env)
-        studies = {name: _study(tree, (tmp / key), name == "short") for name in ("long", "short")}
+        tree, label, env = ready_tree(spec, tmp, key)
+        studies = {name: monte_carlo_study(tree, tmp / key, name == "short") for name in ("long", "short")}
         setups[key] = (tree, label, env, studies)
     times = {(key, name): [] for key in setups for name in ("long", "short")}
     outs = {}

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from trees import build, check_tree, make_tree, tree_env  # noqa: E402
+from trees import ready_tree  # noqa: E402
 
 DONE = (0, 3)
 """Exit codes of a tuning that ran: 0, or 3 when no design held on every draw (a result, not a failure)."""
@@ -55,10 +55,7 @@ def main(argv=None) -> None:
     tmp = Path(tempfile.mkdtemp(prefix="pptc-tune-before-after-"))
     setups = {}
     for key, spec in (("before", args.before), ("after", args.after)):
-        tree, label = make_tree(spec, tmp / "trees", key)
-        env = tree_env(tree, tmp / key / "fmus", XDG_CACHE_HOME=str(tmp / key / "cache"))
-        check_tree(tree, env)
-        build(tree, env)
+        tree, label, env = ready_tree(spec, tmp, key)
         _tune(tree, env, args.tuning, tmp / key / "warm", 20, args.workers)      # one generation: kernels compiled
         setups[key] = (tree, label, env)
         print(f"{key}: {label}")

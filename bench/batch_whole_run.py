@@ -33,9 +33,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from trees import build, check_tree, make_tree, timed, tree_env  # noqa: E402
+from trees import monte_carlo_study, ready_tree, timed  # noqa: E402
 
-SHORT = {"samples = 10000": "samples = 200", "stop = 10.0": "stop = 0.067"}
 LOOPS = (("study-montecarlo-example2.toml", 2000, 2000), ("study-example4-gains.toml", 640, 2000))
 
 CHILD = """
@@ -49,18 +48,6 @@ began = time.process_time()
 run_problem(p)
 print(json.dumps((time.process_time() - began) / p.size / p.steps * 1e9))
 """
-
-
-def _study(tree: Path, folder: Path, short: bool) -> Path:
-    text = (tree / "scenarios" / "study-montecarlo-example2.toml").read_text()
-    text = text.replace('scenario = "example2.toml"', f'scenario = "{tree / "scenarios" / "example2.toml"}"')
-    for old, new in (SHORT.items() if short else ()):
-        if old not in text:
-            raise SystemExit(f"the Monte Carlo study of {tree} has no {old!r}: cannot cut it short")
-        text = text.replace(old, new)
-    path = folder / ("short.toml" if short else "long.toml")
-    path.write_text(text)
-    return path
 
 
 def _rows(out: Path) -> list[dict]:
@@ -104,12 +91,8 @@ def _show(name: str, unit: str, values: dict) -> None:
 def _setups(args, tmp: Path) -> dict:
     setups = {}
     for key, spec in (("before", args.before), ("after", args.after)):
-        tree, label = make_tree(spec, tmp / "trees", key)
-        env = tree_env(tree, tmp / key / "fmus", XDG_CACHE_HOME=str(tmp / key / "cache"))
-        check_tree(tree, env)
-        build(tree, env)
-        (tmp / key).mkdir(parents=True, exist_ok=True)
-        setups[key] = (tree, label, env, {name: _study(tree, tmp / key, name == "short") for name in ("long", "short")})
+        tree, label, env = ready_tree(spec, tmp, key)
+        setups[key] = (tree, label, env, {name: monte_carlo_study(tree, tmp / key, name == "short") for name in ("long", "short")})
     return setups
 
 

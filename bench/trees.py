@@ -18,6 +18,10 @@ Not a benchmark itself: :mod:`before_after`, :mod:`mechanisms`, :mod:`sweep_poin
 - :func:`build` - ``python -m pptc.cli build --quiet`` in the tree (outside any timing).
 - :func:`timed` - a command's wall time and CPU time (user + system of it and of the children it
   waited for, from ``os.wait4``).
+- :func:`ready_tree` - a tree made, checked and built, with its own FMU and cache folders (the
+  kernels one tree compiles are not the other's).
+- :func:`monte_carlo_study` - the tree's 10,000-point Monte Carlo of Example 2, or its cut to 200
+  points over 0.067 s, written into a folder.
 """
 
 from __future__ import annotations
@@ -147,3 +151,32 @@ def run_example1(tree: Path, env: dict, out: Path, *extra) -> tuple[float, float
     wall, cpu = timed([sys.executable, "-m", "pptc.cli", "run", "scenarios/example1.toml", "--out", str(out),
                        "--force", "--quiet", *extra], tree, env)
     return wall, cpu, json.loads((out / "summary.json").read_text())["wall_s"]
+
+
+def ready_tree(spec: str, tmp: Path, key: str) -> tuple[Path, str, dict]:
+    """``(tree, label, env)`` of ``spec`` made under ``tmp``, with its own FMU folder and cache folder
+    (``XDG_CACHE_HOME``) under ``tmp/key``, checked and its FMUs built (outside any timing)."""
+    tree, label = make_tree(spec, tmp / "trees", key)
+    env = tree_env(tree, tmp / key / "fmus", XDG_CACHE_HOME=str(tmp / key / "cache"))
+    check_tree(tree, env)
+    build(tree, env)
+    (tmp / key).mkdir(parents=True, exist_ok=True)
+    return tree, label, env
+
+
+MONTE_CARLO_SHORT = {"samples = 10000": "samples = 200", "stop = 10.0": "stop = 0.067"}
+"""What cuts the Monte Carlo study short: 200 points over 0.067 s."""
+
+
+def monte_carlo_study(tree: Path, folder: Path, short: bool) -> Path:
+    """The tree's ``study-montecarlo-example2.toml`` (its scenario's path made absolute), or its short
+    cut (:data:`MONTE_CARLO_SHORT`), written into ``folder`` as ``long.toml`` or ``short.toml``."""
+    text = (tree / "scenarios" / "study-montecarlo-example2.toml").read_text()
+    text = text.replace('scenario = "example2.toml"', f'scenario = "{tree / "scenarios" / "example2.toml"}"')
+    for old, new in (MONTE_CARLO_SHORT.items() if short else ()):
+        if old not in text:
+            raise SystemExit(f"the Monte Carlo study of {tree} has no {old!r}: cannot cut it short")
+        text = text.replace(old, new)
+    path = folder / ("short.toml" if short else "long.toml")
+    path.write_text(text)
+    return path
