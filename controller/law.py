@@ -3,13 +3,14 @@
 Spec section 5 (paper eqs. 23, 30, 36, 46, 52, 61, 69)::
 
     z1 = e1,  z_i = x_i - alpha_{i-1}                          i = 2..n
-    alpha1  = -(k1 zeta1 + theta1^T P(s1)) / Ybar + (omega'/omega) e1
-    alpha_i = -k_i z_i - theta_i^T P(s_i)                      i = 2..n-1
-    v       = (-k_n z_n - theta_n^T P(s_n)) / iota_c
+    alpha1  = (-(k1 zeta1 + theta1^T P(s1)) / Ybar + (omega'/omega) e1) / g1
+    alpha_i = (-k_i z_i - theta_i^T P(s_i)) / g_i              i = 2..n-1
+    v       = (-k_n z_n - theta_n^T P(s_n)) / (iota_c g_n)
     theta1' = r1 zeta1 P(s1) - sigma1 theta1
     theta_i' = r_i z_i P(s_i) - sigma_i theta_i                i = 2..n
 
-with network inputs s_i = (zeta1, z2, .., z_i). The regressor g_i is the
+with network inputs s_i = (zeta1, z2, .., z_i) and g_i the known input gains (all 1 in the paper,
+which is then this law to the bit: x / 1.0 and iota_c * 1.0 are exact; docs/equations.md, section 9). The regressor g_i is the
 first term of theta_i'. Over a communication step with g held (docs/equations.md, section 6)
 theta has the exact update ``theta(t+h) = E theta + (1 - E)/sigma g`` with
 ``E = exp(-sigma h)``: see :meth:`PPTCLaw.theta_step`.
@@ -114,7 +115,7 @@ class PPTCLaw:
         BoundViolation
         """
         p = self.params
-        k, r = self._k, self._r
+        k, r, gain = self._k, self._r, p.g
         n = p.order
         omega = self.perf.omega(t, fn)
         if yr is None:
@@ -128,7 +129,8 @@ class PPTCLaw:
         zeta1, ybar = self.band.transform(e1, omega, fn)
         s = [zeta1]
         P = self.bases[0](s)
-        alpha = -(k[0] * zeta1 + sum(map(mul, thetas[0], P))) / ybar + (self.perf.omega_dot(t, fn) / omega) * e1
+        alpha = (-(k[0] * zeta1 + sum(map(mul, thetas[0], P))) / ybar + (self.perf.omega_dot(t, fn) / omega) * e1) \
+            / gain[0]
         c = r[0] * zeta1
         g = [[c * p for p in P]]
         z = [e1]
@@ -143,10 +145,10 @@ class PPTCLaw:
             g.append([c * p for p in P])
             u = -k[i] * zi - sum(map(mul, thetas[i], P))
             if i < n - 1:
-                alpha = u
+                alpha = u / gain[i]
                 alphas.append(alpha)
             else:
-                v = u / p.iota_c
+                v = u / (p.iota_c * gain[i])
         return LawOutput(v, yr, e1, zeta1, omega, z, alphas, g, ratio)
 
     def theta_rate(self, thetas: Sequence[Sequence], g: Sequence[Sequence]) -> list[list]:

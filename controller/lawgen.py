@@ -41,10 +41,11 @@ LAW_CONSTANTS = (
     ("offset", "yr_offset", "time"),
     ("lo", "lo", "band"), ("hi", "hi", "band"), ("a", "a", "band"), ("b", "b", "band"),
     ("vf", "violation_fraction", "law"), ("k", "k", "gains"), ("r", "r", "gains"), ("iota_c", "iota_c", "law"),
+    ("gn", "g", "gains"),
 )
 """The law's constants in the order the generated ``_make`` binds them: (name in the law, the
-parameter or band attribute it is, group). ``k`` and ``r`` are vectors of n entries (``k0``..,
-the parameters ``k1``..``kn``). The group ``time`` (funnel and internal reference) is what makes
+parameter or band attribute it is, group). ``k``, ``r`` and the known input gains ``gn`` are
+vectors of n entries (``k0``.., the parameters ``k1``..``kn``; ``gn0``.., the parameters ``g1``..``gn``). The group ``time`` (funnel and internal reference) is what makes
 omega(t) and y_r(t) the same for every point of a batch that shares it."""
 
 
@@ -53,7 +54,7 @@ def law_constants(n: int) -> list[tuple[str, str, str]]:
     the parameter's name (``k1``..``kn`` for ``k0``..``k{n-1}``)."""
     out = []
     for name, column, group in LAW_CONSTANTS:
-        if column in ("k", "r"):
+        if column in ("k", "r", "g"):
             out += [(f"{name}{i}", f"{column}{i + 1}", group) for i in range(n)]
         else:
             out.append((name, column, group))
@@ -66,7 +67,7 @@ def law_constant_values(params, band) -> list[float]:
     for _, column, group in law_constants(params.order):
         if group == "band":
             out.append(getattr(band, column))
-        elif column[0] in "kr" and column[1:].isdigit():
+        elif column[0] in "krg" and column[1:].isdigit():
             out.append(getattr(params, column[0])[int(column[1:]) - 1])
         else:
             out.append(getattr(params, column))
@@ -141,11 +142,11 @@ def _alpha(i: int, n: int) -> list:
     """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot<i>`` = theta_i^T P(s_i)."""
     if i == 0:
         # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
-        alpha = Let("alpha1", expr("-(k0 * zeta1 + dot0) / ybar + (-w1 * w3 * ex / omega) * e1"))
+        alpha = Let("alpha1", expr("(-(k0 * zeta1 + dot0) / ybar + (-w1 * w3 * ex / omega) * e1) / gn0"))
         return [alpha]
     if i < n - 1:
-        return [Let(f"alpha{i + 1}", expr(f"-k{i} * z{i} - dot{i}"))]
-    return [Let("u", expr(f"-k{i} * z{i} - dot{i}")), Let("v", expr("u / iota_c"))]
+        return [Let(f"alpha{i + 1}", expr(f"(-k{i} * z{i} - dot{i}) / gn{i}"))]
+    return [Let("u", expr(f"-k{i} * z{i} - dot{i}")), Let("v", expr(f"u / (iota_c * gn{i})"))]
 
 
 def law_source(n: int, m: int) -> str:

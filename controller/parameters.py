@@ -28,6 +28,21 @@ def _positive_tuple(name: str, values: Any, n: int) -> tuple[float, ...]:
     return tuple(positive(f"{name}{i}", v) for i, v in enumerate(vals, start=1))
 
 
+def _gain_tuple(values: Any, n: int) -> tuple[float, ...]:
+    """The known input gains g_1..g_n: n finite, non-zero numbers (either sign)."""
+    try:
+        vals = tuple(values)
+    except TypeError:
+        raise ValueError(f"controller parameter g must be a list of {n} numbers, got {values!r}") from None
+    if len(vals) != n:
+        raise ValueError(f"controller parameter g must have {n} entries (one per order), got {len(vals)}")
+    for i, v in enumerate(vals, start=1):
+        finite(f"g{i}", v)
+        if v == 0:
+            raise ValueError(f"controller parameter g{i} (known input gain) must be non-zero, got {v!r}")
+    return tuple(float(v) for v in vals)
+
+
 @dataclass(frozen=True)
 class ControllerParameters:
     """Everything the MTN-PPTC law needs (docs/equations.md, sections 3-6, 8).
@@ -57,6 +72,9 @@ class ControllerParameters:
         The short side of the asymmetric band (> 0).
     violation_fraction : float
         A bound violation is declared at |e1| >= violation_fraction * edge (0 < f <= 1).
+    g : tuple of float
+        The plant's known input gains g_1..g_n (non-zero, finite; default all 1, the paper's
+        law): every virtual control and v are divided by theirs (docs/equations.md, section 9).
     """
 
     # sigma, rbf_centres and rbf_half_widths: None (not given) is replaced in __post_init__ by the
@@ -81,6 +99,7 @@ class ControllerParameters:
     delta: float = 0.5
     violation_fraction: float = 0.999
     theta0: tuple[tuple[float, ...], ...] | None = field(default=None, repr=False)
+    g: tuple[float, ...] = None                 # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         try:
@@ -93,6 +112,7 @@ class ControllerParameters:
         set_(self, "k", _positive_tuple("k", self.k, n))
         set_(self, "r", _positive_tuple("r", self.r, n))
         set_(self, "sigma", _positive_tuple("sigma", (0.1,) * n if self.sigma is None else self.sigma, n))
+        set_(self, "g", _gain_tuple((1.0,) * n if self.g is None else self.g, n))
         integer_at_least("m (MTN order)", self.m, 1)
         for name in ("w1", "w2", "w3", "iota_c", "delta"):
             positive(name, getattr(self, name))

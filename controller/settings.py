@@ -1,6 +1,6 @@
 """The controller's parameters as one flat table of named values, as the controller FMU names them.
 
-``k1..kn``, ``r1..rn``, ``sigma1..sigman``, ``m``, ``w1``, ``w2``, ``w3``, ``iota_c``,
+``k1..kn``, ``r1..rn``, ``sigma1..sigman``, ``g1..gn`` (known input gains), ``m``, ``w1``, ``w2``, ``w3``, ``iota_c``,
 ``approximator`` (0 = MTN, 1 = RBF), ``rbf_centres1..n``, ``rbf_half_width1..n``,
 ``yr_amplitude``, ``yr_frequency``, ``yr_phase``, ``yr_offset``, ``yr_from_input``, ``band``
 (0 = symmetric, 1 = asymmetric), ``delta``, ``violation_fraction``. The controller FMU
@@ -23,7 +23,7 @@ SCALAR_SETTINGS = ("w1", "w2", "w3", "iota_c", "yr_amplitude", "yr_frequency", "
 def controller_settings(p: ControllerParameters) -> dict:
     """The flat table (module docstring) of the parameters ``p``; ``yr_from_input`` false."""
     d = {}
-    for name in ("k", "r", "sigma"):
+    for name in ("k", "r", "sigma", "g"):
         d.update({f"{name}{i}": v for i, v in enumerate(getattr(p, name), start=1)})
     d.update({name: getattr(p, name) for name in SCALAR_SETTINGS})
     d.update({f"rbf_centres{i}": c for i, c in enumerate(p.rbf_centres, start=1)})
@@ -47,6 +47,6 @@ def parameters_from_settings(d: dict, n: int) -> ControllerParameters:
             raise ValueError(f"parameter {name} must be one of {options}; got {d[name]}")
     seq = lambda name: tuple(d[f"{name}{i}"] for i in range(1, n + 1))  # noqa: E731
     return ControllerParameters(
-        k=seq("k"), r=seq("r"), sigma=seq("sigma"), m=d["m"], approximator=APPROXIMATORS[d["approximator"]],
+        k=seq("k"), r=seq("r"), sigma=seq("sigma"), g=seq("g"), m=d["m"], approximator=APPROXIMATORS[d["approximator"]],
         rbf_centres=seq("rbf_centres"), rbf_half_widths=seq("rbf_half_width"), band=BANDS[d["band"]],
         **{name: d[name] for name in SCALAR_SETTINGS})

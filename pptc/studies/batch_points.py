@@ -262,7 +262,7 @@ def _column(rows: list, name: str):
 def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> BatchProblem:
     step, steps, decimation, m, _, _, rbf = key
     n = setup.order
-    names = [f"{k}{i}" for k in ("k", "r", "sigma") for i in range(1, n + 1)] + \
+    names = [f"{k}{i}" for k in ("k", "r", "sigma", "g") for i in range(1, n + 1)] + \
         ["w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "violation_fraction", "iota_c"]
     columns = {name: _column(group.flat, name) for name in names}
     for name in ("lo", "hi", "a", "b"):
