@@ -24,7 +24,7 @@ from . import tomlfile
 __all__ = ["CRITERIA", "parse_criteria", "unmet_criteria"]
 
 CRITERIA = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "v_total_variation_per_s",
-            "v_dominant_frequency_hz")
+            "v_dominant_frequency_hz", "max_abs_v_applied", "saturated_fraction")
 """The metrics a criterion may bound: the per-loop metrics of summary.json (``violation_time`` aside)."""
 
 

@@ -61,7 +61,8 @@ from . import tomlfile
 __all__ = ["Scenario", "Analysis", "InstanceEntry", "load_scenario", "parse_scenario", "stem_name", "ANALYSIS_KEYS",
            "FMI3_PREFIX"]
 
-ANALYSIS_SCALARS = ("yr", "y", "e1", "omega", "band_lower", "band_upper", "bound_ratio", "v", "aleph", "status")
+ANALYSIS_SCALARS = ("yr", "y", "e1", "omega", "band_lower", "band_upper", "bound_ratio", "v", "aleph", "status",
+                    "v_applied")
 ANALYSIS_LISTS = ("states", "theta_norms")
 ANALYSIS_KEYS = ("label", "min_frequency_hz") + ANALYSIS_SCALARS + ANALYSIS_LISTS
 
@@ -73,6 +74,7 @@ class Analysis:
     label: str
     signals: dict                       # analysis key -> "instance.variable" (lists for states/theta_norms)
     min_frequency_hz: float = 0.5
+    limits: dict = field(default_factory=dict)      # the actuator's v_min, v_max, v_rate_max (pptc.runner.prepare)
 
     def get(self, key: str):
         return self.signals.get(key)

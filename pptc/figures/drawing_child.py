@@ -115,7 +115,8 @@ class DrawingChild:
             pickled, else a :class:`RuntimeError` with its type and message).
         """
         names = [name for name in FIGURES if only is None or name in only]
-        message = pickle.dumps((str(out_dir), columns, [(loop.label, dict(loop.signals)) for loop in analysis],
+        message = pickle.dumps((str(out_dir), columns, [(loop.label, dict(loop.signals), dict(getattr(loop, "limits", None) or {}))
+                                                  for loop in analysis],
                                 violation_time, units, fmt, names, drawing_processes()),
                                protocol=pickle.HIGHEST_PROTOCOL)
         answer = self._exchange(message)
@@ -182,7 +183,7 @@ def _draw_share(job, share: list) -> tuple:
     from types import SimpleNamespace
 
     out_dir, columns, loops, violation_time, units, fmt = job
-    analysis = [SimpleNamespace(label=label, signals=signals) for label, signals in loops]
+    analysis = [SimpleNamespace(label=label, signals=signals, limits=limits) for label, signals, limits in loops]
     try:
         return "ok", [p.name for p in write_figures(Path(out_dir), columns, analysis, violation_time, units, fmt,
                                                     share)]

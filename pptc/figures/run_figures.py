@@ -5,7 +5,8 @@ Per analysis loop (file names carry the loop label when there are several):
 - ``tracking.png`` - y and y_r (Figures 3, 7);
 - ``error_funnel.png`` - e1 inside its band (Figures 4, 8);
 - ``states.png`` - x1..xn (Figures 5, 9);
-- ``v_aleph.png`` - v and aleph against time (Figures 6, 10);
+- ``v_aleph.png`` - v and aleph against time (Figures 6, 10); with actuator limits, the applied v and the
+  limit lines too, and an axis that stays within 1.5 times what the actuator applies;
 - ``hysteresis_loop.png`` - aleph against v over the second half of the run (past the start-up);
 - ``theta_norms.png`` - the norms of the weight estimates;
 - ``errors_compared.png`` - e1 of every loop on one plot (Figure 11), with two or more loops.
@@ -152,17 +153,61 @@ def _states(page, sig, suffix, title, mpl):
     page.save(fig, f"states{suffix}")
 
 
-def _v_aleph(page, sig, suffix, title, mpl):
+def _v_aleph(page, sig, suffix, title, mpl, limits=None):
     v, aleph = page.col(sig.get("v")), page.col(sig.get("aleph"))
     if v is None or aleph is None:
         return
+    applied = page.col(sig.get("v_applied"))
     fig, (a1, a2) = mpl.subplots(2, 1, figsize=(7, 4.6), sharex=True)
     a1.plot(*thin(page.t, aleph), "b-", lw=0.6)
     a1.set_ylabel(page.unit(sig.get("aleph"), "aleph"))
     a1.set_title(f"Hysteresis output $\\aleph$ and input $v${title}", loc="left")
-    a2.plot(*thin(page.t, v), "g-", lw=0.6)
-    a2.set(ylabel=page.unit(sig.get("v"), "$v$"), xlabel="time (s)")
+    a2.plot(*thin(page.t, v), "g-", lw=0.6, label="$v$ commanded")
+    if applied is not None:
+        a2.plot(*thin(page.t, applied), "k-", lw=0.6, label="$v$ applied")
+    for key in ("v_min", "v_max"):
+        if (limits or {}).get(key) is not None:
+            a2.axhline(limits[key], color="red", lw=0.7, ls="--", label=key.replace("_", " "))
+    note = readable_command_axis(a2, v, applied, limits or {})
+    if note:
+        a2.text(0.01, 0.03, note, transform=a2.transAxes, fontsize=7, color="0.3")
+    if applied is not None or limits:
+        a2.legend(fontsize=7, loc="upper right")
+    # the plant's unit of v where it has one (the controller's v is dimensionless unless built for the plant)
+    unit = page.units.get(sig.get("v_applied")) or page.units.get(sig.get("v"))
+    a2.set(ylabel=with_unit("$v$", unit), xlabel="time (s)")
     page.save(fig, f"v_aleph{suffix}")
+
+
+COMMAND_AXIS_FACTOR = 1.5
+"""The command's axis spans at most this factor times the applied range (the limits, or else the
+99th percentile of |v|): a diverging command stays readable."""
+
+
+def readable_command_axis(ax, v, applied, limits) -> str:
+    """Limit the v axis to what the actuator can apply (the limits, or the applied v) or, without
+    them, to the bulk of the command; returns a note naming what lies beyond it ("" when nothing)."""
+    import numpy as np
+
+    v = np.asarray(v, dtype=float)
+    finite = v[np.isfinite(v)]
+    if finite.size == 0:
+        return "v is not finite at any recorded point"
+    bounds = [abs(limits[k]) for k in ("v_min", "v_max") if limits.get(k) is not None]
+    if applied is not None:
+        a = np.asarray(applied, dtype=float)
+        a = a[np.isfinite(a)]
+        bounds += [float(np.max(np.abs(a)))] if a.size else []
+    span = max(bounds) if bounds else float(np.percentile(np.abs(finite), 99))
+    if not span > 0:
+        return ""
+    top = COMMAND_AXIS_FACTOR * span
+    peak = float(np.max(np.abs(finite)))
+    if peak <= top and finite.size == v.size:
+        return ""
+    ax.set_ylim(-top, top)
+    outside = int(np.count_nonzero(~np.isfinite(v) | (np.abs(np.nan_to_num(v)) > top)))
+    return f"v commanded beyond the axis at {outside} of {v.size} points (max |v| {peak:.3g})"
 
 
 def _hysteresis_loop(page, sig, suffix, title, mpl):
@@ -227,7 +272,9 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
     for loop in analysis:
         suffix, title = (f"_{loop.label}", f" ({loop.label})") if many else ("", "")
         for name, draw in _PER_LOOP:
-            if name in wanted:
+            if name == "v_aleph" and name in wanted:
+                _v_aleph(page, loop.signals, suffix, title, mpl, getattr(loop, "limits", None))
+            elif name in wanted:
                 draw(page, loop.signals, suffix, title, mpl)
     if many and "errors_compared" in wanted:
         _errors_compared(page, analysis, mpl)

@@ -7,6 +7,9 @@ Per analysis loop (see :mod:`pptc.config.scenario`; the names are :data:`pptc.re
 - ``rms_e1_last_10s`` - RMS of e1 over the last 10 s computed (a ring buffer of e1^2
   at every step; over all steps when the run is shorter than 10 s);
 - ``v_total_variation_per_s`` - sum of |v_k - v_{k-1}| over the run, per second;
+- ``max_abs_v_applied``, ``saturated_fraction`` - with the loop's ``v_applied`` (the plant's v after
+  its actuator limits): the largest |v| the actuator applied, and the share of points at which it
+  applied something else than the command v (a range or rate limit bit); None without limits;
 - ``v_dominant_frequency_hz`` - peak of the Hann-windowed spectrum of the recorded v over the
   second half of the run, above ``min_frequency_hz`` (0.5 Hz by default: the references are
   at 0.16 Hz; the hysteresis-driven oscillation is near 2 Hz in Example 1, 4 Hz in Example 2).
@@ -32,6 +35,9 @@ class LoopMetrics:
         self.ratio = slots.get("bound_ratio")
         self.v = slots.get("v")
         self.aleph = slots.get("aleph")
+        self.applied = slots.get("v_applied")
+        self.max_applied = 0.0
+        self.limited = 0
         self.max_ratio = 0.0
         self.max_v = 0.0
         self.max_aleph = 0.0
@@ -64,6 +70,8 @@ class LoopMetrics:
                 d = v - self.v_prev
                 self.tv += d if d >= 0 else -d
             self.v_prev = v
+        if self.applied is not None:
+            self._actuator(vals)
         if self.aleph is not None:
             a = vals[self.aleph]
             a = a if a >= 0 else -a
@@ -73,6 +81,14 @@ class LoopMetrics:
             e = vals[self.e1]
             self.ring[self.count % self.window] = e * e
         self.count += 1
+
+    def _actuator(self, vals) -> None:
+        a = vals[self.applied]
+        if self.v is not None and a != vals[self.v]:
+            self.limited += 1
+        a = a if a >= 0 else -a
+        if a > self.max_applied:
+            self.max_applied = a
 
     def summary(self, duration: float, v_series=None, step_recorded=None, min_frequency_hz=0.5) -> dict:
         n = min(self.count, self.window)
@@ -85,7 +101,10 @@ class LoopMetrics:
                   self.max_v if self.v is not None else None,
                   self.max_aleph if self.aleph is not None else None,
                   self.tv / duration if self.v is not None and duration > 0 else None,
-                  freq)
+                  freq,
+                  self.max_applied if self.applied is not None else None,
+                  self.limited / self.count if self.applied is not None and self.v is not None and self.count
+                  else None)
         return dict(zip(STREAMED_METRICS, values))
 
 

@@ -23,11 +23,11 @@ __all__ = ["RunSummary", "LOOP_METRICS", "STREAMED_METRICS", "SWEEP_COLUMNS", "S
 STATUSES = tuple(EXIT_CODES)
 
 STREAMED_METRICS = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "v_total_variation_per_s",
-                    "v_dominant_frequency_hz")
+                    "v_dominant_frequency_hz", "max_abs_v_applied", "saturated_fraction")
 """The metrics :class:`pptc.results.metrics.LoopMetrics` computes."""
 
 LOOP_METRICS = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "violation_time",
-                "v_total_variation_per_s", "v_dominant_frequency_hz")
+                "v_total_variation_per_s", "v_dominant_frequency_hz", "max_abs_v_applied", "saturated_fraction")
 """Per analysis loop, in summary.json's order (``violation_time`` comes from the run's end)."""
 
 SWEEP_COLUMNS = ("status", "message", "exit_code", "t_end", "steps", "wall_s") + LOOP_METRICS
@@ -118,12 +118,28 @@ def text_summary(s: dict, out_dir) -> str:
         lines.append(f"  {' ' * len(label)}  v: total variation {fmt(m['v_total_variation_per_s'], '.4g')} /s, "
                      + ("no dominant frequency" if freq is None else f"dominant frequency {freq:.3g} Hz")
                      + (f"; bound violated at t = {m['violation_time']:.9g} s" if m["violation_time"] else ""))
+        lines += _actuator_line(label, m)
     if s.get("non_finite"):
         lines.append("  non-finite values recorded: " + ", ".join(f"{k} (first at t = {t:.9g} s)"
                                                                for k, t in s["non_finite"].items()))
     lines.append(f"  written to {out_dir}/: results.csv ({s['rows']} rows), summary.json"
                  + (f", {len(s['figures'])} figures" if s["figures"] else ""))
     return "\n".join(lines)
+
+
+SATURATION_NOTE = 0.01
+"""Share of points at an actuator limit above which the terminal summary says so."""
+
+
+def _actuator_line(label: str, m: dict) -> list[str]:
+    """One line when the actuator spent more than :data:`SATURATION_NOTE` of the points at a limit."""
+    share = m.get("saturated_fraction")
+    if share is None or not share > SATURATION_NOTE:
+        return []
+    applied = m.get("max_abs_v_applied")
+    return [f"  {' ' * len(label)}  actuator at a limit (range or rate) at {100 * share:.3g} % of the points: "
+            f"max |v| applied {'-' if applied is None else format(applied, '.4g')} against "
+            f"{'-' if m.get('max_abs_v') is None else format(m['max_abs_v'], '.4g')} commanded"]
 
 
 def sweep_values(summary: dict) -> dict:

@@ -184,6 +184,7 @@ def _watch(prepared: PreparedRun, out_dir: Path, summary: RunSummary):
 def _run(scenario, out_dir, prepared, summary, watches, quiet, progress, figures, time_limit, grace, command,
          warn) -> RunOutcome:
     """:func:`run_scenario` once its summary exists; the DeathWatch, if ``watches`` is a list, goes there."""
+    scenario = prepared.scenario        # with each loop's actuator (pptc.runner.prepare.with_actuator)
     experiment = Experiment(scenario.start, scenario.stop, scenario.step)
     numeric = all(prepared.sim.variable_type(r) != "String" for r in prepared.record)
     writer = drawer = guard = None

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..fmubuild import BUILTIN_NAMES, build_builtin, build_description, fmu_folder, unpatched_warning
@@ -135,8 +135,41 @@ def prepare_run(scenario: Scenario, log=print) -> PreparedRun:
         raise exc.at(file=scenario.source)
 
 
+ACTUATOR_LIMITS = ("v_min", "v_max", "v_rate_max")
+"""The plant FMU parameters of its actuator limits (pptc.plant.limits)."""
+
+
+def with_actuator(scenario: Scenario, paths: dict) -> Scenario:
+    """The scenario with each analysis loop's actuator: where the instance of its ``aleph`` has an output
+    ``v_applied`` (a plant with actuator limits) and the loop names none, ``v_applied`` is that output;
+    ``limits`` are the instance's v_min, v_max, v_rate_max (its parameters, else their start values)."""
+    loops = []
+    for loop in scenario.analysis:
+        aleph = loop.get("aleph")
+        name = aleph.split(".", 1)[0] if isinstance(aleph, str) else None
+        inst = next((i for i in scenario.instances if i.name == name), None)
+        if inst is None:
+            loops.append(loop)
+            continue
+        variables = {v.name: v for v in load_model_description(paths[inst.name]).modelVariables}
+        signals = dict(loop.signals)
+        if "v_applied" in variables and "v_applied" not in signals:
+            signals["v_applied"] = f"{inst.name}.v_applied"
+        limits = {}
+        for key in ACTUATOR_LIMITS:
+            value = inst.parameters.get(key, variables[key].start if key in variables else None)
+            if isinstance(value, (int, float, str)) and not isinstance(value, bool):
+                try:
+                    limits[key] = float(value)
+                except ValueError:
+                    pass
+        loops.append(replace(loop, signals=signals, limits=limits))
+    return replace(scenario, analysis=tuple(loops))
+
+
 def _prepare(scenario: Scenario, log) -> PreparedRun:
     paths = resolve_fmus(scenario, log)
+    scenario = with_actuator(scenario, paths)
     record, origin = _record_list(scenario, paths)
     system = System(
         instances=tuple(InstanceSpec(i.name, paths[i.name], i.parameters, i.start, i.no_feedthrough)
