@@ -242,7 +242,7 @@ def serve() -> None:
     if failed:
         result = failed[0]
     else:
-        order = _write_order([SimpleNamespace(label=label) for label, _ in loops])
+        order = _write_order([SimpleNamespace(label=loop[0]) for loop in loops])
         result = "ok", sorted((name for a in answers for name in a[1]), key=order)
     sys.stdout.buffer.write(pickle.dumps(result))
     sys.stdout.buffer.flush()
