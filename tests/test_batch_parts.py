@@ -33,13 +33,14 @@ def test_the_array_law_is_the_scalar_law_at_every_point(n, m, band):
     rng = np.random.default_rng(n * 10 + m)
     size = 400
     p = ControllerParameters(k=tuple(rng.uniform(0.5, 60, n)), r=tuple(rng.uniform(0.01, 3, n)), m=m, band=band,
-                             w1=0.4, w2=0.05, w3=0.2, yr_amplitude=0.3, delta=0.4)
+                             w1=0.4, w2=0.05, w3=0.2, yr_amplitude=0.3, delta=0.4,
+                             g=tuple(rng.uniform(0.5, 5.0, n)))
     bands = [Band.symmetric() if band == "symmetric" else Band.asymmetric(p.delta, s) for s in rng.normal(size=size)]
     col = lambda attr: np.array([getattr(b, attr) for b in bands])  # noqa: E731
     k = tuple(np.full(size, v) * rng.uniform(0.5, 2, size) for v in p.k)
     evaluate = compile_array(law_form(n, m), [p.w1, p.w2, p.w3, p.yr_amplitude, p.yr_frequency, p.yr_phase,
                                               p.yr_offset, col("lo"), col("hi"), col("a"), col("b"),
-                                              p.violation_fraction, *k, *p.r, p.iota_c])
+                                              p.violation_fraction, *k, *p.r, p.iota_c, *p.g])
     x = [rng.normal(scale=0.1, size=size) for _ in range(n)]
     sizes = PPTCLaw(p, Band.symmetric()).sizes
     thetas = [[rng.normal(size=size) for _ in range(s)] for s in sizes]

@@ -103,9 +103,15 @@ def test_the_motor_link_with_its_known_gains_holds_and_the_batch_equals_the_fmus
     fmpy the funnel holds; the batch engine gives the same rows to the bit (compiled path)."""
     path = SCENARIOS / "motor-link.toml"
     scenario = load_scenario(path, BUILTIN_NAMES)
-    specs = [PointSpec(f"p{i}", "gains", {}, {"plant.iota": iota}, 1e-3, 3.0, "gauss-seidel", 10, False, str(path),
-                       str(tmp_path / "points" / f"p{i}")) for i, iota in enumerate((2.5, 3.1635))]
+    wound = {"controller.k2": 20.0, "controller.k3": 20.0}      # commands past the 24 V actuator
+    sets = [{"plant.iota": 2.5}, {"plant.iota": 3.1635}, wound]
+    specs = [PointSpec(f"p{i}", "gains", {}, values, 1e-3, 3.0, "gauss-seidel", 10, False, str(path),
+                       str(tmp_path / "points" / f"p{i}")) for i, values in enumerate(sets)]
     batch, fmu = _batch(scenario, specs), _fmu(specs)
-    for spec in specs:
+    for spec in specs[:2]:
         assert fmu[spec.id]["status"] == "ok", fmu[spec.id]
+    assert fmu["p2"]["status"] == "bound_violated" and fmu["p2"]["saturated_fraction"] > 0.01
+    assert fmu["p2"]["max_abs_v_applied"] == 24.0
+    for spec in specs:
         _assert_same(spec, fmu[spec.id], batch[spec.id], exact=_exact())
+        assert batch[spec.id]["saturated_fraction"] == fmu[spec.id]["saturated_fraction"]

@@ -119,6 +119,9 @@ aa = abs(new_aleph)
 max_aleph = aa if aa > max_aleph else max_aleph
 tv = tv + abs(v - v_prev) if k > 0 else tv
 v_prev = v
+aav = abs(a)
+max_va = aav if aav > max_va else max_va
+nsat = nsat + (1.0 if a != v else 0.0)
 e2 = e1_ * e1_
 e2_sum = e2_sum + e2
 """
@@ -191,7 +194,7 @@ def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, tuple | None]]
     out += [("iota", ("HYS", 0)), ("lam", ("HYS", 1)), ("hbar", ("HYS", 2)), ("held", ("V0", None)),
             ("aleph", ("A0", None)), ("limit", ("LIMIT", None)), ("label", ("LABEL", None))]
     out += [(name, None) for name in ("v_out", "applied_prev", "code", "v", "max_ratio", "max_v", "max_aleph", "tv",
-                                      "v_prev", "e2_sum")]
+                                      "v_prev", "e2_sum", "max_va", "nsat")]
     return out
 
 
@@ -235,7 +238,8 @@ def _finish(step, side_p, layout: Layout) -> list[str]:
     lines += ["if ring:", "    s_ = 0.0", "    for r_ in range(min(k + 1, window)):",
               f"        s_ += RING[r_ * {WIDTH} + i]", "else:", f"    s_ = W[{o('e2_sum')} + i]"]
     lines += [f"MET[pt_, {j}] = {value}" for j, value in enumerate(
-        (f"W[{o('max_ratio')} + i]", "s_", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]"))]
+        (f"W[{o('max_ratio')} + i]", "s_", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]",
+         f"W[{o('max_va')} + i]", f"W[{o('nsat')} + i]"))]
     return lines
 
 

@@ -60,7 +60,8 @@ class _Loop:
         """The points at array positions ``where`` end at point k with ``status``."""
         p = self.problem
         t = p.start + k * p.step
-        for position, metrics in zip(where.tolist(), self.metrics.finish(k, where, t - p.start)):
+        for position, metrics in zip(where.tolist(), self.metrics.finish(k, where, t - p.start,
+                                                                        bool(self.plant.limits))):
             message = "" if kind is None else end_message(kind, t, position, self.plant.x)
             self.ends[int(self.index[position])] = PointEnd(status=status, message=message, t_end=t, steps=k,
                                                             metrics=metrics)
@@ -92,7 +93,7 @@ def _run(loop: _Loop) -> dict[int, PointEnd]:
         v, out, violated, invalid = controller.output(clock, plant.x, None if yr_series is None else yr_series[k])
         applied = plant.applied_for(v)
         aleph = plant.aleph_for(applied)
-        metrics.update(k, out.ratio, v, aleph, out.e1)
+        metrics.update(k, out.ratio, v, aleph, out.e1, applied)
         if k == steps:
             break
         plant.hold(applied, aleph)

@@ -68,17 +68,22 @@ class BatchMetrics:
         self.max_v = np.zeros(size)
         self.max_aleph = np.zeros(size)
         self.tv = np.zeros(size)
+        self.max_applied = np.zeros(size)
+        self.limited = np.zeros(size)
         self.v_prev = None
         self.e2_sum = np.zeros(size)
         self.saved = np.zeros((self.window if self.use_ring else 0, size))
         self.recorded = np.zeros((steps // decimation + 2, size))
         self.rows = 0
 
-    def update(self, k: int, ratio, v, aleph, e1) -> None:
-        """Include the values of point k (one array per signal)."""
+    def update(self, k: int, ratio, v, aleph, e1, applied=None) -> None:
+        """Include the values of point k (one array per signal; ``applied``: v after the actuator limits)."""
         self.max_ratio = np.fmax(self.max_ratio, ratio)
         self.max_v = np.fmax(self.max_v, np.abs(v))
         self.max_aleph = np.fmax(self.max_aleph, np.abs(aleph))
+        if applied is not None:
+            self.max_applied = np.fmax(self.max_applied, np.abs(applied))
+            self.limited = self.limited + (applied != v)
         if self.v_prev is not None:
             self.tv = self.tv + np.abs(v - self.v_prev)
         self.v_prev = v
@@ -91,8 +96,9 @@ class BatchMetrics:
             self.recorded[self.rows] = v
             self.rows += 1
 
-    def finish(self, k: int, which, duration: float) -> list[dict]:
-        """The metrics of the points ``which`` (indices) that end at point k, after its update."""
+    def finish(self, k: int, which, duration: float, limited: bool = False) -> list[dict]:
+        """The metrics of the points ``which`` (indices) that end at point k, after its update
+        (``limited``: the plant has actuator limits, so the actuator's metrics are measured)."""
         count = k + 1
         n = min(count, self.window)
         if self.use_ring:       # row by row from row 0, as sum() does: a cumulative sum adds in order (a plain
@@ -107,12 +113,14 @@ class BatchMetrics:
             out.append({"max_bound_ratio": float(self.max_ratio[p]), "rms_e1_last_10s": math.sqrt(sums[j] / n),
                         "max_abs_v": float(self.max_v[p]), "max_abs_aleph": float(self.max_aleph[p]),
                         "v_total_variation_per_s": float(self.tv[p]) / duration if duration > 0 else None,
-                        "v_dominant_frequency_hz": freq})
+                        "v_dominant_frequency_hz": freq,
+                        "max_abs_v_applied": float(self.max_applied[p]) if limited else None,
+                        "saturated_fraction": float(self.limited[p]) / count if limited else None})
         return out
 
     def take(self, keep: np.ndarray) -> None:
         """Keep only the points ``keep`` (an index array), in that order."""
-        for name in ("max_ratio", "max_v", "max_aleph", "tv", "e2_sum"):
+        for name in ("max_ratio", "max_v", "max_aleph", "tv", "e2_sum", "max_applied", "limited"):
             setattr(self, name, getattr(self, name)[keep])
         self.v_prev = None if self.v_prev is None else self.v_prev[keep]
         self.saved = self.saved[:, keep]

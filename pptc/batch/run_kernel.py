@@ -32,7 +32,7 @@ from .metrics import dominant_frequencies, window_points
 
 __all__ = ["run_whole", "recorded_rows"]
 
-MET_COLUMNS = ("max_ratio", "e2_sum", "max_v", "max_aleph", "tv")
+MET_COLUMNS = ("max_ratio", "e2_sum", "max_v", "max_aleph", "tv", "max_va", "nsat")
 """The running sums the kernel leaves per point, in ``MET``'s column order."""
 
 
@@ -205,7 +205,8 @@ def run_whole(problem) -> dict:
         t = p.start + k * p.step
         message = "" if kind is None else end_message(kind, t, position, x)
         ends[position] = PointEnd(status=status, message=message, t_end=t, steps=k,
-                                  metrics=_metrics(sums, k, t - p.start, window, freqs[position]))
+                                  metrics=_metrics(sums, k, t - p.start, window, freqs[position],
+                                                   bool(desc.limits)))
     return ends
 
 
@@ -220,9 +221,11 @@ def _frequencies(p, out: _Outputs) -> list:
     return freqs
 
 
-def _metrics(sums, k: int, duration: float, window: int, freq) -> dict:
-    """The metrics of :meth:`pptc.batch.metrics.BatchMetrics.finish` from the kernel's sums."""
-    max_ratio, e2_sum, max_v, max_aleph, tv = sums
+def _metrics(sums, k: int, duration: float, window: int, freq, limited: bool) -> dict:
+    """The metrics of :meth:`pptc.batch.metrics.BatchMetrics.finish` from the kernel's sums (``limited``: the
+    plant has actuator limits)."""
+    max_ratio, e2_sum, max_v, max_aleph, tv, max_va, nsat = sums
     return {"max_bound_ratio": max_ratio, "rms_e1_last_10s": math.sqrt(e2_sum / min(k + 1, window)),
             "max_abs_v": max_v, "max_abs_aleph": max_aleph,
-            "v_total_variation_per_s": tv / duration if duration > 0 else None, "v_dominant_frequency_hz": freq}
+            "v_total_variation_per_s": tv / duration if duration > 0 else None, "v_dominant_frequency_hz": freq,
+            "max_abs_v_applied": max_va if limited else None, "saturated_fraction": nsat / (k + 1) if limited else None}

@@ -19,7 +19,7 @@ import math
 __all__ = ["COMPARED", "DIVERGED_ABOVE", "relative_difference", "compare_rows"]
 
 COMPARED = ("max_bound_ratio", "rms_e1_last_10s", "max_abs_v", "max_abs_aleph", "v_total_variation_per_s",
-            "v_dominant_frequency_hz", "violation_time")
+            "v_dominant_frequency_hz", "violation_time", "max_abs_v_applied", "saturated_fraction")
 """The metrics of a table row compared between the engines."""
 
 DIVERGED_ABOVE = 1.5
