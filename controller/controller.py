@@ -9,6 +9,9 @@ evaluation, and the resolved band. Per communication point t_k (docs/equations.m
    detection fraction of the band edge;
 2. :meth:`SampledController.advance` moves theta over [t_k, t_k + h] with the
    regressors of step 1 held (exact update).
+
+With ``limits_known`` the command of step 1 is limited to what the actuator can apply and the
+auxiliary states xi move in step 2 (:mod:`pptc.controller.actuator`, docs/equations.md, section 10).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+from .actuator import ActuatorCompensation
 from .errors import InitialErrorOutsideBand
 from .law import LawOutput, PPTCLaw
 from .lawgen import compile_law, compile_theta_step
@@ -75,6 +79,7 @@ class SampledController:
         self.g = [[0.0] * s for s in self.law.sizes]
         self.t = float(t0)
         self.last: LawOutput | None = None
+        self.actuator = ActuatorCompensation(params) if params.limits_known else None
 
     @classmethod
     def restored(cls, params: ControllerParameters, state: dict) -> "SampledController":
@@ -93,6 +98,7 @@ class SampledController:
         self.g = [[0.0] * s for s in sizes]
         self.t = float(state["t"])
         self.last = None
+        self.actuator = ActuatorCompensation(params) if params.limits_known else None
         self.set_state(state)
         return self
 
@@ -111,8 +117,15 @@ class SampledController:
 
         ``yr`` replaces the internal reference when given.
         """
-        fast = self._evaluate
-        out = fast(t, x, self.thetas, yr) if fast is not None else self.law.evaluate(t, x, self.thetas, yr=yr)
+        fast, actuator = self._evaluate, self.actuator
+        if actuator is None:
+            out = fast(t, x, self.thetas, yr) if fast is not None else self.law.evaluate(t, x, self.thetas, yr=yr)
+        else:
+            xi = actuator.xi
+            out = fast(t, x, self.thetas, xi, yr) if fast is not None else \
+                self.law.evaluate(t, x, self.thetas, yr=yr, xi=xi)
+            if math.isfinite(out.v):         # a non-finite command stays so: the evaluation reports it
+                out.v = actuator.limit(out.v, t)
         self.g = out.g
         self.t = t
         self.last = out
@@ -122,6 +135,8 @@ class SampledController:
         """Advance theta over one step ``h`` with the held regressors (exact update, docs/equations.md, section 6)."""
         E, F = self.law.step_coefficients(h)
         self.thetas = self._step(self.thetas, self.g, E, F)
+        if self.actuator is not None:
+            self.actuator.advance(h)
         self.t = self.t + h
 
     def theta_norms(self) -> list[float]:
@@ -135,6 +150,7 @@ class SampledController:
             "theta": [list(th) for th in self.thetas],
             "g": [list(gi) for gi in self.g],
             "band": [self.band.lo, self.band.hi],
+            **({"actuator": self.actuator.get_state()} if self.actuator is not None else {}),
         }
 
     def set_state(self, state: dict) -> None:
@@ -150,4 +166,6 @@ class SampledController:
             self.law = PPTCLaw(self.params, band)
             self._bind_law()
         self.thetas, self.g, self.t = thetas, g, float(state["t"])
+        if self.actuator is not None and "actuator" in state:
+            self.actuator.set_state(state["actuator"])
         self.last = None

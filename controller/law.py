@@ -92,7 +92,7 @@ class PPTCLaw:
         self._step_cache: dict[float, tuple[list[float], list[float]]] = {}
 
     def evaluate(self, t, x: Sequence | np.ndarray, thetas: Sequence[Sequence | np.ndarray], fn=math,
-                 check: bool = True, yr=None) -> LawOutput:
+                 check: bool = True, yr=None, xi=None) -> LawOutput:
         """Evaluate the law at ``(t, x, theta)``.
 
         Parameters
@@ -109,6 +109,9 @@ class PPTCLaw:
             (checked on the real part, before tan() could wrap).
         yr : float, optional
             The reference y_r(t) from outside; the internal sine if omitted.
+        xi : sequence, optional
+            The actuator compensation's states xi_2..xi_n (docs/equations.md, section 10): z_i is
+            then the compensated x_i - alpha_{i-1} - xi_i, and v the command before the limits.
 
         Raises
         ------
@@ -137,7 +140,7 @@ class PPTCLaw:
         alphas = [alpha]
         v = 0.0
         for i in range(1, n):
-            zi = x[i] - alpha
+            zi = x[i] - alpha if xi is None else x[i] - alpha - xi[i - 1]
             z.append(zi)
             s.append(zi)
             P = self.bases[i](s)

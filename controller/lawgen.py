@@ -80,8 +80,12 @@ def _basis_combos(d: int, m: int):
 
 
 @functools.lru_cache(maxsize=None)
-def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
+def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool = False) -> Form:
     """The law of order n, MTN order m as a form: ``evaluate(t, x, thetas, yr=None)``.
+
+    ``compensated``: the law that knows the actuator (docs/equations.md, section 10),
+    ``evaluate(t, x, thetas, xi, yr=None)`` with xi the auxiliary states xi_2..xi_n, z_i the
+    compensated x_i - alpha_{i-1} - xi_i and v the command before the limits.
 
     With ``rbf_sizes`` (the number of RBFs of each network), the law of the RBF approximator: network
     i's basis is the constant ``basis<i>`` called with ``[zeta1, z2, .., z_i]`` (only the numpy array
@@ -103,7 +107,7 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
     weights, regressors = [], []
     for i in range(n):
         if i > 0:
-            L.append(Let(f"z{i}", expr(f"x{i} - alpha{i}")))
+            L.append(Let(f"z{i}", expr(f"x{i} - alpha{i} - xi{i}" if compensated else f"x{i} - alpha{i}")))
         if rbf_sizes is None:
             basis = _monomials(i, m, s_names, monomials, L)
         else:
@@ -123,6 +127,8 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
                ("alpha", tuple(expr(f"alpha{i}") for i in range(1, n))), ("g", tuple(regressors)),
                ("ratio", expr("ratio"))]
     inputs = (("t", None), ("x", tuple(f"x{i}" for i in range(n))), ("thetas", tuple(weights)))
+    if compensated:
+        inputs += (("xi", tuple(f"xi{i}" for i in range(1, n))),)
     return Form("evaluate", constants, inputs, tuple(L), tuple(outputs), result="_LawOutput")
 
 
@@ -163,7 +169,7 @@ def compile_law(law: PPTCLaw):
     p = law.params
     if p.approximator != "mtn":
         return None
-    return _law_factory(p.order, p.m)(*law_constant_values(p, law.band))
+    return _law_factory(p.order, p.m, p.limits_known)(*law_constant_values(p, law.band))
 
 
 SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, "_f_tan": math.tan,
@@ -172,10 +178,11 @@ SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, 
 
 
 @functools.lru_cache(maxsize=None)
-def _law_factory(n: int, m: int):
+def _law_factory(n: int, m: int, compensated: bool = False):
     """The compiled ``_make`` for order n and MTN order m (compiled once per process)."""
     namespace = {"__builtins__": {}, **SCALAR_FUNCTIONS, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
-    exec(compile(law_source(n, m), f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
+    source = scalar_source(law_form(n, m, None, compensated))
+    exec(compile(source, f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
     return namespace["_make"]
 
 

@@ -43,6 +43,18 @@ def _gain_tuple(values: Any, n: int) -> tuple[float, ...]:
     return tuple(float(v) for v in vals)
 
 
+def _check_actuator(p) -> None:
+    """The actuator's limits: finite, v_min < v_max, v_rate_max >= 0 (0: no rate limit)."""
+    if not isinstance(p.limits_known, bool):
+        raise ValueError(f"controller parameter limits_known must be true or false, got {p.limits_known!r}")
+    for name in ("v_min", "v_max", "v_rate_max"):
+        finite(name, getattr(p, name))
+    if not p.v_min < p.v_max:
+        raise ValueError(f"controller parameter v_max must be > v_min, got v_min = {p.v_min}, v_max = {p.v_max}")
+    if p.v_rate_max < 0:
+        raise ValueError(f"controller parameter v_rate_max must be >= 0 (0: no rate limit), got {p.v_rate_max}")
+
+
 @dataclass(frozen=True)
 class ControllerParameters:
     """Everything the MTN-PPTC law needs (docs/equations.md, sections 3-6, 8).
@@ -72,6 +84,15 @@ class ControllerParameters:
         The short side of the asymmetric band (> 0).
     violation_fraction : float
         A bound violation is declared at |e1| >= violation_fraction * edge (0 < f <= 1).
+    limits_known : bool
+        The controller knows the actuator's limits and compensates them (docs/equations.md,
+        section 10): its command stays within ``v_min``..``v_max`` and the rate ``v_rate_max``,
+        and an auxiliary system keeps the design's errors and the estimates from winding up.
+        False (default): the paper's law.
+    v_min, v_max : float
+        The actuator's range (v_min < v_max), used when ``limits_known``.
+    v_rate_max : float
+        The actuator's largest rate of change, per second (> 0), or 0: no rate limit.
     g : tuple of float
         The plant's known input gains g_1..g_n (non-zero, finite; default all 1, the paper's
         law): every virtual control and v are divided by theirs (docs/equations.md, section 9).
@@ -100,6 +121,10 @@ class ControllerParameters:
     violation_fraction: float = 0.999
     theta0: tuple[tuple[float, ...], ...] | None = field(default=None, repr=False)
     g: tuple[float, ...] = None                 # type: ignore[assignment]
+    limits_known: bool = False
+    v_min: float = -1.0
+    v_max: float = 1.0
+    v_rate_max: float = 0.0
 
     def __post_init__(self) -> None:
         try:
@@ -113,6 +138,7 @@ class ControllerParameters:
         set_(self, "r", _positive_tuple("r", self.r, n))
         set_(self, "sigma", _positive_tuple("sigma", (0.1,) * n if self.sigma is None else self.sigma, n))
         set_(self, "g", _gain_tuple((1.0,) * n if self.g is None else self.g, n))
+        _check_actuator(self)
         integer_at_least("m (MTN order)", self.m, 1)
         for name in ("w1", "w2", "w3", "iota_c", "delta"):
             positive(name, getattr(self, name))

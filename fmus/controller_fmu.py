@@ -18,8 +18,9 @@ Variables (value references in this order, stable across builds):
   ``w3``, ``iota_c``, ``approximator`` (0 = MTN, 1 = RBF), ``rbf_centres1..n``,
   ``rbf_half_width1..n``, ``yr_amplitude``, ``yr_frequency``, ``yr_phase``,
   ``yr_offset``, ``yr_from_input``, ``band`` (0 = symmetric, 1 = asymmetric),
-  ``delta``, ``violation_fraction``, ``g1..gn`` (the plant's known input gains, 1 by default:
-  the paper's law).
+  ``delta``, ``violation_fraction``, ``limits_known``, ``v_min``, ``v_max``, ``v_rate_max`` (the
+  actuator's limits the controller compensates when ``limits_known``), ``g1..gn`` (the plant's
+  known input gains, 1 by default: the paper's law).
 
 Every output is direct feedthrough of the inputs at the same communication
 point: after the inputs are set, reading ``v`` evaluates the law at the current
@@ -101,6 +102,12 @@ def controller_interface(n: int):
     v.append(par("yr_from_input", "Boolean", None, "take y_r from input yr_in instead of the internal sine"))
     v.append(par("band", "Integer", None, "band: 0 = symmetric (-omega/2, omega/2), 1 = asymmetric (eqs. 11-12)"))
     v += [par(name, "Real", *_SCALARS[name]) for name in ("delta", "violation_fraction")]
+    v.append(par("limits_known", "Boolean", None, "the controller knows the actuator's limits and compensates "
+                 "them (false: the paper's law)"))
+    v += [par(name, "Real", None, text) for name, text in (
+        ("v_min", "actuator range: lowest v (used when limits_known)"),
+        ("v_max", "actuator range: highest v (> v_min; used when limits_known)"),
+        ("v_rate_max", "actuator's largest |dv/dt| per second (0: no rate limit; used when limits_known)"))]
     v += [par(f"g{i}", "Real", None, f"known input gain g{i} of the plant (non-zero; 1 = the paper's law): "
               f"{'v' if i == n else f'alpha{i}'} is divided by it") for i in range(1, n + 1)]
     v.append(_fmu.error_message_variable(depends_on=inputs))   # set when an evaluation fails, as status

@@ -121,11 +121,23 @@ tv = tv + abs(v - v_prev) if k > 0 else tv
 v_prev = v
 aav = abs(a)
 max_va = aav if aav > max_va else max_va
-nsat = nsat + (1.0 if a != v else 0.0)
 e2 = e1_ * e1_
 e2_sum = e2_sum + e2
 """
+    text += _at_limit(limits)
     return _lanes(text) + [Lane(f"RING[kw * {WIDTH} + i]", expr("e2"), store=True)]
+
+
+def _at_limit(limits) -> str:
+    """``nsat`` counts the points at a limit, as :class:`pptc.results.metrics.LoopMetrics` does: the
+    command changed by the limits, the applied value at v_min or v_max, or moved by v_rate_max h (1 - 1e-9)."""
+    text = "hit = 1.0 if a != v else 0.0\n"
+    text += "hit = 1.0 if a <= v_min else hit\n" if "v_min" in limits else ""
+    text += "hit = 1.0 if a >= v_max else hit\n" if "v_max" in limits else ""
+    if "v_rate_max" in limits:
+        text += ("hit = (1.0 if abs(a - applied_prev) >= v_rate * h * (1.0 - 1e-9) else hit) if have_prev != 0.0 "
+                 "else hit\n")
+    return text + "nsat = nsat + hit\n"
 
 
 def _plant_items(step, side) -> list:

@@ -93,7 +93,7 @@ def _run(loop: _Loop) -> dict[int, PointEnd]:
         v, out, violated, invalid = controller.output(clock, plant.x, None if yr_series is None else yr_series[k])
         applied = plant.applied_for(v)
         aleph = plant.aleph_for(applied)
-        metrics.update(k, out.ratio, v, aleph, out.e1, applied)
+        metrics.update(k, out.ratio, v, aleph, out.e1, applied, plant.limits)
         if k == steps:
             break
         plant.hold(applied, aleph)

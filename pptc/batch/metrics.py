@@ -70,20 +70,23 @@ class BatchMetrics:
         self.tv = np.zeros(size)
         self.max_applied = np.zeros(size)
         self.limited = np.zeros(size)
+        self.applied_prev = None
         self.v_prev = None
         self.e2_sum = np.zeros(size)
         self.saved = np.zeros((self.window if self.use_ring else 0, size))
         self.recorded = np.zeros((steps // decimation + 2, size))
         self.rows = 0
 
-    def update(self, k: int, ratio, v, aleph, e1, applied=None) -> None:
-        """Include the values of point k (one array per signal; ``applied``: v after the actuator limits)."""
+    def update(self, k: int, ratio, v, aleph, e1, applied=None, limits=None) -> None:
+        """Include the values of point k (one array per signal; ``applied``: v after the actuator limits,
+        ``limits`` the actuator's: the points at a limit as :class:`pptc.results.metrics.LoopMetrics` counts them)."""
         self.max_ratio = np.fmax(self.max_ratio, ratio)
         self.max_v = np.fmax(self.max_v, np.abs(v))
         self.max_aleph = np.fmax(self.max_aleph, np.abs(aleph))
         if applied is not None:
             self.max_applied = np.fmax(self.max_applied, np.abs(applied))
-            self.limited = self.limited + (applied != v)
+            self.limited = self.limited + self._at_limit(applied, v, limits or {})
+            self.applied_prev = applied
         if self.v_prev is not None:
             self.tv = self.tv + np.abs(v - self.v_prev)
         self.v_prev = v
@@ -95,6 +98,16 @@ class BatchMetrics:
         if k % self.dec == 0 or k == self.steps:
             self.recorded[self.rows] = v
             self.rows += 1
+
+    def _at_limit(self, applied, v, limits: dict):
+        hit = applied != v
+        if "v_min" in limits:
+            hit = hit | (applied <= limits["v_min"])
+        if "v_max" in limits:
+            hit = hit | (applied >= limits["v_max"])
+        if "v_rate_max" in limits and self.applied_prev is not None:
+            hit = hit | (np.abs(applied - self.applied_prev) >= limits["v_rate_max"] * self.step * (1.0 - 1e-9))
+        return hit
 
     def finish(self, k: int, which, duration: float, limited: bool = False) -> list[dict]:
         """The metrics of the points ``which`` (indices) that end at point k, after its update
@@ -123,5 +136,6 @@ class BatchMetrics:
         for name in ("max_ratio", "max_v", "max_aleph", "tv", "e2_sum", "max_applied", "limited"):
             setattr(self, name, getattr(self, name)[keep])
         self.v_prev = None if self.v_prev is None else self.v_prev[keep]
+        self.applied_prev = None if self.applied_prev is None else self.applied_prev[keep]
         self.saved = self.saved[:, keep]
         self.recorded = self.recorded[:, keep]

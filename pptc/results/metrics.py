@@ -8,8 +8,10 @@ Per analysis loop (see :mod:`pptc.config.scenario`; the names are :data:`pptc.re
   at every step; over all steps when the run is shorter than 10 s);
 - ``v_total_variation_per_s`` - sum of |v_k - v_{k-1}| over the run, per second;
 - ``max_abs_v_applied``, ``saturated_fraction`` - with the loop's ``v_applied`` (the plant's v after
-  its actuator limits): the largest |v| the actuator applied, and the share of points at which it
-  applied something else than the command v (a range or rate limit bit); None without limits;
+  its actuator limits): the largest |v| the actuator applied, and the share of points at a limit:
+  the actuator applied something else than the command v, or sat at v_min or v_max, or moved by
+  at least v_rate_max h (1 - 1e-9) since the point before (a controller that knows the limits
+  sends a command already limited: it is at a limit all the same); None without limits;
 - ``v_dominant_frequency_hz`` - peak of the Hann-windowed spectrum of the recorded v over the
   second half of the run, above ``min_frequency_hz`` (0.5 Hz by default: the references are
   at 0.16 Hz; the hysteresis-driven oscillation is near 2 Hz in Example 1, 4 Hz in Example 2).
@@ -29,7 +31,8 @@ __all__ = ["LoopMetrics", "dominant_frequency"]
 class LoopMetrics:
     """Streaming statistics of one loop; slots index the master's value vector (or None)."""
 
-    def __init__(self, label: str, slots: dict, step: float, window_s: float = 10.0, n_steps: int | None = None) -> None:
+    def __init__(self, label: str, slots: dict, step: float, window_s: float = 10.0, n_steps: int | None = None,
+                 limits: dict | None = None) -> None:
         self.label = label
         self.e1 = slots.get("e1")
         self.ratio = slots.get("bound_ratio")
@@ -38,6 +41,11 @@ class LoopMetrics:
         self.applied = slots.get("v_applied")
         self.max_applied = 0.0
         self.limited = 0
+        limits = limits or {}
+        self.v_min, self.v_max = limits.get("v_min"), limits.get("v_max")
+        rate = limits.get("v_rate_max")
+        self.rate_step = rate * step * (1.0 - 1e-9) if rate is not None else None
+        self.applied_prev = None
         self.max_ratio = 0.0
         self.max_v = 0.0
         self.max_aleph = 0.0
@@ -84,8 +92,12 @@ class LoopMetrics:
 
     def _actuator(self, vals) -> None:
         a = vals[self.applied]
-        if self.v is not None and a != vals[self.v]:
+        if (self.v is not None and a != vals[self.v]) or (self.v_min is not None and a <= self.v_min) \
+                or (self.v_max is not None and a >= self.v_max) \
+                or (self.rate_step is not None and self.applied_prev is not None
+                    and abs(a - self.applied_prev) >= self.rate_step):
             self.limited += 1
+        self.applied_prev = a
         a = a if a >= 0 else -a
         if a > self.max_applied:
             self.max_applied = a

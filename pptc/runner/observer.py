@@ -31,7 +31,8 @@ class Observer:
         self.real = [i for i, r in enumerate(record) if sim.variable_type(r) == "Real"]
         self.record = record
         self.loops = [LoopMetrics(a.label, {k: sim.slot(v) for k, v in a.signals.items() if isinstance(v, str)},
-                                  scenario.step, n_steps=n_steps) for a in scenario.analysis]
+                                  scenario.step, n_steps=n_steps, limits=getattr(a, "limits", None))
+                      for a in scenario.analysis]
         self.updates = [m.update for m in self.loops]
         connected = sorted({src for src, _ in sim.connections})
         self.connected = [(f"{i}.{v}", sim.plan.slots[(i, v)]) for i, v in connected

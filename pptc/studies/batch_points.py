@@ -100,6 +100,8 @@ def batch_reason(scenario) -> str | None:
                (", reference.yr -> controller.yr_in)" if setup.reference is not None else ")")
     if len(scenario.analysis) != 1:
         return f"it has {len(scenario.analysis)} analysis loops (the batch engine computes one)"
+    if setup.controller.parameters.get("limits_known"):
+        return "its controller compensates the actuator's limits (limits_known), which runs on the FMU engine only"
     signals = scenario.analysis[0].signals
     expected = {"bound_ratio": f"{c}.bound_ratio", "v": f"{c}.v", "e1": f"{c}.e1", "aleph": f"{p}.aleph"}
     for key, name in expected.items():
@@ -161,11 +163,19 @@ class _Settings:
 
     def _controller(self, values: dict):
         try:
-            flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k == "yr_from_input" else
+            flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k in BOOLEAN_SETTINGS else
                         float(v)) for k, v in {**self.flat, **values}.items()}
-            return parameters_from_settings(flat, self.setup.order), flat
+            params = parameters_from_settings(flat, self.setup.order)
+            if params.limits_known:
+                raise ValueError("limits_known: the actuator-aware law runs on the FMU engine only (pptc sweep "
+                                 "--engine fmu)")
+            return params, flat
         except ValueError as exc:
             return ValueError(f"{self.setup.controller.name}: initialization refused: {exc}"), None
+
+
+BOOLEAN_SETTINGS = ("yr_from_input", "limits_known")
+"""The controller's Boolean settings (the others are numbers)."""
 
 
 def reference_series(settings: dict, start: float, step: float, steps: int) -> list[float]:
