@@ -98,10 +98,8 @@ class PPTCLaw:
         Parameters
         ----------
         t : float or complex
-        x : sequence
-            Plant state x1..xn.
-        thetas : sequence of sequences
-            The n weight vectors (lists or arrays).
+        x, thetas : sequence, sequence of sequences
+            Plant state x1..xn; the n weight vectors (lists or arrays).
         fn : module
             ``math`` (default) or ``cmath`` for complex-step differentiation.
         check : bool

@@ -126,7 +126,7 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool =
                ("omega", expr("omega")), ("z", tuple(expr(z) for z in ["e1"] + s_names[1:])),
                ("alpha", tuple(expr(f"alpha{i}") for i in range(1, n))), ("g", tuple(regressors)),
                ("ratio", expr("ratio"))]
-    inputs = (("t", None), ("x", tuple(f"x{i}" for i in range(n))), ("thetas", tuple(weights)))
+    inputs: tuple = (("t", None), ("x", tuple(f"x{i}" for i in range(n))), ("thetas", tuple(weights)))
     if compensated:
         inputs += (("xi", tuple(f"xi{i}" for i in range(1, n))),)
     return Form("evaluate", constants, inputs, tuple(L), tuple(outputs), result="_LawOutput")

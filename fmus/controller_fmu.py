@@ -46,6 +46,7 @@ FMU state: parameters, inputs, time and the controller state (all weights, the
 held regressors, the band); serialized as JSON (exact for floats).
 """
 
+import dataclasses
 import importlib
 import json
 from pathlib import Path
@@ -74,8 +75,38 @@ _SCALARS = {  # parameter: (unit, description)
 }
 
 
-def controller_interface(n: int):
-    """The controller FMU's variables of order ``n``, in value-reference order."""
+_OUTPUT_UNIT_OF = {"v": "v", "yr": "x1", "e1": "x1", "omega": "x1", "band_lower": "x1", "band_upper": "x1"}
+"""Outputs whose unit is a plant variable's (a controller built for a plant, ``units``): v that of v,
+the reference, e1 and the funnel that of x1; z_i that of x_i."""
+
+
+def _unit_of(name: str, units: dict):
+    """The unit of controller variable ``name`` from the plant's ``units`` (None: the default)."""
+    if name in _OUTPUT_UNIT_OF:
+        return units.get(_OUTPUT_UNIT_OF[name])
+    if name == "yr_in":
+        return units.get("x1")
+    if name[0] in "xz" and name[1:].isdigit():
+        return units.get(f"x{name[1:]}")
+    if name in ("v_min", "v_max"):
+        return units.get("v")
+    if name == "v_rate_max" and units.get("v"):
+        return f"{units['v']}/s"
+    return None
+
+
+def controller_interface(n: int, units: dict | None = None):
+    """The controller FMU's variables of order ``n``, in value-reference order; ``units``: the plant's
+    (``{"x1": "rad", "v": "V", ...}``), for a controller built for a plant (:func:`_unit_of`)."""
+    interface = _interface(n)
+    if not units:
+        return interface
+    variables = tuple(dataclasses.replace(v, unit=_unit_of(v.name, units) or v.unit) for v in interface.variables)
+    extra = tuple(sorted({v.unit for v in variables if v.unit} - {v.unit for v in interface.variables}))
+    return _fmu.Interface(variables, extra_units=extra)
+
+
+def _interface(n: int):
     inputs = tuple(f"x{i}" for i in range(1, n + 1)) + ("yr_in",)
     out = dict(causality="output", variability="continuous", type="Real", initial="calculated")
     par = lambda name, type_, unit, text: Variable(name, "parameter", "fixed", type_, text, unit=unit)  # noqa: E731
@@ -134,7 +165,7 @@ class ControllerAdapter(_fmu.Adapter):       # type: ignore[name-defined]  # the
         self.evaluator = _evaluation.Evaluator(self.ctrl)
         self._ev = None     # Evaluation at (time, inputs); None when the inputs or the time changed
         self._norms = None  # theta norms, None when the weights changed
-        interface = controller_interface(n)
+        interface = controller_interface(n, variant.get("units"))
         self.register_interface(interface, self.accessors(interface))
         self.bind_accessors()
         names = _evaluation.output_names(n)

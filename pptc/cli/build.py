@@ -25,6 +25,7 @@ def register(sub) -> None:
                        epilog="examples:\n  pptc build\n  pptc build --out build/fmus --force\n"
                               "  pptc build --controller-order 4\n"
                               "  pptc build --plant scenarios/plants/example4.toml --out build/fmus\n"
+                              "  pptc build --controller-for scenarios/plants/motor_link.toml\n"
                               "  pptc build --only PptcPlantExample1\n"
                               "  pptc build --reference-table profile.csv --name MyProfile --out build/fmus",
                        formatter_class=RAW)
@@ -35,6 +36,9 @@ def register(sub) -> None:
                    help="build the controller FMU PptcControllerN<N> of order N = 2..8 (repeatable)")
     b.add_argument("--plant", metavar="FILE.toml", action="append",
                    help="build the plant FMU of a plant description file (repeatable; <name>.fmu)")
+    b.add_argument("--controller-for", metavar="FILE.toml", action="append",
+                   help="build the controller FMU for a plant description (repeatable; PptcControllerFor<name>.fmu): "
+                        "its known input gains, actuator limits and units as the controller's defaults")
     b.add_argument("--all", action="store_true", help="build every built-in FMU (all controller orders)")
     b.add_argument("--fmi", type=int, default=2, choices=(2, 3),
                    help="FMI version (default 2); 3 builds the FMI 3.0 versions (pythonfmu3) into the fmi3/ "
@@ -76,11 +80,15 @@ def command(args) -> int:
     if args.reference_table is not None or args.name is not None:
         return _reference_table(args)
     names, out, log = _names(args), _out(args), log_for(args)
-    plants = list(args.plant or [])
-    if names or not plants:
+    from ..fmubuild.controller_for import build_controller_for
+
+    plants, controllers = list(args.plant or []), list(args.controller_for or [])
+    if names or not (plants or controllers):
         build_all(out, force=args.force, names=names or None, log=log, fmi=args.fmi)
     for description in plants:
         build_description(description, out, force=args.force, log=log, fmi=args.fmi)
+    for description in controllers:
+        build_controller_for(description, out, force=args.force, log=log, fmi=args.fmi)
     return 0
 
 
