@@ -49,22 +49,29 @@ vectors of n entries (``k0``.., the parameters ``k1``..``kn``; ``gn0``.., the pa
 omega(t) and y_r(t) the same for every point of a batch that shares it."""
 
 
-def law_constants(n: int) -> list[tuple[str, str, str]]:
+ACTUATOR_CONSTANTS = (("cv_min", "v_min", "law"), ("cv_max", "v_max", "law"), ("cv_rate", "v_rate_max", "law"))
+"""The constants the law that knows the actuator adds (docs/equations.md, section 10): the limits the
+controller applies to its own command (the scalar controller applies them outside the law,
+:mod:`pptc.controller.actuator`; the batch kernel inside)."""
+
+
+def law_constants(n: int, compensated: bool = False) -> list[tuple[str, str, str]]:
     """:data:`LAW_CONSTANTS` for order n, vectors expanded: ``(name, column, group)`` with the column
-    the parameter's name (``k1``..``kn`` for ``k0``..``k{n-1}``)."""
+    the parameter's name (``k1``..``kn`` for ``k0``..``k{n-1}``); ``compensated``: then
+    :data:`ACTUATOR_CONSTANTS`."""
     out = []
     for name, column, group in LAW_CONSTANTS:
         if column in ("k", "r", "g"):
             out += [(f"{name}{i}", f"{column}{i + 1}", group) for i in range(n)]
         else:
             out.append((name, column, group))
-    return out
+    return out + (list(ACTUATOR_CONSTANTS) if compensated else [])
 
 
 def law_constant_values(params, band) -> list[float]:
     """The values of :func:`law_constants` for ``params`` (:class:`ControllerParameters`) and ``band``."""
     out = []
-    for _, column, group in law_constants(params.order):
+    for _, column, group in law_constants(params.order, params.limits_known):
         if group == "band":
             out.append(getattr(band, column))
         elif column[0] in "krg" and column[1:].isdigit():
@@ -119,7 +126,7 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool =
         L.append(Let(f"cg{i}", expr(f"r{i} * {s_names[i]}")))
         regressors.append(tuple(expr(f"cg{i} * {q}") for q in basis))
         L += _alpha(i, n)
-    constants = tuple((name, group) for name, _, group in law_constants(n))
+    constants = tuple((name, group) for name, _, group in law_constants(n, compensated))
     if rbf_sizes is not None:
         constants += tuple((f"basis{i}", "bases") for i in range(n))
     outputs = [("v", expr("v")), ("yr", expr("yr")), ("e1", expr("e1")), ("zeta1", expr("zeta1")),

@@ -17,7 +17,12 @@ from pptc.controller import Band, BoundViolation, ControllerParameters, PPTCLaw,
 from pptc.controller.actuator import ActuatorCompensation
 from pptc.controller.lawgen import compile_law
 
+from pptc.config.scenario import load_scenario
+from pptc.fmubuild import BUILTIN_NAMES
+from pptc.studies.points import PointSpec
+
 from fmu_harness import Instance
+from test_batch_engine import _assert_same, _batch, _exact, _fmu
 from test_fmu_state_restore import _drive
 from test_lawgen import _outputs_equal
 
@@ -126,3 +131,28 @@ def test_the_fmu_state_carries_the_compensation(built_fmus):
         b.fmu.setFMUstate(b.fmu.deSerializeFMUstate(blob))
         got = _drive(b, 800, 300, False)
     assert got == want
+
+
+@pytest.mark.skipif(not __import__("pptc.batch.kernel", fromlist=["available"]).available(),
+                    reason="the batch engine runs this law on its compiled kernels only (numba)")
+def test_the_batch_engine_runs_it_to_the_fmus_bits(built_fmus, tmp_path):
+    """A +-30 % hysteresis Monte Carlo of motor-link with the compensation on, in one batch with a point whose
+    command sits at the limits until the funnel breaks and points with other controller limits than the
+    plant's: every metric, status and end time equal to the FMU engine's."""
+    path = ROOT / "scenarios" / "motor-link.toml"
+    scenario = load_scenario(path, BUILTIN_NAMES)
+    known = {"controller.limits_known": True, "controller.v_min": -24.0, "controller.v_max": 24.0,
+             "controller.v_rate_max": 2000.0}
+    rng = np.random.default_rng(32)
+    sets = [{**known, "controller.k2": 20.0, "controller.k3": 20.0}, {**known, "controller.v_max": 20.0},
+            {**known, "controller.v_rate_max": 0.0}]
+    sets += [{**known, **{f"plant.{name}": float(value * rng.uniform(0.7, 1.3))
+                          for name, value in (("hbar", 1.0), ("iota", 3.1635), ("Lambda", 0.345))}} for _ in range(5)]
+    specs = [PointSpec(f"p{i}", "mc", {}, values, 1e-3, 3.0, "gauss-seidel", 10, False, str(path),
+                       str(tmp_path / "points" / f"p{i}")) for i, values in enumerate(sets)]
+    batch, fmu = _batch(scenario, specs), _fmu(specs)
+    assert fmu["p0"]["status"] == "bound_violated" and fmu["p0"]["max_abs_v"] == 24.0
+    assert sum(fmu[s.id]["status"] == "ok" for s in specs) >= 6
+    for spec in specs:
+        _assert_same(spec, fmu[spec.id], batch[spec.id], exact=_exact())
+        assert batch[spec.id]["saturated_fraction"] == fmu[spec.id]["saturated_fraction"]

@@ -56,6 +56,9 @@ CASES.update({f"kernel_chain{n}_m2": (lambda n=n: {"kernel": block_module_text(n
 CASES["kernel_gains3_m2"] = lambda: {"kernel": block_module_text(3, 2, load_description(PLANTS / "gains3.toml"))}
 CASES["kernel_arm_limited_m3"] = lambda: {"kernel": block_module_text(2, 3, load_description(PLANTS /
                                                                                             "arm_limited.toml"))}
+CASES["law_compensated_n3_m2"] = lambda: {"scalar": scalar_source(law_form(3, 2, None, True))}
+CASES["kernel_motor_link_compensated_m3"] = lambda: {"kernel": block_module_text(
+    3, 3, load_description(PLANTS / "motor_link.toml"), compensated=True)}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

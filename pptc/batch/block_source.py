@@ -181,6 +181,45 @@ def _end_items(step, side) -> list:
     return _lanes(text)
 
 
+def _compensated(law) -> bool:
+    """The law that knows the actuator (an input ``xi``: docs/equations.md, section 10)."""
+    return "xi" in dict(law.inputs)
+
+
+def _sent_items(law, side) -> list:
+    """The law that knows the actuator limits its own command as :meth:`pptc.controller.actuator.
+    ActuatorCompensation.limit` does (a command that is not finite stays so); ``dfc_`` is what the
+    limits withheld."""
+    if not _compensated(law):
+        return []
+    lo, hi, rate = side.name("cv_min"), side.name("cv_max"), side.name("cv_rate")
+    return _lanes(f"""law_c = law_v
+use_rate = (1.0 if c_have != 0.0 else 0.0) if {rate} > 0.0 else 0.0
+room_c = {rate} * (clock - c_tsent)
+lo_c = c_sent - room_c
+s_ = (lo_c if lo_c > law_c else law_c) if use_rate != 0.0 else law_c
+hi_c = c_sent + room_c
+s_ = (hi_c if hi_c < s_ else s_) if use_rate != 0.0 else s_
+s_ = {lo} if {lo} > s_ else s_
+s_ = {hi} if {hi} < s_ else s_
+law_v = s_ if abs(law_c) <= {_MAX} else law_c
+dfc_ = s_ - law_c
+""")
+
+
+def _compensation_items(law, side) -> list:
+    """The auxiliary states' exact step and the command sent committed (:meth:`pptc.controller.actuator.
+    ActuatorCompensation.advance`)."""
+    if not _compensated(law):
+        return []
+    xi = [side.name(x) for x in flat(inputs_of(law, "xi"))]
+    n = len(xi) + 1
+    drives = [f"dr{j} = {side.name(f'gn{j + 1}')} * {xi[j + 1]}" for j in range(n - 2)]
+    drives.append(f"dr{n - 2} = {side.name(f'gn{n - 1}')} * {side.name('iota_c')} * dfc_")
+    moves = [f"{x} = ex{j} * {x} + fx{j} * dr{j}" for j, x in enumerate(xi)]
+    return _lanes("\n".join(drives + moves + ["c_sent = law_v", "c_tsent = clock", "c_have = 1.0"]))
+
+
 def _update_items(law, side) -> list:
     return [Lane(side.name(w), expr(f"ee{i} * {side.name(w)} + ff{i} * rg{i}_{j}"))
             for i, names in enumerate(weights(law)) for j, w in enumerate(names)]
@@ -207,6 +246,12 @@ def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, tuple | None]]
             ("aleph", ("A0", None)), ("limit", ("LIMIT", None)), ("label", ("LABEL", None))]
     out += [(name, None) for name in ("v_out", "applied_prev", "code", "v", "max_ratio", "max_v", "max_aleph", "tv",
                                       "v_prev", "e2_sum", "max_va", "nsat")]
+    if _compensated(law):
+        xi = flat(inputs_of(law, "xi"))
+        # dfc_ and law_v are read after a lane that ended may have moved into another's place: kept rows
+        out += [(side_l.name(x), None) for x in xi] + [(name, None) for name in ("c_sent", "c_tsent", "c_have", "dfc_",
+                                                                                  "law_v")]
+        out += [(f"ex{j}", ("EX", j)) for j in range(len(xi))] + [(f"fx{j}", ("EX", len(xi) + j)) for j in range(len(xi))]
     return out
 
 
@@ -223,11 +268,11 @@ def _step(law, step, limits, layout: Layout, both, kept) -> list[str]:
     side_l, side_p = both
     hold = [Lane("held", expr("a")), Lane("aleph", expr("new_aleph")), Lane("lost", expr("0.0"))]
     hold += [Lane("applied_prev", expr("a"))] if "v_rate_max" in limits else []
-    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(limits) + hold
+    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _sent_items(law, side_l) + _command_items(limits) + hold
     items += [Scalar(_after_metrics(layout) + ["have_prev = 1.0", "t_prev = t_plant"])]
     items += _plant_items(step, side_p) + [Scalar(["t_plant = t + h"])] + _end_items(step, side_p)
     items += [Scalar(_settle(step, side_p, layout))]
-    items += _update_items(law, side_l) + [Scalar(["k += 1"])]
+    items += _update_items(law, side_l) + _compensation_items(law, side_l) + [Scalar(["k += 1"])]
     lanes = {name for name, _ in _starts(law, step, limits, *both)} | _lane_targets(items)
     return lane_code(items, layout, kept, lanes)
 

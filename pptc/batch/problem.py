@@ -42,6 +42,7 @@ class BatchProblem:
     min_frequency_hz: float = 0.5
     linked: list | None = None        # per point a label: when one point of a label fails, the others stop
     rbf: list | None = None           # the RBF approximator: (centres per input, half-widths) per network
+    compensated: bool = False         # the law that knows the actuator (limits_known): compiled kernels only
 
     @property
     def size(self) -> int:

@@ -48,6 +48,14 @@ def _column(value, size: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float), (size,)))
 
 
+def _exact_steps(rates: np.ndarray, h: float) -> np.ndarray:
+    """Per point ``[exp(-k h) ..., (1 - exp(-k h))/k ...]`` of the rates ``k`` (one row each), as the
+    scalar controller computes them (:mod:`pptc.controller.actuator`)."""
+    rows = rates.tolist()
+    return np.array([[math.exp(-k * h) for k in row] + [-math.expm1(-k * h) / k for k in row] for row in rows],
+                    dtype=float).reshape(len(rows), 2 * rates.shape[1])
+
+
 def recorded_rows(steps: int, decimation: int) -> int:
     """How many values of v a point records (k a multiple of the decimation, and the last point)."""
     return steps // decimation + 2
@@ -58,7 +66,7 @@ class _Inputs:
 
     def __init__(self, p, desc) -> None:
         size, n, s = p.size, p.order, p.plant_settings
-        table = law_constants(n)
+        table = law_constants(n, p.compensated)
         self.C = _rows(p.controller_columns, [column for _, column, _ in table], size)
         T = self.C[:, [i for i, (_, _, group) in enumerate(table) if group == "time"]]
         self.SAME = np.all(T == T[:1], axis=1)
@@ -75,6 +83,8 @@ class _Inputs:
         h = p.step
         self.EF = np.array([[math.exp(-x * h) for x in row] + [-math.expm1(-x * h) / x for x in row]
                             for row in sigma], dtype=float).reshape(size, 2 * n)
+        self.EX = _exact_steps(_rows(p.controller_columns, [f"k{i}" for i in range(2, n + 1)], size), h) \
+            if p.compensated else np.zeros((size, 0))
         max_substep = np.unique(np.asarray(s["max_substep"], dtype=float))
         if max_substep.size != 1:
             raise ValueError("parameter max_substep must be the same for every point of a batch")
@@ -105,7 +115,7 @@ class _Outputs:
 def _time_arrays(p, desc, inputs: _Inputs):
     """``SH`` and ``TT``, for the law's values of the time alone at every clock and the plant's calls of
     the time (the chunk's first block fills them)."""
-    SH = np.zeros((p.steps + 1, max(1, len(law_time_lets(law_form(p.order, p.m))))))
+    SH = np.zeros((p.steps + 1, max(1, len(law_time_lets(law_form(p.order, p.m, None, p.compensated))))))
     TT = np.zeros((max(1, p.steps), inputs.substeps, max(1, len(time_calls(desc.step_form)))))
     return SH, TT
 
@@ -192,7 +202,7 @@ def run_whole(problem) -> dict:
     desc = parse_description(p.description, p.description_name)
     inputs = _Inputs(p, desc)
     label, labels = _labels(p)
-    module = kernel.block_kernels(p.order, p.m, desc)
+    module = kernel.block_kernels(p.order, p.m, desc, p.compensated)
     SH, TT = _time_arrays(p, desc, inputs)
     out = _run_blocks(module, p, inputs, SH, TT, np.full(p.size, p.steps + 1, dtype=np.int64), label)
     if labels:

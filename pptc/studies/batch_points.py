@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from ..batch import BatchProblem
+from ..batch.kernel import available as kernels_available
 from ..fmubuild.variants import builtin_variant
 from ..controller import controller_settings, generic_parameters, parameters_from_settings, resolve_band
 from ..plant import check_settings, load_description, parse_description, plant_settings, substeps_for
@@ -100,8 +101,9 @@ def batch_reason(scenario) -> str | None:
                (", reference.yr -> controller.yr_in)" if setup.reference is not None else ")")
     if len(scenario.analysis) != 1:
         return f"it has {len(scenario.analysis)} analysis loops (the batch engine computes one)"
-    if setup.controller.parameters.get("limits_known"):
-        return "its controller compensates the actuator's limits (limits_known), which runs on the FMU engine only"
+    if setup.controller.parameters.get("limits_known") and not kernels_available():
+        return ("its controller compensates the actuator's limits (limits_known), which the batch engine runs on its "
+                "compiled kernels only (numba is not installed or PPTC_BATCH_KERNELS=0)")
     signals = scenario.analysis[0].signals
     expected = {"bound_ratio": f"{c}.bound_ratio", "v": f"{c}.v", "e1": f"{c}.e1", "aleph": f"{p}.aleph"}
     for key, name in expected.items():
@@ -166,9 +168,9 @@ class _Settings:
             flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k in BOOLEAN_SETTINGS else
                         float(v)) for k, v in {**self.flat, **values}.items()}
             params = parameters_from_settings(flat, self.setup.order)
-            if params.limits_known:
-                raise ValueError("limits_known: the actuator-aware law runs on the FMU engine only (pptc sweep "
-                                 "--engine fmu)")
+            if params.limits_known and (params.approximator != "mtn" or not kernels_available()):
+                raise ValueError("limits_known: the batch engine runs the law that knows the actuator with the MTN "
+                                 "on its compiled kernels only (pptc sweep --engine fmu runs it anywhere)")
             return params, flat
         except ValueError as exc:
             return ValueError(f"{self.setup.controller.name}: initialization refused: {exc}"), None
@@ -253,7 +255,7 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
             continue
         rbf = None if params.approximator == "mtn" else \
             tuple(((params.rbf_centres[i],) * (i + 1), tuple(params.rbf_half_widths[:i + 1])) for i in range(setup.order))
-        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key, rbf)
+        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key, rbf, params.limits_known)
         group = groups.setdefault(key, _Group([], [], [], [], []))
         for part, value in zip((group.specs, group.plant, group.flat, group.bands, group.signs),
                                (spec, plant, flat, band, signs)):
@@ -270,10 +272,11 @@ def _column(rows: list, name: str):
 
 
 def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> BatchProblem:
-    step, steps, decimation, m, _, _, rbf = key
+    step, steps, decimation, m, _, _, rbf, compensated = key
     n = setup.order
     names = [f"{k}{i}" for k in ("k", "r", "sigma", "g") for i in range(1, n + 1)] + \
-        ["w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "violation_fraction", "iota_c"]
+        ["w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "violation_fraction", "iota_c"] + \
+        (["v_min", "v_max", "v_rate_max"] if compensated else [])
     columns = {name: _column(group.flat, name) for name in names}
     for name in ("lo", "hi", "a", "b"):
         columns[name] = _column([{name: getattr(band, name)} for band in group.bands], name)
@@ -285,4 +288,5 @@ def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> Batc
         description_name=setup.description.name, order=n, m=m, start=scenario.start, step=step, steps=steps,
         decimation=decimation, plant_settings={name: _column(group.plant, name) for name in group.plant[0]},
         controller_columns=columns, gain_signs=signs, yr_series=yr_series,
-        min_frequency_hz=scenario.analysis[0].min_frequency_hz, rbf=None if rbf is None else list(rbf))
+        min_frequency_hz=scenario.analysis[0].min_frequency_hz, rbf=None if rbf is None else list(rbf),
+        compensated=compensated)
