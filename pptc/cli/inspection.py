@@ -47,11 +47,15 @@ def describe_fmu(target: str, log=print) -> dict:
     Raises
     ------
     pptc.errors.InputError
-        If ``target`` cannot be resolved or its model description cannot be read.
+        If ``target`` cannot be resolved, is not FMI 2.0 or 3.0 (:func:`pptc.master.archive.check_fmi_version`,
+        shared with ``pptc run``) or its model description cannot be read.
     """
     from fmpy import read_model_description
 
+    from ..master.archive import check_fmi_version
+
     path = resolve_fmu(target, log)
+    check_fmi_version(path)         # the check pptc run makes: "FMI version 1.0 is not supported"
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:   # noqa: BLE001 - fmpy raises many kinds on a malformed description

@@ -31,7 +31,7 @@ from pathlib import Path, PurePosixPath
 
 from ..errors import UnsafeFmuError
 
-__all__ = ["check_fmu_archive", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
+__all__ = ["check_fmu_archive", "check_fmi_version", "MAX_UNCOMPRESSED_BYTES", "MAX_ENTRIES"]
 
 _METHODS = {zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED, zipfile.ZIP_BZIP2, zipfile.ZIP_LZMA}
 _MAGIC = {".so": (b"\x7fELF",), ".dll": (b"MZ",),
@@ -120,8 +120,35 @@ def _check_entries(infos, name: str, max_bytes: int) -> None:
             raise UnsafeFmuError(f"{name}: uncompressed size exceeds the limit of {max_bytes} bytes")
 
 
-def _check_version(archive, names: set, name: str) -> None:
-    """A modelDescription.xml at the top, of an FMI version the master runs."""
+def check_fmi_version(path: Path) -> str:
+    """The FMI version of the FMU archive ``path``, refused unless 2.0 or 3.0: the one check that
+    ``pptc run`` (through :func:`check_fmu_archive`) and ``pptc inspect`` share.
+
+    Only ``modelDescription.xml`` is read (up to :data:`MAX_UNCOMPRESSED_BYTES`); nothing is
+    extracted or loaded.
+
+    Raises
+    ------
+    UnsafeFmuError
+        Not a zip archive, no or an unreadable ``modelDescription.xml``, or another FMI version
+        ("FMI version 1.0 is not supported (FMI 2.0 and 3.0 only)").
+    """
+    name = str(path)
+    try:
+        archive = zipfile.ZipFile(path)
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise UnsafeFmuError(f"{name}: not an FMU (not a zip archive: {' '.join(str(exc).split())})") from None
+    with archive:
+        infos = [i for i in archive.infolist() if i.filename == "modelDescription.xml"]
+        if infos and infos[0].file_size > MAX_UNCOMPRESSED_BYTES:
+            raise UnsafeFmuError(f"{name}: modelDescription.xml exceeds the limit of {MAX_UNCOMPRESSED_BYTES} bytes")
+        if infos:
+            _read_through(archive, infos[0], name)
+        return _check_version(archive, {i.filename for i in infos}, name)
+
+
+def _check_version(archive, names: set, name: str) -> str:
+    """A modelDescription.xml at the top, of an FMI version the master runs; returns the version."""
     from xml.etree import ElementTree
 
     if "modelDescription.xml" not in names:
@@ -132,6 +159,7 @@ def _check_version(archive, names: set, name: str) -> None:
         raise UnsafeFmuError(f"{name}: unreadable modelDescription.xml: {exc}") from None
     if version not in FMI_VERSIONS:
         raise UnsafeFmuError(f"{name}: FMI version {version} is not supported (FMI 2.0 and 3.0 only)")
+    return version
 
 
 def _check_binary(path: Path, md, names: set, name: str) -> None:
