@@ -16,8 +16,38 @@ from pathlib import Path
 import pytest
 
 from pptc.cli import main
+from pptc.master import binary, extraction
+from waiting import wait_for
 
 pytestmark = pytest.mark.faults
+
+
+def _with_library(src: Path, dst: Path, change) -> Path:
+    """``src`` with its Linux library replaced by ``change(bytes)``: every entry's CRC right, so the
+    archive check passes."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename.startswith("binaries/linux64/") and info.filename.endswith(".so"):
+                data = change(data)
+            zout.writestr(info.filename, data)
+    return dst
+
+
+def _patched(offset: int, value: bytes):
+    return lambda data: data[:offset] + value + data[offset + len(value):]
+
+
+LIBRARIES = {
+    "elf32": (_patched(4, b"\x01"), "wrong ELF class"),
+    "big-endian": (_patched(5, b"\x02"), "byte order"),
+    "aarch64": (_patched(18, struct.pack("<H", 183)), "another machine"),
+    "executable": (_patched(16, struct.pack("<H", 2)), "not a shared object"),
+    "half": (lambda data: data[:len(data) // 2], "truncated"),
+    "header-only": (lambda data: data[:100], "truncated"),
+    "no-program-headers": (_patched(56, struct.pack("<H", 0)), "no program headers"),
+    "elf-magic-only": (lambda data: data[:8], "truncated"),
+}
 
 
 def _scenario(tmp_path: Path, fmu: Path) -> Path:
@@ -30,6 +60,112 @@ def _run(capsys, args):
     capsys.readouterr()
     code = main(args)
     return code, capsys.readouterr()
+
+
+@pytest.mark.parametrize("how", sorted(LIBRARIES))
+def test_a_library_that_cannot_be_loaded_is_a_run_error_with_its_summary(tmp_path, capsys, third_party_fmus, how):
+    change, words = LIBRARIES[how]
+    bad = _with_library(third_party_fmus["source"], tmp_path / f"{how}.fmu", change)
+    out = tmp_path / "run"
+    code, (stdout, err) = _run(capsys, ["run", str(_scenario(tmp_path, bad)), "--out", str(out), "--no-figures"])
+    assert code == 2, (stdout, err)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err + stdout, err
+    assert words in err and "src" in err and "binaries/linux64/PptcTestSource.so" in err
+    assert str(extraction.cache_root()) not in err          # the FMU named, not the extracted copy
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "error" and summary["failed_instance"] == "src"
+    assert words in summary["message"] and summary["failed_at_initialization"] is True
+    assert (out / "results.csv").is_file()
+
+
+def test_the_loaders_own_reason_reaches_the_summary(tmp_path, capsys, third_party_fmus, monkeypatch):
+    """Past the pre-load check (here switched off), dlopen's refusal is the reason, in one line."""
+    monkeypatch.setattr(binary, "library_problem", lambda path: None)
+    bad = _with_library(third_party_fmus["source"], tmp_path / "elf32.fmu", LIBRARIES["elf32"][0])
+    out = tmp_path / "run"
+    code, (stdout, err) = _run(capsys, ["run", str(_scenario(tmp_path, bad)), "--out", str(out), "--no-figures"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 2 and summary["status"] == "error" and "ELFCLASS32" in summary["message"], summary["message"]
+    assert "Failed to load shared library" not in summary["message"] and "Traceback" not in err
+    assert str(extraction.cache_root()) not in summary["message"]
+
+
+def test_the_check_passes_every_built_library(built_fmus, tmp_path):
+    for path in built_fmus.values():
+        with zipfile.ZipFile(path) as z:
+            name = next(n for n in z.namelist() if n.startswith("binaries/linux64/") and n.endswith(".so"))
+            (tmp_path / "lib.so").write_bytes(z.read(name))
+        assert binary.library_problem(tmp_path / "lib.so") is None, path
+
+
+def _unique(src: Path, dst: Path, tag: str) -> Path:
+    """``src`` with one more entry: other bytes, so a cache folder of its own that no test has loaded
+    (a library loaded in this process must not be written in place under it)."""
+    shutil.copy(src, dst)
+    with zipfile.ZipFile(dst, "a") as z:
+        z.writestr(f"documentation/{tag}.txt", tag)
+    return dst
+
+
+def _cached_library(fmu: Path) -> Path:
+    folder, temporary = extraction.extract(fmu)
+    assert not temporary
+    return next((Path(folder) / "binaries" / "linux64").glob("*.so"))
+
+
+def _flipped(data: bytes) -> bytes:
+    """The same bytes, one in the middle inverted: the same size, another content."""
+    middle = len(data) // 2
+    return data[:middle] + bytes([data[middle] ^ 0xFF]) + data[middle + 1:]
+
+
+DAMAGE = {
+    "truncated": lambda lib, folder: lib.write_bytes(lib.read_bytes()[:len(lib.read_bytes()) // 3]),
+    "same-size": lambda lib, folder: lib.write_bytes(_flipped(lib.read_bytes())),
+    "emptied": lambda lib, folder: lib.write_bytes(b""),
+    "removed": lambda lib, folder: lib.unlink(),
+    "a-link": lambda lib, folder: (lib.unlink(), lib.symlink_to("/bin/true")),
+    "module-removed": lambda lib, folder: next((folder / "resources").rglob("*.py")).unlink(),
+    "old-mark": lambda lib, folder: (folder / ".complete").write_text(str(lib)),
+    "garbage-mark": lambda lib, folder: (folder / ".complete").write_bytes(b"\xff\x00{"),
+}
+
+
+@pytest.mark.parametrize("how", sorted(DAMAGE))
+def test_a_damaged_cache_entry_is_extracted_again(tmp_path, capsys, third_party_fmus, how):
+    fmu = _unique(third_party_fmus["source"], tmp_path / "good.fmu", how)
+    lib = _cached_library(fmu)                      # extracted, not loaded
+    good = lib.read_bytes()
+    DAMAGE[how](lib, lib.parents[2])
+    assert extraction.verify(lib.parents[2]) is not None
+    code, (stdout, err) = _run(capsys, ["run", str(_scenario(tmp_path, fmu)), "--out", str(tmp_path / "after"),
+                                        "--no-figures", "--quiet"])
+    assert code == 0 and "Traceback" not in err, err
+    assert lib.read_bytes() == good and not lib.is_symlink() and extraction.verify(lib.parents[2]) is None
+    code, _ = _run(capsys, ["run", str(_scenario(tmp_path, third_party_fmus["source"])), "--out",
+                            str(tmp_path / "fresh"), "--no-figures", "--quiet"])
+    assert (tmp_path / "after" / "results.csv").read_bytes() == (tmp_path / "fresh" / "results.csv").read_bytes()
+    assert not [p for p in extraction.cache_root().iterdir() if p.name.startswith(".tmp-")]
+
+
+def test_an_entry_is_hashed_once_and_again_when_a_file_changes(tmp_path, third_party_fmus, monkeypatch):
+    lib = _cached_library(_unique(third_party_fmus["source"], tmp_path / "x.fmu", "hashed"))
+    folder = lib.parents[2]
+    hashed = []
+    real = extraction._sha256
+    monkeypatch.setattr(extraction, "_sha256", lambda path: (hashed.append(path), real(path))[1])
+    extraction._VERIFIED.pop(str(folder), None)
+    assert extraction.verify(folder) is None and hashed
+    hashed.clear()
+    assert extraction.verify(folder) is None and not hashed          # unchanged since: not hashed again
+    verified = lib.stat().st_mtime_ns
+
+    def clock_moved():                          # a file written now gets a later time than the verified one
+        (tmp_path / "clock").write_bytes(b"")
+        return (tmp_path / "clock").stat().st_mtime_ns > verified
+    wait_for(clock_moved, "the file system's clock to move past the verified file's time", every=0.001)
+    lib.write_bytes(_flipped(lib.read_bytes()))                       # the same size, other bytes
+    assert "changed" in extraction.verify(folder)
 
 
 # -- FMI versions: one check for pptc run and pptc inspect ------------------------------------------

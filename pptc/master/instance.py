@@ -30,10 +30,12 @@ DISCARD, ERROR, FATAL = 2, 3, 4
 class FmuInstance:
     """An extracted, instantiated FMU (see the module docstring).
 
-    Subclasses provide ``CLEANUP`` (the names of the terminate and free functions), ``_instantiate``,
+    Subclasses provide ``CLEANUP`` (the names of the terminate and free functions), ``INSTANTIATE``,
+    ``_slave`` (fmpy's object, which loads the library), ``_instantiate``,
     ``access`` and the lifecycle and step calls."""
 
     CLEANUP = ("terminate", "freeInstance")
+    INSTANTIATE: str        # the instantiation function's name (fmi2Instantiate, fmi3InstantiateCoSimulation)
     DO_STEP: str            # the step function's name (fmi2DoStep, fmi3DoStep)
     fmu: Any                # fmpy's FMU2Slave or FMU3Slave, made by _instantiate
 
@@ -51,11 +53,37 @@ class FmuInstance:
         self._log_mark = 0
         self.dir, self._temporary = extraction.extract(self.path)
         try:
+            self.fmu = self._load()
             self._instantiate()
             self._instantiated = True
         except BaseException:
             extraction.release(self.dir, self._temporary)
             raise
+
+    def _load(self):
+        """fmpy's slave object for the extracted folder: the shared library checked
+        (:func:`pptc.master.binary.library_problem`) and loaded; a library that cannot be loaded is
+        a :class:`pptc.master.binary.LibraryLoadError` (the loader's reason, one line)."""
+        from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+        from .binary import LibraryLoadError, library_problem, loader_reason
+
+        folder = platform_tuple if self.md.fmiVersion.startswith("3.") else platform
+        binary = f"binaries/{folder}/{self.md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+        library = Path(self.dir) / binary
+        self.trace_call(self.INSTANTIATE)       # a loader that kills the process is blamed on this instance
+        problem = library_problem(library) if sharedLibraryExtension == ".so" else None
+        if problem is None:
+            try:
+                return self._slave()
+            except Exception as exc:  # noqa: BLE001 - fmpy raises a plain Exception when dlopen fails
+                problem = loader_reason(exc, library)
+        self.fatal = True
+        raise LibraryLoadError(self.name, self.INSTANTIATE, binary, str(self.path), problem)
+
+    def _slave(self):
+        """fmpy's FMU2Slave or FMU3Slave for :attr:`dir` (loads the library)."""
+        raise NotImplementedError
 
     def _instantiate(self) -> None:
         raise NotImplementedError

@@ -20,11 +20,14 @@ class Fmi2Instance(FmuInstance):
     """An extracted, instantiated FMI 2.0 co-simulation FMU."""
 
     CLEANUP = ("fmi2Terminate", "fmi2FreeInstance")
+    INSTANTIATE = "fmi2Instantiate"
     DO_STEP = "fmi2DoStep"
 
+    def _slave(self):
+        return FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                         modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
+
     def _instantiate(self) -> None:
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
         self._call("fmi2Instantiate", lambda: self.fmu.instantiate(callbacks=self.log.callbacks(), loggingOn=True))
         self._do_step = fmpy_internals.raw(self.fmu, "fmi2DoStep")
         self._component = c_void_p(self.fmu.component)

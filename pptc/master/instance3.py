@@ -28,12 +28,15 @@ class Fmi3Instance(FmuInstance):
     """
 
     CLEANUP = ("fmi3Terminate", "fmi3FreeInstance")
+    INSTANTIATE = "fmi3InstantiateCoSimulation"
     DO_STEP = "fmi3DoStep"
+
+    def _slave(self):
+        return FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                         modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
 
     def _instantiate(self) -> None:
         self._stop: float | None = None
-        self.fmu = FMU3Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
 
         def log_message(env, status, category, message, _log=self.log._log, _name=self.name):  # FMI 3.0 logger
             _log(env, _name, status, category, message)
