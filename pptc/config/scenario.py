@@ -55,6 +55,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..errors import ScenarioError
+from ..master.xmltext import first_bad_string
 from ..names import hint as _hint
 from . import tomlfile
 
@@ -246,6 +247,9 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
     source = str(path)
     _table(source, "", data, ("name", "description", "experiment", "instances", "connections", "output", "analysis"),
            required=("experiment", "instances"))
+    bad = first_bad_string(data)        # any key or string may reach a modelDescription, an SSD or an SSV
+    if bad is not None:
+        raise ScenarioError(bad[1], source, bad[0])
     name = tomlfile.plain_name(source, "name", data["name"]) if "name" in data else stem_name(path)
     description = data.get("description", "")
     if not isinstance(description, str):

@@ -23,7 +23,6 @@ OSP annotation when no step is passed; ecospy and ``ecos`` still need it passed 
 
 from __future__ import annotations
 
-import re
 from typing import Any
 import zipfile
 from pathlib import Path
@@ -32,6 +31,7 @@ from xml.etree import ElementTree as ET
 from ..config.scenario import Scenario
 from ..errors import ConfigurationError
 from ..master.modeldesc import load_model_description
+from ..master.xmltext import check_tree, xml_problem
 from .archive_fmus import archive_fmus
 from .values import value_text
 
@@ -61,16 +61,12 @@ def _parameter_value(variable, value) -> tuple[str, str]:
     return ("Integer" if variable.type == "Enumeration" else variable.type), value_text(variable, value)
 
 
-_NOT_IN_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff\ud800-\udfff]")
-"""Characters XML 1.0 cannot hold, escaped or not."""
-
-
 def _xml_text(text: str, where: str) -> str:
-    """``text`` if XML 1.0 can hold it; else a one-line :class:`ConfigurationError` naming ``where``."""
-    bad = _NOT_IN_XML.search(text)
-    if bad:
-        raise ConfigurationError(f"holds the character U+{ord(bad.group()):04X} at position {bad.start()}, which an "
-                                 f"SSP file (XML 1.0) cannot hold", key=where)
+    """``text`` if XML 1.0 can hold it (:func:`pptc.master.xmltext.xml_problem`); else a one-line
+    :class:`ConfigurationError` naming ``where``."""
+    problem = xml_problem(text)
+    if problem is not None:
+        raise ConfigurationError(problem, key=where)
     return text
 
 
@@ -127,6 +123,7 @@ def build_ssd(scenario: Scenario, paths: dict) -> tuple[ET.ElementTree, dict]:
                         {"type": "com.opensimulationplatform"})
     ET.SubElement(ET.SubElement(osp, _q(OSP, "Algorithm")), _q(OSP, "FixedStepAlgorithm"),
                   {"baseStepSize": repr(scenario.step)})
+    check_tree(root, "SystemStructure.ssd")        # every string of every field, whatever its source
     tree = ET.ElementTree(root)
     ET.indent(tree)
     return tree, resources

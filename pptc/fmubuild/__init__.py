@@ -61,19 +61,26 @@ def build_builtin(name: str, fmi: int = 2, log=print, same_tool: bool = False, u
 
 
 def load_plant_description(path):
-    """A plant description file, checked (:func:`pptc.plant.load_description`).
+    """A plant description file, checked (:func:`pptc.plant.load_description`), and its name,
+    description and units holdable by the modelDescription (XML 1.0: :mod:`pptc.master.xmltext`).
 
     Raises
     ------
     pptc.errors.BuildError
         Naming the file and the key at fault.
     """
+    from ..master.xmltext import first_bad_string
     from ..plant import DescriptionError, load_description
 
     try:
-        return load_description(Path(path))
+        description = load_description(Path(path))
     except DescriptionError as exc:
         raise BuildError(exc.problem, exc.source, exc.where) from None
+    bad = first_bad_string({"name": description.name, "description": description.description,
+                            "units": description.units})     # the strings that reach its modelDescription
+    if bad is not None:
+        raise BuildError(bad[1], path, bad[0])
+    return description
 
 
 def build_description(path, out_dir=None, force: bool = False, log=print, fmi: int = 2,
