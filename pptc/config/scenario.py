@@ -260,6 +260,10 @@ def parse_scenario(data: dict, path: Path, builtin_fmus=()) -> Scenario:
     connections = _connections(source, data.get("connections", []), names)
     record, decimation = _output(source, data.get("output", {}), names)
     analysis = _analysis_loops(source, data.get("analysis", []), names, name)
+    if record == () and not any(a.signals for a in analysis):
+        raise ScenarioError("is empty and no analysis loop names a signal: the run would record nothing; list "
+                            "instance.variable names, or leave record out to record every output", source,
+                            "output.record")
     return Scenario(path, name, description, start, stop, step, order, instances, connections, record, decimation,
                     analysis, fmi)
 

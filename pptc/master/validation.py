@@ -12,7 +12,8 @@ from ..errors import ConfigurationError
 from ..names import hint as closest_hint
 from .system import System, split_name
 
-__all__ = ["validate_system", "fmi_value", "settable_before_initialization", "no_feedthrough"]
+__all__ = ["validate_system", "fmi_value", "settable_before_initialization", "no_feedthrough", "declared_range",
+           "range_problem", "study_value_problem"]
 
 
 def _qualified(name: str, where: str):
@@ -149,6 +150,9 @@ def _check_value_type(name, variable, value, where):
         raise ConfigurationError(f"{name} is {kind}; {value!r} ({type(value).__name__}) does not fit", key=where)
     if kind == "Integer" and not -2**31 <= value < 2**31:
         raise ConfigurationError(f"{name}: {value} does not fit a 32-bit Integer", key=where)
+    problem = range_problem(variable, value)
+    if problem is not None:
+        raise ConfigurationError(f"{name}: {problem}", key=where)
     if kind == "String" and "\0" in value:
         raise ConfigurationError(f"{name}: a String cannot contain a NUL character", key=where)
     if kind == "Enumeration":
@@ -176,3 +180,96 @@ def no_feedthrough(spec, desc) -> frozenset:
             raise ConfigurationError(f"{name!r} is not an output of {Path(spec.fmu).name}{closest_hint(name, outputs)}",
                                      key=f"instances.{spec.name}.no_feedthrough[{i}]")
     return frozenset(spec.no_feedthrough or ())
+
+
+def declared_range(variable) -> tuple[float | None, float | None]:
+    """The ``min`` and ``max`` a Real or Integer variable declares in its modelDescription (or its
+    declared type does), as numbers; None where it declares none."""
+    out = []
+    for attr in ("min", "max"):
+        raw = getattr(variable, attr, None)
+        if raw is None and variable.declaredType is not None:
+            raw = getattr(variable.declaredType, attr, None)
+        try:
+            out.append(None if raw is None else float(raw))
+        except (TypeError, ValueError):
+            out.append(None)
+    return out[0], out[1]
+
+
+def range_problem(variable, value) -> str | None:
+    """Why a number is outside the range ``variable`` declares (FMI's ``min`` and ``max``, both
+    inclusive), or None. Not a number, or a variable of another type than Real or Integer: None."""
+    if variable.type not in ("Real", "Integer") or isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    low, high = declared_range(variable)
+    if low is not None and not value >= low:
+        return f"{value!r} is below the minimum {low!r} its FMU declares{_strict(low)}"
+    if high is not None and not value <= high:
+        return f"{value!r} is above the maximum {high!r} its FMU declares"
+    return None
+
+
+def _strict(low: float) -> str:
+    """The reading of a minimum that is the smallest positive double: the parameter must be > 0."""
+    return " (it must be > 0)" if 0.0 < low <= 5e-324 else ""
+
+
+def _study_values(study, nominal):
+    """(parameter, key, value, drawn) of every value a study's points give a parameter, without
+    drawing the points: ``[run.parameters]``, each grid value (times the nominal value on a relative
+    axis), a Monte Carlo axis's bounds (``drawn``: its draws are reals). A relative factor <= 0
+    comes as (parameter, key, None, problem)."""
+    for parameter, value in study.parameters.items():
+        yield parameter, f"run.parameters.{parameter}", value, False
+    for block in study.blocks:
+        for axis in block.axes:
+            named = [p for p in axis.parameters if p != "step"]
+            given = (list(enumerate(axis.values)) if block.kind == "sweep"
+                     else [("low", axis.low), ("high", axis.high)])
+            for index, factor in given:
+                key = f"{axis.where}.values[{index}]" if block.kind == "sweep" else f"{axis.where}.{index}"
+                if axis.relative and named and not factor > 0:
+                    yield named[0], key, None, f"relative factors must be > 0 (factors of the nominal value), " \
+                                               f"got {factor!r}"
+                    continue
+                for parameter in named:
+                    yield (parameter, key, factor * nominal(parameter) if axis.relative else factor,
+                           block.kind != "sweep")
+
+
+def study_value_problem(study, variables, nominal) -> tuple[str, str] | None:
+    """``(key, problem)`` of the first value a study would give a parameter that the parameter
+    cannot take, or None: checked once, before any point runs.
+
+    Refused: a relative factor <= 0; a value that does not fit the parameter's type (an Integer
+    parameter given 2.5, or drawn by a Monte Carlo, whose draws are reals); a value outside the
+    ``min``/``max`` the FMU declares (:func:`range_problem`).
+
+    Parameters
+    ----------
+    study : pptc.config.study.Study
+    variables : callable
+        ``variables(instance)`` -> name -> fmpy ModelVariable of that instance's FMU.
+    nominal : callable
+        ``nominal(parameter)`` -> the nominal value of a relative axis's parameter.
+    """
+    for parameter, key, value, drawn in _study_values(study, nominal):
+        if isinstance(drawn, str):
+            return key, f"{parameter}: {drawn}"
+        inst, _, var = parameter.partition(".")
+        v = variables(inst).get(var)
+        if v is None:
+            continue
+        if v.type in ("Integer", "Enumeration") and (drawn or not _integral(value)):
+            what = ("a Monte Carlo axis draws real numbers" if drawn else f"{value!r} is not an integer"
+                    if not float(value).is_integer() else f"{value!r} is a real number, not an integer")
+            return key, f"{parameter} is {v.type}: {what}"
+        problem = range_problem(v, value)
+        if problem is not None:
+            return key, f"{parameter}: {problem}"
+    return None
+
+
+def _integral(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)

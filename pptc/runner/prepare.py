@@ -98,6 +98,9 @@ def _record_list(scenario: Scenario, paths: dict) -> tuple[list[str], dict]:
                 if name not in record:
                     origin[len(record)] = f"analysis[{i}].{key}" + (f"[{j}]" if isinstance(value, list) else "")
                     record.append(name)
+    if not record:
+        raise ConfigurationError("nothing to record: the instances have no outputs and output.record names no "
+                                 "variable", key="output.record")
     return record, origin
 
 

@@ -15,6 +15,7 @@ from ..config.scenario import load_scenario
 from ..config.study import Study
 from ..errors import PptcError, ScenarioError
 from ..master.modeldesc import load_model_description
+from ..master.validation import study_value_problem
 from ..names import hint
 from ..runner import resolve_fmus
 
@@ -111,4 +112,7 @@ def check_parameters(study: Study, builtin_fmus=()) -> StudyParameters:
     known = StudyParameters(study, builtin_fmus)
     for parameter, key, relative in study.parameter_keys():
         known.check(parameter, key, relative)
+    bad = study_value_problem(study, known.variables, known.nominal)    # each value against its parameter
+    if bad is not None:
+        raise ScenarioError(bad[1], study.source, bad[0])
     return known
