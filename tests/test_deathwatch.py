@@ -134,3 +134,91 @@ def test_the_watcher_script_starts_on_the_standard_library_alone():
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pptc', 'numpy', 'fmpy')))")
     done = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and done.stdout.strip() == "[]", done.stderr
+
+
+# -- what the watcher says when results.csv or the folder is not the run's any more ---------------------
+def _dead_writer(out: Path, n: int):
+    """A run folder whose writer recorded ``n`` rows and died, with the descriptor and identity the
+    watch takes at the start: (ring, dir_fd, identity)."""
+    import os
+
+    out.mkdir(exist_ok=True)
+    ring = RowRing(row_format(TYPES), _meta(out))
+    dead = ResultsWriter(out, NAMES, numeric=True, ring=ring)
+    dir_fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+    st = os.stat(out / "results.csv")
+    for row in _rows(n):
+        dead.add(row)
+    return ring, dir_fd, (st.st_dev, st.st_ino)
+
+
+def _as_link(out: Path, tmp_path: Path):
+    (out / "results.csv").unlink()
+    (tmp_path / "elsewhere.csv").write_text("someone else's\n")
+    (out / "results.csv").symlink_to(tmp_path / "elsewhere.csv")
+
+
+def _replaced(out: Path, tmp_path: Path):
+    (out / "results.csv").unlink()
+    (out / "results.csv").write_text("someone else's\n")
+
+
+REPLACEMENTS = {
+    "link": (_as_link, "is a symbolic link"),
+    "missing": (lambda out, tmp_path: (out / "results.csv").unlink(), "is missing"),
+    "renamed": (lambda out, tmp_path: (out / "results.csv").rename(out / "old.csv"), "is missing"),
+    "another-file": (_replaced, "not the run's own file"),
+}
+
+
+@pytest.mark.parametrize("how", sorted(REPLACEMENTS))
+def test_a_results_file_that_is_not_the_runs_own_is_said_so_and_left_alone(tmp_path, how):
+    import os
+
+    out = tmp_path / "run"
+    n = FLUSH_ROWS + 17
+    ring, dir_fd, identity = _dead_writer(out, n)
+    change, words = REPLACEMENTS[how]
+    change(out, tmp_path)
+    before = {p.name: p.read_bytes() for p in tmp_path.rglob("*.csv") if p.is_file()}
+    line = finish_dead_run(read_ring(ring.fd), dir_fd, identity)
+    os.close(dir_fd)
+    assert {p.name: p.read_bytes() for p in tmp_path.rglob("*.csv") if p.is_file()} == before   # nothing written
+    s = json.loads((out / "summary.json").read_text())
+    assert words in s["message"] and words in line and f"{n} rows were recorded" in s["message"]
+    assert "are in results.csv" not in s["message"] and "they are not in it" in s["message"]
+    assert s["rows"] == 0 and s["rows_recorded"] == n and s["results_problem"]
+    assert not (out / "summary.json").is_symlink()
+    ring.close()
+
+
+def test_a_folder_moved_and_replaced_gets_its_summary_in_the_runs_own_folder(tmp_path):
+    import os
+
+    out = tmp_path / "run"
+    n = 2 * FLUSH_ROWS + 5
+    ring, dir_fd, identity = _dead_writer(out, n)
+    out.rename(tmp_path / "moved")
+    out.mkdir()
+    (out / "results.csv").write_text("a new run's\n")
+    line = finish_dead_run(read_ring(ring.fd), dir_fd, identity)
+    os.close(dir_fd)
+    assert (out / "results.csv").read_text() == "a new run's\n" and not (out / "summary.json").exists()
+    s = json.loads((tmp_path / "moved" / "summary.json").read_text())
+    assert s["rows"] == n and len((tmp_path / "moved" / "results.csv").read_text().splitlines()) == n + 1
+    assert "moved or replaced" in s["message"] and str(tmp_path / "moved") in s["message"]
+    assert "the run's own folder" in line
+    ring.close()
+
+
+def test_a_folder_removed_is_said_so(tmp_path):
+    import os
+    import shutil
+
+    out = tmp_path / "run"
+    ring, dir_fd, identity = _dead_writer(out, 10)
+    shutil.rmtree(out)
+    line = finish_dead_run(read_ring(ring.fd), dir_fd, identity)
+    os.close(dir_fd)
+    assert "10 rows were recorded" in line and "could not be written" in line and not out.exists()
+    ring.close()

@@ -211,6 +211,42 @@ def test_kill_9_of_a_run_keeps_its_rows_and_gets_a_summary(tmp_path, third_party
     assert [float(r[0]) for r in rows[1:]] == pytest.approx([k * 1e-3 for k in range(len(rows) - 1)])
 
 
+def _results_made_a_link(out: Path, tmp_path: Path) -> Path:
+    (tmp_path / "other.csv").write_text("not the run's\n")
+    (out / "results.csv").unlink()
+    (out / "results.csv").symlink_to(tmp_path / "other.csv")
+    return out
+
+
+def _folder_moved_and_replaced(out: Path, tmp_path: Path) -> Path:
+    out.rename(tmp_path / "moved")
+    out.mkdir()
+    return tmp_path / "moved"
+
+
+@pytest.mark.parametrize("change, words", [(_results_made_a_link, "is a symbolic link"),
+                                           (_folder_moved_and_replaced, "moved or replaced")],
+                         ids=["results-a-link", "folder-moved"])
+def test_kill_9_after_the_folder_changed_says_what_holds(tmp_path, third_party_fmus, change, words):
+    """kill -9 of a run whose results.csv became a link, or whose folder was renamed and replaced:
+    the watcher writes into the run's own folder, never through the link, and says where the rows are."""
+    out = tmp_path / "run"
+    proc = _start(_scenario(tmp_path, third_party_fmus, 0, stop=1000.0, step=1e-3), out)
+    wait_for(lambda: rows_written(out / "results.csv") >= 2, "rows of the run in results.csv", proc=proc)
+    own = change(out, tmp_path)
+    proc.kill()
+    _, err = proc.communicate()
+    wait_for(lambda: (own / "summary.json").is_file(), "the watcher's summary.json", timeout=30)
+    s = json.loads((own / "summary.json").read_text())
+    assert s["status"] == "error" and words in s["message"] and s["rows_recorded"] >= 2
+    if own == out:                                  # the link: nothing written through it, no rows claimed
+        assert (tmp_path / "other.csv").read_text() == "not the run's\n" and s["rows"] == 0
+        assert "are in results.csv" not in s["message"]
+    else:                                           # the run's own folder, moved: its rows completed there
+        assert not (out / "summary.json").exists() and not list(out.iterdir())
+        assert s["rows"] == len(_rows_complete(own / "results.csv")) - 1 == s["rows_recorded"]
+
+
 # -- races ------------------------------------------------------------------------------------------
 def test_two_runs_into_one_folder_never_mix(tmp_path, third_party_fmus):
     out = tmp_path / "run"

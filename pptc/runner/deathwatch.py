@@ -7,7 +7,9 @@ that waits, blocked on a pipe, for this process to end. The pipe's other end is 
 this process, so the watcher wakes when it ends, however it ends. If the run had not written its
 summary.json by then, the watcher appends the rows results.csv was missing (exactly as the writer
 would have written them) and writes summary.json with status ``error``, the instance and the FMI
-call that was running, and its time; then it prints one line. ``pptc run`` uses it; the API and
+call that was running, and its time; then it prints one line. It finishes the run's own folder
+and results.csv (a descriptor and an inode taken at the start): a folder moved or replaced, or a
+results.csv removed, replaced or made a link, is said so, never written through. ``pptc run`` uses it; the API and
 study points do not (a process of the caller's would be started and watched for every run). The
 watcher holds a copy of the run folder's lock (:func:`pptc.runner.outdir.lock_descriptor`): no
 other run can take the folder before the watcher has finished it.
@@ -62,6 +64,7 @@ class DeathWatch:
         self.ring = RowRing(row_format([sim.variable_type(r) for r in prepared.record]), meta)
         sim.trace = self.ring.trace
         self._lock = lock_descriptor(out_dir)
+        self._out_dir = Path(out_dir)
         self._pipe: int | None = None
         self.process: subprocess.Popen | None = None
 
@@ -70,9 +73,11 @@ class DeathWatch:
         would hold the pipe open). Without a watcher (it could not be started) the run goes on as
         before."""
         read, write = os.pipe()
-        keep = (read, self.ring.fd) + ((self._lock,) if self._lock is not None else ())
+        folder, identity = self._own_folder()
+        keep = (read, self.ring.fd) + tuple(fd for fd in (self._lock, folder) if fd is not None)
         try:
-            self.process = subprocess.Popen([sys.executable, "-P", str(WATCHER), str(read), str(self.ring.fd)],
+            self.process = subprocess.Popen([sys.executable, "-P", str(WATCHER), str(read), str(self.ring.fd),
+                                             "-" if folder is None else str(folder), identity],
                                             pass_fds=keep,
                                             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                             start_new_session=True, close_fds=True)
@@ -81,6 +86,21 @@ class DeathWatch:
             os.close(write)
         finally:
             os.close(read)
+            if folder is not None:
+                os.close(folder)
+
+    def _own_folder(self) -> tuple[int | None, str]:
+        """A descriptor of the run folder and ``device:inode`` of its results.csv, for the watcher:
+        it finishes the run's own folder and file, not what may be put at their paths later."""
+        try:
+            folder = os.open(self._out_dir, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+        except OSError:
+            return None, "-"
+        try:
+            st = os.stat("results.csv", dir_fd=folder, follow_symlinks=False)
+            return folder, f"{st.st_dev}:{st.st_ino}"
+        except OSError:
+            return folder, "-"
 
     def summary_written(self) -> None:
         """The run wrote its summary.json: the watcher has nothing to do."""
