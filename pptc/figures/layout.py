@@ -1,5 +1,6 @@
-"""Margins that fit what a figure holds: a title raised over a legend it would run into, a y label
-moved in from the left edge.
+"""Margins that fit what a figure holds (a title raised over a legend it would run into, a y label
+moved in from the left edge), and the axis helpers that let any data be drawn (:func:`drawable`,
+:func:`choose_scale`, :func:`note`).
 
 The run figures keep fixed margins (``tight_layout`` took a third of their time). :func:`fit`
 measures only what can collide - the title against the legend beside it (a violated run's legend
@@ -10,7 +11,7 @@ figure whose parts fit is drawn as before, to the byte.
 
 from __future__ import annotations
 
-__all__ = ["fit", "GAP_PX"]
+__all__ = ["fit", "GAP_PX", "CEILING", "drawable", "choose_scale", "note", "limits_note"]
 
 GAP_PX = 4.0
 """Pixels kept between a title and a legend, and between a y label and the figure's edge (at the
@@ -74,3 +75,55 @@ def fit(fig, headings=()) -> None:
     left = _y_labels_lacking(fig, renderer)
     if left > 0:
         fig.subplots_adjust(left=params.left + left / fig.bbox.width)
+
+
+CEILING = 1e100
+"""The largest magnitude drawn as it is: beyond it matplotlib's tick and limit arithmetic overflows
+(a log axis up to 1.8e289 asks for ticks past the largest double); such values are drawn at the
+ceiling, and the figure says how many."""
+
+
+def drawable(values, ceiling: float = CEILING):
+    """``(array, clipped, not_finite)``: ``values`` as floats with NaN and infinities as NaN (not
+    drawn) and magnitudes above ``ceiling`` set to it (sign kept); the counts of each."""
+    import numpy as np
+
+    with np.errstate(all="ignore"):
+        x = np.array([v if isinstance(v, (int, float)) and not isinstance(v, bool) else np.nan for v in values]
+                     if not isinstance(values, np.ndarray) else values, dtype=float)
+        bad = ~np.isfinite(x)
+        x[bad] = np.nan
+        over = np.abs(x) > ceiling
+        x[over] = np.sign(x[over]) * ceiling
+    return x, int(over.sum()), int(bad.sum())
+
+
+def choose_scale(values, spread: float = 50.0) -> str:
+    """``"log"`` for positive values spanning more than ``spread`` (a factor), ``"symlog"`` for
+    values of both signs spanning more than that, ``"linear"`` else (constant data, one value, none)."""
+    import numpy as np
+
+    x = np.asarray(values, dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < 2 or np.ptp(x) == 0:
+        return "linear"
+    big, small = float(np.max(np.abs(x))), float(np.min(np.abs(x[x != 0]))) if (x != 0).any() else 0.0
+    if (x > 0).all():
+        return "log" if big > spread * small else "linear"
+    return "symlog" if small > 0 and big > spread * small and (x < 0).any() and (x > 0).any() else "linear"
+
+
+def limits_note(clipped: int, not_finite: int, ceiling: float = CEILING) -> str:
+    """The words a figure carries for what it could not draw as it is ('' when nothing)."""
+    parts = []
+    if clipped:
+        parts.append(f"{clipped} value{'s' if clipped > 1 else ''} beyond {ceiling:.0e} drawn at it")
+    if not_finite:
+        parts.append(f"{not_finite} not finite, not drawn")
+    return "; ".join(parts)
+
+
+def note(ax, text: str) -> None:
+    """A small grey note in the axes' lower right corner (nothing for an empty text)."""
+    if text:
+        ax.text(0.99, 0.03, text, transform=ax.transAxes, ha="right", va="bottom", fontsize="x-small", color="0.35")

@@ -8,9 +8,10 @@ with the matching non-interactive canvas on its own.
 
 from __future__ import annotations
 
+import sys
 import threading
 
-__all__ = ["subplots", "colour_cycle", "preload"]
+__all__ = ["subplots", "colour_cycle", "preload", "guarded"]
 
 
 def preload() -> threading.Thread:
@@ -41,3 +42,39 @@ def colour_cycle() -> list:
     import matplotlib
 
     return matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+def guarded(path, draw, *args, say=None):
+    """``draw(*args)`` (which writes the figure ``path`` and returns it), or None when it fails: one
+    line to ``say`` (default: stderr), "pptc: max_step.png was not drawn (OverflowError: ...); the
+    results stand". A figure is a by-product: whatever the data, it never loses the result written
+    before it. numpy's and matplotlib's warnings about data the tool expects (overflow, NaN, a log
+    axis without positive values) are kept from the terminal here, and only here.
+
+    Parameters
+    ----------
+    path : path-like
+        The figure's file (named in the line).
+    draw : callable
+    say : callable, optional
+        Takes the line.
+    """
+    import warnings
+
+    import numpy as np
+
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            warnings.simplefilter("ignore", UserWarning)
+            return draw(*args)
+    except Exception as exc:  # noqa: BLE001 - a figure is a by-product: the results stand
+        from pathlib import Path
+
+        line = (f"pptc: {Path(path).name} was not drawn ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}); "
+                f"the results stand")
+        if say is not None:
+            say(line)
+        else:
+            print(line, file=sys.stderr)
+        return None

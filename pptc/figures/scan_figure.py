@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 from ..results.files import save_figure
+from . import layout
 
 __all__ = ["write_scan_figure", "SCAN_LABELS"]
 
@@ -23,31 +24,34 @@ SCAN_LABELS = {"max_bound_ratio": "max |e1| / band edge", "max_abs_v": "max |v|"
 
 def _value(entry: dict, metric: str) -> float:
     v = entry.get(metric)
-    return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else math.nan
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
 
 
 def _panel(ax, evaluations, metric: str, bound, safe) -> None:
-    """One metric against the step: held and failed steps marked, the bound and the safe step drawn."""
+    """One metric against the step: held and failed steps marked, the bound and the safe step drawn.
+    Any data draws: NaN and infinities are left out, magnitudes beyond :data:`layout.CEILING` drawn
+    at it, and the panel says how many of each; the scale follows the data (:func:`layout.choose_scale`)."""
+    values, clipped, not_finite = layout.drawable([_value(e, metric) for e in evaluations])
     for ok, style, label in ((True, dict(marker="o", color="tab:green", ls=""), "held"),
                              (False, dict(marker="x", color="tab:red", ls=""), "failed (see max_step.json)")):
-        pts = [(e["step"], _value(e, metric)) for e in evaluations if (not e.get("failed")) == ok]
-        pts = [(h, v) for h, v in pts if not math.isnan(v)]
+        pts = [(e["step"], v) for e, v in zip(evaluations, values) if (not e.get("failed")) == ok and not math.isnan(v)]
         if pts:
             ax.plot(*zip(*pts), ms=4, label=label, **style)
     if metric == "max_bound_ratio":
         ax.axhline(1.0, color="k", lw=0.8, ls="--", label="band edge")
-    if bound is not None:
+    if bound is not None and math.isfinite(bound) and abs(bound) <= layout.CEILING:
         ax.axhline(bound, color="tab:purple", lw=0.9, ls="--", label="criterion bound")
     if safe is not None:
         ax.axvline(safe, color="tab:blue", lw=0.9, ls=":", label=f"safe step {safe:g} s")
-    positive = [v for v in (_value(e, metric) for e in evaluations) if v > 0]
-    if positive and max(positive) > 50 * min(positive):
-        ax.set_yscale("log")
+    scale = layout.choose_scale(values)
+    if scale != "linear":
+        ax.set_yscale(scale)
+    layout.note(ax, layout.limits_note(clipped, not_finite))
     ax.set_ylabel(SCAN_LABELS.get(metric, metric), fontsize="small")
     ax.set_xscale("log")
 
 
-def write_scan_figure(path: Path, result: dict) -> Path:
+def write_scan_figure(path: Path, result: dict) -> Path | None:
     """Draw ``max_step.png`` from a scan's result (:func:`pptc.studies.max_step.find_max_step`).
 
     Parameters
@@ -60,9 +64,15 @@ def write_scan_figure(path: Path, result: dict) -> Path:
 
     Returns
     -------
-    Path
-        ``path``.
+    Path or None
+        ``path``; None when the figure could not be drawn (said in one line: :func:`mpl.guarded`).
     """
+    from . import mpl
+
+    return mpl.guarded(path, _draw, Path(path), result)
+
+
+def _draw(path: Path, result: dict) -> Path:
     from . import mpl
 
     criteria = result.get("criteria") or {}

@@ -6,6 +6,10 @@ Monte-Carlo block every metric against every sampled parameter.
 - ``scatter_<block>.png`` (Monte-Carlo blocks): a panel per metric and sampled parameter, with the
   correlation coefficient (Pearson's r over the points with a finite value) in its title and the
   study's criterion bound, if any, as a dashed line.
+
+Any data draws (diverged points with |v| ~ 1e289, infinities, NaN, constant metrics): values beyond
+:data:`pptc.figures.layout.CEILING` are drawn at it and the panel says how many, the scale follows
+the data; a figure that fails anyway is left out in one line, the table stands.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..results.files import save_figure
+from . import layout
 
 __all__ = ["write_sweep_figures", "write_scatter_figure", "correlation", "SCATTER_METRICS"]
 
@@ -41,7 +46,9 @@ def correlation(x, y):
     x, y = x[ok], y[ok]
     if x.size < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
         return None
-    return float(np.corrcoef(x, y)[0, 1])
+    with np.errstate(all="ignore"):     # diverged points (|v| ~ 1e289) overflow the products: r is then None
+        r = float(np.corrcoef(x, y)[0, 1])
+    return r if math.isfinite(r) else None
 
 
 def _held(row) -> bool:
@@ -66,12 +73,16 @@ def write_scatter_figure(path: Path, study, block, rows: list[dict]) -> Path | N
         x = np.array([_number(r, label) for r in rows])
         for i, metric in enumerate(metrics):
             ax = axes[i, j]
-            y = np.array([_number(r, metric) for r in rows])
+            raw = np.array([_number(r, metric) for r in rows])
+            y, clipped, _ = layout.drawable(raw)
             ax.plot(x[held], y[held], "o", color="tab:green", ms=3, label="held")
             ax.plot(x[~held], y[~held], "x", color="tab:red", ms=4, label="not held (see points.csv)")
-            if metric in study.criteria:
+            if metric in study.criteria and abs(study.criteria[metric]) <= layout.CEILING:
                 ax.axhline(study.criteria[metric], color="tab:purple", ls="--", lw=0.9, label="criterion bound")
-            r = correlation(x, y)
+            if layout.choose_scale(y) != "linear":
+                ax.set_yscale(layout.choose_scale(y))
+            layout.note(ax, layout.limits_note(clipped, 0))
+            r = correlation(x, raw)
             ax.set_title("r = -" if r is None else f"r = {r:+.2f}", fontsize="small", loc="left")
             if axis.log:
                 ax.set_xscale("log")
@@ -144,28 +155,38 @@ def _distribution(path: Path, study, rows) -> Path | None:
     return Path(path)
 
 
-def write_sweep_figures(out_dir: Path, study, rows: list[dict]) -> list[Path]:
-    """Write the study's figures (see the module docstring); returns the files written."""
+def write_sweep_figures(out_dir: Path, study, rows: list[dict], say=None) -> list[Path]:
+    """Write the study's figures (see the module docstring); returns the files written. A figure that
+    cannot be drawn is left out, in one line to ``say`` (default: stderr; :func:`mpl.guarded`): the
+    table written before stands."""
     from . import mpl
 
     written = []
     for block in study.blocks:
         brows = [r for r in rows if r["block"] == block.name]
         if block.kind == "montecarlo" and brows:
-            written.append(write_scatter_figure(Path(out_dir) / f"scatter_{block.name}.png", study, block, brows))
-        labels = [a.label for a in block.axes]
-        if not brows or len(labels) > 2:
-            continue
-        fig, ax = mpl.subplots(figsize=(6.4, 4.2))
-        if len(labels) == 1:
-            _strip(ax, block, labels, brows)
-        else:
-            _map(fig, ax, block, labels, brows)
-        ax.set_title(f"{study.name}: {block.name}")
-        ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        path = Path(out_dir) / f"funnel_{block.name}.png"
-        save_figure(fig, path, dpi=110)
-        written.append(path)
-    written.append(_distribution(Path(out_dir) / "max_bound_ratio_distribution.png", study, rows))
+            path = Path(out_dir) / f"scatter_{block.name}.png"
+            written.append(mpl.guarded(path, write_scatter_figure, path, study, block, brows, say=say))
+        if brows and len(block.axes) <= 2:
+            path = Path(out_dir) / f"funnel_{block.name}.png"
+            written.append(mpl.guarded(path, _funnel, path, study, block, brows, say=say))
+    path = Path(out_dir) / "max_bound_ratio_distribution.png"
+    written.append(mpl.guarded(path, _distribution, path, study, rows, say=say))
     return [p for p in written if p is not None]
+
+
+def _funnel(path: Path, study, block, brows) -> Path:
+    """``funnel_<block>.png``: a strip over one varied parameter, a map over two."""
+    from . import mpl
+
+    labels = [a.label for a in block.axes]
+    fig, ax = mpl.subplots(figsize=(6.4, 4.2))
+    if len(labels) == 1:
+        _strip(ax, block, labels, brows)
+    else:
+        _map(fig, ax, block, labels, brows)
+    ax.set_title(f"{study.name}: {block.name}")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+    return path

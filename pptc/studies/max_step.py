@@ -224,12 +224,14 @@ def find_max_step(study: Study, out_dir: Path, quiet: bool = False, log=print, w
               "failed_at_smallest_failing_step": None if failing is None else step_failures(by_step[failing]),
               "reused": points.reused, "evaluations": [_evaluation(r, study.criteria) for r in scan["evaluations"]]}
     written = write_table(out_dir, scan["evaluations"])
+    result["written"] = ["max_step.json"] + [Path(w).name for w in written]
+    write_file(out_dir / "max_step.json", json.dumps(result, indent=2))     # the result before any figure
     if figures:
         from ..figures.scan_figure import write_scan_figure
 
-        written.append(write_scan_figure(out_dir / "max_step.png", result))
-    result["written"] = ["max_step.json"] + [Path(w).name for w in written]
-    write_file(out_dir / "max_step.json", json.dumps(result, indent=2))
+        if write_scan_figure(out_dir / "max_step.png", result) is not None:     # None: said in one line
+            result["written"].append("max_step.png")
+            write_file(out_dir / "max_step.json", json.dumps(result, indent=2))
     return result
 
 
