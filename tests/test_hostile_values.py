@@ -189,3 +189,59 @@ def test_values_inside_the_range_run(tmp_path, capsys, monkeypatch, ranged_gain)
     study.write_text('scenario = "base.toml"\n[[sweep]]\n[[sweep.axis]]\nparameter = "g.gain"\nvalues = [0.5, 10.0]\n')
     monkeypatch.chdir(tmp_path)
     assert main(["sweep", str(study), "--no-figures", "--out", str(tmp_path / "st")]) == 0, capsys.readouterr().err
+
+
+# -- the project's FMUs declare their parameters' ranges -------------------------------------------
+def test_the_built_fmus_declare_their_ranges_and_stay_valid(built_fmus):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from pptc.fmubuild.ranges import POSITIVE
+
+    for name in ("PptcControllerN2", "PptcPlantExample1", "PptcReference"):
+        path = built_fmus[name]
+        assert validate_fmu(str(path)) == [], name
+        ranges = {v.name: (v.min, v.max) for v in read_model_description(str(path)).modelVariables}
+        if name.startswith("PptcController"):
+            assert ranges["w2"] == (repr(POSITIVE), None) and ranges["k1"][0] == repr(POSITIVE)
+            assert ranges["m"] == ("1", None) and ranges["violation_fraction"] == (repr(POSITIVE), "1.0")
+            assert ranges["yr_amplitude"] == (None, None)          # any real: no range declared
+        elif name.startswith("PptcPlant"):
+            assert ranges["hbar"][0] == repr(POSITIVE) and ranges["iota"] == (None, None)     # iota > Lambda
+        else:
+            assert ranges["signal"] == ("0", "4") and ranges["zeta"] == ("0.0", None)
+
+
+CONTROLLER_STUDIES = [
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "controller.w2"\nvalues = [0.05, 0.0]\n', "sweep[0].axis[0].values[1]",
+     "below the minimum 5e-324 its FMU declares (it must be > 0)"),
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "controller.k1"\nvalues = [-2.0]\n', "sweep[0].axis[0].values[0]",
+     "must be > 0"),
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "controller.violation_fraction"\nvalues = [1.5]\n',
+     "sweep[0].axis[0].values[0]", "above the maximum 1.0"),
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "controller.m"\nvalues = [0]\n', "sweep[0].axis[0].values[0]",
+     "below the minimum 1.0"),
+    ('[[montecarlo]]\nsamples = 3\n[[montecarlo.axis]]\nparameter = "controller.w3"\nlow = -0.1\nhigh = 0.2\n',
+     "montecarlo[0].axis[0].low", "must be > 0"),
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "reference.zeta"\nvalues = [-0.5]\n', "sweep[0].axis[0].values[0]",
+     "below the minimum 0.0"),
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "plant.hbar"\nvalues = [0.0]\n', "sweep[0].axis[0].values[0]",
+     "must be > 0"),
+]
+
+
+@pytest.mark.parametrize("text, key, words", CONTROLLER_STUDIES,
+                         ids=[f"declared{i}" for i in range(len(CONTROLLER_STUDIES))])
+def test_a_study_outside_a_project_fmus_range_is_refused_before_any_point(tmp_path, capsys, monkeypatch, built_fmus,
+                                                                          text, key, words):
+    study = tmp_path / "st.toml"
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / ("example2-square.toml" if "reference." in text
+                                                                       else "example2.toml")
+    study.write_text(f'scenario = "{scenario}"\n' + text)
+    refused(capsys, tmp_path, monkeypatch, ["sweep", str(study), "--no-figures"], f": {key}: ", words)
+
+
+def test_pptc_run_refuses_a_value_outside_a_declared_range_before_the_run(tmp_path, capsys, monkeypatch, built_fmus):
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example2.toml"
+    argv = ["run", str(scenario), "--set", "controller.w2=0", "--out", str(tmp_path / "work" / "r")]
+    refused(capsys, tmp_path, monkeypatch, argv, "--set controller.w2=0", "must be > 0")

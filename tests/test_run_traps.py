@@ -175,9 +175,9 @@ def test_a_set_mistake_is_reported_as_the_options(tmp_path, built_fmus, capsys, 
 
 def test_a_value_refused_at_initialization_names_the_set_option_it_came_from(tmp_path, built_fmus, capsys):
     path = _write(tmp_path, BASE)
-    assert _run(tmp_path, path, "--set", "controller.k1=-2") == 2
+    assert _run(tmp_path, path, "--set", "plant.Lambda=5") == 2      # iota > Lambda: no declared range holds it
     err = capsys.readouterr().err
-    assert err.startswith("pptc run: error: --set controller.k1=-2 (instances.controller): ") and "k1 must be" in err
+    assert err.startswith("pptc run: error: --set plant.Lambda=5 (instances.plant): ") and "iota must be > Lambda" in err
     bad = _write(tmp_path, BASE.replace("iota = 3.1635", "iota = 0.1"), "bad.toml")      # the file's own mistake
     assert _run(tmp_path, bad, "--set", "controller.k1=3") == 2
     err = capsys.readouterr().err

@@ -27,7 +27,8 @@ with the binary it carries, so that a run needs no known binary of the builder i
 
 A new build first checks that the builder's Linux x86-64 binary is one pptc knows how to patch
 (:func:`pptc.fmubuild.toolchain.check_binaries`: one line and exit code 7 otherwise), then patches
-it in the FMU (:mod:`.error_status`, :mod:`.start_time`, :mod:`.unload_hook`); a binary for another
+it in the FMU (:mod:`.error_status`, :mod:`.start_time`, :mod:`.unload_hook`), and declares the
+parameters' ranges in its model description (:mod:`.ranges`); a binary for another
 platform ships as the builder made it, which the build says in one warning line through ``log``
 naming the FMU and what that binary does (docs/interop.md, "Patched binaries").
 """
@@ -48,6 +49,7 @@ from .closure import Closure, fmu_closure
 from .fmudir import ensure_folder, source_folder
 from .error_status import errors_not_fatal
 from . import toolchain
+from .ranges import declare_ranges
 from .start_time import passes_start_time
 from .unload_hook import rewrite_libraries, without_unload_hook
 from .variants import FmuVariant, check_fmi
@@ -58,7 +60,7 @@ VARIANT_FILE = "pptc_variant.json"
 _LAYERS = {2: ("fmi2_script.py", "fmi2_layer.py", "pythonfmu"), 3: ("fmi3_script.py", "fmi3_layer.py", "pythonfmu3")}
 
 
-GENERATORS = ("builder", "closure", "error_status", "start_time", "unload_hook")
+GENERATORS = ("builder", "closure", "error_status", "start_time", "unload_hook", "ranges")
 """The modules of :mod:`pptc.fmubuild` that write into an FMU (what it ships, its variant file, its
 patched binary), in the source hash; the others (where FMUs go, which variants exist, reading a
 built FMU) write nothing into one, and their edits rebuild none. :mod:`pptc.fmubuild.defaults`
@@ -229,6 +231,7 @@ def _build(variant: FmuVariant, out_dir: Path, target: Path, digest: str, fmi: i
         try:
             _run_builder(stage / f"{modules['script']}.py", stage, partial, project, fmi)
             others = rewrite_libraries(partial, _patched_library)
+            declare_ranges(partial, variant.package)        # min/max, which pythonfmu cannot declare
             partial.replace(target)
         finally:
             partial.unlink(missing_ok=True)
