@@ -195,3 +195,47 @@ def test_inspect_of_a_file_that_is_no_fmu_is_one_line(tmp_path, capsys, content)
     path.write_bytes(content)
     code, (stdout, err) = _run(capsys, ["inspect", str(path)])
     assert code == 2 and len(err.strip().splitlines()) == 1 and "not a zip archive" in err, err
+
+
+def test_a_study_over_a_library_that_cannot_be_loaded_gives_the_reason_per_point(tmp_path, capsys, third_party_fmus):
+    bad = _with_library(third_party_fmus["source"], tmp_path / "elf32.fmu", LIBRARIES["elf32"][0])
+    _scenario(tmp_path, bad)
+    study = tmp_path / "st.toml"
+    study.write_text('scenario = "s.toml"\n[[sweep]]\n[[sweep.axis]]\nparameter = "src.slope"\nvalues = [1.0, 2.0]\n')
+    code, (stdout, err) = _run(capsys, ["sweep", str(study), "--out", str(tmp_path / "st"), "--no-figures"])
+    assert code == 4 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert "all 2 points failed" in err and "wrong ELF class" in err
+    table = (tmp_path / "st" / "points.csv").read_text()
+    assert table.count("wrong ELF class") == 2 and "Traceback" not in table
+
+
+def test_the_api_returns_the_load_failure_as_a_result(tmp_path, third_party_fmus):
+    import pptc
+
+    bad = _with_library(third_party_fmus["source"], tmp_path / "half.fmu", LIBRARIES["half"][0])
+    result = pptc.run(_scenario(tmp_path, bad), out=tmp_path / "r")
+    assert result.status == "error" and result.exit_code == 2 and "truncated" in result.summary["message"]
+
+
+@pytest.mark.parametrize("how", ["elf32", "half"])
+def test_an_fmi3_library_that_cannot_be_loaded_is_a_run_error_too(tmp_path, capsys, how):
+    from pptc.fmubuild import VARIANTS
+    from pptc.fmubuild.builder import build_fmu
+
+    variant = next(v for v in VARIANTS if v.name == "PptcReference")
+    built, _ = build_fmu(variant, tmp_path / "fmi3", fmi=3, log=lambda *_: None)
+    bad = tmp_path / f"{how}3.fmu"
+    with zipfile.ZipFile(built) as zin, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "binaries/x86_64-linux/PptcReference.so":
+                data = LIBRARIES[how][0](data)
+            zout.writestr(info.filename, data)
+    path = tmp_path / "s.toml"
+    path.write_text(f'[experiment]\nstop = 0.1\nstep = 0.01\n[instances.ref]\nfmu = "{bad}"\n')
+    out = tmp_path / "run"
+    code, (stdout, err) = _run(capsys, ["run", str(path), "--out", str(out), "--no-figures"])
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "error" and summary["failed_call"] == "fmi3InstantiateCoSimulation"
+    assert LIBRARIES[how][1] in summary["message"] and "binaries/x86_64-linux/PptcReference.so" in summary["message"]
