@@ -63,9 +63,9 @@ def _toml_string(text: str) -> str:
 FIELDS = {
     "name": (lambda c: {"name": _toml_string(f"a{c}b")}, "name"),
     "description": (lambda c: {"description": _toml_string(f"text{c}more")}, "description"),
-    "instance-name": (lambda c: {"instance": _toml_string(f"pl{c}ant")}, "instances"),
+    "instance-name": (lambda c: {"instance": _toml_string(f"pl{c}ant")}, "instances.pl*"),
     "fmu-path": (lambda c: {"fmu": _toml_string(f"dir/pl{c}ant.fmu")}, "instances.plant.fmu"),
-    "parameter-name": (lambda c: {"param": _toml_string(f"io{c}ta")}, "instances.plant.parameters"),
+    "parameter-name": (lambda c: {"param": _toml_string(f"io{c}ta")}, "instances.plant.parameters.io*"),
     "string-value": (lambda c: {"param": "label", "value": _toml_string(f"v{c}")}, "instances.plant.parameters.label"),
     "order": (lambda c: {"order": _toml_string(f"gauss{c}seidel")}, "experiment.order"),
     "record": (lambda c: {"record": _toml_string(f"plant.x{c}1")}, "output.record[0]"),
@@ -87,7 +87,8 @@ def _refused(capsys, argv, key: str, words=("XML 1.0",)) -> str:
     assert code == 2, (out, err)
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
-    assert f": {key}: " in lines[0] and any(w in lines[0] for w in words), (key, lines[0])
+    wanted = f": {key[:-1]}" if key.endswith("*") else f": {key}: "      # *: the key itself, escaped, follows
+    assert wanted in lines[0] and any(w in lines[0] for w in words), (key, lines[0])
     assert lines[0].isprintable(), lines[0]          # the character itself is not echoed raw
     return lines[0]
 
@@ -108,7 +109,7 @@ def test_a_character_xml_cannot_hold_is_refused_field_by_field(tmp_path, capsys,
 
 def test_the_walk_names_keys_and_nested_values():
     assert first_bad_string({"a": {"b": ["ok", "x\u0002"]}}) == ("a.b[1]", xml_problem("x\u0002"))
-    assert first_bad_string({"a": {"k\u0003": 1}})[0] == "a"
+    assert first_bad_string({"a": {"k\u0003": 1}})[0] == "a.k\u0003"
     assert first_bad_string({"a": ["\t\n\r", "<&\"'>", "caf\u00e9 \u6f22 \u007f \U0001f600"]}) is None
 
 

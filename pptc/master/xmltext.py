@@ -44,7 +44,7 @@ def first_bad_string(data, where: str = "") -> tuple[str, str] | None:
             path = f"{where}.{key}" if where else str(key)
             problem = xml_problem(str(key))
             if problem is not None:
-                return (where or "the top level", f"a key {problem}")
+                return path, f"the key {problem}"
             found = first_bad_string(value, path)
             if found is not None:
                 return found
