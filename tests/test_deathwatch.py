@@ -206,6 +206,7 @@ def test_a_folder_moved_and_replaced_gets_its_summary_in_the_runs_own_folder(tmp
     assert (out / "results.csv").read_text() == "a new run's\n" and not (out / "summary.json").exists()
     s = json.loads((tmp_path / "moved" / "summary.json").read_text())
     assert s["rows"] == n and len((tmp_path / "moved" / "results.csv").read_text().splitlines()) == n + 1
+    assert s["t_end"] == _rows(n)[-1][0]
     assert "moved or replaced" in s["message"] and str(tmp_path / "moved") in s["message"]
     assert "the run's own folder" in line
     ring.close()

@@ -73,10 +73,13 @@ def _append_rows(folder: dict, good_bytes: int, rows: list) -> tuple[int, str | 
         os.close(fd)
 
 
-def _last_time(path: str) -> float | None:
-    """The time of results.csv's last row (None: no row, or not readable)."""
+def _last_time(path: str, dir_fd: int | None = None) -> float | None:
+    """The time of results.csv's last row (None: no row, or not readable); in the folder ``dir_fd``
+    when given (the run's own, wherever it is now)."""
     try:
-        with open(path, "rb") as f:
+        fd = os.open(os.path.basename(path) if dir_fd is not None else path, os.O_RDONLY | os.O_NOFOLLOW,
+                     dir_fd=dir_fd)
+        with open(fd, "rb") as f:
             f.seek(max(0, os.fstat(f.fileno()).st_size - 65536))
             lines = f.read().splitlines()
         return float(lines[-1].split(b",", 1)[0])      # the header's "time" is not a number: None
@@ -170,7 +173,7 @@ def finish_dead_run(ring: dict, dir_fd: int | None = None, identity=None) -> str
     s = meta["summary"]
     s.update({"status": "error", "message": message, "failed_instance": instance, "failed_call": function,
               "steps": max(0, ring["k"]), "rows": rows, "rows_recorded": recorded, "wall_s": _since(meta.get("started")),
-              "t_end": _last_time(meta["results"]) if rows and not moved else None,
+              "t_end": _last_time(meta["results"], dir_fd) if rows else None,
               "process_died": {"pid": meta["pid"], "instance": instance, "call": function, "t": t}})
     if problem is not None:
         s["results_problem"] = problem
