@@ -192,3 +192,20 @@ def test_the_exporters_last_check_names_the_element_and_attribute():
     root[0].text = "\ufffe"
     with pytest.raises(ConfigurationError, match="text: holds the character U\\+FFFE"):
         check_tree(root, "SystemStructure.ssd")
+
+
+@pytest.mark.parametrize("command, member", [("export-ssp", "SystemStructure.ssd"),
+                                             ("export-container", "modelDescription.xml")])
+def test_a_string_parameter_with_markup_is_read_back_as_written(tmp_path, capsys, third_party_fmus, command, member):
+    label = "<a & \"b\"> 'c'\n\tz caf\u00e9"
+    path = tmp_path / "s.toml"
+    path.write_text(f'[experiment]\nstop = 0.1\nstep = 0.01\n[instances.t]\nfmu = "{third_party_fmus["types"]}"\n'
+                    f'parameters = {{ label = {_toml_string(label)} }}\n', encoding="utf-8")
+    target = tmp_path / ("x.ssp" if command == "export-ssp" else "x.fmu")
+    assert main([command, str(path), "-o", str(target), "--defaults", "generic"]) == 0, capsys.readouterr().err
+    with zipfile.ZipFile(target) as z:
+        data = z.read(member)
+    for root in _parse_both(data):
+        found = [e.get("value") if e.get("value") is not None else e.get("start") for e in root.iter()
+                 if label in (e.get("value"), e.get("start"))]
+        assert found == [label], found
