@@ -245,3 +245,14 @@ def test_pptc_run_refuses_a_value_outside_a_declared_range_before_the_run(tmp_pa
     scenario = Path(__file__).resolve().parent.parent / "scenarios" / "example2.toml"
     argv = ["run", str(scenario), "--set", "controller.w2=0", "--out", str(tmp_path / "work" / "r")]
     refused(capsys, tmp_path, monkeypatch, argv, "--set controller.w2=0", "must be > 0")
+
+
+def test_the_api_refuses_a_scenario_that_records_nothing(tmp_path):
+    import pptc
+    from pptc.errors import InputError
+
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(RECORD_NOTHING.format(analysis='[[analysis]]\nlabel = "L"\n'))
+    with pytest.raises(InputError, match="output.record: is empty"):
+        pptc.run(scenario, out=tmp_path / "r")
+    assert not (tmp_path / "r").exists()
