@@ -26,8 +26,8 @@ POSITIVE = 5e-324
 RANGES: dict = {
     "controller": ((r"k\d+|r\d+|sigma\d+|w[123]|iota_c|delta|rbf_half_width\d+", POSITIVE, None),
                    (r"m", 1, None), (r"rbf_centres\d+", 2, None), (r"approximator|band", 0, 1),
-                   (r"violation_fraction", POSITIVE, 1.0)),
-    "plant": ((r"hbar|max_substep", POSITIVE, None),),
+                   (r"violation_fraction", POSITIVE, 1.0), (r"v_rate_max", 0.0, None)),
+    "plant": ((r"hbar|max_substep|v_rate_max", POSITIVE, None),),
     "reference": ((r"wn|zeta", 0.0, None), (r"max_substep", POSITIVE, None), (r"signal", 0, 4)),
 }
 """Model package -> (parameter name pattern, min, max) as the model checks them (``controller/
