@@ -13,11 +13,11 @@ import sys
 from collections.abc import Mapping
 
 from ..errors import EXIT_USAGE, PptcError
-from . import build, export, inspect, plot, run, sweep, tune
+from . import build, design, export, inspect, plot, run, sweep, tune
 
 __all__ = ["main", "make_parser"]
 
-COMMANDS = (run, sweep, tune, build, inspect, plot, export)
+COMMANDS = (run, sweep, tune, design, build, inspect, plot, export)
 """The command modules, in the order of the help text."""
 
 DESCRIPTION = """Co-simulate the MTN prescribed-performance tracking controller and hysteretic plants as FMI 2.0
@@ -30,6 +30,7 @@ examples:
   pptc compare runs/example1 runs/example1-2
   pptc sweep scenarios/study-montecarlo-example2.toml   # 10,000 points at once (the batch engine)
   pptc tune scenarios/tune-example4.toml    # find gains that hold on every draw of the hysteresis
+  pptc design my_plant.toml --out my.toml   # a starting design for a plant of your own
   pptc build                                # build the paper's FMUs into the FMU folder
 """
 

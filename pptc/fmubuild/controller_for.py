@@ -23,7 +23,7 @@ from pathlib import Path
 from ..errors import BuildError
 from .variants import CONTROLLER_ORDERS, FmuVariant, adapter_file
 
-__all__ = ["controller_for_variant", "controller_for_name"]
+__all__ = ["controller_for_variant", "controller_for_name", "plant_knowledge"]
 
 _NO_LIMIT = sys.float_info.max
 """A side of the range the description does not limit: the largest finite float (FMI has no inf)."""
@@ -61,6 +61,26 @@ def _limits(description) -> dict:
             "v_max": float(limits.get("v_max", _NO_LIMIT)), "v_rate_max": float(limits.get("v_rate_max", 0.0))}
 
 
+def plant_knowledge(description, log=print) -> dict:
+    """The controller parameters that what the description says fixes: ``g1..gn`` and the actuator's
+    ``limits_known``, ``v_min``, ``v_max``, ``v_rate_max`` (module docstring).
+
+    Raises
+    ------
+    pptc.errors.BuildError
+        A gain that cannot be evaluated, or is 0 or not finite, at the start (key ``g``).
+    """
+    try:
+        values = {**_gains(description, log), **_limits(description)}
+    except (ArithmeticError, ValueError) as exc:
+        raise BuildError(f"its input gains cannot be evaluated at the start: {exc}", description.source, "g") from None
+    for name, value in values.items():
+        if name[0] == "g" and not (value > 0 or value < 0) or value != value or abs(value) == float("inf"):
+            raise BuildError(f"input gain {name} = {value} at the start: it must be non-zero and finite",
+                             description.source, "g")
+    return values
+
+
 def controller_for_variant(description, log=print) -> FmuVariant:
     """The controller FMU for ``description`` (module docstring).
 
@@ -73,14 +93,7 @@ def controller_for_variant(description, log=print) -> FmuVariant:
     if n not in CONTROLLER_ORDERS:
         raise BuildError(f"a controller needs a plant of order {CONTROLLER_ORDERS.start}..{CONTROLLER_ORDERS.stop - 1}, "
                          f"this one has order {n}", description.source, "f")
-    try:
-        defaults = {**_gains(description, log), **_limits(description)}
-    except (ArithmeticError, ValueError) as exc:
-        raise BuildError(f"its input gains cannot be evaluated at the start: {exc}", description.source, "g") from None
-    for name, value in defaults.items():
-        if name[0] == "g" and not (value > 0 or value < 0) or value != value or abs(value) == float("inf"):
-            raise BuildError(f"input gain {name} = {value} at the start: it must be non-zero and finite",
-                             description.source, "g")
+    defaults = plant_knowledge(description, log)
     units = {key: unit for key, unit in description.units.items() if key == "v" or (key[0] == "x" and key[1:].isdigit())}
     config = (("order", n), ("plant", description.name), ("units", units), ("defaults", defaults))
     return FmuVariant(controller_for_name(description), adapter_file("controller"), "controller", config)
