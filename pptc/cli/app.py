@@ -13,11 +13,11 @@ import sys
 from collections.abc import Mapping
 
 from ..errors import EXIT_USAGE, PptcError
-from . import build, export, inspect, plot, run, sweep, tune
+from . import build, export, inspect, plot, report, run, sweep, tune
 
 __all__ = ["main", "make_parser"]
 
-COMMANDS = (run, sweep, tune, build, inspect, plot, export)
+COMMANDS = (run, sweep, tune, report, build, inspect, plot, export)
 """The command modules, in the order of the help text."""
 
 DESCRIPTION = """Co-simulate the MTN prescribed-performance tracking controller and hysteretic plants as FMI 2.0
@@ -27,6 +27,7 @@ examples:
   pptc run scenarios/example1.toml          # build what is missing, co-simulate, write runs/example1/
   pptc run scenarios/example2.toml --step 0.01 --stop 100 --order jacobi
   pptc plot runs/example1 --format svg      # the figures again, from results.csv
+  pptc report runs/example1                 # report.html: the run in a browser, offline
   pptc compare runs/example1 runs/example1-2
   pptc sweep scenarios/study-montecarlo-example2.toml   # 10,000 points at once (the batch engine)
   pptc tune scenarios/tune-example4.toml    # find gains that hold on every draw of the hysteresis

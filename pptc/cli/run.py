@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from ..errors import exit_codes_help
+from . import report
 from .common import RAW, add_experiment_options, log_for, positive_seconds, scenario_from_args
 
 __all__ = ["register", "command"]
@@ -28,6 +29,7 @@ def register(sub) -> None:
     r.add_argument("--decimation", type=int, metavar="N", help="record every N-th point (overrides the scenario)")
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    report.add_option(r)
     r.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="end the run after this much wall time (status timed_out, exit code 6; rows kept)")
     r.set_defaults(func=command)
@@ -70,4 +72,5 @@ def command(args) -> int:
         print(text_summary(s, out_dir))
     elif outcome.status != "ok":
         print(f"pptc run {scenario.name}: {outcome.status}: {s['message']}", file=sys.stderr)
+    report.after(args, out_dir, "run")
     return outcome.exit_code

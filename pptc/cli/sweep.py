@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..errors import (EXIT_ENVIRONMENT, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, InputError,
                       StudyFailedError)
+from . import report
 from .common import RAW, positive_seconds, writable_folder
 
 __all__ = ["register", "command"]
@@ -40,6 +41,7 @@ def register(sub) -> None:
                         "(the project's own plant and controller only; otherwise the FMU engine, saying why)")
     w.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     w.add_argument("--no-figures", action="store_true", help="skip the figures")
+    report.add_option(w)
     w.add_argument("--time-limit", type=float, metavar="SECONDS",
                    help="wall time per point (overrides the study's run.time_limit): a point over it is "
                         "recorded as timed_out and the study goes on")
@@ -72,11 +74,15 @@ def command(args) -> int:
     study = _study(args)
     known = check_parameters(study, BUILTIN_NAMES)      # before any folder is made or point run
     out = writable_folder(args.out, study.name, "study")
+    failure = None
     try:
-        if args.find_max_step:
-            _find_max_step(args, study, out, known)
-        else:
-            _run_study(args, study, out, known)
+        try:
+            if args.find_max_step:
+                _find_max_step(args, study, out, known)
+            else:
+                _run_study(args, study, out, known)
+        except StudyFailedError as exc:         # the table is written: so is its report
+            failure = exc
     except KeyboardInterrupt:
         if getattr(args, "ran_on", "fmu") == "batch":
             print(f"pptc sweep {study.name}: interrupted; the points of the chunks done are in {out}/points.csv "
@@ -85,6 +91,9 @@ def command(args) -> int:
             print(f"pptc sweep {study.name}: interrupted; the points done are kept in {out}/points, "
                   f"run the same command again to go on", file=sys.stderr)
         return EXIT_INTERRUPTED
+    report.after(args, out, "sweep")
+    if failure is not None:
+        raise failure
     return EXIT_OK
 
 

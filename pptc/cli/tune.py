@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..errors import (EXIT_BOUND_VIOLATED, EXIT_ENVIRONMENT, EXIT_FMU_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE,
                       InputError)
+from . import report
 from .common import RAW, positive_seconds, writable_folder
 
 __all__ = ["register", "command"]
@@ -36,6 +37,7 @@ def register(sub) -> None:
     t.add_argument("--no-check", action="store_true", help="skip the checks of the tuned design (FMUs, fresh draws)")
     t.add_argument("--no-figures", action="store_true", help="skip convergence.png and the checks' figures")
     t.add_argument("--quiet", action="store_true", help="no progress and no summary")
+    report.add_option(t)
     t.set_defaults(func=command)
 
 
@@ -86,6 +88,7 @@ def command(args) -> int:
         return EXIT_INTERRUPTED
     if not args.quiet:
         _print(done.summary, tune, out)
+    report.after(args, out, "tune")
     return done.exit_code
 
 
