@@ -93,7 +93,7 @@ def scatter_plot(title: str, x, ys, x_label: str, y_label: str, labels=None, x_l
         color = COLORS[i % len(COLORS)]
         if lines:
             fig.line("x", f"y{i}", source=source, color=color, legend_label=label)
-        renderers.append(fig.scatter("x", f"y{i}", source=source, size=7, color=color, legend_label=label))
+        renderers.append(fig.scatter("x", f"y{i}", source=source, size=9, color=color, legend_label=label))
     tips = [("", "@name"), (x_label, "@x{0.0000g}")] + [(label, f"@y{i}{{0.0000g}}") for i, label in enumerate(ys)]
     fig.add_tools(HoverTool(renderers=renderers, tooltips=tips))
     fig.legend.location = "top_left"
