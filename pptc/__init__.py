@@ -2,6 +2,9 @@
 
 - :func:`pptc.run` - run a scenario in this process and get its results as numpy arrays;
 - :func:`pptc.load_run` - a run folder written before, as the same :class:`RunResult`;
+- :func:`pptc.sweep`, :func:`pptc.tune` - a study and a tune, as :class:`StudyResult` and
+  :class:`TuneResult` (tables as numpy arrays; :func:`pptc.load_study`, :func:`pptc.load_tune` read
+  their folders); every result shows itself in Jupyter (``_repr_html_``);
 - :class:`PptcError` - the base of every error pptc reports in one line (:mod:`pptc.errors`).
 
 Sub-packages, from the bottom up: the models (:mod:`pptc.plant`, :mod:`pptc.controller`,
@@ -15,18 +18,20 @@ the command line refuse to start, in one line, exit code 7 (:func:`pptc.errors.c
 """
 
 from .version import __version__  # noqa: E402,F401
-__all__ = ["run", "load_run", "RunResult", "PptcError", "__version__"]
+__all__ = ["run", "sweep", "tune", "load_run", "load_study", "load_tune", "RunResult", "StudyResult", "TuneResult",
+           "PptcError", "__version__"]
 
 from .errors import PptcError  # noqa: E402
 
 
 _SUBPACKAGES = ("api", "build", "cli", "config", "controller", "export", "figures", "fmus", "master", "oracle", "plant",
-                "reference", "results", "runner", "studies")
+                "reference", "report", "results", "runner", "studies")
 
 
 def __getattr__(name):
     # the API imports numpy and the run machinery: only when it is asked for (``import pptc`` stays light)
-    if name in ("run", "load_run", "RunResult"):
+    if name in ("run", "sweep", "tune", "load_run", "load_study", "load_tune", "RunResult", "StudyResult",
+                "TuneResult"):
         from . import api
 
         return getattr(api, name)
