@@ -79,8 +79,7 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
     figures : bool, optional
         Draw the PNG figures (default: only when ``out`` is given).
     report : bool, optional
-        Write report.html (default: only when ``out`` is given); a report that cannot be written
-        leaves the run as it is (``result.report_problem`` says why).
+        Write report.html (default: with ``out``); if it fails, ``result.report_problem`` says why.
     decimation : int, optional
         As ``--decimation``.
     time_limit : float, optional
@@ -114,17 +113,22 @@ def run(scenario, *, stop=None, step=None, order=None, set=None, out=None, force
                                 figures=(not temporary) if figures is None else figures,
                                 time_limit=numbers["time_limit"], command=_call_text(scenario, stop=stop, step=step,
                                 order=order, set=set, out=out, decimation=decimation, time_limit=time_limit))
-        result = RunResult.of(_load_run(outcome.out_dir))
-        result.status, result.exit_code, result.summary = outcome.status, outcome.exit_code, outcome.summary
-        wanted = (not temporary) if report is None else report
-        result.report_problem = _report(outcome.out_dir, wanted) if wanted and outcome.interrupted is None else None
+        result = _result(outcome, (not temporary) if report is None else report)
     finally:
         if temporary:
             shutil.rmtree(folder, ignore_errors=True)
-    if temporary:
-        result.out_dir = None
+    result.out_dir = None if temporary else result.out_dir
     if outcome.interrupted is not None:
         raise RunInterrupted(result) from None
+    return result
+
+
+def _result(outcome, report: bool) -> RunResult:
+    """The run's folder read back, with the outcome's status, and its report written (``report``)."""
+    result = RunResult.of(_load_run(outcome.out_dir))
+    result.status, result.exit_code, result.summary = outcome.status, outcome.exit_code, outcome.summary
+    if outcome.interrupted is None:
+        result.report_problem = _report(outcome.out_dir, report)
     return result
 
 
@@ -239,19 +243,7 @@ def sweep(study, *, out=None, workers=None, scheduler=None, find_max_step=False,
     from .studies.check import check_parameters
 
     check_platform()
-    if not isinstance(study, (str, os.PathLike)):
-        raise InputError(f"must be a path, got {type(study).__name__}", key="study")
-    _count("workers", workers, 1024)
-    for name, value in (("figures", figures), ("report", report), ("find_max_step", find_max_step)):
-        _flag(name, value)
-    if engine not in (None, "fmu", "batch"):
-        raise InputError(f"must be 'fmu' or 'batch', got {engine!r}", key="engine")
-    if scheduler is not None and not isinstance(scheduler, str):
-        raise InputError(f"must be an address (str), got {type(scheduler).__name__}", key="scheduler")
-    limit = _number("time_limit", time_limit)
-    problem = time_limit_problem(limit) if limit is not None else None
-    if problem:
-        raise InputError(problem, key="time_limit")
+    limit = _check_sweep(study, workers, scheduler, find_max_step, engine, figures, report, time_limit)
     spec = read_study(study, BUILTIN_NAMES)
     spec = replace(spec, time_limit=limit) if limit is not None else spec
     known = check_parameters(spec, BUILTIN_NAMES)
@@ -266,6 +258,29 @@ def sweep(study, *, out=None, workers=None, scheduler=None, find_max_step=False,
     if temporary:
         done.out_dir = None
     return done
+
+
+def _seconds(name: str, value):
+    """A time limit in seconds (``time_limit``, ``seconds``), checked, or None."""
+    limit = _number(name, value)
+    problem = time_limit_problem(limit) if limit is not None else None
+    if problem:
+        raise InputError(problem, key=name)
+    return limit
+
+
+def _check_sweep(study, workers, scheduler, find_max_step, engine, figures, report, time_limit):
+    """The arguments of :func:`sweep`, checked (one InputError naming the argument); the time limit."""
+    if not isinstance(study, (str, os.PathLike)):
+        raise InputError(f"must be a path, got {type(study).__name__}", key="study")
+    _count("workers", workers, 1024)
+    for name, value in (("figures", figures), ("report", report), ("find_max_step", find_max_step)):
+        _flag(name, value)
+    if engine not in (None, "fmu", "batch"):
+        raise InputError(f"must be 'fmu' or 'batch', got {engine!r}", key="engine")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise InputError(f"must be an address (str), got {type(scheduler).__name__}", key="scheduler")
+    return _seconds("time_limit", time_limit)
 
 
 def _sweep_into(spec, folder: Path, known, workers, scheduler, scan: bool, engine, figures: bool) -> StudyResult:
@@ -335,10 +350,7 @@ def tune(tuning, *, out=None, workers=None, evaluations=None, seconds=None, chec
     _count("evaluations", evaluations, 1_000_000)
     for name, value in (("figures", figures), ("report", report), ("check", check)):
         _flag(name, value)
-    limit = _number("seconds", seconds)
-    problem = time_limit_problem(limit) if limit is not None else None
-    if problem:
-        raise InputError(problem, key="seconds")
+    limit = _seconds("seconds", seconds)
     ctx = check_tune(read_tune(tuning, BUILTIN_NAMES), BUILTIN_NAMES)
     folder, temporary = _folder(out, ctx.tune.name)
     try:
