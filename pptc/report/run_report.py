@@ -63,6 +63,37 @@ def loops_of(folder: Path, run) -> list[tuple[str, dict]]:
     return []
 
 
+def read_run(folder: Path):
+    """The run folder as :func:`pptc.results.load_run` reads it, results.csv parsed by numpy when
+    every cell is a number (about ten times faster for a long run; floats are parsed exactly); any
+    other folder (a String column, a header only, a damaged file) goes through ``load_run``."""
+    import io
+    import json
+
+    import numpy as np
+
+    from ..errors import EXIT_CODES
+    from ..results.runfolder import RunResult
+
+    try:
+        header, _, body = (folder / "results.csv").read_text(encoding="utf-8").partition("\n")
+        names = header.strip().split(",")
+        if not body.strip() or names[0] != "time":
+            raise ValueError("not for the fast path")
+        data = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2)
+        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        prov = folder / "provenance.json"
+        provenance = json.loads(prov.read_text(encoding="utf-8")) if prov.is_file() else {}
+        if data.shape[1] != len(names) or not isinstance(summary, dict) or not isinstance(provenance, dict) or \
+                summary.get("failed_at_initialization") or not isinstance(summary.get("loops", {}), dict):
+            raise ValueError("not for the fast path")
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError):
+        return load_run(folder)
+    columns = {name: data[:, j].copy() for j, name in enumerate(names)}
+    return RunResult(summary.get("status"), EXIT_CODES.get(str(summary.get("status")), 4), summary, provenance,
+                     columns, folder)
+
+
 def _metrics(s: dict) -> str:
     loops = s.get("loops") if isinstance(s.get("loops"), dict) else {}
     run_rows = [[k, s.get(k)] for k in ("status", "t_end", "steps", "rows", "wall_s") if k in s]
@@ -174,7 +205,7 @@ def run_page(folder) -> Page:
     from bokeh.models import Range1d
 
     folder = Path(folder)
-    run = load_run(folder)
+    run = read_run(folder)
     s = run.summary
     page = Page(f"pptc run {s.get('scenario') or folder.name}")
     kind, sentence = status_sentence(s)
