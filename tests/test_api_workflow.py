@@ -124,3 +124,26 @@ def test_a_run_shows_itself_and_reports_into_its_folder(built_fmus, tmp_path):
     assert again._repr_html_() == html
     bare = pptc.run(SCENARIOS / "example2.toml", stop=0.5)
     assert bare.out_dir is None and "Run example2: ok" in bare._repr_html_()
+
+
+def test_ctrl_c_in_a_sweep_raises_keyboard_interrupt_and_keeps_the_points_done(built_fmus, tmp_path, monkeypatch):
+    """Ctrl-C once the first point finished (a KeyboardInterrupt where the pool yields its next row):
+    pptc.sweep raises it, the finished point's folder stays, and the same call runs only the others."""
+    import pptc.studies.sweep as sweeping
+
+    (tmp_path / "study.toml").write_text(STUDY)
+    real = sweeping.execute
+
+    def first_then_ctrl_c(specs, *args, **kwargs):
+        yield from real(specs[:1], *args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweeping, "execute", first_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        pptc.sweep(tmp_path / "study.toml", out=tmp_path / "s", workers=1)
+    (kept,) = [p for p in (tmp_path / "s" / "points").iterdir() if (p / "summary.json").is_file()]
+    written = (kept / "summary.json").stat().st_mtime_ns
+    monkeypatch.setattr(sweeping, "execute", real)
+    done = pptc.sweep(tmp_path / "s" / ".." / "study.toml", out=tmp_path / "s", workers=1)
+    assert len(done) == 3 and kept.name in set(done["point"])
+    assert (kept / "summary.json").stat().st_mtime_ns == written        # not run again
