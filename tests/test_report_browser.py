@@ -238,6 +238,12 @@ def test_the_reports_of_a_study_a_scan_and_a_tune_in_a_browser(chromium, built_f
     study = open_report(chromium, tmp_path / "study" / "report.html", tmp_path)
     check_page(study, plots=1, images=2, rows=3)
     assert "3 points (fmu engine)" in study["status"] and "the criteria held in" in study["status"]
+    points = sorted((tmp_path / "study" / "points").iterdir())        # they kept their rows: a report each
+    text = (tmp_path / "study" / "report.html").read_text()
+    assert len(points) == 3 and all(f'href="points/{p.name}/report.html"' in text for p in points)
+    point = open_report(chromium, points[0] / "report.html", tmp_path)
+    check_page(point, plots=6)
+    assert "the study&#x27;s [criteria]" in (points[0] / "report.html").read_text()    # its row of points.csv
     assert main(["sweep", str(tmp_path / "study.toml"), "--out", str(tmp_path / "scan"), "--find-max-step",
                  "--workers", "2", "--quiet"]) == 0
     scan = open_report(chromium, tmp_path / "scan" / "report.html", tmp_path)

@@ -65,6 +65,7 @@ def write_report(folder) -> Path:
     elif kind == "study":
         from .study_report import study_page
 
+        _point_reports(folder)
         page = study_page(folder)
     else:
         from .tune_report import tune_page
@@ -72,6 +73,24 @@ def write_report(folder) -> Path:
         written = [sub for sub in ("check", "fresh") if _sub_report(folder / sub)]
         page = tune_page(folder, written)
     return write_file(folder / REPORT_NAME, page.render())
+
+
+POINT_REPORTS = 25
+"""A study whose points kept their results.csv (``run.keep_results``) gets a report per point, linked
+from its row, when it has at most this many such points (each report holds BokehJS: 1.3 MB)."""
+
+
+def _point_reports(folder: Path) -> None:
+    """The reports of a study's points that kept their rows (none past :data:`POINT_REPORTS`); a point
+    whose report cannot be written is linked to its folder instead."""
+    points = folder / "points"
+    kept = sorted(p for p in points.iterdir() if (p / "results.csv").is_file()) if points.is_dir() else []
+    if len(kept) > POINT_REPORTS:
+        return
+    for point in kept:
+        report = point / REPORT_NAME
+        if not report.is_file() or report.stat().st_mtime_ns < (point / "results.csv").stat().st_mtime_ns:
+            try_write_report(point)
 
 
 def _sub_report(folder: Path) -> bool:

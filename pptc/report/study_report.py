@@ -60,8 +60,8 @@ def _points_table(folder: Path, header: list[str], rows: list[dict], engine: str
     body = [[_point_cell(folder, r.get("point"), engine)] + [r.get(k) for k in shown[1:]] for r in rows]
     classes = ["held" if r.get("funnel_held") is True and r.get("criteria_held") is not False else "failed"
                for r in rows]
-    note = ("Each point links to its run folder (<code>pptc report</code> that folder for its plots, when the "
-            "study kept its <code>results.csv</code>: <code>run.keep_results</code>)."
+    note = ("Each point links to its report, where the study kept its rows (<code>run.keep_results</code>, at "
+            "most 25 points), else to its run folder."
             if engine == "fmu" else "The batch engine writes no run folder per point: its row is its record "
                                     "(run it again on its own with <code>pptc run</code> and the row's values).")
     return f"<p class='muted'>{note}</p>" + table(shown, body, "points", classes)
