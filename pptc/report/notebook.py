@@ -20,8 +20,11 @@ __all__ = ["figure_html", "card", "line_png"]
 
 
 def line_png(x, series: dict, x_label: str, y_label: str, title: str, log_x: bool = False, log_y: bool = False,
-             points: bool = False) -> str:
-    """A small PNG of ``series`` (``{label: y}``) against ``x``, as an ``<img>`` with a data URL."""
+             points=False) -> str:
+    """A small PNG of ``series`` (``{label: y}``) against ``x``, as an ``<img>`` with a data URL.
+
+    ``points``: True to draw every series as points, or the labels of those drawn so (the others are
+    lines; a label starting with ``band`` is a red dashed line)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -32,8 +35,10 @@ def line_png(x, series: dict, x_label: str, y_label: str, title: str, log_x: boo
     keep = peak_indices([np.asarray(y, dtype=float) for y in series.values()], len(x), 400)
     for label, y in series.items():
         y = np.asarray(y, dtype=float)
-        if points:
+        if points is True or (not isinstance(points, bool) and label in points):
             ax.plot(x[keep], y[keep], "o", ms=3, label=label)
+        elif label.startswith("band"):
+            ax.plot(x[keep], y[keep], "r--", lw=0.9, label=label)
         else:
             ax.plot(x[keep], y[keep], lw=0.9, label=label)
     if log_x:
@@ -44,7 +49,7 @@ def line_png(x, series: dict, x_label: str, y_label: str, title: str, log_x: boo
     ax.set_title(title, loc="left", fontsize="medium")
     if len(series) > 1:
         ax.legend(fontsize="small", frameon=False)
-    fig.subplots_adjust(left=0.12, right=0.98, top=0.88, bottom=0.2)
+    fig.subplots_adjust(left=0.15, right=0.98, top=0.88, bottom=0.2)
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
     data = base64.b64encode(buffer.getvalue()).decode("ascii")

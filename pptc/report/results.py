@@ -150,7 +150,8 @@ class StudyResult:
     def _repr_html_(self) -> str:
         kind, sentence = study_sentence(self.rows, self.engine)
         if self.scan is not None:
-            sentence = f"Safe step {self.scan.get('safe_step')} s. {sentence}"
+            safe = self.scan.get("safe_step")
+            sentence = f"{'No safe step' if safe is None else f'Safe step {safe:g} s'}. {sentence}"
         ratio = self.columns.get("max_bound_ratio")
         worst = float(np.nanmax(ratio)) if ratio is not None and np.isfinite(ratio).any() else None
         plot = figure_html(self._main_plot) if self.rows else ""
@@ -192,7 +193,7 @@ class TuneResult:
         so_far = np.fmin.accumulate(objective)
         index = np.arange(1, len(objective) + 1)
         return line_png(index, {"design": objective, "best so far": so_far}, "design", "objective", "convergence",
-                        log_y=bool(np.all(objective[np.isfinite(objective)] > 0)), points=False)
+                        log_y=bool(np.all(objective[np.isfinite(objective)] > 0)), points=("design",))
 
     def _repr_html_(self) -> str:
         kind, sentence = tune_sentence(self.summary)
