@@ -41,7 +41,7 @@ def test_the_thinning_keeps_each_intervals_min_and_max_of_every_series():
 def test_a_50_s_run_at_1_ms_gives_a_report_under_5_mb(built_fmus, tmp_path, capsys):
     out = tmp_path / "ex1"
     assert main(["run", str(SCENARIOS / "example1.toml"), "--out", str(out), "--no-figures"]) == 0
-    assert f"report: {out / 'report.html'}" in capsys.readouterr().out
+    assert "report" not in capsys.readouterr().out.splitlines()[-1]     # said on a terminal only
     summary = json.loads((out / "summary.json").read_text())
     assert summary["rows"] == 50_001
     text = (out / "report.html").read_text()

@@ -39,15 +39,17 @@ def command(args) -> int:
     return 0
 
 
-def after(args, folder, name: str) -> None:
-    """The report of the folder a command wrote, unless ``--no-report``: its path on stdout (unless
-    ``--quiet``), or one line on stderr when it cannot be written; the command's result stands."""
-    if getattr(args, "no_report", False) or folder is None:
+def after(args, folder, name: str, status: str | None = None) -> None:
+    """The report of the folder a command wrote, unless ``--no-report``: its path on stdout when
+    that is a terminal (not with ``--quiet``: the lines a script reads stay as they were), or one
+    line on stderr when it cannot be written; the command's result stands. A run that was
+    interrupted (the user wants it to stop) or could not write its results gets none."""
+    if getattr(args, "no_report", False) or folder is None or status in ("interrupted", "write_failed"):
         return
     from ..report import try_write_report
 
     path, problem = try_write_report(folder)
     if problem is not None:
         print(f"pptc {name}: report not written: {problem}", file=sys.stderr)
-    elif not getattr(args, "quiet", False):
+    elif not getattr(args, "quiet", False) and sys.stdout.isatty():
         print(f"report: {path}")

@@ -72,5 +72,5 @@ def command(args) -> int:
         print(text_summary(s, out_dir))
     elif outcome.status != "ok":
         print(f"pptc run {scenario.name}: {outcome.status}: {s['message']}", file=sys.stderr)
-    report.after(args, out_dir, "run")
+    report.after(args, out_dir, "run", outcome.status)
     return outcome.exit_code
