@@ -358,6 +358,7 @@ def tune(tuning, *, out=None, workers=None, evaluations=None, seconds=None, chec
                         check=check is not False, figures=(not temporary) if figures is None else figures,
                         evaluations=evaluations, seconds=limit)
         result = load_tune(folder, done.exit_code)
+        result.name = ctx.tune.name
         result.report_problem = None if temporary and report is None else _report(folder, report)
     finally:
         if temporary:

@@ -109,7 +109,7 @@ def test_tune_gives_the_designs_as_arrays_and_the_same_files_as_the_command(buil
     assert np.array_equal(t.designs["objective"], objective)
     assert t.objective == min(objective) and set(t.best) == {"controller.k1"}
     assert t.summary["evaluations"] == len(objective) and t.to_pandas().shape[0] == len(objective)
-    assert "Best design controller.k1 = " in t._repr_html_()
+    assert "Best design controller.k1 = " in t._repr_html_() and t.name == "api-tune" and "Tune api-tune" in t._repr_html_()
     for kwargs, key in (({"evaluations": 0}, "evaluations"), ({"seconds": 0}, "seconds"), ({"check": 1}, "check")):
         with pytest.raises(InputError, match=f"^{key}: "):
             pptc.tune(tmp_path / "tune.toml", **kwargs)

@@ -178,6 +178,7 @@ class TuneResult:
         self.summary, self.out_dir, self.exit_code = summary, out_dir, exit_code
         self.designs = columns_of(header, rows)
         best = summary.get("best") or {}
+        self.name = Path(str(summary.get("tune") or "tune")).stem if out_dir is None else Path(out_dir).name
         self.best, self.objective, self.holds = dict(best.get("values") or {}), best.get("objective"), best.get("holds")
 
     def to_pandas(self):
@@ -186,7 +187,7 @@ class TuneResult:
 
     def __repr__(self) -> str:
         values = ", ".join(f"{k} = {v:.4g}" for k, v in self.best.items())
-        return f"<TuneResult: best {values}, objective {self.objective:.4g}, holds {self.holds}>"
+        return f"<TuneResult {self.name}: best {values}, objective {self.objective:.4g}, holds {self.holds}>"
 
     def _main_plot(self) -> str:
         objective = self.designs["objective"]
@@ -201,7 +202,7 @@ class TuneResult:
         metrics = [(f"best {k}", v) for k, v in self.best.items()] + [
             ("objective (best)", self.objective), ("objective (base scenario)", base.get("objective"))]
         plot = figure_html(self._main_plot) if "objective" in self.designs and len(self.designs["objective"]) else ""
-        return card("Tune", sentence, kind, metrics, plot, self.out_dir)
+        return card(f"Tune {self.name}", sentence, kind, metrics, plot, self.out_dir)
 
 
 def load_study(folder, engine: str | None = None, notes=()) -> StudyResult:
