@@ -67,16 +67,18 @@ def _study(args):
 
 def command(args) -> int:
     from ..fmubuild import BUILTIN_NAMES
+    from ..runner.outdir import folder_lock
     from ..studies.check import check_parameters
 
     study = _study(args)
     known = check_parameters(study, BUILTIN_NAMES)      # before any folder is made or point run
     out = writable_folder(args.out, study.name, "study")
     try:
-        if args.find_max_step:
-            _find_max_step(args, study, out, known)
-        else:
-            _run_study(args, study, out, known)
+        with folder_lock(out, "sweep"):         # one sweep or tune writes a folder at a time
+            if args.find_max_step:
+                _find_max_step(args, study, out, known)
+            else:
+                _run_study(args, study, out, known)
     except KeyboardInterrupt:
         if getattr(args, "ran_on", "fmu") == "batch":
             print(f"pptc sweep {study.name}: interrupted; the points of the chunks done are in {out}/points.csv "

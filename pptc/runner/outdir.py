@@ -1,14 +1,20 @@
-"""The run folder: chosen, checked writable and locked before a run writes anything."""
+"""The run folder: chosen, checked writable and locked before a run writes anything.
+
+The lock is ``flock`` on the folder itself, held until it is released or the process ends: one
+``pptc run``, ``pptc sweep`` or ``pptc tune`` writes a folder at a time (:func:`choose_out_dir`
+for a run, :func:`folder_lock` for a study's or a tuning's folder).
+"""
 
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 from ..config.scenario import Scenario
 from ..errors import OutputError
 
-__all__ = ["choose_out_dir", "release", "lock_descriptor", "RESULT_FILES"]
+__all__ = ["choose_out_dir", "release", "lock_descriptor", "folder_lock", "RESULT_FILES"]
 
 RESULT_FILES = ("results.csv", "summary.json")
 _LOCKS: dict = {}
@@ -40,6 +46,33 @@ def lock_descriptor(path: Path) -> int | None:
     """The open descriptor holding the folder's lock (None if this process holds none): a process
     given a copy of it (``pass_fds``) holds the lock too, until it ends."""
     return _LOCKS.get(str(Path(path).resolve()))
+
+
+@contextmanager
+def folder_lock(path: Path, command: str):
+    """Hold the lock of the folder ``path`` (which exists) while the block runs: another process that
+    asks for it meanwhile is refused. Held already by this process (a command that locks its folder
+    and then calls a library function that does too): nothing more is taken or released.
+
+    Raises
+    ------
+    pptc.errors.OutputError
+        ``<path>: another pptc <command> is writing there now``, before anything is written.
+    """
+    path = Path(path)
+    if lock_descriptor(path) is not None:
+        yield path
+        return
+    try:
+        taken = _lock(path)
+    except OSError as exc:
+        raise OutputError(f"cannot lock the folder: {exc.strerror or exc}", path) from None
+    if not taken:
+        raise OutputError(f"another pptc {command} is writing there now", path)
+    try:
+        yield path
+    finally:
+        release(path)
 
 
 def _check_links(path: Path) -> None:

@@ -31,6 +31,7 @@ from ..fmubuild import BUILTIN_NAMES
 from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
+from ..runner.outdir import folder_lock
 from .check import check_parameters
 from .points import clean_stale, point_spec, read_summary
 from .pool import execute
@@ -98,10 +99,18 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     ------
     pptc.errors.ScenarioError
         A parameter the study names that its FMU does not have: before anything is run or written.
+    pptc.errors.OutputError
+        Another pptc sweep or tune is writing ``out_dir`` now (:func:`pptc.runner.outdir.folder_lock`).
     """
     points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out_dir, "sweep"):
+        return _run_points(study, points, out_dir, workers, scheduler, quiet, builtin_fmus, figures, engine, say)
+
+
+def _run_points(study: Study, points, out_dir: Path, workers, scheduler, quiet: bool, builtin_fmus, figures: bool,
+                engine, say) -> StudyRun:
     specs = [point_spec(study, p, out_dir) for p in points]
     batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None))
     if batch is None:

@@ -21,6 +21,7 @@ from ..fmubuild import BUILTIN_NAMES
 from ..config.study import load_study
 from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_OK
 from ..results.files import write_file
+from ..runner.outdir import folder_lock
 from .batch_run import ChunkPool
 from .sweep import FAILED, run_study
 from .tune import PENALTY, evaluate_designs, search
@@ -67,9 +68,21 @@ def _baseline(ctx, pool) -> dict:
 
 def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", progress=None, check: bool = True,
              figures: bool = True, evaluations: int | None = None, seconds: float | None = None) -> TuneRun:
-    """Search, write the files and check (module docstring); ``progress(generation, best, evaluations)``."""
+    """Search, write the files and check (module docstring); ``progress(generation, best, evaluations)``.
+
+    Raises
+    ------
+    pptc.errors.OutputError
+        Another pptc tune or sweep is writing ``out_dir`` now (:func:`pptc.runner.outdir.folder_lock`).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out_dir, "tune"):
+        return _tune(ctx, out_dir, workers, command, progress, check, figures, evaluations, seconds)
+
+
+def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool, figures: bool,
+          evaluations: int | None, seconds: float | None) -> TuneRun:
     began = time.monotonic()
     with ChunkPool(workers) as pool:
         baseline = _baseline(ctx, pool)
