@@ -94,6 +94,8 @@ def _print(s: dict, tune, out: Path) -> None:
     values = ", ".join(f"{k} = {v:.4g}" for k, v in best["values"].items())
     print(f"pptc tune {tune.name}: {s['evaluations']} designs in {s['generations']} generations, {s['search_s']:.1f} s "
           f"({s['stopped']}), each on {s['draws']} draws")
+    if s.get("note"):
+        print(f"  {s['note']}")
     print(f"  best: {values}: objective {best['objective']:.6g}" + ("" if best["holds"] else f" (does not hold: "
                                                                      f"{best['reason']})"))
     if not best["holds"]:

@@ -53,15 +53,26 @@ from ..errors import ScenarioError
 from . import tomlfile
 from .criteria import CRITERIA
 from .scenario import stem_name
-from .study import Study, parse_study
+from .study import MAX_POINTS, Study, parse_study
 
-__all__ = ["Tune", "TunedParameter", "load_tune", "OBJECTIVE_METRICS", "MAX_EVALUATIONS"]
+__all__ = ["Tune", "TunedParameter", "load_tune", "OBJECTIVE_METRICS", "MAX_EVALUATIONS", "MAX_GENERATION_POINTS",
+           "generation_size"]
 
 OBJECTIVE_METRICS = CRITERIA
 """The metrics an objective may weigh (summary.json's per-loop metrics, ``violation_time`` aside)."""
 
 MAX_EVALUATIONS = 1_000_000
 """At most this many designs in one tuning (each runs on every draw)."""
+
+MAX_GENERATION_POINTS = MAX_POINTS
+"""At most this many points in one generation (its designs x the draws, one batch): the bound of a
+study's points (:data:`pptc.config.study.MAX_POINTS`), checked before anything runs."""
+
+
+def generation_size(population: int, tuned: int) -> int:
+    """The designs of one generation: ``population`` rounded up to a multiple of the ``tuned`` values
+    (differential evolution's population is a multiple of the dimension)."""
+    return max(1, math.ceil(population / tuned)) * tuned
 
 
 @dataclass(frozen=True)
@@ -190,6 +201,11 @@ def load_tune(path, builtin_fmus=()) -> Tune:
         raise ScenarioError("a parameter is tuned twice", source, "tune")
     objective, over = _objective(source, data["objective"])
     evaluations, seconds, population = _budget(source, data.get("budget", {}))
+    designs, draws = generation_size(population, len(parameters)), study.blocks[0].samples
+    if designs * draws > MAX_GENERATION_POINTS:
+        raise ScenarioError(f"a generation of {designs} designs on {draws} draws (robustness.samples) is "
+                            f"{designs * draws} points, over the {MAX_GENERATION_POINTS} one generation may run: "
+                            f"lower budget.population or robustness.samples", source, "budget.population")
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise ScenarioError(f"must be an integer in 0..2**32-1, got {tomlfile.short(seed)}", source, "seed")

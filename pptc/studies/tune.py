@@ -34,7 +34,7 @@ from ..config.criteria import unmet_criteria
 from ..config.scenario import load_scenario
 from ..errors import InputError, ScenarioError
 from .batch_points import INTEGER_SETTINGS, batch_reason, batch_setup, group_points
-from .batch_run import ChunkPool, point_summary
+from .batch_run import point_summary
 from .check import check_parameters
 from .points import PointSpec
 
@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     from ..config.study import Point
     from ..config.tune import Tune
     from .batch_points import BatchSetup
+    from .tune_pool import TunePool
 
 __all__ = ["TuneContext", "DesignValue", "check_tune", "evaluate_designs", "search", "PENALTY"]
 
@@ -121,21 +122,51 @@ def _specs(ctx: TuneContext, designs: list[dict]) -> tuple[list, dict]:
     return specs, linked
 
 
-def evaluate_designs(ctx: TuneContext, designs: list[dict], pool: ChunkPool) -> list[DesignValue]:
-    """Every design on every draw (one batch), and its value (module docstring)."""
+TIMED_PARTS = 4
+"""Chunks per worker at least in a generation of a search with a time budget (``seconds``): when the
+budget runs out, the chunks that ended are kept, so smaller chunks keep more of the generation."""
+
+
+def _design_parts(problems: list, workers: int, timed: bool) -> list:
+    """The problems cut into chunks between designs (a design's draws stay in one chunk: its linked
+    draws end together, whatever the chunking): about as many as :func:`pptc.batch.chunks` would cut
+    (one per worker, more where memory asks), at least :data:`TIMED_PARTS` per worker when ``timed``."""
     from ..batch import chunks
 
+    parts = []
+    for problem in problems:
+        count = len(chunks(problem, parts=workers)) if not timed else max(TIMED_PARTS * workers,
+                                                                            len(chunks(problem, parts=workers)))
+        labels = problem.linked or list(range(problem.size))
+        starts = [i for i in range(problem.size) if i == 0 or labels[i] != labels[i - 1]]
+        picks = np.linspace(0, len(starts), min(count, len(starts)) + 1).round().astype(int)
+        bounds = [starts[k] for k in picks[:-1]] + [problem.size]
+        parts += [problem.take(range(a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    return parts
+
+
+def evaluate_designs(ctx: TuneContext, designs: list[dict], pool: TunePool,
+                     deadline: float | None = None, one: bool = False) -> list[DesignValue | None]:
+    """Every design on every draw (one batch), and its value (module docstring).
+
+    ``deadline`` (a :func:`time.monotonic` time): once it has passed, the chunks still running are
+    stopped and those not started dropped (:meth:`pptc.studies.tune_pool.TunePool.run`); a design
+    whose draws did not all run is None. ``one``: the first chunk is waited for whatever the deadline.
+    """
     specs, linked = _specs(ctx, designs)
     grouped = group_points(ctx.setup, ctx.scenario, specs, linked)
     if isinstance(grouped, str):
         raise InputError(f"{ctx.tune.source}: {grouped}")
     problems, refused = grouped
-    parts = [part for problem in problems for part in chunks(problem, parts=pool.workers)]
-    ends = {}
-    for result, _ in pool.run(parts):
+    parts = _design_parts(problems, pool.workers, deadline is not None)
+    ends: dict = {}
+    for result, _ in pool.run(parts, deadline, one):
         ends.update(result)
     label = ctx.scenario.analysis[0].label
-    return [_value(ctx, d, design, ends, refused, label) for d, design in enumerate(designs)]
+    draws = len(ctx.draws)
+    return [_value(ctx, d, design, ends, refused, label)
+            if all(f"{d}:{r}" in ends or f"{d}:{r}" in refused for r in range(draws)) else None
+            for d, design in enumerate(designs)]
 
 
 def _value(ctx: TuneContext, d: int, design: dict, ends: dict, refused: dict, label: str) -> DesignValue:
@@ -178,6 +209,12 @@ class SearchResult:
     seconds: float
     stopped: str                    # "converged", "evaluations" or "seconds"
     start: dict                     # the design the search started from
+    note: str = ""                  # the time budget ran out within a generation: how much of it ran
+    replayed: int = 0               # generations read back from the journal, not evaluated again
+
+
+class _OutOfTime(Exception):
+    """The time budget ran out within a generation (what it evaluated is kept)."""
 
 
 def _transforms(entries):
@@ -190,56 +227,91 @@ def _transforms(entries):
     return to_unit, from_unit
 
 
-def search(ctx: TuneContext, pool: ChunkPool, progress=lambda generation, best, evaluations: None,
-           evaluations: int | None = None, seconds: float | None = None) -> SearchResult:
+class _Generations:
+    """The objective scipy calls once a generation (every design of it at once), and its callback."""
+
+    def __init__(self, ctx: TuneContext, pool: TunePool, design_of, history: list, progress, budget: int,
+                 population: int, limit: float | None, journal=None) -> None:
+        self.ctx, self.pool, self.design_of, self.history, self.progress = ctx, pool, design_of, history, progress
+        self.budget, self.population, self.journal = budget, population, journal
+        self.generation, self.calls, self.replayed = 0, 0, 0
+        self.best: DesignValue | None = None
+        self.stopped, self.note = "converged", ""
+        self.began = time.monotonic()
+        self.deadline = None if limit is None else self.began + limit
+
+    def __call__(self, xs) -> np.ndarray:      # xs: (parameters, designs)
+        designs = [self.design_of(xs[:, j]) for j in range(xs.shape[1])]
+        values = self.journal.replay(self.calls, designs) if self.journal is not None else None
+        if values is None:
+            values = evaluate_designs(self.ctx, designs, self.pool, self.deadline, one=self.best is None)
+        else:
+            self.replayed += 1
+        kept = [v for v in values if v is not None]
+        for value in kept:
+            self.history.append((self.generation, value))
+            if self.best is None or value.objective < self.best.objective:
+                self.best = value
+        if len(kept) < len(values):
+            self.stopped = "seconds"
+            self.note = (f"the time budget ran out within generation {self.generation}: {len(kept)} of its "
+                         f"{len(values)} designs evaluated (kept)")
+            raise _OutOfTime
+        if self.journal is not None:
+            self.journal.record(self.calls, designs, kept)
+        self.calls += 1
+        return np.array([v.objective for v in kept])
+
+    def callback(self, intermediate_result) -> bool:   # scipy passes an OptimizeResult to a parameter of this name
+        self.generation += 1
+        self.progress(self.generation, self.best, len(self.history))
+        if len(self.history) + self.population > self.budget:
+            self.stopped = "evaluations"
+            return True
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            self.stopped = "seconds"
+            return True
+        return False
+
+
+def search(ctx: TuneContext, pool: TunePool, progress=lambda generation, best, evaluations: None,
+           evaluations: int | None = None, seconds: float | None = None, history: list | None = None,
+           journal=None) -> SearchResult:
     """Differential evolution over the tuned parameters (module docstring), from the start design.
 
     ``progress(generation, best DesignValue, evaluations)`` after every generation; ``evaluations``
-    and ``seconds`` override the tuning's budget.
+    and ``seconds`` override the tuning's budget (the time is checked within a generation too: one
+    the budget runs out in stops there, its designs evaluated so far kept, and the result's ``note``
+    says so). ``history``: the list the designs evaluated are appended to as they are, ``(generation,
+    DesignValue)`` (kept by the caller when the search is interrupted). ``journal``: a
+    :class:`pptc.studies.tune_journal.Journal` that records every generation, and gives back those it
+    holds instead of evaluating them again (the same designs, the same values: a resumed search
+    goes the same way as an uninterrupted one).
     """
     from scipy.optimize import differential_evolution
 
-    from ..config.tune import start_value
+    from ..config.tune import generation_size, start_value
 
-    tune = ctx.tune
-    entries = tune.parameters
+    entries = ctx.tune.parameters
     to_unit, from_unit = _transforms(entries)
     bounds = [(to_unit(e.low, e), to_unit(e.high, e)) for e in entries]
     start = {e.label: start_value(e, ctx.defaults.get(e.parameters[0])) for e in entries}  # type: ignore[arg-type]
-    budget = evaluations or tune.evaluations
-    limit = seconds if seconds is not None else tune.seconds
-    multiplier = max(1, math.ceil(tune.population / len(entries)))
-    population = multiplier * len(entries)
-    state: dict[str, Any] = {"generation": 0, "history": [], "best": None, "stopped": "converged",
-                             "began": time.monotonic()}
+    x0 = [to_unit(start[e.label], e) for e in entries]
+    budget = evaluations or ctx.tune.evaluations
+    multiplier = generation_size(ctx.tune.population, len(entries)) // len(entries)
 
     def design_of(x) -> dict:
         return {name: from_unit(xi, e) for xi, e in zip(x, entries) for name in e.parameters}
 
-    def objective(xs):                      # xs: (parameters, designs)
-        designs = [design_of(xs[:, j]) for j in range(xs.shape[1])]
-        values = evaluate_designs(ctx, designs, pool)
-        for value in values:
-            state["history"].append((state["generation"], value))
-            if state["best"] is None or value.objective < state["best"].objective:
-                state["best"] = value
-        return np.array([v.objective for v in values])
-
-    def callback(intermediate_result):      # scipy passes an OptimizeResult to a parameter of this name
-        state["generation"] += 1
-        progress(state["generation"], state["best"], len(state["history"]))
-        if len(state["history"]) + population > budget:
-            state["stopped"] = "evaluations"
-            return True
-        if limit is not None and time.monotonic() - state["began"] > limit:
-            state["stopped"] = "seconds"
-            return True
-        return False
-
-    differential_evolution(objective, bounds, strategy="best1bin", maxiter=max(1, budget // population),
-                           popsize=multiplier, tol=1e-3, mutation=(0.5, 1.0), recombination=0.7,
-                           seed=tune.seed, callback=callback, polish=False, init="latinhypercube",
-                           x0=[to_unit(start[e.label], e) for e in entries], updating="deferred", vectorized=True)
-    return SearchResult(state["best"], state["history"], state["generation"], len(state["history"]),
-                        time.monotonic() - state["began"], state["stopped"], design_of([to_unit(start[e.label], e)
-                                                                                        for e in entries]))
+    gens = _Generations(ctx, pool, design_of, [] if history is None else history, progress, budget,
+                        multiplier * len(entries), seconds if seconds is not None else ctx.tune.seconds, journal)
+    try:
+        differential_evolution(gens, bounds, strategy="best1bin", maxiter=max(1, budget // gens.population),
+                               popsize=multiplier, tol=1e-3, mutation=(0.5, 1.0), recombination=0.7,
+                               seed=ctx.tune.seed, callback=gens.callback, polish=False, init="latinhypercube",
+                               x0=x0, updating="deferred", vectorized=True)
+    except _OutOfTime:
+        pass
+    assert gens.best is not None                # a generation evaluates a design at least
+    return SearchResult(gens.best, gens.history, gens.generation, len(gens.history), time.monotonic() - gens.began,
+                        gens.stopped, design_of(x0), gens.note, gens.replayed)

@@ -22,9 +22,9 @@ from ..config.study import load_study
 from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_OK
 from ..results.files import write_file
 from ..runner.outdir import folder_lock
-from .batch_run import ChunkPool
 from .sweep import FAILED, run_study
 from .tune import PENALTY, evaluate_designs, search
+from .tune_pool import TunePool
 from .tune_outputs import write_check_study, write_designs, write_tuned_scenario
 
 __all__ = ["TuneRun", "run_tune", "FRESH_SEED_OFFSET"]
@@ -62,6 +62,7 @@ def _baseline(ctx, pool) -> dict:
             given = next(i for i in ctx.scenario.instances if i.name == inst).parameters.get(var)
             values[name] = float(given) if given is not None else ctx.defaults[name]
     value = evaluate_designs(ctx, [values], pool)[0]
+    assert value is not None                    # no deadline: every design is valued
     return {"values": values, "objective": value.objective, "holds": value.holds, "reason": value.reason,
             "metrics": value.metrics}
 
@@ -84,7 +85,7 @@ def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", p
 def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool, figures: bool,
           evaluations: int | None, seconds: float | None) -> TuneRun:
     began = time.monotonic()
-    with ChunkPool(workers) as pool:
+    with TunePool(workers) as pool:
         baseline = _baseline(ctx, pool)
         result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds)
     names = [n for e in ctx.tune.parameters for n in e.parameters]
@@ -104,6 +105,7 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
                         "reason": best.reason, "metrics": best.metrics, "worst": best.worst},
                "baseline": baseline, "start": result.start, "generations": result.generations,
                "evaluations": result.evaluations, "search_s": round(result.seconds, 3), "stopped": result.stopped,
+               "note": result.note,
                "draws": len(ctx.draws), "check": None, "fresh": None}
     exit_code = EXIT_OK if best.holds else EXIT_BOUND_VIOLATED
     if check and best.holds:
