@@ -24,13 +24,18 @@ def register(sub) -> None:
                                    f"through the FMUs, {EXIT_BOUND_VIOLATED} no design found that holds, or the "
                                    f"check broke the funnel or a criterion, {EXIT_FMU_FAILED} a check run failed, "
                                    f"{EXIT_USAGE} bad input (nothing run), {EXIT_ENVIRONMENT} environment not "
-                                   f"supported (nothing run), {EXIT_INTERRUPTED} interrupted.",
+                                   f"supported (nothing run), {EXIT_INTERRUPTED} interrupted (Ctrl-C or SIGTERM: the "
+                                   "generations evaluated are kept in journal.jsonl, and the same command resumes "
+                                   "the search).",
                        epilog="examples:\n  pptc tune scenarios/tune-example4.toml --workers 2\n"
-                              "  pptc tune scenarios/tune-example2.toml --seconds 60 --no-check",
+                              "  pptc tune scenarios/tune-example2.toml --seconds 60 --no-check\n"
+                              "  pptc tune TUNE.toml --scheduler tcp://10.0.0.5:8786",
                        formatter_class=RAW)
     t.add_argument("tuning", metavar="TUNE", help="tuning file (TOML)")
     t.add_argument("--out", metavar="DIR", help="folder for the results (default runs/<tuning name>/)")
     t.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the number of cores)")
+    t.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run each generation's chunks on an existing Dask distributed cluster (the checks run here)")
     t.add_argument("--evaluations", type=int, metavar="N", help="designs to evaluate at most (overrides budget.evaluations)")
     t.add_argument("--seconds", type=float, metavar="S", help="search time at most (overrides budget.seconds)")
     t.add_argument("--no-check", action="store_true", help="skip the checks of the tuned design (FMUs, fresh draws)")
@@ -73,16 +78,24 @@ def command(args) -> int:
     if args.evaluations is not None and not 1 <= args.evaluations <= 1_000_000:
         raise InputError(f"--evaluations {args.evaluations}: must be in 1..1000000")
     seconds = positive_seconds(args.seconds, "--seconds")
+    if args.scheduler:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed: pip install -e \".[dask]\"") from None
     ctx = check_tune(tune, BUILTIN_NAMES)           # before any folder is made or design run
     out = writable_folder(args.out, tune.name, "tuning")
     line = " ".join(["pptc", "tune"] + sys.argv[2:]) if len(sys.argv) > 1 and sys.argv[1] == "tune" else "pptc tune"
     try:
         done = run_tune(ctx, out, args.workers or os.cpu_count() or 1, line, _progress(args, tune),
                         check=not args.no_check, figures=not args.no_figures, evaluations=args.evaluations,
-                        seconds=seconds)
-    except KeyboardInterrupt:
-        print(f"pptc tune {tune.name}: interrupted; nothing of this search is kept (run it again: same seed, same "
-              f"result)", file=sys.stderr)
+                        seconds=seconds, scheduler=args.scheduler)
+    except KeyboardInterrupt as exc:
+        generations, designs = getattr(exc, "kept", (0, 0))
+        plural = "" if generations == 1 else "s"
+        print(f"pptc tune {tune.name}: interrupted; kept the {generations} generation{plural} evaluated "
+              f"({designs} designs) in {out}/journal.jsonl and designs.csv: the same command resumes the search "
+              f"(same seed, same result)", file=sys.stderr)
         return EXIT_INTERRUPTED
     if not args.quiet:
         _print(done.summary, tune, out)
@@ -96,6 +109,11 @@ def _print(s: dict, tune, out: Path) -> None:
           f"({s['stopped']}), each on {s['draws']} draws")
     if s.get("note"):
         print(f"  {s['note']}")
+    resumed = s.get("resumed") or {}
+    if resumed.get("designs"):
+        print(f"  resumed: {resumed['designs']} designs read back from journal.jsonl, not run again")
+    if resumed.get("set_aside"):
+        print("  the folder's journal.jsonl was of another tuning (or other versions): started anew")
     print(f"  best: {values}: objective {best['objective']:.6g}" + ("" if best["holds"] else f" (does not hold: "
                                                                      f"{best['reason']})"))
     if not best["holds"]:
@@ -108,5 +126,6 @@ def _print(s: dict, tune, out: Path) -> None:
         if c:
             print(f"  check {what}: funnel and criteria held on {c['held']} of {c['draws']} (worst max |e1|/edge "
                   f"{c['worst_max_bound_ratio']:.3f})")
-    print(f"written to {out}/: tuned.toml, designs.csv, best.csv, convergence.png, tune.json, check.toml, fresh.toml"
+    print(f"written to {out}/: tuned.toml, designs.csv, best.csv, convergence.png, tune.json, journal.jsonl, "
+          "check.toml, fresh.toml"
           + (", check/, fresh/" if s.get("check") else ""))

@@ -23,10 +23,11 @@ Parameters with ``scale = "log"`` are searched in log10.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,7 +46,7 @@ if TYPE_CHECKING:
     from .batch_points import BatchSetup
     from .tune_pool import TunePool
 
-__all__ = ["TuneContext", "DesignValue", "check_tune", "evaluate_designs", "search", "PENALTY"]
+__all__ = ["TuneContext", "DesignValue", "check_tune", "evaluate_designs", "search", "journal_values", "PENALTY"]
 
 PENALTY = 1e6
 """The value of a design that does not hold (see the module docstring)."""
@@ -210,7 +211,16 @@ class SearchResult:
     stopped: str                    # "converged", "evaluations" or "seconds"
     start: dict                     # the design the search started from
     note: str = ""                  # the time budget ran out within a generation: how much of it ran
-    replayed: int = 0               # generations read back from the journal, not evaluated again
+    replayed: int = 0               # designs read back from the journal, not evaluated again
+
+
+def journal_values(journal, batch: str, designs: list[dict]) -> list[DesignValue] | None:
+    """The values of ``designs`` as the journal (:class:`pptc.studies.tune_journal.Journal`, or None)
+    holds them for batch ``batch``, or None: they are to be evaluated."""
+    held = journal.replay(batch, designs) if journal is not None else None
+    if held is None:
+        return None
+    return [DesignValue(**{**fields, "values": design}) for fields, design in zip(held, designs)]
 
 
 class _OutOfTime(Exception):
@@ -242,11 +252,10 @@ class _Generations:
 
     def __call__(self, xs) -> np.ndarray:      # xs: (parameters, designs)
         designs = [self.design_of(xs[:, j]) for j in range(xs.shape[1])]
-        values = self.journal.replay(self.calls, designs) if self.journal is not None else None
-        if values is None:
-            values = evaluate_designs(self.ctx, designs, self.pool, self.deadline, one=self.best is None)
-        else:
-            self.replayed += 1
+        held = journal_values(self.journal, str(self.calls), designs)
+        values: list[DesignValue | None] = list(held) if held is not None else \
+            evaluate_designs(self.ctx, designs, self.pool, self.deadline, one=self.best is None)
+        self.replayed += len(held or ())
         kept = [v for v in values if v is not None]
         for value in kept:
             self.history.append((self.generation, value))
@@ -258,7 +267,7 @@ class _Generations:
                          f"{len(values)} designs evaluated (kept)")
             raise _OutOfTime
         if self.journal is not None:
-            self.journal.record(self.calls, designs, kept)
+            self.journal.record(str(self.calls), designs, [dataclasses.asdict(v) for v in kept])
         self.calls += 1
         return np.array([v.objective for v in kept])
 

@@ -6,10 +6,13 @@ One :class:`TunePool` serves a whole search (the baseline and every generation):
 until a deadline, if one is given: then the chunks still running are stopped (local workers ended,
 Dask futures cancelled) and those not started dropped.
 
-Signals: the local workers ignore SIGINT and take SIGTERM's default action. A terminal's Ctrl-C
-reaches the whole process group; the workers let it pass, and this process, which gets it as
-``KeyboardInterrupt`` (SIGTERM too, under the command line: :mod:`pptc.cli.process`), ends them at
-once (SIGTERM) and goes on with its own clean-up: no worker prints a traceback, none is left running.
+A local worker is a process with a pipe of its own (no queue or lock shared between workers, so
+that ending one at any moment never leaves another, or this process, waiting on it). It ignores
+SIGINT and SIGTERM: a terminal's Ctrl-C reaches the whole process group, a batch system's SIGTERM
+may too; this process gets it as ``KeyboardInterrupt`` (SIGTERM too, under the command line:
+:mod:`pptc.cli.process`) and ends its workers at once (SIGKILL: they hold nothing but their chunk),
+so no worker prints a traceback and none is left running. A worker whose parent is gone sees its
+pipe close and ends.
 """
 
 from __future__ import annotations
@@ -17,8 +20,10 @@ from __future__ import annotations
 import multiprocessing
 import signal
 import time
+from multiprocessing.connection import wait
 from typing import Any
 
+from ..errors import StudyFailedError
 from .batch_run import run_chunk
 
 __all__ = ["TunePool"]
@@ -26,11 +31,27 @@ __all__ = ["TunePool"]
 _HELD = (signal.SIGINT, signal.SIGTERM)
 
 
-def _worker_signals() -> None:
-    """A local worker's start: Ctrl-C is its parent's to handle, SIGTERM ends it quietly."""
+def _serve(conn, inherited) -> None:
+    """A local worker: run the chunks sent on ``conn`` until it closes (``inherited``: the other ends
+    of pipes a forked worker holds copies of, closed so that a parent's end is seen)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+    for other in inherited:
+        other.close()
+    while True:
+        try:
+            part = conn.recv()
+        except (EOFError, OSError):         # the parent is gone, or done with it
+            return
+        try:
+            reply: tuple = ("ok", run_chunk(part))
+        except Exception as exc:  # noqa: BLE001 - the chunk's failure goes to the parent, which raises it
+            reply = ("error", exc)
+        try:
+            conn.send(reply)
+        except Exception:  # noqa: BLE001 - an error that does not pickle: its text
+            conn.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]}")))
 
 
 def _remaining(deadline: float | None) -> float | None:
@@ -48,7 +69,7 @@ class TunePool:
     def __init__(self, workers: int, scheduler: str | None = None) -> None:
         self.workers = max(1, int(workers))
         self.scheduler = scheduler
-        self._pool: Any = None          # a multiprocessing Pool, made at the first batch of more than one chunk
+        self._procs: list = []          # (process, this process's end of its pipe), from the first batch of 2+ chunks
         self._client: Any = None        # a dask.distributed Client, with a scheduler
 
     def __enter__(self):
@@ -64,13 +85,13 @@ class TunePool:
 
     def close(self, ended: bool = False) -> None:
         """Let the local workers go (``ended``: end them now, the search was cut short) and the client."""
-        pool, self._pool = self._pool, None
-        if pool is not None:
+        procs, self._procs = self._procs, []
+        for proc, conn in procs:
             if ended:
-                pool.terminate()
-            else:
-                pool.close()
-            pool.join()
+                proc.kill()
+            conn.close()                # a worker waiting for its next chunk ends
+        for proc, _ in procs:
+            proc.join()
         client, self._client = self._client, None
         if client is not None:
             client.close()
@@ -89,31 +110,62 @@ class TunePool:
         else:
             yield from self._local(parts, deadline, one)
 
-    def _start(self):
+    def _start(self) -> None:
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        context: Any = multiprocessing.get_context(method)
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)     # until the workers' own handlers are set
         try:
-            return multiprocessing.get_context(method).Pool(self.workers, initializer=_worker_signals)
+            for _ in range(self.workers):
+                mine, theirs = context.Pipe()
+                inherited = [mine] + [c for _, c in self._procs] if method == "fork" else []
+                proc = context.Process(target=_serve, args=(theirs, inherited), daemon=True,
+                                       name="pptc-tune-worker")
+                proc.start()
+                theirs.close()
+                self._procs.append((proc, mine))
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
 
     def _local(self, parts: list, deadline: float | None, one: bool):
-        pool = self._pool = self._pool or self._start()
-        results = pool.imap_unordered(run_chunk, parts)
+        if not self._procs:
+            self._start()
+        todo, busy, got = list(reversed(parts)), set(), 0
+        procs = {conn: proc for proc, conn in self._procs}
         try:
-            for k in range(len(parts)):
-                try:
-                    result = results.next(None if one and not k else _remaining(deadline))
-                except multiprocessing.TimeoutError:        # the deadline: the running chunks are ended
+            for conn in list(procs)[:len(todo)]:
+                conn.send(todo.pop())
+                busy.add(conn)
+            while busy:
+                ready: list[Any] = wait(list(busy), None if one and not got else _remaining(deadline))
+                if not ready:                       # the deadline: the running chunks are ended
                     self.close(ended=True)
                     return
-                yield result
+                for conn in ready:
+                    busy.discard(conn)
+                    result = self._receive(conn, procs[conn])
+                    got += 1
+                    if todo:
+                        conn.send(todo.pop())
+                        busy.add(conn)
+                    yield result
         except BaseException:           # interrupted, a chunk failed, or the caller stopped early
             self.close(ended=True)
             raise
 
+    @staticmethod
+    def _receive(conn, proc):
+        try:
+            status, value = conn.recv()
+        except (EOFError, OSError):
+            proc.join(1.0)
+            raise StudyFailedError(f"a pptc tune worker process ended while running a chunk (exit code "
+                                   f"{proc.exitcode})") from None
+        if status == "error":
+            raise value
+        return value
+
     def _on_dask(self, parts: list, deadline: float | None, one: bool):
-        from dask.distributed import wait
+        from dask.distributed import wait as dask_wait
 
         client = self._client
         assert client is not None
@@ -122,8 +174,8 @@ class TunePool:
         try:
             while pending:
                 try:
-                    done, pending = wait(pending, timeout=None if one and not got else _remaining(deadline),
-                                         return_when="FIRST_COMPLETED")
+                    done, pending = dask_wait(pending, timeout=None if one and not got else _remaining(deadline),
+                                              return_when="FIRST_COMPLETED")
                 except TimeoutError:        # (distributed's is the built-in one)
                     return
                 for fut in done:

@@ -2,7 +2,10 @@
 
 1. The base scenario's own design (its values of the tuned parameters) is valued on the draws, for
    comparison (``baseline`` in tune.json); then the search (:func:`pptc.studies.tune.search`) from
-   the start design (the FMUs' defaults, or each ``start``).
+   the start design (the FMUs' defaults, or each ``start``). Both are journaled as they go
+   (``journal.jsonl``, :mod:`pptc.studies.tune_journal`): interrupted, the search keeps what it
+   evaluated (the journal, and ``designs.csv`` so far), and the same command resumes it to the same
+   result as an uninterrupted search.
 2. ``tuned.toml``, ``designs.csv``, ``best.csv``, ``convergence.png`` (:mod:`pptc.studies.tune_outputs`).
 3. The check: ``check.toml`` (tuned.toml on every draw) runs on the FMU engine into ``check/``; its
    outcome is the command's: every draw ``ok`` inside the funnel and within the criteria, or not.
@@ -12,8 +15,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
+from types import SimpleNamespace
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,7 +28,8 @@ from ..errors import EXIT_BOUND_VIOLATED, EXIT_FMU_FAILED, EXIT_OK
 from ..results.files import write_file
 from ..runner.outdir import folder_lock
 from .sweep import FAILED, run_study
-from .tune import PENALTY, evaluate_designs, search
+from .tune import PENALTY, evaluate_designs, journal_values, search
+from .tune_journal import Journal, fingerprint
 from .tune_pool import TunePool
 from .tune_outputs import write_check_study, write_designs, write_tuned_scenario
 
@@ -53,7 +59,7 @@ def _check(study_path: Path, out: Path, engine: str, workers: int, figures: bool
             "worst_max_bound_ratio": max((r["max_bound_ratio"] or 0.0 for r in rows), default=None)}
 
 
-def _baseline(ctx, pool) -> dict:
+def _baseline(ctx, pool, journal) -> dict:
     """The base scenario's own design (its values, else the FMUs' defaults), valued on the draws."""
     values = {}
     for entry in ctx.tune.parameters:
@@ -61,15 +67,45 @@ def _baseline(ctx, pool) -> dict:
             inst, _, var = name.partition(".")
             given = next(i for i in ctx.scenario.instances if i.name == inst).parameters.get(var)
             values[name] = float(given) if given is not None else ctx.defaults[name]
-    value = evaluate_designs(ctx, [values], pool)[0]
+    held = journal_values(journal, "baseline", [values])
+    value = held[0] if held is not None else evaluate_designs(ctx, [values], pool)[0]
     assert value is not None                    # no deadline: every design is valued
+    if held is None:
+        journal.record("baseline", [values], [dataclasses.asdict(value)])
     return {"values": values, "objective": value.objective, "holds": value.holds, "reason": value.reason,
             "metrics": value.metrics}
 
 
+def _search(ctx, out_dir: Path, workers: int, scheduler, progress, evaluations, seconds):
+    """The baseline and the search, journaled (:mod:`pptc.studies.tune_journal`): ``(baseline, result,
+    journal)``. Interrupted (``KeyboardInterrupt``), it writes ``designs.csv`` of the designs evaluated
+    so far, and the exception's ``kept`` says ``(generations, designs)`` kept."""
+    journal = Journal(out_dir, fingerprint(ctx))
+    history: list = []
+    try:
+        with TunePool(workers, scheduler) as pool:
+            baseline = _baseline(ctx, pool, journal)
+            result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds, history, journal)
+    except KeyboardInterrupt as exc:
+        if history:
+            write_designs(out_dir, SimpleNamespace(history=history), _names(ctx), ctx.tune.objective)
+        exc.kept = (max(0, journal.batches - 1), len(history))   # type: ignore[attr-defined]
+        raise
+    return baseline, result, journal
+
+
+def _names(ctx) -> list:
+    return [n for e in ctx.tune.parameters for n in e.parameters]
+
+
 def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", progress=None, check: bool = True,
-             figures: bool = True, evaluations: int | None = None, seconds: float | None = None) -> TuneRun:
+             figures: bool = True, evaluations: int | None = None, seconds: float | None = None,
+             scheduler: str | None = None) -> TuneRun:
     """Search, write the files and check (module docstring); ``progress(generation, best, evaluations)``.
+
+    The search resumes from the folder's ``journal.jsonl`` (:mod:`pptc.studies.tune_journal`): the
+    batches it holds are read back, not run again. ``scheduler``: the address of a Dask scheduler whose
+    workers run the search's chunks (the checks run here).
 
     Raises
     ------
@@ -79,18 +115,15 @@ def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", p
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with folder_lock(out_dir, "tune"):
-        return _tune(ctx, out_dir, workers, command, progress, check, figures, evaluations, seconds)
+        return _tune(ctx, out_dir, workers, command, progress, check, figures, evaluations, seconds, scheduler)
 
 
 def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool, figures: bool,
-          evaluations: int | None, seconds: float | None) -> TuneRun:
+          evaluations: int | None, seconds: float | None, scheduler: str | None) -> TuneRun:
     began = time.monotonic()
-    with TunePool(workers) as pool:
-        baseline = _baseline(ctx, pool)
-        result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds)
-    names = [n for e in ctx.tune.parameters for n in e.parameters]
+    baseline, result, journal = _search(ctx, out_dir, workers, scheduler, progress, evaluations, seconds)
     written = [write_tuned_scenario(ctx, result, out_dir, command)]
-    written += write_designs(out_dir, result, names, ctx.tune.objective)
+    written += write_designs(out_dir, result, _names(ctx), ctx.tune.objective)
     if figures:
         from ..figures.tune_figure import write_convergence_figure
 
@@ -105,7 +138,7 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
                         "reason": best.reason, "metrics": best.metrics, "worst": best.worst},
                "baseline": baseline, "start": result.start, "generations": result.generations,
                "evaluations": result.evaluations, "search_s": round(result.seconds, 3), "stopped": result.stopped,
-               "note": result.note,
+               "note": result.note, "resumed": {"designs": result.replayed, "set_aside": journal.set_aside},
                "draws": len(ctx.draws), "check": None, "fresh": None}
     exit_code = EXIT_OK if best.holds else EXIT_BOUND_VIOLATED
     if check and best.holds:
