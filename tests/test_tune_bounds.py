@@ -99,3 +99,22 @@ def test_the_time_budget_holds_within_a_generation_and_keeps_what_it_evaluated(t
     # the budget counts from the search's start: the first chunk (waited for whatever the budget) and
     # the workers' start are the most it is over by, not a generation
     assert summary["search_s"] < 1 + 10 and wall < 60
+
+
+def test_the_longest_time_budget_waits_as_no_budget_and_gives_the_same_designs(tmp_path):
+    """A budget far away (the largest a time limit may be) is waited for in bounded pieces, and the
+    finer chunks of a timed search change no design's value."""
+    from pptc.config.tomlfile import MAX_TIME_LIMIT_S
+
+    from test_tune import SMALL
+
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    outs = [tmp_path / "untimed", tmp_path / "timed"]
+    codes = [main(["tune", str(path), "--out", str(outs[0]), "--workers", "2", "--quiet", "--no-check"]),
+             main(["tune", str(path), "--out", str(outs[1]), "--workers", "2", "--quiet", "--no-check",
+                   "--seconds", repr(float(MAX_TIME_LIMIT_S))])]
+    assert codes[0] == codes[1] and codes[0] in (0, 3)
+    for name in ("designs.csv", "best.csv", "tuned.toml"):
+        assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
+    assert json.loads((outs[1] / "tune.json").read_text())["stopped"] != "seconds"

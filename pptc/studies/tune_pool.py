@@ -54,8 +54,16 @@ def _serve(conn, inherited) -> None:
             conn.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]}")))
 
 
+_LONGEST_WAIT_S = 3600.0
+"""A wait for a deadline further away than this waits this long, then again (poll's timeout is bounded)."""
+
+
 def _remaining(deadline: float | None) -> float | None:
-    return None if deadline is None else max(0.0, deadline - time.monotonic())
+    return None if deadline is None else min(_LONGEST_WAIT_S, max(0.0, deadline - time.monotonic()))
+
+
+def _passed(deadline: float | None) -> bool:
+    return deadline is not None and time.monotonic() >= deadline
 
 
 class TunePool:
@@ -137,7 +145,7 @@ class TunePool:
                 busy.add(conn)
             while busy:
                 ready: list[Any] = wait(list(busy), None if one and not got else _remaining(deadline))
-                if not ready:                       # the deadline: the running chunks are ended
+                if not ready and _passed(deadline):     # the deadline: the running chunks are ended
                     self.close(ended=True)
                     return
                 for conn in ready:
@@ -177,7 +185,9 @@ class TunePool:
                     done, pending = dask_wait(pending, timeout=None if one and not got else _remaining(deadline),
                                               return_when="FIRST_COMPLETED")
                 except TimeoutError:        # (distributed's is the built-in one)
-                    return
+                    if _passed(deadline):
+                        return
+                    continue
                 for fut in done:
                     got += 1
                     yield fut.result()

@@ -80,16 +80,17 @@ def _search(ctx, out_dir: Path, workers: int, scheduler, progress, evaluations, 
     """The baseline and the search, journaled (:mod:`pptc.studies.tune_journal`): ``(baseline, result,
     journal)``. Interrupted (``KeyboardInterrupt``), it writes ``designs.csv`` of the designs evaluated
     so far, and the exception's ``kept`` says ``(generations, designs)`` kept."""
-    journal = Journal(out_dir, fingerprint(ctx))
     history: list = []
+    journal = None
     try:
-        with TunePool(workers, scheduler) as pool:
+        with TunePool(workers, scheduler) as pool:          # a scheduler it cannot reach: before anything is written
+            journal = Journal(out_dir, fingerprint(ctx))
             baseline = _baseline(ctx, pool, journal)
             result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds, history, journal)
     except KeyboardInterrupt as exc:
         if history:
             write_designs(out_dir, SimpleNamespace(history=history), _names(ctx), ctx.tune.objective)
-        exc.kept = (max(0, journal.batches - 1), len(history))   # type: ignore[attr-defined]
+        exc.kept = (max(0, journal.batches - 1) if journal else 0, len(history))   # type: ignore[attr-defined]
         raise
     return baseline, result, journal
 
