@@ -89,7 +89,15 @@ def uninterrupted(tmp_path_factory):
     return tuning, folder / "out", done.returncode
 
 
-@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the group", "SIGTERM to the parent"])
+def _children(pid: int) -> list:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+@pytest.mark.parametrize("how", ["SIGINT to the group", "SIGTERM to the group", "SIGTERM to the parent",
+                                 "SIGKILL to a worker"])
 def test_a_signal_during_a_tune_keeps_its_generations_and_the_same_command_resumes_it(tmp_path, uninterrupted,
                                                                                        how):
     tuning, reference, code = uninterrupted
@@ -105,17 +113,22 @@ def test_a_signal_during_a_tune_keeps_its_generations_and_the_same_command_resum
         os.killpg(proc.pid, signal.SIGINT)                # as Ctrl-C in a terminal
     elif how == "SIGTERM to the group":
         os.killpg(proc.pid, signal.SIGTERM)
-    else:
+    elif how == "SIGTERM to the parent":
         os.kill(proc.pid, signal.SIGTERM)                 # the tune alone: it must end its workers
+    else:
+        os.kill(_children(proc.pid)[0], signal.SIGKILL)   # a worker dies (out of memory ...): the tune stops
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
     lines = [line for line in err.splitlines() if line.strip() and not line.startswith("warning: ")]
-    assert "Traceback" not in err and len(lines) == 1 and "interrupted" in lines[0], err
+    assert "Traceback" not in err and len(lines) == 1, err
     assert "journal.jsonl" in lines[0] and "resumes" in lines[0]
+    if how == "SIGKILL to a worker":
+        assert proc.returncode == 4 and "worker process" in lines[0] and "exit code -9" in lines[0], err
+    else:
+        assert proc.returncode == 130 and "interrupted" in lines[0], err
     wait_for(lambda: _session_members(proc.pid) == [], "no worker left running", timeout=10)
     with open(out / "designs.csv") as f:
         kept = list(csv.DictReader(f))
-    assert kept and f"({len(kept)} designs)" in lines[0]
+    assert kept and (how == "SIGKILL to a worker" or f"({len(kept)} designs)" in lines[0])
     with open(reference / "designs.csv") as f:
         assert kept == list(csv.DictReader(f))[:len(kept)]        # what was kept is the search's own start
     assert not (out / "tune.json").exists()

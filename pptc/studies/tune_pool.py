@@ -49,9 +49,18 @@ def _serve(conn, inherited) -> None:
         except Exception as exc:  # noqa: BLE001 - the chunk's failure goes to the parent, which raises it
             reply = ("error", exc)
         try:
-            conn.send(reply)
-        except Exception:  # noqa: BLE001 - an error that does not pickle: its text
-            conn.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]}")))
+            _reply(conn, reply)
+        except OSError:                     # the parent is gone
+            return
+
+
+def _reply(conn, reply: tuple) -> None:
+    try:
+        conn.send(reply)
+    except OSError:
+        raise
+    except Exception:  # noqa: BLE001 - an error that does not pickle: its text
+        conn.send(("error", RuntimeError(f"{type(reply[1]).__name__}: {reply[1]}")))
 
 
 _LONGEST_WAIT_S = 3600.0
@@ -64,6 +73,14 @@ def _remaining(deadline: float | None) -> float | None:
 
 def _passed(deadline: float | None) -> bool:
     return deadline is not None and time.monotonic() >= deadline
+
+
+def _died(proc) -> StudyFailedError:
+    """The error of a local worker that ended on its own (killed from outside, out of memory ...)."""
+    proc.join(1.0)
+    return StudyFailedError(f"a pptc tune worker process (pid {proc.pid}) ended on its own, exit code "
+                            f"{proc.exitcode}: the search stops (the generations evaluated are kept in "
+                            f"journal.jsonl; the same command resumes)")
 
 
 class TunePool:
@@ -141,7 +158,7 @@ class TunePool:
         procs = {conn: proc for proc, conn in self._procs}
         try:
             for conn in list(procs)[:len(todo)]:
-                conn.send(todo.pop())
+                self._send(conn, procs[conn], todo.pop())
                 busy.add(conn)
             while busy:
                 ready: list[Any] = wait(list(busy), None if one and not got else _remaining(deadline))
@@ -153,7 +170,7 @@ class TunePool:
                     result = self._receive(conn, procs[conn])
                     got += 1
                     if todo:
-                        conn.send(todo.pop())
+                        self._send(conn, procs[conn], todo.pop())
                         busy.add(conn)
                     yield result
         except BaseException:           # interrupted, a chunk failed, or the caller stopped early
@@ -161,13 +178,18 @@ class TunePool:
             raise
 
     @staticmethod
+    def _send(conn, proc, part) -> None:
+        try:
+            conn.send(part)
+        except OSError:
+            raise _died(proc) from None
+
+    @staticmethod
     def _receive(conn, proc):
         try:
             status, value = conn.recv()
         except (EOFError, OSError):
-            proc.join(1.0)
-            raise StudyFailedError(f"a pptc tune worker process ended while running a chunk (exit code "
-                                   f"{proc.exitcode})") from None
+            raise _died(proc) from None
         if status == "error":
             raise value
         return value

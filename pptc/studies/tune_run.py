@@ -78,8 +78,8 @@ def _baseline(ctx, pool, journal) -> dict:
 
 def _search(ctx, out_dir: Path, workers: int, scheduler, progress, evaluations, seconds):
     """The baseline and the search, journaled (:mod:`pptc.studies.tune_journal`): ``(baseline, result,
-    journal)``. Interrupted (``KeyboardInterrupt``), it writes ``designs.csv`` of the designs evaluated
-    so far, and the exception's ``kept`` says ``(generations, designs)`` kept."""
+    journal)``. Interrupted (``KeyboardInterrupt``) or failed, it writes ``designs.csv`` of the designs
+    evaluated so far (a ``KeyboardInterrupt``'s ``kept`` says ``(generations, designs)`` kept)."""
     history: list = []
     journal = None
     try:
@@ -87,10 +87,11 @@ def _search(ctx, out_dir: Path, workers: int, scheduler, progress, evaluations, 
             journal = Journal(out_dir, fingerprint(ctx))
             baseline = _baseline(ctx, pool, journal)
             result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds, history, journal)
-    except KeyboardInterrupt as exc:
+    except BaseException as exc:            # interrupted, or a worker died: what was evaluated is kept
         if history:
             write_designs(out_dir, SimpleNamespace(history=history), _names(ctx), ctx.tune.objective)
-        exc.kept = (max(0, journal.batches - 1) if journal else 0, len(history))   # type: ignore[attr-defined]
+        if isinstance(exc, KeyboardInterrupt):
+            exc.kept = (max(0, journal.batches - 1) if journal else 0, len(history))  # type: ignore[attr-defined]
         raise
     return baseline, result, journal
 
