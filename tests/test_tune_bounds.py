@@ -118,3 +118,24 @@ def test_the_longest_time_budget_waits_as_no_budget_and_gives_the_same_designs(t
     for name in ("designs.csv", "best.csv", "tuned.toml"):
         assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
     assert json.loads((outs[1] / "tune.json").read_text())["stopped"] != "seconds"
+
+
+def test_a_timed_generation_is_cut_between_designs_never_through_one(tmp_path):
+    from pptc.studies.batch_points import group_points
+    from pptc.studies.tune import TIMED_PARTS, _design_parts, _specs, check_tune
+
+    from test_tune import SMALL
+
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL.replace("samples = 3", "samples = 7"))
+    ctx = check_tune(load_tune(path, BUILTIN_NAMES), BUILTIN_NAMES)
+    designs = [{"controller.k1": 1.0 + d, "controller.r1": 1.0, "controller.r2": 1.0} for d in range(11)]
+    problems, refused = group_points(ctx.setup, ctx.scenario, *_specs(ctx, designs))
+    assert not refused
+    for workers, timed in ((1, False), (2, True), (3, True)):
+        parts = _design_parts(problems, workers, timed)
+        owners = [{i.split(":")[0] for i in part.ids} for part in parts]
+        seen = [d for o in owners for d in o]
+        assert len(seen) == len(set(seen)) == 11                # each design in exactly one chunk, whole
+        assert sum(part.size for part in parts) == 11 * 7
+        assert len(parts) == (min(11, TIMED_PARTS * workers) if timed else 1)

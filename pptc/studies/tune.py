@@ -7,7 +7,10 @@ first draw that fails ends them all). Why differential evolution: scipy is alrea
 takes a whole population per call, keeps every design within the bounds, and needs no smooth
 objective - half the designs of an early generation break the funnel, and those get a penalty, not
 a gradient. Same seed, same designs, same result (the batch engine's values do not depend on how
-the points are cut into chunks).
+the points are cut into chunks; a batch is cut between designs, so a design's linked draws end
+together on whichever worker, local or Dask, runs them: :func:`_design_parts`). A time budget holds
+within a generation (:class:`_Generations`), and a journal replays the batches a search evaluated
+before (:mod:`pptc.studies.tune_journal`).
 
 A design's value (lower is better), from its runs on the draws:
 
@@ -131,15 +134,19 @@ budget runs out, the chunks that ended are kept, so smaller chunks keep more of 
 def _design_parts(problems: list, workers: int, timed: bool) -> list:
     """The problems cut into chunks between designs (a design's draws stay in one chunk: its linked
     draws end together, whatever the chunking): about as many as :func:`pptc.batch.chunks` would cut
-    (one per worker, more where memory asks), at least :data:`TIMED_PARTS` per worker when ``timed``."""
+    (one per worker, more where memory asks), at least :data:`TIMED_PARTS` per worker when ``timed``.
+    Where memory asks for more chunks than there are designs, :func:`pptc.batch.chunks`' own."""
     from ..batch import chunks
 
     parts = []
     for problem in problems:
-        count = len(chunks(problem, parts=workers)) if not timed else max(TIMED_PARTS * workers,
-                                                                            len(chunks(problem, parts=workers)))
+        natural = chunks(problem, parts=workers)
         labels = problem.linked or list(range(problem.size))
         starts = [i for i in range(problem.size) if i == 0 or labels[i] != labels[i - 1]]
+        if len(natural) > len(starts):      # a chunk of one design would keep more than a chunk may
+            parts += natural
+            continue
+        count = max(TIMED_PARTS * workers, len(natural)) if timed else len(natural)
         picks = np.linspace(0, len(starts), min(count, len(starts)) + 1).round().astype(int)
         bounds = [starts[k] for k in picks[:-1]] + [problem.size]
         parts += [problem.take(range(a, b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
