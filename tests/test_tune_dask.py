@@ -23,7 +23,7 @@ def test_a_tune_on_a_dask_cluster_gives_a_local_tunes_files(tmp_path):
     local, timed, remote = tmp_path / "local", tmp_path / "timed", tmp_path / "dask"
     code = _tune(tmp_path, local, "--workers", "1")
     assert code in (0, 3)
-    # a time budget cuts each generation into a chunk per design (at least four per worker): many chunks
+    # a time budget cuts each generation finer (at least two chunks per worker, between designs): more chunks
     assert _tune(tmp_path, timed, "--workers", "2", "--seconds", "3000") == code
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
@@ -33,7 +33,9 @@ def test_a_tune_on_a_dask_cluster_gives_a_local_tunes_files(tmp_path):
         ran = [t for t in stream.data if "run_chunk" in t["key"]]
         workers = {t["worker"] for t in ran}
     summary = json.loads((remote / "tune.json").read_text())
-    assert len(ran) >= summary["evaluations"]            # every design's chunk ran on the cluster ...
+    batches = summary["evaluations"] // 6                # generations of 6 designs (SMALL's population)
+    assert len(ran) >= 2 * batches + 1                   # two chunks a generation at least, and the baseline's,
+    # ran on the cluster ...
     assert len(workers) == 2                             # ... on both of its workers
     for name in FILES:
         assert (remote / name).read_bytes() == (local / name).read_bytes() == (timed / name).read_bytes(), name

@@ -59,3 +59,27 @@ def test_a_larger_budget_goes_on_from_the_journal_as_one_search(tmp_path):
     assert _tune(tmp_path, whole, "--evaluations", "30") in (0, 3)
     assert _summary(whole)["evaluations"] > shorter
     assert (out / "designs.csv").read_bytes() == (whole / "designs.csv").read_bytes()
+
+
+def test_another_tunings_folder_is_cleared_and_its_checks_are_never_reused(tmp_path):
+    """The check's points are named by tuned.toml's path, not its values: a folder that held another
+    tuning (or another result) has its check run again, for the tuned.toml it now holds."""
+    import csv
+
+    def ratios(out):
+        with open(out / "check" / "points.csv") as f:
+            return [r["max_bound_ratio"] for r in csv.DictReader(f)]
+
+    other = SMALL.replace("seed = 5", "seed = 6", 1)
+    out, alone = tmp_path / "out", tmp_path / "alone"
+    for folder, text, name in ((out, SMALL, "t.toml"), (alone, other, "u.toml")):
+        path = tmp_path / name
+        path.write_text(text)
+        assert main(["tune", str(path), "--out", str(folder), "--workers", "1", "--quiet", "--no-figures"]) in (0, 3)
+    first = ratios(out)
+    assert first != ratios(alone)                       # two tunings, two tuned designs: two checks
+    assert main(["tune", str(tmp_path / "u.toml"), "--out", str(out), "--workers", "1", "--quiet",
+                 "--no-figures"]) in (0, 3)
+    assert _summary(out)["resumed"]["set_aside"]
+    assert ratios(out) == ratios(alone)
+    assert (out / "tuned.toml").read_bytes().split(b"\n", 1)[1] == (alone / "tuned.toml").read_bytes().split(b"\n", 1)[1]

@@ -126,7 +126,7 @@ def _specs(ctx: TuneContext, designs: list[dict]) -> tuple[list, dict]:
     return specs, linked
 
 
-TIMED_PARTS = 4
+TIMED_PARTS = 2
 """Chunks per worker at least in a generation of a search with a time budget (``seconds``): when the
 budget runs out, the chunks that ended are kept, so smaller chunks keep more of the generation."""
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import time
 from types import SimpleNamespace
 from dataclasses import dataclass, field
@@ -85,6 +86,8 @@ def _search(ctx, out_dir: Path, workers: int, scheduler, progress, evaluations, 
     try:
         with TunePool(workers, scheduler) as pool:          # a scheduler it cannot reach: before anything is written
             journal = Journal(out_dir, fingerprint(ctx))
+            if journal.set_aside:                   # the folder held another tuning: its files go
+                _remove(out_dir, RESULTS)
             baseline = _baseline(ctx, pool, journal)
             result = search(ctx, pool, progress or (lambda *a: None), evaluations, seconds, history, journal)
     except BaseException as exc:            # interrupted, or a worker died: what was evaluated is kept
@@ -94,6 +97,28 @@ def _search(ctx, out_dir: Path, workers: int, scheduler, progress, evaluations, 
             exc.kept = (max(0, journal.batches - 1) if journal else 0, len(history))  # type: ignore[attr-defined]
         raise
     return baseline, result, journal
+
+
+RESULTS = ("tuned.toml", "tune.json", "designs.csv", "best.csv", "convergence.png", "check.toml", "fresh.toml",
+           "check", "fresh")
+"""What a tuning writes into its folder besides the journal."""
+
+
+def _content(path: Path) -> bytes | None:
+    try:
+        return path.read_bytes()
+    except OSError:
+        return None
+
+
+def _remove(out_dir: Path, names) -> None:
+    """Remove these files and folders of ``out_dir`` (a link itself, never what it points to)."""
+    for name in names:
+        path = out_dir / name
+        if path.is_symlink() or path.is_file():
+            path.unlink()
+        elif path.is_dir():
+            shutil.rmtree(path)
 
 
 def _names(ctx) -> list:
@@ -124,7 +149,10 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
           evaluations: int | None, seconds: float | None, scheduler: str | None) -> TuneRun:
     began = time.monotonic()
     baseline, result, journal = _search(ctx, out_dir, workers, scheduler, progress, evaluations, seconds)
+    before = _content(out_dir / "tuned.toml")
     written = [write_tuned_scenario(ctx, result, out_dir, command)]
+    if written[0].read_bytes() != before:
+        _remove(out_dir, ("check", "fresh"))        # their points ran another tuned.toml: never reused
     written += write_designs(out_dir, result, _names(ctx), ctx.tune.objective)
     if figures:
         from ..figures.tune_figure import write_convergence_figure
