@@ -69,6 +69,7 @@ def _study(args):
 
 def command(args) -> int:
     from ..fmubuild import BUILTIN_NAMES
+    from ..runner.outdir import folder_lock
     from ..studies.check import check_parameters
 
     study = _study(args)
@@ -76,13 +77,14 @@ def command(args) -> int:
     out = writable_folder(args.out, study.name, "study")
     failure = None
     try:
-        try:
-            if args.find_max_step:
-                _find_max_step(args, study, out, known)
-            else:
-                _run_study(args, study, out, known)
-        except StudyFailedError as exc:         # the table is written: so is its report
-            failure = exc
+        with folder_lock(out, "sweep"):         # one sweep or tune writes a folder at a time
+            try:
+                if args.find_max_step:
+                    _find_max_step(args, study, out, known)
+                else:
+                    _run_study(args, study, out, known)
+            except StudyFailedError as exc:     # the table is written: so is its report
+                failure = exc
     except KeyboardInterrupt:
         if getattr(args, "ran_on", "fmu") == "batch":
             print(f"pptc sweep {study.name}: interrupted; the points of the chunks done are in {out}/points.csv "
