@@ -122,6 +122,8 @@ def _print(s: dict, tune, out: Path) -> None:
     if not best["holds"]:
         print("  no design held on every draw: tuned.toml has the one that held longest (widen the bounds, "
               "raise the budget, or start elsewhere)")
+    for found in s.get("at_bound") or []:
+        print(f"  {found['advice']}")
     print(f"  the base scenario's design: objective {base['objective']:.6g}" +
           ("" if base["holds"] else f" (does not hold: {base['reason']})"))
     for key, what in (("check", "through the FMUs on the tuning draws"), ("fresh", "on fresh draws (batch engine)")):
@@ -129,6 +131,9 @@ def _print(s: dict, tune, out: Path) -> None:
         if c:
             print(f"  check {what}: funnel and criteria held on {c['held']} of {c['draws']} (worst max |e1|/edge "
                   f"{c['worst_max_bound_ratio']:.3f})")
+    if s.get("wall_s") is not None:
+        print(f"  the whole command: {s['wall_s']:.1f} s (the search {s['search_s']:.1f} s, the rest its checks and "
+              f"files; the budget's seconds bound the search)")
     print(f"written to {out}/: tuned.toml, designs.csv, best.csv, convergence.png, tune.json, journal.jsonl, "
           "check.toml, fresh.toml"
           + (", check/, fresh/" if s.get("check") else ""))

@@ -61,6 +61,10 @@ __all__ = ["Tune", "TunedParameter", "load_tune", "OBJECTIVE_METRICS", "MAX_EVAL
 OBJECTIVE_METRICS = CRITERIA
 """The metrics an objective may weigh (summary.json's per-loop metrics, ``violation_time`` aside)."""
 
+DEFAULT_OBJECTIVE = {"rms_e1_last_10s": 1.0, "v_total_variation_per_s": 1e-5}
+"""The objective of a tuning without ``[objective]``: the tracking error, and chatter (v's total
+variation per second; 1e-5 weighs 1000 units of v per second as 0.01 of RMS error)."""
+
 MAX_EVALUATIONS = 1_000_000
 """At most this many designs in one tuning (each runs on every draw)."""
 
@@ -178,7 +182,7 @@ def load_tune(path, builtin_fmus=()) -> Tune:
     source = str(path)
     data = tomlfile.read_toml(path)
     tomlfile.table(source, "", data, ("name", "scenario", "seed", "run", "tune", "objective", "robustness", "criteria",
-                                      "budget"), ("scenario", "tune", "objective", "robustness"))
+                                      "budget"), ("scenario", "tune", "robustness"))
     robustness = data["robustness"]
     tomlfile.table(source, "robustness", robustness, ("samples", "seed", "axis"), ("samples", "axis"))
     if isinstance(data.get("run"), dict) and "engine" in data["run"]:
@@ -199,7 +203,7 @@ def load_tune(path, builtin_fmus=()) -> Tune:
     names = [p for entry in parameters for p in entry.parameters]
     if len(set(names)) != len(names):
         raise ScenarioError("a parameter is tuned twice", source, "tune")
-    objective, over = _objective(source, data["objective"])
+    objective, over = _objective(source, data.get("objective", DEFAULT_OBJECTIVE))
     evaluations, seconds, population = _budget(source, data.get("budget", {}))
     designs, draws = generation_size(population, len(parameters)), study.blocks[0].samples
     if designs * draws > MAX_GENERATION_POINTS:

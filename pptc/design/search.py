@@ -6,7 +6,8 @@ sampling steps of :data:`pptc.design.rule.STEPS` from the longest, until a candi
 point or the time budget is spent. A point holds when its run ends ``ok`` (the funnel kept over the
 horizon) without chatter: with actuator limits, v's total variation at most :data:`CHATTER` times
 the actuator's range per second. The best candidate holds on the most points; ties go to the lower
-mean max |e1|/edge, then to the lower total variation. A fresh set of draws (another seed) then
+mean total variation of v (the least effort and chatter: holding the funnel is the specification,
+a smaller error than it asks is not), then to the lower mean max |e1|/edge. A fresh set of draws (another seed) then
 checks it: the share that holds is said and kept.
 """
 
@@ -24,13 +25,16 @@ from ..errors import InputError
 from .rule import STEPS, Candidate, candidates, known_design
 from .scenario_text import scenario_text
 
-__all__ = ["DesignResult", "design", "CHATTER", "SPREAD", "BUDGET_S"]
+__all__ = ["DesignResult", "design", "CHATTER", "SPREAD", "BUDGET_S", "FRESH"]
 
 CHATTER = 50.0
 """Largest total variation of v per second, in actuator ranges (v_max - v_min): above it a design chatters."""
 
 SPREAD = 0.3
 """The hysteresis draws: hbar, iota and Lambda each a factor in [1 - SPREAD, 1 + SPREAD] of the nominal."""
+
+FRESH = 32
+"""Draws of the fresh check (another seed), besides the nominal plant."""
 
 BUDGET_S = 120.0
 """The search's time budget: no new step is tried after it (the fresh check runs all the same)."""
@@ -49,6 +53,22 @@ class DesignResult:
     fresh: int
     seconds: float
     tried: list = field(default_factory=list)      # (step, best candidate, held, points) per step tried
+
+
+def _check_settings(values: dict, n: int) -> None:
+    """The design's values name controller parameters and make a valid controller (one line otherwise)."""
+    from ..controller import controller_settings, generic_parameters, parameters_from_settings
+    from ..names import hint
+
+    table = controller_settings(generic_parameters(n))
+    for name in values:
+        if name not in table:
+            raise InputError(f"--set controller.{name}: the controller of order {n} has no parameter {name!r}"
+                             f"{hint(name, list(table))}")
+    try:
+        parameters_from_settings({**table, **values}, n)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--set: {exc}") from None
 
 
 def _draws(desc, count: int, seed: int) -> list[dict]:
@@ -114,7 +134,7 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
     stop : float
         The horizon of every run of the search and of the scenario, s.
     draws, seed : int
-        Hysteresis draws per candidate, and their seed (the fresh check: 32 draws of ``seed + 1``).
+        Hysteresis draws per candidate, and their seed (the fresh check: :data:`FRESH` draws of ``seed + 1``).
     workers : int, optional
         Processes of the batch engine (default: the cores).
 
@@ -130,6 +150,7 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
     desc = load_plant_description(plant)
     n, settings = desc.order, dict(settings or {})
     fixed = {**known_design(desc, log), **settings}
+    _check_settings(fixed, n)
     out = Path(out)
     grid = candidates()
     workers = workers or max(1, os.cpu_count() or 1)
@@ -145,34 +166,36 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
                                                    []))
             scores = _evaluate(scenario_path, load_scenario(scenario_path, BUILTIN_NAMES), designs, draw_set, step,
                                stop, workers, fixed)
-            j = min(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][1], scores[i][2]))
+            j = min(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][2], scores[i][1]))
             tried.append((step, grid[j], scores[j][0], draws + 1))
-            log(f"h = {step:g} s: best k1 = {grid[j].k1:g}, k2..k{n} = {grid[j].k_inner:g}, r = {grid[j].r:g}: holds "
+            inner = "k2" if n == 2 else f"k2..k{n}"
+            log(f"h = {step:g} s: best k1 = {grid[j].k1:g}, {inner} = {grid[j].k_inner:g}, r = {grid[j].r:g}: holds "
                 f"on {scores[j][0]} of {draws + 1} points (mean max |e1|/edge {scores[j][1]:.3g})")
             if best is None or scores[j][0] > best[1]:
                 best = (designs[j], scores[j][0], draws + 1, step, scenario_path)
         params, held, points, step, search_path = best
-        fresh = _evaluate(search_path, load_scenario(search_path, BUILTIN_NAMES), [params], _draws(desc, 32, seed + 1),
-                          step, stop, workers, fixed)[0][0] - 0
-    return _write(out, desc, plant, params, step, stop, held, points, fresh, started, tried, log)
+        fresh_held = _evaluate(search_path, load_scenario(search_path, BUILTIN_NAMES), [params],
+                               _draws(desc, FRESH, seed + 1), step, stop, workers, fixed)[0][0]
+    result = DesignResult(out, params, step, held, points, fresh_held, FRESH + 1, time.monotonic() - started, tried)
+    _write(result, desc, plant, stop)
+    log(f"written: {out} (fresh check: holds on {fresh_held} of {FRESH + 1} points; {result.seconds:.1f} s)")
+    return result
 
 
-def _write(out: Path, desc, plant, params, step, stop, held, points, fresh_with_nominal, started, tried, log):
+def _write(result: DesignResult, desc, plant, stop: float) -> None:
     import os.path
 
-    fresh = 32
-    fresh_held = fresh_with_nominal - 0
+    out = result.scenario
     plant_ref = os.path.relpath(Path(plant).resolve(), out.resolve().parent)
-    header = [f"A starting design for {desc.name} (pptc design {plant}): docs/design.md.",
-              f"Searched on the batch engine: h = {step:g} s, held on {held} of {points} points (the nominal plant and "
-              f"draws of +-{int(SPREAD * 100)} % hysteresis); a fresh check held on {fresh_held} of {fresh + 1}."]
+    header = [f"A starting design for {desc.name} (pptc design {plant_ref}): docs/design.md.",
+              f"Searched on the batch engine at h = {result.step:g} s: held on {result.held} of {result.points} points "
+              f"(the nominal plant and draws of +-{int(SPREAD * 100)} % hysteresis);",
+              f"a fresh check (the nominal plant and {FRESH} other draws) held on {result.fresh_held} of "
+              f"{result.fresh}."]
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(scenario_text(out.stem, plant_ref, desc.order, params, stop, step, header))
+        out.write_text(scenario_text(out.stem, plant_ref, desc.order, result.parameters, stop, result.step, header))
     except OSError as exc:
         from ..errors import OutputError
 
         raise OutputError(f"cannot write the scenario: {exc.strerror or exc}", out) from None
-    seconds = time.monotonic() - started
-    log(f"written: {out} (fresh check: holds on {fresh_held} of {fresh + 1} points; {seconds:.1f} s)")
-    return DesignResult(out, params, step, held, points, fresh_held, fresh + 1, seconds, tried)

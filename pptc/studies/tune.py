@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..config.criteria import unmet_criteria
+from .tune_defaults import scenario_starts, with_actuator_criteria
 from ..config.scenario import load_scenario
 from ..errors import InputError, ScenarioError
 from .batch_points import INTEGER_SETTINGS, batch_reason, batch_setup, group_points
@@ -110,7 +111,8 @@ def check_tune(tune, builtin_fmus=()) -> TuneContext:
                          f"{study.scenario_path.name}: {reason}")
     setup = batch_setup(scenario)
     assert not isinstance(setup, str)           # batch_reason found none
-    return TuneContext(tune, scenario, setup, study.points(known.nominal), defaults)
+    defaults.update(scenario_starts(scenario, defaults))     # a design's scenario is where the search starts
+    return TuneContext(with_actuator_criteria(tune, setup), scenario, setup, study.points(known.nominal), defaults)
 
 
 def _specs(ctx: TuneContext, designs: list[dict]) -> tuple[list, dict]:

@@ -30,6 +30,7 @@ from ..results.files import write_file
 from ..runner.outdir import folder_lock
 from .sweep import FAILED, run_study
 from .tune import PENALTY, evaluate_designs, journal_values, search
+from .tune_defaults import at_bounds
 from .tune_journal import Journal, fingerprint
 from .tune_pool import TunePool
 from .tune_outputs import write_check_study, write_designs, write_tuned_scenario
@@ -169,7 +170,8 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
                "baseline": baseline, "start": result.start, "generations": result.generations,
                "evaluations": result.evaluations, "search_s": round(result.seconds, 3), "stopped": result.stopped,
                "note": result.note, "resumed": {"designs": result.replayed, "set_aside": journal.set_aside},
-               "draws": len(ctx.draws), "check": None, "fresh": None}
+               "draws": len(ctx.draws), "check": None, "fresh": None,
+               "criteria": dict(ctx.tune.study.criteria), "at_bound": at_bounds(ctx.tune.parameters, best.values)}
     exit_code = EXIT_OK if best.holds else EXIT_BOUND_VIOLATED
     if check and best.holds:
         summary["fresh"] = _check(out_dir / "fresh.toml", out_dir / "fresh", "batch", workers, figures)

@@ -1,0 +1,77 @@
+"""A tuning respects the actuator (issue 32, item 4; docs/tuning.md, "Defaults"): the plant's limits are hard
+criteria, the default objective weighs chatter, the search starts from the base scenario's values, a value
+at a bound is named, and the whole command's time is said beside the search's."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pptc.config.tune import TunedParameter
+from pptc.studies.tune_defaults import SATURATION_BOUND, at_bounds
+
+ROOT = Path(__file__).resolve().parent.parent
+
+TUNING = """name = "tune-motor"
+scenario = "{scenario}"
+seed = 3
+
+[run]
+stop = 2.0
+decimation = 10
+
+[[tune]]
+parameter = "controller.k2"
+low = 20.0
+high = 200.0
+scale = "log"
+
+[robustness]
+samples = 3
+seed = 1
+[[robustness.axis]]
+parameter = "plant.iota"
+low = 0.7
+high = 1.3
+relative = true
+
+[budget]
+evaluations = 12
+population = 5
+"""
+
+
+def test_a_tune_of_a_limited_plant_keeps_the_actuator_and_starts_from_the_scenario(tmp_path):
+    tuning = tmp_path / "tune.toml"
+    tuning.write_text(TUNING.format(scenario=ROOT / "scenarios" / "motor-link.toml"))
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "pptc.cli", "tune", str(tuning), "--out", str(out), "--workers", "1",
+                           "--no-check", "--no-figures", "--no-report"], capture_output=True, text=True, timeout=900)
+    assert done.returncode in (0, 3), done.stderr
+    summary = json.loads((out / "tune.json").read_text())
+    assert summary["criteria"] == {"max_abs_v": 24.0, "saturated_fraction": SATURATION_BOUND}
+    assert summary["start"]["controller.k2"] == pytest.approx(80.0, rel=1e-12)                # motor-link.toml's k2, not the FMU's 2
+    assert "the whole command:" in done.stdout
+    tuned = (out / "tuned.toml").read_text()
+    assert "saturated_fraction" in (out / "check.toml").read_text() and "controller" in tuned
+
+
+def test_the_default_objective_weighs_chatter(tmp_path):
+    from pptc.config.tune import load_tune
+
+    tuning = tmp_path / "tune.toml"
+    tuning.write_text(TUNING.format(scenario=ROOT / "scenarios" / "motor-link.toml"))
+    tune = load_tune(tuning)
+    assert tune.objective["v_total_variation_per_s"] > 0 and tune.objective["rms_e1_last_10s"] > 0
+
+
+@pytest.mark.parametrize("value, log, expected", [(199.0, True, ["high"]), (20.1, False, ["low"]), (60.0, True, [])])
+def test_a_value_at_a_bound_is_named_with_the_advice(value, log, expected):
+    entry = TunedParameter(("controller.k2",), 20.0, 200.0, log, None, "tune[0]")
+    found = at_bounds([entry], {"controller.k2": value})
+    assert [f["bound"] for f in found] == expected
+    assert all("widen it" in f["advice"] and "tune[0]" in f["advice"] for f in found)
