@@ -18,19 +18,19 @@ the command line refuse to start, in one line, exit code 7 (:func:`pptc.errors.c
 """
 
 from .version import __version__  # noqa: E402,F401
-__all__ = ["run", "sweep", "tune", "load_run", "load_study", "load_tune", "RunResult", "StudyResult", "TuneResult",
+__all__ = ["run", "sweep", "tune", "design", "load_run", "load_study", "load_tune", "RunResult", "StudyResult", "TuneResult",
            "PptcError", "__version__"]
 
 from .errors import PptcError  # noqa: E402
 
 
-_SUBPACKAGES = ("api", "build", "cli", "config", "controller", "export", "figures", "fmus", "master", "oracle", "plant",
+_SUBPACKAGES = ("api", "build", "cli", "config", "controller", "designer", "export", "figures", "fmus", "master", "oracle", "plant",
                 "reference", "report", "results", "runner", "studies")
 
 
 def __getattr__(name):
     # the API imports numpy and the run machinery: only when it is asked for (``import pptc`` stays light)
-    if name in ("run", "sweep", "tune", "load_run", "load_study", "load_tune", "RunResult", "StudyResult",
+    if name in ("run", "sweep", "tune", "design", "load_run", "load_study", "load_tune", "RunResult", "StudyResult",
                 "TuneResult"):
         from . import api
 

@@ -23,7 +23,7 @@ from .report.results import RunResult, StudyResult, TuneResult, load_study, load
 from .results.runfolder import load_run as _load_run
 from .runner import run_in_folder
 
-__all__ = ["run", "sweep", "tune", "load_run", "load_study", "load_tune", "RunResult", "StudyResult", "TuneResult"]
+__all__ = ["run", "sweep", "tune", "design", "load_run", "load_study", "load_tune", "RunResult", "StudyResult", "TuneResult"]
 
 
 def _number(name: str, value):
@@ -372,3 +372,28 @@ def load_run(run_dir) -> RunResult:
     """A run folder written before (by ``pptc run`` or :func:`run`) as a :class:`RunResult`
     (:func:`pptc.results.load_run`; shown in Jupyter)."""
     return RunResult.of(_load_run(run_dir))
+
+
+def design(plant, out, *, set=None, stop=20.0, draws=8, seed=1, workers=None, force=False, log=None):
+    """A starting design for the plant description ``plant``, written as the scenario ``out``, as
+    ``pptc design`` does (docs/design.md); returns a :class:`pptc.designer.DesignResult` (``held`` of
+    ``points`` in the search, ``fresh_held`` of ``fresh`` in the fresh check, ``parameters``, ``step``).
+
+    ``set``: controller parameters, ``{"w2": 0.04}`` or ``{"controller.w2": 0.04}``; ``log``: a function
+    of one line (default: nothing printed). Raises :class:`pptc.errors.PptcError` for bad input.
+    """
+    from .designer import design as _design
+
+    settings = {}
+    for name, value in dict(set or {}).items():
+        instance, dot, parameter = str(name).partition(".")
+        if dot and instance != "controller":
+            raise InputError(f"set: {name!r}: a design takes controller parameters")
+        settings[parameter if dot else instance] = value
+    out = Path(out)
+    if out.exists() and not force:
+        raise InputError(f"out: {out} exists (force=True replaces it)")
+    _count("draws", draws, 256)
+    _count("workers", workers, 256)
+    return _design(plant, out, settings, stop=_number("stop", stop), draws=draws, seed=seed, workers=workers,
+                   log=log or (lambda *_: None))

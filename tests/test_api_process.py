@@ -175,9 +175,9 @@ def test_a_deleted_working_folder_is_an_input_error(tmp_path, built_fmus, monkey
 
 
 def test_the_package_face(monkeypatch):
-    assert set(pptc.__all__) == {"run", "sweep", "tune", "load_run", "load_study", "load_tune", "RunResult",
+    assert set(pptc.__all__) == {"run", "sweep", "tune", "design", "load_run", "load_study", "load_tune", "RunResult",
                                  "StudyResult", "TuneResult", "PptcError", "__version__"}
-    assert pptc.sweep.__module__ == pptc.tune.__module__ == "pptc.api"
+    assert pptc.sweep.__module__ == pptc.tune.__module__ == pptc.design.__module__ == "pptc.api"
     assert callable(pptc.run) and pptc.run.__module__ == "pptc.api" and not hasattr(pptc.api, "exit")
     assert pptc.studies.__name__ == "pptc.studies" and pptc.errors.PptcError is pptc.PptcError  # sub-packages on demand
     for name in pptc.__all__:

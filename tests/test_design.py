@@ -73,3 +73,16 @@ def test_a_plant_no_design_holds_on_is_written_and_says_so(tmp_path):
                              "controller.yr_frequency=2", "controller.w2=0.02", "controller.w3=1")
     assert done.returncode == 3, done.stdout + done.stderr
     assert scenario.exists() and "held on 0 of" in scenario.read_text()
+
+
+def test_the_python_api_designs_as_the_command(tmp_path):
+    import pptc
+
+    result = pptc.design(ROOT / "plant" / "examples" / "example2.toml", tmp_path / "e2.toml",
+                         set={"controller.yr_amplitude": 0.4}, stop=5.0, workers=1)
+    assert result.held == result.points and result.fresh_held <= result.fresh == 33
+    assert (tmp_path / "e2.toml").exists() and result.parameters["yr_amplitude"] == 0.4
+    with pytest.raises(pptc.PptcError):
+        pptc.design(ROOT / "plant" / "examples" / "example2.toml", tmp_path / "e2.toml")     # exists
+    with pytest.raises(pptc.PptcError):
+        pptc.design(ROOT / "plant" / "examples" / "example2.toml", tmp_path / "x.toml", set={"plant.iota": 2.0})

@@ -14,8 +14,8 @@ FOLDERS = {"pptc": "pptc", "plant": "pptc.plant", "controller": "pptc.controller
 
 LAYERS = {"pptc.errors": 0, "pptc.version": 0, "pptc.names": 0, "pptc.plant": 1, "pptc.controller": 1, "pptc.reference": 1, "pptc.fmus": 1,
           "pptc.master": 2, "pptc.oracle": 2, "pptc.config": 3, "pptc.fmubuild": 4, "pptc.results": 5,
-          "pptc.figures": 6, "pptc.batch": 6, "pptc.report": 6, "pptc.runner": 7, "pptc.studies": 8, "pptc.export": 8, "pptc.api": 9, "pptc.cli": 10,
-          "pptc": 11}
+          "pptc.figures": 6, "pptc.batch": 6, "pptc.report": 6, "pptc.runner": 7, "pptc.studies": 8, "pptc.export": 8, "pptc.designer": 9, "pptc.api": 10, "pptc.cli": 11,
+          "pptc": 12}
 """Each part's floor, from the bottom up: a module imports only from its own part and from parts on
 floors below (the package's face, ``pptc/__init__.py``, on top)."""
 

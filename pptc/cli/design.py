@@ -52,7 +52,7 @@ def command(args) -> int:
     import math
     from pathlib import Path
 
-    from ..design import design
+    from ..designer import design
 
     settings = _settings(args.set)
     if not (math.isfinite(args.stop) and 0 < args.stop <= 1e4):

@@ -1,8 +1,8 @@
 """The search of a starting design on the batch engine (docs/design.md).
 
-Each candidate of :func:`pptc.design.rule.candidates` runs on the nominal plant and on ``draws``
+Each candidate of :func:`pptc.designer.rule.candidates` runs on the nominal plant and on ``draws``
 draws of its hysteresis (hbar, iota, Lambda each within +-30 % of the description's, seeded), at the
-sampling steps of :data:`pptc.design.rule.STEPS` from the longest, until a candidate holds on every
+sampling steps of :data:`pptc.designer.rule.STEPS` from the longest, until a candidate holds on every
 point or the time budget is spent. A point holds when its run ends ``ok`` (the funnel kept over the
 horizon) without chatter: with actuator limits, v's total variation at most :data:`CHATTER` times
 the actuator's range per second. The best candidate holds on the most points; ties go to the lower
@@ -147,32 +147,17 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
     from ..fmubuild import BUILTIN_NAMES, load_plant_description
 
     started = time.monotonic()
+    if not (isinstance(stop, (int, float)) and 0 < stop <= 1e4):
+        raise InputError(f"stop {stop}: must be in (0, 10000] s")
     desc = load_plant_description(plant)
     n, settings = desc.order, dict(settings or {})
     fixed = {**known_design(desc, log), **settings}
     _check_settings(fixed, n)
     out = Path(out)
-    grid = candidates()
     workers = workers or max(1, os.cpu_count() or 1)
-    tried, best = [], None
     with tempfile.TemporaryDirectory(prefix="pptc-design-") as tmp:
-        draw_set = _draws(desc, draws, seed)
-        for step in STEPS:
-            if best is not None and (best[1] == best[2] or time.monotonic() - started > BUDGET_S):
-                break
-            scenario_path = Path(tmp) / f"search-{len(tried)}.toml"
-            designs = [{**fixed, **c.parameters(n), **settings} for c in grid]
-            scenario_path.write_text(scenario_text("design-search", str(Path(plant).resolve()), n, fixed, stop, step,
-                                                   []))
-            scores = _evaluate(scenario_path, load_scenario(scenario_path, BUILTIN_NAMES), designs, draw_set, step,
-                               stop, workers, fixed)
-            j = min(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][2], scores[i][1]))
-            tried.append((step, grid[j], scores[j][0], draws + 1))
-            inner = "k2" if n == 2 else f"k2..k{n}"
-            log(f"h = {step:g} s: best k1 = {grid[j].k1:g}, {inner} = {grid[j].k_inner:g}, r = {grid[j].r:g}: holds "
-                f"on {scores[j][0]} of {draws + 1} points (mean max |e1|/edge {scores[j][1]:.3g})")
-            if best is None or scores[j][0] > best[1]:
-                best = (designs[j], scores[j][0], draws + 1, step, scenario_path)
+        tried, best = _search(Path(tmp), plant, desc, fixed, settings, stop, _draws(desc, draws, seed), workers,
+                              started, log)
         params, held, points, step, search_path = best
         fresh_held = _evaluate(search_path, load_scenario(search_path, BUILTIN_NAMES), [params],
                                _draws(desc, FRESH, seed + 1), step, stop, workers, fixed)[0][0]
@@ -180,6 +165,36 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
     _write(result, desc, plant, stop)
     log(f"written: {out} (fresh check: holds on {fresh_held} of {FRESH + 1} points; {result.seconds:.1f} s)")
     return result
+
+
+def _search(tmp: Path, plant, desc, fixed: dict, settings: dict, stop: float, draw_set: list, workers: int,
+            started: float, log) -> tuple[list, tuple]:
+    """The grid at each step of :data:`STEPS` (module docstring): the steps tried, and the best
+    ``(parameters, held, points, step, its search scenario)``."""
+    from ..config.scenario import load_scenario
+    from ..fmubuild import BUILTIN_NAMES
+
+    n, grid = desc.order, candidates()
+    tried: list = []
+    best: tuple | None = None
+    for step in STEPS:
+        if best is not None and (best[1] == best[2] or time.monotonic() - started > BUDGET_S):
+            break
+        scenario_path = tmp / f"search-{len(tried)}.toml"
+        designs = [{**fixed, **c.parameters(n), **settings} for c in grid]
+        scenario_path.write_text(scenario_text("design-search", str(Path(plant).resolve()), n, fixed, stop, step, []))
+        scores = _evaluate(scenario_path, load_scenario(scenario_path, BUILTIN_NAMES), designs, draw_set, step, stop,
+                           workers, fixed)
+        j = min(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][2], scores[i][1]))
+        points = len(draw_set) + 1
+        tried.append((step, grid[j], scores[j][0], points))
+        inner = "k2" if n == 2 else f"k2..k{n}"
+        log(f"h = {step:g} s: best k1 = {grid[j].k1:g}, {inner} = {grid[j].k_inner:g}, r = {grid[j].r:g}: holds "
+            f"on {scores[j][0]} of {points} points (mean max |e1|/edge {scores[j][1]:.3g})")
+        if best is None or scores[j][0] > best[1]:
+            best = (designs[j], scores[j][0], points, step, scenario_path)
+    assert best is not None                 # STEPS is not empty
+    return tried, best
 
 
 def _write(result: DesignResult, desc, plant, stop: float) -> None:
