@@ -50,12 +50,15 @@ def test_a_tune_of_a_limited_plant_keeps_the_actuator_and_starts_from_the_scenar
     tuning.write_text(TUNING.format(scenario=ROOT / "scenarios" / "motor-link.toml"))
     out = tmp_path / "out"
     done = subprocess.run([sys.executable, "-m", "pptc.cli", "tune", str(tuning), "--out", str(out), "--workers", "1",
-                           "--no-check", "--no-figures", "--no-report"], capture_output=True, text=True, timeout=900)
+                           "--no-figures", "--no-report"], capture_output=True, text=True, timeout=900)
     assert done.returncode in (0, 3), done.stderr
     summary = json.loads((out / "tune.json").read_text())
     assert summary["criteria"] == {"max_abs_v": 24.0, "saturated_fraction": SATURATION_BOUND}
     assert summary["start"]["controller.k2"] == pytest.approx(80.0, rel=1e-12)                # motor-link.toml's k2, not the FMU's 2
     assert "the whole command:" in done.stdout
+    if summary["best"]["holds"]:                     # the checks ran: fresh draws through the FMUs too
+        assert summary["fresh_fmu"]["engine"] == "fmu" and summary["fresh_fmu"]["draws"] == 3
+        assert "through the FMUs on fresh draws" in done.stdout
     tuned = (out / "tuned.toml").read_text()
     assert "saturated_fraction" in (out / "check.toml").read_text() and "controller" in tuned
 

@@ -126,7 +126,8 @@ def _print(s: dict, tune, out: Path) -> None:
         print(f"  {found['advice']}")
     print(f"  the base scenario's design: objective {base['objective']:.6g}" +
           ("" if base["holds"] else f" (does not hold: {base['reason']})"))
-    for key, what in (("check", "through the FMUs on the tuning draws"), ("fresh", "on fresh draws (batch engine)")):
+    for key, what in (("check", "through the FMUs on the tuning draws"), ("fresh", "on fresh draws (batch engine)"),
+                      ("fresh_fmu", "through the FMUs on fresh draws")):
         c = s.get(key)
         if c:
             print(f"  check {what}: funnel and criteria held on {c['held']} of {c['draws']} (worst max |e1|/edge "
@@ -135,5 +136,5 @@ def _print(s: dict, tune, out: Path) -> None:
         print(f"  the whole command: {s['wall_s']:.1f} s (the search {s['search_s']:.1f} s, the rest its checks and "
               f"files; the budget's seconds bound the search)")
     print(f"written to {out}/: tuned.toml, designs.csv, best.csv, convergence.png, tune.json, journal.jsonl, "
-          "check.toml, fresh.toml"
-          + (", check/, fresh/" if s.get("check") else ""))
+          "check.toml, fresh.toml, fresh-fmu.toml"
+          + (", check/, fresh/, fresh-fmu/" if s.get("check") else ""))

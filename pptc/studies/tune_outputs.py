@@ -76,8 +76,9 @@ def write_designs(out_dir: Path, result, names: list[str], objective: dict) -> l
             write_file(Path(out_dir) / "best.csv", _csv([head] + best))]
 
 
-def write_check_study(ctx, out_dir: Path, name: str, seed: int | None = None) -> Path:
-    """A study file ``<name>.toml`` running ``tuned.toml`` on the tuning's draws (or fresh ones, ``seed``)."""
+def write_check_study(ctx, out_dir: Path, name: str, seed: int | None = None, samples: int | None = None) -> Path:
+    """A study file ``<name>.toml`` running ``tuned.toml`` on the tuning's draws (or fresh ones, ``seed``;
+    ``samples`` of them instead of the tuning's number)."""
     study = ctx.tune.study
     block = study.blocks[0]
     lines = [f"# The check of the tuned design: tuned.toml on the draws of {ctx.tune.source}"
@@ -87,7 +88,8 @@ def write_check_study(ctx, out_dir: Path, name: str, seed: int | None = None) ->
              f"order = {toml_value(study.order)}", f"decimation = {study.decimation}"]
     if study.criteria:
         lines += ["", "[criteria]"] + [f"{toml_key(k)} = {toml_value(float(v))}" for k, v in study.criteria.items()]
-    lines += ["", "[[montecarlo]]", f"name = {toml_value(block.name)}", f"samples = {block.samples}",
+    lines += ["", "[[montecarlo]]", f"name = {toml_value(block.name)}",
+              f"samples = {block.samples if samples is None else min(samples, block.samples)}",
               f"seed = {block.seed if seed is None else seed}"]
     for axis in block.axes:
         lines += ["[[montecarlo.axis]]",

@@ -126,6 +126,10 @@ def _names(ctx) -> list:
     return [n for e in ctx.tune.parameters for n in e.parameters]
 
 
+FRESH_FMU_SAMPLES = 8
+"""Fresh draws checked through the FMU co-simulation too (``fresh-fmu.toml``): the first of ``fresh.toml``'s."""
+
+
 def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", progress=None, check: bool = True,
              figures: bool = True, evaluations: int | None = None, seconds: float | None = None,
              scheduler: str | None = None) -> TuneRun:
@@ -153,7 +157,7 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
     before = _content(out_dir / "tuned.toml")
     written = [write_tuned_scenario(ctx, result, out_dir, command)]
     if written[0].read_bytes() != before:
-        _remove(out_dir, ("check", "fresh"))        # their points ran another tuned.toml: never reused
+        _remove(out_dir, ("check", "fresh", "fresh-fmu"))   # their points ran another tuned.toml: never reused
     written += write_designs(out_dir, result, _names(ctx), ctx.tune.objective)
     if figures:
         from ..figures.tune_figure import write_convergence_figure
@@ -161,8 +165,9 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
         written.append(write_convergence_figure(out_dir / "convergence.png",
                                                 [(v.objective, v.holds) for _, v in result.history], PENALTY,
                                                 f"pptc tune {ctx.tune.name}"))
-    written += [write_check_study(ctx, out_dir, "check"),
-                write_check_study(ctx, out_dir, "fresh", ctx.tune.study.blocks[0].seed + FRESH_SEED_OFFSET)]
+    fresh_seed = ctx.tune.study.blocks[0].seed + FRESH_SEED_OFFSET
+    written += [write_check_study(ctx, out_dir, "check"), write_check_study(ctx, out_dir, "fresh", fresh_seed),
+                write_check_study(ctx, out_dir, "fresh-fmu", fresh_seed, samples=FRESH_FMU_SAMPLES)]
     best = result.best
     summary = {"tune": str(ctx.tune.source), "seed": ctx.tune.seed, "command": command,
                "best": {"values": best.values, "objective": best.objective, "holds": best.holds,
@@ -170,11 +175,12 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
                "baseline": baseline, "start": result.start, "generations": result.generations,
                "evaluations": result.evaluations, "search_s": round(result.seconds, 3), "stopped": result.stopped,
                "note": result.note, "resumed": {"designs": result.replayed, "set_aside": journal.set_aside},
-               "draws": len(ctx.draws), "check": None, "fresh": None,
+               "draws": len(ctx.draws), "check": None, "fresh": None, "fresh_fmu": None,
                "criteria": dict(ctx.tune.study.criteria), "at_bound": at_bounds(ctx.tune.parameters, best.values)}
     exit_code = EXIT_OK if best.holds else EXIT_BOUND_VIOLATED
     if check and best.holds:
         summary["fresh"] = _check(out_dir / "fresh.toml", out_dir / "fresh", "batch", workers, figures)
+        summary["fresh_fmu"] = _check(out_dir / "fresh-fmu.toml", out_dir / "fresh-fmu", "fmu", workers, figures)
         summary["check"] = _check(out_dir / "check.toml", out_dir / "check", "fmu", workers, figures)
         c = summary["check"]
         exit_code = EXIT_OK if c["held"] == c["draws"] else EXIT_FMU_FAILED if c["failed"] else EXIT_BOUND_VIOLATED
