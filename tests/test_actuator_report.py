@@ -65,3 +65,16 @@ def test_the_command_axis_stays_within_the_actuator():
     ax2.plot(plain)
     assert readable_command_axis(ax2, plain, None, {}) == ""      # nothing beyond: the axis is left alone
     plt.close("all")
+
+
+def test_the_controllers_signals_take_the_plants_units_on_the_figures():
+    from pptc.figures.run_figures import plant_units
+
+    sig = {"y": "plant.x1", "e1": "controller.e1", "omega": "controller.omega", "v": "controller.v",
+           "v_applied": "plant.v_applied", "yr": "controller.yr"}
+    units = {"plant.x1": "rad", "controller.e1": "1", "controller.v": "1", "plant.v_applied": "V",
+             "controller.yr": "deg"}
+    got = plant_units(units, sig)
+    assert got["controller.e1"] == "rad" and got["controller.omega"] == "rad" and got["controller.v"] == "V"
+    assert got["controller.yr"] == "deg"                 # a unit the controller declares stays
+    assert plant_units({"controller.e1": "1"}, sig) == {"controller.e1": "1"}     # the plant has none: unchanged

@@ -63,6 +63,23 @@ def units_of(out_dir: Path) -> dict:
         return {}
 
 
+def plant_units(units: dict, sig: dict) -> dict:
+    """``units`` where the controller's e1, y_r, omega and band edges, dimensionless in a generic controller,
+    take the unit of y (the plant's x1), and its v the unit of the plant's applied v: e1 is in x1's unit
+    whatever the controller declares."""
+    out = dict(units)
+    for keys, source in ((("e1", "yr", "omega", "band_lower", "band_upper"), sig.get("y")),
+                         (("v",), sig.get("v_applied"))):
+        unit = units.get(source) if isinstance(source, str) else None
+        if not unit or unit == "1":
+            continue
+        for key in keys:
+            name = sig.get(key)
+            if isinstance(name, str) and units.get(name) in (None, "1"):
+                out[name] = unit
+    return out
+
+
 def thin(*arrays):
     n = len(arrays[0])
     stride = max(1, -(-n // MAX_POINTS))
@@ -266,7 +283,10 @@ def write_figures(out_dir: Path, columns: dict, analysis, violation_time=None, u
     from . import mpl
 
     out_dir = Path(out_dir)
-    page = _Page(out_dir, columns, units_of(out_dir) if units is None else units, fmt, violation_time)
+    units = units_of(out_dir) if units is None else units
+    for loop in analysis:
+        units = plant_units(units, loop.signals)
+    page = _Page(out_dir, columns, units, fmt, violation_time)
     wanted = set(FIGURES if only is None else only)
     many = len(analysis) > 1
     for loop in analysis:
