@@ -15,13 +15,22 @@ hash; the first batch of a configuration compiles it with numba (seconds) and wr
 code beside it, which every later process links without importing numba
 (:mod:`pptc.batch.native`). The cache keeps the :data:`KEEP` most recently used modules
 (:func:`prune_cache`).
+
+A damaged entry (a module file that is not its printed text, an object file that is not the one
+its ``.json`` describes, an empty or unreadable ``.json``, a numba cache file under ``__pycache__``
+that is no complete pickle) is set aside as ``<file>.damaged`` and the kernel made again, with one
+line on stderr saying so (:func:`set_aside_damaged`). A cache folder that cannot be created or
+written compiles the kernel in a private temporary folder, removed once the kernel is linked
+(the linked code lives in memory): neither is an error of the user's.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.util
+import io
 import os
+import pickletools
 import re
 import sys
 import tempfile
@@ -30,9 +39,9 @@ from pathlib import Path
 
 from ..controller.lawgen import law_form
 from .block_source import block_source
-from .native import compile_native, load_native
+from .native import compile_native, load_native, native_damage, native_files
 
-__all__ = ["available", "block_module_text", "block_kernels", "KERNEL_PREFIX", "prune_cache"]
+__all__ = ["available", "block_module_text", "block_kernels", "KERNEL_PREFIX", "prune_cache", "set_aside_damaged"]
 
 KERNEL_PREFIX = "pptc_kernel_"
 """Every kernel module's name starts so; the rest is the printed module's content hash."""
@@ -56,14 +65,23 @@ def block_module_text(n: int, m: int, desc) -> str:
 
 
 def _cache_folder() -> Path:
-    try:
-        from platformdirs import user_cache_dir
+    """The kernel cache folder, created and checked writable (OSError, ImportError: unusable)."""
+    from platformdirs import user_cache_dir
 
-        folder = Path(user_cache_dir("pptc-fmu")) / "kernels"
-        folder.mkdir(parents=True, exist_ok=True)
-        return folder
-    except (ImportError, OSError):
-        return Path(tempfile.mkdtemp(prefix="pptc-kernels-"))
+    folder = Path(user_cache_dir("pptc-fmu")) / "kernels"
+    folder.mkdir(parents=True, exist_ok=True)
+    probe = folder / f".probe.{os.getpid()}.tmp"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:          # named by the folder, not by the probe's file
+        raise OSError(exc.errno, exc.strerror, str(folder)) from None
+    return folder
+
+
+def say(line: str) -> None:
+    """Where the cache's one-line notices go (stderr; a test or a caller may replace it)."""
+    print(f"pptc: {line}", file=sys.stderr, flush=True)
 
 
 _LOADED: dict = {}
@@ -104,26 +122,95 @@ def _written(folder: Path, name: str, text: str) -> Path:
     if same:        # the use time is the access time: the modification time is numba's cache key
         os.utime(path, (time.time(), path.stat().st_mtime))
     else:
+        if path.exists():           # named by its text's hash: another text is a damaged file
+            os.replace(path, path.with_name(path.name + ".damaged"))
+            say(f"kernel cache {folder}: {path.name} is not the module its name says: set aside as "
+                f"{path.name}.damaged and written again")
         tmp = path.with_name(f".{name}.{os.getpid()}.tmp")
         tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, path)
     return path
 
 
+def _complete_pickles(data: bytes, count: int) -> bool:
+    """``data`` is ``count`` complete pickles one after the other (read, never run: pickletools)."""
+    stream = io.BytesIO(data)
+    try:
+        for _ in range(count):
+            for opcode, _, _ in pickletools.genops(stream):
+                if opcode.name == "STOP":
+                    break
+            else:
+                return False
+    except Exception:  # noqa: BLE001 - pickletools' errors on bytes that are no pickle: ValueError and others
+        return False
+    return stream.tell() == len(data)
+
+
+def _numba_damage(path: Path) -> str | None:
+    """Why a numba cache file (``.nbi``: its version and its index, two pickles; ``.nbc``: one) is
+    damaged, or None."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+    if not data:
+        return "is empty"
+    return None if _complete_pickles(data, 2 if path.suffix == ".nbi" else 1) else "is not a complete numba cache file"
+
+
+def set_aside_damaged(folder: Path, name: str) -> list[str]:
+    """Rename the damaged entries of kernel module ``name`` in the cache ``folder`` to ``<file>.damaged``
+    (module docstring) and say so in one line; the reasons (empty: none damaged)."""
+    found: list[tuple[Path, str]] = []
+    native = native_damage(folder, name)
+    if native is not None:
+        found += [(path, native) for path in native_files(folder, name) if path.exists()]
+    for path in sorted((folder / "__pycache__").glob(f"{name}.*")):
+        if path.suffix in (".nbi", ".nbc"):
+            reason = _numba_damage(path)
+            if reason is not None:
+                found.append((path, f"{path.name} {reason}"))
+    aside = []
+    for path, _ in found:
+        try:
+            os.replace(path, path.with_name(path.name + ".damaged"))
+            aside.append(path.name)
+        except OSError:
+            path.unlink(missing_ok=True)
+    reasons = list(dict.fromkeys(reason for _, reason in found))
+    if reasons:
+        say(f"kernel cache {folder}: {'; '.join(reasons)}: set aside as {', '.join(n + '.damaged' for n in aside)}"
+            + ("; the kernel is compiled again" if native is not None else ""))
+    return reasons
+
+
+def _kernel_in(folder: Path, name: str, text: str):
+    """The kernel of module ``name`` (printed ``text``) from the cache ``folder``: linked from its object
+    file when it is sound, else compiled here and its object file written."""
+    path = _written(folder, name, text)
+    prune_cache(folder)
+    set_aside_damaged(folder, name)
+    module = load_native(folder, name)
+    return module if module is not None else compile_native(folder, name, _imported(name, path))
+
+
 def block_kernels(n: int, m: int, desc):
     """The kernel of :func:`block_module_text` (:class:`pptc.batch.native.NativeBlock`): its object
-    file when a process made it already, else compiled by numba here and its object file written."""
+    file when a process made it already, else compiled by numba here and its object file written; in
+    a private temporary folder, removed once the kernel is linked, when the cache cannot be written."""
     text = block_module_text(n, m, desc)
     digest = hashlib.sha256(text.encode()).hexdigest()[:20]
     if digest in _LOADED:
         return _LOADED[digest]
     name = KERNEL_PREFIX + digest
-    folder = _cache_folder()
-    path = _written(folder, name, text)
-    prune_cache(folder)
-    module = load_native(folder, name)
-    if module is None:
-        module = compile_native(folder, name, _imported(name, path))
+    try:
+        module = _kernel_in(_cache_folder(), name, text)
+    except (ImportError, OSError) as exc:
+        where = f"{exc.strerror}: {exc.filename}" if isinstance(exc, OSError) and exc.strerror else str(exc)
+        say(f"the kernel cache cannot be used ({where}): the kernel is compiled in a temporary folder")
+        with tempfile.TemporaryDirectory(prefix="pptc-kernels-") as private:
+            module = _kernel_in(Path(private), name, text)
     _LOADED[digest] = module
     return module
 

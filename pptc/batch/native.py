@@ -33,7 +33,7 @@ import numpy as np
 
 from .block_source import BLOCK_KINDS
 
-__all__ = ["NativeBlock", "load_native", "compile_native", "host_key"]
+__all__ = ["NativeBlock", "load_native", "compile_native", "host_key", "native_files", "native_damage"]
 
 _RUNTIME = ("NRT_Free", "NRT_MemInfo_call_dtor", "numba_do_raise", "numba_gil_ensure", "numba_gil_release",
             "numba_runtime_build_excinfo_struct", "numba_unpickle")
@@ -65,6 +65,51 @@ def host_key() -> str:
 def _paths(folder: Path, name: str) -> tuple[Path, Path]:
     """``<name>.<cpu key>.o`` and ``.json``."""
     return folder / f"{name}.{host_key()}.o", folder / f"{name}.{host_key()}.json"
+
+
+def native_files(folder: Path, name: str) -> tuple[Path, Path]:
+    """The object file of module ``name`` in ``folder`` for this CPU, and its ``.json``."""
+    return _paths(folder, name)
+
+
+def native_damage(folder: Path, name: str) -> str | None:
+    """Why the object file of module ``name`` (and its ``.json``) cannot be what
+    :func:`compile_native` wrote, or None: both sound, or no ``.json`` yet (none written, or the
+    object written and its ``.json`` not yet: :func:`compile_native` writes the ``.json`` last).
+
+    Parameters
+    ----------
+    folder : Path
+        The kernel cache folder.
+    name : str
+        The kernel module's name.
+
+    Returns
+    -------
+    str or None
+        A short reason (``"... is empty"``, ``"... is not its .json's object"``), or None.
+    """
+    obj_path, meta_path = _paths(folder, name)
+    try:
+        text = meta_path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        return f"{meta_path.name} cannot be read ({exc.strerror or exc})"
+    try:
+        meta = json.loads(text)
+        if not (isinstance(meta, dict) and isinstance(meta.get("sha256"), str) and isinstance(meta.get("symbol"), str)
+                and isinstance(meta.get("W_ROWS"), int) and isinstance(meta.get("STARTS"), list)):
+            raise ValueError("not the kernel's description")
+    except ValueError:
+        return f"{meta_path.name} is " + ("empty" if not text else "not the kernel's description")
+    try:
+        data = obj_path.read_bytes()
+    except OSError:
+        return f"{obj_path.name} is missing beside its .json"
+    if hashlib.sha256(data).hexdigest() != meta["sha256"]:
+        return f"{obj_path.name} is " + ("empty" if not data else "not the object its .json describes")
+    return None
 
 
 class NativeBlock:
