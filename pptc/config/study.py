@@ -122,6 +122,7 @@ class Study:
     parameters: dict = field(default_factory=dict)  # [run.parameters]: "instance.parameter" -> value
     criteria: dict = field(default_factory=dict)    # [criteria]: metric -> upper bound
     engine: str = "fmu"                             # [run] engine: "fmu" or "batch" (ENGINES)
+    start: float = 0.0                              # the base scenario's experiment.start
 
     def parameter_keys(self) -> list[tuple[str, str, bool]]:
         """Every parameter the study names, with its key in the study file and whether it needs a
@@ -135,38 +136,52 @@ class Study:
         return named
 
     def points(self, nominal) -> list[Point]:
-        """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
+        """All points; ``nominal(parameter)`` gives a parameter's nominal value.
+
+        """
         out = []
+        ids = _PointIds(self)
         for block in self.blocks:
-            if block.kind == "sweep":
-                grids = [a.values for a in block.axes]
-                combos = [dict(zip(block.axes, vals)) for vals in _product(grids)]
-            else:
-                rng = np.random.default_rng(block.seed)
-                combos = []
-                for _ in range(block.samples):
-                    combo = {}
-                    for a in block.axes:
-                        if a.distribution == "loguniform":
-                            combo[a] = float(math.exp(rng.uniform(math.log(a.low), math.log(a.high))))  # type: ignore[arg-type]
-                        else:
-                            combo[a] = float(rng.uniform(a.low, a.high))  # type: ignore[arg-type]  # a draw's bounds
-                    combos.append(combo)
-            for combo in combos:
-                params, step, coords = {}, self.step, {}
-                for axis, value in combo.items():
-                    coords[axis.label] = value
-                    for p in axis.parameters:
-                        actual = value * nominal(p) if axis.relative else value
+            columns = _block_values(block)
+            labels = [a.label for a in block.axes]
+            scale = [[(p, nominal(p) if a.relative else None) for p in a.parameters] for a in block.axes]
+            for values in zip(*columns):
+                params, step = {}, self.step
+                for axis, value, factors in zip(block.axes, values, scale):
+                    for p, nom in factors:
+                        actual = value * nom if axis.relative else value
                         if p == "step":
                             step = actual
                         else:
                             params[p] = actual
-                point = Point(block.name, coords, params, step)
-                out.append(Point(block.name, coords, params, step, self.point_id(point)))
+                out.append(Point(block.name, dict(zip(labels, values)), params, step, ids.of(params, step)))
         return out
 
+    def check_steps(self, nominal) -> None:
+        """Check every step a point of the study takes from a ``"step"`` axis as ``pptc run --step``
+        checks it (:func:`pptc.config.tomlfile.check_experiment`, against the study's start and stop);
+        ``nominal`` as for :meth:`points`, whose draws these are.
+
+        Raises
+        ------
+        ScenarioError
+            At the first step no run can have (zero, negative, longer than the horizon, more steps
+            or a larger RMS window than a run may have), naming its axis and the value.
+        """
+        for block in self.blocks:
+            stepped = [i for i, a in enumerate(block.axes) if "step" in a.parameters]
+            if not stepped:
+                continue
+            axis = block.axes[stepped[-1]]          # the last one sets the step (points)
+            factor = nominal("step") if axis.relative else 1.0
+            for value in dict.fromkeys(_block_values(block)[stepped[-1]]):
+                tomlfile.check_experiment(str(self.source), self.start, self.stop, value * factor, self.order,
+                                          {"start": "experiment.start", "stop": "run.stop", "step": axis.where,
+                                           "order": "run.order"})
+
     def point_id(self, point: Point) -> str:
+        """The id of ``point``: a hash of what makes its run (the scenario, stop, order, decimation,
+        its step and parameters, the study's ``[run.parameters]``)."""
         fields = {"scenario": str(self.scenario_path), "stop": self.stop, "order": self.order,
                   "decimation": self.decimation, "step": repr(point.step),
                   "parameters": {k: repr(v) for k, v in sorted(point.parameters.items())}}
@@ -174,6 +189,48 @@ class Study:
             fields["run_parameters"] = {k: repr(v) for k, v in sorted(self.parameters.items())}
         key = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(key.encode()).hexdigest()[:16]
+
+
+class _PointIds:
+    """:meth:`Study.point_id` of many points: the fields every point shares printed once, around each
+    point's own (``json.dumps(..., sort_keys=True)`` of the same dict, so the same text)."""
+
+    def __init__(self, study: Study) -> None:
+        fields = {"scenario": str(study.scenario_path), "stop": study.stop, "order": study.order,
+                  "decimation": study.decimation, "step": "@STEP@", "parameters": "@PARAMETERS@"}
+        if study.parameters:
+            fields["run_parameters"] = {k: repr(v) for k, v in sorted(study.parameters.items())}
+        text = json.dumps(fields, sort_keys=True)
+        head, rest = text.split('"@PARAMETERS@"')      # "parameters" sorts before "step"
+        middle, tail = rest.split('"@STEP@"')
+        self.parts = head, middle, tail
+
+        self._keys: dict = {}
+
+    def of(self, params: dict, step) -> str:
+        """The id of the point of ``params`` and ``step`` (numbers: their ``repr`` needs no escape in JSON)."""
+        head, middle, tail = self.parts
+        names = tuple(params)
+        keys = self._keys.get(names)
+        if keys is None:        # the names of a block's points, sorted and printed once
+            keys = self._keys[names] = [(k, json.dumps(k) + ': "') for k in sorted(names)]
+        own = "{" + ", ".join(key + repr(params[k]) + '"' for k, key in keys) + "}"
+        return hashlib.sha256(f'{head}{own}{middle}"{step!r}"{tail}'.encode()).hexdigest()[:16]
+
+
+def _block_values(block: Block) -> list:
+    """The values of a block's axes, one list per axis (a point per position): a sweep's grid product,
+    or a Monte Carlo block's draws (one generator from the seed, the axes of a sample drawn one after
+    the other, a sample after the other: the draws of a loop over samples and axes, to the bit)."""
+    if block.kind == "sweep":
+        grids = _product([a.values for a in block.axes])
+        return [list(column) for column in zip(*grids)] if grids else [[] for _ in block.axes]
+    rng = np.random.default_rng(block.seed)
+    log = [a.distribution == "loguniform" for a in block.axes]
+    low = np.array([math.log(a.low) if lg else a.low for a, lg in zip(block.axes, log)])  # type: ignore[arg-type]
+    high = np.array([math.log(a.high) if lg else a.high for a, lg in zip(block.axes, log)])  # type: ignore[arg-type]
+    draws = rng.uniform(low, high, size=(block.samples, len(block.axes))).T.tolist()
+    return [[math.exp(v) for v in column] if lg else column for column, lg in zip(draws, log)]
 
 
 def _product(grids):
@@ -306,6 +363,8 @@ def _run(source, base, data) -> dict:
     stop = _number(source, "run.stop", run.get("stop", base.stop))
     step = _number(source, "run.step", run.get("step", base.step))
     order = run.get("order", base.order)
+    tomlfile.check_experiment(source, base.start, stop, step, order,
+                              {"start": "experiment.start", "stop": "run.stop", "step": "run.step", "order": "run.order"})
     base.with_overrides(step=step, stop=stop, order=order, label=source)
     decimation = tomlfile.check_decimation(source, "run.decimation", run.get("decimation", base.decimation))
     keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
@@ -384,4 +443,5 @@ def parse_study(data: dict, path: Path, builtin_fmus=()) -> Study:
         raise ScenarioError("must be a string", source, "description")
     name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else stem_name(path)
     return Study(path, name, description, scenario_path, run["stop"], run["step"], run["order"], run["decimation"],
-                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria, run["engine"])
+                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria, run["engine"],
+                 base.start)

@@ -199,6 +199,29 @@ def qualified(source, where, value, instances):
     return value
 
 
+MAX_STEPS = 10 ** 10
+"""Most communication steps of a run (about 4.6 days at 40 us a step: Example 1 runs at 36 us)."""
+
+MAX_WINDOW_VALUES = 2 ** 27
+"""Most values of e1^2 the RMS window of a run's last 10 s holds (:class:`pptc.results.metrics.LoopMetrics`:
+min(10 s / step, steps + 1) of them, 8 bytes each): 1 GiB."""
+
+
+def work_problem(start: float, stop: float, step: float) -> str | None:
+    """Why a run from ``start`` to ``stop`` at ``step`` (a valid experiment) is more than a run may be
+    (:data:`MAX_STEPS`, :data:`MAX_WINDOW_VALUES`), or None."""
+    steps = (stop - start) / step
+    if steps > MAX_STEPS:
+        return (f"{steps:.3g} steps of {step!r} s over stop - start = {stop - start!r} s: "
+                f"at most {MAX_STEPS:.0e} steps a run")
+    window = min(10.0 / step, steps + 1)
+    if window > MAX_WINDOW_VALUES:
+        return (f"{step!r} s keeps {window:.3g} values of e1^2 for the RMS of the last 10 s "
+                f"({8 * window / 2 ** 30:.3g} GiB): at most {MAX_WINDOW_VALUES} (a step of at least "
+                f"{10.0 / MAX_WINDOW_VALUES:.2g} s, or a shorter run)")
+    return None
+
+
 def check_experiment(source, start, stop, step, order, names):
     """start, stop, step and order of a fixed-step experiment; ``names`` maps each to its key."""
     for key, value in (("start", start), ("stop", stop), ("step", step)):
@@ -208,8 +231,9 @@ def check_experiment(source, start, stop, step, order, names):
     problem = experiment_problem(start, stop, step)
     if problem is not None:
         raise ScenarioError(problem[1], source, names[problem[0]])
-    if (stop - start) / step > 1e15:
-        raise ScenarioError(f"{(stop - start) / step:.3g} steps: at most 1e15", source, names["step"])
+    problem = work_problem(start, stop, step)
+    if problem is not None:
+        raise ScenarioError(problem, source, names["step"])
     if order not in ORDERS:
         hint = _hint(str(order), ORDERS)
         raise ScenarioError(f"must be one of {', '.join(ORDERS)}, got {short(order)}{hint}", source, names["order"])

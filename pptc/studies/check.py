@@ -106,9 +106,11 @@ def check_parameters(study: Study, builtin_fmus=()) -> StudyParameters:
     Raises
     ------
     ScenarioError
-        At the first parameter at fault, naming the study file and its key.
+        At the first parameter at fault, naming the study file and its key; or at the first point's
+        step no run can have (:meth:`pptc.config.study.Study.check_steps`), naming its axis.
     """
     known = StudyParameters(study, builtin_fmus)
     for parameter, key, relative in study.parameter_keys():
         known.check(parameter, key, relative)
+    study.check_steps(known.nominal)
     return known

@@ -152,6 +152,12 @@ def _interrupted(code: int) -> bool:
     return code in (130, -signal.SIGINT, -signal.SIGTERM)
 
 
+def _last_line(text: str) -> str:
+    """The last line of what a point's process said (a traceback's is its exception), as one line."""
+    lines = [line.strip() for line in (text or "").splitlines() if line.strip()]
+    return lines[-1] if lines else ""
+
+
 def _record(spec: PointSpec, work: Path, code: int, message: str, killed: bool) -> None:
     """Write the point's summary.json into ``work``: the run's own, with its exit code, or why it has none."""
     work.mkdir(parents=True, exist_ok=True)
@@ -159,7 +165,7 @@ def _record(spec: PointSpec, work: Path, code: int, message: str, killed: bool) 
     if done.is_file():
         summary = json.loads(done.read_text(encoding="utf-8"))
     else:                       # refused before running: record why, so that it is not run again
-        summary = {"status": "error", "message": message or f"exit code {code}"}
+        summary = {"status": "error", "message": _last_line(message) or f"exit code {code}"}
     summary["exit_code"] = code
     summary["study_point"] = {"id": spec.id, "block": spec.block}      # whose folder it is (sweep.clean_failed)
     if code < 0:                # killed by a signal: keep what it said, for the record

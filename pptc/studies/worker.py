@@ -159,9 +159,19 @@ def _answer(line: str) -> dict:
         code, message = run_point_here(PointSpec(**request["spec"]), Path(request["work"]))
     except KeyboardInterrupt:
         code, message = 130, "interrupted"
-    except BaseException:  # noqa: BLE001 - as an uncaught exception ends ``pptc run``
-        code, message = 1, traceback.format_exc()
+    except BaseException as exc:  # noqa: BLE001 - as an uncaught exception ends ``pptc run``
+        code, message = 1, failure_line(exc)
     return {"returncode": code, "stderr": message}
+
+
+def failure_line(exc: BaseException) -> str:
+    """A point's run that raised ``exc``, in one line: the exception's type and text, and the place
+    in pptc (or in the FMU) it came from, never its traceback."""
+    text = " ".join(str(exc).split()) or {"MemoryError": "out of memory"}.get(type(exc).__name__, "")
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = next((f"{Path(f.filename).name}:{f.lineno}" for f in reversed(frames)), "")
+    return f"the point's run failed: {type(exc).__name__}" + (f": {text}" if text else "") + \
+        (f" (at {where})" if where else "")
 
 
 def serve(once: bool = False) -> int:
