@@ -114,14 +114,20 @@ def _integral(name: str, value):
     return int(value)
 
 
+_PARTS: dict = {}
+
+
 def _split(values: dict, setup: BatchSetup) -> tuple[dict, dict, dict]:
     """``{"instance.parameter": value}`` -> the plant's, the controller's and the reference's settings."""
     parts: dict[str, dict] = {setup.plant.name: {}, setup.controller.name: {}}
     if setup.reference is not None:
         parts[setup.reference.name] = {}
     for qualified, value in values.items():
-        instance, _, name = qualified.partition(".")
-        parts[instance][name] = value
+        split = _PARTS.get(qualified)
+        if split is None:           # each name split once
+            instance, _, name = qualified.partition(".")
+            split = _PARTS[qualified] = (instance, name)
+        parts[split[0]][split[1]] = value
     reference = parts.get(setup.reference.name, {}) if setup.reference is not None else {}
     return parts[setup.plant.name], parts[setup.controller.name], reference
 
@@ -136,6 +142,7 @@ class _Settings:
         plant.update(setup.plant.parameters)
         plant.update({f"{name}_0": value for name, value in setup.plant.start.items() if re.fullmatch(r"x\d+", name)})
         self.plant = plant
+        self._floats: dict | None = None        # the plant's settings as floats (a ValueError: that point's)
         self.flat = controller_settings(generic_parameters(setup.order))
         self.flat.update(setup.controller.parameters)
         self.reference = dict(setup.reference.parameters) if setup.reference is not None else {}
@@ -147,7 +154,7 @@ class _Settings:
         setup = self.setup
         plant_values, controller_values, reference_values = _split(values, setup)
         try:
-            plant = {k: float(v) for k, v in {**self.plant, **plant_values}.items()}
+            plant = self._plant(plant_values)
             signs = check_settings(setup.description, plant, self.start)
         except ValueError as exc:
             raise ValueError(f"{setup.plant.name}: invalid parameter: {exc}") from None
@@ -158,6 +165,19 @@ class _Settings:
         if isinstance(params, ValueError):
             raise params
         return plant, params, flat, {**self.reference, **reference_values}, signs
+
+    def _plant(self, values: dict) -> dict:
+        """The plant's settings of a point with ``values`` as floats (ValueError: one that is no number)."""
+        if self._floats is None:
+            try:
+                self._floats = {k: float(v) for k, v in self.plant.items()}
+            except ValueError:      # a base value no number: each point says so, unless it sets it
+                self._floats = {}
+        if not self._floats:
+            return {k: float(v) for k, v in {**self.plant, **values}.items()}
+        plant = dict(self._floats)
+        plant.update({k: float(v) for k, v in values.items()})
+        return plant
 
     def _controller(self, values: dict):
         try:
@@ -203,6 +223,7 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
     start = scenario.start
     settings = _Settings(setup, start)
     bands: dict = {}
+    checked: dict = {}          # (step, max_substep) -> None, or why the plant refuses it
     for spec in specs:
         try:
             plant, params, flat, reference, signs = settings.point({**spec.run_parameters, **spec.parameters})
@@ -236,10 +257,15 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
         if isinstance(band, str):
             refused[spec.id] = band
             continue
-        try:
-            substeps_for(spec.step, plant["max_substep"])
-        except ValueError as exc:
-            refused[spec.id] = f"{setup.plant.name}: {exc}"
+        substeps = (spec.step, plant["max_substep"])
+        if substeps not in checked:
+            try:
+                substeps_for(*substeps)
+                checked[substeps] = None
+            except ValueError as exc:
+                checked[substeps] = f"{setup.plant.name}: {exc}"
+        if checked[substeps] is not None:
+            refused[spec.id] = checked[substeps]
             continue
         rbf = None if params.approximator == "mtn" else \
             tuple(((params.rbf_centres[i],) * (i + 1), tuple(params.rbf_half_widths[:i + 1])) for i in range(setup.order))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import signal
 import uuid
@@ -18,10 +19,11 @@ from pathlib import Path
 
 from ..config.criteria import unmet_criteria
 from ..results.files import write_file
+from ..results.rowformat import format_rows
 from ..results.summary import sweep_values
 
-__all__ = ["PointSpec", "point_spec", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
-           "table_row", "KILL_MARGIN_S", "REUSE_AFTER", "RUN_AGAIN"]
+__all__ = ["PointSpec", "point_spec", "point_specs", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
+           "table_row", "table_text", "KILL_MARGIN_S", "REUSE_AFTER", "RUN_AGAIN"]
 
 KILL_MARGIN_S = 30.0
 """Seconds beyond a point's time limit before its process is killed (its own limit ends it first)."""
@@ -57,10 +59,16 @@ class PointSpec:
 
 def point_spec(study, point, out_dir: Path) -> PointSpec:
     """The :class:`PointSpec` of ``point`` of ``study`` in the study folder ``out_dir``."""
-    return PointSpec(point.id, point.block, dict(point.coordinates), dict(point.parameters), point.step, study.stop,
-                     study.order, study.decimation, study.keep_results, str(study.scenario_path),
-                     os.path.join(out_dir, "points", point.id), study.time_limit,
-                     run_parameters=dict(study.parameters), criteria=dict(study.criteria))
+    return point_specs(study, [point], out_dir)[0]
+
+
+def point_specs(study, points, out_dir: Path) -> list[PointSpec]:
+    """The :class:`PointSpec` of each of ``points`` of ``study`` in the study folder ``out_dir``."""
+    folder, scenario = os.path.join(out_dir, "points"), str(study.scenario_path)
+    return [PointSpec(point.id, point.block, dict(point.coordinates), dict(point.parameters), point.step, study.stop,
+                      study.order, study.decimation, study.keep_results, scenario, os.path.join(folder, point.id),
+                      study.time_limit, run_parameters=dict(study.parameters), criteria=dict(study.criteria))
+            for point in points]
 
 
 def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:
@@ -146,6 +154,35 @@ def table_row(spec: PointSpec, summary: dict) -> dict:
         row["criteria_held"] = not unmet
         row["criteria_failed"] = "; ".join(unmet)
     return row
+
+
+_QUOTE = re.compile('[,"\r\n]')
+
+
+def _quoted(text: str) -> str:
+    """A csv field as :class:`csv.writer` (``QUOTE_MINIMAL``) writes it."""
+    return '"' + text.replace('"', '""') + '"' if _QUOTE.search(text) else text
+
+
+def _column_text(values: list) -> list[str]:
+    """The csv fields of one column, as :class:`csv.writer` writes its values (``str``; None: empty):
+    a column of plain floats and ints through :func:`pptc.results.rowformat.format_rows` (the same
+    digits, in compiled code)."""
+    present = [v for v in values if v is not None]
+    if len(present) >= 2 and all(type(v) is float or type(v) is int for v in present):
+        text = format_rows([tuple(present), tuple(present)])
+        fields = iter(text[:text.index(b"\n")].decode("ascii").split(","))
+        return ["" if v is None else next(fields) for v in values]
+    return ["" if v is None else _quoted(v if type(v) is str else str(v)) for v in values]
+
+
+def table_text(columns: list, rows: list[dict]) -> str:
+    """points.csv's text: a header of ``columns`` and a line per row (its value of each column, empty
+    where it has none), byte for byte what :class:`csv.writer` writes (``"\\r\\n"`` after each line),
+    a column at a time (``tests/test_batch_points.py`` compares them)."""
+    fields = [_column_text([row.get(c) for row in rows]) for c in columns]
+    lines = [",".join(_quoted(str(c)) for c in columns)] + [",".join(line) for line in zip(*fields)]
+    return "\r\n".join(lines) + "\r\n"
 
 
 def _interrupted(code: int) -> bool:

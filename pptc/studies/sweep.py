@@ -19,8 +19,7 @@ metric per point (with ``criteria_held`` and ``criteria_failed`` when the study 
 
 from __future__ import annotations
 
-import csv
-import io
+import itertools
 import os
 import shutil
 import sys
@@ -32,7 +31,7 @@ from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
 from .check import check_parameters
-from .points import clean_stale, point_spec, read_summary
+from .points import clean_stale, point_specs, read_summary, table_text
 from .pool import execute
 from .worker import reap
 
@@ -102,7 +101,7 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    specs = [point_spec(study, p, out_dir) for p in points]
+    specs = point_specs(study, points, out_dir)
     batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None))
     if batch is None:
         clean_stale(out_dir / "points")
@@ -167,21 +166,12 @@ def _batch_rows(study: Study, specs, engine: str, workers, scheduler, builtin_fm
 
 def write_table(out_dir: Path, rows: list[dict]) -> list[Path]:
     """points.csv (and points.parquet if pyarrow is installed); returns the files written."""
-    keys: list[str] = []
-    for row in rows:
-        for k in row:
-            if k not in keys:
-                keys.append(k)
+    keys = list(dict.fromkeys(itertools.chain.from_iterable(rows)))
     tail = [k for k in ("step",) + METRICS + ("funnel_held", "criteria_held", "criteria_failed") if k in keys]
     varied = [k for k in keys if k not in ("point", "block") and k not in tail]
     columns = ["point", "block"] + [k for k in varied if not k.startswith("set ")] + \
         [k for k in varied if k.startswith("set ")] + tail
-    text = io.StringIO(newline="")
-    w = csv.writer(text)
-    w.writerow(columns)
-    for row in rows:
-        w.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
-    write_file(out_dir / "points.csv", text.getvalue())
+    write_file(out_dir / "points.csv", table_text(columns, rows))
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -1,0 +1,89 @@
+"""The glue around the batch engine's loop, made faster without changing a byte: a study's points and
+their ids (drawn in one call), and points.csv written a column at a time, against the slow ways."""
+
+import csv
+import io
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pptc.config.study import Point, parse_study
+from pptc.studies.points import table_text
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def _csv(columns, rows) -> str:
+    text = io.StringIO(newline="")
+    w = csv.writer(text)
+    w.writerow(columns)
+    for row in rows:
+        w.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
+    return text.getvalue()
+
+
+VALUES = [0.1, -0.0, 1e-05, 1.5e-07, 1e16, 3, -7, 2 ** 70, float("nan"), float("inf"), True, False, None, "",
+          "ok", "a, b", 'say "x"', "two\nlines", "cr\r", np.float64(0.1), np.float64(1e-05), 12.344999999999999]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_points_csv_is_what_csv_writer_writes(seed):
+    rng = random.Random(seed)
+    columns = ["point", "block"] + [f"c{i}" for i in range(6)]
+    kinds = [rng.choice(["float", "int", "mixed", "any"]) for _ in columns]
+    rows = []
+    for _ in range(rng.randint(0, 40)):
+        row = {}
+        for c, kind in zip(columns, kinds):
+            if rng.random() < 0.1:
+                continue            # a row without this column
+            row[c] = {"float": lambda: rng.uniform(-1e3, 1e3) * 10 ** rng.randint(-12, 20),
+                      "int": lambda: rng.randint(-10 ** 6, 10 ** 6),
+                      "mixed": lambda: rng.choice([rng.random(), None, float("nan")]),
+                      "any": lambda: rng.choice(VALUES)}[kind]()
+        rows.append(row)
+    assert table_text(columns, rows) == _csv(columns, rows)
+
+
+def _study(tmp_path, text):
+    path = tmp_path / "st.toml"
+    path.write_text(f'name = "s"\nscenario = "{SCENARIOS / "example2.toml"}"\n' + text)
+    return parse_study(__import__("tomllib").loads(path.read_text()), path)
+
+
+def _drawn_one_by_one(block):
+    rng = np.random.default_rng(block.seed)
+    out = []
+    for _ in range(block.samples):
+        for a in block.axes:
+            if a.distribution == "loguniform":
+                out.append(float(math.exp(rng.uniform(math.log(a.low), math.log(a.high)))))
+            else:
+                out.append(float(rng.uniform(a.low, a.high)))
+    return out
+
+
+def test_points_are_drawn_as_one_draw_after_the_other_and_keep_their_ids(tmp_path):
+    study = _study(tmp_path, '[run.parameters]\nplant.d1 = 0.5\n'
+                   '[[montecarlo]]\nname = "mc"\nsamples = 300\nseed = 11\n'
+                   '[[montecarlo.axis]]\nparameter = "plant.hbar"\nlow = 0.7\nhigh = 1.3\nrelative = true\n'
+                   '[[montecarlo.axis]]\nparameter = "plant.iota"\nlow = 1e-3\nhigh = 10.0\ndistribution = "loguniform"\n'
+                   '[[montecarlo.axis]]\nparameter = ["step", "plant.d2"]\nlow = 1e-3\nhigh = 2e-3\n'
+                   '[[sweep]]\nname = "grid"\n[[sweep.axis]]\nparameter = "plant.Lambda"\nvalues = [1, 2.5]\n'
+                   '[[sweep.axis]]\nparameter = "step"\nvalues = [1e-3, 5e-4, 2e-3]\nrelative = true\n')
+    nominal = {"plant.hbar": 0.3, "step": 1e-3}.get
+    points = study.points(nominal)
+    assert len(points) == 6 + 300 and [b.kind for b in study.blocks] == ["sweep", "montecarlo"]
+    assert [p.coordinates["plant.Lambda"] for p in points[:6]] == [1, 1, 1, 2.5, 2.5, 2.5]
+    assert [p.step for p in points[:3]] == [1e-3 * 1e-3, 5e-4 * 1e-3, 2e-3 * 1e-3]
+    drawn = [v for p in points[6:] for v in p.coordinates.values()]
+    assert drawn == _drawn_one_by_one(study.blocks[1])
+    for p in points:
+        assert p.id == study.point_id(Point(p.block, p.coordinates, p.parameters, p.step))
+    first = points[6]
+    assert first.parameters["plant.hbar"] == first.coordinates["plant.hbar (x nominal)"] * 0.3
+    assert first.step == first.parameters["plant.d2"] == first.coordinates["step+plant.d2"]
+    assert len({p.id for p in points}) == len(points)
