@@ -231,9 +231,9 @@ def check_experiment(source, start, stop, step, order, names):
     problem = experiment_problem(start, stop, step)
     if problem is not None:
         raise ScenarioError(problem[1], source, names[problem[0]])
-    problem = work_problem(start, stop, step)
-    if problem is not None:
-        raise ScenarioError(problem, source, names["step"])
+    too_much = work_problem(start, stop, step)
+    if too_much is not None:
+        raise ScenarioError(too_much, source, names["step"])
     if order not in ORDERS:
         hint = _hint(str(order), ORDERS)
         raise ScenarioError(f"must be one of {', '.join(ORDERS)}, got {short(order)}{hint}", source, names["order"])

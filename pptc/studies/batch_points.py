@@ -204,6 +204,18 @@ def step_count(start: float, stop: float, step: float) -> int:
     return int((stop - start) / step * (1 + 1e-12) + 1e-9)
 
 
+def _substeps_problem(checked: dict, setup: BatchSetup, step: float, max_substep: float) -> str | None:
+    """Why the plant refuses ``step`` with ``max_substep`` (:func:`pptc.plant.substeps_for`), or None;
+    each pair checked once (``checked``)."""
+    if (step, max_substep) not in checked:
+        try:
+            substeps_for(step, max_substep)
+            checked[step, max_substep] = None
+        except ValueError as exc:
+            checked[step, max_substep] = f"{setup.plant.name}: {exc}"
+    return checked[step, max_substep]
+
+
 @dataclass
 class _Group:
     specs: list
@@ -257,15 +269,9 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
         if isinstance(band, str):
             refused[spec.id] = band
             continue
-        substeps = (spec.step, plant["max_substep"])
-        if substeps not in checked:
-            try:
-                substeps_for(*substeps)
-                checked[substeps] = None
-            except ValueError as exc:
-                checked[substeps] = f"{setup.plant.name}: {exc}"
-        if checked[substeps] is not None:
-            refused[spec.id] = checked[substeps]
+        substeps = _substeps_problem(checked, setup, spec.step, plant["max_substep"])
+        if substeps is not None:
+            refused[spec.id] = substeps
             continue
         rbf = None if params.approximator == "mtn" else \
             tuple(((params.rbf_centres[i],) * (i + 1), tuple(params.rbf_half_widths[:i + 1])) for i in range(setup.order))
