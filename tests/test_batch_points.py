@@ -87,3 +87,37 @@ def test_points_are_drawn_as_one_draw_after_the_other_and_keep_their_ids(tmp_pat
     assert first.parameters["plant.hbar"] == first.coordinates["plant.hbar (x nominal)"] * 0.3
     assert first.step == first.parameters["plant.d2"] == first.coordinates["step+plant.d2"]
     assert len({p.id for p in points}) == len(points)
+
+
+def _mc(tmp_path, samples: int, stop: float, engine: str = "batch"):
+    return _study(tmp_path, f'[run]\nstop = {stop}\ndecimation = 10\nengine = "{engine}"\n[[montecarlo]]\n'
+                  f'samples = {samples}\n[[montecarlo.axis]]\nparameter = "plant.hbar"\nlow = 0.7\nhigh = 1.3\n')
+
+
+def test_the_refusal_of_too_many_points_follows_from_what_a_point_needs(tmp_path, monkeypatch):
+    from pptc.batch import problem
+    from pptc.errors import ScenarioError
+    from pptc.studies import check
+
+    per_point = problem.point_bytes_of(10_000, 10, 1e-3, True)           # 10 s at 1 ms, every 10th v kept
+    assert per_point == 8 * 1002 + problem.POINT_OVERHEAD
+    need = problem.study_bytes(1000, per_point, 2)
+    assert need == 1000 * problem.STUDY_POINT_BYTES + 2 * 1000 * per_point
+    assert problem.study_bytes(10 ** 6, per_point, 2) == \
+        10 ** 6 * problem.STUDY_POINT_BYTES + 2 * (problem.CHUNK_BYTES // per_point) * per_point   # a chunk at a time
+    monkeypatch.setattr(problem, "memory_budget", lambda: need)
+    check.check_size(_mc(tmp_path, 1000, 10.0), workers=2)                 # exactly what it needs: taken
+    with pytest.raises(ScenarioError) as refused:
+        check.check_size(_mc(tmp_path, 1001, 10.0), workers=2)
+    assert "montecarlo[0].samples" in str(refused.value) and "1001 points need" in str(refused.value)
+    assert f"{per_point} bytes a point" in str(refused.value)
+    with pytest.raises(ScenarioError):                                     # longer points: fewer of them
+        check.check_size(_mc(tmp_path, 1000, 20.0), workers=2)
+    check.check_size(_mc(tmp_path, 1000, 20.0, engine="fmu"), workers=2)   # the FMU engine keeps rows only
+    check.check_size(_mc(tmp_path, 1000, 20.0), workers=2, engine="fmu")
+
+
+def test_the_budget_is_documented_and_bounded_by_the_memory_available():
+    from pptc.batch import problem
+
+    assert 0 < problem.memory_budget() <= problem.STUDY_MEMORY

@@ -210,7 +210,7 @@ def _axis(source, where, a, kind):
                     raise ScenarioError("is required (or give values)", source, f"{where}.{k}")
             lo, hi = _number(source, f"{where}.from", a["from"]), _number(source, f"{where}.to", a["to"])
             num = a["num"]
-            tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_POINTS)
+            tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_GRID)
             spacing = a.get("spacing", "linear")
             if spacing == "log":
                 if lo <= 0 or hi <= 0:
@@ -237,8 +237,12 @@ def _axis(source, where, a, kind):
                 log=dist == "loguniform" or "step" in params, where=where)
 
 
-#: at most this many points in one study (the grids' products and the samples, summed)
-MAX_POINTS = 100_000
+MAX_PARSED = 10 ** 9
+"""Most samples of a Monte Carlo block read from a study file; a study's size is refused by the memory its
+points need (:func:`pptc.studies.check.check_size`), before they are drawn."""
+
+MAX_GRID = 10 ** 7
+"""Most values of one grid axis given by ``num`` (made when the file is read)."""
 
 ENGINES = ("fmu", "batch")
 """How a study's points run: each a co-simulation of the FMUs (the reference), or many at once as
@@ -329,7 +333,7 @@ def _run(source, base, data) -> dict:
 
 
 def _blocks(source, data) -> tuple:
-    """The ``[[sweep]]`` and ``[[montecarlo]]`` blocks, validated (at most :data:`MAX_POINTS` points)."""
+    """The ``[[sweep]]`` and ``[[montecarlo]]`` blocks, validated (their size: :func:`pptc.studies.check.check_size`)."""
     blocks = []
     for kind in ("sweep", "montecarlo"):
         entries = data.get(kind, [])
@@ -346,7 +350,7 @@ def _blocks(source, data) -> tuple:
             samples, seed = 0, 0
             if kind == "montecarlo":
                 samples, seed = b["samples"], b.get("seed", 0)
-                tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_POINTS)
+                tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_PARSED)
                 if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
                     raise ScenarioError(f"must be an integer in 0..2**63-1, got "
                                         f"{tomlfile.short(seed)}", source, f"{where}.seed")
@@ -355,12 +359,6 @@ def _blocks(source, data) -> tuple:
     names = [b.name for b in blocks]
     if len(set(names)) != len(names):
         raise ScenarioError("two blocks have the same name", source, "sweep")
-    total = 0
-    for block in blocks:
-        total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
-        if total > MAX_POINTS:
-            raise ScenarioError(f"{total if block.kind == 'montecarlo' else 'the grids'} make more than "
-                                f"{MAX_POINTS} points (block {block.name!r}); split the study", source, f"{block.kind}")
     return tuple(blocks)
 
 

@@ -9,6 +9,8 @@ parameter (case aside: ``lambda`` suggests ``Lambda``), before anything is run o
 
 from __future__ import annotations
 
+import math
+import os
 import sys
 
 from ..config.scenario import load_scenario
@@ -18,7 +20,7 @@ from ..master.modeldesc import load_model_description
 from ..names import hint
 from ..runner import resolve_fmus
 
-__all__ = ["StudyParameters", "check_parameters"]
+__all__ = ["StudyParameters", "check_parameters", "check_size", "size_problem"]
 
 
 def _warnings_only(line: str) -> None:
@@ -109,8 +111,62 @@ def check_parameters(study: Study, builtin_fmus=()) -> StudyParameters:
         At the first parameter at fault, naming the study file and its key; or at the first point's
         step no run can have (:meth:`pptc.config.study.Study.check_steps`), naming its axis.
     """
+    check_size(study)
     known = StudyParameters(study, builtin_fmus)
     for parameter, key, relative in study.parameter_keys():
         known.check(parameter, key, relative)
     study.check_steps(known.nominal)
     return known
+
+
+def _most_steps(study: Study) -> tuple[int, float]:
+    """The most steps a point of ``study`` can have, and its step (the smallest positive step given)."""
+    steps = [study.step]
+    for block in study.blocks:
+        for axis in block.axes:
+            if "step" in axis.parameters:
+                factor = study.step if axis.relative else 1.0
+                steps += [v * factor for v in (axis.values or (axis.low,))]   # type: ignore[operator]
+    step = min((h for h in steps if isinstance(h, (int, float)) and h > 0), default=study.step)
+    return int((study.stop - study.start) / step * (1 + 1e-12) + 1e-9), step
+
+
+def size_problem(points: int, per_point: int, workers: int, budget: int) -> str | None:
+    """Why a study of ``points`` points is more than ``budget`` bytes can hold
+    (:func:`pptc.batch.problem.study_bytes`), naming the points and the bytes; or None."""
+    from ..batch.problem import STUDY_POINT_BYTES, study_bytes
+
+    need = study_bytes(points, per_point, workers)
+    if need <= budget:
+        return None
+    chunk = need - points * STUDY_POINT_BYTES
+    return (f"{points} points need {need / 2 ** 20:,.0f} MiB ({STUDY_POINT_BYTES} bytes a point in the study's process"
+            + (f", {per_point} bytes a point in the chunks of {workers} workers: {chunk / 2 ** 20:,.0f} MiB" if chunk else "")
+            + f"), more than the {budget / 2 ** 20:,.0f} MiB a study may take (docs/performance.md); split the study")
+
+
+def check_size(study: Study, workers: int | None = None, engine: str | None = None) -> None:
+    """Refuse a study whose points need more memory than a study may take
+    (:func:`pptc.batch.problem.memory_budget`), before any point is drawn; ``workers``: the local
+    cores by default, ``engine``: the study's.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the block whose points go beyond the budget (``montecarlo[0].samples``), the points and the bytes.
+    """
+    from ..batch import kernel
+    from ..batch.problem import memory_budget, point_bytes_of
+
+    workers = workers or os.cpu_count() or 1
+    per_point = 0
+    if (engine or study.engine) == "batch":
+        steps, step = _most_steps(study)
+        per_point = point_bytes_of(max(1, steps), study.decimation, step, kernel.available())
+    budget, total = memory_budget(), 0
+    for i, block in enumerate(study.blocks):
+        total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
+        problem = size_problem(total, per_point, workers, budget)
+        if problem is not None:
+            where = f"{block.kind}[{i}]" + (".samples" if block.kind == "montecarlo" else "")
+            raise ScenarioError(problem, str(study.source), where)
