@@ -35,7 +35,8 @@ from pptc.fmubuild import BUILTIN_NAMES
 from pptc.config.study import load_study
 from pptc.config.scenario import load_scenario
 from pptc.studies.check import check_parameters
-from pptc.studies.points import point_spec, table_row
+from pptc.studies import points as _points
+from pptc.studies.points import table_row
 from pptc.studies.batch_points import batch_setup, group_points
 from pptc.studies.batch_run import run_chunk, point_summary
 from pptc.studies.sweep import write_table
@@ -52,7 +53,8 @@ setup = batch_setup(scenario)
 if memory:
     tracemalloc.start()
 points = study.points(known.nominal); lap("draw the points")
-specs = [point_spec(study, p, out) for p in points]; lap("their specs")
+specs = (_points.point_specs(study, points, out) if hasattr(_points, "point_specs") else   # a tree before
+         [_points.point_spec(study, p, out) for p in points]); lap("their specs")
 problems, refused = group_points(setup, scenario, specs); lap("check and group")
 results = [run_chunk(p) for problem in problems for p in chunks(problem, parts=1)]; lap("run (in process)")
 by_id, label = {s.id: s for s in specs}, scenario.analysis[0].label

@@ -63,11 +63,14 @@ def point_spec(study, point, out_dir: Path) -> PointSpec:
 
 
 def point_specs(study, points, out_dir: Path) -> list[PointSpec]:
-    """The :class:`PointSpec` of each of ``points`` of ``study`` in the study folder ``out_dir``."""
+    """The :class:`PointSpec` of each of ``points`` of ``study`` in the study folder ``out_dir``: the
+    points' own dicts and one copy of the study's ``[run.parameters]`` and ``[criteria]`` for all of
+    them (nothing changes a spec's dicts; fewer objects for the garbage collector to walk)."""
     folder, scenario = os.path.join(out_dir, "points"), str(study.scenario_path)
-    return [PointSpec(point.id, point.block, dict(point.coordinates), dict(point.parameters), point.step, study.stop,
+    run_parameters, criteria = dict(study.parameters), dict(study.criteria)
+    return [PointSpec(point.id, point.block, point.coordinates, point.parameters, point.step, study.stop,
                       study.order, study.decimation, study.keep_results, scenario, os.path.join(folder, point.id),
-                      study.time_limit, run_parameters=dict(study.parameters), criteria=dict(study.criteria))
+                      study.time_limit, run_parameters=run_parameters, criteria=criteria)
             for point in points]
 
 
