@@ -172,7 +172,7 @@ def _column_text(values: list) -> list[str]:
     a column of plain floats and ints through :func:`pptc.results.rowformat.format_rows` (the same
     digits, in compiled code)."""
     present = [v for v in values if v is not None]
-    if len(present) >= 2 and all(type(v) is float or type(v) is int for v in present):
+    if len(present) >= 2 and set(map(type, present)) <= {float, int}:
         text = format_rows([tuple(present), tuple(present)])
         fields = iter(text[:text.index(b"\n")].decode("ascii").split(","))
         return ["" if v is None else next(fields) for v in values]
