@@ -10,7 +10,7 @@ included), drawing the points and their ids, their specs, checking and grouping 
 run, the rows and points.csv. Wall seconds per phase, medians of R rounds (default 3), each round
 in a fresh process (the imports counted). ``--memory``: the bytes a point keeps in the study's
 process (``tracemalloc``: its point, spec and row after the run, and the peak), the figure of
-:data:`pptc.batch.problem.STUDY_POINT_BYTES`. ``--tree DIR``: the ``pptc`` of another source tree
+:data:`pptc.studies.check.STUDY_POINT_BYTES`. ``--tree DIR``: the ``pptc`` of another source tree
 (``git archive REV | tar -x -C DIR``), its FMUs in ``$PPTC_FMU_DIR``, for a before/after.
 """
 

@@ -101,11 +101,11 @@ def test_the_refusal_of_too_many_points_follows_from_what_a_point_needs(tmp_path
 
     per_point = problem.point_bytes_of(10_000, 10, 1e-3, True)           # 10 s at 1 ms, every 10th v kept
     assert per_point == 8 * 1002 + problem.POINT_OVERHEAD
-    need = problem.study_bytes(1000, per_point, 2)
-    assert need == 1000 * problem.STUDY_POINT_BYTES + 2 * 1000 * per_point
-    assert problem.study_bytes(10 ** 6, per_point, 2) == \
-        10 ** 6 * problem.STUDY_POINT_BYTES + 2 * (problem.CHUNK_BYTES // per_point) * per_point   # a chunk at a time
-    monkeypatch.setattr(problem, "memory_budget", lambda: need)
+    need = check.study_bytes(1000, per_point, 2, problem.CHUNK_BYTES)
+    assert need == 1000 * check.STUDY_POINT_BYTES + 2 * 1000 * per_point
+    assert check.study_bytes(10 ** 6, per_point, 2, problem.CHUNK_BYTES) == \
+        10 ** 6 * check.STUDY_POINT_BYTES + 2 * (problem.CHUNK_BYTES // per_point) * per_point   # a chunk at a time
+    monkeypatch.setattr(check, "memory_budget", lambda: need)
     check.check_size(_mc(tmp_path, 1000, 10.0), workers=2)                 # exactly what it needs: taken
     with pytest.raises(ScenarioError) as refused:
         check.check_size(_mc(tmp_path, 1001, 10.0), workers=2)
@@ -118,6 +118,6 @@ def test_the_refusal_of_too_many_points_follows_from_what_a_point_needs(tmp_path
 
 
 def test_the_budget_is_documented_and_bounded_by_the_memory_available():
-    from pptc.batch import problem
+    from pptc.studies import check
 
-    assert 0 < problem.memory_budget() <= problem.STUDY_MEMORY
+    assert 0 < check.memory_budget() <= check.STUDY_MEMORY

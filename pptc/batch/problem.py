@@ -9,7 +9,6 @@ everything else is a column with one value per point, or one float for all
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -17,8 +16,7 @@ import numpy as np
 from ..plant.integrate import substeps_for
 from .metrics import rows_per_point, window_points
 
-__all__ = ["BatchProblem", "chunks", "point_bytes", "point_bytes_of", "study_bytes", "memory_budget",
-           "CHUNK_BYTES", "STUDY_POINT_BYTES", "STUDY_MEMORY"]
+__all__ = ["BatchProblem", "chunks", "point_bytes", "point_bytes_of", "CHUNK_BYTES"]
 
 CHUNK_BYTES = 256 * 2 ** 20
 """Memory a chunk may keep for its points (:func:`point_bytes`)."""
@@ -91,51 +89,6 @@ def point_bytes_of(steps: int, decimation: int, step: float, on_kernel: bool) ->
     if on_kernel:
         return 8 * (steps // decimation + 2) + POINT_OVERHEAD
     return 8 * rows_per_point(steps, decimation, window_points(step, steps))
-
-
-STUDY_POINT_BYTES = 4000
-"""Bytes the study's own process keeps per point until its table is written, on either engine: the
-point, its description for a worker, its row (measured with ``tracemalloc``: 3.4 kB a point after
-10,000 points of Example 2, 4.0 kB at the peak; docs/performance.md)."""
-
-STUDY_MEMORY = 2 * 2 ** 30
-"""The memory a study may take (:func:`study_bytes`), or three quarters of the memory available, if less."""
-
-
-def study_bytes(points: int, per_point: int, workers: int) -> int:
-    """The memory a study of ``points`` points needs at its peak: :data:`STUDY_POINT_BYTES` each in its
-    own process, and in each of ``workers`` workers the chunk it holds at a time (at most
-    :data:`CHUNK_BYTES` of points of ``per_point`` bytes, :func:`point_bytes_of`; at least one point).
-
-    Parameters
-    ----------
-    points : int
-        The study's points.
-    per_point : int
-        What a point keeps in a worker's chunk (0: nothing counted there, the FMU engine).
-    workers : int
-        The processes that run chunks at once.
-
-    Returns
-    -------
-    int
-        Bytes.
-    """
-    held = 0 if per_point <= 0 else min(points, max(1, CHUNK_BYTES // per_point)) * per_point
-    return points * STUDY_POINT_BYTES + max(1, min(workers, points)) * held
-
-
-def memory_budget() -> int:
-    """:data:`STUDY_MEMORY`, or three quarters of the memory available now (``MemAvailable``), if less."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            available = next(int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:"))
-    except (OSError, StopIteration, ValueError, IndexError):
-        try:
-            available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        except (OSError, ValueError):
-            available = STUDY_MEMORY
-    return min(STUDY_MEMORY, available * 3 // 4)
 
 
 def _work(problem: BatchProblem) -> int:

@@ -20,7 +20,8 @@ from ..master.modeldesc import load_model_description
 from ..names import hint
 from ..runner import resolve_fmus
 
-__all__ = ["StudyParameters", "check_parameters", "check_size", "size_problem"]
+__all__ = ["StudyParameters", "check_parameters", "check_size", "size_problem", "study_bytes", "memory_budget",
+           "STUDY_POINT_BYTES", "STUDY_MEMORY"]
 
 
 def _warnings_only(line: str) -> None:
@@ -119,6 +120,54 @@ def check_parameters(study: Study, builtin_fmus=()) -> StudyParameters:
     return known
 
 
+STUDY_POINT_BYTES = 4000
+"""Bytes the study's own process keeps per point until its table is written, on either engine: the
+point, its description for a worker, its row (measured with ``tracemalloc``: 3.4 kB a point after
+10,000 points of Example 2, 4.0 kB at the peak; docs/performance.md)."""
+
+STUDY_MEMORY = 2 * 2 ** 30
+"""The memory a study may take (:func:`study_bytes`), or three quarters of the memory available, if less."""
+
+
+def study_bytes(points: int, per_point: int, workers: int, chunk_bytes: int = 256 * 2 ** 20) -> int:
+    """The memory a study of ``points`` points needs at its peak: :data:`STUDY_POINT_BYTES` each in its
+    own process, and in each of ``workers`` workers the chunk it holds at a time (at most
+    ``chunk_bytes`` of points of ``per_point`` bytes: :data:`pptc.batch.problem.CHUNK_BYTES`,
+    :func:`pptc.batch.problem.point_bytes_of`; at least one point).
+
+    Parameters
+    ----------
+    points : int
+        The study's points.
+    per_point : int
+        What a point keeps in a worker's chunk (0: nothing counted there, the FMU engine).
+    workers : int
+        The processes that run chunks at once.
+    chunk_bytes : int
+        What a chunk may keep (:data:`pptc.batch.problem.CHUNK_BYTES`).
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
+    held = 0 if per_point <= 0 else min(points, max(1, chunk_bytes // per_point)) * per_point
+    return points * STUDY_POINT_BYTES + max(1, min(workers, points)) * held
+
+
+def memory_budget() -> int:
+    """:data:`STUDY_MEMORY`, or three quarters of the memory available now (``MemAvailable``), if less."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            available = next(int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:"))
+    except (OSError, StopIteration, ValueError, IndexError):
+        try:
+            available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (OSError, ValueError):
+            available = STUDY_MEMORY
+    return min(STUDY_MEMORY, available * 3 // 4)
+
+
 def _most_steps(study: Study) -> tuple[int, float]:
     """The most steps a point of ``study`` can have, and its step (the smallest positive step given)."""
     steps = [study.step]
@@ -131,12 +180,10 @@ def _most_steps(study: Study) -> tuple[int, float]:
     return int((study.stop - study.start) / step * (1 + 1e-12) + 1e-9), step
 
 
-def size_problem(points: int, per_point: int, workers: int, budget: int) -> str | None:
-    """Why a study of ``points`` points is more than ``budget`` bytes can hold
-    (:func:`pptc.batch.problem.study_bytes`), naming the points and the bytes; or None."""
-    from ..batch.problem import STUDY_POINT_BYTES, study_bytes
-
-    need = study_bytes(points, per_point, workers)
+def size_problem(points: int, per_point: int, workers: int, budget: int, chunk_bytes: int = 256 * 2 ** 20) -> str | None:
+    """Why a study of ``points`` points is more than ``budget`` bytes can hold (:func:`study_bytes`),
+    naming the points and the bytes; or None."""
+    need = study_bytes(points, per_point, workers, chunk_bytes)
     if need <= budget:
         return None
     chunk = need - points * STUDY_POINT_BYTES
@@ -155,18 +202,18 @@ def check_size(study: Study, workers: int | None = None, engine: str | None = No
     ScenarioError
         Naming the block whose points go beyond the budget (``montecarlo[0].samples``), the points and the bytes.
     """
-    from ..batch import kernel
-    from ..batch.problem import memory_budget, point_bytes_of
-
     workers = workers or os.cpu_count() or 1
-    per_point = 0
-    if (engine or study.engine) == "batch":
+    per_point, chunk_bytes = 0, 0
+    if (engine or study.engine) == "batch":         # the batch engine's modules only for its studies
+        from ..batch import kernel
+        from ..batch.problem import CHUNK_BYTES, point_bytes_of
+
         steps, step = _most_steps(study)
-        per_point = point_bytes_of(max(1, steps), study.decimation, step, kernel.available())
+        per_point, chunk_bytes = point_bytes_of(max(1, steps), study.decimation, step, kernel.available()), CHUNK_BYTES
     budget, total = memory_budget(), 0
     for i, block in enumerate(study.blocks):
         total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
-        problem = size_problem(total, per_point, workers, budget)
+        problem = size_problem(total, per_point, workers, budget, chunk_bytes)
         if problem is not None:
             where = f"{block.kind}[{i}]" + (".samples" if block.kind == "montecarlo" else "")
             raise ScenarioError(problem, str(study.source), where)
