@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -85,13 +86,16 @@ def main(argv=None) -> None:
     study = tmp / "study.toml"
     study.write_text(text)
     rounds = []
-    for rnd in range(1 if args.memory else args.repeat):
-        out = tmp / f"out-{rnd}"
-        out.mkdir()
-        done = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), "1" if args.memory else "0"],
-                              cwd=args.tree, capture_output=True, text=True, check=True,
-                              env={**os.environ, "PYTHONPATH": str(args.tree)})
-        rounds.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    try:
+        for rnd in range(1 if args.memory else args.repeat):
+            out = tmp / f"out-{rnd}"
+            out.mkdir()
+            done = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), "1" if args.memory else "0"],
+                                  cwd=args.tree, capture_output=True, text=True, check=True,
+                                  env={**os.environ, "PYTHONPATH": str(args.tree)})
+            rounds.append(json.loads(done.stdout.strip().splitlines()[-1]))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
     for name in rounds[0]:
         values = [r[name] for r in rounds]
         unit = "" if args.memory else " s"
