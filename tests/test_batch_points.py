@@ -121,3 +121,15 @@ def test_the_budget_is_documented_and_bounded_by_the_memory_available():
     from pptc.studies import check
 
     assert 0 < check.memory_budget() <= check.STUDY_MEMORY
+
+
+def test_the_engine_asked_for_sets_what_a_point_needs(tmp_path, monkeypatch):
+    """A study of the FMU engine run with ``engine="batch"`` is sized for the batch engine's chunks."""
+    from pptc.errors import ScenarioError
+    from pptc.studies import check, sweep
+
+    study = _mc(tmp_path, 1000, 10.0, engine="fmu")
+    monkeypatch.setattr(check, "memory_budget", lambda: 1000 * check.STUDY_POINT_BYTES + 1)
+    check.check_size(study, workers=2)                                     # rows only: taken
+    with pytest.raises(ScenarioError, match="1000 points need"):
+        sweep.run_study(study, tmp_path / "out", workers=2, engine="batch", quiet=True, figures=False)

@@ -30,7 +30,7 @@ from ..fmubuild import BUILTIN_NAMES
 from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
-from .check import check_parameters
+from .check import check_parameters, check_size
 from .points import clean_stale, point_specs, read_summary, table_text
 from .pool import execute
 from .worker import reap
@@ -96,8 +96,12 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     Raises
     ------
     pptc.errors.ScenarioError
-        A parameter the study names that its FMU does not have: before anything is run or written.
+        A parameter the study names that its FMU does not have: before anything is run or written;
+        or points that need more memory than a study may take on the engine asked for
+        (:func:`pptc.studies.check.check_size`), before any point is drawn.
     """
+    if engine is not None and engine != study.engine:     # the size for the engine the points run on
+        check_size(study, workers, engine)
     points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
