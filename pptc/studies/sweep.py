@@ -96,11 +96,10 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     Raises
     ------
     pptc.errors.ScenarioError
-        A parameter the study names that its FMU does not have: before anything is run or written;
-        or points that need more memory than a study may take on the engine asked for
-        (:func:`pptc.studies.check.check_size`), before any point is drawn.
+        A parameter the study names that its FMU does not have, or too many points for the engine
+        asked for (:func:`pptc.studies.check.check_size`): before anything is run or written.
     """
-    if engine is not None and engine != study.engine:     # the size for the engine the points run on
+    if engine not in (None, study.engine):     # sized for the engine the points run on
         check_size(study, workers, engine)
     points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
