@@ -50,7 +50,6 @@ Unknown keys are errors (:class:`pptc.errors.ScenarioError`, ``file: key.path: p
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 from dataclasses import dataclass, field
@@ -62,6 +61,9 @@ from ..errors import ScenarioError
 from . import tomlfile
 from .criteria import parse_criteria
 from .scenario import load_scenario, stem_name
+from .study_points import PointIds as _PointIds
+from .study_points import block_values as _block_values
+from .study_points import check_steps
 from .tomlfile import number as _number
 from .tomlfile import string as _string
 from .tomlfile import table as _table
@@ -122,6 +124,7 @@ class Study:
     parameters: dict = field(default_factory=dict)  # [run.parameters]: "instance.parameter" -> value
     criteria: dict = field(default_factory=dict)    # [criteria]: metric -> upper bound
     engine: str = "fmu"                             # [run] engine: "fmu" or "batch" (ENGINES)
+    start: float = 0.0                              # the base scenario's experiment.start
 
     def parameter_keys(self) -> list[tuple[str, str, bool]]:
         """Every parameter the study names, with its key in the study file and whether it needs a
@@ -135,38 +138,43 @@ class Study:
         return named
 
     def points(self, nominal) -> list[Point]:
-        """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
+        """All points; ``nominal(parameter)`` gives a parameter's nominal value.
+
+        """
         out = []
+        ids = _PointIds(self)
         for block in self.blocks:
-            if block.kind == "sweep":
-                grids = [a.values for a in block.axes]
-                combos = [dict(zip(block.axes, vals)) for vals in _product(grids)]
-            else:
-                rng = np.random.default_rng(block.seed)
-                combos = []
-                for _ in range(block.samples):
-                    combo = {}
-                    for a in block.axes:
-                        if a.distribution == "loguniform":
-                            combo[a] = float(math.exp(rng.uniform(math.log(a.low), math.log(a.high))))  # type: ignore[arg-type]
-                        else:
-                            combo[a] = float(rng.uniform(a.low, a.high))  # type: ignore[arg-type]  # a draw's bounds
-                    combos.append(combo)
-            for combo in combos:
-                params, step, coords = {}, self.step, {}
-                for axis, value in combo.items():
-                    coords[axis.label] = value
-                    for p in axis.parameters:
-                        actual = value * nominal(p) if axis.relative else value
+            columns = _block_values(block)
+            labels = [a.label for a in block.axes]
+            scale = [[(p, nominal(p) if a.relative else None) for p in a.parameters] for a in block.axes]
+            for values in zip(*columns):
+                params, step = {}, self.step
+                for axis, value, factors in zip(block.axes, values, scale):
+                    for p, nom in factors:
+                        actual = value * nom if axis.relative else value
                         if p == "step":
                             step = actual
                         else:
                             params[p] = actual
-                point = Point(block.name, coords, params, step)
-                out.append(Point(block.name, coords, params, step, self.point_id(point)))
+                out.append(Point(block.name, dict(zip(labels, values)), params, step, ids.of(params, step)))
         return out
 
+    def check_steps(self, nominal) -> None:
+        """Check every step a point of the study takes from a ``"step"`` axis as ``pptc run --step``
+        checks it (:func:`pptc.config.tomlfile.check_experiment`, against the study's start and stop);
+        ``nominal`` as for :meth:`points`, whose draws these are.
+
+        Raises
+        ------
+        ScenarioError
+            At the first step no run can have (zero, negative, longer than the horizon, more steps
+            or a larger RMS window than a run may have), naming its axis and the value.
+        """
+        check_steps(self, nominal)
+
     def point_id(self, point: Point) -> str:
+        """The id of ``point``: a hash of what makes its run (the scenario, stop, order, decimation,
+        its step and parameters, the study's ``[run.parameters]``)."""
         fields = {"scenario": str(self.scenario_path), "stop": self.stop, "order": self.order,
                   "decimation": self.decimation, "step": repr(point.step),
                   "parameters": {k: repr(v) for k, v in sorted(point.parameters.items())}}
@@ -174,10 +182,6 @@ class Study:
             fields["run_parameters"] = {k: repr(v) for k, v in sorted(self.parameters.items())}
         key = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(key.encode()).hexdigest()[:16]
-
-
-def _product(grids):
-    return list(itertools.product(*grids))
 
 
 def _axis(source, where, a, kind):
@@ -206,7 +210,7 @@ def _axis(source, where, a, kind):
                     raise ScenarioError("is required (or give values)", source, f"{where}.{k}")
             lo, hi = _number(source, f"{where}.from", a["from"]), _number(source, f"{where}.to", a["to"])
             num = a["num"]
-            tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_POINTS)
+            tomlfile.positive_int(source, f"{where}.num", num, limit=MAX_GRID)
             spacing = a.get("spacing", "linear")
             if spacing == "log":
                 if lo <= 0 or hi <= 0:
@@ -233,8 +237,12 @@ def _axis(source, where, a, kind):
                 log=dist == "loguniform" or "step" in params, where=where)
 
 
-#: at most this many points in one study (the grids' products and the samples, summed)
-MAX_POINTS = 100_000
+MAX_PARSED = 10 ** 9
+"""Most samples of a Monte Carlo block read from a study file; a study's size is refused by the memory its
+points need (:func:`pptc.studies.check.check_size`), before they are drawn."""
+
+MAX_GRID = 10 ** 7
+"""Most values of one grid axis given by ``num`` (made when the file is read)."""
 
 ENGINES = ("fmu", "batch")
 """How a study's points run: each a co-simulation of the FMUs (the reference), or many at once as
@@ -306,6 +314,8 @@ def _run(source, base, data) -> dict:
     stop = _number(source, "run.stop", run.get("stop", base.stop))
     step = _number(source, "run.step", run.get("step", base.step))
     order = run.get("order", base.order)
+    tomlfile.check_experiment(source, base.start, stop, step, order,
+                              {"start": "experiment.start", "stop": "run.stop", "step": "run.step", "order": "run.order"})
     base.with_overrides(step=step, stop=stop, order=order, label=source)
     decimation = tomlfile.check_decimation(source, "run.decimation", run.get("decimation", base.decimation))
     keep = tomlfile.boolean(source, "run.keep_results", run.get("keep_results", False))
@@ -323,7 +333,7 @@ def _run(source, base, data) -> dict:
 
 
 def _blocks(source, data) -> tuple:
-    """The ``[[sweep]]`` and ``[[montecarlo]]`` blocks, validated (at most :data:`MAX_POINTS` points)."""
+    """The ``[[sweep]]`` and ``[[montecarlo]]`` blocks, validated (their size: :func:`pptc.studies.check.check_size`)."""
     blocks = []
     for kind in ("sweep", "montecarlo"):
         entries = data.get(kind, [])
@@ -340,7 +350,7 @@ def _blocks(source, data) -> tuple:
             samples, seed = 0, 0
             if kind == "montecarlo":
                 samples, seed = b["samples"], b.get("seed", 0)
-                tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_POINTS)
+                tomlfile.positive_int(source, f"{where}.samples", samples, limit=MAX_PARSED)
                 if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
                     raise ScenarioError(f"must be an integer in 0..2**63-1, got "
                                         f"{tomlfile.short(seed)}", source, f"{where}.seed")
@@ -349,12 +359,6 @@ def _blocks(source, data) -> tuple:
     names = [b.name for b in blocks]
     if len(set(names)) != len(names):
         raise ScenarioError("two blocks have the same name", source, "sweep")
-    total = 0
-    for block in blocks:
-        total += block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
-        if total > MAX_POINTS:
-            raise ScenarioError(f"{total if block.kind == 'montecarlo' else 'the grids'} make more than "
-                                f"{MAX_POINTS} points (block {block.name!r}); split the study", source, f"{block.kind}")
     return tuple(blocks)
 
 
@@ -384,4 +388,5 @@ def parse_study(data: dict, path: Path, builtin_fmus=()) -> Study:
         raise ScenarioError("must be a string", source, "description")
     name = tomlfile.plain_name(source, "name", data["name"], "study name") if "name" in data else stem_name(path)
     return Study(path, name, description, scenario_path, run["stop"], run["step"], run["order"], run["decimation"],
-                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria, run["engine"])
+                 run["keep_results"], blocks, max_step, run["time_limit"], run["parameters"], criteria, run["engine"],
+                 base.start)
