@@ -16,7 +16,7 @@ import numpy as np
 from ..plant.integrate import substeps_for
 from .metrics import rows_per_point, window_points
 
-__all__ = ["BatchProblem", "chunks", "point_bytes", "CHUNK_BYTES"]
+__all__ = ["BatchProblem", "chunks", "point_bytes", "point_bytes_of", "CHUNK_BYTES"]
 
 CHUNK_BYTES = 256 * 2 ** 20
 """Memory a chunk may keep for its points (:func:`point_bytes`)."""
@@ -79,12 +79,17 @@ def compiled(problem: BatchProblem) -> bool:
 
 
 def point_bytes(problem: BatchProblem) -> int:
-    """The memory one point of ``problem`` keeps while its chunk runs: on the compiled kernel its
-    recorded v and :data:`POINT_OVERHEAD`; on numpy arrays also its ring of the last 10 s of e1^2
-    (:func:`pptc.batch.metrics.rows_per_point`)."""
-    if compiled(problem):
-        return 8 * (problem.steps // problem.decimation + 2) + POINT_OVERHEAD
-    return 8 * rows_per_point(problem.steps, problem.decimation, window_points(problem.step, problem.steps))
+    """The memory one point of ``problem`` keeps while its chunk runs (:func:`point_bytes_of`)."""
+    return point_bytes_of(problem.steps, problem.decimation, problem.step, compiled(problem))
+
+
+def point_bytes_of(steps: int, decimation: int, step: float, on_kernel: bool) -> int:
+    """The memory one point of ``steps`` steps at ``step`` keeps while its chunk runs: on the compiled
+    kernel (``on_kernel``) its recorded v and :data:`POINT_OVERHEAD`; on numpy arrays also its ring
+    of the last 10 s of e1^2 (:func:`pptc.batch.metrics.rows_per_point`)."""
+    if on_kernel:
+        return 8 * (steps // decimation + 2) + POINT_OVERHEAD
+    return 8 * rows_per_point(steps, decimation, window_points(step, steps))
 
 
 def _work(problem: BatchProblem) -> int:

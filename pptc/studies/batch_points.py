@@ -118,14 +118,20 @@ def _integral(name: str, value):
     return int(value)
 
 
+_PARTS: dict = {}
+
+
 def _split(values: dict, setup: BatchSetup) -> tuple[dict, dict, dict]:
     """``{"instance.parameter": value}`` -> the plant's, the controller's and the reference's settings."""
     parts: dict[str, dict] = {setup.plant.name: {}, setup.controller.name: {}}
     if setup.reference is not None:
         parts[setup.reference.name] = {}
     for qualified, value in values.items():
-        instance, _, name = qualified.partition(".")
-        parts[instance][name] = value
+        split = _PARTS.get(qualified)
+        if split is None:           # each name split once
+            instance, _, name = qualified.partition(".")
+            split = _PARTS[qualified] = (instance, name)
+        parts[split[0]][split[1]] = value
     reference = parts.get(setup.reference.name, {}) if setup.reference is not None else {}
     return parts[setup.plant.name], parts[setup.controller.name], reference
 
@@ -140,6 +146,7 @@ class _Settings:
         plant.update(setup.plant.parameters)
         plant.update({f"{name}_0": value for name, value in setup.plant.start.items() if re.fullmatch(r"x\d+", name)})
         self.plant = plant
+        self._floats: dict | None = None        # the plant's settings as floats (a ValueError: that point's)
         self.flat = controller_settings(generic_parameters(setup.order))
         self.flat.update(setup.controller.parameters)
         self.reference = dict(setup.reference.parameters) if setup.reference is not None else {}
@@ -151,7 +158,7 @@ class _Settings:
         setup = self.setup
         plant_values, controller_values, reference_values = _split(values, setup)
         try:
-            plant = {k: float(v) for k, v in {**self.plant, **plant_values}.items()}
+            plant = self._plant(plant_values)
             signs = check_settings(setup.description, plant, self.start)
         except ValueError as exc:
             raise ValueError(f"{setup.plant.name}: invalid parameter: {exc}") from None
@@ -162,6 +169,19 @@ class _Settings:
         if isinstance(params, ValueError):
             raise params
         return plant, params, flat, {**self.reference, **reference_values}, signs
+
+    def _plant(self, values: dict) -> dict:
+        """The plant's settings of a point with ``values`` as floats (ValueError: one that is no number)."""
+        if self._floats is None:
+            try:
+                self._floats = {k: float(v) for k, v in self.plant.items()}
+            except ValueError:      # a base value no number: each point says so, unless it sets it
+                self._floats = {}
+        if not self._floats:
+            return {k: float(v) for k, v in {**self.plant, **values}.items()}
+        plant = dict(self._floats)
+        plant.update({k: float(v) for k, v in values.items()})
+        return plant
 
     def _controller(self, values: dict):
         try:
@@ -196,6 +216,18 @@ def step_count(start: float, stop: float, step: float) -> int:
     return int((stop - start) / step * (1 + 1e-12) + 1e-9)
 
 
+def _substeps_problem(checked: dict, setup: BatchSetup, step: float, max_substep: float) -> str | None:
+    """Why the plant refuses ``step`` with ``max_substep`` (:func:`pptc.plant.substeps_for`), or None;
+    each pair checked once (``checked``)."""
+    if (step, max_substep) not in checked:
+        try:
+            substeps_for(step, max_substep)
+            checked[step, max_substep] = None
+        except ValueError as exc:
+            checked[step, max_substep] = f"{setup.plant.name}: {exc}"
+    return checked[step, max_substep]
+
+
 @dataclass
 class _Group:
     specs: list
@@ -215,6 +247,7 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
     start = scenario.start
     settings = _Settings(setup, start)
     bands: dict = {}
+    checked: dict = {}          # (step, max_substep) -> None, or why the plant refuses it
     for spec in specs:
         try:
             plant, params, flat, reference, signs = settings.point({**spec.run_parameters, **spec.parameters})
@@ -248,10 +281,9 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
         if isinstance(band, str):
             refused[spec.id] = band
             continue
-        try:
-            substeps_for(spec.step, plant["max_substep"])
-        except ValueError as exc:
-            refused[spec.id] = f"{setup.plant.name}: {exc}"
+        substeps = _substeps_problem(checked, setup, spec.step, plant["max_substep"])
+        if substeps is not None:
+            refused[spec.id] = substeps
             continue
         rbf = None if params.approximator == "mtn" else \
             tuple(((params.rbf_centres[i],) * (i + 1), tuple(params.rbf_half_widths[:i + 1])) for i in range(setup.order))

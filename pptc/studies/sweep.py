@@ -19,8 +19,7 @@ metric per point (with ``criteria_held`` and ``criteria_failed`` when the study 
 
 from __future__ import annotations
 
-import csv
-import io
+import itertools
 import os
 import shutil
 import sys
@@ -32,8 +31,8 @@ from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
 from ..runner.outdir import folder_lock
-from .check import check_parameters
-from .points import clean_stale, point_spec, read_summary
+from .check import check_parameters, check_size
+from .points import clean_stale, point_specs, read_summary, table_text
 from .pool import execute
 from .worker import reap
 
@@ -98,10 +97,13 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     Raises
     ------
     pptc.errors.ScenarioError
-        A parameter the study names that its FMU does not have: before anything is run or written.
+        A parameter the study names that its FMU does not have, or too many points for the engine
+        asked for (:func:`pptc.studies.check.check_size`): before anything is run or written.
     pptc.errors.OutputError
         Another pptc sweep or tune is writing ``out_dir`` now (:func:`pptc.runner.outdir.folder_lock`).
     """
+    if engine not in (None, study.engine):     # sized for the engine the points run on
+        check_size(study, workers, engine)
     points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -111,7 +113,7 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
 
 def _run_points(study: Study, points, out_dir: Path, workers, scheduler, quiet: bool, builtin_fmus, figures: bool,
                 engine, say) -> StudyRun:
-    specs = [point_spec(study, p, out_dir) for p in points]
+    specs = point_specs(study, points, out_dir)
     batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None))
     if batch is None:
         clean_stale(out_dir / "points")
@@ -176,21 +178,12 @@ def _batch_rows(study: Study, specs, engine: str, workers, scheduler, builtin_fm
 
 def write_table(out_dir: Path, rows: list[dict]) -> list[Path]:
     """points.csv (and points.parquet if pyarrow is installed); returns the files written."""
-    keys: list[str] = []
-    for row in rows:
-        for k in row:
-            if k not in keys:
-                keys.append(k)
+    keys = list(dict.fromkeys(itertools.chain.from_iterable(rows)))
     tail = [k for k in ("step",) + METRICS + ("funnel_held", "criteria_held", "criteria_failed") if k in keys]
     varied = [k for k in keys if k not in ("point", "block") and k not in tail]
     columns = ["point", "block"] + [k for k in varied if not k.startswith("set ")] + \
         [k for k in varied if k.startswith("set ")] + tail
-    text = io.StringIO(newline="")
-    w = csv.writer(text)
-    w.writerow(columns)
-    for row in rows:
-        w.writerow(["" if row.get(c) is None else row.get(c) for c in columns])
-    write_file(out_dir / "points.csv", text.getvalue())
+    write_file(out_dir / "points.csv", table_text(columns, rows))
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
