@@ -1,5 +1,5 @@
 """Hostile corpus, values side: a scenario that would record nothing, and studies whose values their
-parameters cannot take (a relative factor <= 0, an Integer given 2.5 or drawn by a Monte Carlo, a
+parameters cannot take (a relative factor < 0, a factor 0 of a parameter declared > 0, an Integer given 2.5 or drawn by a Monte Carlo, a
 value outside the min/max the FMU declares), each refused before anything runs: exit 2, one line
 naming the key (the axis's value), no traceback, nothing written.
 """
@@ -87,15 +87,17 @@ fmu = "{fmu}"
 """
 
 PLANT_STUDIES = [
-    ('[[sweep]]\n[[sweep.axis]]\nparameter = "plant.iota"\nrelative = true\nvalues = [1.0, 0.0]\n',
-     "sweep[0].axis[0].values[1]", "relative factors must be > 0"),
+    ('[[sweep]]\n[[sweep.axis]]\nparameter = "plant.hbar"\nrelative = true\nvalues = [1.0, 0.0]\n',
+     "sweep[0].axis[0].values[1]", "(it must be > 0)"),
     ('[[sweep]]\n[[sweep.axis]]\nparameter = "plant.iota"\nrelative = true\nvalues = [-0.5]\n',
      "sweep[0].axis[0].values[0]", "got -0.5"),
     ('[[sweep]]\n[[sweep.axis]]\nparameter = "plant.iota"\nvalues = [3.0]\n[[sweep]]\nname = "b"\n[[sweep.axis]]\n'
      'parameter = ["plant.iota", "plant.hbar"]\nrelative = true\nvalues = [1.0, -1e-300]\n',
      "sweep[1].axis[0].values[1]", "relative factors"),
-    ('[[montecarlo]]\nsamples = 3\n[[montecarlo.axis]]\nparameter = "plant.iota"\nrelative = true\nlow = 0.0\n'
-     'high = 2.0\n', "montecarlo[0].axis[0].low", "relative factors must be > 0"),
+    ('[[montecarlo]]\nsamples = 3\n[[montecarlo.axis]]\nparameter = "plant.hbar"\nrelative = true\nlow = 0.0\n'
+     'high = 2.0\n', "montecarlo[0].axis[0].low", "(it must be > 0)"),
+    ('[[montecarlo]]\nsamples = 3\n[[montecarlo.axis]]\nparameter = "plant.iota"\nrelative = true\nlow = -0.1\n'
+     'high = 2.0\n', "montecarlo[0].axis[0].low", "relative factors must be >= 0"),
 ]
 
 TYPES_STUDIES = [

@@ -311,7 +311,8 @@ def test_axes_carry_the_unit_the_fmu_declares_and_none_where_it_declares_none(tm
     assert units["plant.x1"] == "rad" and "plant.x2" not in units and units["controller.e1"] == "1"
     assert main(["plot", str(tmp_path / "out"), "--only", "states,tracking,error_funnel"]) == 0
     labels = [[ax.get_ylabel() for ax in fig.axes] for fig in drawn]
-    assert labels == [["output y, reference $y_r$ (rad)"], ["tracking error $e_1$ (dimensionless)"],
+    # e1, dimensionless in the generic controller, is drawn in the unit of y (x1): pptc.figures.run_figures.plant_units
+    assert labels == [["output y, reference $y_r$ (rad)"], ["tracking error $e_1$ (rad)"],
                       ["$x_1$ (rad)", "$x_2$"]]          # tracking, error_funnel, states: in the order drawn
 
 

@@ -53,7 +53,7 @@ from ..errors import ScenarioError
 from . import tomlfile
 from .criteria import CRITERIA
 from .scenario import stem_name
-from .study import MAX_POINTS, Study, parse_study
+from .study import Study, parse_study
 
 __all__ = ["Tune", "TunedParameter", "load_tune", "OBJECTIVE_METRICS", "MAX_EVALUATIONS", "MAX_GENERATION_POINTS",
            "generation_size"]
@@ -68,9 +68,11 @@ variation per second; 1e-5 weighs 1000 units of v per second as 0.01 of RMS erro
 MAX_EVALUATIONS = 1_000_000
 """At most this many designs in one tuning (each runs on every draw)."""
 
-MAX_GENERATION_POINTS = MAX_POINTS
-"""At most this many points in one generation (its designs x the draws, one batch): the bound of a
-study's points (:data:`pptc.config.study.MAX_POINTS`), checked before anything runs."""
+MAX_GENERATION_POINTS = 100_000
+"""At most this many points in one generation (its designs x the draws, one batch), checked before
+anything runs: a generation is one batch held in memory with its rows (about 4 kB a point in the
+study's process, docs/performance.md), so 100,000 points stay near 0.4 GB, under the batch engine's
+memory budget on any machine this runs on."""
 
 
 def generation_size(population: int, tuned: int) -> int:

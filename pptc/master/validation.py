@@ -229,8 +229,8 @@ def _study_values(study, nominal):
                      else [("low", axis.low), ("high", axis.high)])
             for index, factor in given:
                 key = f"{axis.where}.values[{index}]" if block.kind == "sweep" else f"{axis.where}.{index}"
-                if axis.relative and named and not factor > 0:
-                    yield named[0], key, None, f"relative factors must be > 0 (factors of the nominal value), " \
+                if axis.relative and named and not factor >= 0:
+                    yield named[0], key, None, f"relative factors must be >= 0 (factors of the nominal value), " \
                                                f"got {factor!r}"
                     continue
                 for parameter in named:
@@ -242,7 +242,7 @@ def study_value_problem(study, variables, nominal) -> tuple[str, str] | None:
     """``(key, problem)`` of the first value a study would give a parameter that the parameter
     cannot take, or None: checked once, before any point runs.
 
-    Refused: a relative factor <= 0; a value that does not fit the parameter's type (an Integer
+    Refused: a relative factor < 0; a value that does not fit the parameter's type (an Integer
     parameter given 2.5, or drawn by a Monte Carlo, whose draws are reals); a value outside the
     ``min``/``max`` the FMU declares (:func:`range_problem`).
 
