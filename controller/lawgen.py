@@ -41,32 +41,40 @@ LAW_CONSTANTS = (
     ("offset", "yr_offset", "time"),
     ("lo", "lo", "band"), ("hi", "hi", "band"), ("a", "a", "band"), ("b", "b", "band"),
     ("vf", "violation_fraction", "law"), ("k", "k", "gains"), ("r", "r", "gains"), ("iota_c", "iota_c", "law"),
+    ("gn", "g", "gains"),
 )
 """The law's constants in the order the generated ``_make`` binds them: (name in the law, the
-parameter or band attribute it is, group). ``k`` and ``r`` are vectors of n entries (``k0``..,
-the parameters ``k1``..``kn``). The group ``time`` (funnel and internal reference) is what makes
+parameter or band attribute it is, group). ``k``, ``r`` and the known input gains ``gn`` are
+vectors of n entries (``k0``.., the parameters ``k1``..``kn``; ``gn0``.., the parameters ``g1``..``gn``). The group ``time`` (funnel and internal reference) is what makes
 omega(t) and y_r(t) the same for every point of a batch that shares it."""
 
 
-def law_constants(n: int) -> list[tuple[str, str, str]]:
+ACTUATOR_CONSTANTS = (("cv_min", "v_min", "law"), ("cv_max", "v_max", "law"), ("cv_rate", "v_rate_max", "law"))
+"""The constants the law that knows the actuator adds (docs/equations.md, section 10): the limits the
+controller applies to its own command (the scalar controller applies them outside the law,
+:mod:`pptc.controller.actuator`; the batch kernel inside)."""
+
+
+def law_constants(n: int, compensated: bool = False) -> list[tuple[str, str, str]]:
     """:data:`LAW_CONSTANTS` for order n, vectors expanded: ``(name, column, group)`` with the column
-    the parameter's name (``k1``..``kn`` for ``k0``..``k{n-1}``)."""
+    the parameter's name (``k1``..``kn`` for ``k0``..``k{n-1}``); ``compensated``: then
+    :data:`ACTUATOR_CONSTANTS`."""
     out = []
     for name, column, group in LAW_CONSTANTS:
-        if column in ("k", "r"):
+        if column in ("k", "r", "g"):
             out += [(f"{name}{i}", f"{column}{i + 1}", group) for i in range(n)]
         else:
             out.append((name, column, group))
-    return out
+    return out + (list(ACTUATOR_CONSTANTS) if compensated else [])
 
 
 def law_constant_values(params, band) -> list[float]:
     """The values of :func:`law_constants` for ``params`` (:class:`ControllerParameters`) and ``band``."""
     out = []
-    for _, column, group in law_constants(params.order):
+    for _, column, group in law_constants(params.order, params.limits_known):
         if group == "band":
             out.append(getattr(band, column))
-        elif column[0] in "kr" and column[1:].isdigit():
+        elif column[0] in "krg" and column[1:].isdigit():
             out.append(getattr(params, column[0])[int(column[1:]) - 1])
         else:
             out.append(getattr(params, column))
@@ -79,8 +87,12 @@ def _basis_combos(d: int, m: int):
 
 
 @functools.lru_cache(maxsize=None)
-def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
+def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool = False) -> Form:
     """The law of order n, MTN order m as a form: ``evaluate(t, x, thetas, yr=None)``.
+
+    ``compensated``: the law that knows the actuator (docs/equations.md, section 10),
+    ``evaluate(t, x, thetas, xi, yr=None)`` with xi the auxiliary states xi_2..xi_n, z_i the
+    compensated x_i - alpha_{i-1} - xi_i and v the command before the limits.
 
     With ``rbf_sizes`` (the number of RBFs of each network), the law of the RBF approximator: network
     i's basis is the constant ``basis<i>`` called with ``[zeta1, z2, .., z_i]`` (only the numpy array
@@ -102,7 +114,7 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
     weights, regressors = [], []
     for i in range(n):
         if i > 0:
-            L.append(Let(f"z{i}", expr(f"x{i} - alpha{i}")))
+            L.append(Let(f"z{i}", expr(f"x{i} - alpha{i} - xi{i}" if compensated else f"x{i} - alpha{i}")))
         if rbf_sizes is None:
             basis = _monomials(i, m, s_names, monomials, L)
         else:
@@ -114,14 +126,16 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None) -> Form:
         L.append(Let(f"cg{i}", expr(f"r{i} * {s_names[i]}")))
         regressors.append(tuple(expr(f"cg{i} * {q}") for q in basis))
         L += _alpha(i, n)
-    constants = tuple((name, group) for name, _, group in law_constants(n))
+    constants = tuple((name, group) for name, _, group in law_constants(n, compensated))
     if rbf_sizes is not None:
         constants += tuple((f"basis{i}", "bases") for i in range(n))
     outputs = [("v", expr("v")), ("yr", expr("yr")), ("e1", expr("e1")), ("zeta1", expr("zeta1")),
                ("omega", expr("omega")), ("z", tuple(expr(z) for z in ["e1"] + s_names[1:])),
                ("alpha", tuple(expr(f"alpha{i}") for i in range(1, n))), ("g", tuple(regressors)),
                ("ratio", expr("ratio"))]
-    inputs = (("t", None), ("x", tuple(f"x{i}" for i in range(n))), ("thetas", tuple(weights)))
+    inputs: tuple = (("t", None), ("x", tuple(f"x{i}" for i in range(n))), ("thetas", tuple(weights)))
+    if compensated:
+        inputs += (("xi", tuple(f"xi{i}" for i in range(1, n))),)
     return Form("evaluate", constants, inputs, tuple(L), tuple(outputs), result="_LawOutput")
 
 
@@ -141,11 +155,11 @@ def _alpha(i: int, n: int) -> list:
     """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot<i>`` = theta_i^T P(s_i)."""
     if i == 0:
         # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
-        alpha = Let("alpha1", expr("-(k0 * zeta1 + dot0) / ybar + (-w1 * w3 * ex / omega) * e1"))
+        alpha = Let("alpha1", expr("(-(k0 * zeta1 + dot0) / ybar + (-w1 * w3 * ex / omega) * e1) / gn0"))
         return [alpha]
     if i < n - 1:
-        return [Let(f"alpha{i + 1}", expr(f"-k{i} * z{i} - dot{i}"))]
-    return [Let("u", expr(f"-k{i} * z{i} - dot{i}")), Let("v", expr("u / iota_c"))]
+        return [Let(f"alpha{i + 1}", expr(f"(-k{i} * z{i} - dot{i}) / gn{i}"))]
+    return [Let("u", expr(f"-k{i} * z{i} - dot{i}")), Let("v", expr(f"u / (iota_c * gn{i})"))]
 
 
 def law_source(n: int, m: int) -> str:
@@ -162,7 +176,7 @@ def compile_law(law: PPTCLaw):
     p = law.params
     if p.approximator != "mtn":
         return None
-    return _law_factory(p.order, p.m)(*law_constant_values(p, law.band))
+    return _law_factory(p.order, p.m, p.limits_known)(*law_constant_values(p, law.band))
 
 
 SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, "_f_tan": math.tan,
@@ -171,10 +185,11 @@ SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, 
 
 
 @functools.lru_cache(maxsize=None)
-def _law_factory(n: int, m: int):
+def _law_factory(n: int, m: int, compensated: bool = False):
     """The compiled ``_make`` for order n and MTN order m (compiled once per process)."""
     namespace = {"__builtins__": {}, **SCALAR_FUNCTIONS, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
-    exec(compile(law_source(n, m), f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
+    source = scalar_source(law_form(n, m, None, compensated))
+    exec(compile(source, f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
     return namespace["_make"]
 
 

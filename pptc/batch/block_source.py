@@ -119,10 +119,25 @@ aa = abs(new_aleph)
 max_aleph = aa if aa > max_aleph else max_aleph
 tv = tv + abs(v - v_prev) if k > 0 else tv
 v_prev = v
+aav = abs(a)
+max_va = aav if aav > max_va else max_va
 e2 = e1_ * e1_
 e2_sum = e2_sum + e2
 """
+    text += _at_limit(limits)
     return _lanes(text) + [Lane(f"RING[kw * {WIDTH} + i]", expr("e2"), store=True)]
+
+
+def _at_limit(limits) -> str:
+    """``nsat`` counts the points at a limit, as :class:`pptc.results.metrics.LoopMetrics` does: the
+    command changed by the limits, the applied value at v_min or v_max, or moved by v_rate_max h (1 - 1e-9)."""
+    text = "hit = 1.0 if a != v else 0.0\n"
+    text += "hit = 1.0 if a <= v_min else hit\n" if "v_min" in limits else ""
+    text += "hit = 1.0 if a >= v_max else hit\n" if "v_max" in limits else ""
+    if "v_rate_max" in limits:
+        text += ("hit = (1.0 if abs(a - applied_prev) >= v_rate * h * (1.0 - 1e-9) else hit) if have_prev != 0.0 "
+                 "else hit\n")
+    return text + "nsat = nsat + hit\n"
 
 
 def _plant_items(step, side) -> list:
@@ -166,6 +181,45 @@ def _end_items(step, side) -> list:
     return _lanes(text)
 
 
+def _compensated(law) -> bool:
+    """The law that knows the actuator (an input ``xi``: docs/equations.md, section 10)."""
+    return "xi" in dict(law.inputs)
+
+
+def _sent_items(law, side) -> list:
+    """The law that knows the actuator limits its own command as :meth:`pptc.controller.actuator.
+    ActuatorCompensation.limit` does (a command that is not finite stays so); ``dfc_`` is what the
+    limits withheld."""
+    if not _compensated(law):
+        return []
+    lo, hi, rate = side.name("cv_min"), side.name("cv_max"), side.name("cv_rate")
+    return _lanes(f"""law_c = law_v
+use_rate = (1.0 if c_have != 0.0 else 0.0) if {rate} > 0.0 else 0.0
+room_c = {rate} * (clock - c_tsent)
+lo_c = c_sent - room_c
+s_ = (lo_c if lo_c > law_c else law_c) if use_rate != 0.0 else law_c
+hi_c = c_sent + room_c
+s_ = (hi_c if hi_c < s_ else s_) if use_rate != 0.0 else s_
+s_ = {lo} if {lo} > s_ else s_
+s_ = {hi} if {hi} < s_ else s_
+law_v = s_ if abs(law_c) <= {_MAX} else law_c
+dfc_ = s_ - law_c
+""")
+
+
+def _compensation_items(law, side) -> list:
+    """The auxiliary states' exact step and the command sent committed (:meth:`pptc.controller.actuator.
+    ActuatorCompensation.advance`)."""
+    if not _compensated(law):
+        return []
+    xi = [side.name(x) for x in flat(inputs_of(law, "xi"))]
+    n = len(xi) + 1
+    drives = [f"dr{j} = {side.name(f'gn{j + 1}')} * {xi[j + 1]}" for j in range(n - 2)]
+    drives.append(f"dr{n - 2} = {side.name(f'gn{n - 1}')} * {side.name('iota_c')} * dfc_")
+    moves = [f"{x} = ex{j} * {x} + fx{j} * dr{j}" for j, x in enumerate(xi)]
+    return _lanes("\n".join(drives + moves + ["c_sent = law_v", "c_tsent = clock", "c_have = 1.0"]))
+
+
 def _update_items(law, side) -> list:
     return [Lane(side.name(w), expr(f"ee{i} * {side.name(w)} + ff{i} * rg{i}_{j}"))
             for i, names in enumerate(weights(law)) for j, w in enumerate(names)]
@@ -191,7 +245,13 @@ def _starts(law, step, limits, side_l, side_p) -> list[tuple[str, tuple | None]]
     out += [("iota", ("HYS", 0)), ("lam", ("HYS", 1)), ("hbar", ("HYS", 2)), ("held", ("V0", None)),
             ("aleph", ("A0", None)), ("limit", ("LIMIT", None)), ("label", ("LABEL", None))]
     out += [(name, None) for name in ("v_out", "applied_prev", "code", "v", "max_ratio", "max_v", "max_aleph", "tv",
-                                      "v_prev", "e2_sum")]
+                                      "v_prev", "e2_sum", "max_va", "nsat")]
+    if _compensated(law):
+        xi = flat(inputs_of(law, "xi"))
+        # dfc_ and law_v are read after a lane that ended may have moved into another's place: kept rows
+        out += [(side_l.name(x), None) for x in xi] + [(name, None) for name in ("c_sent", "c_tsent", "c_have", "dfc_",
+                                                                                  "law_v")]
+        out += [(f"ex{j}", ("EX", j)) for j in range(len(xi))] + [(f"fx{j}", ("EX", len(xi) + j)) for j in range(len(xi))]
     return out
 
 
@@ -208,11 +268,11 @@ def _step(law, step, limits, layout: Layout, both, kept) -> list[str]:
     side_l, side_p = both
     hold = [Lane("held", expr("a")), Lane("aleph", expr("new_aleph")), Lane("lost", expr("0.0"))]
     hold += [Lane("applied_prev", expr("a"))] if "v_rate_max" in limits else []
-    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _command_items(limits) + hold
+    items = [Scalar(_STEP_START)] + _law_items(law, side_l) + _sent_items(law, side_l) + _command_items(limits) + hold
     items += [Scalar(_after_metrics(layout) + ["have_prev = 1.0", "t_prev = t_plant"])]
     items += _plant_items(step, side_p) + [Scalar(["t_plant = t + h"])] + _end_items(step, side_p)
     items += [Scalar(_settle(step, side_p, layout))]
-    items += _update_items(law, side_l) + [Scalar(["k += 1"])]
+    items += _update_items(law, side_l) + _compensation_items(law, side_l) + [Scalar(["k += 1"])]
     lanes = {name for name, _ in _starts(law, step, limits, *both)} | _lane_targets(items)
     return lane_code(items, layout, kept, lanes)
 
@@ -235,7 +295,8 @@ def _finish(step, side_p, layout: Layout) -> list[str]:
     lines += ["if ring:", "    s_ = 0.0", "    for r_ in range(min(k + 1, window)):",
               f"        s_ += RING[r_ * {WIDTH} + i]", "else:", f"    s_ = W[{o('e2_sum')} + i]"]
     lines += [f"MET[pt_, {j}] = {value}" for j, value in enumerate(
-        (f"W[{o('max_ratio')} + i]", "s_", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]"))]
+        (f"W[{o('max_ratio')} + i]", "s_", f"W[{o('max_v')} + i]", f"W[{o('max_aleph')} + i]", f"W[{o('tv')} + i]",
+         f"W[{o('max_va')} + i]", f"W[{o('nsat')} + i]"))]
     return lines
 
 
