@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 from ..batch import BatchProblem
@@ -49,21 +49,52 @@ class BatchSetup:
     reference: InstanceEntry | None
     description: PlantDescription
     order: int
+    plant_defaults: dict = field(default_factory=dict)        # an FMU file's own defaults (its variant's)
+    controller_defaults: dict = field(default_factory=dict)
 
 
 def _role(entry):
-    """("plant", description) / ("controller", order) / ("reference", None) for the project's own FMUs, else None."""
+    """("plant", description, defaults) / ("controller", order, defaults) / ("reference", None, {}) for the
+    project's own FMUs, else None. An FMU file counts when this installation built it from its own sources
+    (:func:`_own_file`): a plant FMU of ``pptc build --plant``, a ``--controller-for`` controller, a variant
+    with defaults."""
     if entry.description is not None:
-        return "plant", load_description(entry.description)
-    if entry.builtin is None:
+        return "plant", load_description(entry.description), {}
+    if entry.builtin is not None:
+        variant = builtin_variant(entry.builtin)
+    elif entry.fmu_path is not None or entry.named is not None:
+        from ..fmubuild import fmu_folder
+
+        variant = _own_file(entry.fmu_path if entry.fmu_path is not None else
+                            fmu_folder(None, entry.fmi) / f"{entry.named}.fmu")
+        if variant is None:
+            return None
+    else:
         return None
-    variant = builtin_variant(entry.builtin)
     config = dict(variant.config)
+    defaults = dict(config.get("defaults", {}))
     if variant.package == "plant":
-        return "plant", parse_description(config["description"], variant.name)
+        return "plant", parse_description(config["description"], variant.name), defaults
     if variant.package == "controller":
-        return "controller", config["order"]
-    return ("reference", None) if not config else None
+        return "controller", config["order"], defaults
+    return ("reference", None, {}) if not config else None
+
+
+def _own_file(path):
+    """The variant an FMU file was built from, when this installation's sources built it (the same code,
+    so the same bits), else None."""
+    from ..fmubuild import source_hash
+    from ..fmubuild.defaults import built_variant
+    from ..fmubuild.identity import read_variant
+
+    try:
+        found = built_variant(path)
+        if found is None:
+            return None
+        variant, fmi = found
+        return variant if source_hash(variant, fmi) == (read_variant(path) or {}).get("source_hash") else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def batch_setup(scenario) -> BatchSetup | str:
@@ -75,14 +106,14 @@ def batch_setup(scenario) -> BatchSetup | str:
             return f"instance {entry.name!r} ({entry.fmu}) is not one of the project's own FMUs"
         if role[0] in roles:
             return f"it has two {role[0]} instances"
-        roles[role[0]] = (entry, role[1])
+        roles[role[0]] = (entry, role[1], role[2])
     if "plant" not in roles or "controller" not in roles:
         return "it has no plant and controller pair of the project's own FMUs"
-    (plant, desc), (controller, order) = roles["plant"], roles["controller"]
+    (plant, desc, plant_defaults), (controller, order, controller_defaults) = roles["plant"], roles["controller"]
     if order != desc.order:
         return f"the controller's order {order} is not the plant's {desc.order}"
-    reference = roles.get("reference", (None, None))[0]
-    return BatchSetup(plant, controller, reference, desc, order)
+    reference = roles.get("reference", (None, None, None))[0]
+    return BatchSetup(plant, controller, reference, desc, order, plant_defaults, controller_defaults)
 
 
 def batch_reason(scenario) -> str | None:
@@ -101,13 +132,14 @@ def batch_reason(scenario) -> str | None:
                (", reference.yr -> controller.yr_in)" if setup.reference is not None else ")")
     if len(scenario.analysis) != 1:
         return f"it has {len(scenario.analysis)} analysis loops (the batch engine computes one)"
-    if setup.controller.parameters.get("limits_known") and not kernels_available():
+    if {**setup.controller_defaults, **setup.controller.parameters}.get("limits_known") and not kernels_available():
         return ("its controller compensates the actuator's limits (limits_known), which the batch engine runs on its "
                 "compiled kernels only (numba is not installed or PPTC_BATCH_KERNELS=0)")
     signals = scenario.analysis[0].signals
-    expected = {"bound_ratio": f"{c}.bound_ratio", "v": f"{c}.v", "e1": f"{c}.e1", "aleph": f"{p}.aleph"}
-    for key, name in expected.items():
-        if signals.get(key) != name:
+    expected = {"bound_ratio": f"{c}.bound_ratio", "v": f"{c}.v", "e1": f"{c}.e1", "aleph": f"{p}.aleph",
+                "v_applied": f"{p}.v_applied"}
+    for key, name in expected.items():          # aleph and v_applied may go unnamed (their metrics then None)
+        if signals.get(key) != name and (key not in ("aleph", "v_applied") or signals.get(key) is not None):
             return f"its analysis loop's {key} is {signals.get(key)!r}, not {name!r}"
     return None
 
@@ -143,11 +175,13 @@ class _Settings:
     def __init__(self, setup: BatchSetup, start: float) -> None:
         self.setup, self.start = setup, start
         plant = plant_settings(setup.description)
+        plant.update(setup.plant_defaults)
         plant.update(setup.plant.parameters)
         plant.update({f"{name}_0": value for name, value in setup.plant.start.items() if re.fullmatch(r"x\d+", name)})
         self.plant = plant
         self._floats: dict | None = None        # the plant's settings as floats (a ValueError: that point's)
         self.flat = controller_settings(generic_parameters(setup.order))
+        self.flat.update(setup.controller_defaults)
         self.flat.update(setup.controller.parameters)
         self.reference = dict(setup.reference.parameters) if setup.reference is not None else {}
         self._controllers: dict = {}

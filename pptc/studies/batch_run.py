@@ -88,9 +88,20 @@ def _finite(value):
     return value if isinstance(value, (int, float)) and math.isfinite(value) else None
 
 
-def point_summary(end: dict, label: str, wall: float) -> dict:
-    """What a point's summary.json would say of its end (the fields a table row reads)."""
-    metrics = {k: _finite(v) for k, v in end["metrics"].items()}
+def unmeasured(scenario) -> tuple[str, ...]:
+    """The metrics the FMU engine does not measure for the scenario's analysis loop, which names no
+    ``aleph`` (so no max abs(aleph), nor, without a ``v_applied`` of its own, the actuator's metrics:
+    :func:`pptc.runner.prepare.with_actuator` finds v_applied through aleph's instance)."""
+    signals = scenario.analysis[0].signals
+    if signals.get("aleph"):
+        return ()
+    return ("max_abs_aleph",) + (() if signals.get("v_applied") else ("max_abs_v_applied", "saturated_fraction"))
+
+
+def point_summary(end: dict, label: str, wall: float, unmeasured: tuple = ()) -> dict:
+    """What a point's summary.json would say of its end (the fields a table row reads); the metrics
+    ``unmeasured`` (:func:`unmeasured`) are None, as there."""
+    metrics = {k: (None if k in unmeasured else _finite(v)) for k, v in end["metrics"].items()}
     metrics["violation_time"] = end["t_end"] if end["status"] == "bound_violated" else None
     summary = {"status": end["status"], "message": end["message"], "exit_code": EXIT_CODES[end["status"]],
                "t_end": end["t_end"], "steps": end["steps"], "wall_s": wall, "engine": "batch"}
@@ -118,7 +129,7 @@ def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None =
 
 def _rows(grouped, scenario, by_id: dict, workers: int, scheduler, progress):
     problems, refused = grouped
-    label = scenario.analysis[0].label
+    label, blank = scenario.analysis[0].label, unmeasured(scenario)
     for point, message in refused.items():
         progress(1)
         yield table_row(by_id[point], refused_summary(message))
@@ -131,4 +142,4 @@ def _rows(grouped, scenario, by_id: dict, workers: int, scheduler, progress):
     for ends, wall in results:
         share = wall / max(1, len(ends))
         for point, end in ends.items():
-            yield table_row(by_id[point], point_summary(end, label, share))
+            yield table_row(by_id[point], point_summary(end, label, share, blank))

@@ -39,7 +39,7 @@ from .tune_defaults import scenario_starts, with_actuator_criteria
 from ..config.scenario import load_scenario
 from ..errors import InputError, ScenarioError
 from .batch_points import INTEGER_SETTINGS, batch_reason, batch_setup, group_points
-from .batch_run import point_summary
+from .batch_run import point_summary, unmeasured
 from .check import check_parameters
 from .points import PointSpec
 
@@ -187,7 +187,8 @@ def _value(ctx: TuneContext, d: int, design: dict, ends: dict, refused: dict, la
         point = f"{d}:{r}"
         if point in refused:
             return DesignValue(design, PENALTY * 2.0, False, len(ctx.draws), 0.0, reason=refused[point])
-        summaries.append(point_summary(ends[point], label, 0.0) if ends[point]["status"] != "stopped"
+        summaries.append(point_summary(ends[point], label, 0.0, unmeasured(ctx.scenario))
+                         if ends[point]["status"] != "stopped"
                          else {"status": "stopped", "t_end": ends[point]["t_end"]})
     failed = [s for s in summaries if s["status"] != "ok" or not (s.get("max_bound_ratio") or 0.0) < 1.0]
     if failed:

@@ -30,7 +30,8 @@ def actuator_criteria(setup, given: dict) -> dict:
     desc = setup.description
     if not desc.limits:
         return {}
-    values = {**desc.limits, **{k: float(v) for k, v in setup.plant.parameters.items() if k in desc.limits}}
+    given = {**setup.plant_defaults, **setup.plant.parameters}
+    values = {**desc.limits, **{k: float(v) for k, v in given.items() if k in desc.limits}}
     out = {}
     edges = [abs(values[k]) for k in ("v_min", "v_max") if k in values]
     if edges and "max_abs_v" not in given:
