@@ -11,7 +11,7 @@ round; medians (min..max) and the median of the round-by-round ratios after/befo
   untimed run (kernels loaded): CPU time per point and step (``time.process_time``), for Example 2
   (2,000 Monte Carlo points, 2,000 steps) and the order-4 plant of Example 4 (640 points: a tuning
   generation, 2,000 steps);
-- **long**, **short**: ``pptc sweep ... --no-figures --quiet`` of ``study-montecarlo-example2.toml``
+- **long**, **short**: ``pptc sweep ... --no-figures --quiet`` (and ``--no-report`` where the tree has it) of ``study-montecarlo-example2.toml``
   (10,000 points over 10 s) and of its cut to 200 points over 0.067 s: wall and CPU time (the
   command's and its children's), and the loop's wall (the sum of the rows' ``wall_s``, which share
   each chunk's wall, over the workers); whether the two trees' ``points.csv`` are the same apart
@@ -59,6 +59,8 @@ def _sweep(setup, name: str, out: Path, workers: int, env=None) -> dict:
     tree, _, tree_env_, studies = setup
     args = [sys.executable, "-m", "pptc.cli", "sweep", str(studies[name]), "--out", str(out), "--workers",
             str(workers), "--no-figures", "--quiet"]
+    if (Path(tree) / "pptc" / "cli" / "report.py").is_file():
+        args.append("--no-report")      # the engine's command: the report's cost is docs/reports.md's
     wall, cpu = timed(args, tree, env or tree_env_)
     with open(out / "points.csv", newline="") as f:
         loop = sum(float(row["wall_s"] or 0.0) for row in csv.DictReader(f)) / workers
