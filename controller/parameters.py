@@ -18,29 +18,31 @@ BANDS = ("symmetric", "asymmetric")
 """Band choices: 0 = "symmetric" (-1/2, 1/2), 1 = "asymmetric" (eqs. 11-12 with delta)."""
 
 
-def _positive_tuple(name: str, values: Any, n: int) -> tuple[float, ...]:
+def _tuple(name: str, values: Any, n: int, element) -> tuple[float, ...]:
+    """``values`` as n floats, each checked by ``element(name_i, value)``; ValueError naming the parameter."""
     try:
         vals = tuple(values)
     except TypeError:
         raise ValueError(f"controller parameter {name} must be a list of {n} numbers, got {values!r}") from None
     if len(vals) != n:
         raise ValueError(f"controller parameter {name} must have {n} entries (one per order), got {len(vals)}")
-    return tuple(positive(f"{name}{i}", v) for i, v in enumerate(vals, start=1))
+    return tuple(element(f"{name}{i}", v) for i, v in enumerate(vals, start=1))
+
+
+def _positive_tuple(name: str, values: Any, n: int) -> tuple[float, ...]:
+    return _tuple(name, values, n, positive)
+
+
+def _non_zero(name: str, value) -> float:
+    """A known input gain: finite and non-zero (either sign)."""
+    if finite(name, value) == 0:
+        raise ValueError(f"controller parameter {name} (known input gain) must be non-zero, got {value!r}")
+    return float(value)
 
 
 def _gain_tuple(values: Any, n: int) -> tuple[float, ...]:
     """The known input gains g_1..g_n: n finite, non-zero numbers (either sign)."""
-    try:
-        vals = tuple(values)
-    except TypeError:
-        raise ValueError(f"controller parameter g must be a list of {n} numbers, got {values!r}") from None
-    if len(vals) != n:
-        raise ValueError(f"controller parameter g must have {n} entries (one per order), got {len(vals)}")
-    for i, v in enumerate(vals, start=1):
-        finite(f"g{i}", v)
-        if v == 0:
-            raise ValueError(f"controller parameter g{i} (known input gain) must be non-zero, got {v!r}")
-    return tuple(float(v) for v in vals)
+    return _tuple("g", values, n, _non_zero)
 
 
 def _check_actuator(p) -> None:
