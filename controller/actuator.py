@@ -7,8 +7,9 @@ z_i - xi_i); the controller sends
     v_k = clip(v_c, a_{k-1} - v_rate_max (t_k - t_{k-1}), a_{k-1} + v_rate_max (t_k - t_{k-1}))
     v_k = clip(v_k, v_min, v_max)
 
-(the rate part only after the first point and when v_rate_max > 0: the plant's own limiter of
-:mod:`pptc.plant.limits`, so what the controller sends is what the actuator can apply). Over
+(the rate part only after the first point and when v_rate_max > 0): the plant's own limiter,
+:class:`pptc.plant.limits.ActuatorLimiter` (``controller/limits.py`` is that file, so each FMU ships its
+own copy), so what the controller sends is what the actuator applies. Over
 [t_k, t_k + h] the auxiliary states move with their inputs held at t_k, exactly:
 
     xi_n' = -k_n xi_n + g_n iota_c (v_k - v_c)
@@ -20,6 +21,8 @@ Pure Python; the state (xi, the last command sent and its time) is explicit.
 from __future__ import annotations
 
 import math
+
+from .limits import ActuatorLimiter
 
 __all__ = ["ActuatorCompensation"]
 
@@ -37,19 +40,14 @@ class ActuatorCompensation:
         self.params = params
         n = params.order
         self.xi = [0.0] * (n - 1)
-        self.sent: tuple[float, float] | None = None       # (v_{k-1}, t_{k-1}) committed at advance
+        self.limiter = ActuatorLimiter(params.v_min, params.v_max, params.v_rate_max or None)
+        # its memory (v_{k-1}, t_{k-1}) is the command sent, committed at advance
         self.pending: tuple[float, float, float] | None = None  # (v_k, t_k, v_k - v_c) of the last evaluation
         self._coefficients: dict[float, tuple[list[float], list[float]]] = {}
 
     def limit(self, v_c: float, t: float) -> float:
         """The command sent at ``t`` for the law's ``v_c`` (held until :meth:`advance` commits it)."""
-        p = self.params
-        v = v_c
-        if p.v_rate_max > 0 and self.sent is not None:
-            previous, t_previous = self.sent
-            room = p.v_rate_max * (t - t_previous)
-            v = min(max(v, previous - room), previous + room)
-        v = min(max(v, p.v_min), p.v_max)
+        v = self.limiter.preview(v_c, t)
         self.pending = (v, t, v - v_c)
         return v
 
@@ -64,7 +62,7 @@ class ActuatorCompensation:
         xi = self.xi
         drive = [p.g[i] * xi[i] for i in range(1, n - 1)] + [p.g[n - 1] * p.iota_c * deficit]
         self.xi = [E[j] * xi[j] + F[j] * drive[j] for j in range(n - 1)]
-        self.sent = (v, t)
+        self.limiter.memory = (v, float(t))
         self.pending = None
 
     def _steps(self, h: float) -> tuple[list[float], list[float]]:
@@ -77,7 +75,8 @@ class ActuatorCompensation:
 
     def get_state(self) -> dict:
         """JSON-friendly copy of the state."""
-        return {"xi": list(self.xi), "sent": None if self.sent is None else list(self.sent),
+        sent = self.limiter.memory
+        return {"xi": list(self.xi), "sent": None if sent is None else list(sent),
                 "pending": None if self.pending is None else list(self.pending)}
 
     def set_state(self, state: dict) -> None:
@@ -86,6 +85,7 @@ class ActuatorCompensation:
         if len(xi) != self.params.order - 1:
             raise ValueError(f"controller state must hold {self.params.order - 1} auxiliary states xi")
         self.xi = xi
-        self.sent = None if state["sent"] is None else (float(state["sent"][0]), float(state["sent"][1]))
+        sent = state["sent"]
+        self.limiter.memory = None if sent is None else (float(sent[0]), float(sent[1]))
         pending = state["pending"]
         self.pending = None if pending is None else (float(pending[0]), float(pending[1]), float(pending[2]))
