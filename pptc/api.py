@@ -374,7 +374,7 @@ def load_run(run_dir) -> RunResult:
     return RunResult.of(_load_run(run_dir))
 
 
-def design(plant, out, *, set=None, stop=20.0, draws=8, seed=1, workers=None, force=False, log=None):
+def design(plant, out, *, set=None, stop=20.0, draws=16, seed=1, workers=None, force=False, log=None):
     """A starting design for the plant description ``plant``, written as the scenario ``out``, as
     ``pptc design`` does (docs/design.md); returns a :class:`pptc.designer.DesignResult` (``held`` of
     ``points`` in the search, ``fresh_held`` of ``fresh`` in the fresh check, ``parameters``, ``step``).

@@ -67,12 +67,49 @@ def test_bad_input_is_one_line(tmp_path):
     assert done.returncode == 2 and "Traceback" not in done.stderr
 
 
-def test_a_plant_no_design_holds_on_is_written_and_says_so(tmp_path):
-    """The flexible joint (docs/design.md, where the rule fails): exit 3, the best of the search written."""
+def test_the_flexible_joint_design_holds_through_the_fmus(tmp_path):
+    """Plant F (a stiff link inside the chain, g2 = 1000, a 5 N.m actuator): no design of the grid holds; the
+    random search and its refinement find one at a shorter step, which holds through the FMUs within the
+    actuator and without chatter."""
+    from pptc.designer.search import CHATTER
+
     done, scenario = _design(tmp_path, PLANTS / "flexible_joint.toml", "controller.yr_amplitude=0.3",
                              "controller.yr_frequency=2", "controller.w2=0.02", "controller.w3=1")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "random search" in done.stdout and "validation" in done.stdout
+    data = tomllib.loads(scenario.read_text())
+    params = data["instances"]["controller"]["parameters"]
+    assert params["g2"] == 1000.0 and params["g4"] == 250.0 and params["limits_known"] is True
+    assert data["experiment"]["step"] < 1e-3                   # the plant needs a shorter step than 1 ms
+    run = _pptc("run", str(scenario), "--out", str(tmp_path / "run"), "--no-figures", "--no-report", "--quiet")
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["max_bound_ratio"] < 1.0
+    assert summary["max_abs_v"] <= 5.0
+    assert summary["v_total_variation_per_s"] <= CHATTER * 10.0
+
+
+def test_a_plant_no_design_holds_on_is_written_and_says_so(tmp_path):
+    """An arm whose actuator cannot give the torque the reference needs (iota * 0.3 N.m < the 2.2 N.m that
+    gravity asks at 0.5 rad): exit 3, the best of the search written, its header saying so."""
+    text = (PLANTS / "arm_limited.toml").read_text()
+    weak = tmp_path / "weak_arm.toml"
+    weak.write_text(text.replace("v_min = -1.5", "v_min = -0.3").replace("v_max = 1.5", "v_max = 0.3"))
+    done, scenario = _design(tmp_path, weak, "controller.yr_amplitude=0.5")
     assert done.returncode == 3, done.stdout + done.stderr
     assert scenario.exists() and "held on 0 of" in scenario.read_text()
+
+
+def test_the_random_designs_are_seeded_and_within_their_ranges():
+    from pptc.designer.rule import RANDOM_RANGES, random_candidates
+
+    first, again, other = (random_candidates(4, 200, seed) for seed in (5, 5, 6))
+    assert first == again and first != other
+    for c in first:
+        assert len(c.k) == 4 and RANDOM_RANGES["k1"][0] * 0.999 <= c.k[0] <= RANDOM_RANGES["k1"][1] * 1.001
+        assert all(RANDOM_RANGES["k_inner"][0] * 0.999 <= k <= RANDOM_RANGES["k_inner"][1] * 1.001 for k in c.k[2:])
+        assert RANDOM_RANGES["r"][0] * 0.999 <= c.r <= RANDOM_RANGES["r"][1] * 1.001
+    assert len({c.k[3] for c in first}) > 150                 # each gain drawn on its own
 
 
 def test_the_python_api_designs_as_the_command(tmp_path):

@@ -29,7 +29,7 @@ def register(sub) -> None:
                         "yr_amplitude, yr_frequency, ..., or any design value, which then stays as given")
     d.add_argument("--stop", type=float, default=20.0, metavar="T", help="horizon of the search and the scenario, s "
                                                                           "(default 20)")
-    d.add_argument("--draws", type=int, default=8, metavar="N", help="hysteresis draws per candidate (default 8)")
+    d.add_argument("--draws", type=int, default=16, metavar="N", help="hysteresis draws per candidate (default 16)")
     d.add_argument("--seed", type=int, default=1, help="seed of the draws (default 1)")
     d.add_argument("--workers", type=int, metavar="N", help="processes (default: the cores)")
     d.add_argument("--force", action="store_true", help="replace an existing --out file")

@@ -13,19 +13,21 @@ checks it: the share that holds is said and kept.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
 from ..errors import InputError
-from .rule import STEPS, Candidate, candidates, known_design
+from .rule import STEPS, candidates, known_design, random_candidates
 from .scenario_text import scenario_text
 
-__all__ = ["DesignResult", "design", "CHATTER", "SPREAD", "BUDGET_S", "FRESH"]
+__all__ = ["DesignResult", "design", "CHATTER", "SPREAD", "BUDGET_S", "FRESH", "RANDOM", "SCREENED"]
 
 CHATTER = 50.0
 """Largest total variation of v per second, in actuator ranges (v_max - v_min): above it a design chatters."""
@@ -37,7 +39,20 @@ FRESH = 32
 """Draws of the fresh check (another seed), besides the nominal plant."""
 
 BUDGET_S = 120.0
-"""The search's time budget: no new step is tried after it (the fresh check runs all the same)."""
+"""The search's time budget: no new step or stage is tried after it (the fresh check runs all the same)."""
+
+RANDOM = 800
+"""Designs of the random search per step, screened on the nominal plant."""
+
+SCREENED = 32
+"""The best of the random search's screen, run on the draws."""
+
+REFINE, REFINE_ROUNDS = 32, 3
+"""Designs per refinement round near the best so far, and the rounds at most."""
+
+VALIDATE, VALIDATION = 8, 32
+"""The designs that held on every point of a step's search run on :data:`VALIDATION` other draws (seed + 2),
+at most :data:`VALIDATE` of them; the one that holds on most is the step's design."""
 
 
 @dataclass
@@ -120,7 +135,7 @@ def _evaluate(scenario_path: Path, scenario, designs: list[dict], draws: list[di
     return out
 
 
-def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: int = 8, seed: int = 1,
+def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: int = 16, seed: int = 1,
            workers: int | None = None, log=print) -> DesignResult:
     """Search a starting design for the plant description ``plant`` and write it as the scenario ``out``.
 
@@ -157,7 +172,7 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
     workers = workers or max(1, os.cpu_count() or 1)
     with tempfile.TemporaryDirectory(prefix="pptc-design-") as tmp:
         tried, best = _search(Path(tmp), plant, desc, fixed, settings, stop, _draws(desc, draws, seed), workers,
-                              started, log)
+                              started, log, seed)
         params, held, points, step, search_path = best
         fresh_held = _evaluate(search_path, load_scenario(search_path, BUILTIN_NAMES), [params],
                                _draws(desc, FRESH, seed + 1), step, stop, workers, fixed)[0][0]
@@ -168,33 +183,134 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
 
 
 def _search(tmp: Path, plant, desc, fixed: dict, settings: dict, stop: float, draw_set: list, workers: int,
-            started: float, log) -> tuple[list, tuple]:
-    """The grid at each step of :data:`STEPS` (module docstring): the steps tried, and the best
-    ``(parameters, held, points, step, its search scenario)``."""
-    from ..config.scenario import load_scenario
-    from ..fmubuild import BUILTIN_NAMES
-
-    n, grid = desc.order, candidates()
+            started: float, log, seed: int = 1) -> tuple[list, tuple]:
+    """The search of each step of :data:`STEPS` (:func:`_step_search`) from the longest, until a design holds
+    on every point or the budget is spent: the steps tried, and the best ``(parameters, held, points, step,
+    its search scenario)``."""
+    n, points = desc.order, len(draw_set) + 1
     tried: list = []
     best: tuple | None = None
     for step in STEPS:
         if best is not None and (best[1] == best[2] or time.monotonic() - started > BUDGET_S):
             break
         scenario_path = tmp / f"search-{len(tried)}.toml"
-        designs = [{**fixed, **c.parameters(n), **settings} for c in grid]
-        scenario_path.write_text(scenario_text("design-search", str(Path(plant).resolve()), n, fixed, stop, step, []))
-        scores = _evaluate(scenario_path, load_scenario(scenario_path, BUILTIN_NAMES), designs, draw_set, step, stop,
-                           workers, fixed)
-        j = min(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][2], scores[i][1]))
-        points = len(draw_set) + 1
-        tried.append((step, grid[j], scores[j][0], points))
-        inner = "k2" if n == 2 else f"k2..k{n}"
-        log(f"h = {step:g} s: best k1 = {grid[j].k1:g}, {inner} = {grid[j].k_inner:g}, r = {grid[j].r:g}: holds "
-            f"on {scores[j][0]} of {points} points (mean max |e1|/edge {scores[j][1]:.3g})")
-        if best is None or scores[j][0] > best[1]:
-            best = (designs[j], scores[j][0], points, step, scenario_path)
+        scenario = _search_scenario(scenario_path, plant, n, fixed, stop, step)
+        search = _StepSearch(scenario_path, scenario, n, fixed, settings, draw_set, step, stop, workers, started, log,
+                             _draws(desc, VALIDATION, seed + 2))
+        candidate, score, params = search.run(seed + len(tried))
+        tried.append((step, candidate, score[0], points))
+        if best is None or score[0] > best[1]:
+            best = (params, score[0], points, step, scenario_path)
     assert best is not None                 # STEPS is not empty
     return tried, best
+
+
+@dataclass
+class _StepSearch:
+    """The search at one step: the grid; where its best does not hold on every point, the random search
+    (:data:`RANDOM` designs screened on the nominal plant, the :data:`SCREENED` best on the draws); then up
+    to :data:`REFINE_ROUNDS` rounds of :data:`REFINE` designs near the best so far, while none holds on every
+    point and the budget lasts."""
+
+    path: Path
+    scenario: Any
+    n: int
+    fixed: dict
+    settings: dict
+    draws: list
+    step: float
+    stop: float
+    workers: int
+    started: float
+    log: Callable[..., object]
+    validation: list = field(default_factory=list)    # the validation draws
+    pool: list = field(default_factory=list)          # (score, candidate, parameters)
+
+    def run(self, seed: int) -> tuple:
+        """The step's best ``(candidate, score, parameters)``; score: (held, mean ratio, mean total variation)."""
+        self._stage("grid", candidates(self.n))
+        searched = all(f"k{i}" in self.settings for i in range(1, self.n + 1))
+        rng = np.random.default_rng([seed, 37])
+        if not searched and self._open():
+            screened = _screened(self.path, self.scenario, self.n, random_candidates(self.n, RANDOM, seed), self.fixed,
+                                 self.settings, self.step, self.stop, self.workers)
+            self._stage(f"random search ({RANDOM} screened, best {len(screened)} on the draws)", screened)
+        for round_ in range(REFINE_ROUNDS if not searched else 0):
+            if not self._open():
+                break
+            self._stage(f"refinement {round_ + 1} ({REFINE} near the best)", self._near_best(rng))
+        score, candidate, params = min(self.pool, key=lambda e: _rank(e[0]))
+        if score[0] == len(self.draws) + 1 and self.validation:
+            return self._validated()
+        return candidate, score, params
+
+    def _validated(self) -> tuple:
+        """Of the designs that held on every point, the :data:`VALIDATE` best run on the validation draws;
+        the one that holds on most of them (then by :func:`_rank`) is the step's design."""
+        full = len(self.draws) + 1
+        holders = sorted((e for e in self.pool if e[0][0] == full), key=lambda e: _rank(e[0]))
+        unique = list({e[1]: e for e in holders}.values())[:VALIDATE]
+        scores = _evaluate(self.path, self.scenario, [e[2] for e in unique], self.validation, self.step, self.stop,
+                           self.workers, self.fixed)
+        j = min(range(len(unique)), key=lambda i: (-scores[i][0],) + _rank(unique[i][0])[1:])
+        self.log(f"h = {self.step:g} s, validation ({len(unique)} that held on {len(self.validation)} other draws): "
+                 f"best {unique[j][1].text()}: holds on {scores[j][0]} of {len(self.validation) + 1}")
+        return unique[j][1], unique[j][0], unique[j][2]
+
+    def _open(self) -> bool:
+        best = min(self.pool, key=lambda e: _rank(e[0]))[0]
+        return best[0] < len(self.draws) + 1 and time.monotonic() - self.started <= BUDGET_S
+
+    def _stage(self, what: str, grid: list) -> None:
+        designs = [{**self.fixed, **c.parameters(self.n), **self.settings} for c in grid]
+        scores = _evaluate(self.path, self.scenario, designs, self.draws, self.step, self.stop, self.workers, self.fixed)
+        self.pool += list(zip(scores, grid, designs))
+        j = min(range(len(grid)), key=lambda i: _rank(scores[i]))
+        self.log(f"h = {self.step:g} s, {what}: best {grid[j].text()}: holds on {scores[j][0]} of "
+                 f"{len(self.draws) + 1} points (mean max |e1|/edge {scores[j][1]:.3g}, mean v total variation "
+                 f"{scores[j][2]:.4g} /s)")
+
+    def _near_best(self, rng) -> list:
+        """:data:`REFINE` designs around the 4 best so far: each gain and the rate times exp(N(0, 0.4^2))."""
+        from .rule import Candidate
+
+        parents = [e[1] for e in sorted(self.pool, key=lambda e: _rank(e[0]))[:4]]
+        out = []
+        for j in range(REFINE):
+            parent = parents[j % len(parents)]
+            gains = tuple(float(f"{k * math.exp(rng.normal(0.0, 0.4)):.3g}") for k in parent.k)
+            out.append(Candidate(gains, float(f"{parent.r * math.exp(rng.normal(0.0, 0.4)):.3g}")))
+        return out
+
+
+def _rank(score: tuple) -> tuple:
+    """The order of designs: the most points held, then the least mean v total variation, then the least
+    mean max |e1|/edge."""
+    return (-score[0], score[2], score[1])
+
+
+def _search_scenario(path: Path, plant, n: int, fixed: dict, stop: float, step: float):
+    from ..config.scenario import load_scenario
+    from ..fmubuild import BUILTIN_NAMES
+
+    path.write_text(scenario_text("design-search", str(Path(plant).resolve()), n, fixed, stop, step, []))
+    return load_scenario(path, BUILTIN_NAMES)
+
+
+def _screened(scenario_path: Path, scenario, n: int, grid: list, fixed: dict, settings: dict, step: float,
+              stop: float, workers: int) -> list:
+    """The :data:`SCREENED` best of ``grid`` on the nominal plant alone: of those that held, half with the
+    least v total variation (the least chatter), half with the least max |e1|/edge (the widest margin to
+    the funnel, which a draw of the hysteresis eats into)."""
+    designs = [{**fixed, **c.parameters(n), **settings} for c in grid]
+    scores = _evaluate(scenario_path, scenario, designs, [], step, stop, workers, fixed)
+    by_effort = sorted(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][2], scores[i][1]))
+    by_margin = sorted(range(len(grid)), key=lambda i: (-scores[i][0], scores[i][1], scores[i][2]))
+    chosen: list[int] = []
+    for i in (j for pair in zip(by_effort, by_margin) for j in pair):
+        if i not in chosen and len(chosen) < SCREENED:
+            chosen.append(i)
+    return [grid[i] for i in chosen]
 
 
 def _write(result: DesignResult, desc, plant, stop: float) -> None:
