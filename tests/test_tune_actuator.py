@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from pptc.config.tune import TunedParameter
-from pptc.studies.tune_defaults import SATURATION_BOUND, at_bounds
+from pptc.studies.tune_defaults import CHATTER, SATURATION_BOUND, at_bounds
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -53,7 +53,8 @@ def test_a_tune_of_a_limited_plant_keeps_the_actuator_and_starts_from_the_scenar
                            "--no-figures", "--no-report"], capture_output=True, text=True, timeout=900)
     assert done.returncode in (0, 3), done.stderr
     summary = json.loads((out / "tune.json").read_text())
-    assert summary["criteria"] == {"max_abs_v": 24.0, "saturated_fraction": SATURATION_BOUND}
+    assert summary["criteria"] == {"max_abs_v": 24.0, "saturated_fraction": SATURATION_BOUND,
+                                   "v_total_variation_per_s": CHATTER * 48.0}
     assert summary["start"]["controller.k2"] == pytest.approx(80.0, rel=1e-12)                # motor-link.toml's k2, not the FMU's 2
     assert "the whole command:" in done.stdout
     if summary["best"]["holds"]:                     # the checks ran: fresh draws through the FMUs too
@@ -78,3 +79,17 @@ def test_a_value_at_a_bound_is_named_with_the_advice(value, log, expected):
     found = at_bounds([entry], {"controller.k2": value})
     assert [f["bound"] for f in found] == expected
     assert all("widen it" in f["advice"] and "tune[0]" in f["advice"] for f in found)
+
+
+def test_the_tunings_own_criteria_win_over_the_actuators_defaults():
+    """A bound the tuning gives itself stays; the actuator adds only the ones it does not give."""
+    from types import SimpleNamespace
+
+    from pptc.studies.tune_defaults import actuator_criteria
+
+    setup = SimpleNamespace(description=SimpleNamespace(limits={"v_min": -24.0, "v_max": 24.0, "v_rate_max": 2000.0}),
+                            plant_defaults={}, plant=SimpleNamespace(parameters={"v_max": 12.0}))
+    assert actuator_criteria(setup, {}) == {"max_abs_v": 24.0, "saturated_fraction": SATURATION_BOUND,
+                                            "v_total_variation_per_s": CHATTER * 36.0}
+    given = {"max_abs_v": 5.0, "saturated_fraction": 0.5, "v_total_variation_per_s": 1.0}
+    assert actuator_criteria(setup, given) == {}

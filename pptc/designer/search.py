@@ -24,13 +24,12 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import InputError
+from ..studies.tune_defaults import CHATTER
 from .rule import STEPS, candidates, known_design, random_candidates
 from .scenario_text import scenario_text
 
 __all__ = ["DesignResult", "design", "CHATTER", "SPREAD", "BUDGET_S", "FRESH", "RANDOM", "SCREENED"]
 
-CHATTER = 50.0
-"""Largest total variation of v per second, in actuator ranges (v_max - v_min): above it a design chatters."""
 
 SPREAD = 0.3
 """The hysteresis draws: hbar, iota and Lambda each a factor in [1 - SPREAD, 1 + SPREAD] of the nominal."""

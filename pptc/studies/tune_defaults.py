@@ -2,8 +2,9 @@
 
 - **the actuator as hard criteria**: when the plant has actuator limits, every draw must keep the
   command within the range (``max_abs_v`` at most the larger of abs(v_min), abs(v_max)) and spend at most
-  :data:`SATURATION_BOUND` of its points at a limit (``saturated_fraction``), unless the tuning's
-  ``[criteria]`` bounds them itself;
+  :data:`SATURATION_BOUND` of its points at a limit (``saturated_fraction``) and, with both range limits,
+  not chatter: v's total variation at most :data:`CHATTER` actuator ranges per second
+  (``v_total_variation_per_s``), unless the tuning's ``[criteria]`` bounds them itself;
 - **the start**: a tuned parameter without ``start`` starts from the base scenario's value (a
   ``pptc design`` scenario's, say), else the FMU's default;
 - **at a bound**: a tuned value within :data:`NEAR_BOUND` of its range (in the search's scale) is
@@ -15,11 +16,15 @@ from __future__ import annotations
 import dataclasses
 import math
 
-__all__ = ["SATURATION_BOUND", "NEAR_BOUND", "actuator_criteria", "with_actuator_criteria", "scenario_starts",
+__all__ = ["SATURATION_BOUND", "CHATTER", "NEAR_BOUND", "actuator_criteria", "with_actuator_criteria", "scenario_starts",
            "at_bounds"]
 
 SATURATION_BOUND = 0.05
 """The share of a draw's points at an actuator limit a tuned design may spend, by default."""
+
+CHATTER = 50.0
+"""The largest total variation of v per second, in actuator ranges (v_max - v_min), of a design that does
+not chatter: the tuner's default criterion and `pptc design`'s (docs/tuning.md, docs/design.md)."""
 
 NEAR_BOUND = 0.01
 """A tuned value this close to a bound, as a share of its range (log10 range for ``scale = "log"``), is named."""
@@ -30,14 +35,16 @@ def actuator_criteria(setup, given: dict) -> dict:
     desc = setup.description
     if not desc.limits:
         return {}
-    given = {**setup.plant_defaults, **setup.plant.parameters}
-    values = {**desc.limits, **{k: float(v) for k, v in given.items() if k in desc.limits}}
+    plant = {**setup.plant_defaults, **setup.plant.parameters}
+    values = {**desc.limits, **{k: float(v) for k, v in plant.items() if k in desc.limits}}
     out = {}
     edges = [abs(values[k]) for k in ("v_min", "v_max") if k in values]
     if edges and "max_abs_v" not in given:
         out["max_abs_v"] = max(edges)
     if "saturated_fraction" not in given:
         out["saturated_fraction"] = SATURATION_BOUND
+    if "v_min" in values and "v_max" in values and "v_total_variation_per_s" not in given:
+        out["v_total_variation_per_s"] = CHATTER * (values["v_max"] - values["v_min"])
     return out
 
 
