@@ -116,8 +116,7 @@ class PPTCLaw:
         BoundViolation
         """
         p = self.params
-        k, r, gain = self._k, self._r, p.g
-        n = p.order
+        k, r, gain, n = self._k, self._r, p.g, p.order
         omega = self.perf.omega(t, fn)
         if yr is None:
             yr = self.ref(t, fn)
@@ -145,6 +144,7 @@ class PPTCLaw:
             c = r[i] * zi
             g.append([c * p for p in P])
             u = -k[i] * zi - sum(map(mul, thetas[i], P))
+            u = u - gain[i - 1] * (ybar * zeta1 if i == 1 else z[i - 1]) if p.cross_terms else u   # section 9
             if i < n - 1:
                 alpha = u / gain[i]
                 alphas.append(alpha)

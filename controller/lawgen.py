@@ -87,12 +87,13 @@ def _basis_combos(d: int, m: int):
 
 
 @functools.lru_cache(maxsize=None)
-def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool = False) -> Form:
+def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool = False, cross: bool = False) -> Form:
     """The law of order n, MTN order m as a form: ``evaluate(t, x, thetas, yr=None)``.
 
     ``compensated``: the law that knows the actuator (docs/equations.md, section 10),
     ``evaluate(t, x, thetas, xi, yr=None)`` with xi the auxiliary states xi_2..xi_n, z_i the
-    compensated x_i - alpha_{i-1} - xi_i and v the command before the limits.
+    compensated x_i - alpha_{i-1} - xi_i and v the command before the limits. ``cross``: with the cross
+    term of the step before in alpha_2..alpha_{n-1} and v (``cross_terms``, section 9).
 
     With ``rbf_sizes`` (the number of RBFs of each network), the law of the RBF approximator: network
     i's basis is the constant ``basis<i>`` called with ``[zeta1, z2, .., z_i]`` (only the numpy array
@@ -125,7 +126,7 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool =
         L.append(Let(f"dot{i}", expr("0.0 + " + " + ".join(f"{w} * {q}" for w, q in zip(names, basis)))))
         L.append(Let(f"cg{i}", expr(f"r{i} * {s_names[i]}")))
         regressors.append(tuple(expr(f"cg{i} * {q}") for q in basis))
-        L += _alpha(i, n)
+        L += _alpha(i, n, cross)
     constants = tuple((name, group) for name, _, group in law_constants(n, compensated))
     if rbf_sizes is not None:
         constants += tuple((f"basis{i}", "bases") for i in range(n))
@@ -151,15 +152,17 @@ def _monomials(i: int, m: int, s_names, monomials: dict, L: list) -> list[str]:
     return out
 
 
-def _alpha(i: int, n: int) -> list:
-    """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot<i>`` = theta_i^T P(s_i)."""
+def _alpha(i: int, n: int, cross: bool = False) -> list:
+    """alpha_{i+1} (eqs. 23-61), or v for the last network (eq. 69), from ``dot<i>`` = theta_i^T P(s_i);
+    ``cross``: minus the step before's cross term, g_1 Ybar zeta1 or g_{i-1} z_{i-1} (section 9)."""
     if i == 0:
         # omega' = -w1 w3 exp(-w3 t) (eq. 10): the same exp as omega's, computed once
         alpha = Let("alpha1", expr("(-(k0 * zeta1 + dot0) / ybar + (-w1 * w3 * ex / omega) * e1) / gn0"))
         return [alpha]
+    before = "" if not cross else f" - gn{i - 1} * (ybar * zeta1)" if i == 1 else f" - gn{i - 1} * z{i - 1}"
     if i < n - 1:
-        return [Let(f"alpha{i + 1}", expr(f"(-k{i} * z{i} - dot{i}) / gn{i}"))]
-    return [Let("u", expr(f"-k{i} * z{i} - dot{i}")), Let("v", expr(f"u / (iota_c * gn{i})"))]
+        return [Let(f"alpha{i + 1}", expr(f"(-k{i} * z{i} - dot{i}{before}) / gn{i}"))]
+    return [Let("u", expr(f"-k{i} * z{i} - dot{i}{before}")), Let("v", expr(f"u / (iota_c * gn{i})"))]
 
 
 def law_source(n: int, m: int) -> str:
@@ -176,7 +179,7 @@ def compile_law(law: PPTCLaw):
     p = law.params
     if p.approximator != "mtn":
         return None
-    return _law_factory(p.order, p.m, p.limits_known)(*law_constant_values(p, law.band))
+    return _law_factory(p.order, p.m, p.limits_known, p.cross_terms)(*law_constant_values(p, law.band))
 
 
 SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, "_f_tan": math.tan,
@@ -185,10 +188,10 @@ SCALAR_FUNCTIONS = {"_f_exp": math.exp, "_f_sin": math.sin, "_f_cos": math.cos, 
 
 
 @functools.lru_cache(maxsize=None)
-def _law_factory(n: int, m: int, compensated: bool = False):
+def _law_factory(n: int, m: int, compensated: bool = False, cross: bool = False):
     """The compiled ``_make`` for order n and MTN order m (compiled once per process)."""
     namespace = {"__builtins__": {}, **SCALAR_FUNCTIONS, "_LawOutput": LawOutput, "_BoundViolation": BoundViolation}
-    source = scalar_source(law_form(n, m, None, compensated))
+    source = scalar_source(law_form(n, m, None, compensated, cross))
     exec(compile(source, f"<law n={n} m={m}>", "exec"), namespace)  # noqa: S102 - our own source
     return namespace["_make"]
 

@@ -47,8 +47,9 @@ def _gain_tuple(values: Any, n: int) -> tuple[float, ...]:
 
 def _check_actuator(p) -> None:
     """The actuator's limits: finite, v_min < v_max, v_rate_max >= 0 (0: no rate limit)."""
-    if not isinstance(p.limits_known, bool):
-        raise ValueError(f"controller parameter limits_known must be true or false, got {p.limits_known!r}")
+    for name in ("limits_known", "cross_terms"):
+        if not isinstance(getattr(p, name), bool):
+            raise ValueError(f"controller parameter {name} must be true or false, got {getattr(p, name)!r}")
     for name in ("v_min", "v_max", "v_rate_max"):
         finite(name, getattr(p, name))
     if not p.v_min < p.v_max:
@@ -98,6 +99,10 @@ class ControllerParameters:
     g : tuple of float
         The plant's known input gains g_1..g_n (non-zero, finite; default all 1, the paper's
         law): every virtual control and v are divided by theirs (docs/equations.md, section 9).
+    cross_terms : bool
+        Add backstepping's cross term of the step before to every virtual control after the first
+        and to v: -g_1 Ybar zeta1 in g_2 alpha_2, -g_{i-1} z_{i-1} in g_i alpha_i and in g_n iota_c v
+        (docs/equations.md, section 9). False (default): the paper's law, which has none.
     """
 
     # sigma, rbf_centres and rbf_half_widths: None (not given) is replaced in __post_init__ by the
@@ -127,6 +132,7 @@ class ControllerParameters:
     v_min: float = -1.0
     v_max: float = 1.0
     v_rate_max: float = 0.0
+    cross_terms: bool = False
 
     def __post_init__(self) -> None:
         try:

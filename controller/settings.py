@@ -1,6 +1,6 @@
 """The controller's parameters as one flat table of named values, as the controller FMU names them.
 
-``k1..kn``, ``r1..rn``, ``sigma1..sigman``, ``g1..gn`` (known input gains), ``limits_known``, ``v_min``, ``v_max``, ``v_rate_max``, ``m``, ``w1``, ``w2``, ``w3``, ``iota_c``,
+``k1..kn``, ``r1..rn``, ``sigma1..sigman``, ``g1..gn`` (known input gains), ``limits_known``, ``cross_terms``, ``v_min``, ``v_max``, ``v_rate_max``, ``m``, ``w1``, ``w2``, ``w3``, ``iota_c``,
 ``approximator`` (0 = MTN, 1 = RBF), ``rbf_centres1..n``, ``rbf_half_width1..n``,
 ``yr_amplitude``, ``yr_frequency``, ``yr_phase``, ``yr_offset``, ``yr_from_input``, ``band``
 (0 = symmetric, 1 = asymmetric), ``delta``, ``violation_fraction``. The controller FMU
@@ -29,7 +29,8 @@ def controller_settings(p: ControllerParameters) -> dict:
     d.update({f"rbf_centres{i}": c for i, c in enumerate(p.rbf_centres, start=1)})
     d.update({f"rbf_half_width{i}": w for i, w in enumerate(p.rbf_half_widths, start=1)})
     d.update({"m": p.m, "approximator": APPROXIMATORS.index(p.approximator), "band": BANDS.index(p.band),
-              "yr_from_input": False, "limits_known": p.limits_known})
+              "yr_from_input": False, "limits_known": p.limits_known,
+              "cross_terms": p.cross_terms})
     return d
 
 
@@ -49,5 +50,5 @@ def parameters_from_settings(d: dict, n: int) -> ControllerParameters:
     return ControllerParameters(
         k=seq("k"), r=seq("r"), sigma=seq("sigma"), g=seq("g"), m=d["m"], approximator=APPROXIMATORS[d["approximator"]],
         rbf_centres=seq("rbf_centres"), rbf_half_widths=seq("rbf_half_width"), band=BANDS[d["band"]],
-        limits_known=bool(d.get("limits_known", False)),
+        limits_known=bool(d.get("limits_known", False)), cross_terms=bool(d.get("cross_terms", False)),
         **{name: d[name] for name in SCALAR_SETTINGS})

@@ -19,7 +19,8 @@ Variables (value references in this order, stable across builds):
   ``rbf_half_width1..n``, ``yr_amplitude``, ``yr_frequency``, ``yr_phase``,
   ``yr_offset``, ``yr_from_input``, ``band`` (0 = symmetric, 1 = asymmetric),
   ``delta``, ``violation_fraction``, ``limits_known``, ``v_min``, ``v_max``, ``v_rate_max`` (the
-  actuator's limits the controller compensates when ``limits_known``), ``g1..gn`` (the plant's
+  actuator's limits the controller compensates when ``limits_known``), ``cross_terms`` (backstepping's
+  cross terms, off by default: docs/equations.md, section 9), ``g1..gn`` (the plant's
   known input gains, 1 by default: the paper's law).
 
 Every output is direct feedthrough of the inputs at the same communication
@@ -141,6 +142,8 @@ def _interface(n: int):
         ("v_rate_max", "actuator's largest |dv/dt| per second (0: no rate limit; used when limits_known)"))]
     v += [par(f"g{i}", "Real", None, f"known input gain g{i} of the plant (non-zero; 1 = the paper's law): "
               f"{'v' if i == n else f'alpha{i}'} is divided by it") for i in range(1, n + 1)]
+    v.append(par("cross_terms", "Boolean", None, "add backstepping's cross term of the step before to alpha2.. and "
+                 "v (false: the paper's law, which has none)"))
     v.append(_fmu.error_message_variable(depends_on=inputs))   # set when an evaluation fails, as status
     return _fmu.Interface(tuple(v))
 

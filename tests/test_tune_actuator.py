@@ -93,3 +93,22 @@ def test_the_tunings_own_criteria_win_over_the_actuators_defaults():
                                             "v_total_variation_per_s": CHATTER * 36.0}
     given = {"max_abs_v": 5.0, "saturated_fraction": 0.5, "v_total_variation_per_s": 1.0}
     assert actuator_criteria(setup, given) == {}
+
+
+def test_the_fresh_draws_through_the_fmus_are_the_tunings_to_choose(tmp_path):
+    """``[check] fmu_draws``: how many fresh draws also run through the FMUs (default 8; 0 for none); a bad
+    value or key is one line naming it."""
+    from pptc.config.tune import DEFAULT_FMU_DRAWS, load_tune
+    from pptc.errors import ScenarioError
+
+    tuning = tmp_path / "tune.toml"
+    base = TUNING.format(scenario=ROOT / "scenarios" / "motor-link.toml")
+    tuning.write_text(base)
+    assert load_tune(tuning).fmu_draws == DEFAULT_FMU_DRAWS == 8
+    tuning.write_text(base + "\n[check]\nfmu_draws = 0\n")
+    assert load_tune(tuning).fmu_draws == 0
+    for bad, key in (("fmu_draws = -1", "check.fmu_draws"), ("fmu_draws = 2.5", "check.fmu_draws"),
+                     ("fmu_draws = true", "check.fmu_draws"), ("fmu_draw = 3", "fmu_draw")):
+        tuning.write_text(base + f"\n[check]\n{bad}\n")
+        with pytest.raises(ScenarioError, match=key):
+            load_tune(tuning)

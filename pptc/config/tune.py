@@ -38,6 +38,9 @@
     seconds = 540
     population = 24                     # designs per generation
 
+    [check]                             # optional
+    fmu_draws = 8                       # fresh draws also run through the FMU co-simulation (0: none)
+
 Unknown keys are errors (:class:`pptc.errors.ScenarioError`, ``file: key.path: problem``). The draws,
 the base scenario and the criteria are read as a study (:func:`pptc.config.study.parse_study`), so
 they mean what they mean in a study file.
@@ -56,7 +59,7 @@ from .scenario import stem_name
 from .study import Study, parse_study
 
 __all__ = ["Tune", "TunedParameter", "load_tune", "OBJECTIVE_METRICS", "MAX_EVALUATIONS", "MAX_GENERATION_POINTS",
-           "generation_size"]
+           "generation_size", "DEFAULT_FMU_DRAWS"]
 
 OBJECTIVE_METRICS = CRITERIA
 """The metrics an objective may weigh (summary.json's per-loop metrics, ``violation_time`` aside)."""
@@ -111,6 +114,23 @@ class Tune:
     seconds: float | None
     population: int
     seed: int
+    fmu_draws: int = 8                  # [check] fmu_draws: fresh draws also run through the FMUs
+
+
+DEFAULT_FMU_DRAWS = 8
+"""Fresh draws also checked through the FMU co-simulation when ``[check] fmu_draws`` is not given."""
+
+MAX_FMU_DRAWS = 10_000
+"""At most this many fresh draws through the FMUs (``[check] fmu_draws``): each is a co-simulation."""
+
+
+def _check_table(source, value) -> int:
+    tomlfile.table(source, "check", value, ("fmu_draws",))
+    draws = value.get("fmu_draws", DEFAULT_FMU_DRAWS)
+    if isinstance(draws, bool) or not isinstance(draws, int) or not 0 <= draws <= MAX_FMU_DRAWS:
+        raise ScenarioError(f"must be an integer in 0..{MAX_FMU_DRAWS}, got {tomlfile.short(draws)}", source,
+                            "check.fmu_draws")
+    return draws
 
 
 def _study_problem(exc: ScenarioError) -> ScenarioError:
@@ -184,7 +204,7 @@ def load_tune(path, builtin_fmus=()) -> Tune:
     source = str(path)
     data = tomlfile.read_toml(path)
     tomlfile.table(source, "", data, ("name", "scenario", "seed", "run", "tune", "objective", "robustness", "criteria",
-                                      "budget"), ("scenario", "tune", "robustness"))
+                                      "budget", "check"), ("scenario", "tune", "robustness"))
     robustness = data["robustness"]
     tomlfile.table(source, "robustness", robustness, ("samples", "seed", "axis"), ("samples", "axis"))
     if isinstance(data.get("run"), dict) and "engine" in data["run"]:
@@ -215,7 +235,8 @@ def load_tune(path, builtin_fmus=()) -> Tune:
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
         raise ScenarioError(f"must be an integer in 0..2**32-1, got {tomlfile.short(seed)}", source, "seed")
-    return Tune(path, study.name, study, parameters, objective, over, evaluations, seconds, population, seed)
+    return Tune(path, study.name, study, parameters, objective, over, evaluations, seconds, population, seed,
+                _check_table(source, data.get("check", {})))
 
 
 def start_value(entry: TunedParameter, default: float) -> float:

@@ -132,6 +132,8 @@ def batch_reason(scenario) -> str | None:
                (", reference.yr -> controller.yr_in)" if setup.reference is not None else ")")
     if len(scenario.analysis) != 1:
         return f"it has {len(scenario.analysis)} analysis loops (the batch engine computes one)"
+    if {**setup.controller_defaults, **setup.controller.parameters}.get("cross_terms"):
+        return "its controller adds the cross terms (cross_terms), which the batch engine does not run"
     if {**setup.controller_defaults, **setup.controller.parameters}.get("limits_known") and not kernels_available():
         return ("its controller compensates the actuator's limits (limits_known), which the batch engine runs on its "
                 "compiled kernels only (numba is not installed or PPTC_BATCH_KERNELS=0)")
@@ -222,6 +224,9 @@ class _Settings:
             flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k in BOOLEAN_SETTINGS else
                         float(v)) for k, v in {**self.flat, **values}.items()}
             params = parameters_from_settings(flat, self.setup.order)
+            if params.cross_terms:
+                raise ValueError("cross_terms: the batch engine does not run the cross terms (pptc sweep --engine fmu "
+                                 "runs them)")
             if params.limits_known and (params.approximator != "mtn" or not kernels_available()):
                 raise ValueError("limits_known: the batch engine runs the law that knows the actuator with the MTN "
                                  "on its compiled kernels only (pptc sweep --engine fmu runs it anywhere)")
@@ -230,7 +235,7 @@ class _Settings:
             return ValueError(f"{self.setup.controller.name}: initialization refused: {exc}"), None
 
 
-BOOLEAN_SETTINGS = ("yr_from_input", "limits_known")
+BOOLEAN_SETTINGS = ("yr_from_input", "limits_known", "cross_terms")
 """The controller's Boolean settings (the others are numbers)."""
 
 

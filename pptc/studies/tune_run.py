@@ -126,10 +126,6 @@ def _names(ctx) -> list:
     return [n for e in ctx.tune.parameters for n in e.parameters]
 
 
-FRESH_FMU_SAMPLES = 8
-"""Fresh draws checked through the FMU co-simulation too (``fresh-fmu.toml``): the first of ``fresh.toml``'s."""
-
-
 def run_tune(ctx, out_dir: Path, workers: int = 1, command: str = "pptc tune", progress=None, check: bool = True,
              figures: bool = True, evaluations: int | None = None, seconds: float | None = None,
              scheduler: str | None = None) -> TuneRun:
@@ -167,7 +163,8 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
                                                 f"pptc tune {ctx.tune.name}"))
     fresh_seed = ctx.tune.study.blocks[0].seed + FRESH_SEED_OFFSET
     written += [write_check_study(ctx, out_dir, "check"), write_check_study(ctx, out_dir, "fresh", fresh_seed),
-                write_check_study(ctx, out_dir, "fresh-fmu", fresh_seed, samples=FRESH_FMU_SAMPLES)]
+                *([write_check_study(ctx, out_dir, "fresh-fmu", fresh_seed, samples=ctx.tune.fmu_draws)]
+                  if ctx.tune.fmu_draws else [])]
     best = result.best
     summary = {"tune": str(ctx.tune.source), "seed": ctx.tune.seed, "command": command,
                "best": {"values": best.values, "objective": best.objective, "holds": best.holds,
@@ -180,7 +177,8 @@ def _tune(ctx, out_dir: Path, workers: int, command: str, progress, check: bool,
     exit_code = EXIT_OK if best.holds else EXIT_BOUND_VIOLATED
     if check and best.holds:
         summary["fresh"] = _check(out_dir / "fresh.toml", out_dir / "fresh", "batch", workers, figures)
-        summary["fresh_fmu"] = _check(out_dir / "fresh-fmu.toml", out_dir / "fresh-fmu", "fmu", workers, figures)
+        if ctx.tune.fmu_draws:
+            summary["fresh_fmu"] = _check(out_dir / "fresh-fmu.toml", out_dir / "fresh-fmu", "fmu", workers, figures)
         summary["check"] = _check(out_dir / "check.toml", out_dir / "check", "fmu", workers, figures)
         c = summary["check"]
         exit_code = EXIT_OK if c["held"] == c["draws"] else EXIT_FMU_FAILED if c["failed"] else EXIT_BOUND_VIOLATED
