@@ -59,6 +59,16 @@ def test_bad_input_is_one_line(tmp_path):
         done, _ = _design(tmp_path, plant, *sets)
         assert done.returncode == 2 and expected in done.stderr and "Traceback" not in done.stderr, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1
+    for seed in ("-1", str(2**32)):
+        done = _pptc("design", str(plant), "--out", str(tmp_path / "s.toml"), "--seed", seed)
+        assert done.returncode == 2 and "seed" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    for stop in ("0.0005", "0"):
+        done = _pptc("design", str(plant), "--out", str(tmp_path / "s.toml"), "--stop", stop)
+        assert done.returncode == 2 and "--stop" in done.stderr and "Traceback" not in done.stderr, done.stderr
+    one = tmp_path / "one.toml"
+    one.write_text('name = "One"\nf = ["-x1"]\ng = ["1"]\nx0 = [0]\n')
+    done = _pptc("design", str(one), "--out", str(tmp_path / "s.toml"))
+    assert done.returncode == 2 and "order 1" in done.stderr and "Traceback" not in done.stderr, done.stderr
     existing = tmp_path / "exists.toml"
     existing.write_text("")
     done = _pptc("design", str(plant), "--out", str(existing))

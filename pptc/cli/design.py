@@ -55,8 +55,8 @@ def command(args) -> int:
     from ..designer import design
 
     settings = _settings(args.set)
-    if not (math.isfinite(args.stop) and 0 < args.stop <= 1e4):
-        raise InputError(f"--stop {args.stop}: must be in (0, 10000] s")
+    if not (math.isfinite(args.stop) and 0.01 <= args.stop <= 1e4):
+        raise InputError(f"--stop {args.stop}: must be in [0.01, 10000] s (at least 10 of the longest step tried)")
     if not 1 <= args.draws <= 256:
         raise InputError(f"--draws {args.draws}: must be in 1..256")
     if args.workers is not None and not 1 <= args.workers <= 256:

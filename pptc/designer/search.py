@@ -161,10 +161,17 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
     from ..fmubuild import BUILTIN_NAMES, load_plant_description
 
     started = time.monotonic()
-    if not (isinstance(stop, (int, float)) and 0 < stop <= 1e4):
-        raise InputError(f"stop {stop}: must be in (0, 10000] s")
+    if not (isinstance(stop, (int, float)) and 10 * STEPS[0] <= stop <= 1e4):
+        raise InputError(f"stop {stop}: must be in [{10 * STEPS[0]:g}, 10000] s (at least 10 of the longest step tried)")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        raise InputError(f"seed {seed!r}: must be an integer in 0..2**32-1")
     desc = load_plant_description(plant)
     n, settings = desc.order, dict(settings or {})
+    from ..fmubuild.variants import CONTROLLER_ORDERS
+
+    if n not in CONTROLLER_ORDERS:
+        raise InputError(f"{plant}: the plant is of order {n}; the controller FMUs are of order "
+                         f"{CONTROLLER_ORDERS.start}..{CONTROLLER_ORDERS.stop - 1}")
     fixed = {**known_design(desc, log), **settings}
     _check_settings(fixed, n)
     out = Path(out)
