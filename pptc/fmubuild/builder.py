@@ -41,6 +41,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 import zipfile
 from pathlib import Path
 
@@ -54,7 +55,8 @@ from .start_time import passes_start_time
 from .unload_hook import rewrite_libraries, without_unload_hook
 from .variants import FmuVariant, check_fmi
 
-__all__ = ["build_fmu", "is_up_to_date", "source_hash", "hashed_files", "shipped", "VARIANT_FILE", "GENERATORS"]
+__all__ = ["build_fmu", "is_up_to_date", "source_hash", "hashed_files", "shipped", "VARIANT_FILE", "GENERATORS",
+           "checked_source_hash", "hash_cache_file", "RACY_S"]
 
 VARIANT_FILE = "pptc_variant.json"
 _LAYERS = {2: ("fmi2_script.py", "fmi2_layer.py", "pythonfmu"), 3: ("fmi3_script.py", "fmi3_layer.py", "pythonfmu3")}
@@ -104,6 +106,87 @@ def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
     return h.hexdigest()
 
 
+RACY_S = 2.0
+"""A source modified less than this many seconds ago is not cached (:func:`checked_source_hash`): a
+write within the file system's timestamp granularity could leave its stamp unchanged."""
+
+_CACHE_KEEP = 32
+"""The entries the cache of source hashes keeps (the most recent: each tree and variant has one)."""
+
+
+def hash_cache_file() -> Path:
+    """The cache of :func:`checked_source_hash`: ``source-hashes.json`` in the per-user cache folder."""
+    from platformdirs import user_cache_dir
+
+    return Path(user_cache_dir("pptc-fmu")) / "source-hashes.json"
+
+
+def _stamps(paths) -> list:
+    """Each path's ``[size, mtime_ns, ctime_ns, inode]`` (None for one that is gone): any write,
+    rename or ``touch`` changes one of them; a folder's changes when an entry is added or removed."""
+    out: list = []
+    for path in paths:
+        try:
+            st = os.stat(path)
+            out.append([st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino])
+        except OSError:
+            out.append(None)
+    return out
+
+
+def _watched(variant: FmuVariant, files: list) -> list[str]:
+    """What the hash of ``variant`` depends on: its files (:func:`hashed_files`) and the folders its
+    closure is looked up in (a module added there may join it)."""
+    package = source_folder(variant.package)
+    folders = [str(package)] + [os.path.join(top, d) for top, dirs, _ in os.walk(package) for d in dirs
+                                if d != "__pycache__"]
+    return [str(path) for _, path in files] + folders + [str(source_folder("fmus")), str(Path(__file__).parent)]
+
+
+def _cache_key(variant: FmuVariant, fmi: int) -> str:
+    folders = [str(source_folder(variant.package)), str(source_folder("fmus")), str(Path(__file__).resolve().parent)]
+    return json.dumps([variant.name, variant.adapter, variant.package, list(variant.config), fmi, folders],
+                      sort_keys=True, default=str)
+
+
+def _read_cache(path: Path) -> dict:
+    try:
+        cache = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return cache if isinstance(cache, dict) else {}
+
+
+def checked_source_hash(variant: FmuVariant, fmi: int = 2) -> str:
+    """:func:`source_hash`, through a cache keyed on the stamps (size, times, inode) of every file it
+    reads and every folder its closure is looked up in (:func:`hash_cache_file`): what every command's
+    up-to-date check asks (0.1 s of parsing the closure with :mod:`ast`, against a few milliseconds).
+    Any change of a stamp recomputes the hash; a source modified in the last :data:`RACY_S` seconds is
+    not cached (a later write within its timestamp's granularity would keep its stamp); a cache that cannot be read or written is no error (the hash is computed)."""
+    cache_path, key = hash_cache_file(), _cache_key(variant, fmi)
+    cache = _read_cache(cache_path)
+    entry = cache.get(key)
+    if isinstance(entry, dict) and isinstance(entry.get("paths"), list) and entry.get("stamps") == _stamps(
+            entry["paths"]) and isinstance(entry.get("hash"), str):
+        return entry["hash"]
+    paths = _watched(variant, hashed_files(variant, fmi))
+    stamps = _stamps(paths)
+    digest = source_hash(variant, fmi)
+    fresh = time.time_ns() - int(RACY_S * 1e9)
+    if stamps == _stamps(paths) and all(s is not None and s[1] < fresh for s in stamps):
+        cache.pop(key, None)
+        cache[key] = {"hash": digest, "paths": paths, "stamps": stamps}
+        kept = dict(list(cache.items())[-_CACHE_KEEP:])
+        try:
+            cache_path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = cache_path.with_name(f".{cache_path.name}.{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(kept), encoding="utf-8")
+            os.replace(tmp, cache_path)
+        except OSError:
+            pass
+    return digest
+
+
 def _recorded(fmu: Path) -> dict:
     try:
         with zipfile.ZipFile(fmu) as z:
@@ -116,9 +199,10 @@ def _recorded(fmu: Path) -> dict:
 def is_up_to_date(variant: FmuVariant, target: Path, fmi: int = 2, same_tool: bool = True) -> bool:
     """Whether the FMU file ``target`` is ``variant`` built from the sources as they are (its recorded
     source hash) and, with ``same_tool``, by the builder as installed (its recorded ``tool_hash``: a
-    changed binary is not up to date). Without ``same_tool`` the builder is not read at all."""
+    changed binary is not up to date). Without ``same_tool`` the builder is not read at all. The
+    source hash comes through its cache (:func:`checked_source_hash`)."""
     recorded = _recorded(target) if Path(target).is_file() else {}
-    if recorded.get("source_hash") != source_hash(variant, fmi):
+    if recorded.get("source_hash") != checked_source_hash(variant, fmi):
         return False
     return not same_tool or recorded.get("tool_hash") == toolchain.tool_hash(fmi)
 
