@@ -86,6 +86,11 @@ def say(line: str) -> None:
 
 
 _LOADED: dict = {}
+"""Kernels linked in this process, by their module's content hash."""
+
+_DIGESTS: dict = {}
+"""The content hash of the module of a configuration (n, m, compensated, the description's data), so
+that a process's later chunks neither print nor hash the module again (16 ms for Example 2's)."""
 
 KEEP = 64
 """The kernel modules the cache keeps: the most recently used (a configuration's module is named by
@@ -200,8 +205,12 @@ def block_kernels(n: int, m: int, desc, compensated: bool = False):
     """The kernel of :func:`block_module_text` (:class:`pptc.batch.native.NativeBlock`): its object
     file when a process made it already, else compiled by numba here and its object file written; in
     a private temporary folder, removed once the kernel is linked, when the cache cannot be written."""
+    key = (n, m, bool(compensated), repr(desc.to_data()))
+    if _DIGESTS.get(key) in _LOADED:
+        return _LOADED[_DIGESTS[key]]
     text = block_module_text(n, m, desc, compensated)
     digest = hashlib.sha256(text.encode()).hexdigest()[:20]
+    _DIGESTS[key] = digest
     if digest in _LOADED:
         return _LOADED[digest]
     name = KERNEL_PREFIX + digest

@@ -5,7 +5,14 @@ The chunks of every group (:func:`pptc.studies.batch_points.group_points`) go to
 processes (forked where the platform can, so that a script without a ``__main__`` guard can call
 this; they import nothing new; elsewhere started fresh) or, with ``--scheduler``,
 to the Dask cluster (whose workers need this project installed). A chunk is one call of
-:func:`run_chunk`; its wall time is shared by its points (``wall_s``). The batch engine writes no
+:func:`run_chunk`; its wall time is shared by its points (``wall_s``).
+
+A large study on local workers overlaps its glue with its loop (:func:`pieces`): its points are
+checked and grouped a piece at a time, and each piece's chunks go to the workers as soon as the
+piece is grouped, while the next one is checked; the workers fork at the first piece and link the
+kernel of its chunks before their first one comes (:class:`ChunkPool`'s ``warm``); the pieces get
+smaller towards the end, so that the rows of the last chunk to finish are few (measured:
+docs/performance.md, "The batch engine"). The batch engine writes no
 ``points/<id>/`` folders (a point has no results.csv of its own): its table and figures are the
 study's results, and a study run again runs every point again.
 """
@@ -18,13 +25,22 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..batch import chunks, run_problem
+from ..batch.problem import MIN_CHUNK_WORK, compiled
 from ..errors import EXIT_CODES, EXIT_USAGE
 from ..results.summary import LOOP_METRICS
-from .batch_points import group_points
+from .batch_points import group_points, step_count
 from .points import table_row
 from .pool import on_dask
 
-__all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary"]
+__all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary", "pieces", "warm_kernel",
+           "kernel_of", "PIECES_PER_WORKER", "HEAD"]
+
+PIECES_PER_WORKER = 3
+"""How many pieces a large study's points are checked, grouped and sent to each local worker in
+(:func:`pieces`)."""
+
+HEAD = 256
+"""The most points of a large study's first piece (:func:`pieces`), grouped before the workers start."""
 
 
 def run_chunk(problem) -> tuple[dict, float]:
@@ -34,14 +50,49 @@ def run_chunk(problem) -> tuple[dict, float]:
     return {problem.ids[i]: dict(end) for i, end in ends.items()}, time.perf_counter() - began
 
 
+def warm_kernel(kernel_of) -> None:
+    """A worker's start (:class:`ChunkPool`'s initializer): the compiled kernel of ``kernel_of`` (a
+    problem's ``(order, m, description, description name, compensated)``) linked, or compiled, before the
+    worker's first chunk comes. Nothing that fails here fails a chunk: the chunk meets it again, and says."""
+    from ..batch import kernel
+    from ..plant import parse_description
+
+    order, m, description, name, compensated = kernel_of
+    try:
+        kernel.block_kernels(order, m, parse_description(description, name), compensated)
+    except Exception:  # noqa: BLE001 - an optimisation only: the chunk's own run reports the failure
+        pass
+
+
+def kernel_of(problem):
+    """What :func:`warm_kernel` links for ``problem``, or None (it runs on numpy arrays)."""
+    if not compiled(problem):
+        return None
+    return problem.order, problem.m, problem.description, problem.description_name, problem.compensated
+
+
 class ChunkPool:
     """Local processes that run chunks (:func:`run_chunk`), kept for several rounds (a tuning's generations).
 
-    A context manager; with one worker, or one chunk, the chunks run in this process."""
+    A context manager; with one worker, or one chunk, the chunks run in this process (:meth:`run`).
+    ``warm``: :func:`kernel_of` a problem, linked by every worker as it starts (:func:`warm_kernel`)."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, warm=None) -> None:
         self.workers = max(1, int(workers))
         self._pool: ProcessPoolExecutor | None = None
+        self._warm = warm
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            warm = {} if self._warm is None else {"initializer": warm_kernel, "initargs": (self._warm,)}
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context(method),
+                                             **warm)
+        return self._pool
+
+    def submit(self, part):
+        """``run_chunk(part)`` on a worker (the workers start at the first): its future."""
+        return self._executor().submit(run_chunk, part)
 
     def __enter__(self):
         return self
@@ -63,10 +114,7 @@ class ChunkPool:
                 progress(result)
                 yield result
             return
-        if self._pool is None:
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context(method))
-        futures = [self._pool.submit(run_chunk, part) for part in parts]
+        futures = [self.submit(part) for part in parts]
         try:
             for fut in as_completed(futures):
                 result = fut.result()
@@ -116,14 +164,41 @@ def refused_summary(message: str) -> dict:
             "wall_s": 0.0, "failed_at_initialization": True, "engine": "batch"}
 
 
+def pieces(scenario, specs, workers: int) -> list[list]:
+    """``specs`` cut into consecutive pieces, checked, grouped and run one after the other so that the
+    first chunks run while the later points are checked (module docstring): a head of at most
+    :data:`HEAD` points (grouped before the workers start: they start sooner), then about
+    :data:`PIECES_PER_WORKER` for each of ``workers`` local processes, each round of pieces smaller than
+    the one before (weights R, R, R-1, R-1, ..., 1, 1 for two workers); one piece (all of them) with
+    one worker, or when the work (points x steps of the first point) is too small to share
+    (:data:`pptc.batch.problem.MIN_CHUNK_WORK` a piece)."""
+    specs = list(specs)
+    if workers <= 1 or not specs:
+        return [specs]
+    work = len(specs) * step_count(scenario.start, specs[0].stop, specs[0].step)
+    count = int(min(PIECES_PER_WORKER * workers, work // MIN_CHUNK_WORK, len(specs)))
+    if count < 2:
+        return [specs]
+    head = max(1, min(HEAD, len(specs) // (4 * count)))
+    rounds, rest = -(-count // workers), specs[head:]
+    weights = [rounds - k // workers for k in range(count)]
+    bounds = [round(len(rest) * sum(weights[:k]) / sum(weights)) for k in range(count + 1)]
+    return [specs[:head]] + [rest[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
 def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None = None):
-    """``rows(progress)``, yielding the table row of every point of ``specs`` as its chunk finishes (the
-    refused ones first; ``progress(n)`` after every n points), or the reason (one line) they cannot run
-    as batches. The points are checked and grouped here, before anything runs."""
-    grouped = group_points(setup, scenario, specs)
+    """``rows(progress)``, yielding the table row of every point of ``specs`` as its chunk finishes (each
+    piece's refused points first, :func:`pieces`; ``progress(n)`` after every n points), or the reason
+    (one line) they cannot run as batches. The first piece's points are checked and grouped here,
+    before anything runs; a large study on local workers checks the others while its first chunks run."""
+    cut = [list(specs)] if scheduler else pieces(scenario, specs, workers)
+    grouped = group_points(setup, scenario, cut[0])
     if isinstance(grouped, str):
         return grouped
     by_id = {s.id: s for s in specs}
+    if len(cut) > 1:
+        return lambda progress=None: _overlapped(setup, scenario, grouped, cut[1:], by_id, workers,
+                                                 progress or (lambda n: None))
     return lambda progress=None: _rows(grouped, scenario, by_id, workers, scheduler, progress or (lambda n: None))
 
 
@@ -140,6 +215,38 @@ def _rows(grouped, scenario, by_id: dict, workers: int, scheduler, progress):
 
     results = on_dask(run_chunk, parts, scheduler, done) if scheduler else _local(parts, workers, done)
     for ends, wall in results:
-        share = wall / max(1, len(ends))
-        for point, end in ends.items():
-            yield table_row(by_id[point], point_summary(end, label, share, blank))
+        yield from _chunk_rows(ends, wall, by_id, label, blank)
+
+
+def _chunk_rows(ends: dict, wall: float, by_id: dict, label: str, blank: tuple):
+    share = wall / max(1, len(ends))
+    for point, end in ends.items():
+        yield table_row(by_id[point], point_summary(end, label, share, blank))
+
+
+def _overlapped(setup, scenario, first, rest: list, by_id: dict, workers: int, progress):
+    """The rows of the pieces (``first`` grouped, the ``rest`` not yet) on ``workers`` local processes:
+    each piece's chunks sent as soon as it is grouped, the rows of the chunks done taken between two
+    pieces and then as they finish."""
+    label, blank = scenario.analysis[0].label, unmeasured(scenario)
+    warm = next((kernel_of(problem) for problem in first[0]), None)
+    pending: set = set()
+    with ChunkPool(workers, warm) as pool:
+        grouped = first
+        for piece in [None, *rest]:
+            if piece is not None:
+                grouped = group_points(setup, scenario, piece)
+                if isinstance(grouped, str):      # the reason is the setup's, the same for every piece
+                    raise RuntimeError(grouped)
+            problems, refused = grouped
+            for point, message in refused.items():
+                progress(1)
+                yield table_row(by_id[point], refused_summary(message))
+            pending.update(pool.submit(part) for problem in problems for part in chunks(problem))
+            for fut in [f for f in pending if f.done()]:
+                pending.discard(fut)
+                progress(len(fut.result()[0]))
+                yield from _chunk_rows(*fut.result(), by_id, label, blank)
+        for fut in as_completed(pending):
+            progress(len(fut.result()[0]))
+            yield from _chunk_rows(*fut.result(), by_id, label, blank)
