@@ -14,8 +14,9 @@ round; medians (min..max) and the median of the round-by-round ratios after/befo
 - **long**, **short**: ``pptc sweep ... --no-figures --quiet`` (and ``--no-report`` where the tree has it) of ``study-montecarlo-example2.toml``
   (10,000 points over 10 s) and of its cut to 200 points over 0.067 s: wall and CPU time (the
   command's and its children's), and the loop's wall (the sum of the rows' ``wall_s``, which share
-  each chunk's wall, over the workers); whether the two trees' ``points.csv`` are the same apart
-  from ``wall_s``;
+  each chunk's wall, over the workers), and each tree's whole command over its loop; whether the two
+  trees' ``points.csv`` are the same apart from ``wall_s`` (in the columns both have: a metric added
+  since the tree before is named, not compared);
 - **first**: the short study with an empty kernel cache, so the kernels are compiled (the first
   batch of a new plant), wall time.
 """
@@ -53,6 +54,15 @@ print(json.dumps((time.process_time() - began) / p.size / p.steps * 1e9))
 def _rows(out: Path) -> list[dict]:
     with open(out / "points.csv", newline="") as f:
         return [{k: v for k, v in row.items() if k not in ("wall_s", "point")} for row in csv.DictReader(f)]
+
+
+def _same(a: list[dict], b: list[dict]) -> tuple[bool, list]:
+    """Whether two tables are the same in the columns both have, and the columns only one has (a
+    metric added since the tree before: its columns cannot be compared)."""
+    keys_a, keys_b = (set(rows[0]) if rows else set() for rows in (a, b))
+    common = keys_a & keys_b
+    same = len(a) == len(b) and all({k: x[k] for k in common} == {k: y[k] for k in common} for x, y in zip(a, b))
+    return same, sorted(keys_a ^ keys_b)
 
 
 def _sweep(setup, name: str, out: Path, workers: int, env=None) -> dict:
@@ -114,6 +124,7 @@ def main(argv=None) -> None:
         print(f"{key}: {setup[1]}")
     results: dict = {}
     same = {"long": True, "short": True}
+    only: set = set()
     for rnd in range(args.repeat):
         for key in (list(setups) if rnd % 2 == 0 else list(reversed(setups))):
             for case in ([] if "loop" in skip else LOOPS):
@@ -129,14 +140,19 @@ def main(argv=None) -> None:
                     _first(setups[key], tmp, key, rnd, args.workers))
         for name in [n for n in ("long", "short") if n not in skip]:
             a, b = tmp / "after" / f"{name}-{rnd}", tmp / "before" / f"{name}-{rnd}"
-            same[name] = same[name] and _rows(a) == _rows(b)
+            equal, differ = _same(_rows(a), _rows(b))
+            same[name], only = same[name] and equal, only | set(differ)
     for name, values in results.items():
         _show(name, "", values)
     for name in [n for n in ("long", "short") if n not in skip]:
-        ratio = [w / max(1e-9, loop) for w, loop in zip(results[f"{name} wall s"]["after"],
-                                                        results[f"{name} loop s"]["after"])]
-        print(f"{name}: after's whole command / its loop: median {statistics.median(ratio):.2f}; points.csv "
-              f"the same apart from wall_s in every round: {same[name]}")
+        ratios = {key: [w / max(1e-9, loop) for w, loop in zip(results[f"{name} wall s"][key],
+                                                               results[f"{name} loop s"][key])]
+                  for key in ("before", "after")}
+        print(f"{name}: whole command / its loop: after median {statistics.median(ratios['after']):.2f} "
+              f"({min(ratios['after']):.2f}..{max(ratios['after']):.2f}), before "
+              f"{statistics.median(ratios['before']):.2f}; points.csv the same apart from wall_s in every round: "
+              f"{same[name]}" + (f" (in the columns both trees have; only one has {', '.join(sorted(only))})"
+                                 if only else ""))
 
 
 if __name__ == "__main__":
