@@ -85,10 +85,10 @@ class _Inputs:
                             for row in sigma], dtype=float).reshape(size, 2 * n)
         self.EX = _exact_steps(_rows(p.controller_columns, [f"k{i}" for i in range(2, n + 1)], size), h) \
             if p.compensated else np.zeros((size, 0))
-        max_substep = np.unique(np.asarray(s["max_substep"], dtype=float))
-        if max_substep.size != 1:
+        max_substep = set(np.asarray(s["max_substep"], dtype=float).ravel().tolist())     # not np.unique: its
+        if len(max_substep) != 1:                                       # import of numpy.ma costs a worker 30 ms
             raise ValueError("parameter max_substep must be the same for every point of a batch")
-        self.substeps = substeps_for(h, float(max_substep[0]))
+        self.substeps = substeps_for(h, max_substep.pop())
 
     def take(self, rows: np.ndarray) -> "_Inputs":
         """The inputs of the points at ``rows`` only."""
@@ -223,7 +223,7 @@ def run_whole(problem) -> dict:
 def _frequencies(p, out: _Outputs) -> list:
     """The dominant frequency of every point's recorded v, the points of one count of rows together."""
     freqs = [None] * p.size
-    for rows in np.unique(out.ROWS).tolist():
+    for rows in sorted(set(out.ROWS.tolist())):
         where = np.flatnonzero(out.ROWS == rows)
         for position, f in zip(where.tolist(), dominant_frequencies(out.REC[where, :rows], p.step * p.decimation,
                                                                      p.min_frequency_hz)):
