@@ -112,3 +112,95 @@ def test_a_cache_that_is_no_cache_is_no_error(tmp_path, monkeypatch):
     builder.hash_cache_file().write_text("[1, 2")
     assert builder.checked_source_hash(variant) == real(variant)
     assert builder.checked_source_hash(variant) == real(variant) and len(computed) == 1      # written anew
+
+
+def _monte_carlo(tmp_path, count: int, stop: float):
+    import dataclasses
+
+    from pptc.config.scenario import load_scenario
+    from pptc.config.study import load_study
+    from pptc.fmubuild import BUILTIN_NAMES
+    from pptc.studies.check import check_parameters
+    from pptc.studies.points import point_specs
+
+    study = load_study(SCENARIOS / "study-montecarlo-example2.toml", BUILTIN_NAMES)
+    study = dataclasses.replace(study, stop=stop)
+    points = study.points(check_parameters(study, BUILTIN_NAMES).nominal)[:count]
+    scenario = load_scenario(study.scenario_path, BUILTIN_NAMES).with_overrides(order=study.order)
+    return scenario, point_specs(study, points, tmp_path)
+
+
+SCENARIOS = __import__("pathlib").Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def test_pieces_cover_the_points_in_order_and_shrink_towards_the_end(tmp_path, monkeypatch, built_fmus):
+    from pptc.studies import batch_run
+
+    scenario, specs = _monte_carlo(tmp_path, 3000, 10.0)
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 10 ** 6)       # 3,000 points x 10,000 steps: 30 pieces' work
+    for workers in (2, 3):
+        cut = batch_run.pieces(scenario, specs, workers)
+        assert [s for piece in cut for s in piece] == specs
+        assert len(cut[0]) <= batch_run.HEAD and len(cut) == 1 + batch_run.PIECES_PER_WORKER * workers
+        sizes = [len(piece) for piece in cut[1:]]
+        rounds = [sizes[k:k + workers] for k in range(0, len(sizes), workers)]
+        assert all(max(later) < min(earlier) for earlier, later in zip(rounds, rounds[1:]))
+    assert batch_run.pieces(scenario, specs, 1) == [specs]
+    assert batch_run.pieces(scenario, specs[:100], 2) == [specs[:100]]       # too little work to share
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 10 ** 7)
+    assert len(batch_run.pieces(scenario, specs, 2)) == 1 + 3            # the work allows 3
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1)
+    assert [len(p) for p in batch_run.pieces(scenario, specs[:3], 2)] == [1, 1, 1]
+
+
+def test_overlapped_pieces_give_the_rows_of_one_chunk_in_this_process(tmp_path, monkeypatch, built_fmus):
+    import dataclasses
+
+    from pptc.studies import batch_run
+    from pptc.studies.batch_points import batch_setup
+
+    scenario, specs = _monte_carlo(tmp_path, 60, 0.5)
+    bad = dataclasses.replace(specs[41], parameters={**specs[41].parameters, "plant.hbar": -1.0})
+    specs[41] = bad                                                   # refused, in a later piece
+    setup = batch_setup(scenario)
+    serial = {r["point"]: r for r in batch_run.batch_rows(setup, scenario, specs, workers=1)()}
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1000)           # 60 points x 500 steps: 6 pieces and a head
+    assert len(batch_run.pieces(scenario, specs, 2)) == 7
+    seen = []
+    rows = list(batch_run.batch_rows(setup, scenario, specs, workers=2)(seen.append))
+    assert sum(seen) == len(specs) == len(rows)
+    overlapped = {r["point"]: r for r in rows}
+    assert overlapped[bad.id]["status"] == "error" and "hbar" in overlapped[bad.id]["message"]
+    assert set(overlapped) == set(serial)
+    for point, row in serial.items():
+        assert {k: v for k, v in row.items() if k != "wall_s"} == \
+            {k: v for k, v in overlapped[point].items() if k != "wall_s"}
+
+
+def test_a_large_batch_study_starts_its_workers_before_drawing_and_gives_the_same_table(tmp_path, monkeypatch,
+                                                                                        built_fmus):
+    import csv
+    import dataclasses
+
+    from pptc.config.study import load_study
+    from pptc.fmubuild import BUILTIN_NAMES
+    from pptc.studies import batch_run
+    from pptc.studies.sweep import run_study
+
+    study = load_study(SCENARIOS / "study-montecarlo-example2.toml", BUILTIN_NAMES)
+    study = dataclasses.replace(study, stop=0.3, blocks=[dataclasses.replace(study.blocks[0], samples=40)])
+    assert batch_run.early_pool(study, 2) is None                  # 40 points x 300 steps: nothing to share
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1000)
+    assert batch_run.early_pool(study, 1) is None and batch_run.early_pool(study, 2, "tcp://nowhere:1") is None
+    started = []
+    real = batch_run.early_pool
+    monkeypatch.setattr(batch_run, "early_pool", lambda *a: started.append(real(*a)) or started[-1])
+    tables = {}
+    for workers in (1, 2):
+        out = tmp_path / f"w{workers}"
+        done = run_study(study, out, workers=workers, quiet=True, figures=False, builtin_fmus=BUILTIN_NAMES)
+        assert done.engine == "batch" and len(done.rows) == 40
+        with open(out / "points.csv", newline="") as f:
+            tables[workers] = [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
+    assert started[0] is None and isinstance(started[1], batch_run.ChunkPool)
+    assert tables[1] == tables[2]

@@ -33,7 +33,7 @@ from .points import table_row
 from .pool import on_dask
 
 __all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary", "pieces", "warm_kernel",
-           "kernel_of", "PIECES_PER_WORKER", "HEAD"]
+           "kernel_of", "early_pool", "PIECES_PER_WORKER", "HEAD"]
 
 PIECES_PER_WORKER = 3
 """How many pieces a large study's points are checked, grouped and sent to each local worker in
@@ -53,12 +53,17 @@ def run_chunk(problem) -> tuple[dict, float]:
 def warm_kernel(kernel_of) -> None:
     """A worker's start (:class:`ChunkPool`'s initializer): the compiled kernel of ``kernel_of`` (a
     problem's ``(order, m, description, description name, compensated)``) linked, or compiled, before the
-    worker's first chunk comes. Nothing that fails here fails a chunk: the chunk meets it again, and says."""
-    from ..batch import kernel
+    worker's first chunk comes; with None, only the linker imported and the host's CPU read
+    (:func:`pptc.batch.native.host_key`). Nothing that fails here fails a chunk: the chunk meets it
+    again, and says."""
+    from ..batch import kernel, native
     from ..plant import parse_description
 
-    order, m, description, name, compensated = kernel_of
     try:
+        if kernel_of is None:
+            native.host_key()
+            return
+        order, m, description, name, compensated = kernel_of
         kernel.block_kernels(order, m, parse_description(description, name), compensated)
     except Exception:  # noqa: BLE001 - an optimisation only: the chunk's own run reports the failure
         pass
@@ -75,7 +80,8 @@ class ChunkPool:
     """Local processes that run chunks (:func:`run_chunk`), kept for several rounds (a tuning's generations).
 
     A context manager; with one worker, or one chunk, the chunks run in this process (:meth:`run`).
-    ``warm``: :func:`kernel_of` a problem, linked by every worker as it starts (:func:`warm_kernel`)."""
+    ``warm``: :func:`kernel_of` a problem, linked by every worker as it starts, or None: the linker
+    imported only (:func:`warm_kernel`)."""
 
     def __init__(self, workers: int, warm=None) -> None:
         self.workers = max(1, int(workers))
@@ -85,10 +91,14 @@ class ChunkPool:
     def _executor(self) -> ProcessPoolExecutor:
         if self._pool is None:
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            warm = {} if self._warm is None else {"initializer": warm_kernel, "initargs": (self._warm,)}
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context(method),
-                                             **warm)
+                                             initializer=warm_kernel, initargs=(self._warm,))
         return self._pool
+
+    def start(self) -> "ChunkPool":
+        """The workers started now (forked), each warming (:func:`warm_kernel`) before any chunk comes."""
+        self._executor().submit(int)
+        return self
 
     def submit(self, part):
         """``run_chunk(part)`` on a worker (the workers start at the first): its future."""
@@ -186,19 +196,36 @@ def pieces(scenario, specs, workers: int) -> list[list]:
     return [specs[:head]] + [rest[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
-def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None = None):
+def early_pool(study, workers: int, scheduler=None) -> ChunkPool | None:
+    """Local workers started (:meth:`ChunkPool.start`) before a large study's points are drawn, for
+    :func:`batch_rows` to use; None when its points will not be cut in pieces (:func:`pieces`: one
+    worker, a Dask cluster, the work of its most steps too small to share, no compiled kernel)."""
+    from ..batch import kernel
+    from .check import most_steps, point_count
+
+    if scheduler or workers <= 1 or not kernel.available():
+        return None
+    if point_count(study) * most_steps(study)[0] // MIN_CHUNK_WORK < 2:
+        return None
+    return ChunkPool(workers).start()
+
+
+def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None = None, pool: ChunkPool | None = None):
     """``rows(progress)``, yielding the table row of every point of ``specs`` as its chunk finishes (each
     piece's refused points first, :func:`pieces`; ``progress(n)`` after every n points), or the reason
     (one line) they cannot run as batches. The first piece's points are checked and grouped here,
-    before anything runs; a large study on local workers checks the others while its first chunks run."""
+    before anything runs; a large study on local workers checks the others while its first chunks run,
+    on ``pool`` if given (:func:`early_pool`; closed here if it goes unused)."""
     cut = [list(specs)] if scheduler else pieces(scenario, specs, workers)
+    if pool is not None and len(cut) < 2:
+        pool.close()
     grouped = group_points(setup, scenario, cut[0])
     if isinstance(grouped, str):
         return grouped
     by_id = {s.id: s for s in specs}
     if len(cut) > 1:
         return lambda progress=None: _overlapped(setup, scenario, grouped, cut[1:], by_id, workers,
-                                                 progress or (lambda n: None))
+                                                 progress or (lambda n: None), pool)
     return lambda progress=None: _rows(grouped, scenario, by_id, workers, scheduler, progress or (lambda n: None))
 
 
@@ -224,14 +251,14 @@ def _chunk_rows(ends: dict, wall: float, by_id: dict, label: str, blank: tuple):
         yield table_row(by_id[point], point_summary(end, label, share, blank))
 
 
-def _overlapped(setup, scenario, first, rest: list, by_id: dict, workers: int, progress):
-    """The rows of the pieces (``first`` grouped, the ``rest`` not yet) on ``workers`` local processes:
-    each piece's chunks sent as soon as it is grouped, the rows of the chunks done taken between two
-    pieces and then as they finish."""
+def _overlapped(setup, scenario, first, rest: list, by_id: dict, workers: int, progress, started=None):
+    """The rows of the pieces (``first`` grouped, the ``rest`` not yet) on ``workers`` local processes
+    (``started``, or started here): each piece's chunks sent as soon as it is grouped, the rows of the
+    chunks done taken between two pieces and then as they finish."""
     label, blank = scenario.analysis[0].label, unmeasured(scenario)
     warm = next((kernel_of(problem) for problem in first[0]), None)
     pending: set = set()
-    with ChunkPool(workers, warm) as pool:
+    with started if started is not None else ChunkPool(workers, warm) as pool:
         grouped = first
         for piece in [None, *rest]:
             if piece is not None:

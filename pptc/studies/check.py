@@ -22,7 +22,7 @@ from ..names import hint
 from ..runner import resolve_fmus
 
 __all__ = ["StudyParameters", "check_parameters", "check_size", "size_problem", "study_bytes", "memory_budget",
-           "STUDY_POINT_BYTES", "STUDY_MEMORY"]
+           "STUDY_POINT_BYTES", "STUDY_MEMORY", "point_count", "most_steps"]
 
 
 def _warnings_only(line: str) -> None:
@@ -172,7 +172,13 @@ def memory_budget() -> int:
     return min(STUDY_MEMORY, available * 3 // 4)
 
 
-def _most_steps(study: Study) -> tuple[int, float]:
+def point_count(study: Study) -> int:
+    """How many points ``study`` has (its blocks' samples and grids), known before any is drawn."""
+    return sum(block.samples if block.kind == "montecarlo" else math.prod(len(a.values) for a in block.axes)
+               for block in study.blocks)
+
+
+def most_steps(study: Study) -> tuple[int, float]:
     """The most steps a point of ``study`` can have, and its step (the smallest positive step given)."""
     steps = [study.step]
     for block in study.blocks:
@@ -212,7 +218,7 @@ def check_size(study: Study, workers: int | None = None, engine: str | None = No
         from ..batch import kernel
         from ..batch.problem import CHUNK_BYTES, point_bytes_of
 
-        steps, step = _most_steps(study)
+        steps, step = most_steps(study)
         per_point, chunk_bytes = point_bytes_of(max(1, steps), study.decimation, step, kernel.available()), CHUNK_BYTES
     budget, total = memory_budget(), 0
     for i, block in enumerate(study.blocks):

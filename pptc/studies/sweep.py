@@ -104,17 +104,28 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
     """
     if engine not in (None, study.engine):     # sized for the engine the points run on
         check_size(study, workers, engine)
-    points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with folder_lock(out_dir, "sweep"):
-        return _run_points(study, points, out_dir, workers, scheduler, quiet, builtin_fmus, figures, engine, say)
+    pool = None
+    if (engine or study.engine) == "batch":     # a large batch study's workers start while its points are drawn
+        from .batch_run import early_pool
+
+        pool = early_pool(study, workers or os.cpu_count() or 1, scheduler)
+    try:
+        points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with folder_lock(out_dir, "sweep"):
+            return _run_points(study, points, out_dir, workers, scheduler, quiet, builtin_fmus, figures, engine, say,
+                               pool)
+    finally:
+        if pool is not None:
+            pool.close()
 
 
 def _run_points(study: Study, points, out_dir: Path, workers, scheduler, quiet: bool, builtin_fmus, figures: bool,
-                engine, say) -> StudyRun:
+                engine, say, pool=None) -> StudyRun:
     specs = point_specs(study, points, out_dir)
-    batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None))
+    batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None),
+                        pool)
     if batch is None:
         clean_stale(out_dir / "points")
     done = StudyRun([], removed=0 if batch is not None else clean_failed(out_dir / "points", {p.id for p in points}),
@@ -155,9 +166,10 @@ def _run_points(study: Study, points, out_dir: Path, workers, scheduler, quiet: 
     return done
 
 
-def _batch_rows(study: Study, specs, engine: str, workers, scheduler, builtin_fmus, say):
+def _batch_rows(study: Study, specs, engine: str, workers, scheduler, builtin_fmus, say, pool=None):
     """``rows(progress)`` yielding the points' rows from the batch engine, or None: the FMU engine
-    (asked for, or the batch engine cannot run this study: ``say`` is told why in one line)."""
+    (asked for, or the batch engine cannot run this study: ``say`` is told why in one line). ``pool``:
+    workers started already (:func:`pptc.studies.batch_run.early_pool`)."""
     if engine != "batch":
         return None
     from ..config.scenario import load_scenario
@@ -167,10 +179,12 @@ def _batch_rows(study: Study, specs, engine: str, workers, scheduler, builtin_fm
     scenario = load_scenario(study.scenario_path, builtin_fmus or BUILTIN_NAMES).with_overrides(order=study.order)
     reason = batch_reason(scenario)
     rows = None if reason is not None else batch_rows(batch_setup(scenario), scenario, specs,
-                                                      workers or os.cpu_count() or 1, scheduler)
+                                                      workers or os.cpu_count() or 1, scheduler, pool=pool)
     if isinstance(rows, str):
         reason = rows
     if reason is not None:
+        if pool is not None:
+            pool.close()
         say(f"{study.name}: runs on the FMU engine: {reason}")
         return None
     return rows
