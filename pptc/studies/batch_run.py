@@ -272,8 +272,10 @@ def _overlapped(setup, scenario, first, rest: list, by_id: dict, workers: int, p
             pending.update(pool.submit(part) for problem in problems for part in chunks(problem))
             for fut in [f for f in pending if f.done()]:
                 pending.discard(fut)
-                progress(len(fut.result()[0]))
-                yield from _chunk_rows(*fut.result(), by_id, label, blank)
+                ends, wall = fut.result()
+                progress(len(ends))
+                yield from _chunk_rows(ends, wall, by_id, label, blank)
         for fut in as_completed(pending):
-            progress(len(fut.result()[0]))
-            yield from _chunk_rows(*fut.result(), by_id, label, blank)
+            ends, wall = fut.result()
+            progress(len(ends))
+            yield from _chunk_rows(ends, wall, by_id, label, blank)
