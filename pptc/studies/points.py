@@ -173,8 +173,8 @@ def _column_text(values: list) -> list[str]:
     digits, in compiled code)."""
     present = [v for v in values if v is not None]
     if len(present) >= 2 and set(map(type, present)) <= {float, int}:
-        text = format_rows([tuple(present), tuple(present)])
-        fields = iter(text[:text.index(b"\n")].decode("ascii").split(","))
+        text = format_rows([tuple(present)])         # the column as one row (of two or more values)
+        fields = iter(text[:-1].decode("ascii").split(","))
         return ["" if v is None else next(fields) for v in values]
     return ["" if v is None else _quoted(v if type(v) is str else str(v)) for v in values]
 
