@@ -1,6 +1,6 @@
 """Where a batch study's time goes around its loop, and what a point keeps in the study's process.
 
-Usage: python bench/batch_glue.py [--samples N] [--stop S] [--repeat R] [--memory] [--tree DIR]
+Usage: python bench/batch_glue.py [--samples N] [--stop S] [--repeat R] [--memory] [--tree DIR] [--no-collector]
 
 The phases of ``pptc sweep`` on ``scenarios/study-montecarlo-example2.toml`` (N points, default
 10,000, over S seconds, default 0.067 so that the loop is short and the rest shows), run one after
@@ -8,7 +8,12 @@ the other in this process as ``pptc.studies.sweep.run_study`` runs them (the chu
 the imports, reading the study, checking its parameters against the FMUs (their up-to-date check
 included), drawing the points and their ids, their specs, checking and grouping them, the chunks'
 run, the rows and points.csv. Wall seconds per phase, medians of R rounds (default 3), each round
-in a fresh process (the imports counted). ``--memory``: the bytes a point keeps in the study's
+in a fresh process (the imports counted), with the garbage collector as the console script sets it
+for a study command where the tree has :func:`pptc.cli.process.study_collector` (``--no-collector``:
+Python's defaults), and the seconds the collector's passes took in all (``gc.callbacks``). The command itself
+overlaps the checking and grouping of all but its first piece of points, and its workers' start,
+with the loop (:func:`pptc.studies.batch_run.pieces`); here the phases run one after the other.
+``--memory``: the bytes a point keeps in the study's
 process (``tracemalloc``: its point, spec and row after the run, and the peak), the figure of
 :data:`pptc.studies.check.STUDY_POINT_BYTES`. ``--tree DIR``: the ``pptc`` of another source tree
 (``git archive REV | tar -x -C DIR``), its FMUs in ``$PPTC_FMU_DIR``, for a before/after.
@@ -29,8 +34,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 CHILD = r"""
-import json, sys, time, tracemalloc
+import gc, json, sys, time, tracemalloc
 t0 = time.perf_counter()
+collected, began = [0.0], [0.0]
+def _passes(phase, info):
+    if phase == "start": began[0] = time.perf_counter()
+    else: collected[0] += time.perf_counter() - began[0]
+gc.callbacks.append(_passes)
 from pathlib import Path
 from pptc.fmubuild import BUILTIN_NAMES
 from pptc.config.study import load_study
@@ -42,6 +52,12 @@ from pptc.studies.batch_points import batch_setup, group_points
 from pptc.studies.batch_run import run_chunk, point_summary
 from pptc.studies.sweep import write_table
 from pptc.batch import chunks
+try:                                    # the collector as the console script sets it for a study command
+    from pptc.cli.process import study_collector
+    if sys.argv[4] == "1":
+        study_collector(["sweep"])
+except ImportError:                     # a tree before it
+    pass
 times = {"imports": time.perf_counter() - t0}
 mark = [time.perf_counter()]
 def lap(name):
@@ -67,6 +83,7 @@ if memory:
     times = {"kept bytes a point": kept / len(points), "peak bytes a point": peak / len(points)}
 else:
     write_table(out, rows); lap("points.csv")
+    times["(the collector's passes in all)"] = collected[0]
 print(json.dumps(times))
 """
 
@@ -78,6 +95,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--memory", action="store_true")
     ap.add_argument("--tree", type=Path, default=ROOT)
+    ap.add_argument("--no-collector", action="store_true", help="the collector at Python's defaults")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="pptc-glue-"))
     text = (ROOT / "scenarios" / "study-montecarlo-example2.toml").read_text()
@@ -90,7 +108,8 @@ def main(argv=None) -> None:
         for rnd in range(1 if args.memory else args.repeat):
             out = tmp / f"out-{rnd}"
             out.mkdir()
-            done = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), "1" if args.memory else "0"],
+            done = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), "1" if args.memory else "0",
+                                   "0" if args.no_collector else "1"],
                                   cwd=args.tree, capture_output=True, text=True, check=True,
                                   env={**os.environ, "PYTHONPATH": str(args.tree)})
             rounds.append(json.loads(done.stdout.strip().splitlines()[-1]))
@@ -101,7 +120,7 @@ def main(argv=None) -> None:
         unit = "" if args.memory else " s"
         print(f"{name:32s} {statistics.median(values):10.3f}{unit} ({min(values):.3f}..{max(values):.3f})")
     if not args.memory:
-        total = [sum(r.values()) - r["run (in process)"] for r in rounds]
+        total = [sum(v for k, v in r.items() if not k.startswith("(")) - r["run (in process)"] for r in rounds]
         print(f"{'all but the run':32s} {statistics.median(total):10.3f} s ({min(total):.3f}..{max(total):.3f})")
 
 
