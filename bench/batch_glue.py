@@ -1,6 +1,6 @@
 """Where a batch study's time goes around its loop, and what a point keeps in the study's process.
 
-Usage: python bench/batch_glue.py [--samples N] [--stop S] [--repeat R] [--memory] [--tree DIR] [--no-collector]
+Usage: python bench/batch_glue.py [--samples N] [--stop S] [--repeat R] [--memory] [--tree DIR] [--collector]
 
 The phases of ``pptc sweep`` on ``scenarios/study-montecarlo-example2.toml`` (N points, default
 10,000, over S seconds, default 0.067 so that the loop is short and the rest shows), run one after
@@ -8,9 +8,9 @@ the other in this process as ``pptc.studies.sweep.run_study`` runs them (the chu
 the imports, reading the study, checking its parameters against the FMUs (their up-to-date check
 included), drawing the points and their ids, their specs, checking and grouping them, the chunks'
 run, the rows and points.csv. Wall seconds per phase, medians of R rounds (default 3), each round
-in a fresh process (the imports counted), with the garbage collector as the console script sets it
-for a study command where the tree has :func:`pptc.cli.process.study_collector` (``--no-collector``:
-Python's defaults), and the seconds the collector's passes took in all (``gc.callbacks``). The command itself
+in a fresh process (the imports counted), and the seconds the garbage collector's passes took in all
+(``gc.callbacks``); ``--collector``: what the imports made frozen (``gc.freeze``) and the thresholds
+(50,000, 20, 20), a setting measured and not kept (docs/performance.md). The command itself
 overlaps the checking and grouping of all but its first piece of points, and its workers' start,
 with the loop (:func:`pptc.studies.batch_run.pieces`); here the phases run one after the other.
 ``--memory``: the bytes a point keeps in the study's
@@ -52,12 +52,9 @@ from pptc.studies.batch_points import batch_setup, group_points
 from pptc.studies.batch_run import run_chunk, point_summary
 from pptc.studies.sweep import write_table
 from pptc.batch import chunks
-try:                                    # the collector as the console script sets it for a study command
-    from pptc.cli.process import study_collector
-    if sys.argv[4] == "1":
-        study_collector(["sweep"])
-except ImportError:                     # a tree before it
-    pass
+if sys.argv[4] == "1":                  # --collector: what the imports made frozen, rarer passes
+    gc.freeze()
+    gc.set_threshold(50_000, 20, 20)
 times = {"imports": time.perf_counter() - t0}
 mark = [time.perf_counter()]
 def lap(name):
@@ -95,7 +92,8 @@ def main(argv=None) -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--memory", action="store_true")
     ap.add_argument("--tree", type=Path, default=ROOT)
-    ap.add_argument("--no-collector", action="store_true", help="the collector at Python's defaults")
+    ap.add_argument("--collector", action="store_true",
+                    help="after the imports gc.freeze() and gc.set_threshold(50000, 20, 20) (not kept: docs/performance.md)")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="pptc-glue-"))
     text = (ROOT / "scenarios" / "study-montecarlo-example2.toml").read_text()
@@ -109,7 +107,7 @@ def main(argv=None) -> None:
             out = tmp / f"out-{rnd}"
             out.mkdir()
             done = subprocess.run([sys.executable, "-c", CHILD, str(study), str(out), "1" if args.memory else "0",
-                                   "0" if args.no_collector else "1"],
+                                   "1" if args.collector else "0"],
                                   cwd=args.tree, capture_output=True, text=True, check=True,
                                   env={**os.environ, "PYTHONPATH": str(args.tree)})
             rounds.append(json.loads(done.stdout.strip().splitlines()[-1]))

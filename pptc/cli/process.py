@@ -9,14 +9,13 @@ pythonfmu build than ours may still free memory twice at process exit (docs/inte
 
 from __future__ import annotations
 
-import gc
 import os
 import signal
 import sys
 
 from ..errors import EXIT_INTERRUPTED, PptcError, check_platform
 
-__all__ = ["command", "as_command", "SafeStream", "HELD", "STUDY_COMMANDS", "STUDY_GC_THRESHOLD", "study_collector"]
+__all__ = ["command", "as_command", "SafeStream", "HELD"]
 
 
 class SafeStream:
@@ -44,31 +43,6 @@ class SafeStream:
 
 def _terminated(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
-
-
-STUDY_COMMANDS = ("sweep", "tune")
-"""The commands that make many small Python objects per point (specs, checks, rows): for them the
-console script tunes the garbage collector (:func:`study_collector`)."""
-
-STUDY_GC_THRESHOLD = (50_000, 20, 20)
-"""The collector's thresholds in a study command (Python's own: 700, 10, 10): a young collection
-every 50,000 allocations, a full one 400 times rarer (docs/decisions.md, "The collector of a study
-command")."""
-
-
-def study_collector(argv) -> bool:
-    """For a study command (:data:`STUDY_COMMANDS`, the first word of ``argv`` that is no option), the
-    objects made so far (the imported modules) frozen out of the collector's passes (``gc.freeze``:
-    forked workers inherit them untouched) and :data:`STUDY_GC_THRESHOLD`; whether it was one.
-
-    Process state: the console script's (:func:`command`) alone, never the library's or ``main``'s.
-    """
-    words = [a for a in argv if not str(a).startswith("-")]
-    if not words or words[0] not in STUDY_COMMANDS:
-        return False
-    gc.freeze()
-    gc.set_threshold(*STUDY_GC_THRESHOLD)
-    return True
 
 
 HELD = (signal.SIGINT, signal.SIGTERM)
@@ -101,7 +75,6 @@ def command() -> None:
     except BaseException:
         _mask("SIG_UNBLOCK")
         raise
-    study_collector(sys.argv[1:])
     as_command(main, unblock=True)
 
 
