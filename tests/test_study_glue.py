@@ -24,11 +24,23 @@ def _sources(tmp_path, monkeypatch):
         shutil.copytree(source_folder(name), tmp_path / "src" / name, ignore=shutil.ignore_patterns("__pycache__"))
     _old(tmp_path / "src")
     monkeypatch.setattr(builder, "source_folder", lambda package: tmp_path / "src" / package)
+    import time                     # the build code is hashed from the tree: wait while it was just edited
+    from pathlib import Path
+
+    newest = max(path.stat().st_mtime for path in Path(builder.__file__).parent.glob("*.py"))
+    time.sleep(max(0.0, newest + builder.RACY_S - time.time()))
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     computed = []
+    digest = builder._digest
+    monkeypatch.setattr(builder, "_digest", lambda *a: computed.append(a[:2]) or digest(*a))
     real = builder.source_hash
-    monkeypatch.setattr(builder, "source_hash", lambda *a: computed.append(1) or real(*a))
-    return builder, real, computed
+
+    def source_hash(*a):            # the hash as the build computes it, not counted
+        count = len(computed)
+        value = real(*a)
+        del computed[count:]
+        return value
+    return builder, source_hash, computed
 
 
 def test_the_up_to_date_check_reuses_a_hash_while_no_source_changes(tmp_path, monkeypatch):

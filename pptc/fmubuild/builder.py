@@ -95,12 +95,17 @@ def hashed_files(variant: FmuVariant, fmi: int = 2) -> list[tuple[str, Path]]:
 def source_hash(variant: FmuVariant, fmi: int = 2) -> str:
     """SHA-256 over what the FMU ships of the project and what writes it (:func:`hashed_files`), its
     variant and the FMI version (the builder's own files: :func:`pptc.fmubuild.toolchain.tool_hash`)."""
+    return _digest(variant, fmi, hashed_files(variant, fmi))
+
+
+def _digest(variant: FmuVariant, fmi: int, files: list) -> str:
+    """:func:`source_hash` of ``files`` (:func:`hashed_files` of the variant, read once by the caller)."""
     h = hashlib.sha256()
     h.update(f"{_LAYERS[check_fmi(fmi)][2]}\n".encode())
     h.update(json.dumps([variant.name, variant.adapter, variant.package, list(variant.config)] + ([fmi] if fmi != 2
                                                                                                    else []),
                         sort_keys=True).encode())
-    for name, path in hashed_files(variant, fmi):
+    for name, path in files:
         h.update(name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()
@@ -169,9 +174,10 @@ def checked_source_hash(variant: FmuVariant, fmi: int = 2) -> str:
     if isinstance(entry, dict) and isinstance(entry.get("paths"), list) and entry.get("stamps") == _stamps(
             entry["paths"]) and isinstance(entry.get("hash"), str):
         return entry["hash"]
-    paths = _watched(variant, hashed_files(variant, fmi))
+    files = hashed_files(variant, fmi)          # the closure parsed once: the hash's and the stamps' files
+    paths = _watched(variant, files)
     stamps = _stamps(paths)
-    digest = source_hash(variant, fmi)
+    digest = _digest(variant, fmi, files)
     fresh = time.time_ns() - int(RACY_S * 1e9)
     if stamps == _stamps(paths) and all(s is not None and s[1] < fresh for s in stamps):
         cache.pop(key, None)
