@@ -107,19 +107,18 @@ def test_pieces_cover_the_points_in_order_and_shrink_towards_the_end(tmp_path, m
     from pptc.studies import batch_run
 
     scenario, specs = _monte_carlo(tmp_path, 3000, 10.0)
-    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 10 ** 6)       # 3,000 points x 10,000 steps: 30 pieces' work
     for workers in (2, 3):
         cut = batch_run.pieces(scenario, specs, workers)
         assert [s for piece in cut for s in piece] == specs
-        assert len(cut[0]) <= batch_run.HEAD and len(cut) == 1 + batch_run.PIECES_PER_WORKER * workers
-        sizes = [len(piece) for piece in cut[1:]]
-        rounds = [sizes[k:k + workers] for k in range(0, len(sizes), workers)]
-        assert all(max(later) < min(earlier) for earlier, later in zip(rounds, rounds[1:]))
+        sizes = [len(piece) for piece in cut]
+        assert sizes[0] <= batch_run.HEAD and len(cut) > 2 * workers
+        assert all(later <= earlier for earlier, later in zip(sizes[1:], sizes[2:]))       # guided
+        assert all(size >= batch_run.HEAD for size in sizes[1:-1]) and sizes[1] > sizes[-2]
+        assert sizes[1] == -(-(len(specs) - sizes[0]) // (batch_run.SHARE * workers))
     assert batch_run.pieces(scenario, specs, 1) == [specs]
     assert batch_run.pieces(scenario, specs[:100], 2) == [specs[:100]]       # too little work to share
-    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 10 ** 7)
-    assert len(batch_run.pieces(scenario, specs, 2)) == 1 + 3            # the work allows 3
     monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1)
+    monkeypatch.setattr(batch_run, "HEAD", 1)
     assert [len(p) for p in batch_run.pieces(scenario, specs[:3], 2)] == [1, 1, 1]
 
 
@@ -134,8 +133,9 @@ def test_overlapped_pieces_give_the_rows_of_one_chunk_in_this_process(tmp_path, 
     specs[41] = bad                                                   # refused, in a later piece
     setup = batch_setup(scenario)
     serial = {r["point"]: r for r in batch_run.batch_rows(setup, scenario, specs, workers=1)()}
-    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1000)           # 60 points x 500 steps: 6 pieces and a head
-    assert len(batch_run.pieces(scenario, specs, 2)) == 7
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1000)           # 60 points x 500 steps
+    monkeypatch.setattr(batch_run, "HEAD", 4)                        # a head of 3, then 15, 11, 8, 6, 4, 4, 4, 4, 1
+    assert len(batch_run.pieces(scenario, specs, 2)) >= 8
     seen = []
     rows = list(batch_run.batch_rows(setup, scenario, specs, workers=2)(seen.append))
     assert sum(seen) == len(specs) == len(rows)

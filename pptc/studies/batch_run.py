@@ -5,16 +5,16 @@ The chunks of every group (:func:`pptc.studies.batch_points.group_points`) go to
 processes (forked where the platform can, so that a script without a ``__main__`` guard can call
 this; they import nothing new; elsewhere started fresh) or, with ``--scheduler``,
 to the Dask cluster (whose workers need this project installed). A chunk is one call of
-:func:`run_chunk`; its wall time is shared by its points (``wall_s``).
-
-A large study on local workers overlaps its glue with its loop (:func:`pieces`): its points are
-checked and grouped a piece at a time, and each piece's chunks go to the workers as soon as the
-piece is grouped, while the next one is checked; the workers fork at the first piece and link the
-kernel of its chunks before their first one comes (:class:`ChunkPool`'s ``warm``); the pieces get
-smaller towards the end, so that the rows of the last chunk to finish are few (measured:
-docs/performance.md, "The batch engine"). The batch engine writes no
+:func:`run_chunk`; its wall time is shared by its points (``wall_s``). The batch engine writes no
 ``points/<id>/`` folders (a point has no results.csv of its own): its table and figures are the
 study's results, and a study run again runs every point again.
+
+A large study on local workers overlaps its glue with its loop: its workers fork before its points
+are drawn (:func:`early_pool`, they import the kernel's linker meanwhile); its points are checked and
+grouped a piece at a time (:func:`pieces`), and each piece's chunks go to the workers as soon as the
+piece is grouped, while the next one is checked; the pieces get smaller towards the end (guided:
+each what is left over twice the workers), so that the last chunks end close together and leave few
+rows for the end (measured: docs/performance.md, "The batch engine").
 """
 
 from __future__ import annotations
@@ -33,14 +33,14 @@ from .points import table_row
 from .pool import on_dask
 
 __all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary", "pieces", "warm_kernel",
-           "kernel_of", "early_pool", "PIECES_PER_WORKER", "HEAD"]
+           "kernel_of", "early_pool", "SHARE", "HEAD"]
 
-PIECES_PER_WORKER = 3
-"""How many pieces a large study's points are checked, grouped and sent to each local worker in
-(:func:`pieces`)."""
+SHARE = 2
+"""A large study's next piece of points is what is left over ``SHARE`` x the workers (:func:`pieces`)."""
 
 HEAD = 256
-"""The most points of a large study's first piece (:func:`pieces`), grouped before the workers start."""
+"""The most points of a large study's first piece, and the fewest of any other (a block of the kernel,
+:data:`pptc.batch.block_source.POINTS`; :func:`pieces`)."""
 
 
 def run_chunk(problem) -> tuple[dict, float]:
@@ -177,23 +177,24 @@ def refused_summary(message: str) -> dict:
 def pieces(scenario, specs, workers: int) -> list[list]:
     """``specs`` cut into consecutive pieces, checked, grouped and run one after the other so that the
     first chunks run while the later points are checked (module docstring): a head of at most
-    :data:`HEAD` points (grouped before the workers start: they start sooner), then about
-    :data:`PIECES_PER_WORKER` for each of ``workers`` local processes, each round of pieces smaller than
-    the one before (weights R, R, R-1, R-1, ..., 1, 1 for two workers); one piece (all of them) with
-    one worker, or when the work (points x steps of the first point) is too small to share
-    (:data:`pptc.batch.problem.MIN_CHUNK_WORK` a piece)."""
+    :data:`HEAD` points (grouped before anything runs: the first worker starts sooner), then pieces of
+    what is left over :data:`SHARE` x ``workers`` each, and at least :data:`HEAD` points (guided: the
+    last chunks, the smallest, end close together, and leave few rows for the end); one piece (all of
+    them) with one worker, or when the work (points x steps of the first point) is too small to share
+    (two pieces of :data:`pptc.batch.problem.MIN_CHUNK_WORK`)."""
     specs = list(specs)
     if workers <= 1 or not specs:
         return [specs]
     work = len(specs) * step_count(scenario.start, specs[0].stop, specs[0].step)
-    count = int(min(PIECES_PER_WORKER * workers, work // MIN_CHUNK_WORK, len(specs)))
-    if count < 2:
+    if work < 2 * MIN_CHUNK_WORK or len(specs) < 2:
         return [specs]
-    head = max(1, min(HEAD, len(specs) // (4 * count)))
-    rounds, rest = -(-count // workers), specs[head:]
-    weights = [rounds - k // workers for k in range(count)]
-    bounds = [round(len(rest) * sum(weights[:k]) / sum(weights)) for k in range(count + 1)]
-    return [specs[:head]] + [rest[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+    head = max(1, min(HEAD, len(specs) // (4 * SHARE * workers)))
+    out, start = [specs[:head]], head
+    while start < len(specs):
+        size = max(HEAD, -(-(len(specs) - start) // (SHARE * workers)))
+        out.append(specs[start:start + size])
+        start += size
+    return out
 
 
 def early_pool(study, workers: int, scheduler=None) -> ChunkPool | None:
