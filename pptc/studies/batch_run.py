@@ -8,6 +8,13 @@ to the Dask cluster (whose workers need this project installed). A chunk is one 
 :func:`run_chunk`; its wall time is shared by its points (``wall_s``). The batch engine writes no
 ``points/<id>/`` folders (a point has no results.csv of its own): its table and figures are the
 study's results, and a study run again runs every point again.
+
+A large study on local workers overlaps its glue with its loop: its workers fork before its points
+are drawn (:func:`early_pool`, they import the kernel's linker meanwhile); its points are checked and
+grouped a piece at a time (:func:`pieces`), and each piece's chunks go to the workers as soon as the
+piece is grouped, while the next one is checked; the pieces get smaller towards the end (guided:
+each what is left over twice the workers), so that the last chunks end close together and leave few
+rows for the end (measured: docs/performance.md, "The batch engine").
 """
 
 from __future__ import annotations
@@ -18,13 +25,22 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..batch import chunks, run_problem
+from ..batch.problem import MIN_CHUNK_WORK, compiled
 from ..errors import EXIT_CODES, EXIT_USAGE
 from ..results.summary import LOOP_METRICS
-from .batch_points import group_points
+from .batch_points import group_points, step_count
 from .points import table_row
 from .pool import on_dask
 
-__all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary"]
+__all__ = ["run_chunk", "batch_rows", "ChunkPool", "point_summary", "refused_summary", "pieces", "warm_kernel",
+           "kernel_of", "early_pool", "SHARE", "HEAD"]
+
+SHARE = 2
+"""A large study's next piece of points is what is left over ``SHARE`` x the workers (:func:`pieces`)."""
+
+HEAD = 256
+"""The most points of a large study's first piece, and the fewest of any other (a block of the kernel,
+:data:`pptc.batch.block_source.POINTS`; :func:`pieces`)."""
 
 
 def run_chunk(problem) -> tuple[dict, float]:
@@ -34,14 +50,59 @@ def run_chunk(problem) -> tuple[dict, float]:
     return {problem.ids[i]: dict(end) for i, end in ends.items()}, time.perf_counter() - began
 
 
+def warm_kernel(kernel_of) -> None:
+    """A worker's start (:class:`ChunkPool`'s initializer): the compiled kernel of ``kernel_of`` (a
+    problem's ``(order, m, description, description name, compensated)``) linked, or compiled, before the
+    worker's first chunk comes; with None, only the linker imported and the host's CPU read
+    (:func:`pptc.batch.native.host_key`). Nothing that fails here fails a chunk: the chunk meets it
+    again, and says."""
+    from ..batch import kernel, native
+    from ..plant import parse_description
+
+    try:
+        if kernel_of is None:
+            native.host_key()
+            return
+        order, m, description, name, compensated = kernel_of
+        kernel.block_kernels(order, m, parse_description(description, name), compensated)
+    except Exception:  # noqa: BLE001 - an optimisation only: the chunk's own run reports the failure
+        pass
+
+
+def kernel_of(problem):
+    """What :func:`warm_kernel` links for ``problem``, or None (it runs on numpy arrays)."""
+    if not compiled(problem):
+        return None
+    return problem.order, problem.m, problem.description, problem.description_name, problem.compensated
+
+
 class ChunkPool:
     """Local processes that run chunks (:func:`run_chunk`), kept for several rounds (a tuning's generations).
 
-    A context manager; with one worker, or one chunk, the chunks run in this process."""
+    A context manager; with one worker, or one chunk, the chunks run in this process (:meth:`run`).
+    ``warm``: :func:`kernel_of` a problem, linked by every worker as it starts, or None: the linker
+    imported only (:func:`warm_kernel`)."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, warm=None) -> None:
         self.workers = max(1, int(workers))
         self._pool: ProcessPoolExecutor | None = None
+        self._warm = warm
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context(method),
+                                             initializer=warm_kernel, initargs=(self._warm,))
+        return self._pool
+
+    def start(self) -> "ChunkPool":
+        """The workers started now (forked), each warming (:func:`warm_kernel`) before any chunk comes."""
+        self._executor().submit(int)
+        return self
+
+    def submit(self, part):
+        """``run_chunk(part)`` on a worker (the workers start at the first): its future."""
+        return self._executor().submit(run_chunk, part)
 
     def __enter__(self):
         return self
@@ -63,10 +124,7 @@ class ChunkPool:
                 progress(result)
                 yield result
             return
-        if self._pool is None:
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context(method))
-        futures = [self._pool.submit(run_chunk, part) for part in parts]
+        futures = [self.submit(part) for part in parts]
         try:
             for fut in as_completed(futures):
                 result = fut.result()
@@ -116,14 +174,59 @@ def refused_summary(message: str) -> dict:
             "wall_s": 0.0, "failed_at_initialization": True, "engine": "batch"}
 
 
-def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None = None):
-    """``rows(progress)``, yielding the table row of every point of ``specs`` as its chunk finishes (the
-    refused ones first; ``progress(n)`` after every n points), or the reason (one line) they cannot run
-    as batches. The points are checked and grouped here, before anything runs."""
-    grouped = group_points(setup, scenario, specs)
+def pieces(scenario, specs, workers: int) -> list[list]:
+    """``specs`` cut into consecutive pieces, checked, grouped and run one after the other so that the
+    first chunks run while the later points are checked (module docstring): a head of at most
+    :data:`HEAD` points (grouped before anything runs: the first worker starts sooner), then pieces of
+    what is left over :data:`SHARE` x ``workers`` each, and at least :data:`HEAD` points (guided: the
+    last chunks, the smallest, end close together, and leave few rows for the end); one piece (all of
+    them) with one worker, or when the work (points x steps of the first point) is too small to share
+    (two pieces of :data:`pptc.batch.problem.MIN_CHUNK_WORK`)."""
+    specs = list(specs)
+    if workers <= 1 or not specs:
+        return [specs]
+    work = len(specs) * step_count(scenario.start, specs[0].stop, specs[0].step)
+    if work < 2 * MIN_CHUNK_WORK or len(specs) < 2:
+        return [specs]
+    head = max(1, min(HEAD, len(specs) // (4 * SHARE * workers)))
+    out, start = [specs[:head]], head
+    while start < len(specs):
+        size = max(HEAD, -(-(len(specs) - start) // (SHARE * workers)))
+        out.append(specs[start:start + size])
+        start += size
+    return out
+
+
+def early_pool(study, workers: int, scheduler=None) -> ChunkPool | None:
+    """Local workers started (:meth:`ChunkPool.start`) before a large study's points are drawn, for
+    :func:`batch_rows` to use; None when its points will not be cut in pieces (:func:`pieces`: one
+    worker, a Dask cluster, the work of its most steps too small to share, no compiled kernel)."""
+    from ..batch import kernel
+    from .check import most_steps, point_count
+
+    if scheduler or workers <= 1 or not kernel.available():
+        return None
+    if point_count(study) * most_steps(study)[0] // MIN_CHUNK_WORK < 2:
+        return None
+    return ChunkPool(workers).start()
+
+
+def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None = None, pool: ChunkPool | None = None):
+    """``rows(progress)``, yielding the table row of every point of ``specs`` as its chunk finishes (each
+    piece's refused points first, :func:`pieces`; ``progress(n)`` after every n points), or the reason
+    (one line) they cannot run as batches. The first piece's points are checked and grouped here,
+    before anything runs; a large study on local workers checks the others while its first chunks run,
+    on ``pool`` if given (:func:`early_pool`; closed here if it goes unused)."""
+    cut = [list(specs)] if scheduler else pieces(scenario, specs, workers)
+    if pool is not None and len(cut) < 2:
+        pool.close()
+    grouped = group_points(setup, scenario, cut[0])
     if isinstance(grouped, str):
         return grouped
     by_id = {s.id: s for s in specs}
+    if len(cut) > 1:
+        return lambda progress=None: _overlapped(setup, scenario, grouped, cut[1:], by_id, workers,
+                                                 progress or (lambda n: None), pool)
     return lambda progress=None: _rows(grouped, scenario, by_id, workers, scheduler, progress or (lambda n: None))
 
 
@@ -140,6 +243,40 @@ def _rows(grouped, scenario, by_id: dict, workers: int, scheduler, progress):
 
     results = on_dask(run_chunk, parts, scheduler, done) if scheduler else _local(parts, workers, done)
     for ends, wall in results:
-        share = wall / max(1, len(ends))
-        for point, end in ends.items():
-            yield table_row(by_id[point], point_summary(end, label, share, blank))
+        yield from _chunk_rows(ends, wall, by_id, label, blank)
+
+
+def _chunk_rows(ends: dict, wall: float, by_id: dict, label: str, blank: tuple):
+    share = wall / max(1, len(ends))
+    for point, end in ends.items():
+        yield table_row(by_id[point], point_summary(end, label, share, blank))
+
+
+def _overlapped(setup, scenario, first, rest: list, by_id: dict, workers: int, progress, started=None):
+    """The rows of the pieces (``first`` grouped, the ``rest`` not yet) on ``workers`` local processes
+    (``started``, or started here): each piece's chunks sent as soon as it is grouped, the rows of the
+    chunks done taken between two pieces and then as they finish."""
+    label, blank = scenario.analysis[0].label, unmeasured(scenario)
+    warm = next((kernel_of(problem) for problem in first[0]), None)
+    pending: set = set()
+    with started if started is not None else ChunkPool(workers, warm) as pool:
+        grouped = first
+        for piece in [None, *rest]:
+            if piece is not None:
+                grouped = group_points(setup, scenario, piece)
+                if isinstance(grouped, str):      # the reason is the setup's, the same for every piece
+                    raise RuntimeError(grouped)
+            problems, refused = grouped
+            for point, message in refused.items():
+                progress(1)
+                yield table_row(by_id[point], refused_summary(message))
+            pending.update(pool.submit(part) for problem in problems for part in chunks(problem))
+            for fut in [f for f in pending if f.done()]:
+                pending.discard(fut)
+                ends, wall = fut.result()
+                progress(len(ends))
+                yield from _chunk_rows(ends, wall, by_id, label, blank)
+        for fut in as_completed(pending):
+            ends, wall = fut.result()
+            progress(len(ends))
+            yield from _chunk_rows(ends, wall, by_id, label, blank)
