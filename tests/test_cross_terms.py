@@ -74,7 +74,7 @@ def test_each_control_carries_the_step_befores_term(n):
     assert b.v != a.v
 
 
-def test_the_controller_fmu_takes_cross_terms_and_the_batch_engine_says_it_does_not(tmp_path):
+def test_the_controller_fmu_takes_cross_terms(tmp_path):
     run = lambda out, *sets: subprocess.run(                                              # noqa: E731
         [sys.executable, "-m", "pptc.cli", "run", str(ROOT / "scenarios" / "example1.toml"), "--stop", "2",
          "--out", str(tmp_path / out), "--no-figures", "--no-report", "--quiet", *sets], capture_output=True, text=True)
@@ -83,16 +83,38 @@ def test_the_controller_fmu_takes_cross_terms_and_the_batch_engine_says_it_does_
     assert done.returncode in (0, 3), done.stderr
     plain, cross = (json.loads((tmp_path / f / "summary.json").read_text()) for f in ("plain", "cross"))
     assert plain["max_abs_v"] != cross["max_abs_v"]
-    assert json.loads((tmp_path / "cross" / "provenance.json").read_text())  # a run through fmpy, recorded
 
+
+def test_the_batch_engine_runs_the_cross_terms_to_the_fmus_bits(built_fmus, tmp_path, monkeypatch):
+    """The motor-driven link's design with the cross terms, with and without the actuator's compensation,
+    under draws of its hysteresis, in one study beside points without them: every metric, status and end
+    time the FMU engine's; the numpy path refuses the law rather than run another in its place."""
     from pptc.config.scenario import load_scenario
     from pptc.fmubuild import BUILTIN_NAMES
-    from pptc.studies.batch_points import batch_reason
+    from pptc.studies.points import PointSpec
 
-    text = (ROOT / "scenarios" / "example1.toml").read_text()
-    marker = "[instances.controller.parameters]"
-    assert marker in text
-    scenario_path = tmp_path / "cross.toml"
-    scenario_path.write_text(text.replace(marker, marker + "\ncross_terms = true", 1))
-    reason = batch_reason(load_scenario(scenario_path, BUILTIN_NAMES))
-    assert isinstance(reason, str) and "cross_terms" in reason
+    from test_batch_engine import _assert_same, _batch, _exact, _fmu
+
+    path = ROOT / "scenarios" / "motor-link-design.toml"
+    scenario = load_scenario(path, BUILTIN_NAMES)
+    rng = np.random.default_rng(5)
+    sets = [{"controller.cross_terms": True}, {"controller.cross_terms": True, "controller.limits_known": False},
+            {"controller.cross_terms": False}]
+    sets += [{"controller.cross_terms": True, **{f"plant.{name}": float(value * rng.uniform(0.7, 1.3))
+                                                 for name, value in (("hbar", 1.0), ("iota", 3.1635), ("Lambda", 0.345))}}
+             for _ in range(4)]
+    specs = [PointSpec(f"p{i}", "mc", {}, values, 1e-3, 2.0, "gauss-seidel", 10, False, str(path),
+                       str(tmp_path / "points" / f"p{i}")) for i, values in enumerate(sets)]
+    batch, fmu = _batch(scenario, specs), _fmu(specs)
+    assert fmu["p0"]["max_abs_v"] != fmu["p2"]["max_abs_v"]              # the terms change the run
+    for spec in specs:
+        _assert_same(spec, fmu[spec.id], batch[spec.id], exact=_exact())
+
+    from pptc.batch.loop import run_problem
+    from pptc.studies.batch_points import batch_setup, group_points
+
+    problems, _ = group_points(batch_setup(scenario), scenario, specs[1:2])        # cross terms, no compensation
+    assert problems[0].cross and not problems[0].compensated
+    monkeypatch.setenv("PPTC_BATCH_KERNELS", "0")
+    with pytest.raises(ValueError, match="cross_terms"):
+        run_problem(problems[0])

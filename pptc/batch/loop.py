@@ -80,6 +80,8 @@ def run_problem(problem) -> dict[int, PointEnd]:
         return run_whole(problem)
     if getattr(problem, "compensated", False):      # never the paper's law in its place
         raise ValueError("the law that knows the actuator (limits_known) runs on the compiled kernels only")
+    if getattr(problem, "cross", False):
+        raise ValueError("the law with the cross terms (cross_terms) runs on the compiled kernels only")
     with np.errstate(all="ignore"):
         return _run(_Loop(problem))
 

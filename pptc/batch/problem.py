@@ -43,6 +43,7 @@ class BatchProblem:
     linked: list | None = None        # per point a label: when one point of a label fails, the others stop
     rbf: list | None = None           # the RBF approximator: (centres per input, half-widths) per network
     compensated: bool = False         # the law that knows the actuator (limits_known): compiled kernels only
+    cross: bool = False               # the law with backstepping's cross terms (cross_terms): compiled kernels only
 
     @property
     def size(self) -> int:

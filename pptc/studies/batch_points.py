@@ -132,8 +132,9 @@ def batch_reason(scenario) -> str | None:
                (", reference.yr -> controller.yr_in)" if setup.reference is not None else ")")
     if len(scenario.analysis) != 1:
         return f"it has {len(scenario.analysis)} analysis loops (the batch engine computes one)"
-    if {**setup.controller_defaults, **setup.controller.parameters}.get("cross_terms"):
-        return "its controller adds the cross terms (cross_terms), which the batch engine does not run"
+    if {**setup.controller_defaults, **setup.controller.parameters}.get("cross_terms") and not kernels_available():
+        return ("its controller adds the cross terms (cross_terms), which the batch engine runs on its compiled "
+                "kernels only (numba is not installed or PPTC_BATCH_KERNELS=0)")
     if {**setup.controller_defaults, **setup.controller.parameters}.get("limits_known") and not kernels_available():
         return ("its controller compensates the actuator's limits (limits_known), which the batch engine runs on its "
                 "compiled kernels only (numba is not installed or PPTC_BATCH_KERNELS=0)")
@@ -224,9 +225,9 @@ class _Settings:
             flat = {k: (_integral(k, v) if INTEGER_SETTINGS.match(k) else bool(v) if k in BOOLEAN_SETTINGS else
                         float(v)) for k, v in {**self.flat, **values}.items()}
             params = parameters_from_settings(flat, self.setup.order)
-            if params.cross_terms:
-                raise ValueError("cross_terms: the batch engine does not run the cross terms (pptc sweep --engine fmu "
-                                 "runs them)")
+            if params.cross_terms and (params.approximator != "mtn" or not kernels_available()):
+                raise ValueError("cross_terms: the batch engine runs the law with the cross terms with the MTN on its "
+                                 "compiled kernels only (pptc sweep --engine fmu runs it anywhere)")
             if params.limits_known and (params.approximator != "mtn" or not kernels_available()):
                 raise ValueError("limits_known: the batch engine runs the law that knows the actuator with the MTN "
                                  "on its compiled kernels only (pptc sweep --engine fmu runs it anywhere)")
@@ -326,7 +327,8 @@ def group_points(setup: BatchSetup, scenario, specs, linked: dict | None = None)
             continue
         rbf = None if params.approximator == "mtn" else \
             tuple(((params.rbf_centres[i],) * (i + 1), tuple(params.rbf_half_widths[:i + 1])) for i in range(setup.order))
-        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key, rbf, params.limits_known)
+        key = (spec.step, steps, spec.decimation, params.m, plant["max_substep"], ref_key, rbf, params.limits_known,
+               params.cross_terms)
         group = groups.setdefault(key, _Group([], [], [], [], []))
         for part, value in zip((group.specs, group.plant, group.flat, group.bands, group.signs),
                                (spec, plant, flat, band, signs)):
@@ -343,7 +345,7 @@ def _column(rows: list, name: str):
 
 
 def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> BatchProblem:
-    step, steps, decimation, m, _, _, rbf, compensated = key
+    step, steps, decimation, m, _, _, rbf, compensated, cross = key
     n = setup.order
     names = [f"{k}{i}" for k in ("k", "r", "sigma", "g") for i in range(1, n + 1)] + \
         ["w1", "w2", "w3", "yr_amplitude", "yr_frequency", "yr_phase", "yr_offset", "violation_fraction", "iota_c"] + \
@@ -360,4 +362,4 @@ def _problem(setup: BatchSetup, scenario, key, group: _Group, yr_series) -> Batc
         decimation=decimation, plant_settings={name: _column(group.plant, name) for name in group.plant[0]},
         controller_columns=columns, gain_signs=signs, yr_series=yr_series,
         min_frequency_hz=scenario.analysis[0].min_frequency_hz, rbf=None if rbf is None else list(rbf),
-        compensated=compensated)
+        compensated=compensated, cross=cross)
