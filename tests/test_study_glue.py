@@ -2,6 +2,8 @@
 FMUs' up-to-date check through its cache of source hashes, and the overlap of the workers' start and
 of the checking and grouping of the points with the loop."""
 
+import pytest
+
 
 def _old(folder, seconds=60):
     import os
@@ -174,3 +176,34 @@ def test_a_large_batch_study_starts_its_workers_before_drawing_and_gives_the_sam
             tables[workers] = [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(f)]
     assert started[0] is None and isinstance(started[1], batch_run.ChunkPool)
     assert tables[1] == tables[2]
+
+
+def test_lazy_specs_are_made_as_the_pieces_are_used(monkeypatch):
+    """A batch study's specs are made when a piece is grouped, not when the study is cut: the first chunk
+    leaves before the later points are drawn (pptc.studies.points.LazySpecs, batch_run.pieces)."""
+    from types import SimpleNamespace
+
+    from pptc.studies import batch_run
+    from pptc.studies.points import LazySpecs
+
+    made = []
+
+    def specs(count):
+        for i in range(count):
+            made.append(i)
+            yield SimpleNamespace(id=f"p{i}", stop=10.0, step=1e-3)
+
+    monkeypatch.setattr(batch_run, "MIN_CHUNK_WORK", 1000)
+    lazy = LazySpecs(5000, specs(5000))
+    cut = batch_run.pieces(SimpleNamespace(start=0.0), lazy, 2)
+    assert len(made) == 1 and sum(len(p) for p in cut) == 5000 and len(cut) > 3
+    first = list(cut[0])
+    assert len(made) == len(first) and [s.id for s in first] == [f"p{i}" for i in range(len(first))]
+    assert [s.id for s in cut[1]][0] == f"p{len(first)}" and len(made) == len(first) + len(cut[1])
+    assert lazy[-1].id == "p4999" and len(made) == 5000
+    assert [s.id for s in lazy] == [f"p{i}" for i in range(5000)] and lazy[10:12][1].id == "p11"
+    with pytest.raises(IndexError):
+        lazy[5000]
+    eager = [SimpleNamespace(id=f"p{i}", stop=10.0, step=1e-3) for i in range(5000)]
+    assert [[s.id for s in p] for p in batch_run.pieces(SimpleNamespace(start=0.0), eager, 2)] == \
+        [[s.id for s in p] for p in cut]

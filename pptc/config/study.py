@@ -138,15 +138,17 @@ class Study:
         return named
 
     def points(self, nominal) -> list[Point]:
-        """All points; ``nominal(parameter)`` gives a parameter's nominal value.
+        """All points; ``nominal(parameter)`` gives a parameter's nominal value."""
+        return list(self.iter_points(nominal))
 
-        """
-        out = []
+    def iter_points(self, nominal):
+        """:meth:`points` one at a time: every block's values drawn and every nominal value looked up
+        at the first ``next`` (what can fail fails there), each point made as it is asked for."""
         ids = _PointIds(self)
-        for block in self.blocks:
-            columns = _block_values(block)
-            labels = [a.label for a in block.axes]
-            scale = [[(p, nominal(p) if a.relative else None) for p in a.parameters] for a in block.axes]
+        blocks = [(block, _block_values(block), [a.label for a in block.axes],
+                   [[(p, nominal(p) if a.relative else None) for p in a.parameters] for a in block.axes])
+                  for block in self.blocks]
+        for block, columns, labels, scale in blocks:
             for values in zip(*columns):
                 params, step = {}, self.step
                 for axis, value, factors in zip(block.axes, values, scale):
@@ -156,8 +158,7 @@ class Study:
                             step = actual
                         else:
                             params[p] = actual
-                out.append(Point(block.name, dict(zip(labels, values)), params, step, ids.of(params, step)))
-        return out
+                yield Point(block.name, dict(zip(labels, values)), params, step, ids.of(params, step))
 
     def check_steps(self, nominal) -> None:
         """Check every step a point of the study takes from a ``"step"`` axis as ``pptc run --step``

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..batch import chunks, run_problem
@@ -174,7 +175,7 @@ def refused_summary(message: str) -> dict:
             "wall_s": 0.0, "failed_at_initialization": True, "engine": "batch"}
 
 
-def pieces(scenario, specs, workers: int) -> list[list]:
+def pieces(scenario, specs, workers: int) -> list:
     """``specs`` cut into consecutive pieces, checked, grouped and run one after the other so that the
     first chunks run while the later points are checked (module docstring): a head of at most
     :data:`HEAD` points (grouped before anything runs: the first worker starts sooner), then pieces of
@@ -182,19 +183,42 @@ def pieces(scenario, specs, workers: int) -> list[list]:
     last chunks, the smallest, end close together, and leave few rows for the end); one piece (all of
     them) with one worker, or when the work (points x steps of the first point) is too small to share
     (two pieces of :data:`pptc.batch.problem.MIN_CHUNK_WORK`)."""
-    specs = list(specs)
-    if workers <= 1 or not specs:
+    if workers <= 1 or not specs:        # specs: a list, or LazySpecs (sliced, never all made here)
         return [specs]
     work = len(specs) * step_count(scenario.start, specs[0].stop, specs[0].step)
     if work < 2 * MIN_CHUNK_WORK or len(specs) < 2:
         return [specs]
     head = max(1, min(HEAD, len(specs) // (4 * SHARE * workers)))
-    out, start = [specs[:head]], head
+    cut = (lambda a, b: specs[a:b]) if isinstance(specs, list) else (lambda a, b: _Slice(specs, a, b))
+    out, start = [cut(0, head)], head
     while start < len(specs):
         size = max(HEAD, -(-(len(specs) - start) // (SHARE * workers)))
-        out.append(specs[start:start + size])
+        out.append(cut(start, start + size))
         start += size
     return out
+
+
+class _Slice(Sequence):
+    """``specs[start:stop]`` of a :class:`pptc.studies.points.LazySpecs`, taken when first used (so that a
+    piece's specs are made when the piece is grouped, not when the study is cut)."""
+
+    def __init__(self, specs, start: int, stop: int) -> None:
+        self._specs, self._bounds = specs, (start, min(stop, len(specs)))
+        self._items: list | None = None
+
+    def _list(self) -> list:
+        if self._items is None:
+            self._items = list(self._specs[self._bounds[0]:self._bounds[1]])
+        return self._items
+
+    def __len__(self) -> int:
+        return self._bounds[1] - self._bounds[0]
+
+    def __getitem__(self, index):
+        return self._list()[index]
+
+    def __iter__(self):
+        return iter(self._list())
 
 
 def early_pool(study, workers: int, scheduler=None) -> ChunkPool | None:
@@ -223,7 +247,7 @@ def batch_rows(setup, scenario, specs, workers: int = 1, scheduler: str | None =
     grouped = group_points(setup, scenario, cut[0])
     if isinstance(grouped, str):
         return grouped
-    by_id = {s.id: s for s in specs}
+    by_id = {s.id: s for s in cut[0]}          # the later pieces' as they are grouped (their specs made then)
     if len(cut) > 1:
         return lambda progress=None: _overlapped(setup, scenario, grouped, cut[1:], by_id, workers,
                                                  progress or (lambda n: None), pool)
@@ -263,6 +287,7 @@ def _overlapped(setup, scenario, first, rest: list, by_id: dict, workers: int, p
         grouped = first
         for piece in [None, *rest]:
             if piece is not None:
+                by_id.update((spec.id, spec) for spec in piece)
                 grouped = group_points(setup, scenario, piece)
                 if isinstance(grouped, str):      # the reason is the setup's, the same for every piece
                     raise RuntimeError(grouped)

@@ -14,6 +14,7 @@ import re
 import shutil
 import signal
 import uuid
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -22,8 +23,8 @@ from ..results.files import write_file
 from ..results.rowformat import format_rows
 from ..results.summary import sweep_values
 
-__all__ = ["PointSpec", "point_spec", "point_specs", "run_point_here", "run_point", "finished", "read_summary", "clean_stale",
-           "table_row", "table_text", "KILL_MARGIN_S", "REUSE_AFTER", "RUN_AGAIN"]
+__all__ = ["PointSpec", "point_spec", "point_specs", "iter_point_specs", "LazySpecs", "run_point_here", "run_point",
+           "finished", "read_summary", "clean_stale", "table_row", "table_text", "KILL_MARGIN_S", "REUSE_AFTER", "RUN_AGAIN"]
 
 KILL_MARGIN_S = 30.0
 """Seconds beyond a point's time limit before its process is killed (its own limit ends it first)."""
@@ -66,12 +67,50 @@ def point_specs(study, points, out_dir: Path) -> list[PointSpec]:
     """The :class:`PointSpec` of each of ``points`` of ``study`` in the study folder ``out_dir``: the
     points' own dicts and one copy of the study's ``[run.parameters]`` and ``[criteria]`` for all of
     them (nothing changes a spec's dicts; fewer objects for the garbage collector to walk)."""
+    return list(iter_point_specs(study, points, out_dir))
+
+
+def iter_point_specs(study, points, out_dir: Path):
+    """:func:`point_specs` one at a time, as ``points`` (any iterable) gives them."""
     folder, scenario = os.path.join(out_dir, "points"), str(study.scenario_path)
     run_parameters, criteria = dict(study.parameters), dict(study.criteria)
-    return [PointSpec(point.id, point.block, point.coordinates, point.parameters, point.step, study.stop,
-                      study.order, study.decimation, study.keep_results, scenario, os.path.join(folder, point.id),
-                      study.time_limit, run_parameters=run_parameters, criteria=criteria)
-            for point in points]
+    for point in points:
+        yield PointSpec(point.id, point.block, point.coordinates, point.parameters, point.step, study.stop,
+                        study.order, study.decimation, study.keep_results, scenario, os.path.join(folder, point.id),
+                        study.time_limit, run_parameters=run_parameters, criteria=criteria)
+
+
+class LazySpecs(Sequence):
+    """A study's :class:`PointSpec` list, each made when it is first asked for (by index, slice or
+    iteration), so that a batch study's first chunks run while its later points are drawn
+    (:func:`pptc.studies.batch_run.batch_rows`); ``count``: how many ``specs`` (an iterator) gives."""
+
+    def __init__(self, count: int, specs) -> None:
+        self._count, self._specs = count, iter(specs)
+        self._made: list = []
+
+    def __len__(self) -> int:
+        return self._count
+
+    def _upto(self, n: int) -> None:
+        made = self._made
+        while len(made) < n:
+            made.append(next(self._specs))          # a study gives as many points as it counts
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            self._upto(index.indices(self._count)[1])
+            return self._made[index]
+        position = index + self._count if index < 0 else index
+        if not 0 <= position < self._count:
+            raise IndexError(index)
+        self._upto(position + 1)
+        return self._made[position]
+
+    def __iter__(self):
+        for position in range(self._count):
+            self._upto(position + 1)
+            yield self._made[position]
 
 
 def run_point_here(spec: PointSpec, work: Path) -> tuple[int, str]:

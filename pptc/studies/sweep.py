@@ -31,8 +31,8 @@ from ..config.study import Study
 from ..results.files import write_file
 from ..results.summary import SWEEP_COLUMNS
 from ..runner.outdir import folder_lock
-from .check import check_parameters, check_size
-from .points import clean_stale, point_specs, read_summary, table_text
+from .check import check_parameters, check_size, point_count
+from .points import LazySpecs, clean_stale, iter_point_specs, point_specs, read_summary, table_text
 from .pool import execute
 from .worker import reap
 
@@ -110,25 +110,37 @@ def run_study(study: Study, out_dir: Path, workers: int | None = None, scheduler
 
         pool = early_pool(study, workers or os.cpu_count() or 1, scheduler)
     try:
-        points = study.points(known.nominal if known is not None else nominal_values(study, builtin_fmus))
         out_dir = Path(out_dir)
+        specs = _specs(study, known.nominal if known is not None else nominal_values(study, builtin_fmus), out_dir,
+                       pool is not None)
         out_dir.mkdir(parents=True, exist_ok=True)
         with folder_lock(out_dir, "sweep"):
-            return _run_points(study, points, out_dir, workers, scheduler, quiet, builtin_fmus, figures, engine, say,
+            return _run_points(study, specs, out_dir, workers, scheduler, quiet, builtin_fmus, figures, engine, say,
                                pool)
     finally:
         if pool is not None:
             pool.close()
 
 
-def _run_points(study: Study, points, out_dir: Path, workers, scheduler, quiet: bool, builtin_fmus, figures: bool,
+def _specs(study: Study, nominal, out_dir: Path, lazy: bool):
+    """The study's point specs: made as the batch engine asks for them when its workers started early
+    (:class:`pptc.studies.points.LazySpecs`: the first chunks run while the later points are drawn), else
+    all at once; every block's values drawn here either way (what can fail fails before any folder)."""
+    points = study.iter_points(nominal)
+    if not lazy:
+        return point_specs(study, points, out_dir)
+    first = next(points, None)
+    head = [] if first is None else [first]
+    return LazySpecs(point_count(study), iter_point_specs(study, itertools.chain(head, points), out_dir))
+
+
+def _run_points(study: Study, specs, out_dir: Path, workers, scheduler, quiet: bool, builtin_fmus, figures: bool,
                 engine, say, pool=None) -> StudyRun:
-    specs = point_specs(study, points, out_dir)
     batch = _batch_rows(study, specs, engine or study.engine, workers, scheduler, builtin_fmus, say or (lambda line: None),
                         pool)
     if batch is None:
         clean_stale(out_dir / "points")
-    done = StudyRun([], removed=0 if batch is not None else clean_failed(out_dir / "points", {p.id for p in points}),
+    done = StudyRun([], removed=0 if batch is not None else clean_failed(out_dir / "points", {s.id for s in specs}),
                     engine="fmu" if batch is None else "batch")
     if figures and batch is None:
         from ..figures.mpl import preload
