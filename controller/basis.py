@@ -135,7 +135,8 @@ class RBFBasis:
         out: Any = None
         for d in range(self.dim):
             u = (s[d] - self.centres[d]) / self.widths[d]
-            g = np.exp(-(u * u))
+            v = -(u * u)          # libm's exp, as the batch kernels (numpy's differs in the last bit)
+            g = np.exp(v) if np.iscomplexobj(v) else np.array([math.exp(x) for x in v.tolist()])
             out = g if out is None else np.multiply.outer(out, g).ravel()
         return out.tolist()
 

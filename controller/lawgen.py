@@ -87,13 +87,18 @@ def _basis_combos(d: int, m: int):
 
 
 @functools.lru_cache(maxsize=None)
-def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool = False, cross: bool = False) -> Form:
+def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool = False, cross: bool = False,
+             rbf_grids: tuple | None = None) -> Form:
     """The law of order n, MTN order m as a form: ``evaluate(t, x, thetas, yr=None)``.
 
     ``compensated``: the law that knows the actuator (docs/equations.md, section 10),
     ``evaluate(t, x, thetas, xi, yr=None)`` with xi the auxiliary states xi_2..xi_n, z_i the
     compensated x_i - alpha_{i-1} - xi_i and v the command before the limits. ``cross``: with the cross
     term of the step before in alpha_2..alpha_{n-1} and v (``cross_terms``, section 9).
+
+    With ``rbf_grids`` (per network: the centres per input and the half-widths), the law of the RBF
+    approximator with its basis written out (:func:`_rbf_basis`: what :class:`RBFBasis` computes, the same
+    operations in the same order, for the compiled batch kernels).
 
     With ``rbf_sizes`` (the number of RBFs of each network), the law of the RBF approximator: network
     i's basis is the constant ``basis<i>`` called with ``[zeta1, z2, .., z_i]`` (only the numpy array
@@ -116,7 +121,9 @@ def law_form(n: int, m: int, rbf_sizes: tuple | None = None, compensated: bool =
     for i in range(n):
         if i > 0:
             L.append(Let(f"z{i}", expr(f"x{i} - alpha{i} - xi{i}" if compensated else f"x{i} - alpha{i}")))
-        if rbf_sizes is None:
+        if rbf_grids is not None:
+            basis = _rbf_basis(i, rbf_grids[i], s_names, L)
+        elif rbf_sizes is None:
             basis = _monomials(i, m, s_names, monomials, L)
         else:
             basis = [f"q{i}_{j}" for j in range(rbf_sizes[i])]
@@ -150,6 +157,35 @@ def _monomials(i: int, m: int, s_names, monomials: dict, L: list) -> list[str]:
             L.append(Let(name, expr(parent)))
         out.append(monomials[combo])
     return out
+
+
+def _rbf_basis(i: int, grid, s_names, L: list) -> list[str]:
+    """Network i's Gaussian basis written out, as :meth:`RBFBasis.__call__` computes it: per input d,
+    u = (s_d - c) / b and exp(-(u * u)) at each centre c (``numpy.linspace``'s values, b the spacing),
+    then the product over the inputs in ``itertools.product`` order (the last input fastest), each
+    product formed left to right as ``numpy.multiply.outer`` does."""
+    import numpy as np
+
+    counts, half_widths = grid
+    current: list[str] = []
+    for d, (count, half) in enumerate(zip(counts, half_widths)):
+        width = 2.0 * float(half) / (int(count) - 1)
+        gaussians = []
+        for j, centre in enumerate(np.linspace(-float(half), float(half), int(count)).tolist()):
+            u, g = f"u{i}_{d}_{j}", f"e{i}_{d}_{j}"
+            L += [Let(u, expr(f"({s_names[d]} - ({centre!r})) / {width!r}")), Let(g, expr(f"exp(-({u} * {u}))"))]
+            gaussians.append(g)
+        if d == 0:
+            current = gaussians
+            continue
+        products: list[str] = []
+        for a in current:
+            for b in gaussians:
+                name = f"p{i}_{d}_{len(products)}"
+                L.append(Let(name, expr(f"{a} * {b}")))
+                products.append(name)
+        current = products
+    return current
 
 
 def _alpha(i: int, n: int, cross: bool = False) -> list:

@@ -210,14 +210,15 @@ def test_a_batch_study_on_a_dask_cluster_gives_the_same_table(built_fmus, tmp_pa
     ("example2.toml", {"controller.approximator": 1, "controller.band": 1, "controller.delta": 0.5}),
 ])
 def test_the_rbf_approximator_and_the_asymmetric_band_agree(built_fmus, tmp_path, scenario_name, parameters):
-    """The RBF approximator's batch (its bases over arrays) and the asymmetric band, against the FMUs."""
+    """The RBF approximator (its basis written out in the compiled kernel, libm's exp on both sides) and the
+    asymmetric band, against the FMUs: to the bit on the kernels, to rounding on the numpy path."""
     path = SCENARIOS / scenario_name
     scenario = load_scenario(path, BUILTIN_NAMES)
     specs = [PointSpec(f"p{i}", "rbf", {}, {**parameters, "plant.iota": iota}, 1e-3, 2.0, "gauss-seidel", 10, False,
                        str(path), str(tmp_path / "points" / f"p{i}")) for i, iota in enumerate((2.5, 3.1635, 3.8))]
     batch, fmu = _batch(scenario, specs), _fmu(specs)
     for spec in specs:
-        _assert_same(spec, fmu[spec.id], batch[spec.id])
+        _assert_same(spec, fmu[spec.id], batch[spec.id], exact=_exact())
 
 
 def test_the_compiled_batch_gives_the_fmus_bits_and_the_numpy_batch_their_rounding(built_fmus, tmp_path, monkeypatch):

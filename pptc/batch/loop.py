@@ -76,7 +76,7 @@ class _Loop:
 
 def run_problem(problem) -> dict[int, PointEnd]:
     """Run every point of ``problem`` to its end; returns point position -> :class:`PointEnd`."""
-    if problem.rbf is None and kernel.available():     # the whole run in one compiled kernel: the FMUs' bits
+    if kernel.available():                  # the whole run in one compiled kernel: the FMUs' bits
         return run_whole(problem)
     if getattr(problem, "compensated", False):      # never the paper's law in its place
         raise ValueError("the law that knows the actuator (limits_known) runs on the compiled kernels only")

@@ -76,7 +76,14 @@ def compiled(problem: BatchProblem) -> bool:
     """The problem runs on the compiled kernel (:mod:`pptc.batch.run_kernel`), not on numpy arrays."""
     from . import kernel
 
-    return problem.rbf is None and kernel.available()
+    return kernel.available()
+
+
+def rbf_grids(problem: BatchProblem) -> tuple | None:
+    """The RBF grids of ``problem`` as the law's form takes them (hashable), or None: the MTN."""
+    if problem.rbf is None:
+        return None
+    return tuple((tuple(int(c) for c in counts), tuple(float(w) for w in widths)) for counts, widths in problem.rbf)
 
 
 def point_bytes(problem: BatchProblem) -> int:

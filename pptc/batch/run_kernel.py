@@ -28,6 +28,7 @@ from . import kernel
 from .block_source import POINTS, WIDTH
 from .ends import PointEnd, end_message
 from .kernel_names import CODES, LIMIT_COLUMNS, law_time_lets, time_calls
+from .problem import rbf_grids
 from .metrics import dominant_frequencies, window_points
 
 __all__ = ["run_whole", "recorded_rows"]
@@ -115,7 +116,8 @@ class _Outputs:
 def _time_arrays(p, desc, inputs: _Inputs):
     """``SH`` and ``TT``, for the law's values of the time alone at every clock and the plant's calls of
     the time (the chunk's first block fills them)."""
-    SH = np.zeros((p.steps + 1, max(1, len(law_time_lets(law_form(p.order, p.m, None, p.compensated, p.cross))))))
+    SH = np.zeros((p.steps + 1, max(1, len(law_time_lets(law_form(p.order, p.m, None, p.compensated, p.cross,
+                                                                    rbf_grids(p)))))))
     TT = np.zeros((max(1, p.steps), inputs.substeps, max(1, len(time_calls(desc.step_form)))))
     return SH, TT
 
@@ -202,7 +204,7 @@ def run_whole(problem) -> dict:
     desc = parse_description(p.description, p.description_name)
     inputs = _Inputs(p, desc)
     label, labels = _labels(p)
-    module = kernel.block_kernels(p.order, p.m, desc, p.compensated, p.cross)
+    module = kernel.block_kernels(p.order, p.m, desc, p.compensated, p.cross, rbf_grids(p))
     SH, TT = _time_arrays(p, desc, inputs)
     out = _run_blocks(module, p, inputs, SH, TT, np.full(p.size, p.steps + 1, dtype=np.int64), label)
     if labels:

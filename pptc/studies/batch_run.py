@@ -26,7 +26,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ..batch import chunks, run_problem
-from ..batch.problem import MIN_CHUNK_WORK, compiled
+from ..batch.problem import MIN_CHUNK_WORK, compiled, rbf_grids
 from ..errors import EXIT_CODES, EXIT_USAGE
 from ..results.summary import LOOP_METRICS
 from .batch_points import group_points, step_count
@@ -53,7 +53,7 @@ def run_chunk(problem) -> tuple[dict, float]:
 
 def warm_kernel(kernel_of) -> None:
     """A worker's start (:class:`ChunkPool`'s initializer): the compiled kernel of ``kernel_of`` (a
-    problem's ``(order, m, description, description name, compensated, cross)``) linked, or compiled, before the
+    problem's ``(order, m, description, description name, compensated, cross, RBF grids)``) linked, or compiled, before the
     worker's first chunk comes; with None, only the linker imported and the host's CPU read
     (:func:`pptc.batch.native.host_key`). Nothing that fails here fails a chunk: the chunk meets it
     again, and says."""
@@ -64,8 +64,8 @@ def warm_kernel(kernel_of) -> None:
         if kernel_of is None:
             native.host_key()
             return
-        order, m, description, name, compensated, cross = kernel_of
-        kernel.block_kernels(order, m, parse_description(description, name), compensated, cross)
+        order, m, description, name, compensated, cross, rbf = kernel_of
+        kernel.block_kernels(order, m, parse_description(description, name), compensated, cross, rbf)
     except Exception:  # noqa: BLE001 - an optimisation only: the chunk's own run reports the failure
         pass
 
@@ -74,7 +74,8 @@ def kernel_of(problem):
     """What :func:`warm_kernel` links for ``problem``, or None (it runs on numpy arrays)."""
     if not compiled(problem):
         return None
-    return problem.order, problem.m, problem.description, problem.description_name, problem.compensated, problem.cross
+    return (problem.order, problem.m, problem.description, problem.description_name, problem.compensated,
+            problem.cross, rbf_grids(problem))
 
 
 class ChunkPool:
