@@ -112,3 +112,17 @@ def test_the_fresh_draws_through_the_fmus_are_the_tunings_to_choose(tmp_path):
         tuning.write_text(base + f"\n[check]\n{bad}\n")
         with pytest.raises(ScenarioError, match=key):
             load_tune(tuning)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "scenarios").glob("tune-*.toml")), ids=lambda p: p.name)
+def test_every_shipped_tuning_reads(path):
+    """The shipped tunings read as tunings; those of the design issue's plants check 32 fresh draws through
+    the FMUs and start from a `pptc design` scenario that knows the actuator."""
+    from pptc.config.tune import load_tune
+    from pptc.fmubuild import BUILTIN_NAMES
+
+    tune = load_tune(path, BUILTIN_NAMES)
+    assert tune.parameters and tune.study.blocks[0].samples >= 8
+    if path.stem in ("tune-motor-link", "tune-flexible-joint"):
+        assert tune.fmu_draws == 32 == tune.study.blocks[0].samples
+        assert "limits_known = true" in tune.study.scenario_path.read_text()
