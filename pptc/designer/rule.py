@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import math
 
-__all__ = ["Candidate", "candidates", "random_candidates", "known_design", "OUTER", "INNER", "RATES", "STEPS",
+__all__ = ["Candidate", "candidates", "random_candidates", "three_digits", "known_design", "OUTER", "INNER", "RATES", "STEPS",
            "RANDOM_RANGES"]
 
 OUTER = (2.0, 10.0, 50.0)
@@ -66,6 +66,11 @@ def candidates(n: int) -> list[Candidate]:
     return [Candidate((k1,) + (k,) * (n - 1), r) for k1 in OUTER for k in INNER for r in RATES]
 
 
+def three_digits(value: float) -> float:
+    """``value`` rounded to 3 significant digits: the designs the searches write, as a user would."""
+    return float(f"{value:.3g}")
+
+
 def random_candidates(n: int, count: int, seed: int) -> list[Candidate]:
     """``count`` designs of order ``n`` drawn log-uniformly over :data:`RANDOM_RANGES` (seeded: the same
     ``seed`` gives the same designs), each gain rounded to 3 significant digits."""
@@ -75,7 +80,7 @@ def random_candidates(n: int, count: int, seed: int) -> list[Candidate]:
 
     def draw(key: str) -> float:
         low, high = RANDOM_RANGES[key]
-        return float(f"{math.exp(rng.uniform(math.log(low), math.log(high))):.3g}")
+        return three_digits(math.exp(rng.uniform(math.log(low), math.log(high))))
 
     out = []
     for _ in range(count):

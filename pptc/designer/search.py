@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..studies.tune_defaults import CHATTER
-from .rule import STEPS, candidates, known_design, random_candidates
+from .rule import STEPS, Candidate, candidates, known_design, random_candidates, three_digits
 from .scenario_text import scenario_text
 
 __all__ = ["DesignResult", "design", "CHATTER", "SPREAD", "BUDGET_S", "FRESH", "RANDOM", "SCREENED"]
@@ -190,7 +190,7 @@ def design(plant, out, settings: dict | None = None, stop: float = 20.0, draws: 
 
 def _search(tmp: Path, plant, desc, fixed: dict, settings: dict, stop: float, draw_set: list, workers: int,
             started: float, log, seed: int = 1) -> tuple[list, tuple]:
-    """The search of each step of :data:`STEPS` (:func:`_step_search`) from the longest, until a design holds
+    """The search of each step of :data:`STEPS` (:class:`_StepSearch`) from the longest, until a design holds
     on every point or the budget is spent: the steps tried, and the best ``(parameters, held, points, step,
     its search scenario)``."""
     n, points = desc.order, len(draw_set) + 1
@@ -278,14 +278,12 @@ class _StepSearch:
 
     def _near_best(self, rng) -> list:
         """:data:`REFINE` designs around the 4 best so far: each gain and the rate times exp(N(0, 0.4^2))."""
-        from .rule import Candidate
-
         parents = [e[1] for e in sorted(self.pool, key=lambda e: _rank(e[0]))[:4]]
         out = []
         for j in range(REFINE):
             parent = parents[j % len(parents)]
-            gains = tuple(float(f"{k * math.exp(rng.normal(0.0, 0.4)):.3g}") for k in parent.k)
-            out.append(Candidate(gains, float(f"{parent.r * math.exp(rng.normal(0.0, 0.4)):.3g}")))
+            gains = tuple(three_digits(k * math.exp(rng.normal(0.0, 0.4))) for k in parent.k)
+            out.append(Candidate(gains, three_digits(parent.r * math.exp(rng.normal(0.0, 0.4)))))
         return out
 
 
