@@ -126,3 +126,33 @@ def test_every_shipped_tuning_reads(path):
     if path.stem in ("tune-motor-link", "tune-flexible-joint"):
         assert tune.fmu_draws == 32 == tune.study.blocks[0].samples
         assert "limits_known = true" in tune.study.scenario_path.read_text()
+
+
+def _tuned(tmp_path, name: str, *extra) -> tuple[dict, list]:
+    import csv
+
+    out = tmp_path / name
+    done = subprocess.run([sys.executable, "-m", "pptc.cli", "tune", str(ROOT / "scenarios" / f"{name}.toml"),
+                           "--out", str(out), "--workers", "2", "--no-figures", "--no-report", *extra],
+                          capture_output=True, text=True, timeout=1400)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    with open(out / "fresh-fmu" / "points.csv", newline="") as f:
+        return json.loads((out / "tune.json").read_text()), list(csv.DictReader(f))
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1500)
+@pytest.mark.parametrize("name, edge, extra", [
+    ("tune-motor-link", 24.0, ()),                       # as shipped
+    ("tune-flexible-joint", 5.0, ("--seconds", "40")),   # its search cut from 200 s to keep the suite short
+], ids=["E", "F"])
+def test_the_tuned_design_of_the_issue_plants_holds_on_32_fresh_draws_through_the_fmus(tmp_path, name, edge, extra):
+    """Issue 32's plants E and F, tuned from their `pptc design` scenario: the tuned design holds the funnel on
+    32 fresh draws through the FMU co-simulation, within the actuator's range and without chatter (at most
+    CHATTER actuator ranges per second)."""
+    summary, rows = _tuned(tmp_path, name, *extra)
+    assert summary["best"]["holds"] and summary["fresh_fmu"]["engine"] == "fmu"
+    assert len(rows) == 32 and all(r["status"] == "ok" for r in rows)
+    assert max(float(r["max_abs_v"]) for r in rows) <= edge
+    assert max(float(r["v_total_variation_per_s"]) for r in rows) <= CHATTER * 2 * edge
+    assert summary["check"]["held"] == summary["check"]["draws"] == 32
